@@ -1,0 +1,52 @@
+"""``ornithopter validate FILE``: check a vehicle file and summarise its tree."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..vehicle import Vehicle, load_vehicle
+
+
+def register(sub) -> None:
+    p = sub.add_parser("validate", help="check a vehicle file and print a summary of its tree",
+                       description="Check a vehicle description (TOML) and print its bodies, joints and masses.")
+    p.add_argument("file", metavar="FILE", help="vehicle description (TOML)")
+    p.set_defaults(func=run)
+
+
+def summary(vehicle: Vehicle) -> str:
+    """A short text summary of the vehicle's tree (bodies, joints, masses)."""
+    total = vehicle.total_mass
+    lines = [f"vehicle {vehicle.name}: {len(vehicle.bodies)} bodies, {vehicle.n_joints} revolute joints, "
+             f"total mass {total:.6g} kg"]
+    children: dict[str | None, list] = {}
+    for b in vehicle.bodies:
+        children.setdefault(b.parent, []).append(b)
+
+    def walk(body, depth):
+        share = 100.0 * body.mass / total
+        if body.joint is None:
+            how = "floating base"
+        else:
+            ax = ", ".join(f"{a:g}" for a in body.joint.unit_axis)
+            how = f"joint {body.joint.name} about [{ax}]"
+        lines.append(f"{'  ' * depth}- {body.name}: {body.mass:.6g} kg ({share:.1f} %), {how}")
+        for c in children.get(body.name, []):
+            walk(c, depth + 1)
+
+    walk(vehicle.root, 1)
+    if vehicle.surfaces:
+        lines.append("lifting surfaces: " + ", ".join(f"{s.name} (on {s.body})" for s in vehicle.surfaces))
+    if vehicle.stroke is not None:
+        s = vehicle.stroke
+        lines.append(f"stroke: {', '.join(s.joints)} at {s.frequency:g} Hz, "
+                     f"amplitude {s.amplitude:g} rad, bias {s.bias:g} rad")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    vehicle = load_vehicle(Path(args.file))
+    print(f"{args.file}: OK")
+    print(summary(vehicle))
+    return 0

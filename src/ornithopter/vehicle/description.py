@@ -1,0 +1,528 @@
+"""Immutable, validated description of a floating-base tree of rigid bodies.
+
+A vehicle is a *root* body (the fuselage, frame K_0) and any number of child
+bodies, each hanging from its parent on a revolute joint. Frames:
+
+* The root frame K_0 has its origin at the point whose velocity is the state's
+  ``v`` (for the Slow Hawk: the fuselage centre of mass), x forward, y right,
+  z down.
+* A child body's frame has its origin **on its joint axis, at the joint
+  location** ``joint.origin`` (given in the parent frame). At zero joint angle
+  its axes are the parent's axes turned by the fixed rotation ``joint.rpy``
+  (URDF convention, R = Rz(yaw) Ry(pitch) Rx(roll)); the joint then rotates the
+  child frame about ``joint.axis`` (a direction in the child frame, equal in the
+  parent frame at zero angle) by the joint angle, right-handed.
+* Every body's centre of mass ``com`` is given in its own frame and its inertia
+  tensor ``inertia`` is about its centre of mass, in its own frame.
+
+All values are SI (m, kg, kg m^2, rad, s). Instances validate themselves on
+construction and raise :class:`~ornithopter.vehicle.errors.InputError` naming
+the key path, value and rule.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "RevoluteJoint",
+    "Body",
+    "Station",
+    "LiftingSurface",
+    "Stroke",
+    "Vehicle",
+]
+
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+
+_REL_TOL = 1e-9
+
+
+def _finite_vector(key: str, value, n: int = 3) -> tuple[float, ...]:
+    try:
+        seq = tuple(value)
+    except TypeError:
+        raise InputError(key, value, f"must be a list of {n} numbers") from None
+    if len(seq) != n:
+        raise InputError(key, value, f"must be a list of {n} numbers, got {len(seq)}")
+    out = []
+    for i, x in enumerate(seq):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise InputError(f"{key}[{i}]", x, "must be a number")
+        if not math.isfinite(x):
+            raise InputError(f"{key}[{i}]", x, "must be finite (no NaN or inf)")
+        out.append(float(x))
+    return tuple(out)
+
+
+def _finite_number(key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(key, value, "must be a number")
+    if not math.isfinite(value):
+        raise InputError(key, value, "must be finite (no NaN or inf)")
+    return float(value)
+
+
+def _matrix3(key: str, value) -> Mat3:
+    try:
+        rows = tuple(value)
+    except TypeError:
+        raise InputError(key, value, "must be a 3x3 list of lists of numbers") from None
+    if len(rows) != 3:
+        raise InputError(key, value, "must be a 3x3 list of lists of numbers")
+    return tuple(_finite_vector(f"{key}[{i}]", r) for i, r in enumerate(rows))  # type: ignore[return-value]
+
+
+def _check_inertia(key: str, inertia: Mat3) -> None:
+    J = np.array(inertia, dtype=float)
+    scale = max(np.abs(J).max(), 1e-300)
+    if np.abs(J - J.T).max() > _REL_TOL * scale:
+        raise InputError(key, inertia, "inertia tensor must be symmetric")
+    eig = np.linalg.eigvalsh(0.5 * (J + J.T))
+    if eig.min() <= _REL_TOL * scale:
+        raise InputError(
+            key, inertia,
+            f"inertia tensor must be positive definite (principal moments {eig.tolist()})",
+        )
+    a, b, c = eig
+    if c > a + b + _REL_TOL * scale:
+        raise InputError(
+            key, inertia,
+            "principal moments violate the triangle inequality "
+            f"(largest {c:.6g} > sum of the other two {a + b:.6g})",
+        )
+
+
+def _name(key: str, value) -> str:
+    if not isinstance(value, str) or not value:
+        raise InputError(key, value, "must be a non-empty string")
+    if not all(ch.isalnum() or ch in "_-" for ch in value):
+        raise InputError(key, value, "may contain only letters, digits, '_' and '-'")
+    return value
+
+
+def rpy_matrix(rpy: Iterable[float]) -> np.ndarray:
+    """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) (URDF convention).
+
+    Parameters
+    ----------
+    rpy : (3,) array_like [rad]
+        Roll, pitch, yaw.
+
+    Returns
+    -------
+    R : (3, 3) ndarray
+        Maps vectors in the rotated frame into the reference frame.
+    """
+    r, p, y = (float(x) for x in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class RevoluteJoint:
+    """Revolute joint connecting a body to its parent.
+
+    Attributes
+    ----------
+    name : str
+        Name of the joint angle (e.g. ``theta11``); unique in the vehicle.
+    axis : (3,) tuple [-]
+        Rotation axis in the child frame (need not be unit length; it is
+        normalised when used). Positive angle is right-handed about it.
+    origin : (3,) tuple [m]
+        Joint location (child frame origin) in the parent frame.
+    rpy : (3,) tuple [rad]
+        Fixed orientation of the child frame relative to the parent at zero
+        angle, R = Rz(yaw) Ry(pitch) Rx(roll).
+    """
+
+    name: str
+    axis: Vec3
+    origin: Vec3
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+    _key: str = field(default="joint", repr=False, compare=False)
+
+    def __post_init__(self):
+        k = self._key
+        object.__setattr__(self, "name", _name(f"{k}.name", self.name))
+        axis = _finite_vector(f"{k}.axis", self.axis)
+        if math.sqrt(sum(a * a for a in axis)) < 1e-12:
+            raise InputError(f"{k}.axis", list(axis), "joint axis must have non-zero length")
+        object.__setattr__(self, "axis", axis)
+        object.__setattr__(self, "origin", _finite_vector(f"{k}.origin", self.origin))
+        object.__setattr__(self, "rpy", _finite_vector(f"{k}.rpy", self.rpy))
+
+    @property
+    def unit_axis(self) -> np.ndarray:
+        """(3,) ndarray: the joint axis normalised to unit length."""
+        a = np.array(self.axis)
+        return a / np.linalg.norm(a)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) ndarray: fixed rotation of the child frame at zero angle."""
+        return rpy_matrix(self.rpy)
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body of the tree.
+
+    Attributes
+    ----------
+    name : str
+        Unique body name.
+    mass : float [kg]
+        Must be positive.
+    com : (3,) tuple [m]
+        Centre of mass in the body frame.
+    inertia : (3, 3) tuple [kg m^2]
+        Inertia tensor about the centre of mass, in the body frame: symmetric,
+        positive definite, principal moments obeying the triangle inequality.
+    parent : str or None
+        Name of the parent body; ``None`` for the root.
+    joint : RevoluteJoint or None
+        The joint to the parent; ``None`` exactly when ``parent`` is ``None``.
+    """
+
+    name: str
+    mass: float
+    com: Vec3
+    inertia: Mat3
+    parent: str | None = None
+    joint: RevoluteJoint | None = None
+    _key: str = field(default="", repr=False, compare=False)
+
+    def __post_init__(self):
+        k = self._key or f"bodies.{self.name}"
+        object.__setattr__(self, "name", _name(k, self.name))
+        m = _finite_number(f"{k}.mass", self.mass)
+        if m <= 0.0:
+            raise InputError(f"{k}.mass", self.mass, "mass must be positive")
+        object.__setattr__(self, "mass", m)
+        object.__setattr__(self, "com", _finite_vector(f"{k}.com", self.com))
+        inertia = _matrix3(f"{k}.inertia", self.inertia)
+        _check_inertia(f"{k}.inertia", inertia)
+        object.__setattr__(self, "inertia", inertia)
+        if self.parent is not None:
+            _name(f"{k}.parent", self.parent)
+        if (self.parent is None) != (self.joint is None):
+            raise InputError(
+                f"{k}.joint" if self.parent is not None else f"{k}.parent",
+                self.parent if self.joint is None else "<joint>",
+                "a body has a joint exactly when it has a parent",
+            )
+        if self.joint is not None and not isinstance(self.joint, RevoluteJoint):
+            raise InputError(f"{k}.joint", self.joint, "must be a RevoluteJoint")
+
+
+@dataclass(frozen=True)
+class Station:
+    """A spanwise station of a lifting surface.
+
+    Attributes
+    ----------
+    position : (3,) tuple [m]
+        Quarter-chord point in the frame of the surface's body.
+    chord : float [m]
+        Local chord, >= 0 (zero allowed at a pointed tip).
+    incidence : float [rad]
+        Local section pitch relative to the surface's chord direction,
+        positive leading edge up (toward the normal).
+    """
+
+    position: Vec3
+    chord: float
+    incidence: float = 0.0
+    _key: str = field(default="station", repr=False, compare=False)
+
+    def __post_init__(self):
+        k = self._key
+        object.__setattr__(self, "position", _finite_vector(f"{k}.position", self.position))
+        c = _finite_number(f"{k}.chord", self.chord)
+        if c < 0.0:
+            raise InputError(f"{k}.chord", self.chord, "chord must be non-negative")
+        object.__setattr__(self, "chord", c)
+        object.__setattr__(self, "incidence", _finite_number(f"{k}.incidence", self.incidence))
+
+
+@dataclass(frozen=True)
+class LiftingSurface:
+    """A lifting surface (wing or tail panel) fixed to a body.
+
+    The surface is the ruled sheet through its stations' quarter-chord points;
+    strips for the aerodynamics are cut between consecutive stations.
+
+    Attributes
+    ----------
+    name : str
+        Unique surface name.
+    body : str
+        Name of the body carrying it.
+    stations : tuple of Station
+        At least two, ordered from root to tip.
+    chord_direction : (3,) tuple [-]
+        Leading edge to trailing edge direction at zero incidence, body frame.
+    normal : (3,) tuple [-]
+        Lift-positive normal at zero incidence (perpendicular to
+        ``chord_direction``), body frame.
+    zero_lift_angle : float [rad]
+        Section zero-lift angle of attack (negative for positive camber).
+    twist_gain : float [s]
+        Passive twist: section pitch changes by ``twist_gain * (s / b) *
+        joint_rate`` with s the distance from the root station along the
+        span, b the surface span, and joint_rate the rate of the body's joint.
+    """
+
+    name: str
+    body: str
+    stations: tuple[Station, ...]
+    chord_direction: Vec3 = (-1.0, 0.0, 0.0)
+    normal: Vec3 = (0.0, 0.0, -1.0)
+    zero_lift_angle: float = 0.0
+    twist_gain: float = 0.0
+    _key: str = field(default="", repr=False, compare=False)
+
+    def __post_init__(self):
+        k = self._key or f"surfaces.{self.name}"
+        object.__setattr__(self, "name", _name(k, self.name))
+        _name(f"{k}.body", self.body)
+        stations = tuple(self.stations)
+        if len(stations) < 2:
+            raise InputError(f"{k}.stations", len(stations), "a surface needs at least two stations")
+        if not all(isinstance(s, Station) for s in stations):
+            raise InputError(f"{k}.stations", stations, "stations must be Station objects")
+        object.__setattr__(self, "stations", stations)
+        if max(s.chord for s in stations) <= 0.0:
+            raise InputError(f"{k}.stations", [s.chord for s in stations], "at least one chord must be positive")
+        pts = np.array([s.position for s in stations])
+        gaps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        if gaps.min() <= 1e-9:
+            i = int(np.argmin(gaps))
+            raise InputError(f"{k}.stations[{i + 1}].position", list(stations[i + 1].position),
+                             "consecutive stations must not coincide")
+        cd = _finite_vector(f"{k}.chord_direction", self.chord_direction)
+        nr = _finite_vector(f"{k}.normal", self.normal)
+        for key, vec in ((f"{k}.chord_direction", cd), (f"{k}.normal", nr)):
+            if np.linalg.norm(vec) < 1e-12:
+                raise InputError(key, list(vec), "direction must have non-zero length")
+        c_hat = np.array(cd) / np.linalg.norm(cd)
+        n_hat = np.array(nr) / np.linalg.norm(nr)
+        if abs(c_hat @ n_hat) > 1e-6:
+            raise InputError(f"{k}.normal", list(nr), "normal must be perpendicular to chord_direction")
+        span = pts[-1] - pts[0]
+        s_hat = span / np.linalg.norm(span)
+        if abs(s_hat @ c_hat) > 0.99 or abs(s_hat @ n_hat) > 0.99:
+            raise InputError(f"{k}.stations", pts.tolist(),
+                             "the span (first to last station) must not run along the chord or the normal")
+        object.__setattr__(self, "chord_direction", cd)
+        object.__setattr__(self, "normal", nr)
+        object.__setattr__(self, "zero_lift_angle", _finite_number(f"{k}.zero_lift_angle", self.zero_lift_angle))
+        object.__setattr__(self, "twist_gain", _finite_number(f"{k}.twist_gain", self.twist_gain))
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """The vehicle's default flapping stroke.
+
+    The driven joints follow ``bias + amplitude * sin(2 pi frequency t)``.
+
+    Attributes
+    ----------
+    joints : tuple of str
+        Names of the flapping joint angles (moved in unison).
+    amplitude : float [rad]
+        Half the peak-to-peak stroke, >= 0.
+    bias : float [rad]
+        Mean stroke angle.
+    frequency : float [Hz]
+        Nominal flapping frequency, > 0.
+    """
+
+    joints: tuple[str, ...]
+    amplitude: float
+    bias: float = 0.0
+    frequency: float = 1.0
+    _key: str = field(default="stroke", repr=False, compare=False)
+
+    def __post_init__(self):
+        k = self._key
+        joints = tuple(self.joints) if not isinstance(self.joints, str) else (self.joints,)
+        if not joints:
+            raise InputError(f"{k}.joints", list(joints), "name at least one joint")
+        for i, j in enumerate(joints):
+            _name(f"{k}.joints[{i}]", j)
+        object.__setattr__(self, "joints", joints)
+        a = _finite_number(f"{k}.amplitude", self.amplitude)
+        if a < 0:
+            raise InputError(f"{k}.amplitude", self.amplitude, "amplitude must be non-negative")
+        object.__setattr__(self, "amplitude", a)
+        object.__setattr__(self, "bias", _finite_number(f"{k}.bias", self.bias))
+        f = _finite_number(f"{k}.frequency", self.frequency)
+        if f <= 0:
+            raise InputError(f"{k}.frequency", self.frequency, "frequency must be positive")
+        object.__setattr__(self, "frequency", f)
+
+    def angles(self, n: int = 181) -> np.ndarray:
+        """(n,) ndarray [rad]: evenly spaced angles from the bottom to the top of the stroke."""
+        return np.linspace(self.bias - self.amplitude, self.bias + self.amplitude, n)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A floating-base tree of rigid bodies on revolute joints.
+
+    Attributes
+    ----------
+    name : str
+        Vehicle name.
+    bodies : tuple of Body
+        Exactly one root (no parent) listed first; every other body after its
+        parent. The order of the child bodies is the order of the joint
+        angles in the state.
+    surfaces : tuple of LiftingSurface
+        Lifting surfaces for the aerodynamics (may be empty).
+    stroke : Stroke or None
+        Default flapping stroke.
+    description : str
+        Free text.
+    """
+
+    name: str
+    bodies: tuple[Body, ...]
+    surfaces: tuple[LiftingSurface, ...] = ()
+    stroke: Stroke | None = None
+    description: str = ""
+
+    def __post_init__(self):
+        _name("vehicle.name", self.name)
+        if not isinstance(self.description, str):
+            raise InputError("vehicle.description", self.description, "must be a string")
+        bodies = tuple(self.bodies)
+        object.__setattr__(self, "bodies", bodies)
+        object.__setattr__(self, "surfaces", tuple(self.surfaces))
+        if not bodies:
+            raise InputError("bodies", [], "a vehicle needs at least one body")
+        names: dict[str, int] = {}
+        for b in bodies:
+            if b.name in names:
+                raise InputError(f"bodies.{b.name}", b.name, "duplicate body name")
+            names[b.name] = len(names)
+        roots = [b.name for b in bodies if b.parent is None]
+        if len(roots) != 1:
+            raise InputError("bodies", roots, "exactly one body (the root) must have no parent")
+        by_name = {b.name: b for b in bodies}
+        for b in bodies:
+            if b.parent is not None and b.parent not in by_name:
+                raise InputError(f"bodies.{b.name}.parent", b.parent,
+                                 f"parent does not exist (bodies are {sorted(by_name)})")
+        for b in bodies:  # cycles: walking up from any body must reach the root
+            seen = [b.name]
+            cur = b
+            while cur.parent is not None:
+                cur = by_name[cur.parent]
+                if cur.name in seen:
+                    raise InputError(f"bodies.{b.name}.parent", b.parent,
+                                     "the parent links form a cycle: " + " -> ".join(seen + [cur.name]))
+                seen.append(cur.name)
+        if bodies[0].parent is not None:
+            raise InputError(f"bodies.{bodies[0].name}", bodies[0].name, "the root body must be listed first")
+        for b in bodies[1:]:
+            if names[b.parent] > names[b.name]:
+                raise InputError(f"bodies.{b.name}.parent", b.parent,
+                                 "a body must be listed after its parent (the list order is the joint order)")
+        jnames: set[str] = set()
+        for b in bodies[1:]:
+            if b.joint.name in jnames:
+                raise InputError(f"bodies.{b.name}.joint.name", b.joint.name, "duplicate joint name")
+            jnames.add(b.joint.name)
+        snames: set[str] = set()
+        for s in self.surfaces:
+            if not isinstance(s, LiftingSurface):
+                raise InputError("surfaces", s, "must be LiftingSurface objects")
+            if s.name in snames:
+                raise InputError(f"surfaces.{s.name}", s.name, "duplicate surface name")
+            snames.add(s.name)
+            if s.body not in by_name:
+                raise InputError(f"surfaces.{s.name}.body", s.body,
+                                 f"body does not exist (bodies are {sorted(by_name)})")
+        if self.stroke is not None:
+            if not isinstance(self.stroke, Stroke):
+                raise InputError("stroke", self.stroke, "must be a Stroke")
+            for i, j in enumerate(self.stroke.joints):
+                if j not in jnames:
+                    raise InputError(f"stroke.joints[{i}]", j, f"joint does not exist (joints are {self.joint_names})")
+
+    # ------------------------------------------------------------------ views
+    @property
+    def root(self) -> Body:
+        """Body: the root (floating-base) body."""
+        return self.bodies[0]
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """tuple of str: body names in tree order (root first)."""
+        return tuple(b.name for b in self.bodies)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """tuple of str: joint-angle names in state order."""
+        return tuple(b.joint.name for b in self.bodies[1:])
+
+    @property
+    def n_joints(self) -> int:
+        """int: number of revolute joints n (the state has 7 + n positions, 6 + n velocities)."""
+        return len(self.bodies) - 1
+
+    @property
+    def total_mass(self) -> float:
+        """float [kg]: sum of the body masses."""
+        return float(sum(b.mass for b in self.bodies))
+
+    @property
+    def parent_indices(self) -> tuple[int, ...]:
+        """tuple of int: parent index of each body (-1 for the root)."""
+        idx = {b.name: i for i, b in enumerate(self.bodies)}
+        return tuple(-1 if b.parent is None else idx[b.parent] for b in self.bodies)
+
+    def body(self, name: str) -> Body:
+        """Return the body called ``name``."""
+        for b in self.bodies:
+            if b.name == name:
+                return b
+        raise KeyError(f"no body named {name!r} (bodies are {list(self.body_names)})")
+
+    def joint_index(self, name: str) -> int:
+        """Index of joint angle ``name`` within θ (0-based)."""
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise KeyError(f"no joint named {name!r} (joints are {list(self.joint_names)})") from None
+
+    def surface(self, name: str) -> LiftingSurface:
+        """Return the lifting surface called ``name``."""
+        for s in self.surfaces:
+            if s.name == name:
+                return s
+        raise KeyError(f"no surface named {name!r}")
+
+    def joint_angles(self, **angles: float) -> np.ndarray:
+        """(n,) ndarray [rad]: joint angle vector with the named angles set, others zero."""
+        th = np.zeros(self.n_joints)
+        for k, val in angles.items():
+            th[self.joint_index(k)] = val
+        return th

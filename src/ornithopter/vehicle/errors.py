@@ -1,0 +1,61 @@
+"""The single exception type raised for bad vehicle and scenario input."""
+
+from __future__ import annotations
+
+__all__ = ["InputError", "VehicleError"]
+
+
+def _show(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+class InputError(ValueError):
+    """Bad user input: names the file, the key path, the value and the rule broken.
+
+    Parameters
+    ----------
+    key : str
+        Dotted key path inside the document, e.g. ``bodies.right_wing.inertia``.
+        Empty when the problem concerns the whole document.
+    value : object
+        The offending value (shown with ``repr``).
+    rule : str
+        The rule the value breaks, in words.
+    file : str, optional
+        The file the value came from, when it came from a file.
+    """
+
+    _NO_VALUE = object()
+
+    def __init__(self, key: str, value: object, rule: str, *, file: str | None = None):
+        self.key = key
+        self.value = value
+        self.rule = rule
+        self.file = file
+        super().__init__(self._message())
+
+    def _message(self) -> str:
+        where = self.file if self.file else "<vehicle>"
+        if self.key:
+            where += f": {self.key}"
+        if self.value is InputError._NO_VALUE:
+            return f"{where}: {self.rule}"
+        return f"{where} = {_show(self.value)}: {self.rule}"
+
+    def with_file(self, file: str) -> "InputError":
+        """Return a copy of this error that names ``file``."""
+        err = type(self)(self.key, self.value, self.rule, file=str(file))
+        err.__cause__ = self.__cause__
+        return err
+
+    def __reduce__(self):  # keep pickling (multiprocessing) working
+        return (_rebuild, (type(self), self.key, self.value, self.rule, self.file))
+
+
+def _rebuild(cls, key, value, rule, file):
+    return cls(key, value, rule, file=file)
+
+
+#: Alias used throughout the vehicle package; scenarios raise the same type.
+VehicleError = InputError
