@@ -23,8 +23,9 @@ the key path, value and rule.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -45,7 +46,14 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 _REL_TOL = 1e-9
 
 
+def _is_number(x) -> bool:
+    """True for real numbers (Python or NumPy), False for booleans and everything else."""
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
 def _finite_vector(key: str, value, n: int = 3) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes, Mapping)):
+        raise InputError(key, value, f"must be a list of {n} numbers")
     try:
         seq = tuple(value)
     except TypeError:
@@ -54,7 +62,7 @@ def _finite_vector(key: str, value, n: int = 3) -> tuple[float, ...]:
         raise InputError(key, value, f"must be a list of {n} numbers, got {len(seq)}")
     out = []
     for i, x in enumerate(seq):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
+        if not _is_number(x):
             raise InputError(f"{key}[{i}]", x, "must be a number")
         if not math.isfinite(x):
             raise InputError(f"{key}[{i}]", x, "must be finite (no NaN or inf)")
@@ -63,7 +71,7 @@ def _finite_vector(key: str, value, n: int = 3) -> tuple[float, ...]:
 
 
 def _finite_number(key: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_number(value):
         raise InputError(key, value, "must be a number")
     if not math.isfinite(value):
         raise InputError(key, value, "must be finite (no NaN or inf)")
@@ -71,6 +79,8 @@ def _finite_number(key: str, value) -> float:
 
 
 def _matrix3(key: str, value) -> Mat3:
+    if isinstance(value, (str, bytes, Mapping)):
+        raise InputError(key, value, "must be a 3x3 list of lists of numbers")
     try:
         rows = tuple(value)
     except TypeError:
@@ -417,6 +427,9 @@ class Vehicle:
         object.__setattr__(self, "surfaces", tuple(self.surfaces))
         if not bodies:
             raise InputError("bodies", [], "a vehicle needs at least one body")
+        for i, b in enumerate(bodies):
+            if not isinstance(b, Body):
+                raise InputError(f"bodies[{i}]", b, "must be a Body")
         names: dict[str, int] = {}
         for b in bodies:
             if b.name in names:
