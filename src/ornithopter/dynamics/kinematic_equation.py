@@ -1,0 +1,133 @@
+"""The kinematic equation ṗ = J(p) v of a floating-base tree (paper eq 6).
+
+``p = [r (3, K_I), η (4, scalar first), θ (n)]`` and ``v = [v (3, K_0), ω (3, K_0),
+θ̇ (n)]``. ``J(p)`` is block diagonal: the rotation R(η) for the position, the
+quaternion rate matrix ½ Q(η) for the attitude (η̇ = ½ η ⊗ [0, ω]), the
+identity for the joints. Its left inverse ``J⁺`` maps ṗ back to v.
+
+Quaternion normalisation
+------------------------
+``R(η)`` is always evaluated from the normalised quaternion. The quaternion
+block of ``J⁺`` is ``2 Q(η)ᵀ / |η|²``, which is the textbook ``2 Q(η)ᵀ`` for
+a unit quaternion and keeps ``J⁺ J = 1`` exactly for any non-zero η.
+Integrating ``η̇ = ½ Q(η) ω`` with a general-purpose ODE solver lets |η| drift
+slowly (the unit sphere is invariant under the exact flow, not under the
+discrete one): call :func:`normalize` on states you keep (e.g. at the end of
+each integration step or segment), or use :func:`integrate_position`, which
+moves along the group exponential and renormalises.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..rotations import quat_multiply, quat_rate_matrix, quat_to_matrix, skew
+
+__all__ = ["kinematic_matrix", "kinematic_inverse", "position_derivative", "integrate_position", "normalize"]
+
+
+def kinematic_matrix(p) -> np.ndarray:
+    """J(p), (7 + n, 6 + n): ṗ = J(p) v.
+
+    Parameters
+    ----------
+    p : (7 + n,) array_like
+        Position state [r, η, θ].
+
+    Returns
+    -------
+    J : (7 + n, 6 + n) ndarray
+        ``blockdiag(R(η), ½ Q(η), 1_n)``.
+    """
+    p = np.asarray(p, dtype=float)
+    n = p.shape[0] - 7
+    J = np.zeros((7 + n, 6 + n))
+    J[:3, :3] = quat_to_matrix(p[3:7])
+    J[3:7, 3:6] = 0.5 * quat_rate_matrix(p[3:7])
+    J[7:, 6:] = np.eye(n)
+    return J
+
+
+def kinematic_inverse(p) -> np.ndarray:
+    """J⁺(p), (6 + n, 7 + n): the left inverse of J, v = J⁺ ṗ.
+
+    Returns
+    -------
+    Jplus : (6 + n, 7 + n) ndarray
+        ``blockdiag(R(η)ᵀ, 2 Q(η)ᵀ / |η|², 1_n)``; ``J⁺ J = 1``.
+    """
+    p = np.asarray(p, dtype=float)
+    n = p.shape[0] - 7
+    eta = p[3:7]
+    Jp = np.zeros((6 + n, 7 + n))
+    Jp[:3, :3] = quat_to_matrix(eta).T
+    Jp[3:6, 3:7] = 2.0 * quat_rate_matrix(eta).T / float(eta @ eta)
+    Jp[6:, 7:] = np.eye(n)
+    return Jp
+
+
+def position_derivative(p, v) -> np.ndarray:
+    """ṗ = J(p) v, (7 + n,) [m/s, 1/s, rad/s]."""
+    p = np.asarray(p, dtype=float)
+    v = np.asarray(v, dtype=float)
+    out = np.empty_like(p)
+    out[:3] = quat_to_matrix(p[3:7]) @ v[:3]
+    out[3:7] = 0.5 * quat_rate_matrix(p[3:7]) @ v[3:6]
+    out[7:] = v[6:]
+    return out
+
+
+def normalize(p) -> np.ndarray:
+    """Copy of ``p`` with its quaternion scaled to unit length (sign kept).
+
+    Parameters
+    ----------
+    p : (7 + n,) array_like
+
+    Returns
+    -------
+    (7 + n,) ndarray
+    """
+    q = np.array(p, dtype=float)
+    nrm = np.linalg.norm(q[3:7])
+    if not nrm > 0.0:
+        raise ValueError(f"quaternion {q[3:7].tolist()} has zero length")
+    q[3:7] /= nrm
+    return q
+
+
+def integrate_position(p, v, dt: float) -> np.ndarray:
+    """Move ``p`` for ``dt`` seconds at constant velocity ``v`` (group exponential).
+
+    The root moves along the screw of its constant body twist ``[v; ω]``
+    (the SE(3) exponential, as Pinocchio's ``integrate``), the joints move
+    linearly, and the result's quaternion is renormalised.
+
+    Parameters
+    ----------
+    p : (7 + n,) array_like
+    v : (6 + n,) array_like
+    dt : float [s]
+
+    Returns
+    -------
+    (7 + n,) ndarray
+    """
+    p = np.asarray(p, dtype=float)
+    v = np.asarray(v, dtype=float)
+    eta = p[3:7] / np.linalg.norm(p[3:7])
+    phi = v[3:6] * dt
+    a = float(np.linalg.norm(phi))
+    K = skew(phi)
+    if a < 1e-6:
+        Vm = np.eye(3) + 0.5 * K + K @ K / 6.0
+        dq = np.concatenate([[1.0 - a * a / 8.0], 0.5 * phi * (1.0 - a * a / 24.0)])
+    else:
+        Vm = np.eye(3) + (1.0 - np.cos(a)) / a**2 * K + (a - np.sin(a)) / a**3 * (K @ K)
+        dq = np.concatenate([[np.cos(a / 2)], np.sin(a / 2) / a * phi])
+    out = np.empty_like(p)
+    out[:3] = p[:3] + quat_to_matrix(eta) @ (Vm @ (v[:3] * dt))
+    q = quat_multiply(eta, dq)
+    out[3:7] = q / np.linalg.norm(q)
+    out[7:] = p[7:] + v[6:] * dt
+    return out
