@@ -1,0 +1,67 @@
+"""``ornithopter mass-properties``: mass properties over the wing stroke (figure, CSV, JSON)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from .._files import atomic_write_text
+from ._common import add_output_argument, add_vehicle_argument, vehicle_from_args
+
+DEFAULT_OUTPUT = "out/mass_properties"
+
+
+def _points(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--points must be an integer >= 2, got {text!r}") from None
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"--points must be an integer >= 2, got {n}")
+    return n
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "mass-properties", help="sweep the wing stroke and report the vehicle's mass properties",
+        description=(
+            "Sweep the vehicle's default wing stroke (the stroke joints moved together over bias +- amplitude, "
+            "the other joints at zero) and write: a figure of the centre of mass and the moments of inertia "
+            "against the wing angle (PNG and SVG), a CSV of the numbers and mass_properties.json with the "
+            "summary figures (total mass, vertical CG shift, moment-of-inertia changes). The inertia is about "
+            "the vehicle centre of mass in fuselage-frame axes unless --about origin is given."),
+    )
+    add_vehicle_argument(p)
+    add_output_argument(p, DEFAULT_OUTPUT)
+    p.add_argument("--points", metavar="N", type=_points, default=181,
+                   help="number of wing angles in the sweep (default: 181)")
+    p.add_argument("--about", choices=("com", "origin"), default="com",
+                   help="reference point of the inertia: the vehicle centre of mass (default) or the fuselage "
+                        "frame origin")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..mass_properties import stroke_sweep
+    from ..plots import save_figure
+    from ..plots.mass_properties import mass_properties_figure
+
+    vehicle = vehicle_from_args(args)
+    sweep = stroke_sweep(vehicle, points=args.points, about=args.about)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = sweep.summary()
+    summary["vehicle_file"] = str(args.vehicle) if args.vehicle else "built-in slow_hawk"
+    summary["files"] = {"figure": ["mass_properties.png", "mass_properties.svg"], "table": "mass_properties.csv"}
+    atomic_write_text(out / "mass_properties.csv", sweep.to_pandas().to_csv(index=False, float_format="%.10g"))
+    save_figure(mass_properties_figure(sweep), out / "mass_properties.png")
+    atomic_write_text(out / "mass_properties.json", json.dumps(summary, indent=2) + "\n")
+    ch = summary["moi_change_percent"]
+    st = summary["stroke"]
+    print(f"{vehicle.name}: total mass {summary['total_mass_kg']:.4f} kg; stroke {', '.join(st['joints'])} "
+          f"from {st['min_angle_rad']:.3f} to {st['max_angle_rad']:.3f} rad")
+    print(f"vertical CG shift {summary['cg_shift_m']:.4f} m; moment-of-inertia change "
+          f"Ixx {ch['Ixx']:.1f} %, Iyy {ch['Iyy']:.1f} %, Izz {ch['Izz']:.1f} % ({summary['reading']})")
+    print(f"wrote {out / 'mass_properties.png'}, .svg, .csv, .json")
+    return 0

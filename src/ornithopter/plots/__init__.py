@@ -1,0 +1,46 @@
+"""Figures (PNG and SVG) of the library's results.
+
+Every plotting function builds a :class:`matplotlib.figure.Figure` directly,
+without :mod:`matplotlib.pyplot`, so figures render on machines with no
+display (the Agg canvas) and never open windows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .._files import atomic_path
+
+__all__ = ["save_figure"]
+
+
+def save_figure(fig, path, *, formats=("png", "svg"), dpi: int = 150) -> list[Path]:
+    """Save ``fig`` atomically as ``path`` with each suffix in ``formats``.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or os.PathLike
+        Output path; its suffix (if any) is replaced by each format.
+    formats : sequence of str
+        File formats, e.g. ``("png", "svg")``.
+    dpi : int
+        Resolution of raster formats [dots per inch].
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if fig.canvas is None or type(fig.canvas).__name__ == "FigureCanvasBase":
+        FigureCanvasAgg(fig)
+    base = Path(path).with_suffix("")
+    written = []
+    for fmt in formats:
+        out = base.with_suffix(f".{fmt}")
+        with atomic_path(out) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=dpi)
+        written.append(out)
+    return written
