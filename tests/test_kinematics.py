@@ -334,3 +334,39 @@ def test_quaternion_rate_is_body_frame():
 def test_skew_is_cross_product():
     a, b = RNG.normal(size=3), RNG.normal(size=3)
     np.testing.assert_allclose(skew(a) @ b, np.cross(a, b), atol=1e-15)
+
+
+# ----------------------------------------------- Pinocchio as an independent oracle
+def pinocchio_model(vehicle):
+    """The same tree in Pinocchio: free-flyer root, revolute joints placed at the joint origins."""
+    import pinocchio as pin
+
+    t = tree_arrays(vehicle)
+    model = pin.Model()
+    ids = [model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")]
+    for b in range(1, t.nb):
+        placement = pin.SE3(t.R0[b].copy(), t.origin[b].copy())
+        ids.append(model.addJoint(ids[t.parent[b]], pin.JointModelRevoluteUnaligned(t.axis[b].copy()),
+                                  placement, f"j{b}"))
+    return pin, model, ids
+
+
+@pytest.mark.parametrize("name,vehicle", VEHICLES, ids=IDS)
+def test_poses_and_velocities_match_pinocchio(name, vehicle):
+    """The documented state mapping (quaternion scalar last, same body-frame velocities) gives
+    Pinocchio's frame placements and spatial velocities."""
+    pin, model, ids = pinocchio_model(vehicle)
+    data = model.createData()
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        p = np.concatenate([rng.normal(size=3), quat_exp(rng.normal(size=3)), rng.normal(size=vehicle.n_joints)])
+        v = rng.normal(size=6 + vehicle.n_joints)
+        q_pin = np.concatenate([p[:3], p[4:7], p[3:4], p[7:]])
+        pin.forwardKinematics(model, data, q_pin, v)
+        R, r = body_poses(vehicle, p)
+        v_b, w_b = body_velocities(vehicle, p, v)
+        for b, jid in enumerate(ids):
+            np.testing.assert_allclose(data.oMi[jid].rotation, R[b], atol=1e-12)
+            np.testing.assert_allclose(data.oMi[jid].translation, r[b], atol=1e-12)
+            np.testing.assert_allclose(data.v[jid].linear, v_b[b], atol=1e-12)
+            np.testing.assert_allclose(data.v[jid].angular, w_b[b], atol=1e-12)
