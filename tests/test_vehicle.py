@@ -584,3 +584,21 @@ def test_cli_validate_bad_file_subprocess(tmp_path):
     assert proc.returncode != 0
     assert "Traceback" not in proc.stderr
     assert str(path) in proc.stderr and "malformed TOML" in proc.stderr
+
+
+# ------------------------------------------------------------- documentation
+def test_docs_example_vehicle_loads(tmp_path, capsys):
+    """The three-body example of docs/vehicle-files.md is a valid vehicle and validates as shown."""
+    import re
+    from pathlib import Path
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "vehicle-files.md"
+    text = doc.read_text(encoding="utf-8")
+    block = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    path = tmp_path / "simple_flapper.toml"
+    path.write_text(block, encoding="utf-8")
+    v = load_vehicle(path)
+    assert v.body_names == ("fuselage", "right_wing", "left_wing") and v.n_joints == 2
+    assert main(["validate", str(path)]) == 0
+    shown = re.search(r"```text\nsimple_flapper.toml: OK\n(.*?)```", text, re.S).group(1)
+    assert capsys.readouterr().out.splitlines()[1:] == shown.rstrip("\n").splitlines()
