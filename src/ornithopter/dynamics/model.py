@@ -77,7 +77,7 @@ class Model:
     >>> M, C, E = model.mass_matrix(p), model.coriolis_matrix(p, v), model.generalized_gravity(p)
     """
 
-    __slots__ = ("vehicle", "tree", "n", "nq", "nv", "engine_name", "engine", "gravity", "_zeros")
+    __slots__ = ("vehicle", "tree", "n", "nq", "nv", "engine_name", "engine", "gravity", "_zeros", "_fd")
 
     def __init__(self, vehicle: Vehicle, *, engine: str = "numeric", gravity: float = 9.80665):
         if not isinstance(vehicle, Vehicle):
@@ -90,7 +90,8 @@ class Model:
         zeros = np.zeros(tree.nv)
         zeros.setflags(write=False)
         for k, val in (("vehicle", vehicle), ("tree", tree), ("n", tree.n), ("nq", tree.nq), ("nv", tree.nv),
-                       ("engine_name", engine), ("engine", eng), ("gravity", gravity), ("_zeros", zeros)):
+                       ("engine_name", engine), ("engine", eng), ("gravity", gravity), ("_zeros", zeros),
+                       ("_fd", getattr(eng, "forward_dynamics", None))):
             object.__setattr__(self, k, val)
 
     def __setattr__(self, key, value):
@@ -196,9 +197,8 @@ class Model:
             rhs = self._v(tau, "tau")
             if f_ext is not None:
                 rhs = rhs + self._v(f_ext, "f_ext")
-        f = getattr(self.engine, "forward_dynamics", None)
-        if f is not None:
-            return f(p, v, rhs)
+        if self._fd is not None:
+            return self._fd(p, v, rhs)
         M = self.engine.mass_matrix(p)
         b = rhs - self.engine.coriolis_vector(p, v) - self.engine.generalized_gravity(p)
         return cho_solve(cho_factor(M), b)
