@@ -1,0 +1,375 @@
+"""The force-model interface shared by the aerodynamic models, and their result object."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Mapping, Optional, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..kinematics import TreeArrays, tree_arrays
+from ..vehicle.description import Vehicle
+from ..vehicle.errors import InputError
+from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_kernel, fast_kernel, pack_data, pack_tree, strip_positions
+from .environment import Environment
+from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
+
+__all__ = ["ForceModel", "AeroModel", "AeroResult", "SurfaceLoads"]
+
+
+@runtime_checkable
+class ForceModel(Protocol):
+    """What a simulator needs from a force model (aerodynamic or any other).
+
+    ``n_states`` extra states ``x`` are integrated with the mechanical state;
+    ``generalized_force`` is the right-hand-side call and ``evaluate`` the
+    inspection call.
+    """
+
+    @property
+    def n_states(self) -> int: ...
+
+    def initial_state(self, t: float, p, v) -> np.ndarray: ...
+
+    def generalized_force(self, t: float, p, v, x=None) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class SurfaceLoads:
+    """Loads of one lifting surface, summed over its strips.
+
+    Attributes
+    ----------
+    force_0 : (3,) ndarray [N]
+        Force in the fuselage frame K_0.
+    moment_0 : (3,) ndarray [N m]
+        Moment about the fuselage-frame origin, in K_0.
+    lift, drag : float [N]
+        Sums of the strip lifts (⟂ local flow, toward the normal side) and drags (∥ local flow).
+    """
+
+    force_0: np.ndarray
+    moment_0: np.ndarray
+    lift: float
+    drag: float
+
+
+@dataclass(frozen=True, eq=False)
+class AeroResult:
+    """Everything an aerodynamic model computed at one instant.
+
+    Attributes
+    ----------
+    t : float [s]
+    Q : (nv,) ndarray [N, N m]
+        Generalized aerodynamic force, conjugate to v (right-hand side of the
+        equations of motion, M v̇ + C v + g = τ + Q).
+    xdot : (n_states,) ndarray
+        Rates of the model's states.
+    strips : StripGeometry
+    force_b, moment_b : (ns, 3) ndarray [N, N m]
+        Strip force and moment about the strip's quarter-chord point, in the
+        strip's body frame.
+    force_0 : (ns, 3) ndarray [N]
+        Strip force in K_0.
+    moment_0 : (ns, 3) ndarray [N m]
+        Strip moment about the K_0 origin (the fuselage reference point), in K_0.
+    position_0 : (ns, 3) ndarray [m]
+        Strip quarter-chord points in K_0.
+    alpha : (ns,) ndarray [rad]
+        Angle of attack used by the section model (the effective, lagged one
+        for the unsteady models).
+    airspeed : (ns,) ndarray [m/s]
+        Local airspeed at the quarter chord, spanwise component dropped.
+    cl, cd : (ns,) ndarray [-]
+        Strip lift and drag divided by ½ ρ U² c Δy.
+    lift, drag : (ns,) ndarray [N]
+        Strip force components ⟂ (toward the normal side) and ∥ to the local flow.
+    surfaces : dict of str to SurfaceLoads
+    """
+
+    t: float
+    Q: np.ndarray
+    xdot: np.ndarray
+    strips: StripGeometry
+    force_b: np.ndarray
+    moment_b: np.ndarray
+    force_0: np.ndarray
+    moment_0: np.ndarray
+    position_0: np.ndarray
+    alpha: np.ndarray
+    airspeed: np.ndarray
+    cl: np.ndarray
+    cd: np.ndarray
+    lift: np.ndarray
+    drag: np.ndarray
+    surfaces: dict
+
+    @property
+    def total_force_0(self) -> np.ndarray:
+        """(3,) ndarray [N]: resultant force in K_0 (equals ``Q[:3]``)."""
+        return self.force_0.sum(axis=0)
+
+    @property
+    def total_moment_0(self) -> np.ndarray:
+        """(3,) ndarray [N m]: resultant moment about the K_0 origin (equals ``Q[3:6]``)."""
+        return self.moment_0.sum(axis=0)
+
+    def to_pandas(self):
+        """Per-strip table (pandas DataFrame), one row per strip."""
+        import pandas as pd
+
+        s = self.strips
+        data = {
+            "surface": [s.surface_names[i] for i in s.surface],
+            "span_fraction": s.span_fraction, "chord": s.chord, "width": s.width,
+            "alpha": self.alpha, "airspeed": self.airspeed, "cl": self.cl, "cd": self.cd,
+            "lift": self.lift, "drag": self.drag,
+        }
+        for k, name in enumerate("xyz"):
+            data[f"r_0_{name}"] = self.position_0[:, k]
+            data[f"F_0_{name}"] = self.force_0[:, k]
+            data[f"M_0_{name}"] = self.moment_0[:, k]
+        return pd.DataFrame(data)
+
+
+_EMPTY = np.zeros(0)
+_DUMMY_DETAIL = np.zeros((1, N_DETAIL))
+
+
+class AeroModel:
+    """Base class of the blade-element aerodynamic models (see :mod:`ornithopter.aero`).
+
+    Parameters
+    ----------
+    vehicle : Vehicle or Model
+        The vehicle (or an equations-of-motion model with a ``vehicle``
+        attribute); never modified.
+    params : the model's parameter dataclass, optional
+    environment : Environment, optional
+        Default: sea-level ISA density, no wind.
+    n_strips : int
+        Strips per surface (default 20).
+    strips_per_surface, groups, aspect_ratios : mapping, optional
+        See :func:`~ornithopter.aero.geometry.strip_geometry`.
+    """
+
+    #: Name used by :func:`~ornithopter.aero.make_model` and the CLI.
+    name = ""
+    #: Parameter dataclass of the model.
+    params_type: type = type(None)
+    #: States per strip.
+    states_per_strip = 0
+    _kind = -1
+
+    def __init__(self, vehicle, *, params=None, environment: Optional[Environment] = None,
+                 n_strips: int = DEFAULT_STRIPS, strips_per_surface: Optional[Mapping[str, int]] = None,
+                 groups: Optional[Mapping[str, str]] = None, aspect_ratios: Optional[Mapping[str, float]] = None,
+                 _strips: Optional[StripGeometry] = None):
+        veh = vehicle if isinstance(vehicle, Vehicle) else getattr(vehicle, "vehicle", None)
+        if not isinstance(veh, Vehicle):
+            raise TypeError(f"expected a Vehicle or a Model with a .vehicle, got {type(vehicle).__name__}")
+        if params is None:
+            params = self.params_type()
+        if not isinstance(params, self.params_type):
+            raise TypeError(f"{type(self).__name__} needs {self.params_type.__name__} parameters, "
+                            f"got {type(params).__name__}")
+        environment = Environment() if environment is None else environment
+        if not isinstance(environment, Environment):
+            raise TypeError(f"environment must be an Environment, got {type(environment).__name__}")
+        self._vehicle = veh
+        self._params = params
+        self._environment = environment
+        self._strips = _strips if _strips is not None else strip_geometry(
+            veh, n_strips, strips_per_surface=strips_per_surface, groups=groups, aspect_ratios=aspect_ratios)
+        self._tree = tree_arrays(veh)
+        self._tree_f, self._parent = pack_tree(self._tree)
+        self._strip_f, self._strip_i = self._strips.packed()
+        self._par = np.ascontiguousarray(self._parameter_rows(), dtype=float)
+        self._rho = float(environment.density)
+        self._wind = np.ascontiguousarray(np.array(environment.wind_i, dtype=float).reshape(1, 3))
+        self._gust = environment.gust
+        self._x_empty = np.zeros(self.n_states)
+        self._nv = self._tree.nv
+        self._data = pack_data(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
+                               self._rho, self._wind)
+
+    # ---------------------------------------------------------------- views
+    @property
+    def vehicle(self) -> Vehicle:
+        """Vehicle: the vehicle the strips were cut from."""
+        return self._vehicle
+
+    @property
+    def tree(self) -> TreeArrays:
+        """TreeArrays: the vehicle's tree."""
+        return self._tree
+
+    @property
+    def strips(self) -> StripGeometry:
+        """StripGeometry: the blade-element strips."""
+        return self._strips
+
+    @property
+    def params(self):
+        """The model's (frozen) parameter dataclass."""
+        return self._params
+
+    @property
+    def environment(self) -> Environment:
+        """Environment: density and wind."""
+        return self._environment
+
+    @property
+    def nv(self) -> int:
+        """int: length of the velocity vector v."""
+        return self._tree.nv
+
+    @property
+    def n_states(self) -> int:
+        """int: number of model states integrated with the mechanical state."""
+        return self.states_per_strip * self._strips.n
+
+    @property
+    def parameter_rows(self) -> np.ndarray:
+        """(ns, P) ndarray: the section parameter rows passed to the kernel (read-only copy)."""
+        return self._par.copy()
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(vehicle={self._vehicle.name!r}, strips={self._strips.n}, "
+                f"n_states={self.n_states}, params={self._params!r})")
+
+    # -------------------------------------------------------------- variants
+    def with_params(self, **changes) -> "AeroModel":
+        """A copy with some parameters changed (``dataclasses.replace``), same strips and environment."""
+        params = dataclasses.replace(self._params, **changes)
+        return type(self)(self._vehicle, params=params, environment=self._environment, _strips=self._strips)
+
+    def with_environment(self, environment: Environment) -> "AeroModel":
+        """A copy flying in another environment."""
+        return type(self)(self._vehicle, params=self._params, environment=environment, _strips=self._strips)
+
+    # ------------------------------------------------------------- subclass
+    def _parameter_rows(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _steady_state(self, detail: np.ndarray) -> np.ndarray:
+        """States in equilibrium with the instantaneous flow (from the detail columns)."""
+        return np.zeros(self.n_states)
+
+    # ---------------------------------------------------------------- calls
+    def _wind_array(self, t, p):
+        if self._gust is None:
+            return self._wind
+        pos = strip_positions(self._tree_f, self._parent, self._strip_f, self._strip_i, p)
+        return np.ascontiguousarray(self._environment.wind_at(t, pos))
+
+    def _check(self, p, v, x):
+        p = np.ascontiguousarray(p, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        if p.shape != (self._tree.nq,) or v.shape != (self._tree.nv,):
+            raise ValueError(f"p and v must have shapes ({self._tree.nq},) and ({self._tree.nv},), "
+                             f"got {p.shape} and {v.shape}")
+        if x is None:
+            x = self._x_empty
+        else:
+            x = np.ascontiguousarray(x, dtype=float)
+            if x.shape != (self.n_states,):
+                raise ValueError(f"x must have shape ({self.n_states},), got {x.shape}")
+        return p, v, x
+
+    def generalized_force(self, t: float, p, v, x=None) -> tuple[np.ndarray, np.ndarray]:
+        """Generalized aerodynamic force and model-state rates (the fast path).
+
+        Parameters
+        ----------
+        t : float [s]
+        p : (7 + n,) ndarray
+            Position state [r (K_I) [m], η (scalar first), θ [rad]].
+        v : (6 + n,) ndarray
+            Velocity state [v (K_0) [m/s], ω (K_0) [rad/s], θ̇ [rad/s]].
+        x : (n_states,) ndarray, optional
+            Model states (ignored / not needed when ``n_states == 0``).
+
+        Returns
+        -------
+        Q : (6 + n,) ndarray [N, N m]
+            Generalized force conjugate to v, on the right-hand side.
+        xdot : (n_states,) ndarray
+        """
+        if x is None:
+            x = self._x_empty
+        if self._gust is None:
+            out = fast_kernel(self._data, p, v, x)
+        else:
+            out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
+                              p, v, x, self._wind_array(t, p), self._rho, False, _DUMMY_DETAIL)
+        nv = self._nv
+        return out[:nv], out[nv:]
+
+    def evaluate(self, t: float, p, v, x=None) -> AeroResult:
+        """All per-strip and per-surface loads at one instant (the inspection path).
+
+        Parameters as :meth:`generalized_force`; returns an :class:`AeroResult`.
+        """
+        p, v, x = self._check(p, v, x)
+        detail = np.zeros((self._strips.n, N_DETAIL))
+        wind = self._wind_array(t, p)
+        out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
+                          p, v, x, wind, self._rho, True, detail)
+        return self._result(t, out[:self._nv], out[self._nv:], detail)
+
+    def initial_state(self, t: float, p, v) -> np.ndarray:
+        """Model states in equilibrium with the current flow (steady lag states).
+
+        Returns
+        -------
+        x0 : (n_states,) ndarray
+        """
+        p, v, _ = self._check(p, v, None)
+        detail = np.zeros((self._strips.n, N_DETAIL))
+        aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
+                    p, v, np.zeros(self.n_states), self._wind_array(t, p), self._rho, True, detail)
+        return self._steady_state(detail)
+
+    def _result(self, t, Q, xdot, detail) -> AeroResult:
+        d = detail
+        s = self._strips
+        F0 = d[:, 12:15].copy()
+        M0 = d[:, 15:18].copy()
+        surfaces = {}
+        for name, sl in zip(s.surface_names, s.slices):
+            surfaces[name] = SurfaceLoads(F0[sl].sum(axis=0), M0[sl].sum(axis=0),
+                                          float(d[sl, 10].sum()), float(d[sl, 11].sum()))
+        return AeroResult(
+            t=float(t), Q=Q, xdot=xdot, strips=s,
+            force_b=d[:, 0:3].copy(), moment_b=d[:, 3:6].copy(), force_0=F0, moment_0=M0,
+            position_0=d[:, 18:21].copy(), alpha=d[:, 6].copy(), airspeed=d[:, 7].copy(),
+            cl=d[:, 8].copy(), cd=d[:, 9].copy(), lift=d[:, 10].copy(), drag=d[:, 11].copy(),
+            surfaces=surfaces,
+        )
+
+
+def _check_positive(key, value, *, allow_zero=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
+            or value < 0 or (value == 0 and not allow_zero):
+        raise InputError(key, value, "must be a " + ("non-negative" if allow_zero else "positive") + " number")
+    return float(value)
+
+
+def _check_number(key, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise InputError(key, value, "must be a finite number")
+    return float(value)
+
+
+def _check_slope(key, value):
+    if isinstance(value, str):
+        if value not in ("thin_airfoil", "helmbold", "jones"):
+            raise InputError(key, value, "lift slope must be 'thin_airfoil', 'helmbold', 'jones' or a number [1/rad]")
+        return value
+    return _check_positive(key, value)
+
+
+DETAIL = DETAIL_COLUMNS

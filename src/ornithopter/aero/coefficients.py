@@ -1,0 +1,298 @@
+"""Section aerodynamics: coefficient curves and per-strip section loads.
+
+Everything here is a scalar function of one strip's local flow, compiled with
+Numba (``njit``) and also callable as plain Python through ``.py_func`` (the
+slow reference path in :mod:`ornithopter.aero.reference` does that).
+
+Local flow of a strip (all in its body frame, see :mod:`ornithopter.aero`):
+``uc`` is the chordwise component of the air velocity relative to the quarter
+chord (positive from leading to trailing edge, i.e. ordinary forward flight),
+``w14``, ``w34`` and ``w2`` the components along the strip normal of the
+relative air velocity at the quarter chord, three-quarter chord and mid
+chord (positive when the air comes from the side opposite the normal, which
+gives positive angle of attack and lift toward the normal).
+
+A section function returns ``(fc, fn, m, alpha)``: force per unit span along
+the chordwise unit vector and along the normal [N/m], pitching moment per unit
+span about the quarter chord, positive nose up (about ``e_n x e_c``) [N],
+and the angle of attack it used [rad]. Models with states read their states
+``x[i0], x[i0 + 1]`` and write their rates into ``xdot``.
+
+Parameter rows (``par``, one per strip, built by the model classes) hold the
+coefficients already combined with the surface's aspect ratio and the trim
+scale factors; the column layout of each model is listed at its function.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "lift_slope",
+    "separation_blend",
+    "quasi_steady_coefficients",
+    "turbulent_friction_coefficient",
+    "theodorsen",
+    "wagner_jones_transfer",
+    "jones_modified_theodorsen",
+    "jones_coefficients",
+    "WAGNER_JONES",
+]
+
+TWO_PI = 2.0 * math.pi
+
+#: R. T. Jones' two-exponential approximation of Wagner's function,
+#: φ(s) = 1 − A1 e^(−b1 s) − A2 e^(−b2 s), s = 2 U t / c: (A1, b1, A2, b2).
+WAGNER_JONES = (0.165, 0.0455, 0.335, 0.3)
+
+
+def lift_slope(kind, aspect_ratio: float) -> float:
+    """Lift-curve slope of a section [1/rad].
+
+    Parameters
+    ----------
+    kind : {"thin_airfoil", "helmbold", "jones"} or float
+        ``"thin_airfoil"``: 2π (two-dimensional thin-airfoil theory);
+        ``"helmbold"``: Helmbold's 2π AR / (2 + sqrt(AR² + 4)); ``"jones"``:
+        R. T. Jones' edge correction 2π AR / (2 + AR) (DeLaurier's factor);
+        a number is used as the slope itself.
+    aspect_ratio : float
+        Aspect ratio of the surface (of the whole wing for a mirrored pair).
+    """
+    if isinstance(kind, (int, float)) and not isinstance(kind, bool):
+        return float(kind)
+    AR = float(aspect_ratio)
+    if kind == "thin_airfoil":
+        return TWO_PI
+    if kind == "helmbold":
+        return TWO_PI * AR / (2.0 + math.sqrt(AR * AR + 4.0))
+    if kind == "jones":
+        return TWO_PI * AR / (2.0 + AR)
+    raise ValueError(f"unknown lift slope {kind!r}")
+
+
+def jones_coefficients(aspect_ratio: float) -> tuple[float, float]:
+    """DeLaurier's constants of Jones' modified Theodorsen function, (C1, C2).
+
+    C1 = 0.5 AR / (2.32 + AR), C2 = 0.181 + 0.772 / AR.
+    """
+    AR = float(aspect_ratio)
+    return 0.5 * AR / (2.32 + AR), 0.181 + 0.772 / AR
+
+
+@njit(cache=True)
+def separation_blend(alpha, stall_angle, rate):
+    """Separated-flow weight σ(α) in [0, 1]: 0 attached, 1 fully separated.
+
+    σ = 1 − (1 − s₊)(1 − s₋) with logistic steps s₊ = S(rate (α − α_s)) and
+    s₋ = S(rate (−α − α_s)) (the smooth blend of Beard & McLain, *Small
+    Unmanned Aircraft*, 2012, eq. 4.10). ``alpha`` in [−π, π] [rad].
+    """
+    s1 = 0.5 * (1.0 + math.tanh(0.5 * rate * (alpha - stall_angle)))
+    s2 = 0.5 * (1.0 + math.tanh(0.5 * rate * (-alpha - stall_angle)))
+    return 1.0 - (1.0 - s1) * (1.0 - s2)
+
+
+@njit(cache=True)
+def quasi_steady_coefficients(alpha, par):
+    """Quasi-steady section coefficients over the full circle.
+
+    Attached: C_L = a (α − α0), C_D = C_D0 + k C_L² (k = 1/(π e AR)), C_m = C_m0.
+    Flat plate: C_L = C_D90 sin α cos α, C_D = C_D0 cos² α + C_D90 sin² α,
+    normal force at ``cp`` of the chord (C_m = −(cp − ¼) C_D90 sin α). The two
+    are blended with :func:`separation_blend`; C_D is multiplied by the drag
+    scale.
+
+    Parameters
+    ----------
+    alpha : float [rad]
+    par : (>= 10,) ndarray
+        ``[a, α0, C_D0, k, α_stall, blend_rate, C_D90, C_m0, cp, drag_scale]``.
+
+    Returns
+    -------
+    cl, cd, cm : float
+    """
+    sa = math.sin(alpha)
+    ca = math.cos(alpha)
+    return _qs_coefficients_sc(alpha, sa, ca, par)
+
+
+@njit(cache=True)
+def _qs_coefficients_sc(alpha, sa, ca, par):
+    a = par[0]
+    sig = separation_blend(alpha, par[4], par[5])
+    cl_att = a * (alpha - par[1])
+    cd_att = par[2] + par[3] * cl_att * cl_att
+    cl_fp = par[6] * sa * ca
+    cd_fp = par[2] * ca * ca + par[6] * sa * sa
+    cl = (1.0 - sig) * cl_att + sig * cl_fp
+    cd = par[9] * ((1.0 - sig) * cd_att + sig * cd_fp)
+    cm = (1.0 - sig) * par[7] - sig * (par[8] - 0.25) * par[6] * sa
+    return cl, cd, cm
+
+
+@njit(cache=True)
+def _lift_drag_to_strip(L, D, uc, w14, U):
+    """Lift ⟂ and drag ∥ the quarter-chord flow → (chordwise, normal) components."""
+    return (-L * w14 + D * uc) / U, (L * uc + D * w14) / U
+
+
+@njit(cache=True)
+def qs_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
+    """Quasi-steady section loads (no states); α from the three-quarter-chord flow.
+
+    ``par`` layout as :func:`quasi_steady_coefficients`.
+    """
+    U2 = uc * uc + w14 * w14
+    if U2 < 1e-24:
+        return 0.0, 0.0, 0.0, 0.0
+    U = math.sqrt(U2)
+    alpha = math.atan2(w34, uc)
+    r = math.sqrt(uc * uc + w34 * w34)
+    if r > 0.0:
+        cl, cd, cm = _qs_coefficients_sc(alpha, w34 / r, uc / r, par)
+    else:
+        cl, cd, cm = _qs_coefficients_sc(alpha, 0.0, 1.0, par)
+    qc = 0.5 * rho * U2 * c
+    fc, fn = _lift_drag_to_strip(qc * cl, qc * cd, uc, w14, U)
+    return fc, fn, qc * c * cm, alpha
+
+
+@njit(cache=True)
+def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
+    """Quasi-steady coefficients at a Wagner-lagged angle of attack (two states).
+
+    The normal velocity at the three-quarter chord ``w34`` drives two lag
+    states, ẋ_i = (2U/c) b_i (A_i w34 − x_i); the effective normal velocity is
+    w_e = (1 − A1 − A2) w34 + x_1 + x_2, whose step response is Jones'
+    φ(s) = 1 − A1 e^(−b1 s) − A2 e^(−b2 s). α_e = atan2(w_e, uc).
+
+    ``par`` layout: the quasi-steady columns 0–9, then ``[A1, b1, A2, b2]``.
+    """
+    U2 = uc * uc + w14 * w14
+    U = math.sqrt(U2)
+    A1 = par[10]
+    b1 = par[11]
+    A2 = par[12]
+    b2 = par[13]
+    g = 2.0 * U / c
+    x1 = x[i0]
+    x2 = x[i0 + 1]
+    xdot[i0] = g * b1 * (A1 * w34 - x1)
+    xdot[i0 + 1] = g * b2 * (A2 * w34 - x2)
+    if U2 < 1e-24:
+        return 0.0, 0.0, 0.0, 0.0
+    we = (1.0 - A1 - A2) * w34 + x1 + x2
+    alpha = math.atan2(we, uc)
+    r = math.sqrt(uc * uc + we * we)
+    if r > 0.0:
+        cl, cd, cm = _qs_coefficients_sc(alpha, we / r, uc / r, par)
+    else:
+        cl, cd, cm = _qs_coefficients_sc(alpha, 0.0, 1.0, par)
+    qc = 0.5 * rho * U2 * c
+    fc, fn = _lift_drag_to_strip(qc * cl, qc * cd, uc, w14, U)
+    return fc, fn, qc * c * cm, alpha
+
+
+@njit(cache=True)
+def turbulent_friction_coefficient(reynolds):
+    """DeLaurier's chordwise friction drag coefficient 0.89 / (log10 Re)^2.58 (Re floored at 1e3)."""
+    re = reynolds if reynolds > 1e3 else 1e3
+    return 0.89 / math.log10(re) ** 2.58
+
+
+@njit(cache=True)
+def delaurier_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
+    """DeLaurier's (1993) modified strip theory, with a lag state and a rate state.
+
+    States: ``z = x[i0]`` realises Jones' modified Theodorsen function
+    C'(k) = 1 − C1 ik/(ik + C2) on the three-quarter-chord normal velocity,
+    ż = (2U/c) C2 (w34 − z), w_lag = (1 − C1) w34 + C1 z; ``y = x[i0 + 1]``
+    is a first-order filter of the mid-chord normal velocity, ẏ = (w2 − y)/τ,
+    whose rate (w2 − y)/τ stands for v̇₂ in the added-mass force.
+
+    Attached branch (weight 1 − σ): circulatory normal force
+    N_c = ½ρU²c a (α_lag − α0); chordwise force toward the leading edge
+    X = ½ρU²c [η_s 2π (α_c − (α_¾ − α_½))² − a α0 α_c] − C_df ½ρ u_c|u_c| c with
+    α_c = (a/2π) α_lag; added mass N_a = ρπc²/4 v̇₂ at mid chord.
+    Separated branch (weight σ, from the mid-chord angle): cross-flow normal
+    force C_dcf ½ρ V̂ w₂ c, half the added mass, no chordwise force.
+
+    ``par`` layout: ``[a, α0, η_s, C_df (< 0: turbulent formula), α_stall,
+    blend_rate, C_dcf, C_m0, ν, drag_scale, C1, C2, τ]``.
+    """
+    U2 = uc * uc + w14 * w14
+    U = math.sqrt(U2)
+    a = par[0]
+    a0 = par[1]
+    C1 = par[10]
+    C2 = par[11]
+    tau = par[12]
+    z = x[i0]
+    y = x[i0 + 1]
+    xdot[i0] = 2.0 * U / c * C2 * (w34 - z)
+    w2dot = (w2 - y) / tau
+    xdot[i0 + 1] = w2dot
+    wl = (1.0 - C1) * w34 + C1 * z
+    alpha_lag = math.atan2(wl, uc)
+    alpha_c = a / TWO_PI * alpha_lag
+    alpha34 = math.atan2(w34, uc)
+    alpha2 = math.atan2(w2, uc)
+    qc = 0.5 * rho * U2 * c
+    sig = separation_blend(alpha2, par[4], par[5])
+    cn = a * (alpha_lag - a0)
+    ds = alpha_c - (alpha34 - alpha2)
+    cx = par[2] * TWO_PI * ds * ds - a * a0 * alpha_c
+    cdf = par[3]
+    if cdf < 0.0:
+        cdf = turbulent_friction_coefficient(U * c / par[8])
+    xf = -par[9] * cdf * 0.5 * rho * uc * abs(uc) * c
+    vhat = math.sqrt(uc * uc + w2 * w2)
+    n_sep = par[6] * 0.5 * rho * vhat * w2 * c
+    n_am = rho * math.pi * c * c * 0.25 * w2dot * (1.0 - 0.5 * sig)
+    fn = (1.0 - sig) * qc * cn + sig * n_sep + n_am
+    X = (1.0 - sig) * (qc * cx + xf)
+    m = (1.0 - sig) * qc * c * par[7] - 0.25 * c * (n_am + sig * n_sep)
+    return -X, fn, m, alpha_lag
+
+
+# --------------------------------------------------------------- references
+def theodorsen(k):
+    """Theodorsen's function C(k) = H1⁽²⁾(k) / (H1⁽²⁾(k) + i H0⁽²⁾(k)) (complex).
+
+    Parameters
+    ----------
+    k : float or ndarray, > 0
+        Reduced frequency ω c / (2U).
+    """
+    from scipy.special import hankel2
+
+    k = np.asarray(k, dtype=float)
+    h1 = hankel2(1, k)
+    h0 = hankel2(0, k)
+    return h1 / (h1 + 1j * h0)
+
+
+def wagner_jones_transfer(k, coefficients=WAGNER_JONES):
+    """Frequency response of Jones' two-exponential Wagner approximation at reduced frequency k.
+
+    C_J(k) = 1 − A1 ik/(ik + b1) − A2 ik/(ik + b2): the lift deficiency that the
+    ``wagner`` model reproduces exactly for small harmonic motion.
+    """
+    A1, b1, A2, b2 = coefficients
+    s = 1j * np.asarray(k, dtype=float)
+    return 1.0 - A1 * s / (s + b1) - A2 * s / (s + b2)
+
+
+def jones_modified_theodorsen(k, aspect_ratio):
+    """DeLaurier's finite-aspect-ratio lift deficiency F'(k) + i G'(k) (without the AR/(2+AR) factor).
+
+    F' = 1 − C1 k²/(k² + C2²), G' = −C1 C2 k/(k² + C2²).
+    """
+    C1, C2 = jones_coefficients(aspect_ratio)
+    k = np.asarray(k, dtype=float)
+    return 1.0 - C1 * k * k / (k * k + C2 * C2) - 1j * C1 * C2 * k / (k * k + C2 * C2)
