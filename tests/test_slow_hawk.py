@@ -106,3 +106,17 @@ def test_file_documents_assumptions():
     text = DEFAULT_VEHICLE_FILE.read_text(encoding="utf-8")
     assert "READING" in text and "about the vehicle CG" in text
     assert text.count("assumed") >= 10 and text.count("published") >= 5
+
+
+def test_conventions_figure_script_runs(tmp_path, hawk):
+    """docs/figures/make_conventions_figure.py draws the committed diagram from the vehicle file."""
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "docs" / "figures" / "make_conventions_figure.py"
+    spec = importlib.util.spec_from_file_location("make_conventions_figure", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "conventions.png"
+    module.draw(hawk, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

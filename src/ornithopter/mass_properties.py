@@ -20,7 +20,7 @@ centre of mass and the relative change of the principal-axis moments.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
@@ -141,7 +141,6 @@ class StrokeMassProperties:
     com: np.ndarray
     inertia: np.ndarray
     about: str = "com"
-    _extra: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def moments(self) -> np.ndarray:
