@@ -1,0 +1,138 @@
+"""Compiled kernels of the control laws and joint references (used on the simulation hot path)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Law codes understood by :func:`control_solve`.
+COMPUTED_TORQUE = 0
+PARTIAL_FEEDBACK_LINEARIZATION = 1
+PRESCRIBED = 2
+
+
+@njit(cache=True)
+def reference_eval(t, amp, omega, bias, phase):
+    """Sinusoid-plus-bias joint references and their two derivatives at time t."""
+    n = amp.size
+    th = np.empty(n)
+    thd = np.empty(n)
+    thdd = np.empty(n)
+    for k in range(n):
+        arg = omega[k] * t + phase[k]
+        s = np.sin(arg)
+        c = np.cos(arg)
+        th[k] = bias[k] + amp[k] * s
+        thd[k] = amp[k] * omega[k] * c
+        thdd[k] = -amp[k] * omega[k] * omega[k] * s
+    return th, thd, thdd
+
+
+@njit(cache=True)
+def _cholesky_solve(A, b):
+    """Solve A x = b for symmetric positive definite A (small, dense)."""
+    n = b.size
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@njit(cache=True)
+def control_solve(law, M, h, theta, theta_dot, th_d, thd_d, thdd_d, kp, kd):
+    """Applied generalized force τ (base rows zero) and acceleration v̇ with M v̇ + h = τ.
+
+    law: 0 computed torque (paper eq 13), 1 collocated partial feedback
+    linearization, 2 prescribed motion (commanded acceleration = reference).
+    """
+    nv = h.size
+    n = theta.size
+    nb = nv - n
+    a = np.empty(n)
+    for k in range(n):
+        if law == PRESCRIBED:
+            a[k] = thdd_d[k]
+        else:
+            a[k] = thdd_d[k] + kd[k] * (thd_d[k] - theta_dot[k]) + kp[k] * (th_d[k] - theta[k])
+    tau = np.zeros(nv)
+    if law == COMPUTED_TORQUE:
+        for i in range(n):
+            s = h[nb + i]
+            for k in range(n):
+                s += M[nb + i, nb + k] * a[k]
+            tau[nb + i] = s
+        rhs = tau - h
+        vdot = _cholesky_solve(M, rhs)
+        return tau, vdot
+    Mbb = M[:nb, :nb].copy()
+    rb = np.empty(nb)
+    for i in range(nb):
+        s = h[i]
+        for k in range(n):
+            s += M[i, nb + k] * a[k]
+        rb[i] = -s
+    ab = _cholesky_solve(Mbb, rb)
+    vdot = np.empty(nv)
+    vdot[:nb] = ab
+    vdot[nb:] = a
+    for i in range(n):
+        s = h[nb + i]
+        for k in range(nv):
+            s += M[nb + i, k] * vdot[k]
+        tau[nb + i] = s
+    return tau, vdot
+
+
+@njit(cache=True)
+def position_derivative(p, v, gain):
+    """ṗ = J(p) v with the quaternion's constraint-stabilising term −gain (|η|² − 1) η.
+
+    The rotation uses the normalised quaternion.
+    """
+    nq = p.size
+    out = np.empty(nq)
+    w, x, y, z = p[3], p[4], p[5], p[6]
+    n2 = w * w + x * x + y * y + z * z
+    inv = 1.0 / np.sqrt(n2)
+    qw, qx, qy, qz = w * inv, x * inv, y * inv, z * inv
+    R00 = 1 - 2 * (qy * qy + qz * qz)
+    R01 = 2 * (qx * qy - qw * qz)
+    R02 = 2 * (qx * qz + qw * qy)
+    R10 = 2 * (qx * qy + qw * qz)
+    R11 = 1 - 2 * (qx * qx + qz * qz)
+    R12 = 2 * (qy * qz - qw * qx)
+    R20 = 2 * (qx * qz - qw * qy)
+    R21 = 2 * (qy * qz + qw * qx)
+    R22 = 1 - 2 * (qx * qx + qy * qy)
+    out[0] = R00 * v[0] + R01 * v[1] + R02 * v[2]
+    out[1] = R10 * v[0] + R11 * v[1] + R12 * v[2]
+    out[2] = R20 * v[0] + R21 * v[1] + R22 * v[2]
+    p_, q_, r_ = v[3], v[4], v[5]
+    c = gain * (n2 - 1.0)
+    out[3] = 0.5 * (-x * p_ - y * q_ - z * r_) - c * w
+    out[4] = 0.5 * (w * p_ - z * q_ + y * r_) - c * x
+    out[5] = 0.5 * (z * p_ + w * q_ - x * r_) - c * y
+    out[6] = 0.5 * (-y * p_ + x * q_ + w * r_) - c * z
+    for k in range(7, nq):
+        out[k] = v[k - 1]
+    return out

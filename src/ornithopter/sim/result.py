@@ -1,0 +1,278 @@
+"""The result of a simulation: arrays, derived quantities, tables and files."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_path, atomic_write_text
+from ..rotations import euler_from_quat
+
+__all__ = ["SimResult"]
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """Time histories of a simulation on a uniform output grid (plus a final stop instant).
+
+    Attributes
+    ----------
+    t : (N,) ndarray [s]
+    p : (N, nq) ndarray
+        Positions [r (m, K_I), η (unit), θ (rad)].
+    v : (N, nv) ndarray
+        Velocities [v (m/s, K_0), ω (rad/s, K_0), θ̇ (rad/s)].
+    xf : (N, nf) ndarray
+        Force-model (aerodynamic) states.
+    work_joint : (N,) ndarray [J]
+        Work done by the joint torques since the start.
+    work_external : (N,) ndarray [J]
+        Work done by the external (aerodynamic) forces since the start.
+    vdot : (N, nv) ndarray
+        Accelerations v̇ (NaN where not recorded).
+    tau : (N, nv) ndarray
+        Applied generalized forces (base rows zero; joint torques [N m] after).
+    Q : (N, nv) ndarray
+        External generalized force (right-hand side; aerodynamics).
+    theta_ref, theta_dot_ref : (N, n) ndarray
+        Joint reference.
+    joint_names : tuple of str
+    status : str
+        ``completed``, ``ground_contact``, ``left_envelope_*``, ``stop_condition``,
+        ``non_finite`` or ``failed``.
+    reason : str
+        Why the run ended, in words.
+    wall_time : float [s]
+        Integration wall time.
+    nfev : int
+        Right-hand-side evaluations.
+    kinetic_energy, potential_energy : (N,) ndarray [J]
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    xf: np.ndarray
+    work_joint: np.ndarray
+    work_external: np.ndarray
+    vdot: np.ndarray
+    tau: np.ndarray
+    Q: np.ndarray
+    theta_ref: np.ndarray
+    theta_dot_ref: np.ndarray
+    joint_names: tuple[str, ...]
+    status: str
+    reason: str
+    wall_time: float
+    nfev: int
+    kinetic_energy: np.ndarray
+    potential_energy: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_states(cls, sim, t, Y, *, status, reason, wall_time, record=True, nfev=0) -> "SimResult":
+        """Build a result from integrated states ``Y`` (N, n_states) of simulator ``sim``."""
+        N = t.size
+        nq, nv, n = sim.nq, sim.nv, sim.n
+        P = Y[:, :nq].copy()
+        P[:, 3:7] /= np.linalg.norm(P[:, 3:7], axis=1, keepdims=True)
+        V = Y[:, nq:nq + nv].copy()
+        XF = Y[:, nq + nv:nq + nv + sim.nf].copy()
+        vdot = np.full((N, nv), np.nan)
+        tau = np.full((N, nv), np.nan)
+        Q = np.full((N, nv), np.nan)
+        th_ref = np.empty((N, n))
+        thd_ref = np.empty((N, n))
+        T = np.empty(N)
+        Vp = np.empty(N)
+        model = sim.model
+        for k in range(N):
+            if record:
+                out = sim.evaluate(t[k], Y[k])
+                vdot[k], tau[k], Q[k] = out["vdot"], out["tau"], out["Q"]
+                P[k], V[k] = out["p"], out["v"]
+                th_ref[k], thd_ref[k] = out["ref"][0], out["ref"][1]
+            else:
+                ref = sim.reference(t[k])
+                th_ref[k], thd_ref[k] = ref[0], ref[1]
+                if sim.prescribed:
+                    P[k, 7:], V[k, 6:] = ref[0], ref[1]
+            T[k] = model.kinetic_energy(P[k], V[k])
+            Vp[k] = model.potential_energy(P[k])
+        return cls(t=t, p=P, v=V, xf=XF, work_joint=Y[:, -2].copy(), work_external=Y[:, -1].copy(),
+                   vdot=vdot, tau=tau, Q=Q, theta_ref=th_ref, theta_dot_ref=thd_ref,
+                   joint_names=tuple(model.vehicle.joint_names), status=status, reason=reason,
+                   wall_time=float(wall_time), nfev=int(nfev), kinetic_energy=T, potential_energy=Vp)
+
+    # ---------------------------------------------------------------- derived
+    @property
+    def completed(self) -> bool:
+        """bool: the run reached its final time."""
+        return self.status == "completed"
+
+    @property
+    def position(self) -> np.ndarray:
+        """(N, 3) ndarray [m]: fuselage origin in K_I (north, east, down)."""
+        return self.p[:, :3]
+
+    @property
+    def altitude(self) -> np.ndarray:
+        """(N,) ndarray [m]: h = −z."""
+        return -self.p[:, 2]
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """(N, 4) ndarray: unit attitude quaternion (scalar first)."""
+        return self.p[:, 3:7]
+
+    @property
+    def euler(self) -> np.ndarray:
+        """(N, 3) ndarray [rad]: 3-2-1 Euler angles [ψ, Θ, Φ]."""
+        return euler_from_quat(self.quaternion)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """(N, n) ndarray [rad]: joint angles."""
+        return self.p[:, 7:]
+
+    @property
+    def theta_dot(self) -> np.ndarray:
+        """(N, n) ndarray [rad/s]: joint rates."""
+        return self.v[:, 6:]
+
+    @property
+    def velocity_body(self) -> np.ndarray:
+        """(N, 3) ndarray [m/s]: [u, v, w] of the fuselage origin in K_0."""
+        return self.v[:, :3]
+
+    @property
+    def rates_body(self) -> np.ndarray:
+        """(N, 3) ndarray [rad/s]: [p, q, r]."""
+        return self.v[:, 3:6]
+
+    @property
+    def velocity_inertial(self) -> np.ndarray:
+        """(N, 3) ndarray [m/s]: fuselage origin velocity in K_I."""
+        from ..rotations import quat_to_matrix
+
+        return np.einsum("nij,nj->ni", np.array([quat_to_matrix(q) for q in self.quaternion]), self.velocity_body)
+
+    @property
+    def acceleration_body(self) -> np.ndarray:
+        """(N, 3) ndarray [m/s²]: inertial acceleration of the fuselage origin, in K_0 (v̇ + ω × v)."""
+        return self.vdot[:, :3] + np.cross(self.rates_body, self.velocity_body)
+
+    @property
+    def joint_torques(self) -> np.ndarray:
+        """(N, n) ndarray [N m]: joint torques."""
+        return self.tau[:, 6:]
+
+    @property
+    def joint_power(self) -> np.ndarray:
+        """(N, n) ndarray [W]: mechanical power delivered by each joint (torque × rate)."""
+        return self.tau[:, 6:] * self.theta_dot
+
+    @property
+    def total_energy(self) -> np.ndarray:
+        """(N,) ndarray [J]: kinetic plus potential energy."""
+        return self.kinetic_energy + self.potential_energy
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """(N, n) ndarray [rad]: θ − θ_d."""
+        return self.theta - self.theta_ref
+
+    @property
+    def rate_tracking_error(self) -> np.ndarray:
+        """(N, n) ndarray [rad/s]: θ̇ − θ̇_d."""
+        return self.theta_dot - self.theta_dot_ref
+
+    # ---------------------------------------------------------------- export
+    def columns(self) -> dict[str, np.ndarray]:
+        """Named 1-D columns of the trajectory (the CSV and DataFrame layout)."""
+        eul = self.euler
+        acc = self.acceleration_body
+        cols: dict[str, np.ndarray] = {"t_s": self.t}
+        for i, k in enumerate(("x_m", "y_m", "z_m")):
+            cols[k] = self.p[:, i]
+        cols["altitude_m"] = self.altitude
+        for i in range(4):
+            cols[f"eta{i}"] = self.p[:, 3 + i]
+        cols["yaw_rad"], cols["pitch_rad"], cols["roll_rad"] = eul[:, 0], eul[:, 1], eul[:, 2]
+        for i, k in enumerate(("u_m_s", "v_m_s", "w_m_s")):
+            cols[k] = self.v[:, i]
+        for i, k in enumerate(("p_rad_s", "q_rad_s", "r_rad_s")):
+            cols[k] = self.v[:, 3 + i]
+        for i, k in enumerate(("ax_b_m_s2", "ay_b_m_s2", "az_b_m_s2")):
+            cols[k] = acc[:, i]
+        for j, name in enumerate(self.joint_names):
+            cols[f"{name}_rad"] = self.theta[:, j]
+            cols[f"{name}_rate_rad_s"] = self.theta_dot[:, j]
+            cols[f"{name}_ref_rad"] = self.theta_ref[:, j]
+            cols[f"{name}_torque_Nm"] = self.joint_torques[:, j]
+            cols[f"{name}_power_W"] = self.joint_power[:, j]
+        labels = ("X", "Y", "Z", "L", "M", "N")
+        for i, lab in enumerate(labels):
+            cols[f"Q_{lab}"] = self.Q[:, i]
+        for j, name in enumerate(self.joint_names):
+            cols[f"Q_{name}"] = self.Q[:, 6 + j]
+        cols["kinetic_energy_J"] = self.kinetic_energy
+        cols["potential_energy_J"] = self.potential_energy
+        cols["work_joint_J"] = self.work_joint
+        cols["work_external_J"] = self.work_external
+        for i in range(self.xf.shape[1]):
+            cols[f"force_state_{i}"] = self.xf[:, i]
+        return cols
+
+    def to_pandas(self):
+        """pandas.DataFrame of :meth:`columns`, indexed by time."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.columns())
+        return df.set_index("t_s")
+
+    def save(self, folder, *, stem: str = "trajectory") -> dict[str, Path]:
+        """Write ``<stem>.csv`` and ``<stem>.npz`` into ``folder`` (atomically).
+
+        Returns
+        -------
+        dict mapping "csv" and "npz" to the written paths.
+        """
+        folder = Path(folder)
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([cols[k] for k in names])
+        buf = io.StringIO()
+        np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+        csv_path = folder / f"{stem}.csv"
+        atomic_write_text(csv_path, buf.getvalue())
+        npz_path = folder / f"{stem}.npz"
+        with atomic_path(npz_path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, t=self.t, p=self.p, v=self.v, xf=self.xf, vdot=self.vdot, tau=self.tau,
+                                    Q=self.Q, theta_ref=self.theta_ref, theta_dot_ref=self.theta_dot_ref,
+                                    work_joint=self.work_joint, work_external=self.work_external,
+                                    kinetic_energy=self.kinetic_energy, potential_energy=self.potential_energy,
+                                    joint_names=np.array(self.joint_names), status=np.array(self.status),
+                                    reason=np.array(self.reason))
+        return {"csv": csv_path, "npz": npz_path}
+
+    def plot(self, kind: str = "longitudinal", **kwargs):
+        """Plot histories: ``kind`` is ``longitudinal``, ``lateral`` or ``path``; returns the Figure."""
+        from ..plots import flight
+
+        funcs = {"longitudinal": flight.plot_longitudinal, "lateral": flight.plot_lateral,
+                 "path": flight.plot_flight_path}
+        try:
+            return funcs[kind](self, **kwargs)
+        except KeyError:
+            raise ValueError(f"kind must be one of {sorted(funcs)}, got {kind!r}") from None
+
+    def cycle_window(self, period: float, cycles: int = 2) -> np.ndarray:
+        """Boolean mask of the samples in the last ``cycles`` full periods of the run."""
+        t_end = self.t[-1]
+        t_start = t_end - cycles * period
+        return self.t >= t_start - 1e-12
