@@ -4,8 +4,9 @@ The fuselage moves level at the airspeed U along x_0 (r = [U t, 0, 0],
 η = [1, 0, 0, 0], v = [U, 0, 0, 0, 0, 0]); the stroke joints follow
 θ(t) = bias + A sin(2π f t) with θ̇ = 2π f A cos(2π f t) exactly; the other
 joints are held (by default the paper's trim tail setting θ13 = −0.3491 rad).
-Models with states are integrated for a few cycles from their equilibrium
-state and the last cycle is reported.
+Models with states start on their periodic orbit (a Newton step of the
+one-cycle shooting problem), are integrated for a few more cycles and the last
+cycle is reported.
 """
 
 from __future__ import annotations
@@ -194,7 +195,7 @@ def wind_tunnel(model, *, airspeed: float = 5.0, frequency: Optional[float] = No
 
     t_last = (cycles - 1) * T + np.arange(samples) * T / samples if model.n_states else \
         np.arange(samples) * T / samples
-    bar = tqdm(total=(cycles if model.n_states else 0) + 1, desc=f"aero {model.name}", unit="step",
+    bar = tqdm(total=(cycles + 1 if model.n_states else 0) + 1, desc=f"aero {model.name}", unit="step",
                delay=2.0, disable=not progress, leave=False)
     try:
         if model.n_states:
@@ -205,17 +206,25 @@ def wind_tunnel(model, *, airspeed: float = 5.0, frequency: Optional[float] = No
                 p, v = state(t)
                 return model.generalized_force(t, p, v, xs)[1]
 
-            X = np.empty((samples, model.n_states))
-            for c in range(cycles):
-                t0, t1 = c * T, (c + 1) * T
-                t_eval = t_last if c == cycles - 1 else None
-                sol = solve_ivp(rhs, (t0, t1), x, method="RK45", rtol=1e-6, atol=1e-8, t_eval=t_eval,
-                                dense_output=False)
+            def cycle(x_start, t0, t_eval=None):
+                sol = solve_ivp(rhs, (t0, t0 + T), x_start, method="RK45", rtol=1e-7, atol=1e-9, t_eval=t_eval)
                 if not sol.success:  # pragma: no cover - integrator failure
                     raise RuntimeError(f"lag-state integration failed: {sol.message}")
+                return sol
+            # Start on the periodic orbit: one Newton step of x(T) = x(0) with the
+            # diagonal of the monodromy matrix from one perturbed cycle (exact when
+            # each state obeys a linear scalar equation in itself, as in the
+            # built-in models; the cycles that follow wash out any remainder).
+            xT = cycle(x, 0.0).y[:, -1]
+            delta = 1e-3 * (1.0 + np.abs(x))
+            phi = (cycle(x + delta, 0.0).y[:, -1] - xT) / delta
+            x = x + (xT - x) / np.where(np.abs(1.0 - phi) > 1e-9, 1.0 - phi, 1.0)
+            bar.update(1)
+            for c in range(cycles):
+                last = c == cycles - 1
+                sol = cycle(x, c * T, t_last if last else None)
                 x = sol.y[:, -1]
-                if c == cycles - 1:
-                    X = sol.y.T
+                X = sol.y.T
                 bar.update(1)
         ns = model.strips.n
         F = np.empty((samples, 3))
