@@ -35,7 +35,7 @@ def pack_tree(tree) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(tree.parent, dtype=np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _quat_matrix(p):
     w = p[3]
     x = p[4]
@@ -59,7 +59,7 @@ def _quat_matrix(p):
     return R
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _forward(tree_f, parent, p, v, work):
     """Rotations R_0b, R_ab, origins r_0b and body-frame velocities of every body.
 
@@ -129,7 +129,7 @@ def _forward(tree_f, parent, p, v, work):
     return R, Rab, r, vb, wb
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def strip_positions(tree_f, parent, strip_f, strip_i, p):
     """(ns, 3) ndarray [m]: inertial positions of the strips' quarter-chord points."""
     v = np.zeros(6 + parent.shape[0] - 1)
@@ -147,7 +147,7 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def aero_kernel(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want, detail):
     """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``."""
     out = np.empty(v.shape[0] + x.shape[0])
@@ -155,7 +155,7 @@ def aero_kernel(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho,
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fast_kernel(data, p, v, x):
     """``[Q, xdot]`` with everything constant packed in ``data`` (:func:`pack_data`); constant wind."""
     nb = int(data[0])
@@ -187,7 +187,7 @@ def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndar
                                                 par.ravel()]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want, detail, out):
     """Generalized aerodynamic force and state rates.
 

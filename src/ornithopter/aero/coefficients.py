@@ -83,20 +83,29 @@ def jones_coefficients(aspect_ratio: float) -> tuple[float, float]:
     return 0.5 * AR / (2.32 + AR), 0.181 + 0.772 / AR
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def separation_blend(alpha, stall_angle, rate):
     """Separated-flow weight σ(α) in [0, 1]: 0 attached, 1 fully separated.
 
     σ = 1 − (1 − s₊)(1 − s₋) with logistic steps s₊ = S(rate (α − α_s)) and
     s₋ = S(rate (−α − α_s)) (the smooth blend of Beard & McLain, *Small
-    Unmanned Aircraft*, 2012, eq. 4.10). ``alpha`` in [−π, π] [rad].
+    Unmanned Aircraft*, 2012, eq. 4.10). ``alpha`` in [−π, π] [rad]; with
+    E = e^(rate α) and K = e^(rate α_s), s₊ = E/(E + K) and s₋ = 1/(1 + E K),
+    one exponential (``rate`` up to 200/rad keeps E K finite).
     """
-    s1 = 0.5 * (1.0 + math.tanh(0.5 * rate * (alpha - stall_angle)))
-    s2 = 0.5 * (1.0 + math.tanh(0.5 * rate * (-alpha - stall_angle)))
+    return _blend(alpha, rate, math.exp(rate * stall_angle))
+
+
+@njit(cache=True, error_model="numpy")
+def _blend(alpha, rate, K):
+    """:func:`separation_blend` with K = e^(rate α_s) precomputed."""
+    E = math.exp(rate * alpha)
+    s1 = E / (E + K)
+    s2 = 1.0 / (1.0 + E * K)
     return 1.0 - (1.0 - s1) * (1.0 - s2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quasi_steady_coefficients(alpha, par):
     """Quasi-steady section coefficients over the full circle.
 
@@ -109,8 +118,9 @@ def quasi_steady_coefficients(alpha, par):
     Parameters
     ----------
     alpha : float [rad]
-    par : (>= 10,) ndarray
-        ``[a, α0, C_D0, k, α_stall, blend_rate, C_D90, C_m0, cp, drag_scale]``.
+    par : (15,) ndarray
+        ``[a, α0, C_D0, k, α_stall, blend_rate, C_D90, C_m0, cp, drag_scale, -, -, -, -, K]`` with
+        K = e^(blend_rate α_stall) (columns 10–13 are used by the Wagner model).
 
     Returns
     -------
@@ -121,10 +131,10 @@ def quasi_steady_coefficients(alpha, par):
     return _qs_coefficients_sc(alpha, sa, ca, par)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _qs_coefficients_sc(alpha, sa, ca, par):
     a = par[0]
-    sig = separation_blend(alpha, par[4], par[5])
+    sig = _blend(alpha, par[5], par[14])
     cl_att = a * (alpha - par[1])
     cd_att = par[2] + par[3] * cl_att * cl_att
     cl_fp = par[6] * sa * ca
@@ -135,13 +145,13 @@ def _qs_coefficients_sc(alpha, sa, ca, par):
     return cl, cd, cm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lift_drag_to_strip(L, D, uc, w14, U):
     """Lift ⟂ and drag ∥ the quarter-chord flow → (chordwise, normal) components."""
     return (-L * w14 + D * uc) / U, (L * uc + D * w14) / U
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def qs_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     """Quasi-steady section loads (no states); α from the three-quarter-chord flow.
 
@@ -162,7 +172,7 @@ def qs_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     return fc, fn, qc * c * cm, alpha
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     """Quasi-steady coefficients at a Wagner-lagged angle of attack (two states).
 
@@ -171,7 +181,7 @@ def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     w_e = (1 − A1 − A2) w34 + x_1 + x_2, whose step response is Jones'
     φ(s) = 1 − A1 e^(−b1 s) − A2 e^(−b2 s). α_e = atan2(w_e, uc).
 
-    ``par`` layout: the quasi-steady columns 0–9, then ``[A1, b1, A2, b2]``.
+    ``par`` layout: the quasi-steady columns, with ``[A1, b1, A2, b2]`` in 10–13.
     """
     U2 = uc * uc + w14 * w14
     U = math.sqrt(U2)
@@ -198,14 +208,14 @@ def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     return fc, fn, qc * c * cm, alpha
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def turbulent_friction_coefficient(reynolds):
     """DeLaurier's chordwise friction drag coefficient 0.89 / (log10 Re)^2.58 (Re floored at 1e3)."""
     re = reynolds if reynolds > 1e3 else 1e3
     return 0.89 / math.log10(re) ** 2.58
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def delaurier_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     """DeLaurier's (1993) modified strip theory, with a lag state and a rate state.
 
@@ -223,7 +233,7 @@ def delaurier_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     force C_dcf ½ρ V̂ w₂ c, half the added mass, no chordwise force.
 
     ``par`` layout: ``[a, α0, η_s, C_df (< 0: turbulent formula), α_stall,
-    blend_rate, C_dcf, C_m0, ν, drag_scale, C1, C2, τ]``.
+    blend_rate, C_dcf, C_m0, ν, drag_scale, C1, C2, τ, K]`` with K = e^(blend_rate α_stall).
     """
     U2 = uc * uc + w14 * w14
     U = math.sqrt(U2)
@@ -243,7 +253,7 @@ def delaurier_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     alpha34 = math.atan2(w34, uc)
     alpha2 = math.atan2(w2, uc)
     qc = 0.5 * rho * U2 * c
-    sig = separation_blend(alpha2, par[4], par[5])
+    sig = _blend(alpha2, par[5], par[13])
     cn = a * (alpha_lag - a0)
     ds = alpha_c - (alpha34 - alpha2)
     cx = par[2] * TWO_PI * ds * ds - a * a0 * alpha_c

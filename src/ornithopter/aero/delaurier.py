@@ -108,7 +108,9 @@ class DeLaurierParams:
         _check_positive(f"{k}.kinematic_viscosity", self.kinematic_viscosity)
         _check_positive(f"{k}.crossflow_cd", self.crossflow_cd, allow_zero=True)
         _check_positive(f"{k}.stall_angle", self.stall_angle)
-        _check_positive(f"{k}.blend_rate", self.blend_rate)
+        if _check_positive(f"{k}.blend_rate", self.blend_rate) > 200.0:
+            from ..vehicle.errors import InputError
+            raise InputError(f"{k}.blend_rate", self.blend_rate, "blend rate must be at most 200 [1/rad]")
         _check_number(f"{k}.cm0", self.cm0)
         _check_positive(f"{k}.added_mass_time_constant", self.added_mass_time_constant)
         if self.jones_c1 is not None:
@@ -130,7 +132,7 @@ class DeLaurier(AeroModel):
     def _parameter_rows(self):
         s = self.strips
         P = self.params
-        rows = np.zeros((s.n, 13))
+        rows = np.zeros((s.n, 14))
         rows[:, 1] = _zero_lift_angles(self.vehicle, s)
         for si, sl in enumerate(s.slices):
             AR = float(s.aspect_ratio[si])
@@ -148,6 +150,7 @@ class DeLaurier(AeroModel):
         rows[:, 7] = P.cm0
         rows[:, 8] = P.kinematic_viscosity
         rows[:, 12] = P.added_mass_time_constant
+        rows[:, 13] = math.exp(P.blend_rate * P.stall_angle)
         return rows
 
     def _steady_state(self, detail):

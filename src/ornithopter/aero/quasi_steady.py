@@ -82,7 +82,9 @@ class QuasiSteadyParams:
             from ..vehicle.errors import InputError
             raise InputError(f"{k}.oswald", self.oswald, "span efficiency must be in (0, 1]")
         _check_positive(f"{k}.stall_angle", self.stall_angle)
-        _check_positive(f"{k}.blend_rate", self.blend_rate)
+        if _check_positive(f"{k}.blend_rate", self.blend_rate) > 200.0:
+            from ..vehicle.errors import InputError
+            raise InputError(f"{k}.blend_rate", self.blend_rate, "blend rate must be at most 200 [1/rad]")
         _check_positive(f"{k}.cd90", self.cd90, allow_zero=True)
         _check_number(f"{k}.cm0", self.cm0)
         _check_number(f"{k}.post_stall_cp", self.post_stall_cp)
@@ -90,9 +92,9 @@ class QuasiSteadyParams:
             _check_positive(f"{k}.{name}", getattr(self, name), allow_zero=True)
 
 
-def quasi_steady_rows(strips, params, *, extra: int = 0) -> np.ndarray:
-    """Section parameter rows (ns, 10 + extra) of the quasi-steady coefficients."""
-    rows = np.zeros((strips.n, 10 + extra))
+def quasi_steady_rows(strips, params) -> np.ndarray:
+    """Section parameter rows (ns, 15) of the quasi-steady coefficients (columns 10–13 left zero)."""
+    rows = np.zeros((strips.n, 15))
     alpha0 = 0.0
     for si, sl in enumerate(strips.slices):
         AR = float(strips.aspect_ratio[si])
@@ -108,6 +110,7 @@ def quasi_steady_rows(strips, params, *, extra: int = 0) -> np.ndarray:
         rows[sl, 7] = params.cm0
         rows[sl, 8] = params.post_stall_cp
         rows[sl, 9] = ds
+        rows[sl, 14] = math.exp(params.blend_rate * params.stall_angle)
     return rows
 
 

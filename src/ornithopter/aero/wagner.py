@@ -60,7 +60,7 @@ class Wagner(AeroModel):
     _kind = KIND_WAGNER
 
     def _parameter_rows(self):
-        rows = quasi_steady_rows(self.strips, self.params, extra=4)
+        rows = quasi_steady_rows(self.strips, self.params)
         rows[:, 1] = _zero_lift_angles(self.vehicle, self.strips)
         P = self.params
         rows[:, 10:14] = (P.a1, P.b1, P.a2, P.b2)
