@@ -532,6 +532,19 @@ class SymbolicEngine:
         return self._fd(_vec(p, self._nq, "p"), _vec(v, self._nv, "v"), _vec(tau, self._nv, "tau"),
                         self.parameters, self.gravity)
 
+    def nonlinear_effects(self, p, v) -> np.ndarray:
+        """(nv,) ndarray [N, N m]: C(p, v) v + E(p)."""
+        return self.coriolis_vector(p, v) + self.generalized_gravity(p)
+
+    def inverse_dynamics(self, p, v, vdot) -> np.ndarray:
+        """(nv,) ndarray [N, N m]: τ = M v̇ + C v + E."""
+        return self.mass_matrix(p) @ _vec(vdot, self._nv, "vdot") + self.nonlinear_effects(p, v)
+
+    def kinetic_energy(self, p, v) -> float:
+        """float [J]: T = ½ vᵀ M v."""
+        v = _vec(v, self._nv, "v")
+        return float(0.5 * v @ self.mass_matrix(p) @ v)
+
     def equations(self) -> SymbolicEquations:
         """SymbolicEquations: the symbolic matrices behind this engine (from the cache)."""
         return load_equations(self.structure, cache_dir=self.cache_dir)

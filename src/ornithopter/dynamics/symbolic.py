@@ -49,6 +49,7 @@ from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
 
 __all__ = [
+    "SymbolicEngine",
     "TreeStructure",
     "SymbolicEquations",
     "tree_structure",
@@ -641,3 +642,12 @@ def derive_equations(vehicle: Vehicle, *, cache_dir=None, force: bool = False) -
     from .codegen import load_equations
 
     return load_equations(tree_structure(vehicle), cache_dir=cache_dir, force=force)
+
+
+def __getattr__(name):
+    # SymbolicEngine lives in .codegen (which imports this module); re-exported lazily here
+    if name == "SymbolicEngine":
+        from .codegen import SymbolicEngine
+
+        return SymbolicEngine
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
