@@ -36,6 +36,13 @@ def test_aero_cli_writes_outputs(tmp_path, model, capsys):
     assert "mean lift" in capsys.readouterr().out
 
 
+def test_cli_offers_every_model():
+    from ornithopter.aero import MODELS
+    from ornithopter.cli.aero import MODEL_NAMES
+
+    assert sorted(MODEL_NAMES) == sorted(MODELS)
+
+
 @pytest.mark.parametrize("args", [["--airspeed", "-2"], ["--strips", "0"], ["--frequency", "0"],
                                   ["--samples", "3"]])
 def test_aero_cli_bad_input_exits_2(tmp_path, args, capsys):

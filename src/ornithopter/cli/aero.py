@@ -10,9 +10,12 @@ from .._files import atomic_path, atomic_write_text
 from ._common import add_output_argument, add_vehicle_argument, vehicle_from_args
 
 
-def register(sub) -> None:
-    from ..aero import MODELS
+#: Model names offered by ``--model`` (the keys of :data:`ornithopter.aero.MODELS`; kept here so that
+#: building the parser does not import the compiled kernels).
+MODEL_NAMES = ("quasi_steady", "wagner", "delaurier")
 
+
+def register(sub) -> None:
     p = sub.add_parser(
         "aero", help="wind-tunnel run of an aerodynamic model over one stroke",
         description="Hold the fuselage at constant level velocity, flap the wings with the vehicle's stroke "
@@ -20,7 +23,7 @@ def register(sub) -> None:
                     "moment over one stroke (CSV + PNG), the spanwise lift at a few stroke phases (PNG + CSV) and "
                     "aero_summary.json with the cycle means in the fuselage frame.")
     add_vehicle_argument(p)
-    p.add_argument("--model", choices=sorted(MODELS), default="quasi_steady",
+    p.add_argument("--model", choices=MODEL_NAMES, default="quasi_steady",
                    help="aerodynamic model (default: quasi_steady)")
     p.add_argument("--airspeed", type=float, default=5.0, metavar="U", help="airspeed [m/s] (default 5)")
     p.add_argument("--frequency", type=float, default=None, metavar="F",
