@@ -290,12 +290,17 @@ class AeroModel:
         v : (6 + n,) ndarray
             Velocity state [v (K_0) [m/s], ω (K_0) [rad/s], θ̇ [rad/s]].
         x : (n_states,) ndarray, optional
-            Model states (ignored / not needed when ``n_states == 0``).
+            Model states (not needed when ``n_states == 0``; None means zeros).
 
         Returns
         -------
         Q : (6 + n,) ndarray [N, N m]
             Generalized force conjugate to v, on the right-hand side.
+
+        Notes
+        -----
+        For speed the arguments are not checked: pass C-contiguous float64
+        arrays of the right lengths (``evaluate`` checks them).
         xdot : (n_states,) ndarray
         """
         if x is None:
