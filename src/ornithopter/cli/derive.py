@@ -18,6 +18,8 @@ def register(sub) -> None:
     add_vehicle_argument(p)
     p.add_argument("--latex", action="store_true", help="print M, C and E in LaTeX (or write them to --output)")
     p.add_argument("--output", metavar="FILE", default=None, help="file for the LaTeX (with --latex)")
+    p.add_argument("--matrices", metavar="LETTERS", default="MCE",
+                   help="which matrices --latex shows, any of M, C, E (default: MCE)")
     p.add_argument("--cache-dir", metavar="DIR", default=None,
                    help="cache folder (default: $ORNITHOPTER_CACHE_DIR or ~/.cache/ornithopter)")
     p.add_argument("--force", action="store_true", help="derive and generate again, replacing the cache")
@@ -33,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from .._files import atomic_write_text
     from ..dynamics.codegen import STATS, cache_key, load_equations, load_generated
     from ..dynamics.symbolic import tree_structure
+    from ..vehicle.errors import InputError
 
     vehicle = vehicle_from_args(args)
     structure = tree_structure(vehicle)
@@ -63,8 +66,11 @@ def run(args: argparse.Namespace) -> int:
                   f"{st.get('ops_before_cse', 0):>9} {'-' if after is None else after:>14} "
                   f"{st.get('subexpressions', '-'):>9}")
     if args.latex:
+        which = args.matrices.upper()
+        if not which or set(which) - set("MCE"):
+            raise InputError("--matrices", args.matrices, "must be letters among M, C and E")
         eqs = load_equations(structure, cache_dir=args.cache_dir)
-        text = eqs.latex()
+        text = eqs.latex(which=which)
         if args.output:
             atomic_write_text(args.output, text)
             print(f"LaTeX of M, C, E written to {args.output}")

@@ -502,8 +502,8 @@ class SymbolicEngine:
         self.tree = tree_arrays(vehicle)
         self.gravity = float(gravity)
         self.structure = tree_structure(self.tree)
+        # kept writeable: Numba compiles read-only arrays as a separate type signature
         self.parameters = parameter_vector(self.tree, self.structure)
-        self.parameters.setflags(write=False)
         self.cache_dir = cache_dir
         self.generated = load_generated(self.structure, cache_dir=cache_dir, jit=jit)
         mod = self.generated.module
