@@ -27,7 +27,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import DOP853
+from scipy.integrate import DOP853, LSODA, Radau, RK45, BDF
+
+_METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
 from scipy.optimize import brentq
 
 from ..control import _kernels
@@ -207,7 +209,7 @@ class Simulator:
 
     # ------------------------------------------------------------ integration
     def run(self, y0, t_span, *, output_dt: float = 1e-3, rtol: float = 1e-9, atol: float = 1e-10,
-            max_step: float | None = None, envelope: Envelope | None = Envelope(), progress: bool = False,
+            max_step: float | None = None, method: str = "DOP853", envelope: Envelope | None = Envelope(), progress: bool = False,
             record: bool = True, stop: Callable[[float, np.ndarray], float] | None = None) -> SimResult:
         """Integrate from ``y0`` over ``t_span``.
 
@@ -250,7 +252,11 @@ class Simulator:
             return out
 
         events = self._events(envelope, stop)
-        solver = DOP853(fun, t0, y0, tf, rtol=rtol, atol=atol, max_step=max_step)
+        try:
+            solver_cls = _METHODS[method]
+        except KeyError:
+            raise ValueError(f"method must be one of {sorted(_METHODS)}, got {method!r}") from None
+        solver = solver_cls(fun, t0, y0, tf, rtol=rtol, atol=atol, max_step=max_step)
         n_out = int(np.floor((tf - t0) / output_dt + 1e-9)) + 1
         t_grid = t0 + output_dt * np.arange(n_out)
         ts = [t0]
