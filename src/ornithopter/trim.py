@@ -243,7 +243,26 @@ def _airspeed(res, wind_i) -> np.ndarray:
     return out
 
 
-def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=None, max_nfev: int):
+def _unpacker(sh, airspeed, nz, n, joints_free, joints=None):
+    """Map shooting unknowns z to the initial state (p0, v0)."""
+
+    def unpack(z):
+        st, _ = sh.setup(tuple(z[nz:]))
+        th = z[4:4 + n] if joints_free else None
+        thd = z[4 + n:4 + 2 * n] if joints_free else None
+        if joints is not None:
+            th, thd = joints[:n], joints[n:]
+        return _level_state(st, airspeed=airspeed, pitch=z[3], u=z[0], w=z[1], q=z[2], theta=th, theta_dot=thd)
+
+    return unpack
+
+
+class _Converged(Exception):
+    pass
+
+
+def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=None, max_nfev: int,
+           joints=None, target: float = 0.0):
     """Solve the periodicity conditions from z0; returns (z, residual vector, best dict)."""
     free = sh.free
     st0, _ = sh.setup(tuple(z0[-len(free):]))
@@ -253,11 +272,7 @@ def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=No
     V = scenario.airspeed
     best = {"norm": np.inf, "z": z0.copy()}
 
-    def unpack(z):
-        st, _ = sh.setup(tuple(z[nz:]))
-        th = z[4:4 + n] if joints_free else None
-        thd = z[4 + n:4 + 2 * n] if joints_free else None
-        return _level_state(st, airspeed=V, pitch=z[3], u=z[0], w=z[1], q=z[2], theta=th, theta_dot=thd)
+    unpack = _unpacker(sh, V, nz, n, joints_free, joints)
 
     def state_vector(p, v):
         e = euler_from_quat(p[3:7])
@@ -285,10 +300,26 @@ def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=No
             best.update(norm=nrm, z=z.copy(), r=r)
             if bar is not None:
                 bar.set_postfix(residual=f"{nrm:.2e}")
+            if nrm <= target:
+                raise _Converged
         return r
 
-    least_squares(residual, z0, method="lm", diff_step=1e-6, xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_nfev)
-    return best["z"], best.get("r", np.full(nz + 2, np.inf)), best, unpack
+    try:
+        least_squares(residual, z0, method="lm", diff_step=1e-6, xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                      max_nfev=max_nfev)
+    except _Converged:
+        pass
+    return best["z"], best.get("r", np.full(nz + 2, np.inf)), best, unpack, residual
+
+
+def _base_residual(scenario, res, p0, v0, T) -> np.ndarray:
+    """Periodicity of (u, w, q, Θ), mean airspeed and climb-rate errors of a one-period run."""
+    e0 = euler_from_quat(p0[3:7])[1]
+    e1 = euler_from_quat(res.p[-1, 3:7])[1]
+    per = np.array([res.v[-1, 0] - v0[0], res.v[-1, 2] - v0[2], res.v[-1, 4] - v0[4], e1 - e0])
+    speed = _airspeed(res, np.array(scenario.wind, dtype=float))[:-1].mean()
+    climb = (res.altitude[-1] - res.altitude[0]) / T
+    return np.concatenate([per, [speed - scenario.airspeed, climb - scenario.climb_rate]])
 
 
 def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict | None = None) -> TrimResult:
@@ -331,8 +362,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(desc="trimming", unit=" periods", leave=False)
-    n_eval = 0
+        bar = tqdm(desc="trimming", unit=" periods", leave=False, disable=None)
     try:
         # stage 1: joints imposed exactly
         sc1 = scenario.replace(law="prescribed", method="DOP853" if scenario.method == "auto" else scenario.method)
@@ -342,21 +372,59 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         p_ref, v_ref = _level_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
         z0 = np.array([v_ref[0], v_ref[2], 0.0, guess["pitch"]] + pars, dtype=float)
         maxn = scenario.trim_max_iterations * (len(z0) + 1)
-        z1, r1, best1, unpack1 = _shoot(sc1, sh1, z0, joints_free=False, bar=bar, max_nfev=maxn)
-        n_eval += sh1.n_eval
+        target = 0.1 * scenario.trim_tolerance
+        z1, r1, best1, unpack1, res1 = _shoot(sc1, sh1, z0, joints_free=False, bar=bar, max_nfev=maxn,
+                                              target=target)
         joints_free = scenario.law != "prescribed"
         if not joints_free:
             sh, z, r, best, unpack = sh1, z1, r1, best1, unpack1
             nz = 4
         else:
+            # stage 2: the scenario's law. Its joint tracking errors decay within a
+            # small fraction of a period, so the joints' initial state is found by
+            # fixed-point iteration (restart from the joints' state after a
+            # period), together with chord-Newton steps of the base unknowns that
+            # reuse the stage-1 Jacobian (the two flows differ only by the small
+            # tracking errors).
             sh = _Shooting(scenario)
             st, _ = sh.setup(tuple(z1[4:]))
+            n = st.model.n
+            J1 = np.empty((z1.size, z1.size))
+            r1 = res1(z1)
+            for i in range(z1.size):
+                dz = 1e-6 * max(1.0, abs(z1[i]))
+                zp = z1.copy()
+                zp[i] += dz
+                J1[:, i] = (res1(zp) - r1) / dz
             p1, v1 = unpack1(z1)
-            z0 = np.concatenate([z1[:4], p1[7:], v1[6:], z1[4:]])
-            maxn = scenario.trim_max_iterations * (len(z0) + 1)
-            z, r, best, unpack = _shoot(scenario, sh, z0, joints_free=True, bar=bar, max_nfev=maxn)
-            n_eval += sh.n_eval
-            nz = 4 + 2 * st.model.n
+            joints = np.concatenate([p1[7:], v1[6:]])
+            z_b = z1.copy()
+            unpack_b = _unpacker(sh, scenario.airspeed, 4, n, False, joints)
+            r_j = np.full(2 * n, np.inf)
+            for _ in range(4 * scenario.trim_max_iterations):
+                p0_, v0_ = unpack_b(z_b)
+                _, _, res = sh.run(tuple(z_b[4:]), p0_, v0_)
+                if bar is not None:
+                    bar.update(1)
+                if not res.completed:
+                    break
+                end = np.concatenate([res.p[-1, 7:], res.v[-1, 6:]])
+                r_j = end - joints
+                r_b = _base_residual(scenario, res, p0_, v0_, sh.T)
+                if bar is not None:
+                    bar.set_postfix(residual=f"{max(np.abs(r_j).max(), np.abs(r_b).max()):.2e}")
+                if max(np.abs(r_j).max(), np.abs(r_b).max()) <= scenario.trim_tolerance:
+                    break
+                joints = end
+                z_b = z_b - np.linalg.solve(J1, r_b)
+                unpack_b = _unpacker(sh, scenario.airspeed, 4, n, False, joints)
+            z = np.concatenate([z_b[:4], joints, z_b[4:]])
+            r = np.concatenate([r_b[:4], r_j, r_b[4:]]) if np.all(np.isfinite(r_j)) else np.full(z.size, np.inf)
+            nz = 4 + 2 * n
+
+            def unpack(zz, _n=n, _st=st):
+                return _level_state(_st, airspeed=scenario.airspeed, pitch=zz[3], u=zz[0], w=zz[1], q=zz[2],
+                                    theta=zz[4:4 + _n], theta_dot=zz[4 + _n:4 + 2 * _n])
     finally:
         if bar is not None:
             bar.close()
@@ -375,7 +443,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     fm = None
     if floquet:
         fm, _ = floquet_multipliers(scenario, params, p0, v0, _shooting=sh)
-    n_eval += sh.n_eval if floquet else 0
+    n_eval = sh1.n_eval + (sh.n_eval if sh is not sh1 else 0)
     names = scenario.vehicle.joint_names
     return TrimResult(parameters=params, p0=p0, v0=v0, residual=float(np.abs(r[:nz]).max()),
                       airspeed_error=float(r[nz]), climb_rate_error=float(r[nz + 1]),

@@ -266,7 +266,7 @@ class Simulator:
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=tf - t0, unit="s sim", desc="simulating", leave=False,
+            bar = tqdm(total=tf - t0, unit="s sim", desc="simulating", leave=False, disable=None,
                        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
         ev_prev = [g(t0, y0) for _, g in events]
         try:
