@@ -376,3 +376,29 @@ def test_cli_derive_reports_and_writes_latex(hawk, cache, tmp_path, capsys):
 def test_cli_derive_rejects_bad_matrix_letters(hawk, cache, capsys):
     assert main(["derive", "--cache-dir", str(cache), "--latex", "--matrices", "MX"]) == 2
     assert "--matrices" in capsys.readouterr().err
+
+
+def test_processes_racing_on_one_cache_both_succeed(tmp_path):
+    """Two processes deriving the same new structure into one empty cache at once."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from ornithopter.dynamics.codegen import SymbolicEngine\n"
+        "from ornithopter.vehicle.random import random_vehicle\n"
+        f"e = SymbolicEngine(random_vehicle(3, 2), cache_dir={str(tmp_path)!r}, jit=False)\n"
+        "p = np.zeros(8); p[3] = 1.0\n"
+        "print(repr(e.mass_matrix(p)[6, 6]))\n"
+    )
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert outs[0][0] == outs[1][0]
+    files = sorted(x.name for x in (tmp_path / "symbolic").iterdir() if x.is_file())
+    assert len(files) == 3 and not [f for f in files if ".tmp" in f]
+    # and a third construction loads what they left
+    start = STATS["derivations"]
+    SymbolicEngine(random_vehicle(3, 2), cache_dir=tmp_path, jit=False)
+    assert STATS["derivations"] == start

@@ -417,7 +417,10 @@ def load_generated(structure: TreeStructure, *, cache_dir=None, force: bool = Fa
                     "timings": {"derivation": eqs.timings.get("total", t1 - t0),
                                 "load_or_derive": t1 - t0, "codegen": t2 - t1}}
             atomic_write_text(info_path, json.dumps(info, indent=2))
-            atomic_write_text(src_path, source)
+            # a process racing on the same key may have finished first: keep its (identical)
+            # file, so that modules already imported from it keep their Numba cache valid
+            if force or not src_path.exists():
+                atomic_write_text(src_path, source)
             STATS["generations"] += 1
             mod = _import(src_path, key, jit)
             if jit:

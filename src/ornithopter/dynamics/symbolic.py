@@ -17,16 +17,23 @@ structure (:class:`TreeStructure`) is
 * the parent index of every body;
 * for every joint, whether its axis lies along a coordinate axis of the child
   frame (``"x"``, ``"y"`` or ``"z"``, the sign being a parameter σ = ±1) or is
-  a general unit vector (``"general"``, three parameters);
-* for every joint, whether its fixed rotation R0 is the identity (no
-  parameters) or general (nine parameters, the entries of R0).
+  a general unit vector (``"general"``);
+* for every joint, whether its fixed rotation is the identity (no parameters)
+  or general (nine parameters ``W_b..``, its entries).
+
+A general axis u is handled by turning the child body's frame by a fixed
+rotation Q with third column u (its *joint frame*), so that every joint turns
+about a coordinate axis; that body's mass properties and its children's joint
+data are then expressed in the joint frame, and its fixed rotation becomes
+R0 Q (always general). :func:`parameter_vector` does this conversion.
 
 Parameters (in :attr:`SymbolicEquations.parameters` order): per body ``b``
 its mass ``m_b``, its first moment ``h_b = m_b c_b`` about its frame origin
 (3) and its inertia tensor ``K_b`` about its frame origin (6: xx, yy, zz, xy,
-xz, yz), all in the body frame — the "barycentric" parameters in which M, C
-and E are linear; then per joint its origin ``o_b`` in the parent frame (3),
-its axis parameters and its R0 entries; the gravity ``g`` is a separate symbol.
+xz, yz), in its joint frame — the "barycentric" parameters in which M, C and
+E are linear; then per joint its origin ``o_b`` in the parent's joint frame
+(3), its axis sign ``sigma_b`` (coordinate axes only) and its fixed rotation
+``W_b`` (when general). The gravity ``g`` is a separate symbol.
 
 Everything is assembled in the root frame K_0 about its origin: a body's
 spatial inertia is moved there by the parallel-axis theorem, so composite
