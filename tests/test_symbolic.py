@@ -26,8 +26,8 @@ from ornithopter.dynamics.symbolic import (
     tree_structure,
 )
 from ornithopter.kinematics import body_jacobians, com_positions
-from ornithopter.rotations import quat_rate_matrix, quat_to_matrix, skew
-from ornithopter.vehicle import Body, RevoluteJoint, Vehicle, slow_hawk
+from ornithopter.rotations import quat_rate_matrix, quat_to_matrix
+from ornithopter.vehicle import Body, Vehicle, slow_hawk
 from ornithopter.vehicle.random import random_inertia, random_vehicle
 
 G = 9.80665
