@@ -38,9 +38,9 @@ Layout::
     wing_lift_scale = 1.0
 
     [control]
-    law = "computed_torque"     # computed_torque | partial_feedback_linearization | prescribed
-    kp = 1.0e6                  # 1/s^2 (number, or one per joint)
-    kd = 2.0e3                  # 1/s
+    law = "partial_feedback_linearization"   # | computed_torque | prescribed
+    kp = 1.0e2                  # 1/s^2 (number, or one per joint); computed_torque default 2.5e6
+    kd = 2.0e1                  # 1/s; computed_torque default 3.2e3
 
     [trim]
     enabled = true
@@ -177,9 +177,9 @@ class Scenario:
     density: float = 1.225
     wind: tuple = (0.0, 0.0, 0.0)
     aero_params: Mapping[str, Any] = field(default_factory=dict)
-    law: str = "computed_torque"
-    kp: Any = 1.0e6
-    kd: Any = 2.0e3
+    law: str = "partial_feedback_linearization"
+    kp: Any = 1.0e2
+    kd: Any = 2.0e1
     trim_enabled: bool = True
     trim_free: tuple = ("wing.incidence", "wing.twist_gain")
     trim_initial: Mapping[str, float] = field(default_factory=dict)
@@ -328,10 +328,10 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
         except (TypeError, ValueError) as exc:
             raise InputError("aero.params", dict(raw_params), str(exc)) from None
     ct = _Table("control", doc.get("control", {}), {"law": False, "kp": False, "kd": False})
-    law = ct.string("law", "computed_torque")
+    law = ct.string("law", "partial_feedback_linearization")
     if law not in LAWS:
         raise InputError("control.law", law, f"unknown control law (choose from {list(LAWS)})")
-    dkp, dkd = (1.0e6, 2.0e3) if law == "computed_torque" else (1.0e4, 2.0e2)
+    dkp, dkd = (2.5e6, 3.2e3) if law == "computed_torque" else (1.0e2, 2.0e1)
     kp = _gain(ct, "kp", dkp)
     kd = _gain(ct, "kd", dkd)
     for key, g in (("kp", kp), ("kd", kd)):

@@ -98,7 +98,9 @@ class ComputedTorque(_KernelLaw):
     kp : float or sequence of float [1/s²]
         Position gain, one value for all joints or one per joint (K_P = diag(kp)).
     kd : float or sequence of float [1/s]
-        Rate gain (K_D = diag(kd)).
+        Rate gain (K_D = diag(kd)). The defaults (natural frequency about
+        1600 rad/s, critically damped) keep the Slow Hawk's wing tracking
+        error near 5e-5 rad in the paper's flight.
 
     Notes
     -----
@@ -112,8 +114,8 @@ class ComputedTorque(_KernelLaw):
     gains stiff: the simulator then needs an implicit method.
     """
 
-    kp: float | tuple = 1.0e6
-    kd: float | tuple = 2.0e3
+    kp: float | tuple = 2.5e6
+    kd: float | tuple = 3.2e3
     prescribed = False
     _law = _kernels.COMPUTED_TORQUE
 
@@ -141,11 +143,12 @@ class PartialFeedbackLinearization(ComputedTorque):
     commanded joint acceleration a_j, the base rows give
     a_b = −M_bb⁻¹ (M_bj a_j + h_b), and the joint torques
     τ_j = M_jb a_b + M_jj a_j + h_j make the joints accelerate exactly as
-    commanded. The gains only correct integration drift.
+    commanded. The gains only correct integration drift, so the defaults are
+    low (natural frequency 10 rad/s) and the closed loop is not stiff.
     """
 
-    kp: float | tuple = 1.0e4
-    kd: float | tuple = 2.0e2
+    kp: float | tuple = 1.0e2
+    kd: float | tuple = 2.0e1
     _law = _kernels.PARTIAL_FEEDBACK_LINEARIZATION
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..kinematics import body_poses
 
-__all__ = ["plot_flight_path", "plot_longitudinal", "plot_lateral", "vehicle_outline"]
+__all__ = ["plot_flight_path", "plot_longitudinal", "plot_lateral", "plot_joints", "vehicle_outline"]
 
 
 def _figure(*args, **kwargs):
@@ -156,4 +156,31 @@ def plot_lateral(result):
         ("Ψ [rad]", eul[:, 0]),
     ]
     _stack(fig, series, result.t, "Lateral-directional states")
+    return fig
+
+
+def plot_joints(result):
+    """Joint angles with their references, tracking errors, torques and mechanical power.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = _figure(figsize=(9.0, 8.0), constrained_layout=True)
+    axes = fig.subplots(4, 1, sharex=True)
+    t = result.t
+    for j, name in enumerate(result.joint_names):
+        c = f"C{j}"
+        axes[0].plot(t, result.theta[:, j], color=c, lw=1.0, label=name)
+        axes[0].plot(t, result.theta_ref[:, j], color=c, lw=0.8, ls="--")
+        axes[1].plot(t, result.tracking_error[:, j], color=c, lw=0.8)
+        axes[2].plot(t, result.joint_torques[:, j], color=c, lw=0.8)
+        axes[3].plot(t, result.joint_power[:, j], color=c, lw=0.8)
+    for ax, lab in zip(axes, ("angle [rad]\n(-- reference)", "error θ − θ_d [rad]", "torque [N m]", "power [W]")):
+        ax.set_ylabel(lab, fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0].legend(fontsize=7, ncol=len(result.joint_names), loc="upper right")
+    axes[0].set_title("Joints: tracking, torque and power")
+    axes[-1].set_xlabel("time [s]")
     return fig

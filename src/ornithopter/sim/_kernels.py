@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..aero._kernel import fast_kernel
 from ..control._kernels import control_solve, position_derivative, reference_eval
 from ..dynamics.recursive import crba, rnea
 
@@ -44,3 +45,22 @@ def mechanics_rhs(t, y, nq, nv, nf, parent, geom, g, amp, omega, bias, phase, la
     out[nq + nv + nf] = wj
     out[nq + nv + nf + 1] = we
     return out
+
+
+@njit(cache=True)
+def flight_rhs(t, y, nq, nv, nf, parent, geom, g, amp, omega, bias, phase, law, kp, kd, qgain, prescribed,
+               aero_data):
+    """ẏ with the blade-element aerodynamics (packed constant data, no gust) evaluated in the same kernel."""
+    p = y[:nq].copy()
+    v = y[nq:nq + nv].copy()
+    nrm = np.sqrt(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6])
+    for k in range(3, 7):
+        p[k] /= nrm
+    if prescribed:
+        th, thd, _ = reference_eval(t, amp, omega, bias, phase)
+        for k in range(nq - 7):
+            p[7 + k] = th[k]
+            v[6 + k] = thd[k]
+    out = fast_kernel(aero_data, p, v, y[nq + nv:nq + nv + nf].copy())
+    return mechanics_rhs(t, y, nq, nv, nf, parent, geom, g, amp, omega, bias, phase, law, kp, kd, qgain,
+                         prescribed, out[:nv].copy(), out[nv:].copy())

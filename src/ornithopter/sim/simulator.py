@@ -22,6 +22,7 @@ why, when the state becomes non-finite, the fuselage reaches the ground
 
 from __future__ import annotations
 
+import math
 import time as _time
 from dataclasses import dataclass
 from typing import Callable
@@ -33,10 +34,10 @@ _METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF
 from scipy.optimize import brentq
 
 from ..control import _kernels
+from ..aero.base import AeroModel
 from ..control.references import JointReference
 from ..dynamics.recursive import RecursiveEngine
 from . import _kernels as _sim_kernels
-from ..rotations import euler_from_quat, quat_to_matrix
 from .result import SimResult
 
 __all__ = ["Envelope", "Simulator", "simulate"]
@@ -110,6 +111,10 @@ class Simulator:
         if isinstance(engine, RecursiveEngine) and self._ref_arrays is not None:
             self._fast = (engine._parent, engine._geom, float(model.gravity), *self._ref_arrays, self._law,
                           self._kp, self._kd, self.quaternion_gain, self.prescribed)
+        # blade-element models without a gust function run inside the same compiled kernel
+        self._aero_data = None
+        if self._fast is not None and isinstance(forces, AeroModel) and forces.environment.gust is None:
+            self._aero_data = forces._data
 
     def _reference(self, t):
         if self._ref_arrays is None:
@@ -192,6 +197,8 @@ class Simulator:
         if fast is None:
             return self.evaluate(t, y)["ydot"]
         y = np.asarray(y, dtype=float)
+        if self._aero_data is not None:
+            return _sim_kernels.flight_rhs(t, y, self.nq, self.nv, self.nf, *fast, self._aero_data)
         if self.forces is not None:
             nq, nv = self.nq, self.nv
             p = y[:nq].copy()
@@ -245,9 +252,11 @@ class Simulator:
         wall0 = _time.perf_counter()
         status, reason = "completed", f"reached t = {tf:g} s"
 
+        rhs = self.rhs
+
         def fun(t, y):
-            out = self.rhs(t, y)
-            if not np.all(np.isfinite(out)):
+            out = rhs(t, y)
+            if not math.isfinite(out.sum()):  # one reduction: NaN or inf anywhere
                 raise _NonFinite(f"non-finite state derivative at t = {t:.6g} s")
             return out
 
@@ -328,14 +337,16 @@ class Simulator:
                 return -y[2] - env.min_altitude
 
             def speed(t, y):
-                vb = y[nq:nq + 3]
-                return env.max_airspeed - np.sqrt(vb @ vb)
+                return env.max_airspeed - math.sqrt(y[nq] ** 2 + y[nq + 1] ** 2 + y[nq + 2] ** 2)
 
             def pitch(t, y):
-                return env.max_pitch - abs(euler_from_quat(y[3:7])[1])
+                w, x, yy, z = y[3], y[4], y[5], y[6]
+                s = 2.0 * (x * z - w * yy) / (w * w + x * x + yy * yy + z * z)
+                return env.max_pitch - abs(math.asin(min(1.0, max(-1.0, s))))
 
             def roll(t, y):
-                return env.max_roll - abs(euler_from_quat(y[3:7])[2])
+                w, x, yy, z = y[3], y[4], y[5], y[6]
+                return env.max_roll - abs(math.atan2(2.0 * (yy * z + w * x), w * w - x * x - yy * yy + z * z))
 
             events += [("ground_contact", altitude), ("left_envelope_speed", speed),
                        ("left_envelope_pitch", pitch), ("left_envelope_roll", roll)]

@@ -1,0 +1,65 @@
+"""``ornithopter simulate``: the main job — trim, simulate and plot a scenario (the paper's case by default)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..vehicle.errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "simulate", help="trim and simulate a flight scenario (default: the paper's trimmed level flight)",
+        description="Trim the periodic flapping flight of a scenario by shooting, simulate it, and write the "
+                    "flight path and state-history figures, the trajectory (CSV + NPZ) and summary.json. With no "
+                    "arguments: the paper's case (built-in Slow Hawk, quasi-steady aerodynamics, 4.7 Hz, "
+                    "5 m/s, tail -0.3491 rad). Exit status: 0 completed, 1 no trim found, 2 bad input, "
+                    "3 the run stopped early (ground contact, envelope, non-finite state).")
+    p.add_argument("--scenario", metavar="FILE", default=None,
+                   help="scenario TOML (default: the packaged paper_level_flight.toml)")
+    p.add_argument("--vehicle", metavar="FILE", default=None,
+                   help="vehicle TOML replacing the scenario's vehicle")
+    p.add_argument("--duration", metavar="S", type=float, default=None,
+                   help="simulated time after trim [s] (default: the scenario's, 5 s for the paper's case)")
+    p.add_argument("--output", metavar="DIR", default="out/simulate", help="output folder (default: out/simulate)")
+    p.add_argument("--no-trim", action="store_true",
+                   help="skip the periodic trim: start from the cycle-averaged guess")
+    p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers of the trimmed orbit")
+    p.add_argument("--no-figures", action="store_true", help="write data only")
+    p.add_argument("--quiet", action="store_true", help="no progress bars or report")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..flight import fly
+    from ..scenario import default_scenario, load_scenario
+    from ..trim import TrimError
+    from ..vehicle import load_vehicle
+
+    sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
+    if args.vehicle is not None:
+        sc = sc.replace(vehicle=load_vehicle(Path(args.vehicle)), vehicle_source=str(args.vehicle))
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError("--duration", args.duration, "must be a positive number of seconds")
+    try:
+        flight = fly(sc, duration=args.duration, do_trim=False if args.no_trim else None,
+                     floquet=not args.no_floquet, progress=not args.quiet)
+    except TrimError as exc:
+        print(f"ornithopter simulate: {exc}", file=__import__("sys").stderr)
+        return 1
+    paths = flight.save(Path(args.output), figures=not args.no_figures)
+    s = flight.summary()
+    if not args.quiet:
+        tr = flight.trim
+        if tr is not None:
+            pars = ", ".join(f"{k} = {v:.6g}" for k, v in tr.parameters.items())
+            print(f"trimmed: {pars}; pitch {tr.pitch:.4f} rad, residual {tr.residual:.2e}, "
+                  f"largest Floquet multiplier |{max(s['floquet_moduli'] or [float('nan')]):.4f}|")
+        print(f"simulated {s['duration_s']:.3g} s ({flight.result.reason}); mean airspeed "
+              f"{s['mean_airspeed_m_s']:.4f} m/s, mean climb {s['mean_climb_rate_m_s']:.2e} m/s, pitch amplitude "
+              f"{s['pitch_amplitude_rad']:.4f} rad, wing tracking error {s['wing_tracking_error_max_rad']:.2e} rad")
+        print(f"wall time {s['wall_time_s']:.1f} s (simulation {s['real_time_factor']:.1f}x real time)")
+        print(f"wrote {len(paths)} outputs to {args.output}/: " + ", ".join(sorted(p.name for p in paths.values())))
+    return 0 if flight.result.completed else 3

@@ -1,0 +1,208 @@
+"""The main job: trim a scenario's periodic flight, simulate it, summarise it.
+
+>>> from ornithopter.flight import fly                      # doctest: +SKIP
+>>> run = fly()                  # the paper's case: trim, then 5 s of flight
+>>> run.summary()["mean_airspeed_m_s"]
+5.0...
+>>> run.result.plot("longitudinal").savefig("states.png")
+
+Summary metrics (:meth:`FlightRun.summary`) are computed over the last two
+full flap cycles of the run; an amplitude is (max − min)/2.
+"""
+
+from __future__ import annotations
+
+import json
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._files import atomic_write_text
+from .scenario import Scenario, default_scenario
+from .trim import TrimResult, cycle_average_trim, trim
+
+__all__ = ["FlightRun", "fly", "SUMMARY_KEYS"]
+
+#: Keys every summary holds (see docs/flight.md for their definitions).
+SUMMARY_KEYS = (
+    "altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2", "pitch_amplitude_rad",
+    "pitch_rate_max_rad_s", "mean_airspeed_m_s", "mean_climb_rate_m_s", "wing_tracking_error_max_rad",
+    "wing_rate_tracking_error_max_rad_s", "lateral_state_max", "trim_residual", "floquet_multipliers",
+    "wall_time_s",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class FlightRun:
+    """A trimmed and simulated scenario.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    setup : FlightSetup
+        Model, aerodynamics, reference and controller with the trim applied.
+    trim : TrimResult or None
+        None when the scenario disables trim.
+    result : SimResult
+    wall_time : float [s]
+        Trim plus simulation wall time.
+    """
+
+    scenario: Scenario
+    setup: object
+    trim: TrimResult | None
+    result: object
+    wall_time: float
+
+    def window(self, cycles: int = 2) -> np.ndarray:
+        """Boolean mask of the output samples in the last ``cycles`` full flap periods."""
+        return self.result.cycle_window(self.scenario.period, cycles)
+
+    def summary(self) -> dict:
+        """Named metrics of the flight (over the last two flap cycles) plus what was flown."""
+        res = self.result
+        sc = self.scenario
+        m = self.window(2)
+        eul = res.euler
+        amp = lambda x: float((np.max(x) - np.min(x)) / 2.0)  # noqa: E731
+        acc = res.acceleration_body
+        stroke_idx = [sc.vehicle.joint_index(j) for j in (sc.vehicle.stroke.joints if sc.vehicle.stroke else ())]
+        from .rotations import quat_to_matrix
+
+        wind = np.array(sc.wind, dtype=float)
+        airspeed = np.array([np.linalg.norm(res.v[k, :3] - quat_to_matrix(res.p[k, 3:7]).T @ wind)
+                             for k in np.flatnonzero(m)])
+        tw = res.t[m]
+        dt = tw[-1] - tw[0] if tw.size > 1 else np.nan
+        climb = float((res.altitude[m][-1] - res.altitude[m][0]) / dt) if tw.size > 1 else float("nan")
+        err = np.abs(res.tracking_error[m][:, stroke_idx]) if stroke_idx else np.zeros((1, 1))
+        rerr = np.abs(res.rate_tracking_error[m][:, stroke_idx]) if stroke_idx else np.zeros((1, 1))
+        lateral = np.concatenate([np.abs(res.v[:, 1]), np.abs(res.v[:, 3]), np.abs(res.v[:, 5]),
+                                  np.abs(eul[:, 2]), np.abs(eul[:, 0])])
+        torques = res.joint_torques[m]
+        power = res.joint_power[m]
+        tr = self.trim
+        fm = None if tr is None or tr.floquet_multipliers is None else tr.floquet_multipliers
+        out = {
+            "altitude_amplitude_m": amp(res.altitude[m]),
+            "heave_velocity_amplitude_m_s": amp(res.v[m, 2]),
+            "heave_acceleration_max_m_s2": float(np.max(np.abs(acc[m, 2]))),
+            "pitch_amplitude_rad": amp(eul[m, 1]),
+            "pitch_rate_max_rad_s": float(np.max(np.abs(res.v[m, 4]))),
+            "mean_airspeed_m_s": float(np.trapezoid(airspeed, tw) / dt) if tw.size > 1 else float("nan"),
+            "mean_climb_rate_m_s": climb,
+            "wing_tracking_error_max_rad": float(err.max()),
+            "wing_rate_tracking_error_max_rad_s": float(rerr.max()),
+            "lateral_state_max": float(lateral.max()),
+            "trim_residual": None if tr is None else float(tr.residual),
+            "floquet_multipliers": None if fm is None else [[float(z.real), float(z.imag)] for z in fm],
+            "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm],
+            "wall_time_s": float(self.wall_time),
+            "simulation_wall_time_s": float(res.wall_time),
+            "real_time_factor": float((res.t[-1] - res.t[0]) / res.wall_time) if res.wall_time > 0 else None,
+            "mean_pitch_rad": float(np.mean(eul[m, 1])),
+            "mean_altitude_m": float(np.mean(res.altitude[m])),
+            "joint_torque_max_Nm": {name: float(np.max(np.abs(torques[:, j])))
+                                    for j, name in enumerate(res.joint_names)},
+            "joint_mean_power_W": {name: float(np.mean(power[:, j])) for j, name in enumerate(res.joint_names)},
+            "status": res.status,
+            "reason": res.reason,
+            "duration_s": float(res.t[-1] - res.t[0]),
+            "window_s": [float(tw[0]), float(tw[-1])] if tw.size else None,
+            "trim": None if tr is None else tr.to_dict(),
+            "scenario": sc.to_dict(),
+            "vehicle": {"name": sc.vehicle.name, "source": sc.vehicle_source,
+                        "total_mass_kg": sc.vehicle.total_mass, "joints": list(sc.vehicle.joint_names)},
+        }
+        return out
+
+    def save(self, folder, *, figures: bool = True) -> dict[str, Path]:
+        """Write trajectory (CSV + NPZ), ``summary.json`` and the figures into ``folder``."""
+        folder = Path(folder)
+        paths = dict(self.result.save(folder))
+        summary = self.summary()
+        spath = folder / "summary.json"
+        atomic_write_text(spath, json.dumps(_jsonable(summary), indent=2) + "\n")
+        paths["summary"] = spath
+        if figures:
+            from .plots import save_figure
+            from .plots.flight import plot_flight_path, plot_joints, plot_lateral, plot_longitudinal
+
+            figs = {
+                "flight_path": plot_flight_path(self.result, self.setup.vehicle),
+                "longitudinal": plot_longitudinal(self.result),
+                "lateral": plot_lateral(self.result),
+                "joints": plot_joints(self.result),
+            }
+            for name, fig in figs.items():
+                p = folder / f"{name}.png"
+                save_figure(fig, p)
+                paths[name] = p
+        return paths
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    return x
+
+
+def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_trim: bool | None = None,
+        floquet: bool = True, progress: bool = False) -> FlightRun:
+    """Trim (if the scenario asks) and simulate a scenario; the paper's case by default.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Default: :func:`~ornithopter.scenario.default_scenario`.
+    duration : float [s], optional
+        Override the scenario's duration.
+    do_trim : bool, optional
+        Override ``scenario.trim_enabled``. Without trim the run starts from
+        the cycle-averaged trim (body held fixed), which is only a guess.
+    floquet : bool
+        Compute the Floquet multipliers of the trimmed orbit.
+    progress : bool
+        Progress bars while trimming and integrating.
+
+    Returns
+    -------
+    FlightRun
+
+    Raises
+    ------
+    ornithopter.trim.TrimError
+        When no trim is found.
+    """
+    from .trim import _default_value, _level_state
+
+    sc = default_scenario() if scenario is None else scenario
+    if duration is not None:
+        sc = sc.replace(duration=float(duration))
+    wall0 = _time.perf_counter()
+    use_trim = sc.trim_enabled if do_trim is None else bool(do_trim)
+    tr = None
+    if use_trim:
+        tr = trim(sc, floquet=floquet, progress=progress)
+        params = tr.parameters
+        setup = sc.setup(params)
+        p0, v0 = tr.p0, tr.v0
+    else:
+        guess = cycle_average_trim(sc) if sc.trim_free else {"pitch": sc.pitch}
+        params = {k: guess.get(k, _default_value(sc, k)) for k in sc.trim_free}
+        setup = sc.setup(params)
+        p0, v0 = _level_state(setup, airspeed=sc.airspeed, pitch=guess["pitch"])
+    sim = setup.simulator()
+    res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, sc.duration), output_dt=sc.output_dt, rtol=sc.rtol,
+                  atol=sc.atol, method=setup.method, envelope=setup.envelope(), progress=progress)
+    return FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=_time.perf_counter() - wall0)
