@@ -73,6 +73,9 @@ class TrimResult:
     floquet_multipliers : (m,) complex ndarray or None
         Eigenvalues of the monodromy matrix, sorted by decreasing modulus.
     floquet_states : tuple of str
+        Names of the states of the monodromy matrix.
+    monodromy : (m, m) ndarray or None
+        Φ(T) in those states.
     n_evaluations : int
         One-period integrations used by the solver.
     wall_time : float [s]
@@ -90,6 +93,7 @@ class TrimResult:
     mean_climb_rate: float
     floquet_multipliers: np.ndarray | None
     floquet_states: tuple
+    monodromy: np.ndarray | None
     n_evaluations: int
     wall_time: float
     guess: dict = field(default_factory=dict)
@@ -106,6 +110,17 @@ class TrimResult:
             return None
         return bool(np.all(np.abs(self.floquet_multipliers) < 1.0))
 
+    def dominant_states(self) -> list[str]:
+        """For each Floquet multiplier, the state with the largest share of its eigenvector (scaled states)."""
+        if self.monodromy is None:
+            return []
+        w, V = np.linalg.eig(self.monodromy)
+        out = []
+        for z in self.floquet_multipliers:
+            k = int(np.argmin(np.abs(w - z)))
+            out.append(self.floquet_states[int(np.argmax(np.abs(V[:, k])))])
+        return out
+
     def to_dict(self) -> dict:
         """JSON-friendly summary."""
         fm = self.floquet_multipliers
@@ -120,6 +135,7 @@ class TrimResult:
             "mean_climb_rate": self.mean_climb_rate,
             "floquet_multipliers": None if fm is None else [[float(z.real), float(z.imag)] for z in fm],
             "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm],
+            "floquet_dominant_states": None if fm is None else self.dominant_states(),
             "stable": self.stable,
             "n_evaluations": self.n_evaluations,
             "wall_time_s": self.wall_time,
@@ -440,15 +456,15 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     p0, v0 = unpack(z)
     params = dict(zip(free, (float(x) for x in z[nz:])))
     V = scenario.airspeed
-    fm = None
+    fm = Phi = None
     if floquet:
-        fm, _ = floquet_multipliers(scenario, params, p0, v0, _shooting=sh)
+        fm, Phi = floquet_multipliers(scenario, params, p0, v0, _shooting=sh)
     n_eval = sh1.n_eval + (sh.n_eval if sh is not sh1 else 0)
     names = scenario.vehicle.joint_names
     return TrimResult(parameters=params, p0=p0, v0=v0, residual=float(np.abs(r[:nz]).max()),
                       airspeed_error=float(r[nz]), climb_rate_error=float(r[nz + 1]),
                       mean_airspeed=float(r[nz] + V), mean_climb_rate=float(r[nz + 1] + scenario.climb_rate),
-                      floquet_multipliers=fm,
+                      floquet_multipliers=fm, monodromy=Phi,
                       floquet_states=FLOQUET_STATES + tuple(names) + tuple(f"{j}_rate" for j in names),
                       n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess))
 
