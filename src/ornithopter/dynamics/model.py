@@ -160,8 +160,10 @@ class Model:
     def generalized_gravity(self, p) -> np.ndarray:
         """(nv,) ndarray [N, N m]: gravity term E(p) (left-hand side).
 
-        ``E = −J⁺ᵀ-mapped gradient of V``; a level rigid body at rest has
-        ``E = [0, 0, −m g, 0, 0, 0]``.
+        ``E = J(p)ᵀ (∂V/∂p)ᵀ`` with V the potential energy (the gradient of V
+        mapped into the velocity coordinates); a level rigid body at rest has
+        ``E = [0, 0, −m g, 0, 0, 0]`` (gravity pulls along +z, and E sits on the
+        left-hand side).
         """
         return self.engine.generalized_gravity(self._p(p))
 
