@@ -12,14 +12,16 @@ Rows, all measured in one run on one core:
   as ``ornithopter simulate`` integrates it: wall time of the integration,
   real-time factor (simulated time / wall time), right-hand-side evaluations,
   microseconds per evaluation inside the integrator (wall / evaluations,
-  solver overhead included) and per bare call of ``Simulator.rhs``;
+  solver overhead included), per bare call of ``Simulator.rhs``, and their
+  ratio (the share of the integration spent in the right-hand side);
 * **tolerance**: the default law at looser tolerances, with the largest
   fuselage-position and pitch deviation from the default (rtol 1e-9) run;
 * **peer**: the same five-body tree as a MuJoCo model (free joint, four
   hinges, inertias from ``ornithopter.kinematics.tree_arrays``; its mass
   matrix is checked against ours), without aerodynamics, flapping by
-  position servos with velocity and acceleration feed-forward, integrated
-  with RK4 at each ``--mujoco-dt`` by ``mujoco.rollout`` (in C, no Python per
+  position servos (natural frequency 1000 rad/s on the joint inertia felt with
+  the base free) with rate and acceleration feed-forward, integrated
+  with RK4 at each ``--mujoco-dt`` (a divisor of 0.01 s, the comparison grid) by ``mujoco.rollout`` (in C, no Python per
   step); beside it our simulator on the same tree without aerodynamics
   (joints exactly on the reference, DOP853, rtol 1e-9), with the largest
   difference between the two trajectories.
@@ -81,6 +83,7 @@ def law_rows(scenario, duration, label):
         "us_per_rhs_in_solver": res.wall_time / res.nfev * 1e6, "us_per_rhs_bare": rhs_us(sim, y0),
         "status": res.status,
     }
+    row["rhs_share"] = row["us_per_rhs_bare"] / row["us_per_rhs_in_solver"]
     return row, tr, res
 
 
@@ -117,7 +120,7 @@ def mujoco_model(vehicle, *, dt: float, omega_n: float, m_joint):
     return mujoco.MjModel.from_xml_string(xml)
 
 
-def peer_rows(scenario, tr, duration, dts, omega_n=500.0):
+def peer_rows(scenario, tr, duration, dts, omega_n=1000.0):
     """Our flapping tree without aerodynamics vs the same tree in MuJoCo at time steps ``dts``."""
     import mujoco
     import mujoco.rollout
@@ -133,7 +136,9 @@ def peer_rows(scenario, tr, duration, dts, omega_n=500.0):
            "ours_us_per_rhs_bare": rhs_us(ours, y0), "mujoco_version": mujoco.__version__,
            "servo_omega_n_rad_s": omega_n, "mujoco": []}
 
-    m_joint = np.diag(model.mass_matrix(tr.p0))[6:]
+    # servo gains on the joint inertia felt with the base free: the Schur complement M_jj - M_jb M_bb^-1 M_bj
+    M0 = model.mass_matrix(tr.p0)
+    m_joint = np.diag(M0[6:, 6:] - M0[6:, :6] @ np.linalg.solve(M0[:6, :6], M0[:6, 6:]))
     kp, kv = m_joint * omega_n ** 2, 2 * m_joint * omega_n
     amp, w, bias, ph = ref.amplitude, 2 * np.pi * ref.frequency, ref.bias, ref.phase
     wing = veh.joint_index(veh.stroke.joints[0])
@@ -196,7 +201,7 @@ def peer_rows(scenario, tr, duration, dts, omega_n=500.0):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=5.0, help="simulated time after trim [s]")
-    ap.add_argument("--mujoco-dt", type=float, nargs="+", default=[1e-3, 1e-4], help="MuJoCo RK4 time steps [s]")
+    ap.add_argument("--mujoco-dt", type=float, nargs="+", default=[1e-3, 2.5e-4, 1e-4], help="MuJoCo RK4 time steps [s]")
     ap.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo peer")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     args = ap.parse_args(argv)
@@ -210,7 +215,7 @@ def main(argv=None) -> int:
     print(f"# paper scenario, {D:g} s after trim, integration as `ornithopter simulate` (rtol {sc.rtol:g}, "
           f"atol {sc.atol:g}, output every {sc.output_dt:g} s)")
     hdr = (f"{'law':<32} {'method':<7} {'trim s':>7} {'periods':>7} {'Floquet s':>9} {'sim s':>6} {'x real':>7} "
-           f"{'RHS calls':>9} {'us/RHS solver':>13} {'us/RHS bare':>11}")
+           f"{'RHS calls':>9} {'us/RHS solver':>13} {'us/RHS bare':>11} {'RHS share':>9}")
     print(hdr)
     ct = sc.replace(law="computed_torque", kp=2.5e6, kd=3.2e3)
     tr_pfl = res_pfl = None
@@ -221,7 +226,7 @@ def main(argv=None) -> int:
         out["laws"].append(row)
         print(f"{label:<32} {row['method']:<7} {row['trim_s']:7.2f} {row['trim_periods']:7d} {row['floquet_s']:9.2f} "
               f"{row['sim_wall_s']:6.2f} {row['real_time_factor']:7.2f} {row['rhs_evaluations']:9d} "
-              f"{row['us_per_rhs_in_solver']:13.1f} {row['us_per_rhs_bare']:11.1f}")
+              f"{row['us_per_rhs_in_solver']:13.1f} {row['us_per_rhs_bare']:11.1f} {row['rhs_share']:9.2f}")
 
     print("# default law at looser tolerances (deviation from the rtol 1e-9 run over the whole flight)")
     print(f"{'rtol':>6} {'atol':>6} {'sim s':>6} {'x real':>7} {'RHS calls':>9} {'max |dr| m':>11} {'max |dTheta| rad':>16}")
