@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..dynamics.recursive import _cholesky_solve
+
 #: Law codes understood by :func:`control_solve`.
 COMPUTED_TORQUE = 0
 PARTIAL_FEEDBACK_LINEARIZATION = 1
@@ -29,32 +31,11 @@ def reference_eval(t, amp, omega, bias, phase):
 
 
 @njit(cache=True)
-def _cholesky_solve(A, b):
-    """Solve A x = b for symmetric positive definite A (small, dense)."""
-    n = b.size
-    L = np.zeros((n, n))
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        L[j, j] = np.sqrt(s)
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    y = np.empty(n)
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+def _spd_solve(A, b):
+    """x solving A x = b for symmetric positive definite A (copies; A and b are left unchanged)."""
+    L = A.copy()
+    x = b.copy()
+    _cholesky_solve(L, x, x.size)
     return x
 
 
@@ -82,7 +63,7 @@ def control_solve(law, M, h, theta, theta_dot, th_d, thd_d, thdd_d, kp, kd):
                 s += M[nb + i, nb + k] * a[k]
             tau[nb + i] = s
         rhs = tau - h
-        vdot = _cholesky_solve(M, rhs)
+        vdot = _spd_solve(M, rhs)
         return tau, vdot
     Mbb = M[:nb, :nb].copy()
     rb = np.empty(nb)
@@ -91,7 +72,7 @@ def control_solve(law, M, h, theta, theta_dot, th_d, thd_d, thdd_d, kp, kd):
         for k in range(n):
             s += M[i, nb + k] * a[k]
         rb[i] = -s
-    ab = _cholesky_solve(Mbb, rb)
+    ab = _spd_solve(Mbb, rb)
     vdot = np.empty(nv)
     vdot[:nb] = ab
     vdot[nb:] = a
