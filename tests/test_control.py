@@ -239,3 +239,24 @@ def test_make_controller_by_name():
     assert make_controller("prescribed").prescribed is True
     with pytest.raises(ValueError, match="unknown controller"):
         make_controller("pid")
+
+
+def test_position_derivative_pulls_the_quaternion_back_to_unit_norm():
+    """ṗ = J(p) v plus −λ(|η|² − 1)η: d|η|²/dt = −2λ(|η|² − 1)|η|², and r, θ rates as for a unit quaternion."""
+    rng = np.random.default_rng(5)
+    model = Model(slow_hawk())
+    gain = 10.0
+    for scale in (1.0, 1.1, 0.9):
+        eta = quat_from_euler(0.3, -0.2, 0.5) * scale
+        p = np.concatenate([[1.0, 2.0, -3.0], eta, rng.uniform(-0.5, 0.5, model.n)])
+        v = rng.normal(size=model.nv)
+        pdot = _kernels.position_derivative(p, v, gain)
+        n2 = eta @ eta
+        assert 2 * eta @ pdot[3:7] == pytest.approx(-2 * gain * (n2 - 1) * n2, abs=1e-12)
+        unit = p.copy()
+        unit[3:7] = eta / np.sqrt(n2)
+        ref = model.position_derivative(unit, v)
+        np.testing.assert_allclose(pdot[:3], ref[:3], rtol=1e-13, atol=1e-13)
+        np.testing.assert_array_equal(pdot[7:], v[6:])
+        if scale == 1.0:
+            np.testing.assert_allclose(pdot, ref, rtol=1e-13, atol=1e-13)
