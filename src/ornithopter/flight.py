@@ -7,7 +7,9 @@
 >>> run.result.plot("longitudinal").savefig("states.png")
 
 Summary metrics (:meth:`FlightRun.summary`) are computed over the last two
-full flap cycles of the run; an amplitude is (max − min)/2.
+complete flap cycles of the run (cycles counted from t = 0; the output spacing
+is adjusted to divide the flap period, so the window's ends are samples); an
+amplitude is (max − min)/2.
 """
 
 from __future__ import annotations
@@ -79,8 +81,8 @@ class FlightRun:
         climb = float((res.altitude[m][-1] - res.altitude[m][0]) / dt) if tw.size > 1 else float("nan")
         err = np.abs(res.tracking_error[m][:, stroke_idx]) if stroke_idx else np.zeros((1, 1))
         rerr = np.abs(res.rate_tracking_error[m][:, stroke_idx]) if stroke_idx else np.zeros((1, 1))
-        lateral = np.concatenate([np.abs(res.v[:, 1]), np.abs(res.v[:, 3]), np.abs(res.v[:, 5]),
-                                  np.abs(eul[:, 2]), np.abs(eul[:, 0])])
+        lateral = np.concatenate([np.abs(res.v[m, 1]), np.abs(res.v[m, 3]), np.abs(res.v[m, 5]),
+                                  np.abs(eul[m, 2]), np.abs(eul[m, 0])])
         torques = res.joint_torques[m]
         power = res.joint_power[m]
         tr = self.trim
@@ -203,6 +205,8 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
         setup = sc.setup(params)
         p0, v0 = _level_state(setup, airspeed=sc.airspeed, pitch=guess["pitch"])
     sim = setup.simulator()
-    res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, sc.duration), output_dt=sc.output_dt, rtol=sc.rtol,
+    # an output spacing that divides the flap period puts the cycle windows on samples
+    output_dt = sc.period / max(1, round(sc.period / sc.output_dt))
+    res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, sc.duration), output_dt=output_dt, rtol=sc.rtol,
                   atol=sc.atol, method=setup.method, envelope=setup.envelope(), progress=progress)
     return FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=_time.perf_counter() - wall0)

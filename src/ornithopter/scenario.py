@@ -56,7 +56,7 @@ Layout::
     output_dt = 0.002           # s
 
     [envelope]
-    max_airspeed = 30.0         # m/s
+    max_speed = 30.0         # m/s
     max_pitch = 1.4835          # rad
     max_roll = 1.5708           # rad
     min_altitude = 0.0          # m
@@ -373,10 +373,10 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
     output_dt = _num(it, "output_dt", 0.002, positive=True)
     if output_dt > duration:
         raise InputError("integration.output_dt", output_dt, f"must not exceed the duration ({duration} s)")
-    en = _Table("envelope", doc.get("envelope", {}), {"max_airspeed": False, "max_pitch": False, "max_roll": False,
+    en = _Table("envelope", doc.get("envelope", {}), {"max_speed": False, "max_pitch": False, "max_roll": False,
                                                       "min_altitude": False})
     envelope = {k: _num(en, k, d, positive=(k != "min_altitude")) for k, d in
-                (("max_airspeed", 30.0), ("max_pitch", math.radians(85.0)), ("max_roll", math.radians(90.0)),
+                (("max_speed", 30.0), ("max_pitch", math.radians(85.0)), ("max_roll", math.radians(90.0)),
                  ("min_altitude", 0.0))}
     if altitude <= envelope["min_altitude"]:
         raise InputError("flight.altitude", altitude, f"must be above envelope.min_altitude ({envelope['min_altitude']} m)")

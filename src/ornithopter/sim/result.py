@@ -272,7 +272,19 @@ class SimResult:
             raise ValueError(f"kind must be one of {sorted(funcs)}, got {kind!r}") from None
 
     def cycle_window(self, period: float, cycles: int = 2) -> np.ndarray:
-        """Boolean mask of the samples in the last ``cycles`` full periods of the run."""
-        t_end = self.t[-1]
-        t_start = t_end - cycles * period
-        return self.t >= t_start - 1e-12
+        """Boolean mask of the samples in the last ``cycles`` complete periods of the run.
+
+        Periods are counted from the first sample, so the window is
+        ``[(k − cycles) T, k T]`` with k the number of complete periods; when the
+        output spacing divides the period, both ends are output samples. A run
+        shorter than ``cycles`` periods gives its complete periods (or all
+        samples when it has none).
+        """
+        t0 = self.t[0]
+        k = int(np.floor((self.t[-1] - t0) / period + 1e-9))
+        if k == 0:
+            return np.ones(self.t.size, dtype=bool)
+        start = t0 + max(k - cycles, 0) * period
+        end = t0 + k * period
+        tol = 1e-9 * max(1.0, period)
+        return (self.t >= start - tol) & (self.t <= end + tol)

@@ -49,7 +49,7 @@ class Envelope:
 
     Attributes
     ----------
-    max_airspeed : float [m/s]
+    max_speed : float [m/s]
         Largest inertial speed of the fuselage origin.
     max_pitch : float [rad]
         Largest |Θ|.
@@ -59,7 +59,7 @@ class Envelope:
         Ground level: altitude h = −z of the fuselage origin must stay above it.
     """
 
-    max_airspeed: float = 50.0
+    max_speed: float = 50.0
     max_pitch: float = np.deg2rad(85.0)
     max_roll: float = np.deg2rad(90.0)
     min_altitude: float = 0.0
@@ -238,7 +238,9 @@ class Simulator:
         record : bool
             Recompute torques, forces and accelerations at the output times.
         stop : callable, optional
-            Extra terminal event g(t, y); the run stops where it changes sign.
+            Extra terminal event g(t, y), positive while the run may go on; the
+            run stops where it becomes zero or negative (located by root finding
+            on the dense output). The envelope events work the same way.
 
         Returns
         -------
@@ -297,13 +299,23 @@ class Simulator:
                 sol = None
                 t_end = t_new
                 ev_now = [g(t_new, y_new) for _, g in events]
+                hit = None
                 for (name, g), a, b in zip(events, ev_prev, ev_now):
-                    if np.sign(a) != np.sign(b) and a != 0:
-                        sol = solver.dense_output()
-                        tc = brentq(lambda s: g(s, sol(s)), t_old, t_new, xtol=1e-12)
-                        if tc < t_end:
-                            t_end, status, reason = tc, name, f"{name.replace('_', ' ')} at t = {tc:.6g} s"
+                    # an event fires where its function leaves the positive side
+                    if (b < 0.0 and a >= 0.0) or (b == 0.0 and a > 0.0):
+                        sol = sol or solver.dense_output()
+                        if b == 0.0:
+                            tc = t_new
+                        elif a == 0.0:
+                            tc = t_old
+                        else:
+                            tc = brentq(lambda s: g(s, sol(s)), t_old, t_new, xtol=1e-12)
+                        if hit is None or tc < hit[0]:
+                            hit = (tc, name)
                 ev_prev = ev_now
+                if hit is not None:
+                    t_end, status = hit
+                    reason = f"{status.replace('_', ' ')} at t = {t_end:.6g} s"
                 if k_next < n_out and t_grid[k_next] <= t_end:
                     sol = sol or solver.dense_output()
                     k_stop = int(np.searchsorted(t_grid, t_end, side="right"))
@@ -311,10 +323,10 @@ class Simulator:
                         ts.append(t_grid[k])
                         ys.append(sol(t_grid[k]))
                     k_next = k_stop
-                if t_end < t_new:
+                if hit is not None:
                     if ts[-1] < t_end:
                         ts.append(t_end)
-                        ys.append(sol(t_end))
+                        ys.append(sol(t_end) if t_end < t_new else y_new.copy())
                     break
                 if bar is not None:
                     bar.update(t_new - t_old)
@@ -337,7 +349,7 @@ class Simulator:
                 return -y[2] - env.min_altitude
 
             def speed(t, y):
-                return env.max_airspeed - math.sqrt(y[nq] ** 2 + y[nq + 1] ** 2 + y[nq + 2] ** 2)
+                return env.max_speed - math.sqrt(y[nq] ** 2 + y[nq + 1] ** 2 + y[nq + 2] ** 2)
 
             def pitch(t, y):
                 w, x, yy, z = y[3], y[4], y[5], y[6]
