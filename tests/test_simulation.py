@@ -261,7 +261,7 @@ def test_envelope_limits_stop_the_run():
     model_g = Model(veh)
     sim = Simulator(model_g, ref, PrescribedMotion())
     p0, v0 = level_flight_state(model_g, airspeed=5.0, altitude=50.0)
-    res = sim.run(sim.initial_state(p0, v0), (0.0, 2.0), output_dt=0.01, envelope=Envelope(max_airspeed=6.0))
+    res = sim.run(sim.initial_state(p0, v0), (0.0, 2.0), output_dt=0.01, envelope=Envelope(max_speed=6.0))
     assert res.status == "left_envelope_speed", res.reason
     assert np.linalg.norm(res.velocity_body[-1]) == pytest.approx(6.0, abs=1e-9)
     assert res.t[-1] == pytest.approx(np.sqrt(11.0) / 9.80665, rel=1e-8)

@@ -153,3 +153,17 @@ def test_untrimmable_request_raises_with_best_residual(paper_scenario, paper_tri
     assert set(exc.best["parameters"]) == set(sc.trim_free)
     for k in sc.trim_free:
         assert k in msg
+
+
+def test_untrimmable_request_with_the_default_law_fails_fast_with_the_best_residual(paper_scenario, paper_trim):
+    """Stage 1 failing ends the trim: the scenario's own law is not tried on a hopeless start."""
+    sc = paper_scenario.replace(climb_rate=20.0, trim_max_iterations=1)
+    assert sc.law != "prescribed"
+    with pytest.raises(TrimError) as info:
+        trim(sc, guess=paper_trim.guess, floquet=False)
+    msg = str(info.value)
+    assert "with the joints on their reference" in msg
+    best = float(re.search(r"best residual ([0-9.eE+-]+)", msg).group(1))
+    # the residual reported is the best one reached, never a diverged last iterate
+    assert sc.trim_tolerance < best < 1e3
+    assert info.value.best["residual"] == pytest.approx(best, rel=1e-3)

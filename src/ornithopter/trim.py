@@ -245,7 +245,7 @@ class _Shooting:
         y0 = sim.initial_state(p0, v0, 0.0)
         self.n_eval += 1
         res = sim.run(y0, (0.0, self.T), output_dt=self.T / n_out, rtol=sc.rtol, atol=sc.atol, method=st.method,
-                      envelope=None, record=False)
+                      envelope=st.envelope(), record=False)
         return st, sim, res
 
 
@@ -328,6 +328,17 @@ def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=No
     return best["z"], best.get("r", np.full(nz + 2, np.inf)), best, unpack, residual
 
 
+def _raise_no_trim(scenario, z, norm: float, nz: int, stage: str):
+    free = list(scenario.trim_free)
+    params = dict(zip(free, (float(x) for x in z[nz:])))
+    raise TrimError(
+        f"no trim found for scenario {scenario.name!r} {stage} within tolerance {scenario.trim_tolerance:g}: "
+        f"best residual {norm:.3e} at parameters {params}, pitch {z[3]:.4f} rad, u {z[0]:.4f} m/s, "
+        f"w {z[1]:.4f} m/s (free parameters {free}; try other free parameters or initial values)",
+        best={"residual": norm, "parameters": params},
+    )
+
+
 def _base_residual(scenario, res, p0, v0, T) -> np.ndarray:
     """Periodicity of (u, w, q, Θ), mean airspeed and climb-rate errors of a one-period run."""
     e0 = euler_from_quat(p0[3:7])[1]
@@ -391,6 +402,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         target = 0.1 * scenario.trim_tolerance
         z1, r1, best1, unpack1, res1 = _shoot(sc1, sh1, z0, joints_free=False, bar=bar, max_nfev=maxn,
                                               target=target)
+        if not np.abs(r1).max() <= scenario.trim_tolerance:
+            _raise_no_trim(scenario, z1, float(np.abs(r1).max()), 4, "with the joints on their reference")
         joints_free = scenario.law != "prescribed"
         if not joints_free:
             sh, z, r, best, unpack = sh1, z1, r1, best1, unpack1
@@ -416,7 +429,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
             joints = np.concatenate([p1[7:], v1[6:]])
             z_b = z1.copy()
             unpack_b = _unpacker(sh, scenario.airspeed, 4, n, False, joints)
-            r_j = np.full(2 * n, np.inf)
+            best2 = None
+            previous, growing = np.inf, 0
             for _ in range(4 * scenario.trim_max_iterations):
                 p0_, v0_ = unpack_b(z_b)
                 _, _, res = sh.run(tuple(z_b[4:]), p0_, v0_)
@@ -427,15 +441,27 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                 end = np.concatenate([res.p[-1, 7:], res.v[-1, 6:]])
                 r_j = end - joints
                 r_b = _base_residual(scenario, res, p0_, v0_, sh.T)
+                nrm = max(np.abs(r_j).max(), np.abs(r_b).max())
+                if best2 is None or nrm < best2[0]:
+                    best2 = (nrm, z_b.copy(), joints.copy(), r_b, r_j)
                 if bar is not None:
-                    bar.set_postfix(residual=f"{max(np.abs(r_j).max(), np.abs(r_b).max()):.2e}")
-                if max(np.abs(r_j).max(), np.abs(r_b).max()) <= scenario.trim_tolerance:
+                    bar.set_postfix(residual=f"{nrm:.2e}")
+                if nrm <= scenario.trim_tolerance:
+                    break
+                growing = growing + 1 if nrm > previous else 0
+                previous = nrm
+                if growing >= 3:  # the chord iteration diverges
                     break
                 joints = end
                 z_b = z_b - np.linalg.solve(J1, r_b)
                 unpack_b = _unpacker(sh, scenario.airspeed, 4, n, False, joints)
-            z = np.concatenate([z_b[:4], joints, z_b[4:]])
-            r = np.concatenate([r_b[:4], r_j, r_b[4:]]) if np.all(np.isfinite(r_j)) else np.full(z.size, np.inf)
+            if best2 is None:
+                z = np.concatenate([z1[:4], joints, z1[4:]])
+                r = np.full(z.size, np.inf)
+            else:
+                _, z_b, joints, r_b, r_j = best2
+                z = np.concatenate([z_b[:4], joints, z_b[4:]])
+                r = np.concatenate([r_b[:4], r_j, r_b[4:]])
             nz = 4 + 2 * n
 
             def unpack(zz, _n=n, _st=st):
@@ -445,14 +471,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         if bar is not None:
             bar.close()
     norm = float(np.abs(r).max())
-    if not np.isfinite(norm) or norm > scenario.trim_tolerance:
-        params = dict(zip(free, (float(x) for x in z[nz:])))
-        raise TrimError(
-            f"no trim found for scenario {scenario.name!r} within tolerance {scenario.trim_tolerance:g}: "
-            f"best residual {norm:.3e} at parameters {params}, pitch {z[3]:.4f} rad, u {z[0]:.4f} m/s, "
-            f"w {z[1]:.4f} m/s (free parameters {free}; try other free parameters or initial values)",
-            best={"residual": norm, "parameters": params},
-        )
+    if not norm <= scenario.trim_tolerance:
+        _raise_no_trim(scenario, z, norm, nz, f"with the {scenario.law} law")
     p0, v0 = unpack(z)
     params = dict(zip(free, (float(x) for x in z[nz:])))
     V = scenario.airspeed
