@@ -226,7 +226,8 @@ class Simulator:
             Initial integrated state (see :meth:`initial_state`).
         t_span : (float, float) [s]
         output_dt : float [s]
-            Spacing of the uniform output grid (dense output is sampled there).
+            Spacing of the uniform output grid (dense output is sampled there); the
+            final instant is always a sample, also when it is off the grid.
         rtol, atol : float
             Integrator tolerances.
         max_step : float [s], optional
@@ -333,6 +334,9 @@ class Simulator:
         finally:
             if bar is not None:
                 bar.close()
+        if status == "completed" and ts[-1] < tf:  # the final instant, when it is off the output grid
+            ts.append(tf)
+            ys.append(solver.y.copy())
         wall = _time.perf_counter() - wall0
         t = np.array(ts)
         Y = np.array(ys)
