@@ -7,9 +7,13 @@ random flight state of the modified Slow Hawk (5 bodies, nv = 10) with
 ``--strips`` strips on each wing and on the tail; for the models with states
 the lag states are in equilibrium with it.
 
-Rows: ``generalized_force`` (the fast path a simulator calls), ``evaluate``
-(the inspection path, with per-strip outputs), and the whole right-hand side
-``aero + Model.forward_dynamics(p, v, f_ext=Q) + Model.position_derivative``.
+Columns: ``generalized_force`` (the fast path a simulator calls), ``evaluate``
+(the inspection path, with per-strip outputs), the right-hand side composed
+from Python calls ``aero + Model.forward_dynamics(p, v, f_ext=Q) +
+Model.position_derivative`` ("composed RHS"), and the simulator's right-hand
+side ``Simulator.rhs`` with the paper's default control law (partial feedback
+linearization) — one compiled kernel for dynamics, aerodynamics and control
+("simulator RHS").
 """
 
 from __future__ import annotations
@@ -55,7 +59,8 @@ def main(argv=None) -> int:
 
     print(f"# {platform.platform()}, Python {platform.python_version()}, {platform.processor() or 'cpu'}")
     print(f"# slow_hawk, {args.strips} strips per surface, median of {R} x {N} calls, us per call")
-    print(f"{'model':<14} {'strips':>6} {'states':>6} {'generalized_force':>18} {'evaluate':>9} {'full RHS':>9}")
+    print(f"{'model':<14} {'strips':>6} {'states':>6} {'generalized_force':>18} {'evaluate':>9} "
+          f"{'composed RHS':>13} {'simulator RHS':>14}")
     for name, cls in MODELS.items():
         m = cls(veh, n_strips=args.strips)
         x = m.initial_state(0.0, p, v) if m.n_states else None
@@ -66,10 +71,18 @@ def main(argv=None) -> int:
                 Q, xdot = m.generalized_force(0.0, p, v, x)
                 return dyn.position_derivative(p, v), dyn.forward_dynamics(p, v, f_ext=Q), xdot
 
-            full = f"{per_call_us(rhs, N, R):9.2f}"
+            full = f"{per_call_us(rhs, N, R):13.2f}"
+            from ornithopter.control import PartialFeedbackLinearization, flapping_reference
+            from ornithopter.sim import Simulator
+
+            sim = Simulator(dyn, flapping_reference(veh, hold={"theta13": -0.3491}), PartialFeedbackLinearization(),
+                            forces=m)
+            y = sim.pack(p, v, x)
+            simrhs = f"{per_call_us(lambda: sim.rhs(0.1, y), N, R):14.2f}"
         else:
-            full = f"{'n/a':>9}"
-        print(f"{name:<14} {m.strips.n:>6} {m.n_states:>6} {gf:>18.2f} {ev:>9.2f} {full}")
+            full = f"{'n/a':>13}"
+            simrhs = f"{'n/a':>14}"
+        print(f"{name:<14} {m.strips.n:>6} {m.n_states:>6} {gf:>18.2f} {ev:>9.2f} {full} {simrhs}")
     if dyn is not None:
         Q = np.zeros(dyn.nv)
         fd = per_call_us(lambda: dyn.forward_dynamics(p, v, f_ext=Q), N, R)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..dynamics.kinematic_equation import position_derivative_stabilized as position_derivative  # noqa: F401
 from ..dynamics.recursive import _cholesky_solve
 
 #: Law codes understood by :func:`control_solve`.
@@ -82,38 +83,3 @@ def control_solve(law, M, h, theta, theta_dot, th_d, thd_d, thdd_d, kp, kd):
             s += M[nb + i, k] * vdot[k]
         tau[nb + i] = s
     return tau, vdot
-
-
-@njit(cache=True)
-def position_derivative(p, v, gain):
-    """ṗ = J(p) v with the quaternion's constraint-stabilising term −gain (|η|² − 1) η.
-
-    The rotation uses the normalised quaternion.
-    """
-    nq = p.size
-    out = np.empty(nq)
-    w, x, y, z = p[3], p[4], p[5], p[6]
-    n2 = w * w + x * x + y * y + z * z
-    inv = 1.0 / np.sqrt(n2)
-    qw, qx, qy, qz = w * inv, x * inv, y * inv, z * inv
-    R00 = 1 - 2 * (qy * qy + qz * qz)
-    R01 = 2 * (qx * qy - qw * qz)
-    R02 = 2 * (qx * qz + qw * qy)
-    R10 = 2 * (qx * qy + qw * qz)
-    R11 = 1 - 2 * (qx * qx + qz * qz)
-    R12 = 2 * (qy * qz - qw * qx)
-    R20 = 2 * (qx * qz - qw * qy)
-    R21 = 2 * (qy * qz + qw * qx)
-    R22 = 1 - 2 * (qx * qx + qy * qy)
-    out[0] = R00 * v[0] + R01 * v[1] + R02 * v[2]
-    out[1] = R10 * v[0] + R11 * v[1] + R12 * v[2]
-    out[2] = R20 * v[0] + R21 * v[1] + R22 * v[2]
-    p_, q_, r_ = v[3], v[4], v[5]
-    c = gain * (n2 - 1.0)
-    out[3] = 0.5 * (-x * p_ - y * q_ - z * r_) - c * w
-    out[4] = 0.5 * (w * p_ - z * q_ + y * r_) - c * x
-    out[5] = 0.5 * (z * p_ + w * q_ - x * r_) - c * y
-    out[6] = 0.5 * (-y * p_ + x * q_ + w * r_) - c * z
-    for k in range(7, nq):
-        out[k] = v[k - 1]
-    return out
