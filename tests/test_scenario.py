@@ -219,3 +219,68 @@ def test_scenario_to_dict_round_trips_the_values():
     assert d["name"] == sc.name and d["airspeed"] == sc.airspeed and d["hold"] == dict(sc.hold)
     assert d["trim"]["free"] == list(sc.trim_free)
     assert all(math.isfinite(x) for x in d["wind"])
+
+
+# ------------------------------------------------------------ vehicle-dependent defaults and checks
+
+
+def _other_stroke_vehicle():
+    import dataclasses
+
+    veh = slow_hawk()
+    return dataclasses.replace(veh, name="small_stroke",
+                               stroke=dataclasses.replace(veh.stroke, amplitude=0.35, bias=0.05))
+
+
+def test_replacing_the_vehicle_takes_its_stroke(tmp_path):
+    veh = _other_stroke_vehicle()
+    sc = default_scenario(vehicle=veh, vehicle_source="small.toml")
+    assert (sc.amplitude, sc.bias) == (0.35, 0.05) and sc.vehicle_source == "small.toml"
+    ref = sc.setup().reference
+    assert ref.amplitude[0] == 0.35 and ref.bias[0] == 0.05
+    # the CLI's --vehicle goes the same way
+    path = tmp_path / "small.toml"
+    save_vehicle(veh, path)
+    sc2 = load_scenario(DEFAULT_SCENARIO_FILE, vehicle=veh, vehicle_source=str(path))
+    assert (sc2.amplitude, sc2.bias) == (0.35, 0.05)
+
+
+def test_a_vehicle_without_stroke_is_rejected(tmp_path):
+    import dataclasses
+
+    from ornithopter.control import flapping_reference
+
+    veh = dataclasses.replace(slow_hawk(), name="no_stroke", stroke=None)
+    with pytest.raises(InputError, match="no \\[stroke\\] table"):
+        flapping_reference(veh, frequency=4.7, amplitude=0.5)
+    path = tmp_path / "v.toml"
+    save_vehicle(veh, path)
+    text = f'[scenario]\nname = "t"\nvehicle = "{path}"\n[stroke]\nfrequency = 4.7\namplitude = 0.5\n'
+    with pytest.raises(InputError) as info:
+        loads_scenario(text, file="s.toml")
+    assert "scenario.vehicle" in str(info.value) and "no [stroke] table" in str(info.value)
+
+
+def test_gains_follow_the_law_unless_given():
+    sc = default_scenario()
+    assert sc.gains == (PartialFeedbackLinearization.kp, PartialFeedbackLinearization.kd)
+    ct = sc.replace(law="computed_torque")
+    assert ct.gains == (ComputedTorque.kp, ComputedTorque.kd) == (2.5e6, 3.2e3)
+    law = ct.setup().controller
+    assert isinstance(law, ComputedTorque) and (law.kp, law.kd) == (2.5e6, 3.2e3)
+    assert sc.replace(law="prescribed").gains == (None, None)
+    sc3 = loads_scenario(MINIMAL + '[control]\nlaw = "computed_torque"\nkp = 1.0e5\n')
+    assert sc3.gains == (1.0e5, ComputedTorque.kd)
+
+
+@pytest.mark.parametrize("extra, key, words", [
+    ('[trim]\nenabled = false\nfree = ["wing.incidence", "wing.twist_gain", "stroke.bias"]\n', "trim.free",
+     "at most two"),
+    ('[trim]\nfree = ["joint.theta11", "wing.incidence"]\n', "trim.free[0]", "flapping joint"),
+    ('[control]\nlaw = "prescribed"\nkp = 5.0\n', "control.kp", "no gains"),
+])
+def test_more_bad_trim_and_control_settings(extra, key, words):
+    with pytest.raises(InputError) as info:
+        loads_scenario(MINIMAL + extra, file="bad.toml")
+    msg = str(info.value)
+    assert msg.startswith("bad.toml: ") and key in msg and words in msg

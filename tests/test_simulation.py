@@ -388,3 +388,13 @@ def test_result_is_a_simresult(short_run):
     assert isinstance(short_run, SimResult)
     assert short_run.completed
     np.testing.assert_allclose(np.linalg.norm(short_run.quaternion, axis=1), 1.0, atol=1e-14)
+
+
+def test_a_start_outside_the_envelope_stops_at_once():
+    veh = slow_hawk()
+    model = Model(veh)
+    sim = Simulator(model, flapping_reference(veh, hold=HOLD), PrescribedMotion())
+    p0, v0 = level_flight_state(model, airspeed=5.0, altitude=50.0)
+    res = sim.run(sim.initial_state(p0, v0), (0.0, 1.0), envelope=Envelope(max_speed=3.0))
+    assert res.status == "left_envelope_speed" and "start" in res.reason
+    assert res.t.tolist() == [0.0] and not res.completed

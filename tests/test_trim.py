@@ -82,8 +82,9 @@ def test_floquet_joint_modes_match_the_tracking_dynamics(paper_scenario, paper_t
     mu = tr.floquet_multipliers
     T = sc.period
     if sc.law == "partial_feedback_linearization":
-        kp = np.broadcast_to(np.asarray(sc.kp, dtype=float), (n,))
-        kd = np.broadcast_to(np.asarray(sc.kd, dtype=float), (n,))
+        kp_, kd_ = sc.gains
+        kp = np.broadcast_to(np.asarray(kp_, dtype=float), (n,))
+        kd = np.broadcast_to(np.asarray(kd_, dtype=float), (n,))
         lam = np.concatenate([np.roots([1.0, kd[k], kp[k]]) for k in range(n)])
         expected = np.exp(lam * T)
         remaining = list(mu)
@@ -167,3 +168,11 @@ def test_untrimmable_request_with_the_default_law_fails_fast_with_the_best_resid
     # the residual reported is the best one reached, never a diverged last iterate
     assert sc.trim_tolerance < best < 1e3
     assert info.value.best["residual"] == pytest.approx(best, rel=1e-3)
+
+
+def test_prescribed_law_floquet_states_match_the_monodromy(paper_scenario, paper_trim):
+    sc = paper_scenario.replace(law="prescribed")
+    tr = trim(sc, guess=paper_trim.guess)
+    assert tr.monodromy.shape == (len(tr.floquet_states),) * 2 == (8, 8)
+    assert len(tr.floquet_multipliers) == 8
+    assert len(tr.dominant_states()) == 8 and set(tr.dominant_states()) <= set(tr.floquet_states)

@@ -146,7 +146,8 @@ class Scenario:
     wind : (3,) tuple [m/s]
     aero_params : dict
     law : str
-    kp, kd : float or tuple
+    kp, kd : float, tuple or None
+        Gains; None takes the law's defaults (:attr:`gains`).
     trim_enabled : bool
     trim_free : tuple of str
     trim_initial : dict
@@ -178,8 +179,8 @@ class Scenario:
     wind: tuple = (0.0, 0.0, 0.0)
     aero_params: Mapping[str, Any] = field(default_factory=dict)
     law: str = "partial_feedback_linearization"
-    kp: Any = 1.0e2
-    kd: Any = 2.0e1
+    kp: Any = None
+    kd: Any = None
     trim_enabled: bool = True
     trim_free: tuple = ("wing.incidence", "wing.twist_gain")
     trim_initial: Mapping[str, float] = field(default_factory=dict)
@@ -191,6 +192,16 @@ class Scenario:
     output_dt: float = 0.002
     envelope: Mapping[str, float] = field(default_factory=dict)
     source: str = "<scenario>"
+
+    @property
+    def gains(self) -> tuple:
+        """(kp, kd) of the control law, the law's defaults where unset (prescribed motion has none)."""
+        from .control import CONTROLLERS
+
+        if self.law == "prescribed":
+            return (None, None)
+        cls = CONTROLLERS[self.law]
+        return (cls.kp if self.kp is None else self.kp, cls.kd if self.kd is None else self.kd)
 
     @property
     def period(self) -> float:
@@ -205,8 +216,9 @@ class Scenario:
         d["hold"] = dict(self.hold)
         d["wind"] = list(self.wind)
         d["aero_params"] = dict(self.aero_params)
-        d["kp"] = self.kp if not isinstance(self.kp, tuple) else list(self.kp)
-        d["kd"] = self.kd if not isinstance(self.kd, tuple) else list(self.kd)
+        kp, kd = self.gains
+        d["kp"] = list(kp) if isinstance(kp, tuple) else kp
+        d["kd"] = list(kd) if isinstance(kd, tuple) else kd
         d["trim"] = {"enabled": self.trim_enabled, "free": list(self.trim_free), "initial": dict(self.trim_initial),
                      "tolerance": self.trim_tolerance, "max_iterations": self.trim_max_iterations}
         d["envelope"] = dict(self.envelope)
@@ -231,6 +243,9 @@ def _check_trim_name(key: str, name, vehicle: Vehicle, aero_params_type) -> None
         j = name[6:]
         if j not in vehicle.joint_names:
             raise InputError(key, name, f"unknown joint (joints are {list(vehicle.joint_names)})")
+        if vehicle.stroke is not None and j in vehicle.stroke.joints:
+            raise InputError(key, name, "a flapping joint follows the stroke and cannot be a trim parameter "
+                                        "(use stroke.amplitude or stroke.bias)")
         return
     if name.startswith("aero."):
         field_names = {f.name for f in dataclasses.fields(aero_params_type)} if aero_params_type else set()
@@ -248,14 +263,22 @@ def _aero_params_type(model: str):
     return aero.MODELS[model].params_type
 
 
-def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, source: str = "<scenario>") -> Scenario:
-    """Build a :class:`Scenario` from a parsed TOML document (strict: unknown keys are errors)."""
+def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, source: str = "<scenario>",
+                       vehicle: Vehicle | None = None, vehicle_source: str | None = None) -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML document (strict: unknown keys are errors).
+
+    ``vehicle`` (with ``vehicle_source`` naming it) replaces the vehicle the
+    document names; every vehicle-dependent default (stroke amplitude and
+    bias) and check (held joints, gains per joint) then uses it.
+    """
     top = _Table("", doc, {"scenario": True, "flight": False, "stroke": False, "joints": False, "aero": False,
                            "control": False, "trim": False, "integration": False, "envelope": False})
     sc = _Table("scenario", doc["scenario"], {"name": True, "vehicle": False, "duration": False, "description": False})
     name = sc.string("name")
     vsrc = sc.string("vehicle", "slow_hawk")
-    if vsrc in PRESETS:
+    if vehicle is not None:
+        vsrc = vehicle_source or vehicle.name
+    elif vsrc in PRESETS:
         vehicle = PRESETS[vsrc]()
     else:
         path = Path(vsrc)
@@ -273,11 +296,12 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
     pitch = _num(fl, "pitch", 0.2)
     stroke = vehicle.stroke
     st = _Table("stroke", doc.get("stroke", {}), {"frequency": False, "amplitude": False, "bias": False, "phase": False})
-    if stroke is None and ("frequency" not in st.data or "amplitude" not in st.data):
-        raise InputError("stroke", dict(st.data), "the vehicle has no [stroke]: give frequency and amplitude")
-    frequency = _num(st, "frequency", stroke.frequency if stroke else 1.0, positive=True)
-    amplitude = _num(st, "amplitude", stroke.amplitude if stroke else 0.0, nonneg=True)
-    bias = _num(st, "bias", stroke.bias if stroke else 0.0)
+    if stroke is None:
+        raise InputError("scenario.vehicle", vsrc, f"vehicle {vehicle.name!r} has no [stroke] table naming its "
+                                                   "flapping joints")
+    frequency = _num(st, "frequency", stroke.frequency, positive=True)
+    amplitude = _num(st, "amplitude", stroke.amplitude, nonneg=True)
+    bias = _num(st, "bias", stroke.bias)
     phase = _num(st, "phase", 0.0)
     jt = doc.get("joints", {})
     if not isinstance(jt, Mapping):
@@ -331,9 +355,11 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
     law = ct.string("law", "partial_feedback_linearization")
     if law not in LAWS:
         raise InputError("control.law", law, f"unknown control law (choose from {list(LAWS)})")
-    dkp, dkd = (2.5e6, 3.2e3) if law == "computed_torque" else (1.0e2, 2.0e1)
-    kp = _gain(ct, "kp", dkp)
-    kd = _gain(ct, "kd", dkd)
+    kp = _gain(ct, "kp", None) if "kp" in ct.data else None
+    kd = _gain(ct, "kd", None) if "kd" in ct.data else None
+    if law == "prescribed" and (kp is not None or kd is not None):
+        raise InputError("control.kp" if kp is not None else "control.kd", kp if kp is not None else kd,
+                         "prescribed motion has no gains")
     for key, g in (("kp", kp), ("kd", kd)):
         if isinstance(g, tuple) and len(g) != vehicle.n_joints:
             raise InputError(f"control.{key}", list(g), f"give one number or {vehicle.n_joints} (one per joint)")
@@ -349,9 +375,10 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
         _check_trim_name(f"trim.free[{i}]", f, vehicle, params_type)
     if len(set(free)) != len(free):
         raise InputError("trim.free", free, "names must not repeat")
-    if enabled and len(free) != 2:
+    if (enabled and len(free) != 2) or len(free) > 2:
         raise InputError("trim.free", free, "level-flight trim needs exactly two free parameters "
-                                            "(mean airspeed and mean climb rate are the two extra conditions)")
+                                            "(mean airspeed and mean climb rate are the two extra conditions)"
+                         + ("" if enabled else "; with trim disabled at most two start the cycle-averaged guess"))
     initial = tr.get("initial", {})
     if not isinstance(initial, Mapping):
         raise InputError("trim.initial", initial, "must be a table of parameter = value")
@@ -389,34 +416,39 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
                     envelope=envelope, source=source)
 
 
-def loads_scenario(text: str, *, file: str = "<string>", base_dir: Path | None = None) -> Scenario:
-    """Parse a scenario from TOML text; errors name ``file``."""
+def loads_scenario(text: str, *, file: str = "<string>", base_dir: Path | None = None,
+                   vehicle: Vehicle | None = None, vehicle_source: str | None = None) -> Scenario:
+    """Parse a scenario from TOML text; errors name ``file``; ``vehicle`` replaces the one it names."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError("", InputError._NO_VALUE, f"malformed TOML: {exc}", file=file) from None
     try:
-        return scenario_from_dict(doc, base_dir=base_dir, source=file)
+        return scenario_from_dict(doc, base_dir=base_dir, source=file, vehicle=vehicle,
+                                  vehicle_source=vehicle_source)
     except InputError as exc:
         if exc.file:  # from a vehicle file named by the scenario
             raise
         raise exc.with_file(file) from None
 
 
-def load_scenario(path) -> Scenario:
-    """Load a scenario TOML file (vehicle paths inside are relative to the file)."""
+def load_scenario(path, *, vehicle: Vehicle | None = None, vehicle_source: str | None = None) -> Scenario:
+    """Load a scenario TOML file (vehicle paths inside are relative to the file).
+
+    ``vehicle`` replaces the vehicle the file names (as ``--vehicle`` does).
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError("", InputError._NO_VALUE, f"cannot read scenario file ({exc.__class__.__name__}: {exc})",
                          file=str(path)) from None
-    return loads_scenario(text, file=str(path), base_dir=path.parent)
+    return loads_scenario(text, file=str(path), base_dir=path.parent, vehicle=vehicle, vehicle_source=vehicle_source)
 
 
-def default_scenario() -> Scenario:
-    """The paper's case: trimmed straight-and-level flight of the modified Slow Hawk."""
-    return load_scenario(DEFAULT_SCENARIO_FILE)
+def default_scenario(*, vehicle: Vehicle | None = None, vehicle_source: str | None = None) -> Scenario:
+    """The paper's case: trimmed straight-and-level flight of the modified Slow Hawk (or of ``vehicle``)."""
+    return load_scenario(DEFAULT_SCENARIO_FILE, vehicle=vehicle, vehicle_source=vehicle_source)
 
 
 # ---------------------------------------------------------------------------
@@ -485,7 +517,8 @@ class FlightSetup:
         if scenario.law == "prescribed":
             controller = make_controller("prescribed")
         else:
-            controller = make_controller(scenario.law, kp=scenario.kp, kd=scenario.kd)
+            kp, kd = scenario.gains
+            controller = make_controller(scenario.law, kp=kp, kd=kd)
         aero = None
         if scenario.aero_model != "none":
             from . import aero as aero_pkg

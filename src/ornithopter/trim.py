@@ -316,15 +316,17 @@ def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=No
             best.update(norm=nrm, z=z.copy(), r=r)
             if bar is not None:
                 bar.set_postfix(residual=f"{nrm:.2e}")
-            if nrm <= target:
+            if nrm <= target and solving["on"]:
                 raise _Converged
         return r
 
+    solving = {"on": True}
     try:
         least_squares(residual, z0, method="lm", diff_step=1e-6, xtol=1e-15, ftol=1e-15, gtol=1e-15,
                       max_nfev=max_nfev)
     except _Converged:
         pass
+    solving["on"] = False
     return best["z"], best.get("r", np.full(nz + 2, np.inf)), best, unpack, residual
 
 
@@ -485,7 +487,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       airspeed_error=float(r[nz]), climb_rate_error=float(r[nz + 1]),
                       mean_airspeed=float(r[nz] + V), mean_climb_rate=float(r[nz + 1] + scenario.climb_rate),
                       floquet_multipliers=fm, monodromy=Phi,
-                      floquet_states=FLOQUET_STATES + tuple(names) + tuple(f"{j}_rate" for j in names),
+                      floquet_states=FLOQUET_STATES + ((tuple(names) + tuple(f"{j}_rate" for j in names))
+                                                       if scenario.law != "prescribed" else ()),
                       n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess))
 
 

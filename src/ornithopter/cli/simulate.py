@@ -38,9 +38,9 @@ def run(args: argparse.Namespace) -> int:
     from ..trim import TrimError
     from ..vehicle import load_vehicle
 
-    sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
-    if args.vehicle is not None:
-        sc = sc.replace(vehicle=load_vehicle(Path(args.vehicle)), vehicle_source=str(args.vehicle))
+    vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
+    over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
+    sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError("--duration", args.duration, "must be a positive number of seconds")
     try:

@@ -94,7 +94,7 @@ class JointReference:
 
     def period(self) -> float | None:
         """float [s]: common period of the sinusoidal joints, or None if they have different frequencies."""
-        f = self.frequency[self.amplitude != 0.0]
+        f = self.frequency[(self.amplitude != 0.0) & (self.frequency != 0.0)]
         if f.size == 0 or not np.allclose(f, f[0]):
             return None
         return 1.0 / float(f[0])
@@ -119,12 +119,12 @@ def flapping_reference(vehicle: Vehicle, *, frequency: float | None = None, ampl
         ``{"theta13": -0.3491}`` for the paper's tail setting.
     """
     stroke = vehicle.stroke
-    if stroke is None and (frequency is None or amplitude is None):
-        raise InputError("stroke", None, "the vehicle has no [stroke] table: give frequency and amplitude")
+    if stroke is None:
+        raise InputError("stroke", None, f"vehicle {vehicle.name!r} has no [stroke] table naming its flapping joints")
     f = stroke.frequency if frequency is None else float(frequency)
     A = stroke.amplitude if amplitude is None else float(amplitude)
-    b = (stroke.bias if stroke is not None else 0.0) if bias is None else float(bias)
-    joints = stroke.joints if stroke is not None else ()
+    b = stroke.bias if bias is None else float(bias)
+    joints = stroke.joints
     n = vehicle.n_joints
     amp, freq, bia, ph = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     for name in joints:

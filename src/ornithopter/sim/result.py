@@ -266,10 +266,9 @@ class SimResult:
 
         funcs = {"longitudinal": flight.plot_longitudinal, "lateral": flight.plot_lateral,
                  "path": flight.plot_flight_path}
-        try:
-            return funcs[kind](self, **kwargs)
-        except KeyError:
-            raise ValueError(f"kind must be one of {sorted(funcs)}, got {kind!r}") from None
+        if kind not in funcs:
+            raise ValueError(f"kind must be one of {sorted(funcs)}, got {kind!r}")
+        return funcs[kind](self, **kwargs)
 
     def cycle_window(self, period: float, cycles: int = 2) -> np.ndarray:
         """Boolean mask of the samples in the last ``cycles`` complete periods of the run.

@@ -281,6 +281,10 @@ class Simulator:
             bar = tqdm(total=tf - t0, unit="s sim", desc="simulating", leave=False, disable=None,
                        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
         ev_prev = [g(t0, y0) for _, g in events]
+        outside = [name for (name, _), a in zip(events, ev_prev) if a < 0.0]
+        if outside:  # already outside the envelope: nothing to integrate
+            status, reason = outside[0], f"{outside[0].replace('_', ' ')} at the start (t = {t0:.6g} s)"
+            solver.status = "finished"
         try:
             while solver.status == "running":
                 t_old = solver.t
