@@ -111,7 +111,7 @@ class TrimResult:
         return bool(np.all(np.abs(self.floquet_multipliers) < 1.0))
 
     def dominant_states(self) -> list[str]:
-        """For each Floquet multiplier, the state with the largest share of its eigenvector (scaled states)."""
+        """For each Floquet multiplier, the state with the largest eigenvector component (states in SI units)."""
         if self.monodromy is None:
             return []
         w, V = np.linalg.eig(self.monodromy)

@@ -16,7 +16,7 @@ from ..vehicle.errors import InputError
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "validate", "mass_properties", "eom", "derive", "aero")
+COMMAND_MODULES = ("simulate", "trim", "validate", "mass_properties", "eom", "derive", "aero")
 
 
 def build_parser() -> argparse.ArgumentParser:

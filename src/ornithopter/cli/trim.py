@@ -1,0 +1,69 @@
+"""``ornithopter trim``: trim a scenario's periodic flight and report its Floquet stability."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .._files import atomic_write_text
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "trim", help="trim a scenario's periodic flight and report its Floquet multipliers",
+        description="Find the periodic orbit of a scenario by shooting over one flap period (the free trim "
+                    "parameters, the initial u, w, q and pitch) and compute its Floquet multipliers. Prints a "
+                    "report and writes trim.json. Exit status: 0 trimmed, 1 no trim found, 2 bad input.")
+    p.add_argument("--scenario", metavar="FILE", default=None,
+                   help="scenario TOML (default: the packaged paper_level_flight.toml)")
+    p.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML replacing the scenario's vehicle")
+    p.add_argument("--output", metavar="DIR", default="out/trim", help="output folder (default: out/trim)")
+    p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or report")
+    p.set_defaults(func=run)
+
+
+def report(result) -> str:
+    """Readable summary of a :class:`~ornithopter.trim.TrimResult`."""
+    d = result.to_dict()
+    lines = ["trimmed parameters:"]
+    lines += [f"  {k} = {v:.8g}" for k, v in result.parameters.items()]
+    s = d["initial_state"]
+    lines.append(f"orbit start: u = {s['u']:.6f} m/s, w = {s['w']:.6f} m/s, q = {s['q']:.6f} rad/s, "
+                 f"pitch = {s['pitch']:.6f} rad")
+    lines.append(f"periodicity residual {result.residual:.2e}; mean airspeed {result.mean_airspeed:.8f} m/s, "
+                 f"mean climb rate {result.mean_climb_rate:.2e} m/s")
+    if result.floquet_multipliers is not None:
+        lines.append("Floquet multipliers (largest first; dominant state of the mode):")
+        for z, name in zip(result.floquet_multipliers, result.dominant_states()):
+            lines.append(f"  {z.real:+.6f} {z.imag:+.6f}i   |mu| = {abs(z):.6f}   {name}")
+        lines.append("orbit is " + ("stable" if result.stable else "unstable (a multiplier outside the unit circle)"))
+    lines.append(f"{result.n_evaluations} one-period integrations, {result.wall_time:.1f} s")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..flight import _jsonable
+    from ..scenario import default_scenario, load_scenario
+    from ..trim import TrimError, trim
+    from ..vehicle import load_vehicle
+
+    vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
+    over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
+    sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
+    try:
+        result = trim(sc, floquet=not args.no_floquet, progress=not args.quiet)
+    except TrimError as exc:
+        print(f"ornithopter trim: {exc}", file=sys.stderr)
+        return 1
+    doc = result.to_dict()
+    doc["floquet_states"] = list(result.floquet_states)
+    doc["scenario"] = sc.to_dict()
+    out = Path(args.output) / "trim.json"
+    atomic_write_text(out, json.dumps(_jsonable(doc), indent=2) + "\n")
+    if not args.quiet:
+        print(report(result))
+        print(f"wrote {out}")
+    return 0
