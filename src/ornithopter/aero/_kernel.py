@@ -60,26 +60,22 @@ def _quat_matrix(p):
 
 
 @njit(cache=True, error_model="numpy")
-def _forward(tree_f, parent, p, v, work):
+def _forward(tree_f, parent, p, v, W):
     """Rotations R_0b, R_ab, origins r_0b and body-frame velocities of every body.
 
-    ``work`` is a scratch array of at least ``nb * 27`` floats.
+    ``W`` is an (nb, >= 27) table filled row by row: ``[R_0b (9, row-major),
+    R_ab (9), r_0b (3), v_b (3), ω_b (3)]``; columns from 27 on are left alone.
     """
     nb = parent.shape[0]
-    R = work[0:9 * nb].reshape((nb, 3, 3))
-    Rab = work[9 * nb:18 * nb].reshape((nb, 3, 3))
-    r = work[18 * nb:21 * nb].reshape((nb, 3))
-    vb = work[21 * nb:24 * nb].reshape((nb, 3))
-    wb = work[24 * nb:27 * nb].reshape((nb, 3))
-    r[0, 0] = 0.0
-    r[0, 1] = 0.0
-    r[0, 2] = 0.0
+    W[0, 18] = 0.0
+    W[0, 19] = 0.0
+    W[0, 20] = 0.0
     for i in range(3):
         for j in range(3):
-            R[0, i, j] = 1.0 if i == j else 0.0
-            Rab[0, i, j] = R[0, i, j]
-        vb[0, i] = v[i]
-        wb[0, i] = v[3 + i]
+            W[0, 3 * i + j] = 1.0 if i == j else 0.0
+            W[0, 9 + 3 * i + j] = W[0, 3 * i + j]
+        W[0, 21 + i] = v[i]
+        W[0, 24 + i] = v[3 + i]
     for b in range(1, nb):
         a = int(parent[b])
         kx = tree_f[b, 12]
@@ -102,38 +98,38 @@ def _forward(tree_f, parent, p, v, work):
             r0 = tree_f[b, 3 * i]
             r1 = tree_f[b, 3 * i + 1]
             r2 = tree_f[b, 3 * i + 2]
-            Rab[b, i, 0] = r0 * A00 + r1 * A10 + r2 * A20
-            Rab[b, i, 1] = r0 * A01 + r1 * A11 + r2 * A21
-            Rab[b, i, 2] = r0 * A02 + r1 * A12 + r2 * A22
+            W[b, 9 + 3 * i] = r0 * A00 + r1 * A10 + r2 * A20
+            W[b, 10 + 3 * i] = r0 * A01 + r1 * A11 + r2 * A21
+            W[b, 11 + 3 * i] = r0 * A02 + r1 * A12 + r2 * A22
         for i in range(3):
             for j in range(3):
-                R[b, i, j] = R[a, i, 0] * Rab[b, 0, j] + R[a, i, 1] * Rab[b, 1, j] + R[a, i, 2] * Rab[b, 2, j]
+                W[b, 3 * i + j] = W[a, 3 * i] * W[b, 9 + j] + W[a, 1 + 3 * i] * W[b, 12 + j] + W[a, 2 + 3 * i] * W[b, 15 + j]
         ox = tree_f[b, 9]
         oy = tree_f[b, 10]
         oz = tree_f[b, 11]
         for i in range(3):
-            r[b, i] = r[a, i] + R[a, i, 0] * ox + R[a, i, 1] * oy + R[a, i, 2] * oz
-        wa0 = wb[a, 0]
-        wa1 = wb[a, 1]
-        wa2 = wb[a, 2]
-        va0 = vb[a, 0] + wa1 * oz - wa2 * oy
-        va1 = vb[a, 1] + wa2 * ox - wa0 * oz
-        va2 = vb[a, 2] + wa0 * oy - wa1 * ox
+            W[b, 18 + i] = W[a, 18 + i] + W[a, 3 * i] * ox + W[a, 1 + 3 * i] * oy + W[a, 2 + 3 * i] * oz
+        wa0 = W[a, 24]
+        wa1 = W[a, 25]
+        wa2 = W[a, 26]
+        va0 = W[a, 21] + wa1 * oz - wa2 * oy
+        va1 = W[a, 22] + wa2 * ox - wa0 * oz
+        va2 = W[a, 23] + wa0 * oy - wa1 * ox
         rate = v[6 + b - 1]
         for j in range(3):
-            wb[b, j] = Rab[b, 0, j] * wa0 + Rab[b, 1, j] * wa1 + Rab[b, 2, j] * wa2
-            vb[b, j] = Rab[b, 0, j] * va0 + Rab[b, 1, j] * va1 + Rab[b, 2, j] * va2
-        wb[b, 0] += kx * rate
-        wb[b, 1] += ky * rate
-        wb[b, 2] += kz * rate
-    return R, Rab, r, vb, wb
+            W[b, 24 + j] = W[b, 9 + j] * wa0 + W[b, 12 + j] * wa1 + W[b, 15 + j] * wa2
+            W[b, 21 + j] = W[b, 9 + j] * va0 + W[b, 12 + j] * va1 + W[b, 15 + j] * va2
+        W[b, 24] += kx * rate
+        W[b, 25] += ky * rate
+        W[b, 26] += kz * rate
 
 
 @njit(cache=True, error_model="numpy")
 def strip_positions(tree_f, parent, strip_f, strip_i, p):
     """(ns, 3) ndarray [m]: inertial positions of the strips' quarter-chord points."""
     v = np.zeros(6 + parent.shape[0] - 1)
-    R, Rab, r, vb, wb = _forward(tree_f, parent, p, v, np.empty(27 * parent.shape[0]))
+    W = np.empty((parent.shape[0], 27))
+    _forward(tree_f, parent, p, v, W)
     Ri0 = _quat_matrix(p)
     ns = strip_f.shape[0]
     out = np.empty((ns, 3))
@@ -141,7 +137,7 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
         b = int(strip_i[s, -2])
         q = np.empty(3)
         for i in range(3):
-            q[i] = r[b, i] + R[b, i, 0] * strip_f[s, 0] + R[b, i, 1] * strip_f[s, 1] + R[b, i, 2] * strip_f[s, 2]
+            q[i] = W[b, 18 + i] + W[b, 3 * i] * strip_f[s, 0] + W[b, 1 + 3 * i] * strip_f[s, 1] + W[b, 2 + 3 * i] * strip_f[s, 2]
         for i in range(3):
             out[s, i] = p[i] + Ri0[i, 0] * q[0] + Ri0[i, 1] * q[1] + Ri0[i, 2] * q[2]
     return out
@@ -214,27 +210,45 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
     nv = v.shape[0]
     ns = strip_f.shape[0]
     nx = x.shape[0]
-    work = np.empty(27 * nb + 9 * nb + 6)
-    R, Rab, r, vb, wb = _forward(tree_f, parent, p, v, work)
-    wind_b = work[27 * nb:30 * nb].reshape((nb, 3))
-    wrench = work[30 * nb:36 * nb].reshape((nb, 6))
-    ec = work[36 * nb:36 * nb + 3]
-    en = work[36 * nb + 3:36 * nb + 6]
-    wind_b[:, :] = 0.0
-    wrench[:, :] = 0.0
+    # per body: [R_0b (9), R_ab (9), r_0b (3), v_b (3), ω_b (3), wind in K_b (3), wrench at the origin (6)]
+    W = np.empty((nb, 36))
+    _forward(tree_f, parent, p, v, W)
+    for b in range(nb):
+        for k in range(27, 36):
+            W[b, k] = 0.0
     Q = out[:nv]
     xdot = out[nv:]
     xdot[:] = 0.0
-    Ri0 = _quat_matrix(p)
+    # body -> inertial rotation of the fuselage (as _quat_matrix, kept in scalars)
+    qw = p[3]
+    qx = p[4]
+    qy = p[5]
+    qz = p[6]
+    nrm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw /= nrm
+    qx /= nrm
+    qy /= nrm
+    qz /= nrm
+    I00 = 1 - 2 * (qy * qy + qz * qz)
+    I01 = 2 * (qx * qy - qw * qz)
+    I02 = 2 * (qx * qz + qw * qy)
+    I10 = 2 * (qx * qy + qw * qz)
+    I11 = 1 - 2 * (qx * qx + qz * qz)
+    I12 = 2 * (qy * qz - qw * qx)
+    I20 = 2 * (qx * qz - qw * qy)
+    I21 = 2 * (qy * qz + qw * qx)
+    I22 = 1 - 2 * (qx * qx + qy * qy)
     nw = wind.shape[0]
+    has_wind = nw != 1
     if nw == 1:
-        w0 = Ri0[0, 0] * wind[0, 0] + Ri0[1, 0] * wind[0, 1] + Ri0[2, 0] * wind[0, 2]
-        w1 = Ri0[0, 1] * wind[0, 0] + Ri0[1, 1] * wind[0, 1] + Ri0[2, 1] * wind[0, 2]
-        w2_ = Ri0[0, 2] * wind[0, 0] + Ri0[1, 2] * wind[0, 1] + Ri0[2, 2] * wind[0, 2]
+        w0 = I00 * wind[0, 0] + I10 * wind[0, 1] + I20 * wind[0, 2]
+        w1 = I01 * wind[0, 0] + I11 * wind[0, 1] + I21 * wind[0, 2]
+        w2_ = I02 * wind[0, 0] + I12 * wind[0, 1] + I22 * wind[0, 2]
         if w0 != 0.0 or w1 != 0.0 or w2_ != 0.0:
+            has_wind = True
             for b in range(nb):
                 for j in range(3):
-                    wind_b[b, j] = R[b, 0, j] * w0 + R[b, 1, j] * w1 + R[b, 2, j] * w2_
+                    W[b, 27 + j] = W[b, j] * w0 + W[b, 3 + j] * w1 + W[b, 6 + j] * w2_
     for s in range(ns):
         b = int(strip_i[s, -2])
         jv = int(strip_i[s, -1])
@@ -245,41 +259,46 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
         px = strip_f[s, 0]
         py = strip_f[s, 1]
         pz = strip_f[s, 2]
-        for i in range(3):
-            ec[i] = strip_f[s, 3 + i]
-            en[i] = strip_f[s, 9 + i]
+        ec0 = strip_f[s, 3]
+        ec1 = strip_f[s, 4]
+        ec2 = strip_f[s, 5]
+        en0 = strip_f[s, 9]
+        en1 = strip_f[s, 10]
+        en2 = strip_f[s, 11]
         kt = strip_f[s, 14]
         if jv >= 0 and kt != 0.0:
             d = kt * v[jv]
             cd_ = math.cos(d)
             sd = math.sin(d)
-            for i in range(3):
-                e1 = ec[i]
-                e2 = en[i]
-                ec[i] = cd_ * e1 - sd * e2
-                en[i] = cd_ * e2 + sd * e1
-        if nw == 1:
-            ax = wind_b[b, 0]
-            ay = wind_b[b, 1]
-            az = wind_b[b, 2]
+            ec0, en0 = cd_ * ec0 - sd * en0, cd_ * en0 + sd * ec0
+            ec1, en1 = cd_ * ec1 - sd * en1, cd_ * en1 + sd * ec1
+            ec2, en2 = cd_ * ec2 - sd * en2, cd_ * en2 + sd * ec2
+        if not has_wind:
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+        elif nw == 1:
+            ax = W[b, 27]
+            ay = W[b, 28]
+            az = W[b, 29]
         else:
-            g0 = Ri0[0, 0] * wind[s, 0] + Ri0[1, 0] * wind[s, 1] + Ri0[2, 0] * wind[s, 2]
-            g1 = Ri0[0, 1] * wind[s, 0] + Ri0[1, 1] * wind[s, 1] + Ri0[2, 1] * wind[s, 2]
-            g2 = Ri0[0, 2] * wind[s, 0] + Ri0[1, 2] * wind[s, 1] + Ri0[2, 2] * wind[s, 2]
-            ax = R[b, 0, 0] * g0 + R[b, 1, 0] * g1 + R[b, 2, 0] * g2
-            ay = R[b, 0, 1] * g0 + R[b, 1, 1] * g1 + R[b, 2, 1] * g2
-            az = R[b, 0, 2] * g0 + R[b, 1, 2] * g1 + R[b, 2, 2] * g2
-        wx = wb[b, 0]
-        wy = wb[b, 1]
-        wz = wb[b, 2]
+            g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
+            g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
+            g2 = I02 * wind[s, 0] + I12 * wind[s, 1] + I22 * wind[s, 2]
+            ax = W[b, 0] * g0 + W[b, 3] * g1 + W[b, 6] * g2
+            ay = W[b, 1] * g0 + W[b, 4] * g1 + W[b, 7] * g2
+            az = W[b, 2] * g0 + W[b, 5] * g1 + W[b, 8] * g2
+        wx = W[b, 24]
+        wy = W[b, 25]
+        wz = W[b, 26]
         # relative air velocity at the quarter chord: u = wind - (v_b + w x rho)
-        ux = ax - (vb[b, 0] + wy * pz - wz * py)
-        uy = ay - (vb[b, 1] + wz * px - wx * pz)
-        uz = az - (vb[b, 2] + wx * py - wy * px)
-        uc = ux * ec[0] + uy * ec[1] + uz * ec[2]
-        w14 = ux * en[0] + uy * en[1] + uz * en[2]
+        ux = ax - (W[b, 21] + wy * pz - wz * py)
+        uy = ay - (W[b, 22] + wz * px - wx * pz)
+        uz = az - (W[b, 23] + wx * py - wy * px)
+        uc = ux * ec0 + uy * ec1 + uz * ec2
+        w14 = ux * en0 + uy * en1 + uz * en2
         # (w x e_c) . e_n: normal velocity gained per metre aft along the chord
-        rot = (wy * ec[2] - wz * ec[1]) * en[0] + (wz * ec[0] - wx * ec[2]) * en[1] + (wx * ec[1] - wy * ec[0]) * en[2]
+        rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
         w34 = w14 - 0.5 * c * rot
         w2 = w14 - 0.25 * c * rot
         if kind == 0:
@@ -289,21 +308,21 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
         else:
             fc, fn, m, alpha = delaurier_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
         # pitch axis e_n x e_c (nose up)
-        mx = en[1] * ec[2] - en[2] * ec[1]
-        my = en[2] * ec[0] - en[0] * ec[2]
-        mz = en[0] * ec[1] - en[1] * ec[0]
-        Fx = width * (fc * ec[0] + fn * en[0])
-        Fy = width * (fc * ec[1] + fn * en[1])
-        Fz = width * (fc * ec[2] + fn * en[2])
+        mx = en1 * ec2 - en2 * ec1
+        my = en2 * ec0 - en0 * ec2
+        mz = en0 * ec1 - en1 * ec0
+        Fx = width * (fc * ec0 + fn * en0)
+        Fy = width * (fc * ec1 + fn * en1)
+        Fz = width * (fc * ec2 + fn * en2)
         Mx = width * m * mx
         My = width * m * my
         Mz = width * m * mz
-        wrench[b, 0] += Fx
-        wrench[b, 1] += Fy
-        wrench[b, 2] += Fz
-        wrench[b, 3] += py * Fz - pz * Fy + Mx
-        wrench[b, 4] += pz * Fx - px * Fz + My
-        wrench[b, 5] += px * Fy - py * Fx + Mz
+        W[b, 30] += Fx
+        W[b, 31] += Fy
+        W[b, 32] += Fz
+        W[b, 33] += py * Fz - pz * Fy + Mx
+        W[b, 34] += pz * Fx - px * Fz + My
+        W[b, 35] += px * Fy - py * Fx + Mz
         if want:
             U2 = uc * uc + w14 * w14
             U = math.sqrt(U2)
@@ -330,9 +349,9 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
             M0 = np.empty(3)
             r0 = np.empty(3)
             for i in range(3):
-                F0[i] = R[b, i, 0] * Fx + R[b, i, 1] * Fy + R[b, i, 2] * Fz
-                M0[i] = R[b, i, 0] * Mx + R[b, i, 1] * My + R[b, i, 2] * Mz
-                r0[i] = r[b, i] + R[b, i, 0] * px + R[b, i, 1] * py + R[b, i, 2] * pz
+                F0[i] = W[b, 3 * i] * Fx + W[b, 1 + 3 * i] * Fy + W[b, 2 + 3 * i] * Fz
+                M0[i] = W[b, 3 * i] * Mx + W[b, 1 + 3 * i] * My + W[b, 2 + 3 * i] * Mz
+                r0[i] = W[b, 18 + i] + W[b, 3 * i] * px + W[b, 1 + 3 * i] * py + W[b, 2 + 3 * i] * pz
             detail[s, 12] = F0[0]
             detail[s, 13] = F0[1]
             detail[s, 14] = F0[2]
@@ -350,21 +369,21 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
         kx = tree_f[b, 12]
         ky = tree_f[b, 13]
         kz = tree_f[b, 14]
-        Q[6 + b - 1] = kx * wrench[b, 3] + ky * wrench[b, 4] + kz * wrench[b, 5]
+        Q[6 + b - 1] = kx * W[b, 33] + ky * W[b, 34] + kz * W[b, 35]
         ox = tree_f[b, 9]
         oy = tree_f[b, 10]
         oz = tree_f[b, 11]
-        f0 = Rab[b, 0, 0] * wrench[b, 0] + Rab[b, 0, 1] * wrench[b, 1] + Rab[b, 0, 2] * wrench[b, 2]
-        f1 = Rab[b, 1, 0] * wrench[b, 0] + Rab[b, 1, 1] * wrench[b, 1] + Rab[b, 1, 2] * wrench[b, 2]
-        f2 = Rab[b, 2, 0] * wrench[b, 0] + Rab[b, 2, 1] * wrench[b, 1] + Rab[b, 2, 2] * wrench[b, 2]
-        m0 = Rab[b, 0, 0] * wrench[b, 3] + Rab[b, 0, 1] * wrench[b, 4] + Rab[b, 0, 2] * wrench[b, 5]
-        m1 = Rab[b, 1, 0] * wrench[b, 3] + Rab[b, 1, 1] * wrench[b, 4] + Rab[b, 1, 2] * wrench[b, 5]
-        m2 = Rab[b, 2, 0] * wrench[b, 3] + Rab[b, 2, 1] * wrench[b, 4] + Rab[b, 2, 2] * wrench[b, 5]
-        wrench[a, 0] += f0
-        wrench[a, 1] += f1
-        wrench[a, 2] += f2
-        wrench[a, 3] += m0 + oy * f2 - oz * f1
-        wrench[a, 4] += m1 + oz * f0 - ox * f2
-        wrench[a, 5] += m2 + ox * f1 - oy * f0
+        f0 = W[b, 9] * W[b, 30] + W[b, 10] * W[b, 31] + W[b, 11] * W[b, 32]
+        f1 = W[b, 12] * W[b, 30] + W[b, 13] * W[b, 31] + W[b, 14] * W[b, 32]
+        f2 = W[b, 15] * W[b, 30] + W[b, 16] * W[b, 31] + W[b, 17] * W[b, 32]
+        m0 = W[b, 9] * W[b, 33] + W[b, 10] * W[b, 34] + W[b, 11] * W[b, 35]
+        m1 = W[b, 12] * W[b, 33] + W[b, 13] * W[b, 34] + W[b, 14] * W[b, 35]
+        m2 = W[b, 15] * W[b, 33] + W[b, 16] * W[b, 34] + W[b, 17] * W[b, 35]
+        W[a, 30] += f0
+        W[a, 31] += f1
+        W[a, 32] += f2
+        W[a, 33] += m0 + oy * f2 - oz * f1
+        W[a, 34] += m1 + oz * f0 - ox * f2
+        W[a, 35] += m2 + ox * f1 - oy * f0
     for i in range(6):
-        Q[i] = wrench[0, i]
+        Q[i] = W[0, 30 + i]

@@ -96,7 +96,7 @@ def separation_blend(alpha, stall_angle, rate):
     return _blend(alpha, rate, math.exp(rate * stall_angle))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _blend(alpha, rate, K):
     """:func:`separation_blend` with K = e^(rate α_s) precomputed."""
     E = math.exp(rate * alpha)
@@ -131,7 +131,7 @@ def quasi_steady_coefficients(alpha, par):
     return _qs_coefficients_sc(alpha, sa, ca, par)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _qs_coefficients_sc(alpha, sa, ca, par):
     a = par[0]
     sig = _blend(alpha, par[5], par[14])
@@ -145,13 +145,13 @@ def _qs_coefficients_sc(alpha, sa, ca, par):
     return cl, cd, cm
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _lift_drag_to_strip(L, D, uc, w14, U):
     """Lift ⟂ and drag ∥ the quarter-chord flow → (chordwise, normal) components."""
     return (-L * w14 + D * uc) / U, (L * uc + D * w14) / U
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def qs_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     """Quasi-steady section loads (no states); α from the three-quarter-chord flow.
 
@@ -172,7 +172,7 @@ def qs_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     return fc, fn, qc * c * cm, alpha
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     """Quasi-steady coefficients at a Wagner-lagged angle of attack (two states).
 
@@ -208,14 +208,14 @@ def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     return fc, fn, qc * c * cm, alpha
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def turbulent_friction_coefficient(reynolds):
     """DeLaurier's chordwise friction drag coefficient 0.89 / (log10 Re)^2.58 (Re floored at 1e3)."""
     re = reynolds if reynolds > 1e3 else 1e3
     return 0.89 / math.log10(re) ** 2.58
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def delaurier_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     """DeLaurier's (1993) modified strip theory, with a lag state and a rate state.
 
