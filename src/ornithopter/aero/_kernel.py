@@ -169,7 +169,7 @@ def fast_kernel(data, p, v, x):
     o += 17 * ns
     par = data[o:o + npar * ns].reshape((ns, npar))
     out = np.empty(v.shape[0] + x.shape[0])
-    _core(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, wind, rho, False, par, out)
+    _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, wind, rho, False, par, out)
     return out
 
 
@@ -387,3 +387,7 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
         W[a, 35] += m2 + ox * f1 - oy * f0
     for i in range(6):
         Q[i] = W[0, 30 + i]
+
+
+#: :func:`_core` inlined into :func:`fast_kernel` (saves the call of a 14-argument function).
+_core_inline = njit(error_model="numpy", inline="always")(_core.py_func)
