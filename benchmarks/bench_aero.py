@@ -20,18 +20,12 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
-import timeit
 
 import numpy as np
+from _timing import per_call_us, random_state
 
 from ornithopter.aero import MODELS
 from ornithopter.vehicle import slow_hawk
-
-
-def per_call_us(fn, number: int, repeat: int) -> float:
-    fn()  # warm up (compilation, caches)
-    return statistics.median(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
 
 
 def main(argv=None) -> int:
@@ -43,10 +37,7 @@ def main(argv=None) -> int:
     N, R = args.number, args.repeat
 
     veh = slow_hawk()
-    rng = np.random.default_rng(0)
-    eta = rng.normal(size=4)
-    eta /= np.linalg.norm(eta)
-    p = np.concatenate([rng.normal(size=3), eta, rng.uniform(-0.5, 0.5, veh.n_joints)])
+    p, rng = random_state(veh, 0)
     v = np.concatenate([[5.0, 0.2, 0.3], 0.5 * rng.normal(size=3), 3.0 * rng.normal(size=veh.n_joints)])
 
     try:

@@ -37,11 +37,10 @@ import datetime
 import json
 import os
 import platform
-import statistics
 import time
-import timeit
 
 import numpy as np
+from _timing import per_call_us
 
 from ornithopter.control import PartialFeedbackLinearization
 from ornithopter.flight import fly
@@ -54,8 +53,7 @@ from ornithopter.trim import floquet_multipliers, trim
 
 def rhs_us(sim, y, number: int = 20000, repeat: int = 5) -> float:
     """Median microseconds per call of ``sim.rhs`` at state ``y`` (from Python)."""
-    sim.rhs(0.01, y)
-    return statistics.median(timeit.repeat(lambda: sim.rhs(0.01, y), number=number, repeat=repeat)) / number * 1e6
+    return per_call_us(lambda: sim.rhs(0.01, y), number, repeat)
 
 
 def simulate_trimmed(scenario, tr, duration, *, rtol=None, atol=None):
