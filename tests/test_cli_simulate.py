@@ -85,3 +85,17 @@ def test_untrimmable_scenario_exits_1_with_best_residual(tmp_path, capsys):
     assert rc == 1
     assert "no trim found" in err and "best residual" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_vehicle_without_the_scenarios_joints_gets_a_hint(tmp_path, capsys):
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "vehicle-files.md").read_text()
+    veh = tmp_path / "flapper.toml"
+    veh.write_text(max(re.findall(r"```toml\n(.*?)```", doc, flags=re.S), key=len))
+    rc = main(["simulate", "--vehicle", str(veh), "--output", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "joints.theta13" in err and "unknown joint" in err and "--scenario" in err
+    assert not (tmp_path / "o").exists()

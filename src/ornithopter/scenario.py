@@ -276,6 +276,7 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
     sc = _Table("scenario", doc["scenario"], {"name": True, "vehicle": False, "duration": False, "description": False})
     name = sc.string("name")
     vsrc = sc.string("vehicle", "slow_hawk")
+    override = vehicle is not None
     if vehicle is not None:
         vsrc = vehicle_source or vehicle.name
     elif vsrc in PRESETS:
@@ -310,7 +311,9 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
     stroke_joints = stroke.joints if stroke else ()
     for k, val in jt.items():
         if k not in vehicle.joint_names:
-            raise InputError(f"joints.{k}", val, f"unknown joint (joints are {list(vehicle.joint_names)})")
+            hint = (f"; this scenario holds joints of another vehicle: give one written for {vehicle.name!r} "
+                    "with --scenario (see docs/flight.md)") if override else ""
+            raise InputError(f"joints.{k}", val, f"unknown joint (joints are {list(vehicle.joint_names)}){hint}")
         if k in stroke_joints:
             raise InputError(f"joints.{k}", val, "a flapping joint cannot also be held")
         hold[k] = _num(_Table("joints", jt, {kk: False for kk in jt}), k, 0.0)
