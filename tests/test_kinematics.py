@@ -208,7 +208,7 @@ def test_com_positions_consistent_with_poses():
 
 # ----------------------------------------------- sign and frame conventions
 def test_slow_hawk_joint_signs():
-    """DESIGN.md §3: positive wing angle = tip up for both wings; positive tail pitch = trailing edge down."""
+    """Conventions: positive wing angle = tip up for both wings; positive tail pitch = trailing edge down."""
     vehicle = slow_hawk()
     R, r = relative_poses(vehicle, np.zeros(4))
     tip_r = np.array([0.0, 0.6, 0.0])   # along +y of the right wing frame

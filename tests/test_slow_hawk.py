@@ -1,4 +1,4 @@
-"""The default vehicle reproduces the published facts of the modified Slow Hawk (PHYSICS.md §3)."""
+"""The default vehicle reproduces the published facts of the modified Slow Hawk (docs/mass-properties.md)."""
 
 from __future__ import annotations
 

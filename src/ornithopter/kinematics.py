@@ -1,6 +1,6 @@
 """Kinematics of a floating-base tree (paper eqs 1–3), for any vehicle.
 
-State layout (DESIGN.md §3), for a vehicle with n joints:
+State layout (docs/conventions.md), for a vehicle with n joints:
 
 * positions ``p = [r (3, K_I), η (4, scalar first), θ (n)]`` — ``nq = 7 + n``;
 * velocities ``v = [v (3, K_0), ω (3, K_0), θ̇ (n)]`` — ``nv = 6 + n``.

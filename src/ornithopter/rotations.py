@@ -1,6 +1,6 @@
 """Quaternions (scalar first), rotation matrices and 3-2-1 Euler angles.
 
-Conventions (DESIGN.md §3): the unit quaternion η = [η0, η1, η2, η3] rotates
+Conventions (docs/conventions.md): the unit quaternion η = [η0, η1, η2, η3] rotates
 fuselage-frame vectors into the inertial (NED) frame, x_I = R(η) x_0, and
 evolves as η̇ = ½ η ⊗ [0, ω] = ½ Q(η) ω with ω the body-frame angular
 velocity. Euler angles are yaw ψ, pitch Θ, roll Φ in the 3-2-1 sequence,

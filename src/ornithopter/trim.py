@@ -1,6 +1,6 @@
 """Periodic trim of flapping flight by shooting, and Floquet stability of the orbit.
 
-Flapping flight has no equilibrium, only a periodic orbit (PHYSICS.md §6). The
+Flapping flight has no equilibrium, only a periodic orbit (docs/flight.md §4). The
 trim problem, for a scenario with flap period T = 1/f:
 
 unknowns
@@ -18,7 +18,7 @@ zero (symmetric vehicle and stroke). The system is solved by
 ``scipy.optimize.least_squares`` (Levenberg–Marquardt, finite-difference
 Jacobian of the one-period flow map). The starting guess comes from a
 cycle-averaged trim with the body held fixed (mean aerodynamic force and
-moment balancing gravity while the wings flap), as PHYSICS.md recommends.
+moment balancing gravity while the wings flap).
 
 Stability: the Floquet multipliers are the eigenvalues of the monodromy matrix
 Φ(T) = ∂x(T)/∂x(0), here by central finite differences of the flow map in the

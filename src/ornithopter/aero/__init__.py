@@ -24,7 +24,7 @@ with a ``vehicle`` attribute), never modifies it, and offers::
     res = m.evaluate(t, p, v, x)     # AeroResult: per strip / per surface
 
 ``p = [r (K_I), η (scalar first), θ]`` and ``v = [v (K_0), ω (K_0), θ̇]`` are
-the mechanical state (DESIGN.md §3), ``t`` [s] the time (for gusts). ``Q``
+the mechanical state (docs/conventions.md), ``t`` [s] the time (for gusts). ``Q``
 (nv,) is the generalized aerodynamic force conjugate to ``v``, to be added on
 the right-hand side: ``M v̇ + C v + g = τ + Q`` (force in K_0, moment about the
 K_0 origin, then joint torques); ``xdot`` are the rates of ``x``. For a

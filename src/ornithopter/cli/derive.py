@@ -21,7 +21,8 @@ def register(sub) -> None:
     p.add_argument("--matrices", metavar="LETTERS", default="MCE",
                    help="which matrices --latex shows, any of M, C, E (default: MCE)")
     p.add_argument("--cache-dir", metavar="DIR", default=None,
-                   help="cache folder (default: $ORNITHOPTER_CACHE_DIR or ~/.cache/ornithopter)")
+                   help="cache folder (default: $ORNITHOPTER_CACHE_DIR, else $XDG_CACHE_HOME/ornithopter, "
+                        "else ~/.cache/ornithopter)")
     p.add_argument("--force", action="store_true", help="derive and generate again, replacing the cache")
     p.add_argument("--no-compile", action="store_true", help="generate the code but do not compile it")
     p.set_defaults(func=run)

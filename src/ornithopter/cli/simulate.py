@@ -55,8 +55,9 @@ def run(args: argparse.Namespace) -> int:
         tr = flight.trim
         if tr is not None:
             pars = ", ".join(f"{k} = {v:.6g}" for k, v in tr.parameters.items())
-            print(f"trimmed: {pars}; pitch {tr.pitch:.4f} rad, residual {tr.residual:.2e}, "
-                  f"largest Floquet multiplier |{max(s['floquet_moduli'] or [float('nan')]):.4f}|")
+            floq = (f", largest Floquet multiplier modulus {max(s['floquet_moduli']):.4f}"
+                    if s["floquet_moduli"] else "")
+            print(f"trimmed: {pars}; pitch {tr.pitch:.4f} rad, residual {tr.residual:.2e}{floq}")
         print(f"simulated {s['duration_s']:.3g} s ({flight.result.reason}); mean airspeed "
               f"{s['mean_airspeed_m_s']:.4f} m/s, mean climb {s['mean_climb_rate_m_s']:.2e} m/s, pitch amplitude "
               f"{s['pitch_amplitude_rad']:.4f} rad, wing tracking error {s['wing_tracking_error_max_rad']:.2e} rad")

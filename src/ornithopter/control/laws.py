@@ -1,4 +1,4 @@
-"""Joint control laws for the underactuated floating-base vehicle (PHYSICS.md §5).
+"""Joint control laws for the underactuated floating-base vehicle (docs/flight.md §2).
 
 Only the n joints are driven; the six base rows of τ are zero. Every law here
 takes the mass matrix ``M`` (nv, nv) and the bias ``h = C v + E`` (nv,) at the

@@ -476,7 +476,7 @@ def _vec(x, n: int, name: str) -> np.ndarray:
 class SymbolicEngine:
     """Equations of motion from the symbolic Boltzmann–Hamel derivation, as compiled kernels.
 
-    ``M(θ) v̇ + C(p, v) v + E(p) = τ`` for the state layout of DESIGN.md §3.
+    ``M(θ) v̇ + C(p, v) v + E(p) = τ`` for the state layout of docs/conventions.md.
 
     Parameters
     ----------

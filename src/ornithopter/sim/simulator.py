@@ -1,7 +1,7 @@
 """Flight simulation: mechanical state, force-model states and controller as one ODE.
 
 The integrated state is ``y = [p (nq), v (nv), x_f (force-model states), W_joint, W_ext]``:
-positions and velocities in the DESIGN.md §3 layout, the states of the force
+positions and velocities in the layout of docs/conventions.md, the states of the force
 model (aerodynamic lag states, for instance), and two work integrals — the
 work done by the joint torques and by the external (aerodynamic) forces —
 carried as quadratures so that the power balance can be checked to integrator
