@@ -16,6 +16,7 @@ from ornithopter.control import (
 )
 from ornithopter.control import _kernels
 from ornithopter.dynamics import Model
+from ornithopter.dynamics.kinematic_equation import position_derivative_stabilized
 from ornithopter.rotations import quat_from_euler
 from ornithopter.vehicle import slow_hawk
 from ornithopter.vehicle.errors import InputError
@@ -250,7 +251,7 @@ def test_position_derivative_pulls_the_quaternion_back_to_unit_norm():
         eta = quat_from_euler(0.3, -0.2, 0.5) * scale
         p = np.concatenate([[1.0, 2.0, -3.0], eta, rng.uniform(-0.5, 0.5, model.n)])
         v = rng.normal(size=model.nv)
-        pdot = _kernels.position_derivative(p, v, gain)
+        pdot = position_derivative_stabilized(p, v, gain)
         n2 = eta @ eta
         assert 2 * eta @ pdot[3:7] == pytest.approx(-2 * gain * (n2 - 1) * n2, abs=1e-12)
         unit = p.copy()

@@ -8,7 +8,7 @@ import pytest
 from ornithopter import kinematics
 from ornithopter.dynamics import Model, RecursiveEngine, spatial_inertia
 from ornithopter.rotations import quat_multiply, quat_to_matrix, skew
-from ornithopter.vehicle import Body, RevoluteJoint, Vehicle, slow_hawk
+from ornithopter.vehicle import Body, Vehicle, slow_hawk
 from ornithopter.vehicle.random import random_inertia, random_vehicle
 
 G = 9.80665

@@ -80,8 +80,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-import numpy as np
-
 from .vehicle import Vehicle, load_vehicle, slow_hawk
 from .vehicle.errors import InputError
 from .vehicle.io import _Table
@@ -271,8 +269,8 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir: Path | None = None, 
     document names; every vehicle-dependent default (stroke amplitude and
     bias) and check (held joints, gains per joint) then uses it.
     """
-    top = _Table("", doc, {"scenario": True, "flight": False, "stroke": False, "joints": False, "aero": False,
-                           "control": False, "trim": False, "integration": False, "envelope": False})
+    _Table("", doc, {"scenario": True, "flight": False, "stroke": False, "joints": False, "aero": False,
+                     "control": False, "trim": False, "integration": False, "envelope": False})
     sc = _Table("scenario", doc["scenario"], {"name": True, "vehicle": False, "duration": False, "description": False})
     name = sc.string("name")
     vsrc = sc.string("vehicle", "slow_hawk")

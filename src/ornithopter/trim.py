@@ -279,23 +279,15 @@ class _Converged(Exception):
 
 def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=None, max_nfev: int,
            joints=None, target: float = 0.0):
-    """Solve the periodicity conditions from z0; returns (z, residual vector, best dict)."""
+    """Solve the periodicity conditions from z0; returns (best z, its residual vector, unpack, residual function)."""
     free = sh.free
     st0, _ = sh.setup(tuple(z0[-len(free):]))
     n = st0.model.n
     nz = 4 + (2 * n if joints_free else 0)
-    wind = np.array(scenario.wind, dtype=float)
     V = scenario.airspeed
     best = {"norm": np.inf, "z": z0.copy()}
 
     unpack = _unpacker(sh, V, nz, n, joints_free, joints)
-
-    def state_vector(p, v):
-        e = euler_from_quat(p[3:7])
-        out = [v[0], v[2], v[4], e[1]]
-        if joints_free:
-            out += list(p[7:]) + list(v[6:])
-        return np.array(out)
 
     def residual(z):
         try:
@@ -307,10 +299,10 @@ def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=No
             bar.update(1)
         if not res.completed:
             return np.full(nz + 2, 1e3)
-        per = state_vector(res.p[-1], res.v[-1]) - state_vector(p0, v0)
-        speed = _airspeed(res, wind)[:-1].mean()
-        climb = (res.altitude[-1] - res.altitude[0]) / sh.T
-        r = np.concatenate([per, [speed - V, climb - scenario.climb_rate]])
+        r = _base_residual(scenario, res, p0, v0, sh.T)
+        if joints_free:
+            joint_per = np.concatenate([res.p[-1, 7:] - p0[7:], res.v[-1, 6:] - v0[6:]])
+            r = np.concatenate([r[:4], joint_per, r[4:]])
         nrm = np.abs(r).max()
         if nrm < best["norm"]:
             best.update(norm=nrm, z=z.copy(), r=r)
@@ -327,7 +319,7 @@ def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=No
     except _Converged:
         pass
     solving["on"] = False
-    return best["z"], best.get("r", np.full(nz + 2, np.inf)), best, unpack, residual
+    return best["z"], best.get("r", np.full(nz + 2, np.inf)), unpack, residual
 
 
 def _raise_no_trim(scenario, z, norm: float, nz: int, stage: str):
@@ -402,13 +394,13 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         z0 = np.array([v_ref[0], v_ref[2], 0.0, guess["pitch"]] + pars, dtype=float)
         maxn = scenario.trim_max_iterations * (len(z0) + 1)
         target = 0.1 * scenario.trim_tolerance
-        z1, r1, best1, unpack1, res1 = _shoot(sc1, sh1, z0, joints_free=False, bar=bar, max_nfev=maxn,
+        z1, r1, unpack1, res1 = _shoot(sc1, sh1, z0, joints_free=False, bar=bar, max_nfev=maxn,
                                               target=target)
         if not np.abs(r1).max() <= scenario.trim_tolerance:
             _raise_no_trim(scenario, z1, float(np.abs(r1).max()), 4, "with the joints on their reference")
         joints_free = scenario.law != "prescribed"
         if not joints_free:
-            sh, z, r, best, unpack = sh1, z1, r1, best1, unpack1
+            sh, z, r, unpack = sh1, z1, r1, unpack1
             nz = 4
         else:
             # stage 2: the scenario's law. Its joint tracking errors decay within a

@@ -209,7 +209,6 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
     nb = parent.shape[0]
     nv = v.shape[0]
     ns = strip_f.shape[0]
-    nx = x.shape[0]
     # per body: [R_0b (9), R_ab (9), r_0b (3), v_b (3), ω_b (3), wind in K_b (3), wrench at the origin (6)]
     W = np.empty((nb, 36))
     _forward(tree_f, parent, p, v, W)

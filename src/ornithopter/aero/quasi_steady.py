@@ -95,7 +95,6 @@ class QuasiSteadyParams:
 def quasi_steady_rows(strips, params) -> np.ndarray:
     """Section parameter rows (ns, 15) of the quasi-steady coefficients (columns 10–13 left zero)."""
     rows = np.zeros((strips.n, 15))
-    alpha0 = 0.0
     for si, sl in enumerate(strips.slices):
         AR = float(strips.aspect_ratio[si])
         wing = strips.surface_groups[si] == "wing"

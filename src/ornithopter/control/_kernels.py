@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..dynamics.kinematic_equation import position_derivative_stabilized as position_derivative  # noqa: F401
 from ..dynamics.recursive import _cholesky_solve
 
 #: Law codes understood by :func:`control_solve`.

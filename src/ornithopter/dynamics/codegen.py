@@ -171,7 +171,7 @@ def _function(eqs, name, args, doc, entries, shape, repl, *, with_v, with_eta, s
             mirror = ", ".join(str(i) for i in (*k[:-2], k[-1], k[-2]))
             assign.append(f"    out[{mirror}] = out[{idx}]")
     body = "\n".join(lines + assign)
-    src = [f"@njit(cache=True, nogil=True)", f"def {name}({args}):", f'    """{doc}"""']
+    src = ["@njit(cache=True, nogil=True)", f"def {name}({args}):", f'    """{doc}"""']
     src += _prologue(eqs, body, with_v=with_v, with_eta=with_eta)
     src.append(f"    out = np.zeros({shape})")
     if body:

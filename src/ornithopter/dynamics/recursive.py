@@ -505,21 +505,19 @@ def _aba_into(parent, geom, p, v, tau, g, qdd, X, Ib, V, c, IA, pA, U, d, u, T):
 
 
 @njit(cache=True)
+def _aba_workspace(nb):
+    """Scratch arrays of :func:`_aba_into` for a tree of ``nb`` bodies."""
+    return (np.empty((nb, 6, 6)), np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)),
+            np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty(nb), np.empty(nb),
+            np.empty((6, 6)))
+
+
+@njit(cache=True)
 def aba(parent, geom, p, v, tau, g):
     """v̇ solving M v̇ + C v + E = τ, (nv,), by the articulated-body algorithm."""
     nb = parent.shape[0]
     qdd = np.empty(nb + 5)
-    X = np.empty((nb, 6, 6))
-    Ib = np.empty((nb, 6, 6))
-    V = np.empty((nb, 6))
-    c = np.empty((nb, 6))
-    IA = np.empty((nb, 6, 6))
-    pA = np.empty((nb, 6))
-    U = np.empty((nb, 6))
-    d = np.empty(nb)
-    u = np.empty(nb)
-    T = np.empty((6, 6))
-    _aba_into(parent, geom, p, v, tau, g, qdd, X, Ib, V, c, IA, pA, U, d, u, T)
+    _aba_into(parent, geom, p, v, tau, g, qdd, *_aba_workspace(nb))
     return qdd
 
 
@@ -529,18 +527,9 @@ def aba_batch(parent, geom, P, Vs, TAU, g):
     nb = parent.shape[0]
     N = P.shape[0]
     out = np.empty((N, nb + 5))
-    X = np.empty((nb, 6, 6))
-    Ib = np.empty((nb, 6, 6))
-    V = np.empty((nb, 6))
-    c = np.empty((nb, 6))
-    IA = np.empty((nb, 6, 6))
-    pA = np.empty((nb, 6))
-    U = np.empty((nb, 6))
-    d = np.empty(nb)
-    u = np.empty(nb)
-    T = np.empty((6, 6))
+    work = _aba_workspace(nb)
     for k in range(N):
-        _aba_into(parent, geom, P[k], Vs[k], TAU[k], g, out[k], X, Ib, V, c, IA, pA, U, d, u, T)
+        _aba_into(parent, geom, P[k], Vs[k], TAU[k], g, out[k], *work)
     return out
 
 

@@ -6,7 +6,8 @@ import numpy as np
 from numba import njit
 
 from ..aero._kernel import fast_kernel
-from ..control._kernels import control_solve, position_derivative, reference_eval
+from ..control._kernels import control_solve, reference_eval
+from ..dynamics.kinematic_equation import position_derivative_stabilized
 from ..dynamics.recursive import crba, rnea
 
 
@@ -16,7 +17,7 @@ def mechanics_rhs(t, y, nq, nv, nf, parent, geom, g, amp, omega, bias, phase, la
     """ẏ for y = [p, v, x_f, W_joint, W_ext] given the external generalized force Q and ẋ_f."""
     p = y[:nq].copy()
     v = y[nq:nq + nv].copy()
-    pdot = position_derivative(p, v, qgain)
+    pdot = position_derivative_stabilized(p, v, qgain)
     nrm = np.sqrt(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6])
     for k in range(3, 7):
         p[k] /= nrm

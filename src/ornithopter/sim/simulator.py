@@ -36,6 +36,7 @@ from scipy.optimize import brentq
 from ..control import _kernels
 from ..aero.base import AeroModel
 from ..control.references import JointReference
+from ..dynamics.kinematic_equation import position_derivative_stabilized
 from ..dynamics.recursive import RecursiveEngine
 from . import _kernels as _sim_kernels
 from .result import SimResult
@@ -165,7 +166,7 @@ class Simulator:
         p = y[:nq].copy()
         v = y[nq:nq + nv].copy()
         xf = y[nq + nv:nq + nv + self.nf]
-        pdot = _kernels.position_derivative(p, v, self.quaternion_gain)
+        pdot = position_derivative_stabilized(p, v, self.quaternion_gain)
         p[3:7] /= np.sqrt(p[3:7] @ p[3:7])
         ref = self._reference(t)
         if self.prescribed:

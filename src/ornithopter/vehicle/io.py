@@ -100,7 +100,7 @@ def vehicle_from_dict(doc: Mapping[str, Any]) -> Vehicle:
     InputError
         For any unknown or missing key, wrong type, or value breaking a rule.
     """
-    top = _Table("", doc, {"vehicle": True, "bodies": True, "surfaces": False, "stroke": False})
+    _Table("", doc, {"vehicle": True, "bodies": True, "surfaces": False, "stroke": False})
     meta = _Table("vehicle", doc["vehicle"], {"name": True, "description": False})
     bodies_tab = doc["bodies"]
     if not isinstance(bodies_tab, Mapping) or not bodies_tab:
