@@ -14,7 +14,6 @@ from ornithopter.control import (
     flapping_reference,
     make_controller,
 )
-from ornithopter.control import _kernels
 from ornithopter.dynamics import Model
 from ornithopter.dynamics.kinematic_equation import position_derivative_stabilized
 from ornithopter.rotations import quat_from_euler
@@ -109,7 +108,9 @@ def test_compiled_reference_kernel_equals_python():
         ref = JointReference(amp, freq, bias, phase)
         for t in rng.uniform(-2, 5, 4):
             py = ref(float(t))
-            nb = _kernels.reference_eval(float(t), amp, 2 * np.pi * freq, bias, phase)
+            ck = ref.compiled_kernel()
+            nb = np.empty((3, n))
+            ck.kernel(float(t), ck.params.copy(), nb)
             for a, b in zip(py, nb):
                 np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
 

@@ -45,7 +45,7 @@ def test_compiled_rhs_equals_python_evaluation(paper_setup, paper_trim, law):
     """The fused kernel and the step-by-step Python path compute the same ẏ (with aerodynamics)."""
     st = paper_setup
     sim = Simulator(st.model, st.reference, law, forces=st.aero)
-    assert sim._fast is not None
+    assert sim.compiled
     rng = np.random.default_rng(3)
     y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
     for t in (0.0, 0.037, 0.151):
@@ -73,7 +73,7 @@ def test_user_function_reference_runs_like_the_sinusoid():
     out = []
     for ref in (sine, user):
         sim = Simulator(model, ref, PartialFeedbackLinearization())
-        assert (sim._fast is None) == (ref is user)
+        assert sim.compiled == (ref is not user)
         p, v = _on_reference(ref, p0, v0)
         out.append(sim.run(sim.initial_state(p, v), (0.0, 0.1), output_dt=0.01, envelope=None))
     a, b = out

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..dynamics.recursive import NWORK, forward_kinematics, quat_to_matrix
+from ..protocols import FORCE_SIGNATURE
 from .coefficients import delaurier_section, qs_section, wagner_section
 
 #: Model kinds understood by the kernel.
@@ -29,108 +31,14 @@ DETAIL_COLUMNS = ("F_b_x", "F_b_y", "F_b_z", "M_b_x", "M_b_y", "M_b_z", "alpha",
 N_DETAIL = len(DETAIL_COLUMNS)
 
 
-def pack_tree(tree) -> tuple[np.ndarray, np.ndarray]:
-    """(nb, 15) floats ``[R0 (row-major 9), origin (3), axis (3)]`` and (nb,) int64 parents."""
-    f = np.concatenate([tree.R0.reshape(tree.nb, 9), tree.origin, tree.axis], axis=1)
-    return np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(tree.parent, dtype=np.int64)
-
-
-@njit(cache=True, error_model="numpy")
-def _quat_matrix(p):
-    w = p[3]
-    x = p[4]
-    y = p[5]
-    z = p[6]
-    nrm = math.sqrt(w * w + x * x + y * y + z * z)
-    w /= nrm
-    x /= nrm
-    y /= nrm
-    z /= nrm
-    R = np.empty((3, 3))
-    R[0, 0] = 1 - 2 * (y * y + z * z)
-    R[0, 1] = 2 * (x * y - w * z)
-    R[0, 2] = 2 * (x * z + w * y)
-    R[1, 0] = 2 * (x * y + w * z)
-    R[1, 1] = 1 - 2 * (x * x + z * z)
-    R[1, 2] = 2 * (y * z - w * x)
-    R[2, 0] = 2 * (x * z - w * y)
-    R[2, 1] = 2 * (y * z + w * x)
-    R[2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-@njit(cache=True, error_model="numpy")
-def _forward(tree_f, parent, p, v, W):
-    """Rotations R_0b, R_ab, origins r_0b and body-frame velocities of every body.
-
-    ``W`` is an (nb, >= 27) table filled row by row: ``[R_0b (9, row-major),
-    R_ab (9), r_0b (3), v_b (3), ω_b (3)]``; columns from 27 on are left alone.
-    """
-    nb = parent.shape[0]
-    W[0, 18] = 0.0
-    W[0, 19] = 0.0
-    W[0, 20] = 0.0
-    for i in range(3):
-        for j in range(3):
-            W[0, 3 * i + j] = 1.0 if i == j else 0.0
-            W[0, 9 + 3 * i + j] = W[0, 3 * i + j]
-        W[0, 21 + i] = v[i]
-        W[0, 24 + i] = v[3 + i]
-    for b in range(1, nb):
-        a = int(parent[b])
-        kx = tree_f[b, 12]
-        ky = tree_f[b, 13]
-        kz = tree_f[b, 14]
-        th = p[7 + b - 1]
-        c = math.cos(th)
-        s = math.sin(th)
-        t = 1.0 - c
-        A00 = c + kx * kx * t
-        A01 = kx * ky * t - kz * s
-        A02 = kx * kz * t + ky * s
-        A10 = ky * kx * t + kz * s
-        A11 = c + ky * ky * t
-        A12 = ky * kz * t - kx * s
-        A20 = kz * kx * t - ky * s
-        A21 = kz * ky * t + kx * s
-        A22 = c + kz * kz * t
-        for i in range(3):
-            r0 = tree_f[b, 3 * i]
-            r1 = tree_f[b, 3 * i + 1]
-            r2 = tree_f[b, 3 * i + 2]
-            W[b, 9 + 3 * i] = r0 * A00 + r1 * A10 + r2 * A20
-            W[b, 10 + 3 * i] = r0 * A01 + r1 * A11 + r2 * A21
-            W[b, 11 + 3 * i] = r0 * A02 + r1 * A12 + r2 * A22
-        for i in range(3):
-            for j in range(3):
-                W[b, 3 * i + j] = W[a, 3 * i] * W[b, 9 + j] + W[a, 1 + 3 * i] * W[b, 12 + j] + W[a, 2 + 3 * i] * W[b, 15 + j]
-        ox = tree_f[b, 9]
-        oy = tree_f[b, 10]
-        oz = tree_f[b, 11]
-        for i in range(3):
-            W[b, 18 + i] = W[a, 18 + i] + W[a, 3 * i] * ox + W[a, 1 + 3 * i] * oy + W[a, 2 + 3 * i] * oz
-        wa0 = W[a, 24]
-        wa1 = W[a, 25]
-        wa2 = W[a, 26]
-        va0 = W[a, 21] + wa1 * oz - wa2 * oy
-        va1 = W[a, 22] + wa2 * ox - wa0 * oz
-        va2 = W[a, 23] + wa0 * oy - wa1 * ox
-        rate = v[6 + b - 1]
-        for j in range(3):
-            W[b, 24 + j] = W[b, 9 + j] * wa0 + W[b, 12 + j] * wa1 + W[b, 15 + j] * wa2
-            W[b, 21 + j] = W[b, 9 + j] * va0 + W[b, 12 + j] * va1 + W[b, 15 + j] * va2
-        W[b, 24] += kx * rate
-        W[b, 25] += ky * rate
-        W[b, 26] += kz * rate
-
-
 @njit(cache=True, error_model="numpy")
 def strip_positions(tree_f, parent, strip_f, strip_i, p):
     """(ns, 3) ndarray [m]: inertial positions of the strips' quarter-chord points."""
-    v = np.zeros(6 + parent.shape[0] - 1)
-    W = np.empty((parent.shape[0], 27))
-    _forward(tree_f, parent, p, v, W)
-    Ri0 = _quat_matrix(p)
+    nb = parent.shape[0]
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, tree_f, p[7:], np.zeros(nb + 5), np.empty((nb, 6, 6)), W)
+    Ri0 = np.empty((3, 3))
+    quat_to_matrix(p, Ri0)
     ns = strip_f.shape[0]
     out = np.empty((ns, 3))
     for s in range(ns):
@@ -146,30 +54,12 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
 @njit(cache=True, error_model="numpy")
 def aero_kernel(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want, detail):
     """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``."""
-    out = np.empty(v.shape[0] + x.shape[0])
-    _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want, detail, out)
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def fast_kernel(data, p, v, x):
-    """``[Q, xdot]`` with everything constant packed in ``data`` (:func:`pack_data`); constant wind."""
-    nb = int(data[0])
-    ns = int(data[1])
-    npar = int(data[2])
-    kind = int(data[3])
-    rho = data[4]
-    o = 8
-    wind = data[5:8].reshape((1, 3))
-    tree_f = data[o:o + 15 * nb].reshape((nb, 15))
-    o += 15 * nb
-    parent_f = data[o:o + nb]
-    o += nb
-    strip_f = data[o:o + 17 * ns].reshape((ns, 17))
-    o += 17 * ns
-    par = data[o:o + npar * ns].reshape((ns, npar))
-    out = np.empty(v.shape[0] + x.shape[0])
-    _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, wind, rho, False, par, out)
+    nb = parent.shape[0]
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, tree_f, p[7:], v, np.empty((nb, 6, 6)), W)
+    nv = v.shape[0]
+    out = np.zeros(nv + x.shape[0])
+    _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, want, detail, out[:nv], out[nv:])
     return out
 
 
@@ -184,7 +74,7 @@ def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndar
 
 
 @njit(cache=True, error_model="numpy")
-def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want, detail, out):
+def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, want, detail, Q, xdot):
     """Generalized aerodynamic force and state rates.
 
     Parameters
@@ -196,27 +86,25 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
     par : (ns, P) ndarray
         Section parameter rows.
     p : (7 + n,) ndarray, v : (6 + n,) ndarray, x : (n_states,) ndarray
+    W : (nb, 27) ndarray
+        Kinematics workspace of (p, v), filled by
+        :func:`~ornithopter.dynamics.recursive.forward_kinematics`.
     wind : (1, 3) or (ns, 3) ndarray [m/s]
         Wind in K_I, one for all strips or one per strip.
     rho : float [kg/m^3]
     want : bool
         Fill ``detail`` (ns, N_DETAIL) with the per-strip outputs.
 
-    Returns
-    -------
-    Q : (6 + n,) ndarray, xdot : (n_states,) ndarray
+    Q : (6 + n,) ndarray
+        The generalized aerodynamic force is added to it.
+    xdot : (n_states,) ndarray
+        Written with the lag-state rates.
     """
     nb = parent.shape[0]
     nv = v.shape[0]
     ns = strip_f.shape[0]
-    # per body: [R_0b (9), R_ab (9), r_0b (3), v_b (3), ω_b (3), wind in K_b (3), wrench at the origin (6)]
-    W = np.empty((nb, 36))
-    _forward(tree_f, parent, p, v, W)
-    for b in range(nb):
-        for k in range(27, 36):
-            W[b, k] = 0.0
-    Q = out[:nv]
-    xdot = out[nv:]
+    # per body: wind in K_b (3), wrench at the body origin (6)
+    S = np.zeros((nb, 9))
     xdot[:] = 0.0
     # body -> inertial rotation of the fuselage (as _quat_matrix, kept in scalars)
     qw = p[3]
@@ -247,7 +135,7 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
             has_wind = True
             for b in range(nb):
                 for j in range(3):
-                    W[b, 27 + j] = W[b, j] * w0 + W[b, 3 + j] * w1 + W[b, 6 + j] * w2_
+                    S[b, j] = W[b, j] * w0 + W[b, 3 + j] * w1 + W[b, 6 + j] * w2_
     for s in range(ns):
         b = int(strip_i[s, -2])
         jv = int(strip_i[s, -1])
@@ -277,9 +165,9 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
             ay = 0.0
             az = 0.0
         elif nw == 1:
-            ax = W[b, 27]
-            ay = W[b, 28]
-            az = W[b, 29]
+            ax = S[b, 0]
+            ay = S[b, 1]
+            az = S[b, 2]
         else:
             g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
             g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
@@ -316,12 +204,12 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
         Mx = width * m * mx
         My = width * m * my
         Mz = width * m * mz
-        W[b, 30] += Fx
-        W[b, 31] += Fy
-        W[b, 32] += Fz
-        W[b, 33] += py * Fz - pz * Fy + Mx
-        W[b, 34] += pz * Fx - px * Fz + My
-        W[b, 35] += px * Fy - py * Fx + Mz
+        S[b, 3] += Fx
+        S[b, 4] += Fy
+        S[b, 5] += Fz
+        S[b, 6] += py * Fz - pz * Fy + Mx
+        S[b, 7] += pz * Fx - px * Fz + My
+        S[b, 8] += px * Fy - py * Fx + Mz
         if want:
             U2 = uc * uc + w14 * w14
             U = math.sqrt(U2)
@@ -368,25 +256,46 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want,
         kx = tree_f[b, 12]
         ky = tree_f[b, 13]
         kz = tree_f[b, 14]
-        Q[6 + b - 1] = kx * W[b, 33] + ky * W[b, 34] + kz * W[b, 35]
+        Q[6 + b - 1] += kx * S[b, 6] + ky * S[b, 7] + kz * S[b, 8]
         ox = tree_f[b, 9]
         oy = tree_f[b, 10]
         oz = tree_f[b, 11]
-        f0 = W[b, 9] * W[b, 30] + W[b, 10] * W[b, 31] + W[b, 11] * W[b, 32]
-        f1 = W[b, 12] * W[b, 30] + W[b, 13] * W[b, 31] + W[b, 14] * W[b, 32]
-        f2 = W[b, 15] * W[b, 30] + W[b, 16] * W[b, 31] + W[b, 17] * W[b, 32]
-        m0 = W[b, 9] * W[b, 33] + W[b, 10] * W[b, 34] + W[b, 11] * W[b, 35]
-        m1 = W[b, 12] * W[b, 33] + W[b, 13] * W[b, 34] + W[b, 14] * W[b, 35]
-        m2 = W[b, 15] * W[b, 33] + W[b, 16] * W[b, 34] + W[b, 17] * W[b, 35]
-        W[a, 30] += f0
-        W[a, 31] += f1
-        W[a, 32] += f2
-        W[a, 33] += m0 + oy * f2 - oz * f1
-        W[a, 34] += m1 + oz * f0 - ox * f2
-        W[a, 35] += m2 + ox * f1 - oy * f0
+        f0 = W[b, 9] * S[b, 3] + W[b, 10] * S[b, 4] + W[b, 11] * S[b, 5]
+        f1 = W[b, 12] * S[b, 3] + W[b, 13] * S[b, 4] + W[b, 14] * S[b, 5]
+        f2 = W[b, 15] * S[b, 3] + W[b, 16] * S[b, 4] + W[b, 17] * S[b, 5]
+        m0 = W[b, 9] * S[b, 6] + W[b, 10] * S[b, 7] + W[b, 11] * S[b, 8]
+        m1 = W[b, 12] * S[b, 6] + W[b, 13] * S[b, 7] + W[b, 14] * S[b, 8]
+        m2 = W[b, 15] * S[b, 6] + W[b, 16] * S[b, 7] + W[b, 17] * S[b, 8]
+        S[a, 3] += f0
+        S[a, 4] += f1
+        S[a, 5] += f2
+        S[a, 6] += m0 + oy * f2 - oz * f1
+        S[a, 7] += m1 + oz * f0 - ox * f2
+        S[a, 8] += m2 + ox * f1 - oy * f0
     for i in range(6):
-        Q[i] = W[0, 30 + i]
+        Q[i] += S[0, 3 + i]
 
 
-#: :func:`_core` inlined into :func:`fast_kernel` (saves the call of a 14-argument function).
+#: :func:`_core` inlined into :func:`aero_force` (saves the call of a 14-argument function).
 _core_inline = njit(error_model="numpy", inline="always")(_core.py_func)
+
+
+@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
+def aero_force(t, p, v, x, data, W, Q, xdot):
+    """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
+    ``data`` (:func:`pack_data`), constant wind."""
+    nb = int(data[0])
+    ns = int(data[1])
+    npar = int(data[2])
+    kind = int(data[3])
+    rho = data[4]
+    o = 8
+    wind = data[5:8].reshape((1, 3))
+    tree_f = data[o:o + 15 * nb].reshape((nb, 15))
+    o += 15 * nb
+    parent_f = data[o:o + nb]
+    o += nb
+    strip_f = data[o:o + 17 * ns].reshape((ns, 17))
+    o += 17 * ns
+    par = data[o:o + npar * ns].reshape((ns, npar))
+    _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind, rho, False, par, Q, xdot)

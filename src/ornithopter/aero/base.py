@@ -4,35 +4,20 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Mapping, Optional, Protocol, runtime_checkable
+from typing import Mapping, Optional
 
 import numpy as np
 
 from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
 from ..vehicle.errors import InputError
-from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_kernel, fast_kernel, pack_data, pack_tree, strip_positions
+from ..dynamics.recursive import pack_tree
+from ..protocols import CompiledKernel, ForceModel
+from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_force, aero_kernel, pack_data, strip_positions
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 
 __all__ = ["ForceModel", "AeroModel", "AeroResult", "SurfaceLoads"]
-
-
-@runtime_checkable
-class ForceModel(Protocol):
-    """What a simulator needs from a force model (aerodynamic or any other).
-
-    ``n_states`` extra states ``x`` are integrated with the mechanical state;
-    ``generalized_force`` is the right-hand-side call and ``evaluate`` the
-    inspection call.
-    """
-
-    @property
-    def n_states(self) -> int: ...
-
-    def initial_state(self, t: float, p, v) -> np.ndarray: ...
-
-    def generalized_force(self, t: float, p, v, x=None) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True)
@@ -184,7 +169,8 @@ class AeroModel:
         self._strips = _strips if _strips is not None else strip_geometry(
             veh, n_strips, strips_per_surface=strips_per_surface, groups=groups, aspect_ratios=aspect_ratios)
         self._tree = tree_arrays(veh)
-        self._tree_f, self._parent = pack_tree(self._tree)
+        packed = pack_tree(self._tree)
+        self._tree_f, self._parent = packed.geom, packed.parent
         self._strip_f, self._strip_i = self._strips.packed()
         self._par = np.ascontiguousarray(self._parameter_rows(), dtype=float)
         self._rho = float(environment.density)
@@ -305,13 +291,24 @@ class AeroModel:
         """
         if x is None:
             x = self._x_empty
-        if self._gust is None:
-            out = fast_kernel(self._data, p, v, x)
-        else:
-            out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
-                              p, v, x, self._wind_array(t, p), self._rho, False, _DUMMY_DETAIL)
+        out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
+                          p, v, x, self._wind_array(t, p), self._rho, False, _DUMMY_DETAIL)
         nv = self._nv
         return out[:nv], out[nv:]
+
+    def compiled_kernel(self) -> CompiledKernel | None:
+        """The strips' force kernel with this model's packed constants, or None with a gust function.
+
+        Returns
+        -------
+        ornithopter.protocols.CompiledKernel or None
+            :func:`ornithopter.aero._kernel.aero_force` and the packed tree,
+            strips, section parameters, density and constant wind; None when
+            the environment has a gust function (evaluated from Python).
+        """
+        if self._gust is not None:
+            return None
+        return CompiledKernel(aero_force, self._data)
 
     def evaluate(self, t: float, p, v, x=None) -> AeroResult:
         """All per-strip and per-surface loads at one instant (the inspection path).

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels
+from ..protocols import CompiledKernel
+from . import kernels as _law_kernels
 
 __all__ = ["ComputedTorque", "PartialFeedbackLinearization", "PrescribedMotion", "CONTROLLERS", "make_controller"]
 
@@ -55,12 +56,45 @@ def _freeze(value):
 
 
 class _KernelLaw:
-    """Shared evaluation of the compiled control laws."""
+    """Shared evaluation of the built-in laws through their compiled kernels.
 
-    _law: int
+    A control law (built-in or a user's) implements the protocol
+    :class:`ornithopter.sim.ControlLaw`: a ``prescribed`` flag and
+    ``torque(t, p, v, ref, M, h) -> tau``; it may also offer
+    ``compiled_kernel(n)``, which the simulator fuses.
+    """
+
+    prescribed = False
 
     def gains(self, n: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - overridden
         raise NotImplementedError
+
+    def compiled_kernel(self, n: int) -> CompiledKernel:
+        """The law's kernel (:data:`~ornithopter.protocols.LAW_SIGNATURE`) with packed ``[kp (n), kd (n)]``."""
+        kp, kd = self.gains(n)
+        return CompiledKernel(self._kernel, np.concatenate([kp, kd]))
+
+    def torque(self, t, p, v, ref, M, h) -> np.ndarray:
+        """Applied generalized force τ (nv,), base rows zero.
+
+        Parameters
+        ----------
+        t : float [s]
+        p : (nq,) ndarray, v : (nv,) ndarray
+            State (normalised quaternion).
+        ref : (3, n) array_like
+            Rows θ_d, θ̇_d, θ̈_d [rad, rad/s, rad/s²].
+        M : (nv, nv) ndarray
+            Mass matrix.
+        h : (nv,) ndarray
+            C v + E (gravity and external forces on the left-hand side).
+        """
+        p = np.ascontiguousarray(p, dtype=float)
+        ck = self.compiled_kernel(p.size - 7)
+        tau = np.empty(p.size - 1)
+        ck.kernel(float(t), p, np.ascontiguousarray(v, dtype=float), np.ascontiguousarray(ref, dtype=float),
+                  ck.params.copy(), np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(h, dtype=float), tau)
+        return tau
 
     def solve(self, M, h, theta, theta_dot, ref) -> tuple[np.ndarray, np.ndarray]:
         """Applied generalized force and resulting acceleration.
@@ -83,10 +117,13 @@ class _KernelLaw:
             Solution of M v̇ = τ − h.
         """
         theta = np.asarray(theta, dtype=float)
-        kp, kd = self.gains(theta.size)
-        return _kernels.control_solve(self._law, np.asarray(M, dtype=float), np.asarray(h, dtype=float), theta,
-                                      np.asarray(theta_dot, dtype=float), *(np.asarray(r, dtype=float) for r in ref),
-                                      kp, kd)
+        n = theta.size
+        p = np.concatenate([np.zeros(3), [1.0, 0.0, 0.0, 0.0], theta])
+        v = np.concatenate([np.zeros(6), np.asarray(theta_dot, dtype=float)])
+        M = np.asarray(M, dtype=float)
+        h = np.asarray(h, dtype=float)
+        tau = self.torque(0.0, p, v, np.array([np.asarray(r, dtype=float).reshape(n) for r in ref]), M, h)
+        return tau, np.linalg.solve(M, tau - h)
 
 
 @dataclass(frozen=True)
@@ -117,7 +154,7 @@ class ComputedTorque(_KernelLaw):
     kp: float | tuple = 2.5e6
     kd: float | tuple = 3.2e3
     prescribed = False
-    _law = _kernels.COMPUTED_TORQUE
+    _kernel = staticmethod(_law_kernels.computed_torque)
 
     def __post_init__(self):
         _gain_array("kp", self.kp)
@@ -149,7 +186,7 @@ class PartialFeedbackLinearization(ComputedTorque):
 
     kp: float | tuple = 1.0e2
     kd: float | tuple = 2.0e1
-    _law = _kernels.PARTIAL_FEEDBACK_LINEARIZATION
+    _kernel = staticmethod(_law_kernels.partial_feedback_linearization)
 
 
 @dataclass(frozen=True)
@@ -162,10 +199,10 @@ class PrescribedMotion(_KernelLaw):
     """
 
     prescribed = True
-    _law = _kernels.PRESCRIBED
+    _kernel = staticmethod(_law_kernels.prescribed_motion)
 
     def gains(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Unused placeholders for the shared kernel: (n,) ones."""
+        """Unused by the law (no feedback): (n,) ones, packed for the kernel's uniform layout."""
         return np.ones(n), np.ones(n)
 
 

@@ -17,8 +17,10 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ..protocols import CompiledKernel
 from ..vehicle.description import Vehicle
 from ..vehicle.errors import InputError
+from .kernels import sinusoid_reference
 
 __all__ = ["JointReference", "flapping_reference"]
 
@@ -91,6 +93,19 @@ class JointReference:
                 thd[k] += b
                 thdd[k] += d
         return th, thd, thdd
+
+    def compiled_kernel(self):
+        """The compiled sinusoid kernel with packed ``[amp, ω, bias, phase]``, or None with user functions.
+
+        Returns
+        -------
+        ornithopter.kernels.CompiledKernel or None
+            None when ``functions`` holds Python trajectories (the simulator
+            then evaluates the reference from Python).
+        """
+        if self.functions:
+            return None
+        return CompiledKernel(sinusoid_reference, np.concatenate([self.amplitude, self._omega, self.bias, self.phase]))
 
     def period(self) -> float | None:
         """float [s]: common period of the sinusoidal joints, or None if they have different frequencies."""

@@ -24,7 +24,8 @@ from numba import njit
 
 from ..rotations import quat_multiply, quat_rate_matrix, quat_to_matrix, skew
 
-__all__ = ["kinematic_matrix", "kinematic_inverse", "position_derivative", "integrate_position", "normalize"]
+__all__ = ["kinematic_matrix", "kinematic_inverse", "position_derivative", "integrate_position", "normalize",
+           "position_derivative_stabilized", "position_derivative_into"]
 
 
 def kinematic_matrix(p) -> np.ndarray:
@@ -78,8 +79,15 @@ def position_derivative_stabilized(p, v, gain):
 
     The rotation uses the normalised quaternion.
     """
+    out = np.empty(p.size)
+    position_derivative_into(p, v, gain, out)
+    return out
+
+
+@njit(cache=True)
+def position_derivative_into(p, v, gain, out):
+    """:func:`position_derivative_stabilized` written into ``out`` (nq,)."""
     nq = p.size
-    out = np.empty(nq)
     w, x, y, z = p[3], p[4], p[5], p[6]
     n2 = w * w + x * x + y * y + z * z
     inv = 1.0 / np.sqrt(n2)
@@ -104,7 +112,6 @@ def position_derivative_stabilized(p, v, gain):
     out[6] = 0.5 * (-y * p_ + x * q_ + w * r_) - c * z
     for k in range(7, nq):
         out[k] = v[k - 1]
-    return out
 
 
 def normalize(p) -> np.ndarray:

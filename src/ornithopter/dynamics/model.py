@@ -101,6 +101,11 @@ class Model:
         return (f"Model({self.vehicle.name!r}, engine={self.engine_name!r}, gravity={self.gravity:g}, "
                 f"n={self.n})")
 
+    @property
+    def packed(self):
+        """PackedTree or None: the packed tree the compiled kernels read (numeric engine only)."""
+        return getattr(self.engine, "packed", None)
+
     # ------------------------------------------------------------ helpers
     def _p(self, p) -> np.ndarray:
         p = np.asarray(p, dtype=np.float64)

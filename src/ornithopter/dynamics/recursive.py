@@ -44,6 +44,7 @@ Algorithms (R. Featherstone, *Rigid Body Dynamics Algorithms*, 2008):
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -51,11 +52,8 @@ from numba import njit
 from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
 
-__all__ = ["RecursiveEngine", "pack_tree", "spatial_inertia"]
-
-#: Floats per body in the packed geometry: R0 (9), origin (3), axis (3), spatial inertia (36).
-_NGEOM = 51
-
+__all__ = ["RecursiveEngine", "PackedTree", "pack_tree", "spatial_inertia", "workspace", "forward_kinematics",
+           "quat_to_matrix", "cholesky_solve", "NWORK"]
 
 def spatial_inertia(mass: float, com, inertia) -> np.ndarray:
     """Spatial inertia of a rigid body about its frame origin, ``[linear; angular]`` order.
@@ -84,81 +82,180 @@ def spatial_inertia(mass: float, com, inertia) -> np.ndarray:
     return out
 
 
-def pack_tree(tree: TreeArrays) -> tuple[np.ndarray, np.ndarray]:
-    """Pack a tree into the two contiguous arrays the kernels read.
+#: Floats per body in the packed geometry: R0 (9, row-major), joint origin (3), unit joint axis (3).
+NGEOM = 15
+#: Columns per body of the kinematics workspace filled by :func:`forward_kinematics`:
+#: ``R_0b`` (9, row-major, body → fuselage), ``R_ab`` (9, body → parent), ``r_0b`` (3, body origin in
+#: K_0), ``v_b`` (3, body-origin velocity in the body frame), ``ω_b`` (3, body frame).
+NWORK = 27
 
-    Returns
-    -------
+
+class PackedTree(NamedTuple):
+    """The packed tree every compiled kernel reads (one layout for dynamics and aerodynamics).
+
+    Attributes
+    ----------
     parent : (nb,) int64 ndarray
-    geom : (nb, 51) float64 ndarray
-        Per body: fixed rotation R0 (row-major, 9), joint origin in the parent
-        frame (3), unit joint axis in the child frame (3), spatial inertia
-        about the body frame origin (row-major, 36).
+        Parent index per body (-1 for the root, ``parent[b] < b``).
+    geom : (nb, 15) float64 ndarray
+        Per body: fixed rotation parent→child at zero angle ``R0`` (row-major, 9),
+        joint origin in the parent frame (3) [m], unit joint axis in the child frame (3).
+    inertia : (nb, 6, 6) float64 ndarray [kg, kg m, kg m^2]
+        Spatial inertia of each body about its frame origin (:func:`spatial_inertia`).
     """
+
+    parent: np.ndarray
+    geom: np.ndarray
+    inertia: np.ndarray
+
+
+def pack_tree(tree: TreeArrays) -> PackedTree:
+    """Pack a tree into the read-only arrays of :class:`PackedTree`."""
     nb = tree.nb
-    geom = np.zeros((nb, _NGEOM))
+    geom = np.zeros((nb, NGEOM))
+    inertia = np.zeros((nb, 6, 6))
     for b in range(nb):
         geom[b, 0:9] = np.asarray(tree.R0[b]).ravel()
         geom[b, 9:12] = tree.origin[b]
         geom[b, 12:15] = tree.axis[b]
-        geom[b, 15:51] = spatial_inertia(tree.mass[b], tree.com[b], tree.inertia[b]).ravel()
+        inertia[b] = spatial_inertia(tree.mass[b], tree.com[b], tree.inertia[b])
     parent = np.ascontiguousarray(tree.parent, dtype=np.int64)
-    geom.setflags(write=False)
-    parent.setflags(write=False)
-    return parent, geom
+    for a in (geom, inertia, parent):
+        a.setflags(write=False)
+    return PackedTree(parent, geom, inertia)
+
+
+def workspace(nb: int) -> tuple[np.ndarray, np.ndarray]:
+    """Preallocated kinematics workspace of a tree of ``nb`` bodies: ``X`` (nb, 6, 6) and ``W`` (nb, 27)."""
+    return np.zeros((nb, 6, 6)), np.zeros((nb, NWORK))
+
+
+# ---------------------------------------------------------------------------
+# the one kinematics pass
+
+
+@njit(cache=True)
+def forward_kinematics(parent, geom, theta, v, X, W):
+    """Fill the kinematics workspace in one pass down the tree.
+
+    Parameters
+    ----------
+    parent, geom : packed tree (:class:`PackedTree`).
+    theta : (n,) ndarray [rad]
+        Joint angles.
+    v : (6 + n,) ndarray
+        Velocities ``[v_0, ω_0 (K_0), θ̇]``.
+    X : (nb, 6, 6) ndarray, out
+        Motion transforms parent → child, ``[linear; angular]`` order
+        (``X[0]`` is the identity).
+    W : (nb, 27) ndarray, out
+        Per body ``[R_0b (9), R_ab (9), r_0b (3), v_b (3), ω_b (3)]``: rotations
+        (row-major) body → fuselage and body → parent, the body origin in K_0,
+        and the body's spatial velocity in its own frame.
+    """
+    nb = parent.shape[0]
+    for i in range(6):
+        for j in range(6):
+            X[0, i, j] = 1.0 if i == j else 0.0
+    for i in range(3):
+        for j in range(3):
+            W[0, 3 * i + j] = 1.0 if i == j else 0.0
+            W[0, 9 + 3 * i + j] = W[0, 3 * i + j]
+        W[0, 18 + i] = 0.0
+        W[0, 21 + i] = v[i]
+        W[0, 24 + i] = v[3 + i]
+    for b in range(1, nb):
+        a = parent[b]
+        kx = geom[b, 12]
+        ky = geom[b, 13]
+        kz = geom[b, 14]
+        th = theta[b - 1]
+        c = math.cos(th)
+        s = math.sin(th)
+        t = 1.0 - c
+        # Rodrigues: rotation about the joint axis, then R_ab = R0 A
+        A00 = c + kx * kx * t
+        A01 = kx * ky * t - kz * s
+        A02 = kx * kz * t + ky * s
+        A10 = ky * kx * t + kz * s
+        A11 = c + ky * ky * t
+        A12 = ky * kz * t - kx * s
+        A20 = kz * kx * t - ky * s
+        A21 = kz * ky * t + kx * s
+        A22 = c + kz * kz * t
+        for i in range(3):
+            r0 = geom[b, 3 * i]
+            r1 = geom[b, 3 * i + 1]
+            r2 = geom[b, 3 * i + 2]
+            W[b, 9 + 3 * i] = r0 * A00 + r1 * A10 + r2 * A20
+            W[b, 10 + 3 * i] = r0 * A01 + r1 * A11 + r2 * A21
+            W[b, 11 + 3 * i] = r0 * A02 + r1 * A12 + r2 * A22
+        for i in range(3):
+            for j in range(3):
+                W[b, 3 * i + j] = (W[a, 3 * i] * W[b, 9 + j] + W[a, 1 + 3 * i] * W[b, 12 + j]
+                                   + W[a, 2 + 3 * i] * W[b, 15 + j])
+        ox = geom[b, 9]
+        oy = geom[b, 10]
+        oz = geom[b, 11]
+        for i in range(3):
+            W[b, 18 + i] = W[a, 18 + i] + W[a, 3 * i] * ox + W[a, 1 + 3 * i] * oy + W[a, 2 + 3 * i] * oz
+        # X = [[E, -E S(o)], [0, E]] with E = R_abᵀ
+        for i in range(3):
+            e0 = W[b, 9 + i]
+            e1 = W[b, 12 + i]
+            e2 = W[b, 15 + i]
+            X[b, i, 0] = e0
+            X[b, i, 1] = e1
+            X[b, i, 2] = e2
+            X[b, 3 + i, 3] = e0
+            X[b, 3 + i, 4] = e1
+            X[b, 3 + i, 5] = e2
+            X[b, 3 + i, 0] = 0.0
+            X[b, 3 + i, 1] = 0.0
+            X[b, 3 + i, 2] = 0.0
+            X[b, i, 3] = -(e1 * oz - e2 * oy)
+            X[b, i, 4] = -(e2 * ox - e0 * oz)
+            X[b, i, 5] = -(e0 * oy - e1 * ox)
+        wa0 = W[a, 24]
+        wa1 = W[a, 25]
+        wa2 = W[a, 26]
+        va0 = W[a, 21] + wa1 * oz - wa2 * oy
+        va1 = W[a, 22] + wa2 * ox - wa0 * oz
+        va2 = W[a, 23] + wa0 * oy - wa1 * ox
+        rate = v[6 + b - 1]
+        for j in range(3):
+            W[b, 24 + j] = W[b, 9 + j] * wa0 + W[b, 12 + j] * wa1 + W[b, 15 + j] * wa2
+            W[b, 21 + j] = W[b, 9 + j] * va0 + W[b, 12 + j] * va1 + W[b, 15 + j] * va2
+        W[b, 24] += kx * rate
+        W[b, 25] += ky * rate
+        W[b, 26] += kz * rate
+
+
+@njit(cache=True)
+def quat_to_matrix(p, R):
+    """Fill R (3, 3) with the rotation K_0 → K_I of the quaternion ``p[3:7]`` (normalised here)."""
+    w = p[3]
+    x = p[4]
+    y = p[5]
+    z = p[6]
+    nrm = math.sqrt(w * w + x * x + y * y + z * z)
+    w /= nrm
+    x /= nrm
+    y /= nrm
+    z /= nrm
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
 # ---------------------------------------------------------------------------
 # small fixed-size helpers (compiled, allocation-free)
-
-
-@njit(cache=True)
-def _transforms(parent, geom, theta, X, Ib):
-    """Fill X[b] (6x6 motion transform parent->child) and Ib[b] (6x6 spatial inertia)."""
-    nb = parent.shape[0]
-    for b in range(nb):
-        for i in range(6):
-            for j in range(6):
-                Ib[b, i, j] = geom[b, 15 + 6 * i + j]
-                X[b, i, j] = 0.0
-    for i in range(6):
-        X[0, i, i] = 1.0
-    for b in range(1, nb):
-        g = geom[b]
-        ax, ay, az = g[12], g[13], g[14]
-        th = theta[b - 1]
-        s = math.sin(th)
-        c = math.cos(th)
-        t = 1.0 - c
-        # Rodrigues: Rz = c I + s K + t a a^T
-        r00 = c + t * ax * ax
-        r01 = t * ax * ay - s * az
-        r02 = t * ax * az + s * ay
-        r10 = t * ay * ax + s * az
-        r11 = c + t * ay * ay
-        r12 = t * ay * az - s * ax
-        r20 = t * az * ax - s * ay
-        r21 = t * az * ay + s * ax
-        r22 = c + t * az * az
-        ox, oy, oz = g[9], g[10], g[11]
-        for i in range(3):
-            q0, q1, q2 = g[3 * i], g[3 * i + 1], g[3 * i + 2]
-            # R_ab[i, :] = R0[i, :] @ Rz ; E = R_ab^T  => E[:, i] = R_ab[i, :]
-            e0 = q0 * r00 + q1 * r10 + q2 * r20
-            e1 = q0 * r01 + q1 * r11 + q2 * r21
-            e2 = q0 * r02 + q1 * r12 + q2 * r22
-            X[b, 0, i] = e0
-            X[b, 1, i] = e1
-            X[b, 2, i] = e2
-            X[b, 3, 3 + i] = e0
-            X[b, 4, 3 + i] = e1
-            X[b, 5, 3 + i] = e2
-        for i in range(3):
-            e0, e1, e2 = X[b, i, 0], X[b, i, 1], X[b, i, 2]
-            # -(E S(o))[i, :] = -(E[i, :] x o)
-            X[b, i, 3] = -(e1 * oz - e2 * oy)
-            X[b, i, 4] = -(e2 * ox - e0 * oz)
-            X[b, i, 5] = -(e0 * oy - e1 * ox)
 
 
 @njit(cache=True)
@@ -280,7 +377,7 @@ def _root_gravity(p, g, out):
 
 
 @njit(cache=True)
-def _cholesky_solve(A, b, n):
+def cholesky_solve(A, b, n):
     """Solve A x = b for SPD A (n x n) in place: A is overwritten by its factor, b by x."""
     for j in range(n):
         s = A[j, j]
@@ -306,17 +403,20 @@ def _cholesky_solve(A, b, n):
 
 
 # ---------------------------------------------------------------------------
-# kernels
+# kernels: each reads the transforms X (and the velocities in W) that forward_kinematics filled
 
 
 @njit(cache=True)
-def _crba_into(parent, geom, theta, M, X, Ib, Ic, T):
+def crba_ws(parent, geom, inertia, X, M, Ic, T):
+    """Mass matrix into ``M`` (nv, nv) by the composite-rigid-body algorithm, from the filled ``X``.
+
+    ``Ic`` (nb, 6, 6) and ``T`` (6, 6) are scratch.
+    """
     nb = parent.shape[0]
-    _transforms(parent, geom, theta, X, Ib)
     for b in range(nb):
         for i in range(6):
             for j in range(6):
-                Ic[b, i, j] = Ib[b, i, j]
+                Ic[b, i, j] = inertia[b, i, j]
     for b in range(nb - 1, 0, -1):
         _congruence_add(X[b], Ic[b], Ic[parent[b]], T)
     nv = nb + 5
@@ -342,9 +442,9 @@ def _crba_into(parent, geom, theta, M, X, Ib, Ic, T):
             for i in range(6):
                 F[i] = G[i]
             j = parent[j]
-            v = F[3] * geom[j, 12] + F[4] * geom[j, 13] + F[5] * geom[j, 14]
-            M[5 + j, col] = v
-            M[col, 5 + j] = v
+            val = F[3] * geom[j, 12] + F[4] * geom[j, 13] + F[5] * geom[j, 14]
+            M[5 + j, col] = val
+            M[col, 5 + j] = val
         for i in range(6):
             G[i] = 0.0
         _mtv_add(X[j], F, G)
@@ -354,56 +454,45 @@ def _crba_into(parent, geom, theta, M, X, Ib, Ic, T):
 
 
 @njit(cache=True)
-def crba(parent, geom, theta):
-    """Mass matrix M(θ), (nv, nv), by the composite-rigid-body algorithm."""
-    nb = parent.shape[0]
-    M = np.empty((nb + 5, nb + 5))
-    X = np.empty((nb, 6, 6))
-    Ib = np.empty((nb, 6, 6))
-    Ic = np.empty((nb, 6, 6))
-    T = np.empty((6, 6))
-    _crba_into(parent, geom, theta, M, X, Ib, Ic, T)
-    return M
+def rnea_ws(parent, geom, inertia, X, W, p, v, a, g, tau, A, F):
+    """τ = M a + C v + E into ``tau`` (nv,) by recursive Newton–Euler, from the filled ``X`` and ``W``.
 
-
-@njit(cache=True)
-def _rnea_into(parent, geom, p, v, a, g, tau, X, Ib, V, A, F):
+    ``W`` must hold the velocities of ``v``; ``A``, ``F`` (nb, 6) are scratch.
+    """
     nb = parent.shape[0]
-    _transforms(parent, geom, p[7:], X, Ib)
     ag = np.empty(6)
     _root_gravity(p, g, ag)
     for i in range(6):
-        V[0, i] = v[i]
         A[0, i] = a[i] - ag[i]
-    Sq = np.empty(6)
     tmp = np.empty(6)
     for b in range(1, nb):
         pb = parent[b]
         qd = v[5 + b]
         qdd = a[5 + b]
         ax, ay, az = geom[b, 12], geom[b, 13], geom[b, 14]
-        _mv(X[b], V[pb], V[b])
-        V[b, 3] += ax * qd
-        V[b, 4] += ay * qd
-        V[b, 5] += az * qd
         _mv(X[b], A[pb], A[b])
         A[b, 3] += ax * qdd
         A[b, 4] += ay * qdd
         A[b, 5] += az * qdd
-        Sq[0] = 0.0
-        Sq[1] = 0.0
-        Sq[2] = 0.0
-        Sq[3] = ax * qd
-        Sq[4] = ay * qd
-        Sq[5] = az * qd
-        _crm(V[b], Sq, tmp)
-        for i in range(6):
-            A[b, i] += tmp[i]
+        # + V_b x (S qd), V_b = W[b, 21:27]
+        sx = ax * qd
+        sy = ay * qd
+        sz = az * qd
+        vx, vy, vz, wx, wy, wz = W[b, 21], W[b, 22], W[b, 23], W[b, 24], W[b, 25], W[b, 26]
+        A[b, 0] += vy * sz - vz * sy
+        A[b, 1] += vz * sx - vx * sz
+        A[b, 2] += vx * sy - vy * sx
+        A[b, 3] += wy * sz - wz * sy
+        A[b, 4] += wz * sx - wx * sz
+        A[b, 5] += wx * sy - wy * sx
     h = np.empty(6)
+    Vb = np.empty(6)
     for b in range(nb):
-        _mv(Ib[b], A[b], F[b])
-        _mv(Ib[b], V[b], h)
-        _crf(V[b], h, tmp)
+        for i in range(6):
+            Vb[i] = W[b, 21 + i]
+        _mv(inertia[b], A[b], F[b])
+        _mv(inertia[b], Vb, h)
+        _crf(Vb, h, tmp)
         for i in range(6):
             F[b, i] += tmp[i]
     for b in range(nb - 1, 0, -1):
@@ -414,47 +503,34 @@ def _rnea_into(parent, geom, p, v, a, g, tau, X, Ib, V, A, F):
 
 
 @njit(cache=True)
-def rnea(parent, geom, p, v, a, g):
-    """τ = M(θ) a + C(p, v) v + E(p), (nv,), by recursive Newton–Euler."""
-    nb = parent.shape[0]
-    tau = np.empty(nb + 5)
-    X = np.empty((nb, 6, 6))
-    Ib = np.empty((nb, 6, 6))
-    V = np.empty((nb, 6))
-    A = np.empty((nb, 6))
-    F = np.empty((nb, 6))
-    _rnea_into(parent, geom, p, v, a, g, tau, X, Ib, V, A, F)
-    return tau
+def aba_ws(parent, geom, inertia, X, W, p, v, tau, g, qdd, c, IA, pA, U, d, u, T):
+    """v̇ solving M v̇ + C v + E = τ into ``qdd`` (nv,) by the articulated-body algorithm.
 
-
-@njit(cache=True)
-def _aba_into(parent, geom, p, v, tau, g, qdd, X, Ib, V, c, IA, pA, U, d, u, T):
+    Reads the filled ``X`` and ``W`` (velocities of ``v``); the remaining arrays
+    are scratch (:func:`aba_workspace`).
+    """
     nb = parent.shape[0]
-    _transforms(parent, geom, p[7:], X, Ib)
     tmp = np.empty(6)
     h = np.empty(6)
+    Vb = np.empty(6)
     Sq = np.zeros(6)
     for i in range(6):
-        V[0, i] = v[i]
         c[0, i] = 0.0
     for b in range(1, nb):
-        pb = parent[b]
         qd = v[5 + b]
-        ax, ay, az = geom[b, 12], geom[b, 13], geom[b, 14]
-        _mv(X[b], V[pb], V[b])
-        V[b, 3] += ax * qd
-        V[b, 4] += ay * qd
-        V[b, 5] += az * qd
-        Sq[3] = ax * qd
-        Sq[4] = ay * qd
-        Sq[5] = az * qd
-        _crm(V[b], Sq, c[b])
+        for i in range(6):
+            Vb[i] = W[b, 21 + i]
+        Sq[3] = geom[b, 12] * qd
+        Sq[4] = geom[b, 13] * qd
+        Sq[5] = geom[b, 14] * qd
+        _crm(Vb, Sq, c[b])
     for b in range(nb):
         for i in range(6):
+            Vb[i] = W[b, 21 + i]
             for j in range(6):
-                IA[b, i, j] = Ib[b, i, j]
-        _mv(Ib[b], V[b], h)
-        _crf(V[b], h, pA[b])
+                IA[b, i, j] = inertia[b, i, j]
+        _mv(inertia[b], Vb, h)
+        _crf(Vb, h, pA[b])
     Ia = np.empty((6, 6))
     pa = np.empty(6)
     for b in range(nb - 1, 0, -1):
@@ -480,7 +556,7 @@ def _aba_into(parent, geom, p, v, tau, g, qdd, X, Ib, V, c, IA, pA, U, d, u, T):
         rhs[i] = tau[i] - pA[0, i]
         for j in range(6):
             A0[i, j] = IA[0, i, j]
-    _cholesky_solve(A0, rhs, 6)
+    cholesky_solve(A0, rhs, 6)
     ag = np.empty(6)
     _root_gravity(p, g, ag)
     Acc = np.empty((nb, 6))
@@ -505,64 +581,89 @@ def _aba_into(parent, geom, p, v, tau, g, qdd, X, Ib, V, c, IA, pA, U, d, u, T):
 
 
 @njit(cache=True)
-def _aba_workspace(nb):
-    """Scratch arrays of :func:`_aba_into` for a tree of ``nb`` bodies."""
-    return (np.empty((nb, 6, 6)), np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)),
-            np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty(nb), np.empty(nb),
-            np.empty((6, 6)))
+def aba_workspace(nb):
+    """Scratch arrays of :func:`aba_ws` for a tree of ``nb`` bodies."""
+    return (np.empty((nb, 6)), np.empty((nb, 6, 6)), np.empty((nb, 6)), np.empty((nb, 6)), np.empty(nb),
+            np.empty(nb), np.empty((6, 6)))
 
 
 @njit(cache=True)
-def aba(parent, geom, p, v, tau, g):
+def crba(parent, geom, inertia, theta):
+    """Mass matrix M(θ), (nv, nv), by the composite-rigid-body algorithm."""
+    nb = parent.shape[0]
+    X = np.empty((nb, 6, 6))
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, theta, np.zeros(nb + 5), X, W)
+    M = np.empty((nb + 5, nb + 5))
+    crba_ws(parent, geom, inertia, X, M, np.empty((nb, 6, 6)), np.empty((6, 6)))
+    return M
+
+
+@njit(cache=True)
+def rnea(parent, geom, inertia, p, v, a, g):
+    """τ = M(θ) a + C(p, v) v + E(p), (nv,), by recursive Newton–Euler."""
+    nb = parent.shape[0]
+    X = np.empty((nb, 6, 6))
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[7:], v, X, W)
+    tau = np.empty(nb + 5)
+    rnea_ws(parent, geom, inertia, X, W, p, v, a, g, tau, np.empty((nb, 6)), np.empty((nb, 6)))
+    return tau
+
+
+@njit(cache=True)
+def aba(parent, geom, inertia, p, v, tau, g):
     """v̇ solving M v̇ + C v + E = τ, (nv,), by the articulated-body algorithm."""
     nb = parent.shape[0]
+    X = np.empty((nb, 6, 6))
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[7:], v, X, W)
     qdd = np.empty(nb + 5)
-    _aba_into(parent, geom, p, v, tau, g, qdd, *_aba_workspace(nb))
+    aba_ws(parent, geom, inertia, X, W, p, v, tau, g, qdd, *aba_workspace(nb))
     return qdd
 
 
 @njit(cache=True)
-def aba_batch(parent, geom, P, Vs, TAU, g):
+def aba_batch(parent, geom, inertia, P, Vs, TAU, g):
     """Forward dynamics of many states: row k of the result solves state k, (N, nv)."""
     nb = parent.shape[0]
     N = P.shape[0]
     out = np.empty((N, nb + 5))
-    work = _aba_workspace(nb)
+    X = np.empty((nb, 6, 6))
+    W = np.empty((nb, NWORK))
+    work = aba_workspace(nb)
     for k in range(N):
-        _aba_into(parent, geom, P[k], Vs[k], TAU[k], g, out[k], *work)
+        forward_kinematics(parent, geom, P[k, 7:], Vs[k], X, W)
+        aba_ws(parent, geom, inertia, X, W, P[k], Vs[k], TAU[k], g, out[k], *work)
     return out
 
 
 @njit(cache=True)
-def crba_rnea_solve(parent, geom, p, v, tau, g):
-    """v̇ by CRBA + RNEA + Cholesky (the alternative to :func:`aba`), (nv,)."""
+def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
+    """v̇ by CRBA + RNEA + Cholesky (the alternative to :func:`aba`) on one kinematics pass, (nv,)."""
     nb = parent.shape[0]
     nv = nb + 5
-    M = np.empty((nv, nv))
     X = np.empty((nb, 6, 6))
-    Ib = np.empty((nb, 6, 6))
-    Ic = np.empty((nb, 6, 6))
-    T = np.empty((6, 6))
-    _crba_into(parent, geom, p[7:], M, X, Ib, Ic, T)
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[7:], v, X, W)
+    M = np.empty((nv, nv))
+    crba_ws(parent, geom, inertia, X, M, np.empty((nb, 6, 6)), np.empty((6, 6)))
     b = np.empty(nv)
-    V = np.empty((nb, 6))
-    A = np.empty((nb, 6))
-    F = np.empty((nb, 6))
-    _rnea_into(parent, geom, p, v, np.zeros(nv), g, b, X, Ib, V, A, F)
+    rnea_ws(parent, geom, inertia, X, W, p, v, np.zeros(nv), g, b, np.empty((nb, 6)), np.empty((nb, 6)))
     for i in range(nv):
         b[i] = tau[i] - b[i]
-    _cholesky_solve(M, b, nv)
+    cholesky_solve(M, b, nv)
     return b
 
 
 @njit(cache=True)
-def coriolis(parent, geom, theta, v):
+def coriolis(parent, geom, inertia, theta, v):
     """Coriolis matrix C(θ, v) of the paper's eq (12) factorization, (nv, nv)."""
     nb = parent.shape[0]
     nv = nb + 5
     X = np.empty((nb, 6, 6))
-    Ib = np.empty((nb, 6, 6))
-    _transforms(parent, geom, theta, X, Ib)
+    forward_kinematics(parent, geom, theta, v, X, np.empty((nb, NWORK)))
+    Ib = inertia
     J = np.zeros((nb, 6, nv))
     Jd = np.zeros((nb, 6, nv))
     for i in range(6):
@@ -687,6 +788,9 @@ class RecursiveEngine:
     ----------
     tree : TreeArrays
     gravity : float
+    packed : PackedTree
+        The packed arrays every compiled kernel reads (also those the
+        simulator fuses).
     """
 
     name = "numeric"
@@ -695,42 +799,46 @@ class RecursiveEngine:
         tree = vehicle if isinstance(vehicle, TreeArrays) else tree_arrays(vehicle)
         self.tree = tree
         self.gravity = float(gravity)
-        self._parent, self._geom = pack_tree(tree)
+        self.packed = pack_tree(tree)
         self._zeros = np.zeros(tree.nv)
         self._zeros.setflags(write=False)
 
     def mass_matrix(self, p) -> np.ndarray:
         """(nv, nv) ndarray [kg, kg m, kg m^2]: mass matrix M(θ) (CRBA)."""
-        return crba(self._parent, self._geom, p[7:])
+        return crba(*self.packed, p[7:])
 
     def coriolis_matrix(self, p, v) -> np.ndarray:
         """(nv, nv) ndarray: Coriolis matrix C(p, v) with Ṁ − 2C skew-symmetric."""
-        return coriolis(self._parent, self._geom, p[7:], v)
+        return coriolis(*self.packed, p[7:], v)
 
     def coriolis_vector(self, p, v) -> np.ndarray:
         """(nv,) ndarray [N, N m]: C(p, v) v (RNEA without gravity)."""
-        return rnea(self._parent, self._geom, p, v, self._zeros, 0.0)
+        return rnea(*self.packed, p, v, self._zeros, 0.0)
 
     def generalized_gravity(self, p) -> np.ndarray:
         """(nv,) ndarray [N, N m]: gravity term E(p) of the left-hand side."""
-        return rnea(self._parent, self._geom, p, self._zeros, self._zeros, self.gravity)
+        return rnea(*self.packed, p, self._zeros, self._zeros, self.gravity)
 
     def nonlinear_effects(self, p, v) -> np.ndarray:
         """(nv,) ndarray [N, N m]: C v + E."""
-        return rnea(self._parent, self._geom, p, v, self._zeros, self.gravity)
+        return rnea(*self.packed, p, v, self._zeros, self.gravity)
 
     def inverse_dynamics(self, p, v, vdot) -> np.ndarray:
         """(nv,) ndarray [N, N m]: τ = M v̇ + C v + E (RNEA)."""
-        return rnea(self._parent, self._geom, p, v, vdot, self.gravity)
+        return rnea(*self.packed, p, v,
+                    vdot, self.gravity)
 
     def forward_dynamics(self, p, v, tau) -> np.ndarray:
         """(nv,) ndarray [m/s^2, rad/s^2]: v̇ solving M v̇ = τ − C v − E (ABA)."""
-        return aba(self._parent, self._geom, p, v, tau, self.gravity)
+        return aba(*self.packed, p, v,
+                   tau, self.gravity)
 
     def forward_dynamics_crba(self, p, v, tau) -> np.ndarray:
         """(nv,) ndarray: the same v̇ by CRBA + RNEA + Cholesky (for cross-checks and timing)."""
-        return crba_rnea_solve(self._parent, self._geom, p, v, tau, self.gravity)
+        return crba_rnea_solve(*self.packed, p, v,
+                               tau, self.gravity)
 
     def forward_dynamics_batch(self, P, V, TAU) -> np.ndarray:
         """(N, nv) ndarray: forward dynamics of N states, rows of P (N, nq), V and TAU (N, nv)."""
-        return aba_batch(self._parent, self._geom, P, V, TAU, self.gravity)
+        return aba_batch(*self.packed, P, V,
+                         TAU, self.gravity)

@@ -1,6 +1,10 @@
-"""Simulation: ODE assembly, adaptive integration, events, results."""
+"""Simulation: the protocols it fuses, compiled and SciPy integration, events, results, batch flights."""
 
+from ..protocols import (FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE, CompiledKernel, ControlLaw, Dynamics,
+                         ForceModel, Reference)
 from .result import SimResult
-from .simulator import Envelope, Simulator, level_flight_state, simulate
+from .simulator import BACKENDS, Envelope, Simulator, level_flight_state, simulate, simulate_many
 
-__all__ = ["Envelope", "SimResult", "Simulator", "level_flight_state", "simulate"]
+__all__ = ["BACKENDS", "Envelope", "SimResult", "Simulator", "level_flight_state", "simulate", "simulate_many",
+           "CompiledKernel", "ControlLaw", "Dynamics", "ForceModel", "Reference", "FORCE_SIGNATURE",
+           "LAW_SIGNATURE", "REFERENCE_SIGNATURE"]

@@ -7,9 +7,15 @@ work done by the joint torques and by the external (aerodynamic) forces —
 carried as quadratures so that the power balance can be checked to integrator
 accuracy.
 
-Integration uses SciPy's adaptive Dormand–Prince 8(5,3) solver over the whole
-span (one solver, never restarted), with its dense output sampled on a uniform
-output grid. The quaternion is integrated as four free numbers; the right-hand
+Integration uses the adaptive Dormand–Prince 8(5,3) method over the whole span
+(one solver, never restarted), with its dense output sampled on a uniform output
+grid. Two backends compute it: ``"compiled"`` — the default whenever the
+dynamics, the reference, the control law and every force model offer a compiled
+kernel (:mod:`ornithopter.protocols`) — fuses them into one compiled
+right-hand side driven by a compiled DOP853 (no Python per step or
+evaluation); ``"scipy"`` evaluates the right-hand side through the Python
+protocols and integrates with :func:`scipy.integrate` (any of its methods,
+and any Python ``stop`` event). Both take the same steps to rounding. The quaternion is integrated as four free numbers; the right-hand
 side always uses the normalised quaternion and adds the constraint-stabilising
 term ``−λ (|η|² − 1) η`` (λ = ``quaternion_gain``) to η̇, which leaves unit
 quaternions on the exact solution and pulls drift back to the unit sphere;
@@ -23,25 +29,29 @@ why, when the state becomes non-finite, the fuselage reaches the ground
 from __future__ import annotations
 
 import math
+import os
 import time as _time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
-from scipy.integrate import DOP853, LSODA, Radau, RK45, BDF
-
-_METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 from scipy.optimize import brentq
 
-from ..control import _kernels
-from ..aero.base import AeroModel
-from ..control.references import JointReference
 from ..dynamics.kinematic_equation import position_derivative_stabilized
-from ..dynamics.recursive import RecursiveEngine
-from . import _kernels as _sim_kernels
+from ..dynamics.recursive import NWORK
+from ..protocols import CompiledKernel, compiled_kernel_of
+from . import _kernels as _fused
 from .result import SimResult
 
-__all__ = ["Envelope", "Simulator", "simulate"]
+__all__ = ["Envelope", "Simulator", "simulate", "simulate_many", "BACKENDS"]
+
+_METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
+#: Integration backends accepted by :meth:`Simulator.run`.
+BACKENDS = ("compiled", "scipy")
+#: Accepted steps per call of the compiled integrator between progress-bar updates.
+_CHUNK_STEPS = 256
 
 
 @dataclass(frozen=True)
@@ -71,56 +81,87 @@ class _NonFinite(ArithmeticError):
 
 
 class Simulator:
-    """One flight simulation setup: model, controller, joint reference and force model.
+    """One flight simulation setup: model, joint reference, control law and force models.
 
     Parameters
     ----------
-    model : ornithopter.dynamics.Model
-        Equations of motion (gravity is part of the model).
-    reference : JointReference
-        Joint trajectories θ_d(t).
-    controller : ComputedTorque, PartialFeedbackLinearization or PrescribedMotion
-        Joint control law (see :mod:`ornithopter.control.laws`).
-    forces : force model, optional
-        Object with ``n_states``, ``initial_state(t, p, v)`` and
-        ``generalized_force(t, p, v, x) -> (Q, xdot)`` (Q on the right-hand
-        side), e.g. an aerodynamic model of :mod:`ornithopter.aero`.
+    model : Dynamics
+        Equations of motion (gravity is part of the model), e.g. :class:`ornithopter.Model`.
+    reference : Reference
+        Joint trajectories θ_d(t), e.g. :class:`~ornithopter.control.JointReference`.
+    controller : ControlLaw
+        Joint control law (see :mod:`ornithopter.control.laws`, or your own
+        object with ``prescribed`` and ``torque``).
+    forces : ForceModel or sequence of ForceModel, optional
+        External force models (aerodynamics, user forces); their states are
+        stacked in order in ``x_f`` and their generalized forces summed.
     quaternion_gain : float [1/s]
         Constraint-stabilisation gain λ for the quaternion.
+
+    Notes
+    -----
+    When the model has a packed tree (numeric engine), the reference, the
+    law and every force model offer compiled kernels and there are at most
+    three force models, the right-hand side is one compiled function
+    (:attr:`compiled` is True); otherwise it is evaluated from Python
+    through the protocols of :mod:`ornithopter.protocols`, and
+    :attr:`why_not_compiled` says why.
     """
 
-    def __init__(self, model, reference: JointReference, controller, *, forces=None,
-                 quaternion_gain: float = 10.0):
+    def __init__(self, model, reference, controller, *, forces=None, quaternion_gain: float = 10.0):
         if reference.n != model.n:
             raise ValueError(f"reference has {reference.n} joints, the model {model.n}")
         self.model = model
         self.reference = reference
         self.controller = controller
+        if forces is None:
+            force_list = ()
+        elif isinstance(forces, (list, tuple)):
+            force_list = tuple(forces)
+        else:
+            force_list = (forces,)
+        self.force_models = force_list
         self.forces = forces
         self.quaternion_gain = float(quaternion_gain)
         self.nq, self.nv, self.n = model.nq, model.nv, model.n
-        self.nf = 0 if forces is None else int(forces.n_states)
+        sizes = [int(f.n_states) for f in force_list]
+        self._force_slices = []
+        o = 0
+        for k in sizes:
+            self._force_slices.append((o, k))
+            o += k
+        self.nf = o
         self.prescribed = bool(getattr(controller, "prescribed", False))
-        self._law = int(controller._law)
-        self._kp, self._kd = controller.gains(self.n)
-        ref = reference
-        self._ref_arrays = None if ref.functions else (ref.amplitude, 2.0 * np.pi * ref.frequency, ref.bias, ref.phase)
-        self._zero_q = np.zeros(self.nv)
-        self._zero_xf = np.zeros(self.nf)
-        self._fast = None
-        engine = getattr(model, "engine", None)
-        if isinstance(engine, RecursiveEngine) and self._ref_arrays is not None:
-            self._fast = (engine._parent, engine._geom, float(model.gravity), *self._ref_arrays, self._law,
-                          self._kp, self._kd, self.quaternion_gain, self.prescribed)
-        # blade-element models without a gust function run inside the same compiled kernel
-        self._aero_data = None
-        if self._fast is not None and isinstance(forces, AeroModel) and forces.environment.gust is None:
-            self._aero_data = forces._data
+        self._kernels, self.why_not_compiled = self._collect_kernels()
 
-    def _reference(self, t):
-        if self._ref_arrays is None:
-            return self.reference(t)
-        return _kernels.reference_eval(t, *self._ref_arrays)
+    def _collect_kernels(self):
+        packed = getattr(self.model, "packed", None)
+        if packed is None:
+            return None, "the model has no packed tree (symbolic engine)"
+        ref = compiled_kernel_of(self.reference)
+        if ref is None:
+            return None, "the joint reference has no compiled kernel (Python trajectory functions)"
+        law = compiled_kernel_of(self.controller, self.n)
+        if law is None:
+            return None, f"the control law {type(self.controller).__name__} has no compiled kernel"
+        forces = []
+        for f in self.force_models:
+            ck = compiled_kernel_of(f)
+            if ck is None:
+                return None, f"the force model {type(f).__name__} has no compiled kernel"
+            forces.append(ck)
+        if len(forces) > _fused.FORCE_SLOTS:
+            return None, f"more than {_fused.FORCE_SLOTS} force models"
+        return (packed, ref, law, forces), None
+
+    @property
+    def compiled(self) -> bool:
+        """bool: the right-hand side is one compiled function (the ``"compiled"`` backend is available)."""
+        return self._kernels is not None
+
+    def _reference_rows(self, t) -> np.ndarray:
+        th, thd, thdd = self.reference(t)
+        return np.array([th, thd, thdd], dtype=float).reshape(3, self.n)
 
     # ------------------------------------------------------------ state tools
     @property
@@ -146,13 +187,14 @@ class Simulator:
             th, thd, _ = self.reference(t0)
             p0[7:] = th
             v0[6:] = thd
-        if xf0 is None and self.forces is not None:
-            xf0 = self.forces.initial_state(t0, p0, v0)
+        if xf0 is None and self.force_models:
+            xf0 = np.concatenate([np.asarray(f.initial_state(t0, p0, v0), dtype=float).reshape(-1)
+                                  for f in self.force_models])
         return self.pack(p0, v0, xf0)
 
     # ------------------------------------------------------------ dynamics
     def evaluate(self, t: float, y) -> dict:
-        """Everything the right-hand side computes at (t, y), for outputs.
+        """Everything the right-hand side computes at (t, y), through the Python protocols.
 
         Returns
         -------
@@ -168,57 +210,101 @@ class Simulator:
         xf = y[nq + nv:nq + nv + self.nf]
         pdot = position_derivative_stabilized(p, v, self.quaternion_gain)
         p[3:7] /= np.sqrt(p[3:7] @ p[3:7])
-        ref = self._reference(t)
+        ref = self._reference_rows(t)
         if self.prescribed:
             p[7:] = ref[0]
             v[6:] = ref[1]
             pdot[7:] = ref[1]
         model = self.model
         M = model.mass_matrix(p)
-        h = model.nonlinear_effects(p, v)
-        if self.forces is not None:
-            Q, xfdot = self.forces.generalized_force(t, p, v, xf)
-            h = h - Q
-        else:
-            Q = np.zeros(nv)
-            xfdot = np.zeros(0)
-        tau, vdot = _kernels.control_solve(self._law, M, h, p[7:], v[6:], ref[0], ref[1], ref[2],
-                                           self._kp, self._kd)
+        h = np.array(model.nonlinear_effects(p, v), dtype=float)
+        Q = np.zeros(nv)
+        xfdot = np.zeros(self.nf)
+        for f, (o, k) in zip(self.force_models, self._force_slices):
+            Qf, xd = f.generalized_force(t, p, v, np.ascontiguousarray(xf[o:o + k]))
+            Q += Qf
+            xfdot[o:o + k] = xd
+        h -= Q
+        tau = np.asarray(self.controller.torque(t, p, v, ref, M, h), dtype=float)
+        vdot = np.linalg.solve(M, tau - h)
         ydot = np.concatenate([pdot, vdot, xfdot, [tau[6:] @ v[6:], Q @ v]])
-        return {"ydot": ydot, "vdot": vdot, "tau": tau, "Q": Q, "p": p, "v": v, "xf": xf, "ref": ref}
+        return {"ydot": ydot, "vdot": vdot, "tau": tau, "Q": Q, "p": p, "v": v, "xf": xf,
+                "ref": (ref[0], ref[1], ref[2])}
+
+    def _context(self):
+        """The compiled right-hand side's context tuple: packed tree, kernels, fresh workspace."""
+        packed, ref, law, forces = self._kernels
+        nq, nv, n = self.nq, self.nv, self.n
+        nb = packed.parent.shape[0]
+        ints = [nq, nv, self.nf, nb, int(self.prescribed)]
+        slots = []
+        for s in range(_fused.FORCE_SLOTS):
+            if s < len(forces):
+                o, k = self._force_slices[s]
+                ints += [o, k]
+                slots += [forces[s].kernel, forces[s].params.copy()]
+            else:
+                ints += [0, 0]
+                slots += [_fused.no_force, np.zeros(1)]
+        work = (np.zeros((nb, 6, 6)), np.zeros((nb, NWORK)), np.zeros((nb, 6, 6)), np.zeros((6, 6)),
+                np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nb, 6)), np.zeros((nb, 6)), np.zeros(nv),
+                np.zeros(nv), np.zeros(nv), np.zeros((3, n)), np.zeros(nq), np.zeros(nv), np.zeros(nv),
+                np.zeros(nv))
+        reals = np.array([float(self.model.gravity), self.quaternion_gain])
+        # writable copies: the kernels' signatures take plain (not read-only) arrays
+        return (np.array(ints, dtype=np.int64), reals, packed.parent.copy(), packed.geom.copy(),
+                packed.inertia.copy(), ref.kernel, ref.params.copy(), law.kernel, law.params.copy(), *slots, *work)
 
     def rhs(self, t: float, y) -> np.ndarray:
         """Right-hand side ẏ = f(t, y) of the integrated state.
 
-        With the numeric engine and a sinusoidal reference this is one compiled
-        kernel (plus the force model's own kernel); otherwise it is
-        :meth:`evaluate`. Both compute the same thing.
+        The compiled right-hand side when :attr:`compiled`, otherwise
+        :meth:`evaluate`; both compute the same thing.
         """
-        fast = self._fast
-        if fast is None:
+        if self._kernels is None:
             return self.evaluate(t, y)["ydot"]
-        y = np.asarray(y, dtype=float)
-        if self._aero_data is not None:
-            return _sim_kernels.flight_rhs(t, y, self.nq, self.nv, self.nf, *fast, self._aero_data)
-        if self.forces is not None:
-            nq, nv = self.nq, self.nv
-            p = y[:nq].copy()
-            p[3:7] /= np.sqrt(p[3:7] @ p[3:7])
-            v = y[nq:nq + nv]
-            if self.prescribed:
-                th, thd, _ = _kernels.reference_eval(t, *self._ref_arrays)
-                p[7:] = th
-                v = v.copy()
-                v[6:] = thd
-            Q, xfdot = self.forces.generalized_force(t, p, v, y[nq + nv:nq + nv + self.nf])
-        else:
-            Q, xfdot = self._zero_q, self._zero_xf
-        return _sim_kernels.mechanics_rhs(t, y, self.nq, self.nv, self.nf, *fast, Q, xfdot)
+        return self._python_rhs()(t, y)
+
+    def _python_rhs(self):
+        """ẏ(t, y) from Python: the compiled right-hand side bound to a fresh context, or :meth:`evaluate`."""
+        if self._kernels is None:
+            evaluate = self.evaluate
+            return lambda t, y: evaluate(t, y)["ydot"]
+        bound, arrays = _fused.bind_rhs(self._context())
+        ny = self.n_states
+
+        def rhs(t, y):
+            dy = np.empty(ny)
+            bound(float(t), np.ascontiguousarray(y, dtype=float), dy, *arrays)
+            return dy
+
+        return rhs
+
+    def time_rhs(self, t: float, y, *, number: int = 20000) -> float:
+        """Seconds per evaluation of the compiled right-hand side, timed in a compiled loop.
+
+        Parameters
+        ----------
+        t : float [s]
+        y : (n_states,) array_like
+        number : int
+            Evaluations timed (after one warm-up call).
+        """
+        if self._kernels is None:
+            raise ValueError(f"no compiled right-hand side: {self.why_not_compiled}")
+        y = np.ascontiguousarray(y, dtype=float)
+        dy = np.empty(y.size)
+        ctx = self._context()
+        _fused.repeat_rhs(float(t), y, dy, ctx, 1)
+        t0 = _time.perf_counter()
+        _fused.repeat_rhs(float(t), y, dy, ctx, int(number))
+        return (_time.perf_counter() - t0) / int(number)
 
     # ------------------------------------------------------------ integration
     def run(self, y0, t_span, *, output_dt: float = 1e-3, rtol: float = 1e-9, atol: float = 1e-10,
-            max_step: float | None = None, method: str = "DOP853", envelope: Envelope | None = Envelope(), progress: bool = False,
-            record: bool = True, stop: Callable[[float, np.ndarray], float] | None = None) -> SimResult:
+            max_step: float | None = None, method: str = "DOP853", envelope: Envelope | None = Envelope(),
+            progress: bool = False, record: bool = True, stop: Callable[[float, np.ndarray], float] | None = None,
+            backend: str | None = None) -> SimResult:
         """Integrate from ``y0`` over ``t_span``.
 
         Parameters
@@ -227,12 +313,15 @@ class Simulator:
             Initial integrated state (see :meth:`initial_state`).
         t_span : (float, float) [s]
         output_dt : float [s]
-            Spacing of the uniform output grid (dense output is sampled there); the
+            Spacing of the output grid ``t0 + k output_dt`` (dense output is sampled there); the
             final instant is always a sample, also when it is off the grid.
         rtol, atol : float
             Integrator tolerances.
         max_step : float [s], optional
             Largest step (default: a twentieth of the shortest reference period, or 0.01 s).
+        method : str
+            ``DOP853`` (both backends) or, with the SciPy backend, ``RK45``,
+            ``LSODA``, ``Radau``, ``BDF``.
         envelope : Envelope or None
             Stop conditions; None disables them (non-finite states always stop).
         progress : bool
@@ -242,21 +331,105 @@ class Simulator:
         stop : callable, optional
             Extra terminal event g(t, y), positive while the run may go on; the
             run stops where it becomes zero or negative (located by root finding
-            on the dense output). The envelope events work the same way.
+            on the dense output). A Python event needs the SciPy backend.
+        backend : {"compiled", "scipy"}, optional
+            Default: ``"compiled"`` when :attr:`compiled`, the method is DOP853
+            and there is no ``stop``; otherwise ``"scipy"``.
 
         Returns
         -------
         SimResult
         """
+        if method not in _METHODS:
+            raise ValueError(f"method must be one of {sorted(_METHODS)}, got {method!r}")
+        if backend is None:
+            backend = "compiled" if (self.compiled and method == "DOP853" and stop is None) else "scipy"
+        elif backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        elif backend == "compiled":
+            if not self.compiled:
+                raise ValueError(f"the compiled backend is not available: {self.why_not_compiled}")
+            if method != "DOP853":
+                raise ValueError(f"the compiled backend integrates with DOP853 only, got method {method!r}")
+            if stop is not None:
+                raise ValueError("the compiled backend takes no Python stop event: use backend='scipy'")
         t0, tf = float(t_span[0]), float(t_span[1])
         if max_step is None:
             per = self.reference.period()
             max_step = 0.05 * per if per else 0.01
-        y0 = np.asarray(y0, dtype=float)
+        y0 = np.array(y0, dtype=float)
+        n_out = int(np.floor((tf - t0) / output_dt + 1e-9)) + 1
+        t_grid = t0 + output_dt * np.arange(n_out)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=tf - t0, unit="s sim", desc="simulating", leave=False, disable=None,
+                       bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
+        try:
+            runner = self._run_compiled if backend == "compiled" else self._run_scipy
+            t, Y, status, reason, wall, nfev = runner(y0, t0, tf, t_grid, rtol, atol, max_step, method, envelope,
+                                                     stop, bar)
+        finally:
+            if bar is not None:
+                bar.close()
+        return SimResult.from_states(self, t, Y, status=status, reason=reason, wall_time=wall, record=record,
+                                     nfev=nfev)
+
+    def _run_compiled(self, y0, t0, tf, t_grid, rtol, atol, max_step, method, envelope, stop, bar):
+        ny = y0.size
+        ctx = self._context()
+        n_grid = t_grid.size
+        Yout = np.empty((n_grid + 2, ny))
+        Tout = np.empty(n_grid + 2)
+        Tout[0], Yout[0] = t0, y0
+        env = np.zeros(5) if envelope is None else np.array(
+            [1.0, envelope.min_altitude, envelope.max_speed, envelope.max_pitch, envelope.max_roll])
+        wall0 = _time.perf_counter()
+        outside = self._outside_at_start(envelope, t0, y0)
+        if outside is not None:
+            return Tout[:1].copy(), Yout[:1].copy(), *outside, _time.perf_counter() - wall0, 0
+        y = y0.copy()
+        f = np.empty(ny)
+        st = np.array([t0, 0.0, 0.0, 1.0, 1.0, _fused.RUNNING, 0.0, 0.0])
+        scratch = (np.zeros((16, ny)), np.zeros((7, ny)), np.zeros(ny), np.zeros(ny), np.zeros(ny), np.zeros(4),
+                   np.zeros(4))
+        chunk = _CHUNK_STEPS if bar is not None else 1 << 62
+        t_last = t0
+        while st[5] == _fused.RUNNING:
+            _fused.integrate(ctx, tf, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, chunk, *scratch)
+            if bar is not None:
+                bar.update(st[0] - t_last)
+                t_last = st[0]
+        wall = _time.perf_counter() - wall0
+        code = int(st[5])
+        k = int(st[4])
+        t_now = st[0]
+        name = _fused.STATUS_NAMES[code]
+        if code == _fused.COMPLETED:
+            if Tout[k - 1] < tf:
+                Tout[k], Yout[k] = tf, y
+                k += 1
+            reason = f"reached t = {tf:g} s"
+        elif code == _fused.NON_FINITE:
+            reason = f"non-finite state derivative at t = {t_now:.6g} s"
+        elif code == _fused.FAILED:
+            reason = f"integrator failed at t = {t_now:.6g} s: required step size is less than spacing between numbers."
+        else:
+            reason = f"{name.replace('_', ' ')} at t = {Tout[k - 1]:.6g} s"
+        return Tout[:k].copy(), Yout[:k].copy(), name, reason, wall, int(st[2])
+
+    def _outside_at_start(self, envelope, t0, y0):
+        events = self._events(envelope, None)
+        outside = [name for name, g in events if g(t0, y0) < 0.0]
+        if outside:
+            return outside[0], f"{outside[0].replace('_', ' ')} at the start (t = {t0:.6g} s)"
+        return None
+
+    def _run_scipy(self, y0, t0, tf, t_grid, rtol, atol, max_step, method, envelope, stop, bar):
         wall0 = _time.perf_counter()
         status, reason = "completed", f"reached t = {tf:g} s"
-
-        rhs = self.rhs
+        rhs = self._python_rhs()
 
         def fun(t, y):
             out = rhs(t, y)
@@ -265,88 +438,69 @@ class Simulator:
             return out
 
         events = self._events(envelope, stop)
-        try:
-            solver_cls = _METHODS[method]
-        except KeyError:
-            raise ValueError(f"method must be one of {sorted(_METHODS)}, got {method!r}") from None
-        solver = solver_cls(fun, t0, y0, tf, rtol=rtol, atol=atol, max_step=max_step)
-        n_out = int(np.floor((tf - t0) / output_dt + 1e-9)) + 1
-        t_grid = t0 + output_dt * np.arange(n_out)
+        solver = _METHODS[method](fun, t0, y0, tf, rtol=rtol, atol=atol, max_step=max_step)
+        n_out = t_grid.size
         ts = [t0]
         ys = [y0.copy()]
         k_next = 1
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=tf - t0, unit="s sim", desc="simulating", leave=False, disable=None,
-                       bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]")
         ev_prev = [g(t0, y0) for _, g in events]
         outside = [name for (name, _), a in zip(events, ev_prev) if a < 0.0]
         if outside:  # already outside the envelope: nothing to integrate
             status, reason = outside[0], f"{outside[0].replace('_', ' ')} at the start (t = {t0:.6g} s)"
             solver.status = "finished"
-        try:
-            while solver.status == "running":
-                t_old = solver.t
-                try:
-                    msg = solver.step()
-                except _NonFinite as exc:
-                    status, reason = "non_finite", str(exc)
-                    break
-                if solver.status == "failed":
-                    status, reason = "failed", f"integrator failed at t = {solver.t:.6g} s: {msg}"
-                    break
-                t_new = solver.t
-                y_new = solver.y
-                if not np.all(np.isfinite(y_new)):
-                    status, reason = "non_finite", f"non-finite state at t = {t_new:.6g} s"
-                    break
-                sol = None
-                t_end = t_new
-                ev_now = [g(t_new, y_new) for _, g in events]
-                hit = None
-                for (name, g), a, b in zip(events, ev_prev, ev_now):
-                    # an event fires where its function leaves the positive side
-                    if (b < 0.0 and a >= 0.0) or (b == 0.0 and a > 0.0):
-                        sol = sol or solver.dense_output()
-                        if b == 0.0:
-                            tc = t_new
-                        elif a == 0.0:
-                            tc = t_old
-                        else:
-                            tc = brentq(lambda s: g(s, sol(s)), t_old, t_new, xtol=1e-12)
-                        if hit is None or tc < hit[0]:
-                            hit = (tc, name)
-                ev_prev = ev_now
-                if hit is not None:
-                    t_end, status = hit
-                    reason = f"{status.replace('_', ' ')} at t = {t_end:.6g} s"
-                if k_next < n_out and t_grid[k_next] <= t_end:
+        while solver.status == "running":
+            t_old = solver.t
+            try:
+                msg = solver.step()
+            except _NonFinite as exc:
+                status, reason = "non_finite", str(exc)
+                break
+            if solver.status == "failed":
+                status, reason = "failed", f"integrator failed at t = {solver.t:.6g} s: {msg}"
+                break
+            t_new = solver.t
+            y_new = solver.y
+            if not np.all(np.isfinite(y_new)):
+                status, reason = "non_finite", f"non-finite state at t = {t_new:.6g} s"
+                break
+            sol = None
+            t_end = t_new
+            ev_now = [g(t_new, y_new) for _, g in events]
+            hit = None
+            for (name, g), a, b in zip(events, ev_prev, ev_now):
+                # an event fires where its function leaves the positive side
+                if (b < 0.0 and a >= 0.0) or (b == 0.0 and a > 0.0):
                     sol = sol or solver.dense_output()
-                    k_stop = int(np.searchsorted(t_grid, t_end, side="right"))
-                    for k in range(k_next, k_stop):
-                        ts.append(t_grid[k])
-                        ys.append(sol(t_grid[k]))
-                    k_next = k_stop
-                if hit is not None:
-                    if ts[-1] < t_end:
-                        ts.append(t_end)
-                        ys.append(sol(t_end) if t_end < t_new else y_new.copy())
-                    break
-                if bar is not None:
-                    bar.update(t_new - t_old)
-        finally:
+                    if b == 0.0:
+                        tc = t_new
+                    elif a == 0.0:
+                        tc = t_old
+                    else:
+                        tc = brentq(lambda s: g(s, sol(s)), t_old, t_new, xtol=1e-12)
+                    if hit is None or tc < hit[0]:
+                        hit = (tc, name)
+            ev_prev = ev_now
+            if hit is not None:
+                t_end, status = hit
+                reason = f"{status.replace('_', ' ')} at t = {t_end:.6g} s"
+            if k_next < n_out and t_grid[k_next] <= t_end:
+                sol = sol or solver.dense_output()
+                k_stop = int(np.searchsorted(t_grid, t_end, side="right"))
+                for k in range(k_next, k_stop):
+                    ts.append(t_grid[k])
+                    ys.append(sol(t_grid[k]))
+                k_next = k_stop
+            if hit is not None:
+                if ts[-1] < t_end:
+                    ts.append(t_end)
+                    ys.append(sol(t_end) if t_end < t_new else y_new.copy())
+                break
             if bar is not None:
-                bar.close()
+                bar.update(t_new - t_old)
         if status == "completed" and ts[-1] < tf:  # the final instant, when it is off the output grid
             ts.append(tf)
             ys.append(solver.y.copy())
-        wall = _time.perf_counter() - wall0
-        t = np.array(ts)
-        Y = np.array(ys)
-        return SimResult.from_states(self, t, Y, status=status, reason=reason, wall_time=wall, record=record,
-                                     nfev=solver.nfev)
+        return np.array(ts), np.array(ys), status, reason, _time.perf_counter() - wall0, solver.nfev
 
     def _events(self, envelope, stop):
         events = []
@@ -376,10 +530,51 @@ class Simulator:
         return events
 
 
-def simulate(model, reference: JointReference, controller, p0, v0, t_span, *, forces=None, **options) -> SimResult:
+def simulate(model, reference, controller, p0, v0, t_span, *, forces=None, **options) -> SimResult:
     """Build a :class:`Simulator` and run it from (p0, v0); ``options`` go to :meth:`Simulator.run`."""
     sim = Simulator(model, reference, controller, forces=forces)
     return sim.run(sim.initial_state(p0, v0, t_span[0]), t_span, **options)
+
+
+def simulate_many(flights: Iterable[tuple], *, workers: int | None = None, **options) -> list[SimResult]:
+    """Run many flights on all cores; results in input order, each equal to its single run.
+
+    Parameters
+    ----------
+    flights : iterable of (Simulator, y0, t_span) or (Simulator, y0, t_span, dict)
+        One entry per flight: the simulator, its initial integrated state
+        (:meth:`Simulator.initial_state`), the time span, and optionally
+        options of :meth:`Simulator.run` for that flight alone (they update
+        ``options``).
+    workers : int, optional
+        Threads (default: the machine's cores, ``os.cpu_count()``). The
+        compiled integrator releases the GIL, so flights on the compiled
+        backend run truly in parallel; flights on the SciPy backend run, but
+        share the interpreter.
+    **options
+        Options of :meth:`Simulator.run` common to all flights (``progress``
+        is not allowed).
+
+    Returns
+    -------
+    list of SimResult
+        ``results[k]`` is the flight ``flights[k]``.
+    """
+    if options.get("progress"):
+        raise ValueError("simulate_many shows no progress bars; leave progress unset")
+    jobs = []
+    for k, job in enumerate(flights):
+        if not isinstance(job, (tuple, list)) or len(job) not in (3, 4) or not isinstance(job[0], Simulator):
+            raise ValueError(f"flight {k} must be (Simulator, y0, t_span) or (Simulator, y0, t_span, options)")
+        extra = dict(job[3]) if len(job) == 4 else {}
+        jobs.append((job[0], job[1], job[2], {**options, **extra}))
+    if workers is None:
+        workers = os.cpu_count() or 1
+    workers = max(1, min(int(workers), len(jobs) or 1))
+    if workers == 1:
+        return [sim.run(y0, span, **opts) for sim, y0, span, opts in jobs]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(lambda job: job[0].run(job[1], job[2], **job[3]), jobs))
 
 
 def level_flight_state(model, *, airspeed: float, pitch: float = 0.0, altitude: float = 100.0,
