@@ -1,26 +1,59 @@
 """Time the dynamics of the default vehicle: ours (both engines) side by side with Pinocchio.
 
-Run: ``python benchmarks/bench_dynamics.py [--repeat 7] [--number 20000]``.
+Run: ``python benchmarks/bench_dynamics.py [--repeat 7] [--number 20000] [--json FILE]``.
 Each figure is the median over ``--repeat`` runs of ``timeit`` with
-``--number`` calls, in microseconds per call, from Python.
+``--number`` calls, in microseconds per call, from Python — except the row
+"forward_dynamics (kernel in a compiled loop, ABA)", which times the ABA kernel
+called from compiled code on a preallocated workspace (what the simulator's
+right-hand side pays), and is set beside Pinocchio's ``aba`` from Python.
+``--json FILE`` writes one entry per row: ``{"engine", "quantity",
+"us_per_call", "pinocchio_us", "ratio"}``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
+import time
 
 import numpy as np
 from _timing import per_call_us, random_state
 
+from numba import njit
+
 from ornithopter.dynamics import Model
+from ornithopter.dynamics.recursive import aba_workspace, aba_ws, forward_kinematics, workspace
 from ornithopter.vehicle import slow_hawk
+
+
+@njit(cache=True)
+def _aba_loop(n, parent, geom, inertia, p, v, tau, g, W, qdd, work):
+    for _ in range(n):
+        forward_kinematics(parent, geom, p[7:], v, W)
+        aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, *work)
+
+
+def aba_kernel_us(model, p, v, tau, number: int, repeat: int) -> float:
+    """Median µs per ABA evaluation (kinematics pass + ABA) called from compiled code."""
+    parent, geom, inertia = model.packed
+    W, qdd = workspace(parent.size), np.empty(model.nv)
+    work = aba_workspace(parent.size)
+    args = (parent, geom, inertia, p, v, tau, model.gravity, W, qdd, work)
+    _aba_loop(1, *args)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        _aba_loop(number, *args)
+        times.append((time.perf_counter() - t0) / number * 1e6)
+    return float(np.median(times))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--number", type=int, default=20000)
+    ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     args = ap.parse_args(argv)
     N, R = args.number, args.repeat
 
@@ -41,6 +74,7 @@ def main(argv=None) -> int:
         ("numeric", "forward_dynamics (engine, ABA)", per_call_us(lambda: eng.forward_dynamics(p, v, tau), N, R)),
         ("numeric", "forward_dynamics (engine, CRBA+RNEA+Cholesky)",
          per_call_us(lambda: eng.forward_dynamics_crba(p, v, tau), N, R)),
+        ("numeric", "forward_dynamics (kernel in a compiled loop, ABA)", aba_kernel_us(num, p, v, tau, N, R)),
     ]
     P = np.tile(p, (1000, 1))
     V = np.tile(v, (1000, 1))
@@ -95,14 +129,21 @@ def main(argv=None) -> int:
     print(f"ornithopter dynamics benchmark — vehicle {veh.name} ({len(veh.bodies)} bodies, nv = {6 + veh.n_joints})")
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"median of {R} x {N} calls")
-    print(f"{'engine':<10} {'quantity':<48} {'us/call':>9} {'ours/pin':>9}  vs")
+    print(f"{'engine':<10} {'quantity':<50} {'us/call':>9} {'ours/pin':>9}  vs")
+    entries = []
     for engine, what, t in rows:
         if t is None:
-            print(f"{engine:<10} {what:<48} {'-':>9}")
+            print(f"{engine:<10} {what:<50} {'-':>9}")
             continue
         k = peer(what) if engine != "pinocchio" else None
-        ratio = f"{t / ref[k]:9.2f}  {k}" if (k and k in ref) else ""
-        print(f"{engine:<10} {what:<48} {t:9.3f} {ratio}")
+        pin_us = ref.get(k) if k else None
+        ratio = f"{t / pin_us:9.2f}  {k}" if pin_us else ""
+        print(f"{engine:<10} {what:<50} {t:9.3f} {ratio}")
+        entries.append({"engine": engine, "quantity": what, "us_per_call": t, "pinocchio_us": pin_us,
+                        "ratio": t / pin_us if pin_us else None})
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(entries, fh, indent=2)
     return 0
 
 

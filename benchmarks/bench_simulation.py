@@ -16,6 +16,9 @@ Rows, all measured in one run on one core:
   ratio (the share of the integration spent in the right-hand side);
 * **tolerance**: the default law at looser tolerances, with the largest
   fuselage-position and pitch deviation from the default (rtol 1e-9) run;
+* **batch**: ``--batch`` flights of ``--batch-duration`` s from perturbed
+  trimmed states by :func:`ornithopter.sim.simulate_many` on all cores, and
+  the same flights one after the other on one core;
 * **peer**: the same five-body tree as a MuJoCo model (free joint, four
   hinges, inertias from ``ornithopter.kinematics.tree_arrays``; its mass
   matrix is checked against ours), without aerodynamics, flapping by
@@ -47,12 +50,18 @@ from ornithopter.flight import fly
 from ornithopter.kinematics import tree_arrays
 from ornithopter.rotations import euler_from_quat, matrix_to_quat, quat_to_matrix
 from ornithopter.scenario import default_scenario
-from ornithopter.sim import Simulator
+from ornithopter.sim import Simulator, simulate_many
 from ornithopter.trim import floquet_multipliers, trim
 
 
 def rhs_us(sim, y, number: int = 20000, repeat: int = 5) -> float:
-    """Median microseconds per call of ``sim.rhs`` at state ``y`` (from Python)."""
+    """Median microseconds per evaluation of the right-hand side at state ``y``.
+
+    The compiled right-hand side is timed in a compiled loop (what the
+    integrator pays per evaluation); a Python one by calls of ``sim.rhs``.
+    """
+    if sim.compiled:
+        return float(np.median([sim.time_rhs(0.01, y, number=number) for _ in range(repeat)])) * 1e6
     return per_call_us(lambda: sim.rhs(0.01, y), number, repeat)
 
 
@@ -83,6 +92,29 @@ def law_rows(scenario, duration, label):
     }
     row["rhs_share"] = row["us_per_rhs_bare"] / row["us_per_rhs_in_solver"]
     return row, tr, res
+
+
+def batch_row(scenario, tr, flights: int, duration: float) -> dict:
+    """``flights`` flights from perturbed trimmed states: simulate_many on all cores vs one core."""
+    setup = scenario.setup(tr.parameters)
+    sim = setup.simulator()
+    rng = np.random.default_rng(0)
+    jobs = []
+    for _ in range(flights):
+        p0, v0 = tr.p0.copy(), tr.v0.copy()
+        v0[:3] += rng.normal(scale=0.05, size=3)  # gust-like velocity perturbation
+        jobs.append((sim, sim.initial_state(p0, v0, 0.0), (0.0, duration)))
+    opts = dict(output_dt=scenario.output_dt, rtol=scenario.rtol, atol=scenario.atol, envelope=setup.envelope(),
+                record=False)
+    simulate_many(jobs[:2], **opts)  # warm-up
+    t0 = time.perf_counter()
+    res = simulate_many(jobs, **opts)
+    wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate_many(jobs, workers=1, **opts)
+    single = time.perf_counter() - t0
+    return {"flights": flights, "cores": os.cpu_count(), "wall_s": wall, "single_core_wall_s": single,
+            "duration_s": duration, "completed": sum(r.completed for r in res)}
 
 
 def mujoco_model(vehicle, *, dt: float, omega_n: float, m_joint):
@@ -202,6 +234,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mujoco-dt", type=float, nargs="+", default=[1e-3, 2.5e-4, 1e-4], help="MuJoCo RK4 time steps [s]")
     ap.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo peer")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--batch", type=int, default=200, help="flights of the batch row (0 skips it)")
+    ap.add_argument("--batch-duration", type=float, default=5.0, help="simulated time of each batch flight [s]")
     args = ap.parse_args(argv)
     D = args.duration
     print(f"# {datetime.date.today()}, {platform.platform()}, Python {platform.python_version()}, "
@@ -238,6 +272,13 @@ def main(argv=None) -> int:
                                   "real_time_factor": D / r.wall_time, "rhs_evaluations": r.nfev,
                                   "max_position_dev_m": dr, "max_pitch_dev_rad": dth})
         print(f"{rtol:6.0e} {atol:6.0e} {r.wall_time:6.2f} {D / r.wall_time:7.2f} {r.nfev:9d} {dr:11.2e} {dth:16.2e}")
+
+    if args.batch:
+        out["batch"] = batch_row(sc, tr_pfl, args.batch, args.batch_duration)
+        b = out["batch"]
+        print(f"# batch: {b['flights']} flights of {args.batch_duration:g} s, simulate_many on {b['cores']} cores "
+              f"{b['wall_s']:.2f} s, one after the other on one core {b['single_core_wall_s']:.2f} s "
+              f"(throughput x{b['single_core_wall_s'] / b['wall_s']:.2f}); {b['completed']} completed")
 
     if not args.no_mujoco:
         try:

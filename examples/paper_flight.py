@@ -40,7 +40,7 @@ for key in ("mean_airspeed_m_s", "mean_climb_rate_m_s", "altitude_amplitude_m", 
 
 paths = run.save(out)          # trajectory.csv/.npz, summary.json, flight path and state-history figures
 
-res = run.result               # a SimResult: arrays (res.t, res.p, res.v, res.euler, ...), .to_pandas(), .plot()
+res = run.result               # a SimResult: arrays (res.t, res.p, res.v, res.euler, ...), .to_pandas(), .save()
 df = res.to_pandas()           # one column per named quantity, indexed by time [s]
 last = df.index >= df.index[-1] - 2 / scenario.frequency
 print(f"{len(df)} samples; over the last two flap cycles the right wing needs "

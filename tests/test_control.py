@@ -18,7 +18,7 @@ from ornithopter.dynamics import Model
 from ornithopter.dynamics.kinematic_equation import position_derivative_stabilized
 from ornithopter.rotations import quat_from_euler
 from ornithopter.vehicle import slow_hawk
-from ornithopter.vehicle.errors import InputError
+from ornithopter.errors import InputError
 
 
 def _central(f, t, h):

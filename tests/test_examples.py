@@ -69,3 +69,11 @@ def test_paper_flight(tmp_path):
     assert s["lateral_state_max"] < 1e-6
     assert number_after(out, "wing_tracking_error_max_rad") < 1e-6
     assert number_after(out, "largest Floquet multiplier modulus:") > 0.0
+
+
+def test_own_kernels(tmp_path):
+    out = run_example("own_kernels.py", cwd=tmp_path)
+    assert "compiled law: right-hand side compiled = True" in out
+    assert "python law: right-hand side compiled = False (the control law NumpyPFL has no compiled kernel)" in out
+    assert out.count("reached t = 0.5 s") == 2
+    assert number_after(out, "difference between the two flights:") < 1e-7

@@ -396,3 +396,55 @@ def test_bad_monodromy_and_floquet_input_raises():
         floquet(np.eye(2), period=0.0)
     with pytest.raises(ValueError, match="2 state names"):
         floquet(np.eye(2)).dominant(["x"])
+
+
+def test_batch_evaluates_each_jacobians_stencil_together_with_the_same_answer():
+    flow, transition = _oscillator_flow()
+    batches = []
+
+    def batch(points):
+        batches.append(len(points))
+        return [flow(x, params) for x, params in points]
+
+    one = periodic_orbit(flow, [3.0, -2.0], jacobian="central")
+    many = periodic_orbit(flow, [3.0, -2.0], jacobian="central", batch=batch)
+    assert many.converged and many.n_evaluations == one.n_evaluations
+    np.testing.assert_array_equal(many.x0, one.x0)
+    assert batches and all(n == 4 for n in batches)  # 2 unknowns x (+, -): one call per Jacobian
+    # the monodromy's perturbed flows go through one call too
+    batches.clear()
+    phi = monodromy(flow, many.x0, batch=batch)
+    assert batches == [4]
+    np.testing.assert_allclose(phi, transition, atol=1e-8)
+    assert floquet_multipliers(flow, many.x0, batch=batch).multipliers.shape == (2,)
+
+
+def test_batch_may_mark_single_points_failed():
+    calls = []
+    flow = _atan_flow(calls, fails_below=-5.0)
+
+    def batch(points):
+        return [RuntimeError("diverged") if x[0] > 10.0 else flow(x, params) for x, params in points]
+
+    # the + stencil point beyond 10 fails: the column falls back to the - side
+    result = periodic_orbit(flow, [10.0 - 1e-7], jacobian="forward", batch=batch)
+    assert result.converged, result.message
+    assert result.x0[0] == pytest.approx(2.0, abs=1e-9)
+    with pytest.raises(ValueError, match="one output per point"):
+        periodic_orbit(flow, [3.0], batch=lambda points: [])
+
+
+def test_broyden_updates_reach_the_orbit_with_fewer_flows():
+    """Van der Pol at mu = 1 (period and amplitude from the literature): the same orbit, fewer flows."""
+    vdp = _van_der_pol_flow(1.0)
+    kwargs = dict(free=[0], params={"T": 2 * np.pi}, free_params="T")
+    forward = periodic_orbit(vdp, [2.0, 0.0], jacobian="forward", **kwargs)
+    broyden = periodic_orbit(vdp, [2.0, 0.0], jacobian="broyden", **kwargs)
+    assert forward.converged and broyden.converged, broyden.message
+    assert broyden.params["T"] == pytest.approx(6.663286859323, abs=1e-6)
+    assert broyden.x0[0] == pytest.approx(2.00861986, abs=1e-6)
+    assert broyden.n_evaluations < forward.n_evaluations
+    # on a linear map the first Jacobian is exact, and the update keeps it
+    flow, transition = _oscillator_flow()
+    linear = periodic_orbit(flow, [3.0, -2.0], jacobian="broyden")
+    assert linear.converged and _amplitude_phase(linear.x0)[0] == pytest.approx(_steady_state(1.0)[0], abs=1e-9)

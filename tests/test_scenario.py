@@ -10,12 +10,16 @@ import pytest
 from ornithopter.control import ComputedTorque, PartialFeedbackLinearization, PrescribedMotion
 from ornithopter.scenario import (
     DEFAULT_SCENARIO_FILE,
+    TRIM_PARAMETERS,
+    Scenario,
     default_scenario,
     load_scenario,
     loads_scenario,
+    packaged_scenarios,
+    trim_parameter,
 )
 from ornithopter.vehicle import save_vehicle, slow_hawk
-from ornithopter.vehicle.errors import InputError
+from ornithopter.errors import InputError
 
 MINIMAL = '[scenario]\nname = "t"\n'
 
@@ -39,14 +43,120 @@ def test_default_scenario_is_the_papers_case():
     assert (sc.amplitude, sc.bias) == (stroke.amplitude, stroke.bias)
 
 
-def test_minimal_scenario_takes_the_documented_defaults():
-    sc = loads_scenario(MINIMAL)
-    d = default_scenario()
-    for k in ("airspeed", "altitude", "climb_rate", "frequency", "amplitude", "bias", "phase", "aero_model",
-              "strips", "density", "law", "kp", "kd", "trim_free", "method", "rtol", "atol", "output_dt"):
-        assert getattr(sc, k) == getattr(d, k), k
-    assert sc.hold == {}
-    assert sc.envelope["min_altitude"] == 0.0
+def test_two_line_scenario_flies_the_papers_case():
+    """Defaults live in the schema alone: a file naming only the scenario, and Python, fly the paper's case."""
+    paper = default_scenario()
+    two_lines = loads_scenario('[scenario]\nname = "paper_level_flight"\n')
+    assert two_lines == paper
+    assert Scenario("paper_level_flight") == paper
+    assert loads_scenario(MINIMAL) == paper.replace(name="t")
+    # the values that used to differ between the file and the code's defaults
+    assert two_lines.hold == {"theta13": -0.3491, "theta23": 0.0}
+    assert two_lines.aero_params == {"lift_slope": "thin_airfoil", "stall_angle": 0.5}
+    assert two_lines.trim_tolerance == 1e-8
+    assert (two_lines.amplitude, two_lines.bias) == (0.6, 0.3)  # the vehicle's stroke
+    assert two_lines.envelope == {"max_speed": 30.0, "max_pitch": math.radians(85.0), "max_roll": math.radians(90.0),
+                                  "min_altitude": 0.0}
+    # and they build the same flight
+    a, b = two_lines.setup({"wing.incidence": 0.28}), paper.setup({"wing.incidence": 0.28})
+    assert a.aero.params == b.aero.params and a.vehicle == b.vehicle and a.method == b.method
+    for t in (0.0, 0.05, 0.13):
+        np.testing.assert_array_equal(a.reference(t)[0], b.reference(t)[0])
+
+
+def test_python_and_file_scenarios_agree_key_by_key():
+    text = MINIMAL + ("[flight]\nairspeed = 6.0\nclimb_rate = 0.5\n[stroke]\namplitude = 0.5\n"
+                      "[joints]\ntheta23 = 0.1\n[aero]\nmodel = \"wagner\"\n[aero.params]\ncd0 = 0.03\n"
+                      "[control]\nlaw = \"computed_torque\"\nkp = [1.0, 2.0, 3.0, 4.0]\n[envelope]\nmax_speed = 20.0\n")
+    from_file = loads_scenario(text)
+    from_python = Scenario("t", airspeed=6.0, climb_rate=0.5, amplitude=0.5, hold={"theta23": 0.1}, aero_model="wagner",
+                           aero_params={"cd0": 0.03}, law="computed_torque", kp=(1.0, 2.0, 3.0, 4.0),
+                           envelope={"max_speed": 20.0})
+    assert from_file == from_python
+    # tables add to the defaults key by key
+    assert from_file.hold == {"theta13": -0.3491, "theta23": 0.1}
+    assert from_file.aero_params == {"lift_slope": "thin_airfoil", "stall_angle": 0.5, "cd0": 0.03}
+    assert from_file.envelope["max_speed"] == 20.0 and from_file.envelope["min_altitude"] == 0.0
+    assert from_file.kp == (1.0, 2.0, 3.0, 4.0) and from_file.gains[1] == ComputedTorque.kd
+    # another model takes the paper's parameters it has, its own defaults for the rest
+    dl = Scenario("d", aero_model="delaurier")
+    assert dl.aero_params == {"lift_slope": "thin_airfoil", "stall_angle": 0.5}
+    assert dl.aero_parameters.suction_efficiency == 0.98
+    assert Scenario("n", aero_model="none").aero_params == {}
+
+
+def test_replace_checks_again_and_follows_a_new_vehicle():
+    import dataclasses
+
+    sc = default_scenario()
+    with pytest.raises(InputError) as info:
+        sc.replace(airspeed=-2.0)
+    assert info.value.key == "flight.airspeed" and "positive" in str(info.value)
+    with pytest.raises(InputError, match="prescribed motion has no gains"):
+        sc.replace(law="computed_torque", kp=5.0).replace(law="prescribed")
+    assert sc.replace(law="computed_torque", kp=5.0).replace(law="prescribed", kp=None).gains == (None, None)
+    veh = slow_hawk()
+    small = dataclasses.replace(veh, name="small", stroke=dataclasses.replace(veh.stroke, amplitude=0.35, bias=0.05))
+    other = sc.replace(vehicle=small)
+    assert (other.amplitude, other.bias) == (0.35, 0.05) and other.vehicle_source == "small"
+    # an explicit value stays explicit
+    assert sc.replace(amplitude=0.4).replace(vehicle=small).amplitude == 0.4
+    with pytest.raises(TypeError, match="no argument"):
+        sc.replace(speed=3.0)
+
+
+@pytest.mark.parametrize("kwargs, key, words", [
+    (dict(airspeed=float("nan")), "flight.airspeed", "finite"),
+    (dict(law="pid"), "control.law", "unknown control law"),
+    (dict(strips=2.5), "aero.strips", "positive integer"),
+    (dict(trim_enabled=1), "trim.enabled", "true or false"),
+    (dict(duration="long"), "scenario.duration", "must be a number"),
+    (dict(kp=(1.0, 2.0)), "control.kp", "one per joint"),
+    (dict(kd=(1.0, -2.0, 3.0, 4.0)), "control.kd[1]", "positive"),
+    (dict(hold={"theta11": 0.2}), "joints.theta11", "flapping joint"),
+    (dict(trim_free=("wing.incidence", "tail.size")), "trim.free[1]", "unknown trim parameter"),
+])
+def test_python_scenarios_break_the_same_rules_as_files(kwargs, key, words):
+    with pytest.raises(InputError) as info:
+        Scenario("bad", **kwargs)
+    assert info.value.key == key and info.value.file is None
+    assert words in str(info.value) and str(info.value).startswith(key)
+
+
+def test_the_schema_is_strict_about_types():
+    for extra, key, words in [("[flight]\nairspeed = true\n", "flight.airspeed", "must be a number"),
+                              ('[aero]\nwind = "north"\n', "aero.wind", "3 finite numbers"),
+                              ("flight = 3\n", "flight", "must be a table"),
+                              ("[trim]\nfree = \"wing.incidence\"\n", "trim.free", "list of trim parameter names"),
+                              ("[joints]\ntheta13 = \"up\"\n", "joints.theta13", "must be a number")]:
+        with pytest.raises(InputError) as info:
+            loads_scenario(MINIMAL + extra if not extra.startswith("flight") else extra + MINIMAL, file="s.toml")
+        assert info.value.key == key, (extra, info.value)
+        assert words in str(info.value)
+    # integers are numbers
+    assert loads_scenario(MINIMAL + "[flight]\nairspeed = 6\n").airspeed == 6.0
+
+
+def test_packaged_scenarios_load_by_name():
+    assert "paper_level_flight" in packaged_scenarios()
+    assert load_scenario("paper_level_flight") == default_scenario()
+    with pytest.raises(InputError, match="packaged scenarios"):
+        load_scenario("no_such_scenario")
+
+
+def test_trim_parameter_registry():
+    assert [p.pattern for p in TRIM_PARAMETERS][:2] == ["wing.incidence", "wing.twist_gain"]
+    assert trim_parameter("joint.theta13").pattern == "joint.<name>"
+    assert trim_parameter("aero.cd0").pattern == "aero.<parameter>"
+    for bad in ("joint.", "wing", "tail.size"):
+        with pytest.raises(KeyError):
+            trim_parameter(bad)
+    from ornithopter.trim import start_parameters
+
+    sc = default_scenario().replace(trim_free=("joint.theta13", "aero.cd0"), trim_initial={})
+    assert start_parameters(sc) == {"joint.theta13": -0.3491, "aero.cd0": 0.02} == sc.trim_initial
+    assert start_parameters(default_scenario()) == {"wing.incidence": 0.2, "wing.twist_gain": 0.03}
+    assert start_parameters(sc, {"aero.cd0": 0.05})["aero.cd0"] == 0.05
 
 
 def test_setup_builds_the_flight_and_resolves_the_method():
@@ -63,7 +173,8 @@ def test_setup_builds_the_flight_and_resolves_the_method():
             "partial_feedback_linearization": (PartialFeedbackLinearization, "DOP853"),
             "prescribed": (PrescribedMotion, "DOP853")}
     for law, (cls, method) in laws.items():
-        st = sc.replace(law=law, kp=3.0e6, kd=4.0e3).setup()
+        gains = {} if law == "prescribed" else dict(kp=3.0e6, kd=4.0e3)
+        st = sc.replace(law=law, **gains).setup()
         assert type(st.controller) is cls
         assert st.method == method
         if cls is not PrescribedMotion:

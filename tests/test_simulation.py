@@ -380,8 +380,10 @@ def test_save_writes_csv_and_npz_that_load_back(short_run, tmp_path):
 
 
 def test_plot_rejects_unknown_kind(short_run):
+    from ornithopter.plots import plot
+
     with pytest.raises(ValueError, match="kind"):
-        short_run.plot("bode")
+        plot(short_run, "bode")
 
 
 def test_result_is_a_simresult(short_run):

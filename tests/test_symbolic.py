@@ -16,11 +16,10 @@ import sympy as sp
 
 from ornithopter.cli import main
 from ornithopter.dynamics import codegen
-from ornithopter.dynamics.codegen import STATS, SymbolicEngine, cache_key, clear_memory_cache
+from ornithopter.dynamics.codegen import STATS, SymbolicEngine, cache_key, clear_memory_cache, derive_equations
 from ornithopter.dynamics.recursive import RecursiveEngine
 from ornithopter.dynamics.symbolic import (
     TreeStructure,
-    derive_equations,
     derive_structure,
     parameter_vector,
     tree_structure,

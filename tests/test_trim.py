@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import trapezoid
 
 from ornithopter.rotations import euler_from_quat
-from ornithopter.trim import TrimError, trim
+from ornithopter.trim import TrimError, floquet_multipliers, trim
 
 
 def _one_period(scenario, setup, p0, v0, *, periods=1, output_dt=None):
@@ -176,3 +176,39 @@ def test_prescribed_law_floquet_states_match_the_monodromy(paper_scenario, paper
     assert tr.monodromy.shape == (len(tr.floquet_states),) * 2 == (8, 8)
     assert len(tr.floquet_multipliers) == 8
     assert len(tr.dominant_states()) == 8 and set(tr.dominant_states()) <= set(tr.floquet_states)
+
+
+def test_parallel_stencils_give_the_sequential_trim(paper_scenario, paper_trim):
+    """Stencil flights on threads change nothing: the same flows, the same numbers."""
+    sc = paper_scenario.replace(law="prescribed")
+    one = trim(sc, guess=paper_trim.guess, floquet=False, workers=1)
+    two = trim(sc, guess=paper_trim.guess, floquet=False, workers=2)
+    assert one.parameters == two.parameters and one.n_evaluations == two.n_evaluations
+    np.testing.assert_array_equal(one.v0, two.v0)
+    mu1, phi1 = floquet_multipliers(sc, one.parameters, one.p0, one.v0, workers=1)
+    mu2, phi2 = floquet_multipliers(sc, one.parameters, one.p0, one.v0, workers=2)
+    np.testing.assert_array_equal(phi1, phi2)
+
+
+def test_trim_result_carries_the_floquet_analysis(paper_scenario, paper_trim):
+    tr = paper_trim
+    fq = tr.floquet
+    np.testing.assert_array_equal(fq.multipliers, tr.floquet_multipliers)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(tr.monodromy)), np.sort_complex(fq.multipliers),
+                               atol=1e-12)
+    np.testing.assert_allclose(np.exp(fq.exponents * paper_scenario.period), fq.multipliers, rtol=1e-12)
+    assert tr.stable == fq.stable
+    # every one-period flight counted: the trim's plus the 2 x 16 of the central-difference monodromy
+    assert tr.n_evaluations > 2 * len(tr.floquet_states)
+
+
+def test_two_line_scenario_trims_the_papers_case(tmp_path, paper_trim):
+    from ornithopter.cli import main
+
+    two = tmp_path / "paper.toml"
+    two.write_text('[scenario]\nname = "paper"\n', encoding="utf-8")
+    assert main(["trim", "--scenario", str(two), "--output", str(tmp_path), "--quiet", "--no-floquet"]) == 0
+    d = json.loads((tmp_path / "trim.json").read_text())
+    for k, v in paper_trim.parameters.items():
+        assert d["parameters"][k] == pytest.approx(v, abs=1e-9)
+    assert d["initial_state"]["pitch"] == pytest.approx(paper_trim.pitch, abs=1e-9)

@@ -7,87 +7,43 @@ canonical form M(p) v̇ + C(p, v) v + E(p, v) = τ.
 >>> import ornithopter as orn
 >>> vehicle = orn.slow_hawk()                 # or orn.load_vehicle("my.toml")
 >>> model = orn.Model(vehicle)                # engine="symbolic" for the Boltzmann–Hamel one
+>>> model.nq, model.nv
+(11, 10)
 >>> run = orn.fly()                           # doctest: +SKIP  (trim + 5 s of the paper's flight)
 
-Sub-packages: :mod:`ornithopter.vehicle`, :mod:`ornithopter.kinematics`,
-:mod:`ornithopter.mass_properties`, :mod:`ornithopter.dynamics`,
+The root holds the names of the main job; the rest lives in named subpackages:
+:mod:`ornithopter.vehicle` (descriptions, TOML, presets),
+:mod:`ornithopter.kinematics`, :mod:`ornithopter.mass_properties`,
+:mod:`ornithopter.dynamics` (engines, symbolic derivation),
 :mod:`ornithopter.aero`, :mod:`ornithopter.control`, :mod:`ornithopter.sim`,
-:mod:`ornithopter.scenario`, :mod:`ornithopter.trim`, :mod:`ornithopter.flight`.
-The symbolic names (``derive_equations``, ``SymbolicEngine``,
-``SymbolicEquations``) load SymPy on first use.
+:mod:`ornithopter.scenario` (schema, trim-parameter registry, packaged
+scenarios), :mod:`ornithopter.orbits`, :mod:`ornithopter.trim` (``trim``,
+``floquet_multipliers``), :mod:`ornithopter.flight`, :mod:`ornithopter.plots`
+and :mod:`ornithopter.errors`.
 """
 
-from .aero import (
-    DeLaurier,
-    DeLaurierParams,
-    Environment,
-    QuasiSteady,
-    QuasiSteadyParams,
-    Wagner,
-    WagnerParams,
-    make_model,
-    wind_tunnel,
-)
-from .control import ComputedTorque, JointReference, PartialFeedbackLinearization, PrescribedMotion, flapping_reference
-from .dynamics import Model, RecursiveEngine
+from importlib.metadata import PackageNotFoundError, version
+
+from .dynamics import Model
+from .errors import InputError
 from .flight import FlightRun, fly
-from .mass_properties import MassProperties, StrokeMassProperties, mass_properties, stroke_sweep
-from .scenario import Scenario, default_scenario, load_scenario, loads_scenario
-from .sim import Envelope, SimResult, Simulator, level_flight_state, simulate
-from .trim import TrimError, TrimResult, cycle_average_trim, floquet_multipliers, trim
-from .vehicle import (
-    Body,
-    InputError,
-    LiftingSurface,
-    RevoluteJoint,
-    Station,
-    Stroke,
-    Vehicle,
-    dumps_vehicle,
-    load_vehicle,
-    loads_vehicle,
-    save_vehicle,
-    slow_hawk,
-)
-from .vehicle.random import random_vehicle
+from .scenario import Scenario, default_scenario, load_scenario
+from .sim import Envelope, SimResult, Simulator, simulate, simulate_many
+from .trim import TrimError, TrimResult
+from .vehicle import Vehicle, load_vehicle, loads_vehicle, save_vehicle, slow_hawk
 
-__version__ = "0.1.0"
-
-_LAZY = {
-    "derive_equations": ("ornithopter.dynamics.symbolic", "derive_equations"),
-    "SymbolicEquations": ("ornithopter.dynamics.symbolic", "SymbolicEquations"),
-    "SymbolicEngine": ("ornithopter.dynamics.codegen", "SymbolicEngine"),
-}
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        mod, attr = _LAZY[name]
-        value = getattr(importlib.import_module(mod), attr)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'ornithopter' has no attribute {name!r}")
-
+try:
+    __version__ = version("ornithopter")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "__version__",
-    # vehicles
-    "Body", "RevoluteJoint", "Station", "LiftingSurface", "Stroke", "Vehicle", "InputError",
-    "load_vehicle", "loads_vehicle", "save_vehicle", "dumps_vehicle", "slow_hawk", "random_vehicle",
-    # mass properties
-    "mass_properties", "stroke_sweep", "MassProperties", "StrokeMassProperties",
-    # equations of motion
-    "Model", "RecursiveEngine", "SymbolicEngine", "SymbolicEquations", "derive_equations",
-    # aerodynamics
-    "QuasiSteady", "QuasiSteadyParams", "Wagner", "WagnerParams", "DeLaurier", "DeLaurierParams",
-    "Environment", "make_model", "wind_tunnel",
-    # control
-    "JointReference", "flapping_reference", "ComputedTorque", "PartialFeedbackLinearization", "PrescribedMotion",
-    # simulation, trim, the main job
-    "Simulator", "SimResult", "Envelope", "simulate", "level_flight_state",
-    "Scenario", "load_scenario", "loads_scenario", "default_scenario",
-    "trim", "TrimResult", "TrimError", "cycle_average_trim", "floquet_multipliers",
-    "fly", "FlightRun",
+    "InputError",
+    # vehicles and their equations of motion
+    "Vehicle", "load_vehicle", "loads_vehicle", "save_vehicle", "slow_hawk", "Model",
+    # simulation
+    "Simulator", "SimResult", "Envelope", "simulate", "simulate_many",
+    # scenarios, trim and the main job
+    "Scenario", "load_scenario", "default_scenario", "TrimResult", "TrimError", "fly", "FlightRun",
 ]

@@ -1,10 +1,11 @@
 """The main job: trim a scenario's periodic flight, simulate it, summarise it.
 
->>> from ornithopter.flight import fly                      # doctest: +SKIP
->>> run = fly()                  # the paper's case: trim, then 5 s of flight
->>> run.summary()["mean_airspeed_m_s"]
-5.0...
->>> run.result.plot("longitudinal").savefig("states.png")
+.. code-block:: python
+
+    from ornithopter.flight import fly
+    run = fly()                  # the paper's case: trim, then 5 s of flight
+    run.summary()["mean_airspeed_m_s"]          # 5.0000...
+    run.plot("longitudinal").savefig("states.png")
 
 Summary metrics (:meth:`FlightRun.summary`) are computed over the last two
 complete flap cycles of the run (cycles counted from t = 0; the output spacing
@@ -23,9 +24,9 @@ import numpy as np
 
 from ._files import atomic_write_text
 from .scenario import Scenario, default_scenario
-from .trim import TrimResult, cycle_average_trim, trim
+from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
 
-__all__ = ["FlightRun", "fly", "SUMMARY_KEYS"]
+__all__ = ["FlightRun", "fly", "jsonable", "SUMMARY_KEYS"]
 
 #: Keys every summary holds (see docs/flight.md for their definitions).
 SUMMARY_KEYS = (
@@ -120,13 +121,36 @@ class FlightRun:
         }
         return out
 
+    def plot(self, kind: str = "longitudinal"):
+        """Figure of the flight: ``kind`` is ``longitudinal``, ``lateral``, ``joints`` or ``path``.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plots import plot
+
+        return plot(self.result, kind, **({"vehicle": self.setup.vehicle} if kind == "path" else {}))
+
+    def to_xarray(self):
+        """The trajectory as an :class:`xarray.Dataset` with the vehicle, scenario and per-surface loads.
+
+        See :meth:`ornithopter.sim.SimResult.to_xarray`; this is what ``trajectory.nc`` holds.
+        """
+        return self.result.to_xarray(vehicle=self.setup.vehicle, forces=self.setup.aero, scenario=self.scenario,
+                                     wind_i=self.scenario.wind)
+
     def save(self, folder, *, figures: bool = True) -> dict[str, Path]:
-        """Write trajectory (CSV + NPZ), ``summary.json`` and the figures into ``folder``."""
+        """Write trajectory (CSV + NPZ + netCDF), ``summary.json``, the figures and the 3-D view into ``folder``."""
+        from .sim.dataset import write_netcdf
+
         folder = Path(folder)
         paths = dict(self.result.save(folder))
+        dataset = self.to_xarray()
+        paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
         summary = self.summary()
         spath = folder / "summary.json"
-        atomic_write_text(spath, json.dumps(_jsonable(summary), indent=2) + "\n")
+        atomic_write_text(spath, json.dumps(jsonable(summary), indent=2) + "\n")
         paths["summary"] = spath
         if figures:
             from .plots import save_figure
@@ -142,20 +166,24 @@ class FlightRun:
                 p = folder / f"{name}.png"
                 save_figure(fig, p)
                 paths[name] = p
+            from .viewer import save_html
+
+            paths["view"] = save_html(folder / "flight.html", dataset, self.setup.vehicle)
         return paths
 
 
-def _jsonable(x):
+def jsonable(x):
+    """``x`` with NumPy scalars and arrays as Python numbers and lists, non-finite numbers as None (for JSON)."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, (np.floating, float)):
         return float(x) if np.isfinite(x) else None
     if isinstance(x, np.integer):
         return int(x)
     if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
+        return jsonable(x.tolist())
     return x
 
 
@@ -186,8 +214,6 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     ornithopter.trim.TrimError
         When no trim is found.
     """
-    from .trim import _default_value, _level_state
-
     sc = default_scenario() if scenario is None else scenario
     if duration is not None:
         sc = sc.replace(duration=float(duration))
@@ -201,9 +227,9 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
         p0, v0 = tr.p0, tr.v0
     else:
         guess = cycle_average_trim(sc) if sc.trim_free else {"pitch": sc.pitch}
-        params = {k: guess.get(k, _default_value(sc, k)) for k in sc.trim_free}
+        params = start_parameters(sc, guess)
         setup = sc.setup(params)
-        p0, v0 = _level_state(setup, airspeed=sc.airspeed, pitch=guess["pitch"])
+        p0, v0 = orbit_state(setup, airspeed=sc.airspeed, pitch=guess["pitch"])
     sim = setup.simulator()
     # an output spacing that divides the flap period puts the cycle windows on samples
     output_dt = sc.period / max(1, round(sc.period / sc.output_dt))

@@ -25,9 +25,9 @@ from typing import Mapping
 
 import numpy as np
 
-from .kinematics import _tree, relative_poses
+from .kinematics import TreeArrays, relative_poses, tree_arrays
 from .vehicle.description import Vehicle
-from .vehicle.errors import InputError
+from .errors import InputError
 
 __all__ = [
     "MassProperties",
@@ -68,7 +68,7 @@ class MassProperties:
 
 
 def _body_terms(model, theta):
-    t = _tree(model)
+    t = model if isinstance(model, TreeArrays) else tree_arrays(getattr(model, "vehicle", model))
     R, r = relative_poses(t, theta)
     c = r + np.einsum("bij,bj->bi", R, t.com)
     I_b = np.einsum("bij,bjk,blk->bil", R, t.inertia, R)

@@ -40,6 +40,16 @@ forward
 central
     ``(r(z + h_j e_j) - r(z - h_j e_j)) / (2 h_j)``, truncation error O(h²);
     ``2 N`` flow evaluations per Jacobian, ``2 N + 1`` per iteration.
+broyden
+    a forward-difference Jacobian at the start, then Broyden's rank-one
+    update ``J + ((Δr - J Δz) Δzᵀ) / (Δzᵀ Δz)`` from each accepted step, so
+    an iteration costs one flow, as long as the max-norm of the residual at
+    least halves from one accepted point to the next; otherwise a fresh
+    forward-difference Jacobian. Superlinear instead of quadratic
+    convergence, for flow maps whose Jacobian is expensive.
+
+The ``N`` stencil flows of a Jacobian are independent; with ``batch`` they
+are computed by one call, e.g. in parallel.
 
 Noise ``ε`` in the flow map (integration tolerances) adds an error O(ε/h), so
 the best step is about ``ε**(1/2)`` for forward and ``ε**(1/3)`` for central
@@ -202,6 +212,7 @@ def periodic_orbit(
     max_iter: int = 50,
     bounds=None,
     callback: Callable[[int, np.ndarray, dict[str, float], float], Any] | None = None,
+    batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
 ) -> OrbitResult:
     """Find a periodic orbit of a flow map by shooting.
 
@@ -234,10 +245,11 @@ def periodic_orbit(
         Positive size of each residual (periodicity residuals first, then the
         extra ones); the solver drives ``residual / scale`` to zero and
         ``tol`` applies to the scaled residuals. Default 1.
-    jacobian : {"central", "forward"} or callable, optional
+    jacobian : {"central", "forward", "broyden"} or callable, optional
         Finite-difference scheme for the Jacobian of the residuals (see the
         module documentation: ``2 N`` or ``N`` flows per Jacobian for ``N``
-        unknowns), or ``jacobian(z)`` returning the Jacobian, shape (m, N), of
+        unknowns; ``broyden``: rank-one updates between forward-difference
+        Jacobians), or ``jacobian(z)`` returning the Jacobian, shape (m, N), of
         the unscaled residuals with respect to the unknowns
         ``z = (x0[free], params[free_params])``.
     step : float, optional
@@ -254,6 +266,14 @@ def periodic_orbit(
         ``callback(iteration, x0, params, residual)``, called at the starting
         point and after each accepted step, with the number of steps tried so
         far and the max-norm of the scaled residuals.
+    batch : callable, optional
+        ``batch(points)``, with ``points`` a list of ``(x, params)``, returning
+        the list of what ``flow_map`` returns for each (an exception instance
+        in place of an output marks a failed point). The stencil points of a
+        finite-difference Jacobian are independent of each other and are
+        evaluated through one call, so ``batch`` may compute them in
+        parallel (e.g. with :func:`ornithopter.sim.simulate_many`). Default:
+        ``flow_map`` on each point in turn.
 
     Returns
     -------
@@ -307,8 +327,10 @@ def periodic_orbit(
         raise ValueError(f"extra must be callable, got {extra!r}")
     if callback is not None and not callable(callback):
         raise ValueError(f"callback must be callable, got {callback!r}")
-    if not callable(jacobian) and jacobian not in ("central", "forward"):
-        raise ValueError(f"jacobian must be 'central', 'forward' or a callable, got {jacobian!r}")
+    if batch is not None and not callable(batch):
+        raise ValueError(f"batch must be callable, got {batch!r}")
+    if not callable(jacobian) and jacobian not in ("central", "forward", "broyden"):
+        raise ValueError(f"jacobian must be 'central', 'forward', 'broyden' or a callable, got {jacobian!r}")
     step = _positive(step, "step")
     tol = _positive(tol, "tol")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
@@ -317,7 +339,7 @@ def periodic_orbit(
     names = [f"x0[{i}]" for i in free_idx] + [f"params[{name!r}]" for name in free_names]
     z0, lower, upper = _bounds(bounds, np.concatenate([x_start[free_idx], [params[k] for k in free_names]]), names)
     shooting = _Shooting(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, jacobian, step,
-                         tol, callback, lower, upper)
+                         tol, callback, lower, upper, batch)
     first = shooting.start(z0, scale)
     if first.raw is None:
         return OrbitResult(x0=x_start, params=dict(params), converged=False, residual=float("inf"),
@@ -339,7 +361,8 @@ def periodic_orbit(
     return shooting.result(stop_reason)
 
 
-def monodromy(flow_map, x0, *, params=None, indices=None, step: float = 1e-6, scheme: str = "central") -> np.ndarray:
+def monodromy(flow_map, x0, *, params=None, indices=None, step: float = 1e-6, scheme: str = "central",
+              batch=None) -> np.ndarray:
     """Monodromy matrix ``Φ(T) = ∂x(T)/∂x(0)`` by finite differences of a flow map.
 
     Parameters
@@ -362,6 +385,11 @@ def monodromy(flow_map, x0, *, params=None, indices=None, step: float = 1e-6, sc
         error O(h²), ``2 m`` flow evaluations. ``"forward"``:
         ``(F(x + h e_j) - F(x)) / h``, truncation error O(h), ``m + 1`` flow
         evaluations. Noise ``ε`` in the flow map adds O(ε/h).
+    batch : callable, optional
+        ``batch(points)``, with ``points`` a list of ``(x, params)``, returning
+        the list of ``flow_map`` outputs; all the perturbed flows go through
+        one call, so it may compute them in parallel. Default: ``flow_map``
+        on each point in turn.
 
     Returns
     -------
@@ -385,24 +413,40 @@ def monodromy(flow_map, x0, *, params=None, indices=None, step: float = 1e-6, sc
     if scheme not in ("central", "forward"):
         raise ValueError(f"scheme must be 'central' or 'forward', got {scheme!r}")
 
-    def final(state):
-        xT, _ = _flow_output(flow_map(state, dict(params)), x.shape)
-        if not np.all(np.isfinite(xT)):
-            raise ValueError(f"flow_map returned non-finite values from x0 = {state}")
-        return xT[idx]
+    if batch is not None and not callable(batch):
+        raise ValueError(f"batch must be callable, got {batch!r}")
 
-    base = final(x.copy()) if scheme == "forward" else None
-    phi = np.empty((idx.size, idx.size))
+    h = step * np.maximum(1.0, np.abs(x[idx]))
+    points = [x.copy()] if scheme == "forward" else []
     for column, i in enumerate(idx):
-        h = step * max(1.0, abs(x[i]))
         plus = x.copy()
-        plus[i] += h
+        plus[i] += h[column]
+        points.append(plus)
         if scheme == "central":
             minus = x.copy()
-            minus[i] -= h
-            phi[:, column] = (final(plus) - final(minus)) / (plus[i] - minus[i])
+            minus[i] -= h[column]
+            points.append(minus)
+    if batch is None:
+        outputs = [flow_map(state.copy(), dict(params)) for state in points]
+    else:
+        outputs = list(batch([(state.copy(), dict(params)) for state in points]))
+        if len(outputs) != len(points):
+            raise ValueError(f"batch must return one output per point: {len(points)} points, {len(outputs)} outputs")
+    finals = []
+    for state, output in zip(points, outputs):
+        if isinstance(output, Exception):
+            raise output
+        xT, _ = _flow_output(output, x.shape)
+        if not np.all(np.isfinite(xT)):
+            raise ValueError(f"flow_map returned non-finite values from x0 = {state}")
+        finals.append(xT[idx])
+    phi = np.empty((idx.size, idx.size))
+    for column, i in enumerate(idx):
+        if scheme == "central":
+            plus, minus = points[2 * column], points[2 * column + 1]
+            phi[:, column] = (finals[2 * column] - finals[2 * column + 1]) / (plus[i] - minus[i])
         else:
-            phi[:, column] = (final(plus) - base) / (plus[i] - x[i])
+            phi[:, column] = (finals[1 + column] - finals[0]) / (points[1 + column][i] - x[i])
     return phi
 
 
@@ -449,7 +493,7 @@ def floquet(monodromy_matrix, *, period: float | None = None, ignore_unit: bool 
 
 def floquet_multipliers(flow_map, x0, *, params=None, indices=None, step: float = 1e-6, scheme: str = "central",
                         period: float | None = None, ignore_unit: bool = False,
-                        unit_tol: float = 1e-6) -> FloquetResult:
+                        unit_tol: float = 1e-6, batch=None) -> FloquetResult:
     """Floquet multipliers of the orbit through ``x0``: ``floquet(monodromy(...))``.
 
     Parameters are those of :func:`monodromy` and :func:`floquet`.
@@ -458,7 +502,7 @@ def floquet_multipliers(flow_map, x0, *, params=None, indices=None, step: float 
     -------
     FloquetResult
     """
-    phi = monodromy(flow_map, x0, params=params, indices=indices, step=step, scheme=scheme)
+    phi = monodromy(flow_map, x0, params=params, indices=indices, step=step, scheme=scheme, batch=batch)
     return floquet(phi, period=period, ignore_unit=ignore_unit, unit_tol=unit_tol)
 
 
@@ -476,8 +520,9 @@ class _Shooting:
     """Residuals and Jacobian of the shooting problem in the unknowns z, with counts and the best point."""
 
     def __init__(self, flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, jacobian, step, tol,
-                 callback, lower, upper):
+                 callback, lower, upper, batch=None):
         self.flow_map = flow_map
+        self.batch = batch
         self.x_start = x_start
         self.free_idx = free_idx
         self.periodic_idx = periodic_idx
@@ -486,6 +531,8 @@ class _Shooting:
         self.extra = extra
         self.user_jacobian = jacobian if callable(jacobian) else None
         self.central = jacobian == "central"
+        self.broyden = jacobian == "broyden"
+        self.last_z = self.last_r = None
         self.step = step
         self.tol = tol
         self.callback = callback
@@ -516,12 +563,29 @@ class _Shooting:
 
     def evaluate(self, z) -> _Evaluation:
         """One flow of the unknowns z and its unscaled residuals."""
-        x, params = self.point(z)
-        self.n_evaluations += 1
-        try:
-            output = self.flow_map(x.copy(), dict(params))
-        except Exception as exc:
-            return self._failed(f"flow_map raised {type(exc).__name__}: {exc}")
+        return self.evaluate_many([z])[0]
+
+    def evaluate_many(self, zs) -> list[_Evaluation]:
+        """Flows of several unknowns (together through ``batch`` when given) and their unscaled residuals."""
+        points = [self.point(z) for z in zs]
+        self.n_evaluations += len(points)
+        if self.batch is None or len(points) == 1:
+            outputs = []
+            for x, params in points:
+                try:
+                    outputs.append(self.flow_map(x.copy(), dict(params)))
+                except Exception as exc:
+                    outputs.append(exc)
+        else:
+            outputs = list(self.batch([(x.copy(), dict(params)) for x, params in points]))
+            if len(outputs) != len(points):
+                raise ValueError(f"batch must return one output per point: {len(points)} points, "
+                                 f"{len(outputs)} outputs")
+        return [self._finish(x, params, output) for (x, params), output in zip(points, outputs)]
+
+    def _finish(self, x, params, output) -> _Evaluation:
+        if isinstance(output, Exception):
+            return self._failed(f"flow_map raised {type(output).__name__}: {output}")
         xT, aux = _flow_output(output, x.shape)
         if not np.all(np.isfinite(xT)):
             return self._failed("flow_map returned non-finite values")
@@ -590,33 +654,44 @@ class _Shooting:
             if not np.all(np.isfinite(J)):
                 raise ValueError(f"jacobian returned non-finite values at z = {z}")
             J = J / self.scale[:, None]
+        elif self.broyden and self.last_jacobian is not None and self._broyden_ok(r):
+            dz = z - self.last_z
+            J = self.last_jacobian + np.outer(r - self.last_r - self.last_jacobian @ dz, dz) / (dz @ dz)
         else:
             J = self._differences(z, r)
-        self.last_jacobian = J
+        self.last_jacobian, self.last_z, self.last_r = J, z.copy(), r.copy()
         return J
 
-    def _stencil(self, z):
-        """Scaled residuals at a stencil point, or None where the flow fails."""
-        evaluation = self.evaluate(z)
-        return None if evaluation.raw is None else evaluation.raw / self.scale
+    def _broyden_ok(self, r) -> bool:
+        """A rank-one update will do: the residual fell by at least half since the previous accepted point."""
+        return float(np.max(np.abs(r))) <= 0.5 * float(np.max(np.abs(self.last_r)))
+
+    def _stencil(self, zs):
+        """Scaled residuals at stencil points (None where the flow fails), evaluated together."""
+        return [None if e.raw is None else e.raw / self.scale for e in self.evaluate_many(zs)]
 
     def _differences(self, z, r0):
         J = np.empty((r0.size, z.size))
+        h = self.step * np.maximum(1.0, np.abs(z))
+        plus = z + np.diag(h)
+        minus = z - np.diag(h)
+        # first pass: every + point inside the bounds, and every - point a central scheme needs
+        wanted = [("+", j) for j in range(z.size) if plus[j, j] <= self.upper[j]]
+        wanted += [("-", j) for j in range(z.size) if self.central and minus[j, j] >= self.lower[j]]
+        values = dict(zip(wanted, self._stencil([(plus if s == "+" else minus)[j] for s, j in wanted])))
+        # second pass: the - points of columns whose + point failed or lay outside the bounds
+        late = [("-", j) for j in range(z.size)
+                if values.get(("+", j)) is None and ("-", j) not in values and minus[j, j] >= self.lower[j]]
+        if late:
+            values.update(zip(late, self._stencil([minus[j] for _, j in late])))
         for j in range(z.size):
-            h = self.step * max(1.0, abs(z[j]))
-            plus, minus = z.copy(), z.copy()
-            plus[j] += h
-            minus[j] -= h
-            r_plus = self._stencil(plus) if plus[j] <= self.upper[j] else None
-            r_minus = None
-            if (self.central or r_plus is None) and minus[j] >= self.lower[j]:
-                r_minus = self._stencil(minus)
+            r_plus, r_minus = values.get(("+", j)), values.get(("-", j))
             if r_plus is not None and r_minus is not None:
-                J[:, j] = (r_plus - r_minus) / (plus[j] - minus[j])
+                J[:, j] = (r_plus - r_minus) / (plus[j, j] - minus[j, j])
             elif r_plus is not None:
-                J[:, j] = (r_plus - r0) / (plus[j] - z[j])
+                J[:, j] = (r_plus - r0) / (plus[j, j] - z[j])
             elif r_minus is not None:
-                J[:, j] = (r0 - r_minus) / (z[j] - minus[j])
+                J[:, j] = (r0 - r_minus) / (z[j] - minus[j, j])
             else:
                 J[:, j] = 0.0
         return J

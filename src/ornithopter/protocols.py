@@ -56,7 +56,7 @@ A compiled linear spring-damper on every joint, usable as a force model:
 
 >>> import numpy as np
 >>> from numba import njit
->>> from ornithopter.kernels import FORCE_SIGNATURE, CompiledKernel
+>>> from ornithopter.protocols import FORCE_SIGNATURE, CompiledKernel
 >>> @njit(FORCE_SIGNATURE, cache=False)
 ... def joint_spring(t, p, v, x, params, W, Q, xdot):
 ...     n = p.size - 7

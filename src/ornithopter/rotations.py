@@ -99,7 +99,7 @@ def euler_from_matrix(R) -> np.ndarray:
 
 
 def euler_from_quat(eta) -> np.ndarray:
-    """3-2-1 Euler angles [ψ, Θ, Φ] [rad] of quaternion(s).
+    """3-2-1 Euler angles [ψ, Θ, Φ] of quaternion(s), in rad.
 
     Parameters
     ----------

@@ -1,29 +1,46 @@
-"""Periodic trim of flapping flight by shooting, and Floquet stability of the orbit.
+"""Periodic trim of flapping flight, and Floquet stability of the orbit: a scenario put onto :mod:`ornithopter.orbits`.
 
-Flapping flight has no equilibrium, only a periodic orbit (docs/flight.md §4). The
-trim problem, for a scenario with flap period T = 1/f:
+Flapping flight has no equilibrium, only a periodic orbit (docs/flight.md §4).
+This module turns a scenario into the one-period flow maps of
+:mod:`ornithopter.orbits` and reads the answer back; the shooting, the
+finite differences and the Floquet analysis are that module's. For a scenario
+with flap period T = 1/f:
 
 unknowns
     the initial longitudinal state — body-axis u, w [m/s], pitch rate q
     [rad/s] and pitch attitude Θ [rad] — the initial joint angles and rates
-    (for laws with tracking dynamics), and the scenario's free trim parameters
-    (``Scenario.trim_free``, e.g. wing incidence and a lift scale);
+    (for laws with tracking dynamics), and the scenario's two free trim
+    parameters (``Scenario.trim_free``, e.g. wing incidence and twist gain);
 residuals
     the state after one period minus the initial state (u, w, q, Θ, joint
     angles and rates), the mean airspeed over the period minus the requested
     one, and the mean climb rate (h(T) − h(0))/T minus the requested one.
 
 Position and heading are cyclic and excluded; the lateral states start at
-zero (symmetric vehicle and stroke). The system is solved by
-``scipy.optimize.least_squares`` (Levenberg–Marquardt, finite-difference
-Jacobian of the one-period flow map). The starting guess comes from a
-cycle-averaged trim with the body held fixed (mean aerodynamic force and
-moment balancing gravity while the wings flap).
+zero (symmetric vehicle and stroke). The solve runs in two stages:
+
+1. the joints imposed exactly on their reference (prescribed motion): four
+   state unknowns and the parameters, solved by
+   :func:`~ornithopter.orbits.periodic_orbit` with a forward-difference
+   Jacobian (relative step 1e-6) whose stencil flows run in parallel
+   (:func:`~ornithopter.sim.simulate_many`), to a tenth of the tolerance;
+2. for a law with tracking dynamics, the scenario's law, with the joint
+   angles and rates as further unknowns, from the stage-1 orbit with the
+   joints on their reference. Its Jacobian is the chord one: the stage-1
+   Jacobian for the base and the parameters, −I for the joint periodicity
+   (joint tracking errors decay within a small fraction of a period). With
+   exact tracking (partial feedback linearization) the stage-1 orbit is the
+   answer and stage 2 costs one flow.
+
+The starting guess comes from a cycle-averaged trim with the body held fixed
+(mean aerodynamic force and moment balancing gravity while the wings flap).
 
 Stability: the Floquet multipliers are the eigenvalues of the monodromy matrix
-Φ(T) = ∂x(T)/∂x(0), here by central finite differences of the flow map in the
-non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] (Dietl & Garcia 2008).
-A multiplier outside the unit circle marks an unstable orbit.
+Φ(T) = ∂x(T)/∂x(0), by central finite differences (step 1e-6 in every state) of the flow map
+in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] (Dietl & Garcia
+2008), every perturbed flow in parallel (:func:`~ornithopter.orbits.monodromy`,
+:func:`~ornithopter.orbits.floquet`). A multiplier outside the unit circle
+marks an unstable orbit.
 
 Aerodynamic lag states (Wagner, DeLaurier models) start each period from
 their quasi-steady equilibrium and are not part of the periodicity conditions.
@@ -33,22 +50,32 @@ from __future__ import annotations
 
 import math
 import time as _time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from .rotations import euler_from_quat, quat_from_euler
-from .vehicle.errors import InputError
+from .errors import InputError
+from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
+from .rotations import euler_from_quat, quat_from_euler, quat_to_matrix
+from .sim import level_flight_state, simulate_many
 
-__all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "FLOQUET_STATES"]
+__all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "orbit_state",
+           "start_parameters", "FlightFlow", "FLOQUET_STATES"]
 
-#: Names of the states whose monodromy is computed (joints appended).
+#: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = ("u", "v", "w", "p", "q", "r", "roll", "pitch")
+
+#: Finite-difference step of the shooting Jacobian and of the monodromy, relative to max(1, |z|).
+STEP = 1e-6
+
+#: Output samples per period of the shooting flows (the mean airspeed is their average).
+N_OUT = 64
 
 
 class TrimError(RuntimeError):
-    """No trim was found; the message gives the best residual reached."""
+    """No trim was found; the message gives the best residual reached (``best``: residual and parameters)."""
 
     def __init__(self, message: str, best=None):
         super().__init__(message)
@@ -63,7 +90,7 @@ class TrimResult:
     ----------
     parameters : dict
         Trimmed values of the free parameters.
-    p0, v0 : ndarray
+    p0, v0 : (nq,), (nv,) ndarray
         Initial state of the orbit (t = 0).
     residual : float
         Largest |x(T) − x(0)| over the periodicity conditions [m/s, rad, rad/s].
@@ -77,10 +104,12 @@ class TrimResult:
     monodromy : (m, m) ndarray or None
         Φ(T) in those states.
     n_evaluations : int
-        One-period integrations used by the solver.
+        One-period integrations used (trim and Floquet multipliers).
     wall_time : float [s]
     guess : dict
         The cycle-averaged starting guess (``pitch`` and parameters).
+    floquet : FloquetResult or None
+        Multipliers, exponents and eigenvectors of the monodromy matrix.
     """
 
     parameters: dict
@@ -97,6 +126,7 @@ class TrimResult:
     n_evaluations: int
     wall_time: float
     guess: dict = field(default_factory=dict)
+    floquet: FloquetResult | None = None
 
     @property
     def pitch(self) -> float:
@@ -106,20 +136,11 @@ class TrimResult:
     @property
     def stable(self) -> bool | None:
         """bool: all Floquet multipliers inside the unit circle (None if not computed)."""
-        if self.floquet_multipliers is None:
-            return None
-        return bool(np.all(np.abs(self.floquet_multipliers) < 1.0))
+        return None if self.floquet is None else self.floquet.stable
 
     def dominant_states(self) -> list[str]:
         """For each Floquet multiplier, the state with the largest eigenvector component (states in SI units)."""
-        if self.monodromy is None:
-            return []
-        w, V = np.linalg.eig(self.monodromy)
-        out = []
-        for z in self.floquet_multipliers:
-            k = int(np.argmin(np.abs(w - z)))
-            out.append(self.floquet_states[int(np.argmax(np.abs(V[:, k])))])
-        return out
+        return [] if self.floquet is None else self.floquet.dominant(self.floquet_states)
 
     def to_dict(self) -> dict:
         """JSON-friendly summary."""
@@ -143,19 +164,149 @@ class TrimResult:
         }
 
 
-def _level_state(setup, *, airspeed, pitch, u=None, w=None, q=0.0, t0=0.0, theta=None, theta_dot=None):
-    model = setup.model
-    p = np.zeros(model.nq)
-    v = np.zeros(model.nv)
-    p[2] = -setup.scenario.altitude
-    p[3:7] = quat_from_euler(0.0, pitch, 0.0)
+def orbit_state(setup, *, airspeed: float, pitch: float, u=None, w=None, q: float = 0.0, t0: float = 0.0,
+                theta=None, theta_dot=None):
+    """Initial state of a symmetric orbit: level wings, no sideslip, joints on their reference unless given.
+
+    Parameters
+    ----------
+    setup : FlightSetup
+    airspeed : float [m/s]
+        Sets u = V cos Θ and w = V sin Θ (horizontal flight) unless ``u``, ``w`` are given.
+    pitch : float [rad]
+        Pitch attitude Θ.
+    u, w, q : float [m/s, m/s, rad/s], optional
+    t0 : float [s]
+        Time at which the joint reference is read.
+    theta, theta_dot : (n,) array_like, optional
+        Joint angles [rad] and rates [rad/s] (default: the reference at ``t0``).
+
+    Returns
+    -------
+    p : (nq,) ndarray
+    v : (nv,) ndarray
+    """
     th, thd, _ = setup.reference(t0)
-    p[7:] = th if theta is None else theta
-    v[6:] = thd if theta_dot is None else theta_dot
-    v[0] = airspeed * math.cos(pitch) if u is None else u
-    v[2] = airspeed * math.sin(pitch) if w is None else w
-    v[4] = q
-    return p, v
+    return level_flight_state(setup.model, airspeed=airspeed * math.cos(pitch) if u is None else u, pitch=pitch,
+                              altitude=setup.scenario.altitude, heave=airspeed * math.sin(pitch) if w is None else w,
+                              pitch_rate=q, theta=th if theta is None else theta,
+                              theta_dot=thd if theta_dot is None else theta_dot)
+
+
+def start_parameters(scenario, guess: dict | None = None) -> dict:
+    """Starting values of the free trim parameters: ``guess`` where it has them, else ``[trim].initial``."""
+    guess = guess or {}
+    return {name: float(guess.get(name, scenario.trim_initial[name])) for name in scenario.trim_free}
+
+
+class FlightFlow:
+    """One-period flights of a scenario for trim parameter values: one at a time, or many in parallel.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    workers : int, optional
+        Threads of :func:`~ornithopter.sim.simulate_many` (default: the machine's cores).
+    on_flow : callable, optional
+        ``on_flow(n)`` after every ``n`` flights (e.g. a progress bar's update).
+    """
+
+    def __init__(self, scenario, *, workers: int | None = None, on_flow=None):
+        self.scenario = scenario
+        self.period = scenario.period
+        self.free = tuple(scenario.trim_free)
+        self.workers = workers
+        self.n_evaluations = 0
+        self.on_flow = on_flow
+        self._setups: OrderedDict = OrderedDict()
+
+    def setup(self, params: dict):
+        """(FlightSetup, Simulator) for trim parameter values (a few recent ones are kept)."""
+        key = tuple(float(params[k]) for k in self.free)
+        if key not in self._setups:
+            st = self.scenario.setup(dict(zip(self.free, key)))
+            self._setups[key] = (st, st.simulator())
+            if len(self._setups) > 8:
+                self._setups.popitem(last=False)
+        return self._setups[key]
+
+    def run_many(self, flights, *, n_out: int = N_OUT) -> list:
+        """SimResults of one period from each ``(params, p0, v0)``; an exception instance where one fails."""
+        jobs, out = [], []
+        for params, p0, v0 in flights:
+            try:
+                st, sim = self.setup(params)
+            except InputError as exc:  # a parameter left its domain
+                out.append(exc)
+                continue
+            out.append(None)
+            jobs.append((len(out) - 1, (sim, sim.initial_state(p0, v0, 0.0), (0.0, self.period),
+                                        {"method": st.method, "envelope": st.envelope()})))
+        sc = self.scenario
+        results = simulate_many([job for _, job in jobs], workers=self.workers, output_dt=self.period / n_out,
+                                rtol=sc.rtol, atol=sc.atol, record=False)
+        for (k, _), res in zip(jobs, results):
+            out[k] = res if res.completed else RuntimeError(f"the one-period flight stopped: {res.reason}")
+        self.n_evaluations += len(jobs)
+        if self.on_flow is not None:
+            self.on_flow(len(jobs))
+        return out
+
+
+def _airspeed_mean(res, wind_i) -> float:
+    """Mean airspeed [m/s] over the samples of a one-period run (its last sample, the period's end, left out)."""
+    v = res.v[:-1, :3]
+    if np.any(wind_i):
+        v = v - np.einsum("kji,j->ki", np.array([quat_to_matrix(q) for q in res.p[:-1, 3:7]]), wind_i)
+    return float(np.mean(np.linalg.norm(v, axis=1)))
+
+
+class _Longitudinal:
+    """The shooting problem in x = [u, w, q, Θ] (+ θ, θ̇ when ``joints``) as flow maps of :mod:`ornithopter.orbits`."""
+
+    def __init__(self, flow: FlightFlow, *, joints: bool):
+        self.flow = flow
+        self.joints = joints
+        sc = flow.scenario
+        self.wind = np.array(sc.wind, dtype=float)
+        self.target = np.array([sc.airspeed, sc.climb_rate])
+
+    def initial(self, x, params):
+        st, _ = self.flow.setup(params)
+        n = st.model.n
+        th, thd = (x[4:4 + n], x[4 + n:4 + 2 * n]) if self.joints else (None, None)
+        return orbit_state(st, airspeed=self.flow.scenario.airspeed, pitch=x[3], u=x[0], w=x[1], q=x[2], theta=th,
+                           theta_dot=thd)
+
+    def state(self, p, v):
+        base = [v[0], v[2], v[4], euler_from_quat(p[3:7])[1]]
+        return np.concatenate([base, p[7:], v[6:]]) if self.joints else np.array(base)
+
+    def batch(self, points):
+        starts = []
+        for x, params in points:
+            try:
+                starts.append((params, *self.initial(x, params)))
+            except InputError as exc:
+                starts.append(exc)
+        good = [s for s in starts if not isinstance(s, Exception)]
+        results = iter(self.flow.run_many(good))
+        out = []
+        for start in starts:
+            res = start if isinstance(start, Exception) else next(results)
+            out.append(res if isinstance(res, Exception) else (self.state(res.p[-1], res.v[-1]), res))
+        return out
+
+    def __call__(self, x, params):
+        out = self.batch([(x, params)])[0]
+        if isinstance(out, Exception):
+            raise out
+        return out
+
+    def extra(self, x0, xT, params, res):
+        speed = _airspeed_mean(res, self.wind)
+        climb = (res.altitude[-1] - res.altitude[0]) / self.flow.period
+        return np.array([speed, climb]) - self.target
 
 
 def cycle_average_trim(scenario, *, n_phase: int = 48, guess=None) -> dict:
@@ -166,190 +317,63 @@ def cycle_average_trim(scenario, *, n_phase: int = 48, guess=None) -> dict:
     make the cycle-mean generalized base force (aerodynamics minus gravity) zero
     in x, z and pitch.
 
+    Parameters
+    ----------
+    scenario : Scenario
+    n_phase : int
+        Phases of the stroke averaged over.
+    guess : (1 + k,) array_like, optional
+        Start [Θ, parameters...] (default: the scenario's pitch and :func:`start_parameters`).
+
     Returns
     -------
-    dict with ``pitch`` [rad] and the free parameters.
+    dict with ``pitch`` [rad], the free parameters and ``residual`` (largest
+    mean force [N], 10 × moment [N m]).
     """
     free = list(scenario.trim_free)
-    x0 = np.array([scenario.pitch] + [scenario.trim_initial.get(k, _default_value(scenario, k)) for k in free])
-    if guess is not None:
-        x0 = np.asarray(guess, dtype=float)
-    T = scenario.period
-    ts = np.arange(n_phase) * T / n_phase
+    start = start_parameters(scenario)
+    x0 = np.array([scenario.pitch] + [start[k] for k in free]) if guess is None else np.asarray(guess, dtype=float)
+    flow = FlightFlow(scenario)
+    ts = np.arange(n_phase) * scenario.period / n_phase
     V = scenario.airspeed
 
     def residual(x):
         try:
-            setup = scenario.setup(dict(zip(free, x[1:])))
+            st, _ = flow.setup(dict(zip(free, x[1:])))
         except InputError:  # a parameter left its domain: steer the solver back
             return np.full(3, 1e3)
-        acc = np.zeros(setup.model.nv)
+        acc = np.zeros(st.model.nv)
         for t in ts:
-            p, v = _level_state(setup, airspeed=V, pitch=x[0], t0=t)
+            p, v = orbit_state(st, airspeed=V, pitch=x[0], t0=t)
             p[0] = V * t
-            Q = np.zeros(setup.model.nv)
-            if setup.aero is not None:
-                xa = setup.aero.initial_state(t, p, v) if setup.aero.n_states else None
-                Q = setup.aero.generalized_force(t, p, v, xa)[0]
-            acc += Q - setup.model.generalized_gravity(p)
+            Q = np.zeros(st.model.nv)
+            if st.aero is not None:
+                xa = st.aero.initial_state(t, p, v) if st.aero.n_states else None
+                Q = st.aero.generalized_force(t, p, v, xa)[0]
+            acc += Q - st.model.generalized_gravity(p)
         acc /= n_phase
         return np.array([acc[0], acc[2], acc[4] * 10.0])
 
-    sol = least_squares(residual, x0, method="lm", xtol=1e-12, ftol=1e-12, max_nfev=400)
+    sol = least_squares(residual, x0, method="lm", xtol=1e-8, ftol=1e-8, max_nfev=400)
     out = {"pitch": float(sol.x[0])}
     out.update({k: float(v) for k, v in zip(free, sol.x[1:])})
     out["residual"] = float(np.abs(sol.fun).max())
     return out
 
 
-def _default_value(scenario, name: str) -> float:
-    if name == "wing.incidence":
-        return 0.0
-    if name == "wing.twist_gain":
-        return 0.0
-    if name == "stroke.amplitude":
-        return scenario.amplitude
-    if name == "stroke.bias":
-        return scenario.bias
-    if name.startswith("joint."):
-        return float(scenario.hold.get(name[6:], 0.0))
-    if name.startswith("aero."):
-        from . import aero
-
-        params = aero.MODELS[scenario.aero_model].params_type(**scenario.aero_params)
-        return float(getattr(params, name[5:]))
-    raise KeyError(name)
-
-
-class _Shooting:
-    """One-period flow map of a scenario for given trim parameters."""
-
-    def __init__(self, scenario):
-        self.scenario = scenario
-        self.T = scenario.period
-        self.free = list(scenario.trim_free)
-        self.n_eval = 0
-        self._cache = {}
-
-    def setup(self, params: tuple):
-        key = tuple(float(x) for x in params)
-        if key not in self._cache:
-            self._cache.clear()
-            st = self.scenario.setup(dict(zip(self.free, key)))
-            self._cache[key] = (st, st.simulator())
-        return self._cache[key]
-
-    def run(self, params, p0, v0, *, n_out: int = 64):
-        st, sim = self.setup(params)
-        sc = self.scenario
-        y0 = sim.initial_state(p0, v0, 0.0)
-        self.n_eval += 1
-        res = sim.run(y0, (0.0, self.T), output_dt=self.T / n_out, rtol=sc.rtol, atol=sc.atol, method=st.method,
-                      envelope=st.envelope(), record=False)
-        return st, sim, res
-
-
-def _airspeed(res, wind_i) -> np.ndarray:
-    from .rotations import quat_to_matrix
-
-    out = np.empty(res.t.size)
-    for k in range(res.t.size):
-        R = quat_to_matrix(res.p[k, 3:7])
-        out[k] = np.linalg.norm(res.v[k, :3] - R.T @ wind_i)
-    return out
-
-
-def _unpacker(sh, airspeed, nz, n, joints_free, joints=None):
-    """Map shooting unknowns z to the initial state (p0, v0)."""
-
-    def unpack(z):
-        st, _ = sh.setup(tuple(z[nz:]))
-        th = z[4:4 + n] if joints_free else None
-        thd = z[4 + n:4 + 2 * n] if joints_free else None
-        if joints is not None:
-            th, thd = joints[:n], joints[n:]
-        return _level_state(st, airspeed=airspeed, pitch=z[3], u=z[0], w=z[1], q=z[2], theta=th, theta_dot=thd)
-
-    return unpack
-
-
-class _Converged(Exception):
-    pass
-
-
-def _shoot(scenario, sh: _Shooting, z0: np.ndarray, *, joints_free: bool, bar=None, max_nfev: int,
-           joints=None, target: float = 0.0):
-    """Solve the periodicity conditions from z0; returns (best z, its residual vector, unpack, residual function)."""
-    free = sh.free
-    st0, _ = sh.setup(tuple(z0[-len(free):]))
-    n = st0.model.n
-    nz = 4 + (2 * n if joints_free else 0)
-    V = scenario.airspeed
-    best = {"norm": np.inf, "z": z0.copy()}
-
-    unpack = _unpacker(sh, V, nz, n, joints_free, joints)
-
-    def residual(z):
-        try:
-            p0, v0 = unpack(z)
-        except InputError:  # a parameter left its domain: steer the solver back
-            return np.full(nz + 2, 1e3)
-        _, _, res = sh.run(z[nz:], p0, v0)
-        if bar is not None:
-            bar.update(1)
-        if not res.completed:
-            return np.full(nz + 2, 1e3)
-        r = _base_residual(scenario, res, p0, v0, sh.T)
-        if joints_free:
-            joint_per = np.concatenate([res.p[-1, 7:] - p0[7:], res.v[-1, 6:] - v0[6:]])
-            r = np.concatenate([r[:4], joint_per, r[4:]])
-        nrm = np.abs(r).max()
-        if nrm < best["norm"]:
-            best.update(norm=nrm, z=z.copy(), r=r)
-            if bar is not None:
-                bar.set_postfix(residual=f"{nrm:.2e}")
-            if nrm <= target and solving["on"]:
-                raise _Converged
-        return r
-
-    solving = {"on": True}
-    try:
-        least_squares(residual, z0, method="lm", diff_step=1e-6, xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                      max_nfev=max_nfev)
-    except _Converged:
-        pass
-    solving["on"] = False
-    return best["z"], best.get("r", np.full(nz + 2, np.inf)), unpack, residual
-
-
-def _raise_no_trim(scenario, z, norm: float, nz: int, stage: str):
-    free = list(scenario.trim_free)
-    params = dict(zip(free, (float(x) for x in z[nz:])))
+def _raise_no_trim(scenario, x, params, norm: float, stage: str):
+    params = {k: float(params[k]) for k in scenario.trim_free}
     raise TrimError(
         f"no trim found for scenario {scenario.name!r} {stage} within tolerance {scenario.trim_tolerance:g}: "
-        f"best residual {norm:.3e} at parameters {params}, pitch {z[3]:.4f} rad, u {z[0]:.4f} m/s, "
-        f"w {z[1]:.4f} m/s (free parameters {free}; try other free parameters or initial values)",
+        f"best residual {norm:.3e} at parameters {params}, pitch {x[3]:.4f} rad, u {x[0]:.4f} m/s, "
+        f"w {x[1]:.4f} m/s (free parameters {list(scenario.trim_free)}; try other free parameters or initial values)",
         best={"residual": norm, "parameters": params},
     )
 
 
-def _base_residual(scenario, res, p0, v0, T) -> np.ndarray:
-    """Periodicity of (u, w, q, Θ), mean airspeed and climb-rate errors of a one-period run."""
-    e0 = euler_from_quat(p0[3:7])[1]
-    e1 = euler_from_quat(res.p[-1, 3:7])[1]
-    per = np.array([res.v[-1, 0] - v0[0], res.v[-1, 2] - v0[2], res.v[-1, 4] - v0[4], e1 - e0])
-    speed = _airspeed(res, np.array(scenario.wind, dtype=float))[:-1].mean()
-    climb = (res.altitude[-1] - res.altitude[0]) / T
-    return np.concatenate([per, [speed - scenario.airspeed, climb - scenario.climb_rate]])
-
-
-def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict | None = None) -> TrimResult:
-    """Trim a scenario's periodic level flight by shooting over one flap period.
-
-    The solve runs in two stages: first with the joints imposed exactly on
-    their reference (prescribed motion: four state unknowns, cheap), then, for
-    a law with tracking dynamics, with the scenario's own law and the joint
-    angles and rates as further unknowns, starting from the first solution.
+def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict | None = None,
+         workers: int | None = None) -> TrimResult:
+    """Trim a scenario's periodic level flight by shooting over one flap period (see the module documentation).
 
     Parameters
     ----------
@@ -364,6 +388,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     guess : dict, optional
         Starting guess (``pitch`` and parameter values); default: the
         cycle-averaged trim.
+    workers : int, optional
+        Threads for the flights of a finite-difference stencil (default: the machine's cores).
 
     Returns
     -------
@@ -376,7 +402,6 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         the best residual and parameters reached).
     """
     wall0 = _time.perf_counter()
-    free = list(scenario.trim_free)
     if guess is None:
         guess = cycle_average_trim(scenario)
     bar = None
@@ -384,112 +409,124 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         from tqdm.auto import tqdm
 
         bar = tqdm(desc="trimming", unit=" periods", leave=False, disable=None)
+
+    def progressed(n, _bar=bar):
+        if _bar is not None:
+            _bar.update(n)
+
+    tol = scenario.trim_tolerance
     try:
         # stage 1: joints imposed exactly
-        sc1 = scenario.replace(law="prescribed", method="DOP853" if scenario.method == "auto" else scenario.method)
-        sh1 = _Shooting(sc1)
-        pars = [guess.get(k, _default_value(scenario, k)) for k in free]
-        st0, _ = sh1.setup(tuple(pars))
-        p_ref, v_ref = _level_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
-        z0 = np.array([v_ref[0], v_ref[2], 0.0, guess["pitch"]] + pars, dtype=float)
-        maxn = scenario.trim_max_iterations * (len(z0) + 1)
-        target = 0.1 * scenario.trim_tolerance
-        z1, r1, unpack1, res1 = _shoot(sc1, sh1, z0, joints_free=False, bar=bar, max_nfev=maxn,
-                                              target=target)
-        if not np.abs(r1).max() <= scenario.trim_tolerance:
-            _raise_no_trim(scenario, z1, float(np.abs(r1).max()), 4, "with the joints on their reference")
-        joints_free = scenario.law != "prescribed"
-        if not joints_free:
-            sh, z, r, unpack = sh1, z1, r1, unpack1
-            nz = 4
+        sc1 = scenario.replace(law="prescribed", kp=None, kd=None,
+                               method="DOP853" if scenario.method == "auto" else scenario.method)
+        flow1 = FlightFlow(sc1, workers=workers, on_flow=progressed)
+        base = _Longitudinal(flow1, joints=False)
+        params0 = start_parameters(scenario, guess)
+        st0, _ = flow1.setup(params0)
+        _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
+        orbit1 = periodic_orbit(base, [v_ref[0], v_ref[2], 0.0, guess["pitch"]], params=params0,
+                                free_params=list(scenario.trim_free), extra=base.extra, jacobian="broyden",
+                                step=STEP, tol=0.1 * tol, max_iter=scenario.trim_max_iterations, batch=base.batch)
+        if not orbit1.residual <= tol:
+            _raise_no_trim(scenario, orbit1.x0, orbit1.params, orbit1.residual, "with the joints on their reference")
+        n_eval = flow1.n_evaluations
+        if scenario.law == "prescribed":
+            flow, shoot, orbit = flow1, base, orbit1
         else:
-            # stage 2: the scenario's law. Its joint tracking errors decay within a
-            # small fraction of a period, so the joints' initial state is found by
-            # fixed-point iteration (restart from the joints' state after a
-            # period), together with chord-Newton steps of the base unknowns that
-            # reuse the stage-1 Jacobian (the two flows differ only by the small
-            # tracking errors).
-            sh = _Shooting(scenario)
-            st, _ = sh.setup(tuple(z1[4:]))
-            n = st.model.n
-            J1 = np.empty((z1.size, z1.size))
-            r1 = res1(z1)
-            for i in range(z1.size):
-                dz = 1e-6 * max(1.0, abs(z1[i]))
-                zp = z1.copy()
-                zp[i] += dz
-                J1[:, i] = (res1(zp) - r1) / dz
-            p1, v1 = unpack1(z1)
-            joints = np.concatenate([p1[7:], v1[6:]])
-            z_b = z1.copy()
-            unpack_b = _unpacker(sh, scenario.airspeed, 4, n, False, joints)
-            best2 = None
-            previous, growing = np.inf, 0
-            for _ in range(4 * scenario.trim_max_iterations):
-                p0_, v0_ = unpack_b(z_b)
-                _, _, res = sh.run(tuple(z_b[4:]), p0_, v0_)
-                if bar is not None:
-                    bar.update(1)
-                if not res.completed:
-                    break
-                end = np.concatenate([res.p[-1, 7:], res.v[-1, 6:]])
-                r_j = end - joints
-                r_b = _base_residual(scenario, res, p0_, v0_, sh.T)
-                nrm = max(np.abs(r_j).max(), np.abs(r_b).max())
-                if best2 is None or nrm < best2[0]:
-                    best2 = (nrm, z_b.copy(), joints.copy(), r_b, r_j)
-                if bar is not None:
-                    bar.set_postfix(residual=f"{nrm:.2e}")
-                if nrm <= scenario.trim_tolerance:
-                    break
-                growing = growing + 1 if nrm > previous else 0
-                previous = nrm
-                if growing >= 3:  # the chord iteration diverges
-                    break
-                joints = end
-                z_b = z_b - np.linalg.solve(J1, r_b)
-                unpack_b = _unpacker(sh, scenario.airspeed, 4, n, False, joints)
-            if best2 is None:
-                z = np.concatenate([z1[:4], joints, z1[4:]])
-                r = np.full(z.size, np.inf)
-            else:
-                _, z_b, joints, r_b, r_j = best2
-                z = np.concatenate([z_b[:4], joints, z_b[4:]])
-                r = np.concatenate([r_b[:4], r_j, r_b[4:]])
-            nz = 4 + 2 * n
-
-            def unpack(zz, _n=n, _st=st):
-                return _level_state(_st, airspeed=scenario.airspeed, pitch=zz[3], u=zz[0], w=zz[1], q=zz[2],
-                                    theta=zz[4:4 + _n], theta_dot=zz[4 + _n:4 + 2 * _n])
+            # stage 2: the scenario's law, joints free, chord Jacobian from stage 1
+            flow = FlightFlow(scenario, workers=workers, on_flow=progressed)
+            shoot = _Longitudinal(flow, joints=True)
+            p1, v1 = base.initial(orbit1.x0, orbit1.params)
+            x2 = shoot.state(p1, v1)
+            n2 = x2.size - 4
+            jacobian = "forward"  # when stage 1 started on the orbit and made no Jacobian
+            if orbit1.jacobian is not None:
+                base_rows = np.r_[0:4, 4 + n2:6 + n2]  # (u, w, q, Θ) periodicity, then the two means
+                chord = np.zeros((n2 + 6, n2 + 6))
+                chord[np.ix_(base_rows, base_rows)] = orbit1.jacobian  # unknowns (u, w, q, Θ, θ, θ̇, parameters)
+                chord[4:4 + n2, 4:4 + n2] = -np.eye(n2)
+                jacobian = lambda z, _chord=chord: _chord  # noqa: E731
+            orbit = periodic_orbit(shoot, x2, params=orbit1.params, free_params=list(scenario.trim_free),
+                                   extra=shoot.extra, jacobian=jacobian, step=STEP, tol=tol,
+                                   max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
+            n_eval += flow.n_evaluations
+            if not orbit.residual <= tol:
+                _raise_no_trim(scenario, orbit.x0, orbit.params, orbit.residual, f"with the {scenario.law} law")
     finally:
         if bar is not None:
             bar.close()
-    norm = float(np.abs(r).max())
-    if not norm <= scenario.trim_tolerance:
-        _raise_no_trim(scenario, z, norm, nz, f"with the {scenario.law} law")
-    p0, v0 = unpack(z)
-    params = dict(zip(free, (float(x) for x in z[nz:])))
-    V = scenario.airspeed
-    fm = Phi = None
+    params = {k: float(orbit.params[k]) for k in scenario.trim_free}
+    p0, v0 = shoot.initial(orbit.x0, params)
+    n_per = orbit.residuals.size - 2
+    fq = phi = None
     if floquet:
-        fm, Phi = floquet_multipliers(scenario, params, p0, v0, _shooting=sh)
-    n_eval = sh1.n_eval + (sh.n_eval if sh is not sh1 else 0)
+        fq, phi, n_floquet = _floquet(flow, params, p0, v0)
+        n_eval += n_floquet
     names = scenario.vehicle.joint_names
-    return TrimResult(parameters=params, p0=p0, v0=v0, residual=float(np.abs(r[:nz]).max()),
-                      airspeed_error=float(r[nz]), climb_rate_error=float(r[nz + 1]),
-                      mean_airspeed=float(r[nz] + V), mean_climb_rate=float(r[nz + 1] + scenario.climb_rate),
-                      floquet_multipliers=fm, monodromy=Phi,
-                      floquet_states=FLOQUET_STATES + ((tuple(names) + tuple(f"{j}_rate" for j in names))
-                                                       if scenario.law != "prescribed" else ()),
-                      n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess))
+    V = scenario.airspeed
+    return TrimResult(parameters=params, p0=p0, v0=v0, residual=float(np.abs(orbit.residuals[:n_per]).max()),
+                      airspeed_error=float(orbit.residuals[n_per]), climb_rate_error=float(orbit.residuals[n_per + 1]),
+                      mean_airspeed=float(orbit.residuals[n_per] + V),
+                      mean_climb_rate=float(orbit.residuals[n_per + 1] + scenario.climb_rate),
+                      floquet_multipliers=None if fq is None else fq.multipliers,
+                      monodromy=phi,
+                      floquet_states=_floquet_names(scenario.law, names), n_evaluations=n_eval,
+                      wall_time=_time.perf_counter() - wall0, guess=dict(guess),
+                      floquet=fq)
 
 
-def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = 1e-6, _shooting=None):
+def _floquet_names(law: str, joint_names) -> tuple:
+    if law == "prescribed":
+        return FLOQUET_STATES
+    return FLOQUET_STATES + tuple(joint_names) + tuple(f"{j}_rate" for j in joint_names)
+
+
+def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = STEP):
+    """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0)."""
+    p0 = np.asarray(p0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    joints = flow.scenario.law != "prescribed"
+    n = p0.size - 7
+    yaw = euler_from_quat(p0[3:7])[0]
+
+    def to_vec(p, v):
+        e = euler_from_quat(p[3:7])
+        s = list(v[:6]) + [e[2], e[1]]
+        if joints:
+            s += list(p[7:]) + list(v[6:])
+        return np.array(s)
+
+    def from_vec(x):
+        p, v = p0.copy(), v0.copy()
+        v[:6] = x[:6]
+        p[3:7] = quat_from_euler(yaw, x[7], x[6])
+        if joints:
+            p[7:] = x[8:8 + n]
+            v[6:] = x[8 + n:8 + 2 * n]
+        return p, v
+
+    # the map of perturbations δx = x − x0, so that every state is perturbed by the same absolute step
+    x0 = to_vec(p0, v0)
+
+    def batch(points):
+        results = flow.run_many([(params, *from_vec(x0 + dx)) for dx, _ in points], n_out=4)
+        return [r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1]) - x0 for r in results]
+
+    def flow_map(dx, _params):
+        return batch([(dx, _params)])[0]
+
+    before = flow.n_evaluations
+    phi = monodromy(flow_map, np.zeros(x0.size), step=step, scheme="central", batch=batch)
+    return floquet(phi, period=flow.period), phi, flow.n_evaluations - before
+
+
+def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = STEP, workers: int | None = None):
     """Floquet multipliers of the orbit through (p0, v0): eigenvalues of the monodromy matrix.
 
     The monodromy matrix is formed by central finite differences of the
     one-period flow map in the states [u, v, w, p, q, r, Φ, Θ, θ, θ̇]; for
     the prescribed-motion law the joint states are not free and are left out.
+    The perturbed flights run in parallel on ``workers`` threads.
 
     Returns
     -------
@@ -497,42 +534,5 @@ def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = 1e-
         Sorted by decreasing modulus.
     monodromy : (m, m) ndarray
     """
-    sh = _shooting or _Shooting(scenario)
-    free = list(scenario.trim_free)
-    params = tuple(parameters[k] for k in free)
-    st, _ = sh.setup(params)
-    n = st.model.n
-    joints_free = scenario.law != "prescribed"
-
-    def to_vec(p, v):
-        e = euler_from_quat(p[3:7])
-        s = list(v[:6]) + [e[2], e[1]]
-        if joints_free:
-            s += list(p[7:]) + list(v[6:])
-        return np.array(s)
-
-    def from_vec(x):
-        p = np.array(p0, dtype=float)
-        v = np.array(v0, dtype=float)
-        e = euler_from_quat(p[3:7])
-        v[:6] = x[:6]
-        p[3:7] = quat_from_euler(e[0], x[7], x[6])
-        if joints_free:
-            p[7:] = x[8:8 + n]
-            v[6:] = x[8 + n:8 + 2 * n]
-        return p, v
-
-    x0 = to_vec(np.asarray(p0, float), np.asarray(v0, float))
-    m = x0.size
-    Phi = np.empty((m, m))
-    for i in range(m):
-        cols = []
-        for s in (+1.0, -1.0):
-            x = x0.copy()
-            x[i] += s * step
-            p, v = from_vec(x)
-            _, _, res = sh.run(params, p, v, n_out=4)
-            cols.append(to_vec(res.p[-1], res.v[-1]))
-        Phi[:, i] = (cols[0] - cols[1]) / (2.0 * step)
-    mult = np.linalg.eigvals(Phi)
-    return mult[np.argsort(-np.abs(mult))], Phi
+    result, phi, _ = _floquet(FlightFlow(scenario, workers=workers), parameters, p0, v0, step=step)
+    return result.multipliers, phi

@@ -77,7 +77,7 @@ def make_model(name: str, vehicle, **options) -> AeroModel:
     ``options`` are passed to the model's constructor (``params``,
     ``environment``, ``n_strips``, ...).
     """
-    from ..vehicle.errors import InputError
+    from ..errors import InputError
 
     try:
         cls = MODELS[name]

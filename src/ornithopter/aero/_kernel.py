@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..dynamics.recursive import NWORK, forward_kinematics, quat_to_matrix
+from ..dynamics.recursive import NWORK, forward_kinematics, quat_rotation, quat_to_matrix
 from ..protocols import FORCE_SIGNATURE
 from .coefficients import delaurier_section, qs_section, wagner_section
 
@@ -36,7 +36,7 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
     """(ns, 3) ndarray [m]: inertial positions of the strips' quarter-chord points."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, tree_f, p[7:], np.zeros(nb + 5), np.empty((nb, 6, 6)), W)
+    forward_kinematics(parent, tree_f, p[7:], np.zeros(nb + 5), W)
     Ri0 = np.empty((3, 3))
     quat_to_matrix(p, Ri0)
     ns = strip_f.shape[0]
@@ -56,7 +56,7 @@ def aero_kernel(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho,
     """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, tree_f, p[7:], v, np.empty((nb, 6, 6)), W)
+    forward_kinematics(parent, tree_f, p[7:], v, W)
     nv = v.shape[0]
     out = np.zeros(nv + x.shape[0])
     _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, want, detail, out[:nv], out[nv:])
@@ -106,25 +106,8 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
     # per body: wind in K_b (3), wrench at the body origin (6)
     S = np.zeros((nb, 9))
     xdot[:] = 0.0
-    # body -> inertial rotation of the fuselage (as _quat_matrix, kept in scalars)
-    qw = p[3]
-    qx = p[4]
-    qy = p[5]
-    qz = p[6]
-    nrm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    qw /= nrm
-    qx /= nrm
-    qy /= nrm
-    qz /= nrm
-    I00 = 1 - 2 * (qy * qy + qz * qz)
-    I01 = 2 * (qx * qy - qw * qz)
-    I02 = 2 * (qx * qz + qw * qy)
-    I10 = 2 * (qx * qy + qw * qz)
-    I11 = 1 - 2 * (qx * qx + qz * qz)
-    I12 = 2 * (qy * qz - qw * qx)
-    I20 = 2 * (qx * qz - qw * qy)
-    I21 = 2 * (qy * qz + qw * qx)
-    I22 = 1 - 2 * (qx * qx + qy * qy)
+    # body -> inertial rotation of the fuselage
+    I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
     nw = wind.shape[0]
     has_wind = nw != 1
     if nw == 1:

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
-from ..vehicle.errors import InputError
+from ..errors import InputError
 from ..dynamics.recursive import pack_tree
 from ..protocols import CompiledKernel, ForceModel
 from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_force, aero_kernel, pack_data, strip_positions

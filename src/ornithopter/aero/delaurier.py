@@ -109,7 +109,7 @@ class DeLaurierParams:
         _check_positive(f"{k}.crossflow_cd", self.crossflow_cd, allow_zero=True)
         _check_positive(f"{k}.stall_angle", self.stall_angle)
         if _check_positive(f"{k}.blend_rate", self.blend_rate) > 200.0:
-            from ..vehicle.errors import InputError
+            from ..errors import InputError
             raise InputError(f"{k}.blend_rate", self.blend_rate, "blend rate must be at most 200 [1/rad]")
         _check_number(f"{k}.cm0", self.cm0)
         _check_positive(f"{k}.added_mass_time_constant", self.added_mass_time_constant)

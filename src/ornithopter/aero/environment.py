@@ -8,7 +8,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..vehicle.errors import InputError
+from ..errors import InputError
 
 __all__ = ["Environment", "isa_density", "SEA_LEVEL_DENSITY"]
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..kinematics import relative_poses
 from ..vehicle.description import Vehicle
-from ..vehicle.errors import InputError
+from ..errors import InputError
 
 __all__ = ["StripGeometry", "strip_geometry", "DEFAULT_STRIPS"]
 

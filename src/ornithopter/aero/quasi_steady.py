@@ -79,11 +79,11 @@ class QuasiSteadyParams:
         _check_positive(f"{k}.cd0", self.cd0, allow_zero=True)
         e = _check_positive(f"{k}.oswald", self.oswald)
         if e > 1.0:
-            from ..vehicle.errors import InputError
+            from ..errors import InputError
             raise InputError(f"{k}.oswald", self.oswald, "span efficiency must be in (0, 1]")
         _check_positive(f"{k}.stall_angle", self.stall_angle)
         if _check_positive(f"{k}.blend_rate", self.blend_rate) > 200.0:
-            from ..vehicle.errors import InputError
+            from ..errors import InputError
             raise InputError(f"{k}.blend_rate", self.blend_rate, "blend rate must be at most 200 [1/rad]")
         _check_positive(f"{k}.cd90", self.cd90, allow_zero=True)
         _check_number(f"{k}.cm0", self.cm0)

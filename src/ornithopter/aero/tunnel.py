@@ -19,7 +19,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from tqdm import tqdm
 
-from ..vehicle.errors import InputError
+from ..errors import InputError
 
 __all__ = ["TunnelResult", "wind_tunnel", "PAPER_TAIL_PITCH"]
 

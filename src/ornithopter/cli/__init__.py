@@ -12,12 +12,12 @@ import importlib
 import os
 import sys
 
-from ..vehicle.errors import InputError
+from ..errors import InputError
 
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "trim", "validate", "mass_properties", "eom", "derive", "aero")
+COMMAND_MODULES = ("simulate", "trim", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from ..aero import make_model, wind_tunnel
     from ..plots.aero import plot_spanwise_lift, plot_stroke_loads
 
-    from ..vehicle.errors import InputError
+    from ..errors import InputError
 
     vehicle = vehicle_from_args(args)
     try:

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from .._files import atomic_write_text
     from ..dynamics.codegen import STATS, cache_key, load_equations, load_generated
     from ..dynamics.symbolic import tree_structure
-    from ..vehicle.errors import InputError
+    from ..errors import InputError
 
     vehicle = vehicle_from_args(args)
     structure = tree_structure(vehicle)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..vehicle.errors import InputError
+from ..errors import InputError
 from ._common import add_vehicle_argument, vehicle_from_args
 
 

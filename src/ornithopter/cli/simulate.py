@@ -6,19 +6,21 @@ import argparse
 import math
 from pathlib import Path
 
-from ..vehicle.errors import InputError
+from ..errors import InputError
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "simulate", help="trim and simulate a flight scenario (default: the paper's trimmed level flight)",
         description="Trim the periodic flapping flight of a scenario by shooting, simulate it, and write the "
-                    "flight path and state-history figures, the trajectory (CSV + NPZ) and summary.json. With no "
+                    "flight path and state-history figures, the 3-D browser view (flight.html), the trajectory (CSV + NPZ + "
+                    "netCDF trajectory.nc) and summary.json. With no "
                     "arguments: the paper's case (built-in Slow Hawk, quasi-steady aerodynamics, 4.7 Hz, "
                     "5 m/s, tail -0.3491 rad). Exit status: 0 completed, 1 no trim found, 2 bad input, "
                     "3 the run stopped early (ground contact, envelope, non-finite state).")
     p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML (default: the packaged paper_level_flight.toml)")
+                   help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight, "
+                        "the paper's case; docs/scenarios.md)")
     p.add_argument("--vehicle", metavar="FILE", default=None,
                    help="vehicle TOML replacing the scenario's vehicle")
     p.add_argument("--duration", metavar="S", type=float, default=None,
@@ -27,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--no-trim", action="store_true",
                    help="skip the periodic trim: start from the cycle-averaged guess")
     p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers of the trimmed orbit")
-    p.add_argument("--no-figures", action="store_true", help="write data only")
+    p.add_argument("--no-figures", action="store_true", help="write data only (no figures, no flight.html)")
     p.add_argument("--quiet", action="store_true", help="no progress bars or report")
     p.set_defaults(func=run)
 

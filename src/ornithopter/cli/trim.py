@@ -17,7 +17,8 @@ def register(sub) -> None:
                     "parameters, the initial u, w, q and pitch) and compute its Floquet multipliers. Prints a "
                     "report and writes trim.json. Exit status: 0 trimmed, 1 no trim found, 2 bad input.")
     p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML (default: the packaged paper_level_flight.toml)")
+                   help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight, "
+                        "the paper's case; docs/scenarios.md)")
     p.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML replacing the scenario's vehicle")
     p.add_argument("--output", metavar="DIR", default="out/trim", help="output folder (default: out/trim)")
     p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers")
@@ -45,7 +46,7 @@ def report(result) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..flight import _jsonable
+    from ..flight import jsonable
     from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError, trim
     from ..vehicle import load_vehicle
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     doc["floquet_states"] = list(result.floquet_states)
     doc["scenario"] = sc.to_dict()
     out = Path(args.output) / "trim.json"
-    atomic_write_text(out, json.dumps(_jsonable(doc), indent=2) + "\n")
+    atomic_write_text(out, json.dumps(jsonable(doc), indent=2) + "\n")
     if not args.quiet:
         print(report(result))
         print(f"wrote {out}")

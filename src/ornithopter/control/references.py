@@ -19,7 +19,7 @@ import numpy as np
 
 from ..protocols import CompiledKernel
 from ..vehicle.description import Vehicle
-from ..vehicle.errors import InputError
+from ..errors import InputError
 from .kernels import sinusoid_reference
 
 __all__ = ["JointReference", "flapping_reference"]

@@ -39,6 +39,7 @@ import sympy as sp
 
 from .._files import atomic_write_bytes, atomic_write_text
 from ..kinematics import tree_arrays
+from ..vehicle import Vehicle
 from .symbolic import SymbolicEquations, TreeStructure, derive_structure, parameter_vector, tree_structure
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
     "STATS",
     "SymbolicEngine",
     "GeneratedModel",
+    "derive_equations",
     "cache_key",
     "default_cache_dir",
     "generate_source",
@@ -89,6 +91,35 @@ def cache_key(structure: TreeStructure) -> str:
 
 
 # ---------------------------------------------------------------- equations cache
+def derive_equations(vehicle: Vehicle, *, cache_dir=None, force: bool = False) -> SymbolicEquations:
+    """Symbolic equations of motion of a vehicle's tree structure (cached on disk).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Only its structure matters; use :meth:`SymbolicEquations.substitute`
+        or :meth:`SymbolicEquations.parameter_values` for its numbers.
+    cache_dir : path-like, optional
+        Cache folder (default: ``$ORNITHOPTER_CACHE_DIR`` or ``~/.cache/ornithopter``).
+    force : bool
+        Derive again even if a cached derivation exists.
+
+    Returns
+    -------
+    SymbolicEquations
+        Symbolic M, C, E with every mass property and geometry value a symbol.
+
+    Examples
+    --------
+    >>> from ornithopter import slow_hawk
+    >>> from ornithopter.dynamics.codegen import derive_equations
+    >>> eqs = derive_equations(slow_hawk())            # doctest: +SKIP
+    >>> eqs.M[0, 0], eqs.E[2]                           # doctest: +SKIP
+    >>> print(eqs.latex(which="E"))                     # doctest: +SKIP
+    """
+    return load_equations(tree_structure(vehicle), cache_dir=cache_dir, force=force)
+
+
 def load_equations(structure: TreeStructure, *, cache_dir=None, force: bool = False) -> SymbolicEquations:
     """The :class:`SymbolicEquations` of a structure, from the cache or derived (and then cached).
 

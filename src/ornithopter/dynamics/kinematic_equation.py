@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..rotations import quat_multiply, quat_rate_matrix, quat_to_matrix, skew
+from .recursive import quat_rotation
 
 __all__ = ["kinematic_matrix", "kinematic_inverse", "position_derivative", "integrate_position", "normalize",
            "position_derivative_stabilized", "position_derivative_into"]
@@ -90,17 +91,7 @@ def position_derivative_into(p, v, gain, out):
     nq = p.size
     w, x, y, z = p[3], p[4], p[5], p[6]
     n2 = w * w + x * x + y * y + z * z
-    inv = 1.0 / np.sqrt(n2)
-    qw, qx, qy, qz = w * inv, x * inv, y * inv, z * inv
-    R00 = 1 - 2 * (qy * qy + qz * qz)
-    R01 = 2 * (qx * qy - qw * qz)
-    R02 = 2 * (qx * qz + qw * qy)
-    R10 = 2 * (qx * qy + qw * qz)
-    R11 = 1 - 2 * (qx * qx + qz * qz)
-    R12 = 2 * (qy * qz - qw * qx)
-    R20 = 2 * (qx * qz - qw * qy)
-    R21 = 2 * (qy * qz + qw * qx)
-    R22 = 1 - 2 * (qx * qx + qy * qy)
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = quat_rotation(p)
     out[0] = R00 * v[0] + R01 * v[1] + R02 * v[2]
     out[1] = R10 * v[0] + R11 * v[1] + R12 * v[2]
     out[2] = R20 * v[0] + R21 * v[1] + R22 * v[2]

@@ -37,7 +37,7 @@ def _make_engine(vehicle: Vehicle, name: str, gravity: float):
 
         return RecursiveEngine(vehicle, gravity=gravity)
     if name == "symbolic":
-        from .symbolic import SymbolicEngine  # imported lazily: SymPy work happens only when asked for
+        from .codegen import SymbolicEngine  # imported lazily: SymPy work happens only when asked for
 
         return SymbolicEngine(vehicle, gravity=gravity)
     raise ValueError(f"engine must be one of {ENGINES}, got {name!r}")

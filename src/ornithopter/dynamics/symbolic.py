@@ -53,15 +53,12 @@ import numpy as np
 import sympy as sp
 
 from ..kinematics import TreeArrays, tree_arrays
-from ..vehicle.description import Vehicle
 
 __all__ = [
-    "SymbolicEngine",
     "TreeStructure",
     "SymbolicEquations",
     "tree_structure",
     "parameter_vector",
-    "derive_equations",
     "derive_structure",
 ]
 
@@ -416,7 +413,7 @@ def _body_parameters(b: int):
 
 
 def derive_structure(structure: TreeStructure) -> SymbolicEquations:
-    """Derive the symbolic equations of motion of a tree structure (no cache; see :func:`derive_equations`).
+    """Derive the symbolic equations of motion of a tree structure (no cache; see :func:`ornithopter.dynamics.codegen.derive_equations`).
 
     Parameters
     ----------
@@ -619,42 +616,3 @@ def derive_structure(structure: TreeStructure) -> SymbolicEquations:
     }
     return SymbolicEquations(structure, p, v, tuple(params), g, M, C, E, T, V, J, Jp, Gammas, timings,
                              tuple(atoms), tuple(dM[7:]))
-
-
-def derive_equations(vehicle: Vehicle, *, cache_dir=None, force: bool = False) -> SymbolicEquations:
-    """Symbolic equations of motion of a vehicle's tree structure (cached on disk).
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-        Only its structure matters; use :meth:`SymbolicEquations.substitute`
-        or :meth:`SymbolicEquations.parameter_values` for its numbers.
-    cache_dir : path-like, optional
-        Cache folder (default: ``$ORNITHOPTER_CACHE_DIR`` or ``~/.cache/ornithopter``).
-    force : bool
-        Derive again even if a cached derivation exists.
-
-    Returns
-    -------
-    SymbolicEquations
-        Symbolic M, C, E with every mass property and geometry value a symbol.
-
-    Examples
-    --------
-    >>> from ornithopter import slow_hawk
-    >>> eqs = derive_equations(slow_hawk())            # doctest: +SKIP
-    >>> eqs.M[0, 0], eqs.E[2]                           # doctest: +SKIP
-    >>> print(eqs.latex(which="E"))                     # doctest: +SKIP
-    """
-    from .codegen import load_equations
-
-    return load_equations(tree_structure(vehicle), cache_dir=cache_dir, force=force)
-
-
-def __getattr__(name):
-    # SymbolicEngine lives in .codegen (which imports this module); re-exported lazily here
-    if name == "SymbolicEngine":
-        from .codegen import SymbolicEngine
-
-        return SymbolicEngine
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -2,7 +2,9 @@
 
 Every plotting function builds a :class:`matplotlib.figure.Figure` directly,
 without :mod:`matplotlib.pyplot`, so figures render on machines with no
-display (the Agg canvas) and never open windows.
+display (the Agg canvas) and never open windows. Results never import this
+package: it reads them (``plot(result, "longitudinal")``,
+:meth:`ornithopter.flight.FlightRun.plot`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,35 @@ from pathlib import Path
 
 from .._files import atomic_path
 
-__all__ = ["save_figure"]
+__all__ = ["save_figure", "plot", "PLOT_KINDS"]
+
+#: Kinds of :func:`plot`.
+PLOT_KINDS = ("longitudinal", "lateral", "joints", "path")
+
+
+def plot(result, kind: str = "longitudinal", **kwargs):
+    """Figure of a simulation's histories.
+
+    Parameters
+    ----------
+    result : SimResult
+    kind : {"longitudinal", "lateral", "joints", "path"}
+        State histories (longitudinal or lateral), joint tracking, torque and
+        power, or the side-view flight path (``vehicle=`` adds silhouettes).
+    **kwargs
+        Options of the plotting function of that kind (:mod:`ornithopter.plots.flight`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from . import flight
+
+    funcs = {"longitudinal": flight.plot_longitudinal, "lateral": flight.plot_lateral,
+             "joints": flight.plot_joints, "path": flight.plot_flight_path}
+    if kind not in funcs:
+        raise ValueError(f"kind must be one of {list(PLOT_KINDS)}, got {kind!r}")
+    return funcs[kind](result, **kwargs)
 
 
 def save_figure(fig, path, *, formats=("png", "svg"), dpi: int = 150) -> list[Path]:

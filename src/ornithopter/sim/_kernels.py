@@ -45,7 +45,7 @@ CONTEXT = types.Tuple([
     _I1, _A2, _A3,                 # parent, geom, inertia
     _REF, _A1, _LAW, _A1,          # reference kernel and params, law kernel and params
     _FORCE, _A1, _FORCE, _A1, _FORCE, _A1,
-    _A3, _A2, _A3, _A2, _A2, _A2,  # X, W, Ic, T, M, Ms
+    _A2, _A2, _A2, _A2,            # W (nb, 27), Ic (nb, 13), M, Ms
     _A2, _A2, _A1, _A1, _A1, _A2,  # Acc, F, h, tau, Q, ref
     _A1, _A1, _A1, _A1,            # p, v, zero (nv), b (nv)
 ])
@@ -66,7 +66,7 @@ def no_force(t, p, v, x, params, W, Q, xdot):
 def flight_rhs(t, y, dy, ctx):
     """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``."""
     (ints, reals, parent, geom, inertia, ref_k, ref_p, law_k, law_p, f0, p0, f1, p1, f2, p2,
-     X, W, Ic, T, M, Ms, Acc, F, h, tau, Q, ref, pn, vn, zero, b) = ctx
+     W, Ic, M, Ms, Acc, F, h, tau, Q, ref, pn, vn, zero, b) = ctx
     nq = ints[0]
     nv = ints[1]
     nf = ints[2]
@@ -85,9 +85,9 @@ def flight_rhs(t, y, dy, ctx):
             pn[7 + k] = ref[0, k]
             vn[6 + k] = ref[1, k]
             dy[7 + k] = ref[1, k]
-    forward_kinematics(parent, geom, pn[7:], vn, X, W)
-    crba_ws(parent, geom, inertia, X, M, Ic, T)
-    rnea_ws(parent, geom, inertia, X, W, pn, vn, zero, reals[0], h, Acc, F)
+    forward_kinematics(parent, geom, pn[7:], vn, W)
+    crba_ws(parent, geom, inertia, W, M, Ic)
+    rnea_ws(parent, geom, inertia, W, pn, vn, zero, reals[0], h, Acc, F)
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
@@ -451,3 +451,28 @@ def bind_rhs(ctx):
         exec(src, namespace)  # the kernels become compile-time constants of the bound function
         bound = _BOUND[key] = njit(namespace["bound_rhs"])
     return bound, arrays
+
+
+@njit(types.void(_A1, _A2, CONTEXT, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1]), cache=True)
+def record_outputs(T, Y, ctx, VDOT, TAU, Q, P, V, REF):
+    """Evaluate the right-hand side at each sample and keep v̇, τ, Q, the state as used and the reference."""
+    nq = ctx[0][0]
+    nv = ctx[0][1]
+    tau = ctx[22]
+    q = ctx[23]
+    ref = ctx[24]
+    pn = ctx[25]
+    vn = ctx[26]
+    dy = np.empty(Y.shape[1])
+    for k in range(T.size):
+        flight_rhs(T[k], Y[k], dy, ctx)
+        for i in range(nv):
+            VDOT[k, i] = dy[nq + i]
+            TAU[k, i] = tau[i]
+            Q[k, i] = q[i]
+            V[k, i] = vn[i]
+        for i in range(nq):
+            P[k, i] = pn[i]
+        for r in range(3):
+            for j in range(ref.shape[1]):
+                REF[k, r, j] = ref[r, j]

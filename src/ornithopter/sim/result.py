@@ -89,13 +89,12 @@ class SimResult:
         T = np.empty(N)
         Vp = np.empty(N)
         model = sim.model
+        if record:
+            rec = sim.record(t, Y)
+            vdot, tau, Q, P, V = rec["vdot"], rec["tau"], rec["Q"], rec["p"], rec["v"]
+            th_ref, thd_ref = rec["ref"][:, 0].copy(), rec["ref"][:, 1].copy()
         for k in range(N):
-            if record:
-                out = sim.evaluate(t[k], Y[k])
-                vdot[k], tau[k], Q[k] = out["vdot"], out["tau"], out["Q"]
-                P[k], V[k] = out["p"], out["v"]
-                th_ref[k], thd_ref[k] = out["ref"][0], out["ref"][1]
-            else:
+            if not record:
                 ref = sim.reference(t[k])
                 th_ref[k], thd_ref[k] = ref[0], ref[1]
                 if sim.prescribed:
@@ -234,6 +233,36 @@ class SimResult:
         df = pd.DataFrame(self.columns())
         return df.set_index("t_s")
 
+    def to_xarray(self, *, vehicle=None, forces=None, scenario=None, wind_i=None, title=None):
+        """The trajectory as a labelled :class:`xarray.Dataset` with CF-style attributes.
+
+        One variable per quantity (units, long names, frames in the names),
+        dimensions ``time``, ``axis``, ``quaternion_component``, ``joint``
+        (and ``surface`` with a force model); see :mod:`ornithopter.sim.dataset`.
+
+        Parameters
+        ----------
+        vehicle : Vehicle, optional
+            Stored as TOML text in the ``vehicle_toml`` attribute.
+        forces : aerodynamic model, optional
+            Adds the per-surface loads and the airspeed in the model's wind.
+        scenario : Scenario or dict, optional
+            Stored as JSON in the ``scenario_json`` attribute.
+        wind_i : (3,) array_like [m/s], optional
+            Constant wind in K_I for ``airspeed`` when no force model is given.
+        title : str, optional
+        """
+        from .dataset import result_to_dataset
+
+        return result_to_dataset(self, vehicle=vehicle, forces=forces, scenario=scenario, wind_i=wind_i,
+                                 title=title)
+
+    def to_netcdf(self, path, **metadata) -> Path:
+        """Write :meth:`to_xarray` (same keyword arguments) as a netCDF-4 file at ``path``; returns the path."""
+        from .dataset import write_netcdf
+
+        return write_netcdf(self.to_xarray(**metadata), path)
+
     def save(self, folder, *, stem: str = "trajectory") -> dict[str, Path]:
         """Write ``<stem>.csv`` and ``<stem>.npz`` into ``folder`` (atomically).
 
@@ -259,16 +288,6 @@ class SimResult:
                                     joint_names=np.array(self.joint_names), status=np.array(self.status),
                                     reason=np.array(self.reason))
         return {"csv": csv_path, "npz": npz_path}
-
-    def plot(self, kind: str = "longitudinal", **kwargs):
-        """Plot histories: ``kind`` is ``longitudinal``, ``lateral`` or ``path``; returns the Figure."""
-        from ..plots import flight
-
-        funcs = {"longitudinal": flight.plot_longitudinal, "lateral": flight.plot_lateral,
-                 "path": flight.plot_flight_path}
-        if kind not in funcs:
-            raise ValueError(f"kind must be one of {sorted(funcs)}, got {kind!r}")
-        return funcs[kind](self, **kwargs)
 
     def cycle_window(self, period: float, cycles: int = 2) -> np.ndarray:
         """Boolean mask of the samples in the last ``cycles`` complete periods of the run.

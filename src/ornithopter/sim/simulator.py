@@ -231,6 +231,37 @@ class Simulator:
         return {"ydot": ydot, "vdot": vdot, "tau": tau, "Q": Q, "p": p, "v": v, "xf": xf,
                 "ref": (ref[0], ref[1], ref[2])}
 
+    def record(self, t, Y) -> dict:
+        """What the right-hand side computes at many samples, as arrays (the outputs of a run).
+
+        Parameters
+        ----------
+        t : (N,) array_like [s]
+        Y : (N, n_states) array_like
+            Integrated states.
+
+        Returns
+        -------
+        dict with ``vdot``, ``tau``, ``Q`` (N, nv), ``p`` (N, nq) and ``v`` (N, nv) as used
+        (normalised quaternion, prescribed joints substituted), ``ref`` (N, 3, n).
+        """
+        t = np.ascontiguousarray(t, dtype=float)
+        Y = np.ascontiguousarray(Y, dtype=float)
+        N = t.size
+        out = {k: np.empty((N, self.nv)) for k in ("vdot", "tau", "Q", "v")}
+        out["p"] = np.empty((N, self.nq))
+        out["ref"] = np.empty((N, 3, self.n))
+        if self._kernels is not None:
+            _fused.record_outputs(t, Y, self._context(), out["vdot"], out["tau"], out["Q"], out["p"], out["v"],
+                                  out["ref"])
+            return out
+        for k in range(N):
+            ev = self.evaluate(t[k], Y[k])
+            for key in ("vdot", "tau", "Q", "p", "v"):
+                out[key][k] = ev[key]
+            out["ref"][k] = ev["ref"]
+        return out
+
     def _context(self):
         """The compiled right-hand side's context tuple: packed tree, kernels, fresh workspace."""
         packed, ref, law, forces = self._kernels
@@ -246,7 +277,7 @@ class Simulator:
             else:
                 ints += [0, 0]
                 slots += [_fused.no_force, np.zeros(1)]
-        work = (np.zeros((nb, 6, 6)), np.zeros((nb, NWORK)), np.zeros((nb, 6, 6)), np.zeros((6, 6)),
+        work = (np.zeros((nb, NWORK)), np.zeros((nb, 13)),
                 np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nb, 6)), np.zeros((nb, 6)), np.zeros(nv),
                 np.zeros(nv), np.zeros(nv), np.zeros((3, n)), np.zeros(nq), np.zeros(nv), np.zeros(nv),
                 np.zeros(nv))

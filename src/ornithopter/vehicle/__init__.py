@@ -1,7 +1,7 @@
 """Vehicle descriptions: immutable dataclasses, TOML input/output, presets."""
 
 from .description import Body, LiftingSurface, RevoluteJoint, Station, Stroke, Vehicle
-from .errors import InputError, VehicleError
+from ..errors import InputError
 from .io import dumps_vehicle, load_vehicle, loads_vehicle, save_vehicle, vehicle_from_dict, vehicle_to_dict
 from .presets import DEFAULT_VEHICLE_FILE, slow_hawk
 
@@ -13,7 +13,6 @@ __all__ = [
     "Stroke",
     "Vehicle",
     "InputError",
-    "VehicleError",
     "load_vehicle",
     "loads_vehicle",
     "save_vehicle",

@@ -16,7 +16,7 @@ bodies, each hanging from its parent on a revolute joint. Frames:
   tensor ``inertia`` is about its centre of mass, in its own frame.
 
 All values are SI (m, kg, kg m^2, rad, s). Instances validate themselves on
-construction and raise :class:`~ornithopter.vehicle.errors.InputError` naming
+construction and raise :class:`~ornithopter.errors.InputError` naming
 the key path, value and rule.
 """
 
@@ -29,7 +29,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "RevoluteJoint",

@@ -32,7 +32,7 @@ File layout (SI units; see ``data/slow_hawk.toml`` for a commented example)::
     bias = 0.1
     frequency = 4.7
 
-Every problem raises :class:`~ornithopter.vehicle.errors.InputError` naming the
+Every problem raises :class:`~ornithopter.errors.InputError` naming the
 file, the key path, the value and the rule broken.
 """
 
@@ -48,7 +48,7 @@ import tomli_w
 from .._files import atomic_write_text
 
 from .description import Body, LiftingSurface, RevoluteJoint, Station, Stroke, Vehicle
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["load_vehicle", "loads_vehicle", "save_vehicle", "dumps_vehicle", "vehicle_from_dict", "vehicle_to_dict"]
 
@@ -208,13 +208,17 @@ def loads_vehicle(text: str, *, file: str = "<string>") -> Vehicle:
 
 
 def load_vehicle(path: str | os.PathLike) -> Vehicle:
-    """Load a vehicle description from a TOML file.
+    """Load a vehicle description from a TOML, MJCF or URDF file.
+
+    ``.xml``, ``.mjcf`` and ``.urdf`` files are read as MJCF or URDF (told
+    apart by their root element) by :mod:`ornithopter.vehicle.exchange`,
+    which reads revolute trees; every other file as TOML.
 
     Raises
     ------
     InputError
         If the file cannot be read or describes an invalid vehicle; the message
-        names the file, key path, value and rule.
+        names the file, key path (or XML element), value and rule.
     """
     path = Path(path)
     try:
@@ -222,6 +226,10 @@ def load_vehicle(path: str | os.PathLike) -> Vehicle:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError("", InputError._NO_VALUE, f"cannot read vehicle file ({exc.__class__.__name__}: {exc})",
                          file=str(path)) from None
+    if path.suffix.lower() in (".xml", ".mjcf", ".urdf"):
+        from .exchange import loads_xml_vehicle
+
+        return loads_xml_vehicle(text, file=str(path))
     return loads_vehicle(text, file=str(path))
 
 

@@ -1,8 +1,8 @@
-"""The single exception type raised for bad vehicle and scenario input."""
+"""The package's one input-error type: bad vehicle, scenario and command-line input."""
 
 from __future__ import annotations
 
-__all__ = ["InputError", "VehicleError"]
+__all__ = ["InputError"]
 
 
 def _show(value: object) -> str:
@@ -24,6 +24,14 @@ class InputError(ValueError):
         The rule the value breaks, in words.
     file : str, optional
         The file the value came from, when it came from a file.
+
+    Examples
+    --------
+    >>> err = InputError("flight.airspeed", -1.0, "must be positive", file="fast.toml")
+    >>> print(err)
+    fast.toml: flight.airspeed = -1.0: must be positive
+    >>> print(InputError("flight.airspeed", -1.0, "must be positive"))
+    flight.airspeed = -1.0: must be positive
     """
 
     _NO_VALUE = object()
@@ -36,12 +44,10 @@ class InputError(ValueError):
         super().__init__(self._message())
 
     def _message(self) -> str:
-        where = self.file if self.file else "<vehicle>"
-        if self.key:
-            where += f": {self.key}"
-        if self.value is InputError._NO_VALUE:
-            return f"{where}: {self.rule}"
-        return f"{where} = {_show(self.value)}: {self.rule}"
+        where = ": ".join(part for part in (self.file, self.key) if part)
+        if self.value is not InputError._NO_VALUE:
+            where += f" = {_show(self.value)}"
+        return f"{where}: {self.rule}" if where else self.rule
 
     def with_file(self, file: str) -> "InputError":
         """Return a copy of this error that names ``file``."""
@@ -57,5 +63,3 @@ def _rebuild(cls, key, value, rule, file):
     return cls(key, value, rule, file=file)
 
 
-#: Alias used throughout the vehicle package; scenarios raise the same type.
-VehicleError = InputError

@@ -1,0 +1,84 @@
+# The documentation site: `mkdocs build --strict` (tests/test_docs.py builds it the same way).
+# Install with: .venv/bin/pip install ".[docs]"; preview with: .venv/bin/mkdocs serve
+site_name: ornithopter
+site_description: Nonlinear multibody flight dynamics of flapping-wing aircraft
+docs_dir: docs
+site_dir: site
+strict: true
+use_directory_urls: false   # the built site also works opened from disk (file://)
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+  palette:
+    - scheme: default
+      primary: indigo
+
+exclude_docs: |
+  figures/*.py
+
+hooks:
+  - tools/mkdocs_hooks.py
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.arithmatex
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            heading_level: 2
+            merge_init_into_class: true
+            show_signature_annotations: false
+            separate_signature: true
+            filters: ["!^_"]
+
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+nav:
+  - Home: index.md
+  - Conventions: conventions.md
+  - Vehicle files: vehicle-files.md
+  - Mass properties: mass-properties.md
+  - Dynamics: dynamics.md
+  - Aerodynamics: aerodynamics.md
+  - Scenarios: scenarios.md
+  - Flight: flight.md
+  - Simulation core: simulation.md
+  - 3-D view and renders: viewer.md
+  - Exchange (MJCF, URDF, netCDF): exchange.md
+  - Tutorial: tutorial.md
+  - API reference:
+      - ornithopter: api/index.md
+      - vehicle: api/vehicle.md
+      - dynamics and kinematics: api/dynamics.md
+      - aero: api/aero.md
+      - control: api/control.md
+      - sim: api/sim.md
+      - scenario, trim, flight: api/flight.md
+      - viewer: api/viewer.md

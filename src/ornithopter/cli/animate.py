@@ -1,0 +1,98 @@
+"""``ornithopter animate RUN_DIR``: the 3-D browser view (and a GIF/MP4) of a run written by ``simulate``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def _positive(name):
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (math.isfinite(x) and x > 0):
+            raise argparse.ArgumentTypeError(f"{name} must be a positive number, got {text!r}")
+        return x
+    return parse
+
+
+def _frames(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--max-frames must be an integer, got {text!r}") from None
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"--max-frames must be at least 2, got {n}")
+    return n
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "animate", help="write the 3-D browser view (flight.html) of a run folder, optionally a GIF/MP4",
+        description="Read RUN_DIR/trajectory.nc (written by `ornithopter simulate`) and write flight.html: one "
+                    "self-contained page (three.js inlined, no network request) with the vehicle drawn from its "
+                    "description, the path as a trail, per-surface force arrows, play/pause, speed, time slider, "
+                    "camera follow or free orbit and a readout of time, altitude, airspeed and pitch. --video "
+                    "also renders a short GIF or MP4 for slides. Exit status: 0 written, 2 bad input.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="folder written by `ornithopter simulate` (or a trajectory.nc)")
+    p.add_argument("--output", metavar="FILE", default=None, help="page to write (default: RUN_DIR/flight.html)")
+    p.add_argument("--vehicle", metavar="FILE", default=None,
+                   help="vehicle file (TOML, MJCF or URDF) replacing the one stored in trajectory.nc")
+    p.add_argument("--no-forces", action="store_true", help="leave out the force arrows")
+    p.add_argument("--max-frames", metavar="N", type=_frames, default=None,
+                   help="thin longer runs evenly to N frames (default 3000)")
+    p.add_argument("--video", metavar="FILE", default=None,
+                   help="also render FILE (.gif, or .mp4 with the 'video' extra)")
+    p.add_argument("--fps", metavar="F", type=_positive("--fps"), default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--speed", metavar="X", type=_positive("--speed"), default=0.25,
+                   help="video: simulated seconds per second of video (default 0.25, four times slower)")
+    p.add_argument("--duration", metavar="S", type=_positive("--duration"), default=None,
+                   help="video: simulated seconds to render (default: the first second)")
+    p.add_argument("--no-html", action="store_true", help="write only the --video")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import viewer
+    from ..vehicle import load_vehicle
+
+    run_dir = Path(args.run_dir)
+    if not run_dir.exists():
+        raise InputError("RUN_DIR", str(run_dir), "does not exist")
+    if args.no_html and args.video is None:
+        raise InputError("--no-html", True, "nothing to write: give --video FILE too")
+    if args.video is not None:
+        from ..viewer.video import VIDEO_SUFFIXES
+
+        if Path(args.video).suffix.lower() not in VIDEO_SUFFIXES:
+            raise InputError("--video", args.video, f"the file name must end in {' or '.join(VIDEO_SUFFIXES)}")
+        if Path(args.video).suffix.lower() == ".mp4":
+            try:
+                import imageio_ffmpeg  # noqa: F401
+            except ImportError:
+                raise InputError("--video", args.video, 'MP4 needs imageio-ffmpeg: pip install "ornithopter[video]" '
+                                 "(or write a .gif)") from None
+    out = Path(args.output) if args.output else (run_dir if run_dir.is_dir() else run_dir.parent) / "flight.html"
+    if out.is_dir():
+        raise InputError("--output", str(out), "is a folder; give a file name")
+    ds = viewer.open_run(run_dir)
+    vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
+    ds, vehicle = viewer.flight_dataset(ds, vehicle)
+    written = []
+    if not args.no_html:
+        opts = {"show_forces": not args.no_forces}
+        if args.max_frames:
+            opts["max_frames"] = args.max_frames
+        viewer.save_html(out, ds, vehicle, **opts)
+        written.append(str(out))
+    if args.video is not None:
+        viewer.save_video(args.video, ds, vehicle, fps=args.fps, speed=args.speed, duration=args.duration,
+                          forces=not args.no_forces)
+        written.append(args.video)
+    print("wrote " + ", ".join(written))
+    return 0

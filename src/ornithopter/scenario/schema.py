@@ -1,0 +1,341 @@
+"""The scenario schema: every table, key, type, rule and default of a scenario, in one place.
+
+A scenario file is TOML; a scenario built in Python (:class:`~ornithopter.scenario.Scenario`)
+goes through the same schema, so both fly the same case from the same defaults.
+The defaults are the paper's case (Grauer & Hubbard, section V): trimmed
+straight-and-level flight at 5 m/s, wings flapped at 4.7 Hz, tail pitched
+−0.3491 rad. A file holding only ``[scenario]`` and ``name = "..."`` flies it.
+
+Three kinds of default depend on the vehicle, and are resolved against it
+(:func:`~ornithopter.scenario.Scenario`):
+
+- ``[stroke]`` frequency, amplitude and bias: the vehicle's own ``[stroke]``;
+- ``[joints]``: :data:`PAPER_TAIL` (θ13 = −0.3491 rad, θ23 = 0) for the joints
+  of that name the vehicle has outside its stroke; its other non-flapping
+  joints sit at 0;
+- ``[aero.params]``: :data:`PAPER_AERO_PARAMS` for the keys the chosen model
+  has, the model's own defaults for the rest.
+
+A table given in a file adds to these defaults key by key (``[joints]`` with
+only ``theta23 = 0.1`` keeps θ13 at −0.3491).
+
+Validation is strict: unknown tables and keys, wrong types (a string for a
+number, ``1`` for ``true``), NaN and infinities and out-of-range values are
+errors, reported as :class:`~ornithopter.errors.InputError` naming the file,
+the key path, the value and the rule (:func:`validate_document`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic_core import PydanticCustomError
+
+from ..errors import InputError
+
+__all__ = ["ScenarioDocument", "validate_document", "PAPER_TAIL", "PAPER_AERO_PARAMS", "AERO_MODELS", "LAWS",
+           "METHODS", "SEA_LEVEL_DENSITY"]
+
+AERO_MODELS = ("quasi_steady", "wagner", "delaurier", "none")
+LAWS = ("computed_torque", "partial_feedback_linearization", "prescribed")
+METHODS = ("auto", "DOP853", "LSODA", "Radau", "BDF", "RK45")
+
+#: Held joints of the paper's trim [rad]: tail pitch trailing edge up 20°, tail not rolled.
+PAPER_TAIL = {"theta13": -0.3491, "theta23": 0.0}
+
+#: Aerodynamic parameters of the paper's case: the thin-airfoil lift slope 2π, and a stall
+#: blend centred at 0.5 rad (attached flow up to about 29° before the flat-plate blend).
+PAPER_AERO_PARAMS = {"lift_slope": "thin_airfoil", "stall_angle": 0.5}
+
+#: Air density at sea level, ISA [kg/m³].
+SEA_LEVEL_DENSITY = 1.225
+
+
+# ------------------------------------------------------------------ value rules
+
+
+def _rule(text: str, **context):
+    return PydanticCustomError("rule", text, context or None)
+
+
+def _number(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _rule("must be a number")
+    if not math.isfinite(value):
+        raise _rule("must be finite (no NaN or inf)")
+    return float(value)
+
+
+def _positive(value):
+    value = _number(value)
+    if value <= 0.0:
+        raise _rule("must be positive")
+    return value
+
+
+def _non_negative(value):
+    value = _number(value)
+    if value < 0.0:
+        raise _rule("must be non-negative")
+    return value
+
+
+def _positive_int(value):
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise _rule("must be a positive integer")
+    return value
+
+
+def _gain(value):
+    values = value if isinstance(value, list) else [value]
+    for i, x in enumerate(values):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x <= 0:
+            raise _rule("gains must be positive finite numbers", index=i if isinstance(value, list) else None)
+    return tuple(float(x) for x in values) if isinstance(value, list) else float(value)
+
+
+def _vector3(value):
+    if (not isinstance(value, (list, tuple)) or len(value) != 3
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
+        raise _rule("must be a list of 3 finite numbers [m/s]")
+    return tuple(float(x) for x in value)
+
+
+def _choice(choices, what):
+    def check(value):
+        if value not in choices:
+            raise _rule(f"unknown {what} (choose from {list(choices)})")
+        return value
+
+    return BeforeValidator(check)
+
+
+def _string(value):
+    if not isinstance(value, str):
+        raise _rule("must be a string")
+    return value
+
+
+def _flag(value):
+    if not isinstance(value, bool):
+        raise _rule("must be true or false")
+    return value
+
+
+def _names(value):
+    if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+        raise _rule("must be a list of trim parameter names")
+    if len(set(value)) != len(value):
+        raise _rule("names must not repeat")
+    return tuple(value)
+
+
+def _table_of_numbers(what):
+    def check(value):
+        if not isinstance(value, dict):
+            raise _rule(f"must be a table of {what}")
+        return {k: value[k] for k in value}
+
+    return BeforeValidator(check)
+
+
+def _table(value):
+    if not isinstance(value, dict):
+        raise _rule("must be a table")
+    return value
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+Positive = Annotated[float, BeforeValidator(_positive)]
+NonNegative = Annotated[float, BeforeValidator(_non_negative)]
+PositiveInt = Annotated[int, BeforeValidator(_positive_int)]
+Gain = Annotated[Any, BeforeValidator(_gain)]
+Text = Annotated[str, BeforeValidator(_string)]
+Flag = Annotated[bool, BeforeValidator(_flag)]
+
+
+class _Table(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+
+
+class ScenarioTable(_Table):
+    """``[scenario]``: what is flown, and for how long."""
+
+    name: Text = Field(description="name of the scenario (required)")
+    vehicle: Text = Field("slow_hawk", description="preset name, or a vehicle TOML path relative to this file")
+    description: Text = Field("", description="free text")
+    duration: Positive = Field(5.0, description="simulated time after trim [s]")
+
+
+class FlightTable(_Table):
+    """``[flight]``: the flight condition."""
+
+    airspeed: Positive = Field(5.0, description="requested mean airspeed, and the initial guess [m/s]")
+    altitude: Number = Field(50.0, description="initial altitude [m]")
+    climb_rate: Number = Field(0.0, description="requested mean climb rate [m/s]")
+    pitch: Number = Field(0.2, description="first guess of the pitch attitude [rad]")
+
+
+class StrokeTable(_Table):
+    """``[stroke]``: the wing stroke (unset keys: the vehicle's ``[stroke]``)."""
+
+    frequency: Positive | None = Field(None, description="flapping frequency [Hz]")
+    amplitude: NonNegative | None = Field(None, description="stroke amplitude [rad]")
+    bias: Number | None = Field(None, description="mean stroke angle [rad]")
+    phase: Number = Field(0.0, description="stroke phase at t = 0 [rad] (0: mid-stroke moving up)")
+
+
+class AeroTable(_Table):
+    """``[aero]``: the aerodynamic model and the air."""
+
+    model: Annotated[str, _choice(AERO_MODELS, "model")] = Field("quasi_steady", description="aerodynamic model")
+    strips: PositiveInt = Field(20, description="blade-element strips per surface")
+    density: Positive | None = Field(None, description=f"air density [kg/m^3] (default {SEA_LEVEL_DENSITY})")
+    altitude_isa: Number | None = Field(None, description="ISA altitude giving the density [m] (instead of density)")
+    wind: Annotated[tuple[float, float, float], BeforeValidator(_vector3)] = Field(
+        (0.0, 0.0, 0.0), description="steady wind, inertial frame [m/s]")
+    params: Annotated[dict[str, Any], BeforeValidator(_table)] = Field(
+        default_factory=dict, description="the model's parameters (docs/aerodynamics.md)")
+
+
+class ControlTable(_Table):
+    """``[control]``: the joint control law."""
+
+    law: Annotated[str, _choice(LAWS, "control law")] = Field("partial_feedback_linearization",
+                                                              description="control law")
+    kp: Gain | None = Field(None, description="stiffness gain [1/s^2], one number or one per joint "
+                                              "(default: the law's)")
+    kd: Gain | None = Field(None, description="damping gain [1/s], one number or one per joint (default: the law's)")
+
+
+class TrimTable(_Table):
+    """``[trim]``: the periodic trim problem."""
+
+    enabled: Flag = Field(True, description="trim before simulating")
+    free: Annotated[tuple[str, ...], BeforeValidator(_names)] = Field(
+        ("wing.incidence", "wing.twist_gain"), description="the two free trim parameters")
+    initial: Annotated[dict[str, Number], _table_of_numbers("parameter = value")] = Field(
+        default_factory=dict, description="starting values of trim parameters")
+    tolerance: Positive = Field(1e-8, description="required max-norm of the trim residuals")
+    max_iterations: PositiveInt = Field(40, description="iteration limit of each trim stage")
+
+
+class IntegrationTable(_Table):
+    """``[integration]``: the ODE solver."""
+
+    method: Annotated[str, _choice(METHODS, "method")] = Field(
+        "auto", description="auto (LSODA for computed torque, else DOP853) or a method name")
+    rtol: Positive = Field(1e-9, description="relative tolerance")
+    atol: Positive = Field(1e-10, description="absolute tolerance")
+    output_dt: Positive = Field(0.002, description="output spacing [s]")
+
+
+class EnvelopeTable(_Table):
+    """``[envelope]``: where a run stops."""
+
+    max_speed: Positive = Field(30.0, description="largest ground speed [m/s]")
+    max_pitch: Positive = Field(math.radians(85.0), description="largest |pitch| [rad]")
+    max_roll: Positive = Field(math.radians(90.0), description="largest |roll| [rad]")
+    min_altitude: Number = Field(0.0, description="ground level [m]")
+
+
+class ScenarioDocument(_Table):
+    """A whole scenario document: the tables of a scenario file, each optional but ``[scenario]``."""
+
+    scenario: ScenarioTable
+    flight: FlightTable = FlightTable()
+    stroke: StrokeTable = StrokeTable()
+    joints: Annotated[dict[str, Number], _table_of_numbers("joint name = angle")] = Field(
+        default_factory=dict, description="angles of held joints [rad]")
+    aero: AeroTable = AeroTable()
+    control: ControlTable = ControlTable()
+    trim: TrimTable = TrimTable()
+    integration: IntegrationTable = IntegrationTable()
+    envelope: EnvelopeTable = EnvelopeTable()
+
+
+_GENERIC_RULES = {
+    "missing": "required key is missing",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table",
+    "dict_type": "must be a table",
+}
+
+
+def validate_document(doc: Any) -> ScenarioDocument:
+    """Check a parsed scenario document (nested dicts, as TOML gives) against the schema.
+
+    Parameters
+    ----------
+    doc : mapping
+        The document.
+
+    Returns
+    -------
+    ScenarioDocument
+        With every default filled in.
+
+    Raises
+    ------
+    InputError
+        For the first problem found (no file named: the caller adds it).
+
+    Examples
+    --------
+    >>> validate_document({"scenario": {"name": "paper"}}).flight.airspeed
+    5.0
+    >>> validate_document({"scenario": {"name": "x"}, "flight": {"speed": 5.0}})
+    Traceback (most recent call last):
+    ...
+    ornithopter.errors.InputError: flight.speed = 5.0: unknown key (allowed keys: airspeed, altitude, climb_rate, pitch)
+    """
+    if not isinstance(doc, dict):
+        raise InputError("", doc, "a scenario must be a table")
+    try:
+        return ScenarioDocument.model_validate(doc)
+    except ValidationError as exc:
+        raise _input_error(exc.errors()[0], doc) from None
+
+
+def _input_error(err: dict, doc: dict) -> InputError:
+    loc = list(err["loc"])
+    ctx = err.get("ctx") or {}
+    kind = err["type"]
+    if kind == "rule" and ctx.get("index") is not None:
+        loc.append(ctx["index"])
+        value = _at(doc, loc)
+    elif kind == "missing":
+        value = InputError._NO_VALUE
+    else:
+        value = err.get("input")
+    key = _key(loc)
+    if kind == "rule":
+        rule = err["msg"]
+    elif kind == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        rule = f"unknown key (allowed keys: {', '.join(sorted(model.model_fields))})"
+    else:
+        rule = _GENERIC_RULES.get(kind, err["msg"])
+    return InputError(key, value, rule)
+
+
+def _key(loc) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _at(doc, loc):
+    for part in loc:
+        doc = doc[part]
+    return doc
+
+
+def _model_at(loc) -> type[BaseModel]:
+    model: type[BaseModel] = ScenarioDocument
+    for part in loc:
+        model = model.model_fields[part].annotation
+    return model

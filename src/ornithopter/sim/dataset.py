@@ -1,0 +1,269 @@
+"""A simulation result as a labelled :class:`xarray.Dataset` with CF-style metadata, and as netCDF.
+
+The dataset is what ``SimResult.to_xarray`` returns and what ``trajectory.nc``
+holds: one variable per physical quantity, each with ``units`` and
+``long_name`` attributes, the frame in the long name, and dimensions named after
+what they index:
+
+============================  =====================================================
+dimension                     coordinate values
+============================  =====================================================
+``time``                      output instants [s] since the start of the run
+``axis``                      ``x``, ``y``, ``z`` (the frame is in the variable)
+``quaternion_component``      ``eta0`` (scalar), ``eta1``, ``eta2``, ``eta3``
+``joint``                     the joint-angle names, in state order
+``surface``                   the lifting-surface names (with a force model)
+``force_state``               0 … nf − 1, the force model's own states
+============================  =====================================================
+
+Global attributes carry the run's status, the package version, the frame
+conventions, the vehicle as TOML text (``vehicle_toml``, when the vehicle is
+given) and the scenario as JSON (``scenario_json``, when given), so a run
+folder's ``trajectory.nc`` alone is enough to redraw the flight
+(``ornithopter animate``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_path
+from ..rotations import quat_to_matrix
+
+__all__ = ["result_to_dataset", "surface_load_history", "write_netcdf", "CONVENTIONS_NOTE"]
+
+#: The frame conventions written into every dataset (attribute ``frames``).
+CONVENTIONS_NOTE = (
+    "Inertial frame K_I: flat Earth, North-East-Down (x north, y east, z down), gravity along +z. "
+    "Fuselage frame K_0: origin at the fuselage reference point (the state's velocity point), "
+    "x forward, y right (starboard), z down. Attitude quaternion [eta0, eta1, eta2, eta3], scalar first, "
+    "rotating K_0 vectors into K_I. Euler angles 3-2-1 (yaw, pitch, roll). See docs/conventions.md."
+)
+
+
+def surface_load_history(result, forces) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """Aerodynamic force and moment of every lifting surface at every output sample.
+
+    Parameters
+    ----------
+    result : SimResult
+    forces : aerodynamic model
+        Anything with ``evaluate(t, p, v, x)`` returning an
+        :class:`~ornithopter.aero.AeroResult` (the models of :mod:`ornithopter.aero`).
+
+    Returns
+    -------
+    names : tuple of str
+        Surface names.
+    force_0 : (N, S, 3) ndarray [N]
+        Resultant force of each surface, in the fuselage frame K_0.
+    moment_0 : (N, S, 3) ndarray [N m]
+        Resultant moment about the K_0 origin, in K_0.
+    point_0 : (N, S, 3) ndarray [m]
+        Where to draw the force: the mean of the surface's strip quarter-chord
+        points weighted by the strip force magnitudes (the plain mean when
+        the surface carries no force), in K_0.
+    """
+    N = result.t.size
+    names: tuple[str, ...] | None = None
+    F = M = P = None
+    for k in range(N):
+        xk = result.xf[k] if result.xf.shape[1] else None
+        out = forces.evaluate(float(result.t[k]), result.p[k], result.v[k], xk)
+        strips = out.strips
+        if names is None:
+            names = tuple(strips.surface_names)
+            S = len(names)
+            F, M, P = np.zeros((N, S, 3)), np.zeros((N, S, 3)), np.zeros((N, S, 3))
+        mag = np.linalg.norm(out.force_0, axis=1)
+        for s, sl in enumerate(strips.slices):
+            F[k, s] = out.force_0[sl].sum(axis=0)
+            M[k, s] = out.moment_0[sl].sum(axis=0)
+            w = mag[sl]
+            pts = out.position_0[sl]
+            P[k, s] = (w @ pts) / w.sum() if w.sum() > 0 else pts.mean(axis=0)
+    if names is None:
+        return (), np.zeros((N, 0, 3)), np.zeros((N, 0, 3)), np.zeros((N, 0, 3))
+    return names, F, M, P
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (str, int, bool)) or x is None:
+        return x
+    return str(x)
+
+
+def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_i=None, title: str | None = None):
+    """Build the :class:`xarray.Dataset` of a simulation result (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    result : SimResult
+    vehicle : Vehicle, optional
+        Stored as TOML text in the ``vehicle_toml`` attribute (what
+        ``ornithopter animate`` draws).
+    forces : aerodynamic model, optional
+        The force model of the run: adds the per-surface loads
+        (``surface_force``, ``surface_moment``, ``surface_force_point``) and
+        the airspeed seen by the model's environment (wind and gusts).
+    scenario : Scenario or dict, optional
+        Stored as JSON in the ``scenario_json`` attribute (a Scenario is
+        stored through its ``to_dict()``).
+    wind_i : (3,) array_like [m/s], optional
+        Constant wind in K_I for the ``airspeed`` variable when no force model
+        is given (default: still air).
+    title : str, optional
+        The ``title`` attribute (default: built from the vehicle and scenario names).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    import xarray as xr
+
+    t = np.asarray(result.t, dtype=float)
+    N = t.size
+    joints = list(result.joint_names)
+    R = np.array([quat_to_matrix(q) for q in result.quaternion]) if N else np.zeros((0, 3, 3))
+    v_b = result.velocity_body
+    r_i = result.position
+    # airspeed: velocity of the fuselage origin relative to the air, in K_0
+    if forces is not None and getattr(forces, "environment", None) is not None:
+        env = forces.environment
+        wind = np.array([env.wind_at(float(t[k]), r_i[k:k + 1])[0] for k in range(N)]) if N else np.zeros((0, 3))
+    else:
+        w = np.zeros(3) if wind_i is None else np.asarray(wind_i, dtype=float)
+        if w.shape != (3,) or not np.all(np.isfinite(w)):
+            raise ValueError(f"wind_i must be 3 finite numbers [m/s], got {wind_i!r}")
+        wind = np.broadcast_to(w, (N, 3))
+    v_air_b = v_b - np.einsum("nji,nj->ni", R, wind)
+    airspeed = np.linalg.norm(v_air_b, axis=1)
+    eul = result.euler
+
+    def var(dims, data, units, long_name, **extra):
+        attrs = {"units": units, "long_name": long_name}
+        attrs.update(extra)
+        return (dims, np.asarray(data, dtype=float), attrs)
+
+    data_vars = {
+        "position": var(("time", "axis"), r_i, "m", "position of the fuselage origin in the inertial frame K_I (NED)"),
+        "altitude": var(("time",), result.altitude, "m", "altitude of the fuselage origin (h = -z)",
+                        standard_name="altitude", positive="up"),
+        "attitude_quaternion": var(("time", "quaternion_component"), result.quaternion, "1",
+                                   "unit attitude quaternion rotating K_0 vectors into K_I (scalar first)"),
+        "yaw": var(("time",), eul[:, 0], "rad", "yaw angle psi (3-2-1 Euler sequence)"),
+        "pitch": var(("time",), eul[:, 1], "rad", "pitch angle Theta (3-2-1 Euler sequence, nose up positive)"),
+        "roll": var(("time",), eul[:, 2], "rad", "roll angle Phi (3-2-1 Euler sequence, right wing down positive)"),
+        "velocity_body": var(("time", "axis"), v_b, "m s-1",
+                             "inertial velocity of the fuselage origin, in the fuselage frame K_0 (u, v, w)"),
+        "velocity_inertial": var(("time", "axis"), np.einsum("nij,nj->ni", R, v_b), "m s-1",
+                                 "inertial velocity of the fuselage origin, in K_I (north, east, down)"),
+        "angular_velocity_body": var(("time", "axis"), result.rates_body, "rad s-1",
+                                     "angular velocity of the fuselage, in K_0 (p, q, r)"),
+        "acceleration_body": var(("time", "axis"), result.acceleration_body, "m s-2",
+                                 "inertial acceleration of the fuselage origin, in K_0"),
+        "airspeed": var(("time",), airspeed, "m s-1",
+                        "speed of the fuselage origin relative to the air (wind of the run's environment)"),
+        "joint_angle": var(("time", "joint"), result.theta, "rad", "joint angle"),
+        "joint_rate": var(("time", "joint"), result.theta_dot, "rad s-1", "joint angular rate"),
+        "joint_acceleration": var(("time", "joint"), result.vdot[:, 6:], "rad s-2", "joint angular acceleration"),
+        "joint_angle_reference": var(("time", "joint"), result.theta_ref, "rad", "commanded joint angle"),
+        "joint_rate_reference": var(("time", "joint"), result.theta_dot_ref, "rad s-1", "commanded joint rate"),
+        "joint_torque": var(("time", "joint"), result.joint_torques, "N m", "applied joint torque"),
+        "joint_power": var(("time", "joint"), result.joint_power, "W",
+                           "mechanical power delivered by the joint actuator (torque times rate)"),
+        "external_force_body": var(("time", "axis"), result.Q[:, :3], "N",
+                                   "resultant external (aerodynamic) force, in K_0"),
+        "external_moment_body": var(("time", "axis"), result.Q[:, 3:6], "N m",
+                                    "resultant external (aerodynamic) moment about the K_0 origin, in K_0"),
+        "external_joint_torque": var(("time", "joint"), result.Q[:, 6:], "N m",
+                                     "generalized external (aerodynamic) force on each joint"),
+        "kinetic_energy": var(("time",), result.kinetic_energy, "J", "kinetic energy of the vehicle"),
+        "potential_energy": var(("time",), result.potential_energy, "J", "gravitational potential energy"),
+        "work_joint": var(("time",), result.work_joint, "J", "work done by the joint torques since the start"),
+        "work_external": var(("time",), result.work_external, "J",
+                             "work done by the external (aerodynamic) forces since the start"),
+        "force_model_state": var(("time", "force_state"), result.xf, "1",
+                                 "states of the force model (e.g. Wagner lag states)"),
+    }
+    coords = {
+        "time": ("time", t, {"units": "s", "long_name": "time since the start of the run", "axis": "T",
+                             "standard_name": "time"}),
+        "axis": ("axis", np.array(["x", "y", "z"]), {"long_name": "vector component (frame named by the variable)"}),
+        "quaternion_component": ("quaternion_component", np.array(["eta0", "eta1", "eta2", "eta3"]),
+                                 {"long_name": "quaternion component, eta0 the scalar part"}),
+        "joint": ("joint", np.array(joints, dtype=str), {"long_name": "joint-angle name, in state order"}),
+        "force_state": ("force_state", np.arange(result.xf.shape[1]), {"long_name": "force-model state index"}),
+    }
+    if forces is not None and hasattr(forces, "evaluate"):
+        names, F, M, P = surface_load_history(result, forces)
+        coords["surface"] = ("surface", np.array(names, dtype=str), {"long_name": "lifting-surface name"})
+        data_vars["surface_force"] = var(("time", "surface", "axis"), F, "N",
+                                         "aerodynamic force of each lifting surface, in K_0")
+        data_vars["surface_moment"] = var(("time", "surface", "axis"), M, "N m",
+                                          "aerodynamic moment of each lifting surface about the K_0 origin, in K_0")
+        data_vars["surface_force_point"] = var(
+            ("time", "surface", "axis"), P, "m",
+            "point where the surface force is drawn (strip quarter-chord points weighted by strip force), in K_0")
+    sc_dict = None
+    if scenario is not None:
+        sc_dict = scenario.to_dict() if hasattr(scenario, "to_dict") else dict(scenario)
+    vname = getattr(vehicle, "name", None)
+    sname = sc_dict.get("name") if sc_dict else None
+    attrs = {
+        "Conventions": "CF-1.10",
+        "title": title or " - ".join(x for x in ("ornithopter flight", vname, sname) if x),
+        "source": f"ornithopter {_version()}",
+        "frames": CONVENTIONS_NOTE,
+        "status": str(result.status),
+        "reason": str(result.reason),
+        "wall_time_s": float(result.wall_time),
+        "rhs_evaluations": int(result.nfev),
+        "joint_names": " ".join(joints),
+    }
+    if vehicle is not None:
+        from ..vehicle.io import dumps_vehicle
+
+        attrs["vehicle_name"] = vehicle.name
+        attrs["vehicle_toml"] = dumps_vehicle(vehicle)
+    if sc_dict is not None:
+        attrs["scenario_json"] = json.dumps(_jsonable(sc_dict), sort_keys=True)
+    if forces is not None:
+        attrs["force_model"] = type(forces).__name__
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+
+def write_netcdf(dataset, path) -> Path:
+    """Write ``dataset`` as netCDF-4 at ``path`` (atomically, compressed); returns the path.
+
+    Parameters
+    ----------
+    dataset : xarray.Dataset
+    path : str or PathLike
+    """
+    path = Path(path)
+    encoding = {name: {"zlib": True, "complevel": 4} for name, da in dataset.data_vars.items()
+                if da.dtype.kind == "f"}
+    with atomic_path(path) as tmp:
+        dataset.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
+    return path

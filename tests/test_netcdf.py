@@ -1,0 +1,131 @@
+"""Results as xarray and netCDF, and the run folder's trajectory.nc / flight.html from the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import ornithopter as orn
+from ornithopter.cli import main
+from ornithopter.rotations import quat_from_euler, quat_to_matrix
+from ornithopter.vehicle import loads_vehicle, slow_hawk
+
+WIND = (-1.0, 0.5, 0.2)
+
+
+@pytest.fixture(scope="module")
+def flight():
+    """0.2 s of prescribed flapping with quasi-steady aerodynamics in a wind."""
+    from ornithopter.aero import Environment, QuasiSteady
+    from ornithopter.control import flapping_reference, make_controller
+
+    vehicle = slow_hawk()
+    aero = QuasiSteady(vehicle, environment=Environment(wind_i=WIND))
+    ref = flapping_reference(vehicle, frequency=4.7, amplitude=0.6, bias=0.3, hold={"theta13": -0.35, "theta23": 0.0})
+    sim = orn.Simulator(orn.Model(vehicle), ref, make_controller("prescribed"), forces=aero)
+    p0 = np.r_[0, 0, -20.0, quat_from_euler(0.1, 0.1, 0.05), ref(0.0)[0]]
+    v0 = np.r_[5.0, 0.1, 0.3, 0, 0.1, 0, ref(0.0)[1]]
+    res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, 0.2), output_dt=0.004)
+    return res, vehicle, aero
+
+
+def test_dataset_holds_the_result_with_units_and_long_names(flight):
+    res, vehicle, aero = flight
+    ds = res.to_xarray(vehicle=vehicle, forces=aero, scenario={"name": "gusty", "airspeed": 5.0})
+    assert ds.sizes["time"] == res.t.size and list(ds["joint"].values) == list(vehicle.joint_names)
+    for name, da in list(ds.data_vars.items()) + [("time", ds["time"])]:
+        assert da.attrs.get("units") and da.attrs.get("long_name"), name
+    np.testing.assert_array_equal(ds["time"], res.t)
+    np.testing.assert_array_equal(ds["position"], res.p[:, :3])
+    np.testing.assert_array_equal(ds["attitude_quaternion"], res.p[:, 3:7])
+    np.testing.assert_array_equal(ds["joint_angle"].sel(joint="theta12"), res.theta[:, 1])
+    np.testing.assert_array_equal(ds["joint_torque"], res.joint_torques)
+    np.testing.assert_array_equal(ds["pitch"], res.euler[:, 1])
+    np.testing.assert_array_equal(ds["external_force_body"], res.Q[:, :3])
+    assert ds["velocity_body"].attrs["units"] == "m s-1" and ds["joint_torque"].attrs["units"] == "N m"
+    assert ds.attrs["Conventions"] == "CF-1.10" and ds.attrs["status"] == res.status
+    assert loads_vehicle(ds.attrs["vehicle_toml"]) == vehicle
+    assert json.loads(ds.attrs["scenario_json"]) == {"name": "gusty", "airspeed": 5.0}
+    # airspeed: relative to the environment's wind, which the aerodynamics saw
+    k = 7
+    v_air = res.v[k, :3] - quat_to_matrix(res.p[k, 3:7]).T @ np.array(WIND)
+    assert float(ds["airspeed"][k]) == pytest.approx(np.linalg.norm(v_air), rel=1e-12)
+    assert abs(float(ds["airspeed"][k]) - np.linalg.norm(res.v[k, :3])) > 0.1          # the wind matters
+
+
+def test_surface_loads_add_up_to_the_aerodynamic_resultant(flight):
+    res, vehicle, aero = flight
+    ds = res.to_xarray(vehicle=vehicle, forces=aero)
+    assert list(ds["surface"].values) == ["right_wing", "left_wing", "tail"]
+    F = ds["surface_force"].sum("surface").values
+    M = ds["surface_moment"].sum("surface").values
+    scale = np.abs(res.Q[:, :6]).max()
+    np.testing.assert_allclose(F, res.Q[:, :3], atol=1e-10 * scale)       # Q[:3]: force in K_0
+    np.testing.assert_allclose(M, res.Q[:, 3:6], atol=1e-10 * scale)     # Q[3:6]: moment about the K_0 origin
+    # the drawing point of each wing force lies on its own side of the vehicle
+    y = ds["surface_force_point"].sel(axis="y")
+    assert np.all(y.sel(surface="right_wing") > 0.05) and np.all(y.sel(surface="left_wing") < -0.05)
+
+
+def test_netcdf_round_trip(flight, tmp_path):
+    res, vehicle, aero = flight
+    path = res.to_netcdf(tmp_path / "trajectory.nc", vehicle=vehicle, forces=aero)
+    assert path.read_bytes()[:4] == b"\x89HDF"                      # netCDF-4 (HDF5 container)
+    with xr.open_dataset(path) as back:
+        ref = res.to_xarray(vehicle=vehicle, forces=aero)
+        xr.testing.assert_identical(back.load(), ref)
+    assert [p.name for p in tmp_path.iterdir()] == ["trajectory.nc"]       # atomic: no temporary left
+
+
+def test_simulate_writes_netcdf_and_view_and_animate_redraws_them(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--duration", "0.5", "--no-floquet", "--output", str(out), "--quiet"]) == 0
+    assert {"trajectory.nc", "flight.html", "trajectory.csv", "trajectory.npz"} <= {p.name for p in out.iterdir()}
+    with xr.open_dataset(out / "trajectory.nc") as ds:
+        csv = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+        np.testing.assert_allclose(ds["altitude"].values, csv["altitude_m"], rtol=1e-9)
+        assert json.loads(ds.attrs["scenario_json"])["frequency"] == pytest.approx(4.7)
+        assert ds.sizes["surface"] == 3
+        vehicle = loads_vehicle(ds.attrs["vehicle_toml"])
+    assert vehicle.joint_names == slow_hawk().joint_names
+    html = (out / "flight.html").read_text()
+    (out / "flight.html").unlink()
+    assert main(["animate", str(out), "--video", str(tmp_path / "a.gif"), "--duration", "0.04", "--fps", "10"]) == 0
+    assert (out / "flight.html").read_text() == html                       # the same page from the run folder
+    assert (tmp_path / "a.gif").stat().st_size > 1000
+    assert main(["animate", str(out), "--output", str(tmp_path / "b.html"), "--no-forces", "--max-frames", "50"]) == 0
+    small = (tmp_path / "b.html").read_text()
+    assert len(small) < len(html) and '"forces":null' in small
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["{d}/nowhere"], "does not exist"),
+    (["{d}"], "no trajectory.nc"),
+    (["{d}", "--video", "{d}/a.avi"], "must end in .gif or .mp4"),
+    (["{d}", "--no-html"], "nothing to write"),
+    (["{d}/t.nc"], "not an ornithopter trajectory"),
+])
+def test_animate_bad_input_exits_2_before_writing(tmp_path, capsys, args, message):
+    if "t.nc" in args[0]:
+        xr.Dataset({"x": ("time", np.zeros(3))}).to_netcdf(tmp_path / "t.nc")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    rc = main(["animate"] + [a.format(d=tmp_path) for a in args])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and "Traceback" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_animate_rejects_a_vehicle_with_other_joints(flight, tmp_path, capsys):
+    from ornithopter.vehicle.random import random_vehicle
+
+    res, vehicle, aero = flight
+    res.to_netcdf(tmp_path / "trajectory.nc", vehicle=vehicle, forces=aero)
+    other = tmp_path / "other.toml"
+    orn.save_vehicle(random_vehicle(0, 3), other)
+    assert main(["animate", str(tmp_path), "--vehicle", str(other)]) == 2
+    assert "joints differ" in capsys.readouterr().err
+    assert not (tmp_path / "flight.html").exists()

@@ -1,0 +1,403 @@
+"""The simulation core: compiled backend against SciPy, fused user kernels against their Python
+protocol path, a user's Python controller, batch flights, kernel validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from ornithopter.control import PartialFeedbackLinearization
+from ornithopter.protocols import FORCE_SIGNATURE, LAW_SIGNATURE, CompiledKernel, ControlLaw, ForceModel
+from ornithopter.sim import Envelope, Simulator, simulate_many
+
+# ---------------------------------------------------------------- user kernels used below
+
+
+@njit(FORCE_SIGNATURE, cache=True)
+def joint_damper_and_push(t, p, v, x, params, W, Q, xdot):
+    """Joint dampers (params[0]), a body-x push on body 1 at a point (params[1:4]) and one decaying state."""
+    n = p.size - 7
+    for k in range(n):
+        Q[6 + k] -= params[0] * v[6 + k]
+    # force 0.05 N along body 1's own x axis, applied at point r_b of body 1, mapped to K_0 by R_01
+    fb = 0.05
+    R = W[1, 0:9]
+    f0 = R[0] * fb
+    f1 = R[3] * fb
+    f2 = R[6] * fb
+    # lever arm of the point in K_0: r_01 + R_01 r_b
+    rx = W[1, 18] + R[0] * params[1] + R[1] * params[2] + R[2] * params[3]
+    ry = W[1, 19] + R[3] * params[1] + R[4] * params[2] + R[5] * params[3]
+    rz = W[1, 20] + R[6] * params[1] + R[7] * params[2] + R[8] * params[3]
+    Q[0] += f0
+    Q[1] += f1
+    Q[2] += f2
+    Q[3] += ry * f2 - rz * f1
+    Q[4] += rz * f0 - rx * f2
+    Q[5] += rx * f1 - ry * f0
+    # the same point force on joint 0 (body 1's joint, axis params[4:7]): z · (r_b × f_b) in body 1's frame
+    Q[6] += params[5] * params[3] * fb - params[6] * params[2] * fb
+    xdot[0] = -params[7] * x[0]
+
+
+class PythonDamperAndPush:
+    """The same force model as :func:`joint_damper_and_push`, through the Python protocol only."""
+
+    def __init__(self, model, params):
+        self.model = model
+        self.params = np.asarray(params, dtype=float)
+
+    @property
+    def n_states(self):
+        return 1
+
+    def initial_state(self, t, p, v):
+        return np.array([1.0])
+
+    def generalized_force(self, t, p, v, x=None):
+        from ornithopter.kinematics import relative_poses
+
+        par = self.params
+        Q = np.zeros(self.model.nv)
+        Q[6:] -= par[0] * v[6:]
+        R_0b, r_0b = relative_poses(self.model.vehicle, p[7:])
+        f = R_0b[1] @ np.array([0.05, 0.0, 0.0])
+        r = r_0b[1] + R_0b[1] @ par[1:4]
+        Q[0:3] += f
+        Q[3:6] += np.cross(r, f)
+        z = par[4:7]
+        Q[6] += z @ np.cross(par[1:4], [0.05, 0.0, 0.0])
+        return Q, np.array([-par[7] * x[0]])
+
+
+class CompiledDamperAndPush(PythonDamperAndPush):
+    """:class:`PythonDamperAndPush` that also offers its compiled kernel."""
+
+    def compiled_kernel(self):
+        return CompiledKernel(joint_damper_and_push, self.params)
+
+
+class NumpyPFL:
+    """A user's Python control law: collocated partial feedback linearization written with NumPy."""
+
+    prescribed = False
+
+    def __init__(self, kp=1e2, kd=2e1):
+        self.kp, self.kd = kp, kd
+
+    def torque(self, t, p, v, ref, M, h):
+        a = ref[2] + self.kd * (ref[1] - v[6:]) + self.kp * (ref[0] - p[7:])
+        ab = -np.linalg.solve(M[:6, :6], M[:6, 6:] @ a + h[:6])
+        tau = np.zeros(v.size)
+        tau[6:] = M[6:, :6] @ ab + M[6:, 6:] @ a + h[6:]
+        return tau
+
+
+# ---------------------------------------------------------------- fixtures
+
+
+@pytest.fixture(scope="module")
+def paper_sim(paper_setup):
+    return paper_setup.simulator()
+
+
+@pytest.fixture(scope="module")
+def paper_y0(paper_sim, paper_trim):
+    return paper_sim.initial_state(paper_trim.p0, paper_trim.v0)
+
+
+def _push_params(model):
+    axis = model.tree.axis[1]
+    return [0.02, 0.05, 0.1, -0.02, *axis, 3.0]
+
+
+# ---------------------------------------------------------------- compiled backend vs SciPy
+
+
+def test_paper_setup_runs_compiled_by_default(paper_sim):
+    assert paper_sim.compiled and paper_sim.why_not_compiled is None
+
+
+@pytest.mark.parametrize("rtol", [1e-9, 1e-6])
+def test_compiled_backend_agrees_with_scipy_to_the_tolerance(paper_sim, paper_y0, rtol):
+    """Same method, same tolerance: the trajectories agree to the tolerance over a second of flight."""
+    runs = [paper_sim.run(paper_y0, (0.0, 1.0), output_dt=0.01, rtol=rtol, atol=rtol / 10, record=False,
+                          backend=b) for b in ("compiled", "scipy")]
+    fast, ref = runs
+    assert fast.completed and ref.completed
+    np.testing.assert_array_equal(fast.t, ref.t)
+    scale = np.abs(ref.v).max()
+    err = max(np.abs(fast.p - ref.p).max(), np.abs(fast.v - ref.v).max() / scale)
+    assert err < 200 * rtol
+    # both take the same steps: evaluation counts within a few steps of each other
+    assert abs(fast.nfev - ref.nfev) <= 0.05 * ref.nfev
+
+
+def test_compiled_backend_converges_to_the_tight_solution(paper_sim, paper_y0):
+    """Loosening the tolerance moves the compiled solution away from the tight one by about the tolerance."""
+    tight = paper_sim.run(paper_y0, (0.0, 0.5), output_dt=0.01, rtol=1e-12, atol=1e-13, record=False)
+    errs = []
+    for rtol in (1e-6, 1e-8, 1e-10):
+        r = paper_sim.run(paper_y0, (0.0, 0.5), output_dt=0.01, rtol=rtol, atol=rtol / 10, record=False)
+        errs.append(np.abs(r.p[:, :3] - tight.p[:, :3]).max())
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 1e-8
+
+
+def test_output_grid_does_not_change_the_solution(paper_sim, paper_y0):
+    """Sampling the dense output on another grid leaves the steps alone: common instants agree to rounding."""
+    a = paper_sim.run(paper_y0, (0.0, 0.3), output_dt=0.001, record=False)
+    b = paper_sim.run(paper_y0, (0.0, 0.3), output_dt=0.05, record=False)
+    idx = np.abs(a.t[:, None] - b.t[None, :]).argmin(axis=0)
+    np.testing.assert_allclose(a.t[idx], b.t, atol=1e-12)
+    np.testing.assert_allclose(a.p[idx], b.p, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("status", ["left_envelope_pitch", "left_envelope_speed"])
+def test_events_stop_both_backends_at_the_same_instant(paper_sim, paper_y0, status):
+    free = paper_sim.run(paper_y0, (0.0, 0.5), output_dt=0.001, envelope=None, record=False)
+    if status == "left_envelope_pitch":
+        pitch = np.abs(free.euler[:, 1])
+        envelope = Envelope(max_pitch=0.5 * (pitch.min() + pitch.max()))
+    else:
+        speed = np.linalg.norm(free.v[:, :3], axis=1)
+        envelope = Envelope(max_speed=0.5 * (speed[0] + speed.max()))
+    runs = [paper_sim.run(paper_y0, (0.0, 0.5), output_dt=0.01, envelope=envelope, record=False, backend=b)
+            for b in ("compiled", "scipy")]
+    fast, ref = runs
+    assert fast.status == ref.status == status
+    assert fast.t[-1] < 0.5
+    assert abs(fast.t[-1] - ref.t[-1]) < 1e-8
+    assert status.replace("_", " ") in fast.reason
+
+
+def test_ground_contact_event(paper_sim, paper_trim):
+    p0 = paper_trim.p0.copy()
+    p0[2] = -0.02  # 2 cm above the ground, sinking
+    v0 = paper_trim.v0.copy()
+    v0[2] += 1.0
+    y0 = paper_sim.initial_state(p0, v0)
+    res = paper_sim.run(y0, (0.0, 1.0), output_dt=0.01, record=False)
+    assert res.status == "ground_contact"
+    assert abs(res.p[-1, 2]) < 1e-9  # stopped on the ground, located on the dense output
+
+
+def test_start_outside_the_envelope_integrates_nothing(paper_sim, paper_y0):
+    res = paper_sim.run(paper_y0, (0.0, 1.0), envelope=Envelope(min_altitude=1e4), record=False)
+    assert res.status == "ground_contact" and res.t.size == 1 and "at the start" in res.reason
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+def test_non_finite_state_stops_the_compiled_run(paper_sim, paper_y0):
+    y = paper_y0.copy()
+    y[paper_sim.nq] = np.inf
+    res = paper_sim.run(y, (0.0, 0.1), envelope=None, record=False)
+    assert res.status == "non_finite"
+
+
+def test_progress_bar_does_not_change_the_steps(paper_sim, paper_y0):
+    """The compiled integrator resumes between progress updates without changing its step sequence."""
+    a = paper_sim.run(paper_y0, (0.0, 0.4), output_dt=0.01, record=False)
+    b = paper_sim.run(paper_y0, (0.0, 0.4), output_dt=0.01, record=False, progress=True)
+    np.testing.assert_array_equal(a.p, b.p)
+    assert a.nfev == b.nfev
+
+
+def test_backend_choice_is_checked(paper_sim, paper_y0):
+    with pytest.raises(ValueError, match="DOP853"):
+        paper_sim.run(paper_y0, (0.0, 0.01), method="LSODA", backend="compiled")
+    with pytest.raises(ValueError, match="stop"):
+        paper_sim.run(paper_y0, (0.0, 0.01), backend="compiled", stop=lambda t, y: 1.0)
+    with pytest.raises(ValueError, match="backend"):
+        paper_sim.run(paper_y0, (0.0, 0.01), backend="cvode")
+
+
+def test_scipy_methods_still_run(paper_setup, paper_trim):
+    """The SciPy backend keeps every SciPy method (computed torque needs LSODA)."""
+    sim = paper_setup.simulator()
+    y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
+    a = sim.run(y0, (0.0, 0.1), output_dt=0.01, record=False, method="LSODA")
+    b = sim.run(y0, (0.0, 0.1), output_dt=0.01, record=False)
+    assert a.completed
+    np.testing.assert_allclose(a.p, b.p, atol=1e-6)
+
+
+# ---------------------------------------------------------------- fused user kernels
+
+
+def test_user_force_kernel_fused_equals_its_python_protocol_path(paper_setup, paper_trim):
+    """A compiled user force beside the aerodynamics gives the same ẏ and flight as its Python twin."""
+    st = paper_setup
+    par = _push_params(st.model)
+    fused = Simulator(st.model, st.reference, PartialFeedbackLinearization(),
+                      forces=[st.aero, CompiledDamperAndPush(st.model, par)])
+    python = Simulator(st.model, st.reference, PartialFeedbackLinearization(),
+                       forces=[st.aero, PythonDamperAndPush(st.model, par)])
+    assert fused.compiled and not python.compiled
+    assert "PythonDamperAndPush" in python.why_not_compiled
+    assert isinstance(python.force_models[1], ForceModel)
+    y0 = fused.initial_state(paper_trim.p0, paper_trim.v0)
+    assert y0[fused.nq + fused.nv + fused.nf - 1] == 1.0  # the user's state follows the aero states
+    rng = np.random.default_rng(5)
+    for t in (0.0, 0.05, 0.13):
+        y = y0.copy()
+        y[:fused.nq + fused.nv] += rng.normal(scale=1e-2, size=fused.nq + fused.nv)
+        a, b = fused.rhs(t, y), python.rhs(t, y)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(b).max())
+        # and the compiled right-hand side equals the step-by-step evaluation of the protocols
+        np.testing.assert_allclose(a, fused.evaluate(t, y)["ydot"], rtol=1e-10, atol=1e-10 * np.abs(b).max())
+    ra = fused.run(y0, (0.0, 0.3), output_dt=0.01, record=False)
+    rb = python.run(y0, (0.0, 0.3), output_dt=0.01, record=False)
+    assert ra.completed and rb.completed
+    np.testing.assert_allclose(ra.p, rb.p, atol=1e-7)
+    np.testing.assert_allclose(ra.xf[:, -1], np.exp(-par[7] * ra.t), rtol=1e-6)
+    # the push does work: the external-work integral differs from the aerodynamics alone
+    alone = paper_setup.simulator().run(paper_setup.simulator().initial_state(paper_trim.p0, paper_trim.v0),
+                                        (0.0, 0.3), output_dt=0.01, record=False)
+    assert abs(ra.work_external[-1] - alone.work_external[-1]) > 1e-6
+
+
+def test_compiled_user_law_equals_builtin(paper_setup, paper_trim):
+    """A user law given as a compiled kernel (here the built-in PFL kernel under a new class) is fused."""
+    from ornithopter.control.kernels import partial_feedback_linearization
+
+    class MyLaw:
+        prescribed = False
+
+        def torque(self, t, p, v, ref, M, h):
+            raise AssertionError("the fused path must not call Python")
+
+        def compiled_kernel(self, n):
+            return CompiledKernel(partial_feedback_linearization, np.r_[np.full(n, 1e2), np.full(n, 2e1)])
+
+    st = paper_setup
+    mine = Simulator(st.model, st.reference, MyLaw(), forces=st.aero)
+    assert mine.compiled and isinstance(MyLaw(), ControlLaw)
+    ref = st.simulator()
+    y0 = ref.initial_state(paper_trim.p0, paper_trim.v0)
+    a = mine.run(y0, (0.0, 0.2), output_dt=0.01, record=False)
+    b = ref.run(y0, (0.0, 0.2), output_dt=0.01, record=False)
+    np.testing.assert_array_equal(a.p, b.p)
+
+
+def test_user_python_controller_flies_the_paper_case(paper_setup, paper_trim):
+    """A NumPy controller flies the trimmed paper case like the built-in law (SciPy backend)."""
+    st = paper_setup
+    sim = Simulator(st.model, st.reference, NumpyPFL(), forces=st.aero)
+    assert not sim.compiled and "NumpyPFL" in sim.why_not_compiled
+    y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
+    res = sim.run(y0, (0.0, 0.5), output_dt=0.01, envelope=st.envelope())
+    ref = st.simulator().run(y0, (0.0, 0.5), output_dt=0.01, envelope=st.envelope())
+    assert res.completed
+    np.testing.assert_allclose(res.p, ref.p, atol=1e-7)
+    np.testing.assert_allclose(res.tau[:, 6:], ref.tau[:, 6:], rtol=1e-5, atol=1e-6)
+    wing = list(res.joint_names).index("theta11")
+    assert np.abs(res.p[:, 7 + wing] - res.theta_ref[:, wing]).max() < 1e-6
+
+
+def test_more_force_models_than_slots_fall_back_to_python(paper_setup):
+    st = paper_setup
+    par = _push_params(st.model)
+    forces = [CompiledDamperAndPush(st.model, par) for _ in range(4)]
+    sim = Simulator(st.model, st.reference, PartialFeedbackLinearization(), forces=forces)
+    assert not sim.compiled and "more than 3" in sim.why_not_compiled
+    assert sim.nf == 4
+
+
+def test_compiled_kernel_is_validated():
+    with pytest.raises(TypeError, match="Numba"):
+        CompiledKernel(lambda *a: None, [1.0])
+
+    class Bad:
+        prescribed = False
+
+        def torque(self, *a):
+            return None
+
+        def compiled_kernel(self, n):
+            return (None, None)
+
+    from ornithopter import Model, slow_hawk
+    from ornithopter.control import flapping_reference
+
+    veh = slow_hawk()
+    with pytest.raises(TypeError, match="CompiledKernel"):
+        Simulator(Model(veh), flapping_reference(veh), Bad())
+
+
+def test_a_kernel_compiled_lazily_is_accepted(paper_setup, paper_trim):
+    """A user kernel decorated without a signature is compiled for the law signature when fused."""
+    from ornithopter.control.kernels import prescribed_motion
+
+    @njit
+    def lazy(t, p, v, ref, params, M, h, tau):
+        prescribed_motion(t, p, v, ref, params, M, h, tau)
+
+    class Lazy:
+        prescribed = True
+
+        def compiled_kernel(self, n):
+            return CompiledKernel(lazy, np.zeros(1))
+
+    from ornithopter.control import PrescribedMotion
+
+    st = paper_setup
+    sim = Simulator(st.model, st.reference, Lazy(), forces=st.aero)
+    ref = Simulator(st.model, st.reference, PrescribedMotion(), forces=st.aero)
+    assert sim.compiled
+    y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
+    a = sim.run(y0, (0.0, 0.1), output_dt=0.01, record=False)
+    b = ref.run(y0, (0.0, 0.1), output_dt=0.01, record=False)
+    assert a.completed
+    np.testing.assert_array_equal(a.p, b.p)
+    assert tuple(LAW_SIGNATURE.args) in [tuple(sig) for sig in lazy.signatures]
+
+
+# ---------------------------------------------------------------- batch flights
+
+
+def test_simulate_many_equals_single_runs_in_input_order(paper_sim, paper_y0):
+    rng = np.random.default_rng(11)
+    flights = []
+    for k in range(5):
+        y = paper_y0.copy()
+        y[paper_sim.nq + 2] += 0.05 * rng.normal()  # heave
+        flights.append((paper_sim, y, (0.0, 0.2 + 0.05 * k)))
+    flights.append((paper_sim, paper_y0, (0.0, 0.1), {"output_dt": 0.02}))
+    batch = simulate_many(flights, workers=2, output_dt=0.01, record=False)
+    assert len(batch) == len(flights)
+    for job, res in zip(flights, batch):
+        opts = {"output_dt": 0.01, "record": False, **(job[3] if len(job) == 4 else {})}
+        single = job[0].run(job[1], job[2], **opts)
+        np.testing.assert_array_equal(res.t, single.t)
+        np.testing.assert_array_equal(res.p, single.p)
+        np.testing.assert_array_equal(res.v, single.v)
+        assert res.t[-1] == pytest.approx(job[2][1])
+
+
+def test_simulate_many_checks_its_input(paper_sim, paper_y0):
+    with pytest.raises(ValueError, match="flight 1"):
+        simulate_many([(paper_sim, paper_y0, (0, 0.1)), ("not a simulator", paper_y0, (0, 0.1))])
+    with pytest.raises(ValueError, match="progress"):
+        simulate_many([(paper_sim, paper_y0, (0, 0.1))], progress=True)
+    assert simulate_many([]) == []
+
+
+def test_recorded_outputs_equal_the_python_evaluation(paper_setup, paper_trim):
+    """The compiled recording of torques, forces and accelerations equals Simulator.evaluate sample by sample."""
+    from ornithopter.control import PrescribedMotion
+
+    st = paper_setup
+    for law in (st.controller, PrescribedMotion()):
+        sim = Simulator(st.model, st.reference, law, forces=st.aero)
+        y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
+        res = sim.run(y0, (0.0, 0.05), output_dt=0.01)
+        Y = np.column_stack([res.p, res.v, res.xf, res.work_joint, res.work_external])
+        rec = sim.record(res.t, Y)
+        for k in range(res.t.size):
+            ev = sim.evaluate(res.t[k], Y[k])
+            for key in ("vdot", "tau", "Q", "p", "v"):
+                np.testing.assert_allclose(rec[key][k], ev[key], rtol=1e-10, atol=1e-10)
+            np.testing.assert_allclose(rec["ref"][k], np.array(ev["ref"]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(res.tau, rec["tau"], rtol=1e-10, atol=1e-12)
