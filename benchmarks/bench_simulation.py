@@ -157,8 +157,14 @@ def peer_rows(scenario, tr, duration, dts, omega_n=1000.0):
 
     setup = scenario.setup(tr.parameters)
     model, ref, veh = setup.model, setup.reference, setup.vehicle
+    # the trimmed state is symmetric up to rounding (left and right wing angles differ by ~1e-14): the joints
+    # are put exactly on the reference and lateral entries below 1e-12 set to zero, since the MuJoCo model's
+    # stiff tail-roll servo grows such a lateral seed into a divergence at these steps
+    p0, v0 = np.where(np.abs(tr.p0) < 1e-12, 0.0, tr.p0), np.where(np.abs(tr.v0) < 1e-12, 0.0, tr.v0)
+    th, thd, _ = ref(0.0)
+    p0[7:], v0[6:] = th, thd
     ours = Simulator(model, ref, PartialFeedbackLinearization())
-    y0 = ours.initial_state(tr.p0, tr.v0, 0.0)
+    y0 = ours.initial_state(p0, v0, 0.0)
     ours.run(y0, (0.0, 0.05), envelope=None, record=False)  # warm-up
     res = ours.run(y0, (0.0, duration), output_dt=0.01, rtol=1e-9, atol=1e-10, envelope=None, record=False)
     out = {"ours_sim_wall_s": res.wall_time, "ours_real_time_factor": duration / res.wall_time,
@@ -167,13 +173,13 @@ def peer_rows(scenario, tr, duration, dts, omega_n=1000.0):
            "servo_omega_n_rad_s": omega_n, "mujoco": []}
 
     # servo gains on the joint inertia felt with the base free: the Schur complement M_jj - M_jb M_bb^-1 M_bj
-    M0 = model.mass_matrix(tr.p0)
+    M0 = model.mass_matrix(p0)
     m_joint = np.diag(M0[6:, 6:] - M0[6:, :6] @ np.linalg.solve(M0[:6, :6], M0[:6, 6:]))
     kp, kv = m_joint * omega_n ** 2, 2 * m_joint * omega_n
     amp, w, bias, ph = ref.amplitude, 2 * np.pi * ref.frequency, ref.bias, ref.phase
     wing = veh.joint_index(veh.stroke.joints[0])
-    qvel0 = tr.v0.copy()
-    qvel0[:3] = quat_to_matrix(tr.p0[3:7]) @ tr.v0[:3]
+    qvel0 = v0.copy()
+    qvel0[:3] = quat_to_matrix(p0[3:7]) @ v0[:3]
     for dt in dts:
         mjm = mujoco_model(veh, dt=dt, omega_n=omega_n, m_joint=m_joint)
         d = mujoco.MjData(mjm)
@@ -194,19 +200,19 @@ def peer_rows(scenario, tr, duration, dts, omega_n=1000.0):
         nstep = int(round(duration / dt))
         arg = np.outer(dt * (np.arange(nstep) + 0.5), w) + ph  # set point held over a step: its mid-point value
         ctrl = bias + amp * np.sin(arg) + (kv * amp * w * np.cos(arg) - m_joint * amp * w * w * np.sin(arg)) / kp
-        d.qpos[:], d.qvel[:] = tr.p0, qvel0
+        d.qpos[:], d.qvel[:] = p0, qvel0
         d.time = 0.0
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state0 = np.empty(mujoco.mj_stateSize(mjm, spec))
         mujoco.mj_getState(mjm, d, state0, spec)
-        mujoco.rollout.rollout(mjm, d, state0, ctrl[:100])  # warm-up
+        mujoco.rollout.rollout(mjm, d, state0[None, :], ctrl[None, :100])  # warm-up
         t0 = time.perf_counter()
-        states, _ = mujoco.rollout.rollout(mjm, d, state0, ctrl)
+        states, _ = mujoco.rollout.rollout(mjm, d, state0[None, :], ctrl[None])
         mj_wall = time.perf_counter() - t0
-        states = states[0]  # FULLPHYSICS = [time, qpos, qvel, ...]; row k is the state after step k
+        states = np.array(states[0])  # (a copy) FULLPHYSICS = [time, qpos, qvel, ...]; row k is the state after step k
         t_mj = states[:, 0]
         qpos = states[:, 1:1 + mjm.nq]
-        d.qpos[:], d.qvel[:] = tr.p0, qvel0
+        d.qpos[:], d.qvel[:] = p0, qvel0
         n_fwd = 20000
         t0 = time.perf_counter()
         for _ in range(n_fwd):

@@ -400,4 +400,10 @@ def test_recorded_outputs_equal_the_python_evaluation(paper_setup, paper_trim):
             for key in ("vdot", "tau", "Q", "p", "v"):
                 np.testing.assert_allclose(rec[key][k], ev[key], rtol=1e-10, atol=1e-10)
             np.testing.assert_allclose(rec["ref"][k], np.array(ev["ref"]), rtol=1e-12, atol=1e-12)
+            assert rec["kinetic_energy"][k] == pytest.approx(st.model.kinetic_energy(ev["p"], ev["v"]), rel=1e-12)
+            assert rec["potential_energy"][k] == pytest.approx(st.model.potential_energy(ev["p"]), rel=1e-12)
         np.testing.assert_allclose(res.tau, rec["tau"], rtol=1e-10, atol=1e-12)
+        light = sim.record(res.t, Y, full=False)
+        assert np.isnan(light["tau"]).all()
+        for key in ("p", "v", "ref", "kinetic_energy", "potential_energy"):
+            np.testing.assert_allclose(light[key], rec[key], rtol=1e-13, atol=1e-13)

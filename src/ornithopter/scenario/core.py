@@ -239,9 +239,10 @@ class Scenario:
         unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self) if f.init})
         if unknown:
             raise TypeError(f"Scenario has no argument(s) {unknown}")
-        args = {**self._given, **changes}
+        args = {**self._given, "vehicle": self.vehicle, "vehicle_source": self.vehicle_source}  # not loaded again
         if "vehicle" in changes and "vehicle_source" not in changes:
-            args.pop("vehicle_source", None)
+            args.pop("vehicle_source")
+        args.update(changes)
         return Scenario(**args)
 
     def setup(self, parameters: Mapping[str, float] | None = None):

@@ -25,7 +25,7 @@ from numba import njit, types
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from ..dynamics.kinematic_equation import position_derivative_into
-from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, rnea_ws
+from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, quat_rotation, rnea_ws
 from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
 
 #: Force models fused into one right-hand side.
@@ -453,26 +453,59 @@ def bind_rhs(ctx):
     return bound, arrays
 
 
-@njit(types.void(_A1, _A2, CONTEXT, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1]), cache=True)
-def record_outputs(T, Y, ctx, VDOT, TAU, Q, P, V, REF):
-    """Evaluate the right-hand side at each sample and keep v̇, τ, Q, the state as used and the reference."""
-    nq = ctx[0][0]
-    nv = ctx[0][1]
-    tau = ctx[22]
-    q = ctx[23]
-    ref = ctx[24]
-    pn = ctx[25]
-    vn = ctx[26]
+@njit(types.void(_A1, _A2, CONTEXT, types.boolean, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1], _A1, _A1),
+      cache=True, nogil=True)
+def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
+    """Outputs at each sample: the state as used, the reference, the energies and, if ``full``, v̇, τ and Q.
+
+    With ``full`` False only the kinematics and the mass matrix are evaluated
+    (``VDOT``, ``TAU``, ``Q`` are left alone). ``KE`` = ½ vᵀ M v and ``PE`` =
+    −m g z_com [J].
+    """
+    (ints, reals, parent, geom, inertia, ref_k, ref_p, law_k, law_p, f0, p0, f1, p1, f2, p2,
+     W, Ic, M, Ms, Acc, F, h, tau, q, ref, pn, vn, zero, b) = ctx
+    nq = ints[0]
+    nv = ints[1]
+    n = nq - 7
+    g = reals[0]
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
-        flight_rhs(T[k], Y[k], dy, ctx)
+        if full:
+            flight_rhs(T[k], Y[k], dy, ctx)
+            for i in range(nv):
+                VDOT[k, i] = dy[nq + i]
+                TAU[k, i] = tau[i]
+                Q[k, i] = q[i]
+        else:
+            for i in range(nq):
+                pn[i] = Y[k, i]
+            for i in range(nv):
+                vn[i] = Y[k, nq + i]
+            nrm = math.sqrt(pn[3] * pn[3] + pn[4] * pn[4] + pn[5] * pn[5] + pn[6] * pn[6])
+            for i in range(3, 7):
+                pn[i] /= nrm
+            ref_k(T[k], ref_p, ref)
+            if ints[4] != 0:
+                for j in range(n):
+                    pn[7 + j] = ref[0, j]
+                    vn[6 + j] = ref[1, j]
+            forward_kinematics(parent, geom, pn[7:], vn, W)
+            crba_ws(parent, geom, inertia, W, M, Ic)
         for i in range(nv):
-            VDOT[k, i] = dy[nq + i]
-            TAU[k, i] = tau[i]
-            Q[k, i] = q[i]
             V[k, i] = vn[i]
         for i in range(nq):
             P[k, i] = pn[i]
         for r in range(3):
-            for j in range(ref.shape[1]):
+            for j in range(n):
                 REF[k, r, j] = ref[r, j]
+        ke = 0.0
+        for i in range(nv):
+            s = 0.0
+            for j in range(nv):
+                s += M[i, j] * vn[j]
+            ke += vn[i] * s
+        KE[k] = 0.5 * ke
+        m = M[0, 0]
+        rot = quat_rotation(pn)
+        z_com = pn[2] + (rot[6] * M[5, 1] + rot[7] * M[3, 2] + rot[8] * M[4, 0]) / m
+        PE[k] = -m * g * z_com

@@ -207,8 +207,8 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
                                  "states of the force model (e.g. Wagner lag states)"),
     }
     coords = {
-        "time": ("time", t, {"units": "s", "long_name": "time since the start of the run", "axis": "T",
-                             "standard_name": "time"}),
+        # seconds since the start of the run, deliberately not a CF calendar time ("seconds since <date>")
+        "time": ("time", t, {"units": "s", "long_name": "time since the start of the run"}),
         "axis": ("axis", np.array(["x", "y", "z"]), {"long_name": "vector component (frame named by the variable)"}),
         "quaternion_component": ("quaternion_component", np.array(["eta0", "eta1", "eta2", "eta3"]),
                                  {"long_name": "quaternion component, eta0 the scalar part"}),

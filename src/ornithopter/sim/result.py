@@ -75,32 +75,13 @@ class SimResult:
     @classmethod
     def from_states(cls, sim, t, Y, *, status, reason, wall_time, record=True, nfev=0) -> "SimResult":
         """Build a result from integrated states ``Y`` (N, n_states) of simulator ``sim``."""
-        N = t.size
-        nq, nv, n = sim.nq, sim.nv, sim.n
-        P = Y[:, :nq].copy()
-        P[:, 3:7] /= np.linalg.norm(P[:, 3:7], axis=1, keepdims=True)
-        V = Y[:, nq:nq + nv].copy()
+        nq, nv = sim.nq, sim.nv
+        rec = sim.record(t, Y, full=record)
         XF = Y[:, nq + nv:nq + nv + sim.nf].copy()
-        vdot = np.full((N, nv), np.nan)
-        tau = np.full((N, nv), np.nan)
-        Q = np.full((N, nv), np.nan)
-        th_ref = np.empty((N, n))
-        thd_ref = np.empty((N, n))
-        T = np.empty(N)
-        Vp = np.empty(N)
+        P, V, vdot, tau, Q = rec["p"], rec["v"], rec["vdot"], rec["tau"], rec["Q"]
+        th_ref, thd_ref = rec["ref"][:, 0].copy(), rec["ref"][:, 1].copy()
+        T, Vp = rec["kinetic_energy"], rec["potential_energy"]
         model = sim.model
-        if record:
-            rec = sim.record(t, Y)
-            vdot, tau, Q, P, V = rec["vdot"], rec["tau"], rec["Q"], rec["p"], rec["v"]
-            th_ref, thd_ref = rec["ref"][:, 0].copy(), rec["ref"][:, 1].copy()
-        for k in range(N):
-            if not record:
-                ref = sim.reference(t[k])
-                th_ref[k], thd_ref[k] = ref[0], ref[1]
-                if sim.prescribed:
-                    P[k, 7:], V[k, 6:] = ref[0], ref[1]
-            T[k] = model.kinetic_energy(P[k], V[k])
-            Vp[k] = model.potential_energy(P[k])
         return cls(t=t, p=P, v=V, xf=XF, work_joint=Y[:, -2].copy(), work_external=Y[:, -1].copy(),
                    vdot=vdot, tau=tau, Q=Q, theta_ref=th_ref, theta_dot_ref=thd_ref,
                    joint_names=tuple(model.vehicle.joint_names), status=status, reason=reason,

@@ -231,7 +231,7 @@ class Simulator:
         return {"ydot": ydot, "vdot": vdot, "tau": tau, "Q": Q, "p": p, "v": v, "xf": xf,
                 "ref": (ref[0], ref[1], ref[2])}
 
-    def record(self, t, Y) -> dict:
+    def record(self, t, Y, *, full: bool = True) -> dict:
         """What the right-hand side computes at many samples, as arrays (the outputs of a run).
 
         Parameters
@@ -239,27 +239,46 @@ class Simulator:
         t : (N,) array_like [s]
         Y : (N, n_states) array_like
             Integrated states.
+        full : bool
+            Also evaluate accelerations, applied and external forces (False:
+            only states, reference and energies; ``vdot``, ``tau``, ``Q`` NaN).
 
         Returns
         -------
         dict with ``vdot``, ``tau``, ``Q`` (N, nv), ``p`` (N, nq) and ``v`` (N, nv) as used
-        (normalised quaternion, prescribed joints substituted), ``ref`` (N, 3, n).
+        (normalised quaternion, prescribed joints substituted), ``ref`` (N, 3, n), and
+        ``kinetic_energy``, ``potential_energy`` (N,) [J].
         """
         t = np.ascontiguousarray(t, dtype=float)
         Y = np.ascontiguousarray(Y, dtype=float)
         N = t.size
-        out = {k: np.empty((N, self.nv)) for k in ("vdot", "tau", "Q", "v")}
+        out = {k: np.full((N, self.nv), np.nan) for k in ("vdot", "tau", "Q")}
+        out["v"] = np.empty((N, self.nv))
         out["p"] = np.empty((N, self.nq))
         out["ref"] = np.empty((N, 3, self.n))
+        out["kinetic_energy"] = np.empty(N)
+        out["potential_energy"] = np.empty(N)
         if self._kernels is not None:
-            _fused.record_outputs(t, Y, self._context(), out["vdot"], out["tau"], out["Q"], out["p"], out["v"],
-                                  out["ref"])
+            _fused.record_outputs(t, Y, self._context(), bool(full), out["vdot"], out["tau"], out["Q"], out["p"],
+                                  out["v"], out["ref"], out["kinetic_energy"], out["potential_energy"])
             return out
+        model = self.model
         for k in range(N):
-            ev = self.evaluate(t[k], Y[k])
-            for key in ("vdot", "tau", "Q", "p", "v"):
-                out[key][k] = ev[key]
-            out["ref"][k] = ev["ref"]
+            if full:
+                ev = self.evaluate(t[k], Y[k])
+                for key in ("vdot", "tau", "Q", "p", "v"):
+                    out[key][k] = ev[key]
+                out["ref"][k] = ev["ref"]
+            else:
+                p = Y[k, :self.nq].copy()
+                p[3:7] /= np.linalg.norm(p[3:7])
+                v = Y[k, self.nq:self.nq + self.nv].copy()
+                ref = self._reference_rows(t[k])
+                if self.prescribed:
+                    p[7:], v[6:] = ref[0], ref[1]
+                out["p"][k], out["v"][k], out["ref"][k] = p, v, ref
+            out["kinetic_energy"][k] = model.kinetic_energy(out["p"][k], out["v"][k])
+            out["potential_energy"][k] = model.potential_energy(out["p"][k])
         return out
 
     def _context(self):

@@ -134,6 +134,15 @@ def to_mjcf(vehicle: Vehicle) -> str:
     -------
     str
         XML text; ``mujoco.MjModel.from_xml_string`` loads it.
+
+    Examples
+    --------
+    >>> from ornithopter.vehicle import slow_hawk
+    >>> text = to_mjcf(slow_hawk())
+    >>> '<freejoint name="root" />' in text, '<joint name="theta11" type="hinge"' in text
+    (True, True)
+    >>> loads_mjcf(text) == slow_hawk()                  # an equal vehicle comes back
+    True
     """
     from ..viewer.shapes import equivalent_ellipsoid, surface_mesh
 

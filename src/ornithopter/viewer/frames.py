@@ -50,6 +50,13 @@ def ned_to_scene(r_i) -> np.ndarray:
     -------
     r_s : (..., 3) ndarray [m]
         Components in the scene axes (north, up, east).
+
+    Examples
+    --------
+    >>> ned_to_scene([0.0, 0.0, 1.0])          # one metre down is one metre below (scene y is up)
+    array([ 0., -1.,  0.])
+    >>> ned_to_scene([[2.0, 3.0, 0.0]])        # north stays x, east becomes z
+    array([[2., 0., 3.]])
     """
     r = np.asarray(r_i, dtype=float)
     if r.shape[-1:] != (3,):
