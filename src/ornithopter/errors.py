@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-__all__ = ["InputError"]
+import difflib
+from collections.abc import Iterable
+
+__all__ = ["InputError", "unknown_key_rule"]
 
 
 def _show(value: object) -> str:
@@ -63,3 +66,19 @@ def _rebuild(cls, key, value, rule, file):
     return cls(key, value, rule, file=file)
 
 
+
+
+def unknown_key_rule(key: str, allowed: Iterable[str]) -> str:
+    """The rule text for an unknown key, with the closest allowed key suggested.
+
+    Examples
+    --------
+    >>> unknown_key_rule("airsped", ["airspeed", "altitude"])
+    "unknown key (did you mean 'airspeed'? allowed keys: airspeed, altitude)"
+    >>> unknown_key_rule("colour", ["mass", "com"])
+    'unknown key (allowed keys: com, mass)'
+    """
+    allowed = sorted(allowed)
+    close = difflib.get_close_matches(str(key), allowed, n=1)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return f"unknown key ({hint}allowed keys: {', '.join(allowed)})"

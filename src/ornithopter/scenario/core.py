@@ -184,10 +184,10 @@ class Scenario:
             object.__setattr__(self, k, v)
 
     def __eq__(self, other):
-        """Same case flown: every resolved value equal (``source`` and ``base_dir`` aside)."""
+        """Same case flown: every resolved value equal (``description``, ``source`` and ``base_dir`` aside)."""
         if not isinstance(other, Scenario):
             return NotImplemented
-        skip = {"source", "base_dir", "_given"}
+        skip = {"description", "source", "base_dir", "_given"}
         return all(getattr(self, f.name) == getattr(other, f.name) for f in dataclasses.fields(self)
                    if f.name not in skip)
 
@@ -230,6 +230,41 @@ class Scenario:
         d["envelope"] = dict(self.envelope)
         d["source"] = self.source
         return d
+
+    def provenance(self) -> list[tuple[str, Any, str]]:
+        """Every resolved value with its key path and where it came from.
+
+        Returns
+        -------
+        list of (key, value, source)
+            ``key`` the file key path (``"flight.airspeed"``; the whole table for
+            ``joints`` and ``envelope``), ``value`` the resolved value, and
+            ``source`` one of: the scenario file (or ``"python"`` for a
+            scenario built in Python) when it was given, ``"vehicle"`` for the
+            stroke taken from the vehicle's ``[stroke]`` table, ``"default (of
+            the law)"`` for the control law's own gains, ``"default"`` for the
+            schema's default.
+
+        Examples
+        --------
+        >>> sc = Scenario("x", duration=1.0)
+        >>> [row for row in sc.provenance() if row[0] in ("scenario.duration", "flight.airspeed")]
+        [('scenario.duration', 1.0, 'python'), ('flight.airspeed', 5.0, 'default')]
+        """
+        given_by = self.source if self.source and not self.source.startswith("<") else "python"
+        rows = []
+        for attr, (table, key) in _KEYS.items():
+            value = self.vehicle_source if attr == "vehicle" else getattr(self, attr)
+            if attr in self._given:
+                src = given_by
+            elif attr in ("frequency", "amplitude", "bias"):
+                src = "vehicle"
+            elif attr in ("kp", "kd"):
+                value, src = self.gains[0 if attr == "kp" else 1], "default (of the law)"
+            else:
+                src = "default"
+            rows.append((table if key is None else f"{table}.{key}", _plain(value), src))
+        return rows
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some arguments changed (None: back to the default), checked again.

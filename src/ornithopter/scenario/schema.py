@@ -27,13 +27,14 @@ the key path, the value and the rule (:func:`validate_document`).
 
 from __future__ import annotations
 
+
 import math
 from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 from pydantic_core import PydanticCustomError
 
-from ..errors import InputError
+from ..errors import InputError, unknown_key_rule
 
 __all__ = ["ScenarioDocument", "validate_document", "PAPER_TAIL", "PAPER_AERO_PARAMS", "AERO_MODELS", "LAWS",
            "METHODS", "SEA_LEVEL_DENSITY"]
@@ -289,7 +290,7 @@ def validate_document(doc: Any) -> ScenarioDocument:
     >>> validate_document({"scenario": {"name": "x"}, "flight": {"speed": 5.0}})
     Traceback (most recent call last):
     ...
-    ornithopter.errors.InputError: flight.speed = 5.0: unknown key (allowed keys: airspeed, altitude, climb_rate, pitch)
+    ornithopter.errors.InputError: flight.speed = 5.0: unknown key (did you mean 'airspeed'? allowed keys: airspeed, altitude, climb_rate, pitch)
     """
     if not isinstance(doc, dict):
         raise InputError("", doc, "a scenario must be a table")
@@ -314,8 +315,7 @@ def _input_error(err: dict, doc: dict) -> InputError:
     if kind == "rule":
         rule = err["msg"]
     elif kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
-        rule = f"unknown key (allowed keys: {', '.join(sorted(model.model_fields))})"
+        rule = unknown_key_rule(str(loc[-1]), _model_at(loc[:-1]).model_fields)
     else:
         rule = _GENERIC_RULES.get(kind, err["msg"])
     return InputError(key, value, rule)

@@ -48,7 +48,7 @@ import tomli_w
 from .._files import atomic_write_text
 
 from .description import Body, LiftingSurface, RevoluteJoint, Station, Stroke, Vehicle
-from ..errors import InputError
+from ..errors import InputError, unknown_key_rule
 
 __all__ = ["load_vehicle", "loads_vehicle", "save_vehicle", "dumps_vehicle", "vehicle_from_dict", "vehicle_to_dict"]
 
@@ -65,8 +65,7 @@ class _Table:
         self.data = data
         for k in data:
             if k not in allowed:
-                raise InputError(self.path(k), data[k],
-                                 f"unknown key (allowed keys: {', '.join(sorted(allowed))})")
+                raise InputError(self.path(k), data[k], unknown_key_rule(k, allowed))
         for k, required in allowed.items():
             if required and k not in data:
                 raise InputError(self.path(k), InputError._NO_VALUE, "required key is missing")
