@@ -10,10 +10,11 @@ the lag states are in equilibrium with it.
 Columns: ``generalized_force`` (the fast path a simulator calls), ``evaluate``
 (the inspection path, with per-strip outputs), the right-hand side composed
 from Python calls ``aero + Model.forward_dynamics(p, v, f_ext=Q) +
-Model.position_derivative`` ("composed RHS"), and the simulator's right-hand
-side ``Simulator.rhs`` with the paper's default control law (partial feedback
-linearization) — one compiled kernel for dynamics, aerodynamics and control
-("simulator RHS").
+Model.position_derivative`` ("composed RHS"), and the simulator's fused
+right-hand side with the paper's default control law (partial feedback
+linearization) — one compiled function for dynamics, aerodynamics, reference
+and control — timed in a compiled loop by ``Simulator.time_rhs`` ("simulator
+RHS", what the integrator pays per evaluation).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
             sim = Simulator(dyn, flapping_reference(veh, hold={"theta13": -0.3491}), PartialFeedbackLinearization(),
                             forces=m)
             y = sim.pack(p, v, x)
-            simrhs = f"{per_call_us(lambda: sim.rhs(0.1, y), N, R):14.2f}"
+            simrhs = f"{min(sim.time_rhs(0.1, y, number=N) for _ in range(R)) * 1e6:14.2f}"
         else:
             full = f"{'n/a':>13}"
             simrhs = f"{'n/a':>14}"

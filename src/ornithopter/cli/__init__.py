@@ -17,7 +17,7 @@ from ..errors import InputError
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "trim", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export")
+COMMAND_MODULES = ("simulate", "trim", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -133,6 +133,7 @@ class Simulator:
         self.nf = o
         self.prescribed = bool(getattr(controller, "prescribed", False))
         self._kernels, self.why_not_compiled = self._collect_kernels()
+        self._rhs = None
 
     def _collect_kernels(self):
         packed = getattr(self.model, "packed", None)
@@ -313,7 +314,17 @@ class Simulator:
         """
         if self._kernels is None:
             return self.evaluate(t, y)["ydot"]
-        return self._python_rhs()(t, y)
+        if self._rhs is None:  # bound once: its workspace serves the calls of this method
+            self._rhs = self._python_rhs()
+        return self._rhs(t, y)
+
+    def rhs_function(self):
+        """A callable ``f(t, y) -> ẏ`` bound once, for many evaluations (linearization, users' own solvers).
+
+        The same function as :meth:`rhs` without its per-call binding cost
+        (about 10 µs per call for the paper's case when :attr:`compiled`).
+        """
+        return self._python_rhs()
 
     def _python_rhs(self):
         """ẏ(t, y) from Python: the compiled right-hand side bound to a fresh context, or :meth:`evaluate`."""

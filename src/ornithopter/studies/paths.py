@@ -45,7 +45,7 @@ physical).
 >>> parse_parameter("bodies.fuselage.masss", "set", sc)
 Traceback (most recent call last):
 ...
-ornithopter.errors.InputError: bodies.fuselage.masss: unknown body field (fields: com, inertia, joint, mass)
+ornithopter.errors.InputError: name = 'bodies.fuselage.masss': unknown body field (fields: com, inertia, joint, mass)
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ any subset of the trajectory columns (:func:`log_columns`): ``x_m``, ``z_m``,
 ``<joint>_torque_Nm`` …, ``Q_X``…, ``force_state_<i>``. A simulated flight is
 therefore a valid log. Missing samples are empty cells or ``nan``. Sampling must
 be uniform (a relative jitter up to 1e-3 of the step is accepted; missing
-samples are NaN rows, not gaps in time).
+samples are NaN rows, not gaps in time). A last row closer to the one before
+than the step (a simulation's final instant, off its output grid) is dropped.
 
 Checks (each raises :class:`~ornithopter.errors.InputError` naming the file, the
 column and the rule): an unknown column; a known quantity with another units
@@ -38,21 +39,8 @@ _BASE_RE = re.compile(r"^(?P<base>.+?)(?P<suffix>_(?:rad_s|m_s2|m_s|rad|Nm|m|W|J
 
 
 def _err(source, key, value, rule) -> InputError:
-    """InputError naming the log file, the column, the value (omitted when None) and the rule."""
-    if value is None:
-        return _NoValueError(key, rule, source)
-    return InputError(key, value, rule, file=source)
-
-
-class _NoValueError(InputError):
-    """InputError without a value part (``file: column: rule``)."""
-
-    def __init__(self, key, rule, file=None, *_):
-        self.key, self.value, self.rule, self.file = key, None, rule, file
-        ValueError.__init__(self, ": ".join(p for p in (file, key) if p) + f": {rule}")
-
-    def with_file(self, file):
-        return _NoValueError(self.key, self.rule, str(file))
+    """InputError naming the log file, the column, the value (left out when None) and the rule."""
+    return InputError(key, InputError._NO_VALUE if value is None else value, rule, file=source)
 
 
 def log_columns(joint_names, n_force_states: int = 0) -> list[str]:
@@ -206,7 +194,11 @@ class FlightLog:
             k = int(np.argmax(dts <= 0)) + 1
             raise _err(source, "t_s", float(t[k]), f"time must be strictly increasing (row {k + 1} is not "
                              "after the one before)")
-        dt = (t[-1] - t[0]) / (t.size - 1)
+        dt = float(np.median(dts))
+        keep = t.size
+        if t.size > 2 and dts[-1] < dt * (1 - 1e-3):
+            keep = t.size - 1  # a simulation's final instant, off the output grid: dropped
+            t, dts = t[:-1], dts[:-1]
         jitter = np.abs(dts - dt).max() / dt
         if jitter > 1e-3:
             k = int(np.argmax(np.abs(dts - dt))) + 1
@@ -230,6 +222,8 @@ class FlightLog:
             if rule is not None:
                 raise _err(source, name, None, rule)
             y = np.asarray(col, dtype=float)
+            if y.shape == (keep + 1,) and keep < y.size:
+                y = y[:keep]
             if y.shape != t.shape:
                 raise _err(source, name, y.shape, f"must have one sample per time ({t.size})")
             if not np.any(np.isfinite(y)):

@@ -1,0 +1,54 @@
+"""``ornithopter compare``: a run's summary metrics side by side with reference (flight-test) metrics."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from .._files import atomic_write_text
+from ..errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "compare", help="compare a run's summary metrics with reference metrics (flight-test data)",
+        description="Set the metrics of RUN_DIR/summary.json (written by `ornithopter simulate`) side by side with "
+                    "reference metrics (a TOML file of value, unit and source per metric; default: the packaged "
+                    "Slow Hawk flight test, Grauer & Hubbard 2009 sec. V). Prints the table, writes "
+                    "comparison.json and comparison.png.")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="folder of a run (holds summary.json)")
+    p.add_argument("--reference", metavar="FILE", default="slow_hawk_flight_test",
+                   help="reference TOML file or packaged name (default: slow_hawk_flight_test)")
+    p.add_argument("--output", metavar="DIR", default=None, help="output folder (default: RUN_DIR)")
+    p.add_argument("--quiet", action="store_true", help="print nothing")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..sysid.compare import compare_metrics, format_table, load_reference
+
+    run_dir = Path(args.run_dir)
+    summary_path = run_dir / "summary.json"
+    if not summary_path.is_file():
+        raise InputError("RUN_DIR", str(run_dir), "has no summary.json (run `ornithopter simulate --output DIR`)")
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError("", InputError._NO_VALUE, f"not valid JSON ({exc})", file=str(summary_path)) from None
+    metrics = summary.get("metrics", summary) if isinstance(summary, dict) else {}
+    reference = load_reference(args.reference)
+    rows = compare_metrics(metrics, reference)
+    out = Path(args.output) if args.output else run_dir
+    doc = {"run": str(run_dir), "reference": str(args.reference), "metrics": rows}
+    atomic_write_text(out / "comparison.json", json.dumps(doc, indent=2) + "\n")
+    shown = [r for r in rows if r["run"] is not None]
+    if shown:
+        from ..plots import save_figure
+        from ..plots.identification import plot_comparison
+
+        save_figure(plot_comparison(shown), out / "comparison", formats=("png",), dpi=120)
+    if not args.quiet:
+        print(format_table(rows))
+        print(f"wrote {out / 'comparison.json'}")
+    return 0

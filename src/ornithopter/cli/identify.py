@@ -1,0 +1,153 @@
+"""``ornithopter identify``: estimate scenario parameters from a flight log, with error bounds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+from .._files import atomic_write_text
+from ..errors import InputError
+
+METHODS = ("equation_error", "output_error", "periodic")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "identify", help="estimate scenario parameters from a flight log (equation error, output error, periodic)",
+        description="Fit the free parameters (trim vocabulary: aero.*, wing.incidence, wing.twist_gain, stroke.*, "
+                    "joint.*) of a scenario's model to a flight log whose columns are those of trajectory.csv. "
+                    "Starting values come from the scenario (its trimmed flight). Writes identification.json, "
+                    "identified_scenario.toml and figures. Exit status: 0 converged, 1 not converged, 2 bad input.")
+    p.add_argument("--scenario", metavar="FILE", default=None,
+                   help="scenario TOML file or packaged name (default: paper_level_flight)")
+    p.add_argument("--log", metavar="LOG.csv", required=True, help="flight log (CSV, trajectory.csv columns)")
+    p.add_argument("--free", metavar="NAME[,NAME...]", required=True, help="parameters to estimate")
+    p.add_argument("--method", choices=METHODS, default="output_error",
+                   help="equation_error (fast, biased by noise), output_error (maximum likelihood, multiple "
+                        "shooting; default) or periodic (fit the periodic orbit to the phase-averaged stroke)")
+    p.add_argument("--channels", metavar="NAME[,NAME...]", default=None,
+                   help="log channels fitted by output_error/periodic (default: u, w, q, pitch, altitude, "
+                        "ax, az where logged)")
+    p.add_argument("--noise", metavar="CHANNEL=SIGMA[,...]", default=None,
+                   help="known noise standard deviations per channel (default: estimated)")
+    p.add_argument("--segment-periods", type=float, default=2.0,
+                   help="output_error segment length in flap periods (default 2)")
+    p.add_argument("--output", metavar="DIR", default="out/identify", help="output folder (default: out/identify)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress or report")
+    p.set_defaults(func=run)
+
+
+def _parse_noise(text):
+    out = {}
+    if not text:
+        return out
+    for item in text.split(","):
+        name, sep, val = item.partition("=")
+        try:
+            value = float(val)
+        except ValueError:
+            value = math.nan
+        if not sep or not math.isfinite(value) or value < 0:
+            raise InputError("--noise", item, "must be CHANNEL=SIGMA with SIGMA a number >= 0")
+        out[name.strip()] = value
+    return out
+
+
+def identified_toml(scenario, ident) -> str:
+    """TOML text of the scenario with the identified values written in (loadable by ``simulate --scenario``)."""
+    import tomli_w
+
+    doc = {}
+    src = scenario.source
+    if src and not src.startswith("<") and Path(src).is_file():
+        doc = tomllib.loads(Path(src).read_text(encoding="utf-8"))
+        veh = doc.get("scenario", {}).get("vehicle")
+        if isinstance(veh, str) and (veh.endswith(".toml")) and not Path(veh).is_absolute():
+            doc["scenario"]["vehicle"] = str((Path(src).parent / veh).resolve())
+    doc.setdefault("scenario", {})
+    doc["scenario"]["name"] = f"{scenario.name}_identified"
+    doc["scenario"]["description"] = (f"{scenario.name} with parameters identified from a flight log by "
+                                      f"{ident.method} ({', '.join(ident.names)})")
+    notes = []
+    for name, value in zip(ident.names, ident.estimate):
+        value = float(value)
+        if name.startswith("aero."):
+            doc.setdefault("aero", {}).setdefault("params", {})[name[5:]] = value
+        elif name.startswith("joint."):
+            doc.setdefault("joints", {})[name[6:]] = value
+        elif name.startswith("stroke."):
+            doc.setdefault("stroke", {})[name[7:]] = value
+        elif name in scenario.trim_free:
+            doc.setdefault("trim", {}).setdefault("initial", {})[name] = value
+            notes.append(f"# {name} = {value:.10g} identified; `simulate` re-trims it (it is a [trim] free parameter)")
+        else:
+            notes.append(f"# {name} = {value:.10g} identified (no scenario key holds it; free it in [trim] to use it)")
+    header = ["# identified by `ornithopter identify`", *notes, ""]
+    return "\n".join(header) + tomli_w.dumps(doc)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..scenario import default_scenario, load_scenario, loads_scenario
+    from ..sysid import read_log
+    from ..sysid.common import check_free
+    from ..sysid.equation_error import equation_error
+    from ..sysid.output_error import output_error, periodic_fit
+
+    sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
+    free = check_free(sc, [n for n in args.free.split(",") if n.strip()], source="--free")
+    noise = _parse_noise(args.noise)
+    aero = sc.setup({}).aero if sc.aero_model != "none" else None
+    nf = int(getattr(aero, "n_states", 0) or 0) if aero is not None else 0
+    log = read_log(Path(args.log), vehicle=sc.vehicle, n_force_states=nf, noise=noise)
+    channels = None if args.channels is None else [c.strip() for c in args.channels.split(",") if c.strip()]
+    # length checks before any work
+    if args.method == "output_error":
+        log.require(min_duration=args.segment_periods * sc.period, what="output error")
+    elif args.method == "periodic":
+        log.require(min_duration=sc.period, what="the periodic fit (one flap period)")
+    bar = None
+    progress = None
+    if not args.quiet:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(desc=f"identify ({args.method})", unit=" flights", leave=False, disable=None)
+        progress = bar.update
+    try:
+        if args.method == "equation_error":
+            ident = equation_error(sc, log, free)
+        elif args.method == "output_error":
+            ident = output_error(sc, log, free, channels=channels, segment_periods=args.segment_periods,
+                                 progress=progress)
+        else:
+            ident = periodic_fit(sc, log, free, channels=channels, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    out = Path(args.output)
+    doc = ident.to_dict()
+    doc["log"] = str(args.log)
+    doc["scenario"] = sc.name
+    atomic_write_text(out / "identification.json", json.dumps(doc, indent=2) + "\n")
+    text = identified_toml(sc, ident)
+    loads_scenario(text)  # the file must load as a scenario
+    atomic_write_text(out / "identified_scenario.toml", text)
+    if not args.no_figures:
+        from ..plots import save_figure
+        from ..plots.identification import plot_identification
+
+        for kind in ("fit", "residuals"):
+            save_figure(plot_identification(ident, kind=kind), out / f"identification_{kind}", formats=("png",),
+                        dpi=120)
+    if not args.quiet:
+        print(ident.summary())
+        print(f"wrote {out / 'identification.json'}, {out / 'identified_scenario.toml'}")
+    return 0 if ident.converged else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(1)

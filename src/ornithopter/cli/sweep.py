@@ -1,0 +1,73 @@
+"""``ornithopter sweep``: run a parameter sweep or Monte Carlo study (local Dask cluster or a scheduler)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="run a parameter sweep or Monte Carlo study on a local Dask cluster or a scheduler",
+        description="Run every case of a study (a study TOML file or a packaged study: paper_monte_carlo, "
+                    "paper_monte_carlo_small) and write one row per case to DIR/results.parquet and "
+                    "DIR/results.csv. Each finished case is written at once to DIR/cases/, so rerunning the same "
+                    "command resumes and skips what is done. Without --scheduler a local Dask cluster runs on "
+                    "this machine's cores. With --report DIR, draw the figures of a finished study instead. "
+                    "Exit status: 0 every case ran (failed cases are rows with their status), 2 bad input.")
+    p.add_argument("study", metavar="STUDY", nargs="?", default=None,
+                   help="study TOML file or packaged study name (docs/sweeps.md)")
+    p.add_argument("--output", metavar="DIR", default=None, help="results folder (required to run a study)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786); default: start a local "
+                        "cluster")
+    p.add_argument("--workers", metavar="N", type=int, default=None,
+                   help="worker processes of the local cluster (default: this machine's cores)")
+    p.add_argument("--serial", action="store_true", help="run the cases one after another in this process")
+    p.add_argument("--chunk-size", metavar="N", type=int, default=None,
+                   help="cases per Dask task (default: sized from the measured case time)")
+    p.add_argument("--report", metavar="DIR", default=None,
+                   help="draw the figures of the study in DIR (metric vs parameter, histograms, success rate, "
+                        "sensitivity tornado) into DIR/figures/")
+    p.add_argument("--metric", metavar="NAME", action="append", default=None,
+                   help="metric drawn by --report (repeatable; default: a standard set)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or report lines")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.report is not None:
+        if args.study is not None or args.output is not None:
+            raise InputError("--report", args.report, "draws the figures of a finished study folder: give no "
+                                                      "STUDY or --output with it")
+        from ..studies.report import save_report
+
+        paths = save_report(Path(args.report), metrics=args.metric)
+        if not args.quiet:
+            print(f"wrote {len(paths)} figures to {Path(args.report) / 'figures'}/: "
+                  + ", ".join(sorted(p.name for p in paths)))
+        return 0
+    if args.study is None:
+        raise InputError("STUDY", None, "give a study file or packaged study name (or --report DIR)")
+    if args.output is None:
+        raise InputError("--output", None, "required: the folder the results go to (rerun into it to resume)")
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", args.workers, "must be a positive integer")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise InputError("--chunk-size", args.chunk_size, "must be a positive integer")
+    if args.serial and (args.scheduler or args.workers):
+        raise InputError("--serial", True, "runs in this process: give no --scheduler or --workers with it")
+    from ..studies import load_study, run_study
+
+    study = load_study(Path(args.study))
+    log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    table = run_study(study, Path(args.output), scheduler=args.scheduler, workers=args.workers, serial=args.serial,
+                      chunk_size=args.chunk_size, progress=not args.quiet, log=log)
+    if not args.quiet:
+        counts = table["status"].value_counts().to_dict()
+        print(f"{len(table)} cases: " + ", ".join(f"{v} {k}" for k, v in counts.items())
+              + f"; table {Path(args.output) / 'results.parquet'} (and results.csv)")
+    return 0

@@ -1,0 +1,82 @@
+"""Figures of an identification: measured against modelled per channel, and residuals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["plot_identification", "plot_comparison"]
+
+
+def _figure(*args, **kwargs):
+    from matplotlib.figure import Figure
+
+    return Figure(*args, **kwargs)
+
+
+def plot_identification(ident, *, kind: str = "fit"):
+    """Figure of an :class:`~ornithopter.sysid.common.Identification`.
+
+    Parameters
+    ----------
+    ident : Identification
+    kind : {"fit", "residuals"}
+        Measured and modelled histories per channel, or their difference.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if kind not in ("fit", "residuals"):
+        raise ValueError(f"kind must be 'fit' or 'residuals', got {kind!r}")
+    names = list(ident.measured)
+    n = max(len(names), 1)
+    cols = 2 if n > 3 else 1
+    rows = math.ceil(n / cols)
+    fig = _figure(figsize=(6 * cols, 1.9 * rows + 0.8), constrained_layout=True)
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False)).ravel()
+    for ax, name in zip(axes, names):
+        t = ident.time[name]
+        z, y = ident.measured[name], ident.predicted[name]
+        if kind == "fit":
+            ax.plot(t, z, ".", ms=2, color="0.45", label="measured")
+            ax.plot(t, y, "-", lw=1.2, color="C0", label="model")
+        else:
+            ax.plot(t, z - y, ".", ms=2, color="C3")
+            ax.axhline(0.0, color="0.3", lw=0.6)
+        q = ident.fit.get(name, {})
+        ax.set_ylabel(name, fontsize=8)
+        ax.set_title(f"rms {q.get('rms', float('nan')):.3g}, r² {q.get('r2', float('nan')):.3f}", fontsize=8)
+    for ax in axes[len(names):]:
+        ax.set_visible(False)
+    axes[0].legend(fontsize=7, loc="best") if kind == "fit" and names else None
+    for ax in axes[-cols:]:
+        ax.set_xlabel("t [s]" if ident.method != "periodic" else "time in the flap cycle [s]")
+    fig.suptitle(f"{ident.method}: {'measured vs model' if kind == 'fit' else 'residuals'}", fontsize=10)
+    return fig
+
+
+def plot_comparison(rows):
+    """Bar chart of run metrics over reference metrics (ratio; 1 = agreement).
+
+    Parameters
+    ----------
+    rows : list of dict
+        ``{"metric", "run", "reference", "unit"}`` per metric.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = _figure(figsize=(7, 0.5 * len(rows) + 1.5), constrained_layout=True)
+    ax = fig.subplots()
+    names = [r["metric"] for r in rows]
+    ratio = [r["run"] / r["reference"] if r["reference"] else np.nan for r in rows]
+    ax.barh(names, ratio, color=["C0" if 0.8 <= x <= 1.25 else "C3" for x in ratio])
+    ax.axvline(1.0, color="0.2", lw=1)
+    ax.set_xlabel("run / reference")
+    ax.invert_yaxis()
+    for k, r in enumerate(rows):
+        ax.text(ratio[k], k, f"  {r['run']:.3g} / {r['reference']:.3g} {r['unit']}", va="center", fontsize=8)
+    return fig

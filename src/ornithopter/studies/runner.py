@@ -1,0 +1,430 @@
+"""Running a study: one case, the results store, serial and Dask execution, the table."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .._files import atomic_path, atomic_write_text
+from ..errors import InputError
+from ..flight import FlightRun, fly, jsonable
+from ..trim import TrimError, trim
+from .study import Study, load_study
+
+__all__ = ["run_study", "run_case", "load_results", "metric_names", "table_columns", "ResultStore",
+           "STATUSES", "RETRIED_STATUSES"]
+
+#: Statuses a case row may hold: the simulator's (``completed``, ``envelope``, ``ground``, ...) plus these.
+STATUSES = {"completed": "the case ran to its end", "no_trim": "no trim within tolerance (reason: best residual)",
+            "invalid": "the case's values break a rule (e.g. a negative mass)",
+            "error": "an unexpected exception in the case (reason: type and message)",
+            "lost": "the worker running it died too often; retried when the study is run again"}
+#: Statuses a rerun computes again (not results of the case itself).
+RETRIED_STATUSES = ("lost",)
+
+_FLIGHT_METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
+                   "pitch_amplitude_rad", "pitch_rate_max_rad_s", "mean_airspeed_m_s", "mean_climb_rate_m_s",
+                   "wing_tracking_error_max_rad", "wing_rate_tracking_error_max_rad_s", "lateral_state_max",
+                   "trim_residual", "floquet_moduli", "wall_time_s", "simulation_wall_time_s", "real_time_factor",
+                   "mean_pitch_rad", "mean_altitude_m", "joint_torque_max_Nm", "joint_mean_power_W", "duration_s")
+_TRIM_METRICS = ("trim_residual", "floquet_moduli", "wall_time_s")
+
+
+def metric_names(scenario, analysis: str) -> list[str]:
+    """The ``summary.json`` metrics a study with this ``analysis`` can keep (``[run] outputs``)."""
+    return list(_FLIGHT_METRICS if analysis == "flight" else _TRIM_METRICS)
+
+
+def _n_floquet(scenario) -> int:
+    return 8 + (0 if scenario.law == "prescribed" else 2 * scenario.vehicle.n_joints)
+
+
+def table_columns(study: Study) -> list[str]:
+    """Every column of the study's results table, in order.
+
+    ``case``, ``seed``, the varied parameters, ``status``, ``reason``, the trim
+    (``trim.<free parameter>``, ``trim.pitch``, ``trim.u``, ``trim.w``, ``trim.q``,
+    ``trim.stable``, ``trim.n_evaluations``), the kept summary metrics under their
+    ``summary.json`` names (a per-joint metric as ``name.joint``, the Floquet
+    moduli as ``floquet_moduli[k]``, by decreasing modulus), ``floquet_modulus_max`` and
+    ``case_wall_time_s``.
+    """
+    sc = study.scenario
+    cols = ["case", "seed", *study.parameter_names, "status", "reason"]
+    if sc.trim_enabled:
+        cols += [f"trim.{n}" for n in sc.trim_free] + ["trim.pitch", "trim.u", "trim.w", "trim.q", "trim.stable",
+                                                      "trim.n_evaluations"]
+    for m in study.outputs or metric_names(sc, study.analysis):
+        if m == "floquet_moduli":
+            if study.floquet and sc.trim_enabled:
+                cols += [f"floquet_moduli[{k}]" for k in range(_n_floquet(sc))] + ["floquet_modulus_max"]
+        elif m in ("joint_torque_max_Nm", "joint_mean_power_W"):
+            cols += [f"{m}.{j}" for j in sc.vehicle.joint_names]
+        else:
+            cols.append(m)
+    return cols + ["case_wall_time_s"]
+
+
+def run_case(study: Study, case: int, *, threads: int = 1):
+    """Run one case of a study; never raises for a failing case.
+
+    Parameters
+    ----------
+    study : Study
+    case : int
+        0-based index of the case.
+    threads : int
+        Threads for the case's own parallel flights (trim stencils, monodromy).
+
+    Returns
+    -------
+    row : dict
+        The case's row of the results table (:func:`table_columns`).
+    trajectory : pandas.DataFrame or None
+        The flight's trajectory when the study keeps trajectories.
+    """
+    wall0 = time.perf_counter()
+    sc0 = study.scenario
+    row: dict = {"case": int(case), "seed": int(study.seeds[case]),
+                 **{n: float(v) for n, v in zip(study.parameter_names, study.values[case])}}
+    traj = None
+    try:
+        sc = study.case_scenario(case)
+    except InputError as exc:
+        row.update(status="invalid", reason=str(exc))
+        return _finish(study, row, None, wall0), None
+    try:
+        summary = {}
+        tr = None
+        if not sc.trim_enabled:
+            run = fly(sc, floquet=False)
+            summary = run.summary()
+            status, reason = run.result.status, run.result.reason
+            traj = run.result.to_pandas() if study.trajectories else None
+        else:
+            t0 = time.perf_counter()
+            tr = trim(sc, floquet=study.floquet and sc.trim_enabled, workers=threads)
+            if study.analysis == "trim":
+                fm = tr.floquet_multipliers
+                summary = {"trim_residual": float(tr.residual), "wall_time_s": time.perf_counter() - t0,
+                           "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm]}
+                status, reason = "completed", "trimmed"
+            else:
+                setup = sc.setup(tr.parameters)
+                sim = setup.simulator()
+                output_dt = sc.period / max(1, round(sc.period / sc.output_dt))
+                res = sim.run(sim.initial_state(tr.p0, tr.v0, 0.0), (0.0, sc.duration), output_dt=output_dt,
+                              rtol=sc.rtol, atol=sc.atol, method=setup.method, envelope=setup.envelope())
+                run = FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=time.perf_counter() - t0)
+                summary = run.summary()
+                status, reason = res.status, res.reason
+                traj = res.to_pandas() if study.trajectories else None
+        row.update(status=status, reason=reason)
+        if tr is not None:
+            row.update({f"trim.{k}": float(v) for k, v in tr.parameters.items()})
+            row.update({"trim.pitch": float(tr.pitch), "trim.u": float(tr.v0[0]), "trim.w": float(tr.v0[2]),
+                        "trim.q": float(tr.v0[4]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations})
+        _metrics(study, row, summary)
+    except TrimError as exc:
+        row.update(status="no_trim", reason=str(exc))
+    except InputError as exc:
+        row.update(status="invalid", reason=str(exc))
+    except Exception as exc:  # a failing case is a row, not a crash of the study
+        row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
+    return _finish(study, row, traj, wall0), traj
+
+
+def _metrics(study: Study, row: dict, summary: dict) -> None:
+    for m in study.outputs or metric_names(study.scenario, study.analysis):
+        v = summary.get(m)
+        if m == "floquet_moduli":
+            if v is not None:
+                row.update({f"floquet_moduli[{k}]": float(x) for k, x in enumerate(v)})
+                row["floquet_modulus_max"] = float(max(v))
+        elif isinstance(v, dict):
+            row.update({f"{m}.{j}": float(x) for j, x in v.items()})
+        else:
+            row[m] = v
+
+
+def _finish(study, row, traj, wall0) -> dict:
+    row["case_wall_time_s"] = time.perf_counter() - wall0
+    cols = table_columns(study)
+    return {c: jsonable(row.get(c)) for c in cols}
+
+
+def _run_chunk(study: Study, cases: list[int]) -> list:
+    """A Dask task: run several cases in a row (one thread each)."""
+    logging.getLogger("numba").setLevel(logging.WARNING)
+    return [run_case(study, k, threads=1) for k in cases]
+
+
+class ResultStore:
+    """The output folder of a study: one JSON file per finished case, then the table.
+
+    Layout of ``folder``: ``study.toml`` (the study file), ``study.json``
+    (its description and fingerprint), ``cases/case_NNNNNN.json`` (one row
+    each, written atomically as the case finishes), ``trajectories/case_NNNNNN.parquet``
+    (when kept, written before the row), ``results.parquet`` and ``results.csv``.
+    """
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+
+    def open(self, study: Study) -> None:
+        """Create the folder, or check that it holds this study (InputError for another one)."""
+        meta = self.folder / "study.json"
+        if meta.exists():
+            try:
+                old = json.loads(meta.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                old = {}
+            if old.get("fingerprint") != study.fingerprint():
+                raise InputError("--output", str(self.folder),
+                                 f"holds the results of another study ({old.get('name', '?')!r}, or the same one "
+                                 "with other cases or settings): give another --output folder, or remove it")
+            return
+        if self.folder.exists() and any(self.folder.iterdir()):
+            if not (self.folder / "cases").is_dir():
+                raise InputError("--output", str(self.folder), "exists and holds no study results: give an "
+                                                                "empty or new folder")
+        (self.folder / "cases").mkdir(parents=True, exist_ok=True)
+        if study.text:
+            atomic_write_text(self.folder / "study.toml", study.text)
+        atomic_write_text(meta, json.dumps(jsonable(study.to_dict()), indent=2) + "\n")
+
+    def case_path(self, case: int) -> Path:
+        return self.folder / "cases" / f"case_{case:06d}.json"
+
+    def done(self) -> dict[int, dict]:
+        """Rows of the finished cases (statuses in :data:`RETRIED_STATUSES` excluded)."""
+        out = {}
+        for p in sorted((self.folder / "cases").glob("case_*.json")):
+            try:
+                row = json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if row.get("status") not in RETRIED_STATUSES:
+                out[int(row["case"])] = row
+        return out
+
+    def write(self, row: dict, trajectory=None) -> None:
+        """Write one case (its trajectory first, then its row), each atomically."""
+        if trajectory is not None:
+            with atomic_path(self.folder / "trajectories" / f"case_{row['case']:06d}.parquet") as tmp:
+                trajectory.to_parquet(tmp)
+        atomic_write_text(self.case_path(row["case"]), json.dumps(row) + "\n")
+
+    def write_table(self, table: pd.DataFrame) -> None:
+        """``results.parquet`` and ``results.csv``, atomically."""
+        with atomic_path(self.folder / "results.parquet") as tmp:
+            table.to_parquet(tmp, index=False)
+        with atomic_path(self.folder / "results.csv") as tmp:
+            table.to_csv(tmp, index=False)
+
+
+def _table(study: Study, rows: dict[int, dict]) -> pd.DataFrame:
+    cols = table_columns(study)
+    df = pd.DataFrame([rows[k] for k in sorted(rows)], columns=cols)
+    for c in cols:
+        if c in ("status", "reason"):
+            df[c] = df[c].astype("string")
+        elif c == "trim.stable":
+            df[c] = df[c].astype("boolean")
+        elif c in ("case", "seed"):
+            df[c] = df[c].astype("uint64" if c == "seed" else "int64")
+        elif c == "trim.n_evaluations":
+            df[c] = df[c].astype("Int64")
+        else:
+            df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)
+    return df
+
+
+def load_results(folder) -> pd.DataFrame:
+    """The results table of a study folder (``results.parquet``), as a DataFrame.
+
+    A study still running (or interrupted) has no table yet: its finished
+    cases are read from ``cases/`` instead.
+    """
+    folder = Path(folder)
+    table = folder / "results.parquet"
+    if table.exists():
+        return pd.read_parquet(table)
+    if not (folder / "cases").is_dir():
+        raise InputError("", InputError._NO_VALUE, "no study results here (no results.parquet, no cases/)",
+                         file=str(folder))
+    rows = [json.loads(p.read_text(encoding="utf-8")) for p in sorted((folder / "cases").glob("case_*.json"))]
+    return pd.DataFrame(rows)
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def run_study(study, output=None, *, client=None, scheduler: str | None = None, workers: int | None = None,
+              serial: bool = False, chunk_size: int | None = None, progress: bool = False,
+              log=None) -> pd.DataFrame:
+    """Run every case of a study not yet done; return the results table (one row per case).
+
+    Parameters
+    ----------
+    study : Study, path or str
+        A :class:`Study`, a study file or a packaged study name.
+    output : path, optional
+        Results folder (:class:`ResultStore`): each case is written as it
+        finishes; cases already there are skipped (resume); ``results.parquet``
+        and ``results.csv`` are written at the end. None: nothing is written.
+    client : dask.distributed.Client, optional
+        Run on the cluster of this client (left open).
+    scheduler : str, optional
+        Address of a running Dask scheduler to connect to (``tcp://host:8786``).
+    workers : int, optional
+        Worker processes of the local cluster started when neither ``client``
+        nor ``scheduler`` is given (default: this machine's cores).
+    serial : bool
+        Run the cases one after the other in this process (no Dask).
+    chunk_size : int, optional
+        Cases per Dask task. Default: 1 for the first tasks, then enough for a
+        task to take about 0.5 s (the per-task overhead stays below 1 %), capped so
+        every worker still gets 4 tasks of what remains.
+    progress : bool
+        Progress bar (done / failed / remaining).
+    log : callable, optional
+        Called with one line of text at the start and end (the CLI prints them).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :func:`table_columns`, sorted by ``case``.
+    """
+    if not isinstance(study, Study):
+        study = load_study(study)
+    if client is not None and scheduler is not None:
+        raise ValueError("give client or scheduler, not both")
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+        raise InputError("--workers", workers, "must be a positive integer")
+    store = None
+    rows: dict[int, dict] = {}
+    if output is not None:
+        store = ResultStore(output)
+        store.open(study)
+        rows = {k: r for k, r in store.done().items() if k < study.n_cases}
+    todo = [k for k in range(study.n_cases) if k not in rows]
+    say = log or (lambda text: None)
+    say(f"study {study.name!r}: {study.n_cases} cases, {len(rows)} already done, {len(todo)} to run")
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=study.n_cases, initial=len(rows), unit="case", desc=study.name, disable=None)
+    failed = sum(1 for r in rows.values() if r["status"] != "completed")
+
+    def finished(row, traj):
+        nonlocal failed
+        if store is not None:
+            store.write(row, traj)
+        rows[row["case"]] = row
+        failed += row["status"] != "completed"
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=failed, remaining=study.n_cases - len(rows), refresh=False)
+
+    t0 = time.perf_counter()
+    try:
+        if todo and serial:
+            for k in todo:
+                finished(*run_case(study, k, threads=1))
+        elif todo:
+            _run_dask(study, todo, finished, client=client, scheduler=scheduler, workers=workers,
+                      chunk_size=chunk_size)
+    finally:
+        if bar is not None:
+            bar.close()
+    table = _table(study, rows)
+    if store is not None:
+        store.write_table(table)
+    lost = int((table["status"] == "lost").sum())
+    say(f"ran {len(todo)} cases in {time.perf_counter() - t0:.1f} s; {int((table['status'] == 'completed').sum())} "
+        f"of {len(table)} completed" + (f"; {lost} lost to dying workers (run again to retry them)" if lost else ""))
+    return table
+
+
+def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) -> None:
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    own = client is None
+    if own:
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError("--scheduler", scheduler, f"cannot connect to a Dask scheduler there "
+                                                           f"({type(exc).__name__}: {exc})") from None
+        else:
+            cluster = LocalCluster(n_workers=int(workers or _cores()), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+    try:
+        slots = max(1, sum(client.nthreads().values()))
+        queue = list(todo)
+        times: list[float] = []
+
+        def next_chunk():
+            if chunk_size is not None:
+                n = int(chunk_size)
+            elif len(times) < slots:
+                n = 1
+            else:
+                mean = float(np.mean(times))
+                n = max(1, min(math.ceil(0.5 / max(mean, 1e-3)), len(queue) // (4 * slots)))
+            chunk, queue[:] = queue[:n], queue[n:]
+            return chunk
+
+        def submit(ac=None):
+            chunk = next_chunk()
+            if not chunk:
+                return None
+            fut = client.submit(_run_chunk, study, chunk, pure=False, key=f"study-{study.name}-{chunk[0]}-"
+                                f"{os.getpid()}-{time.monotonic_ns()}")
+            chunks[fut.key] = chunk
+            if ac is not None:
+                ac.add(fut)
+            return fut
+
+        chunks: dict[str, list[int]] = {}
+        first = [f for f in (submit() for _ in range(2 * slots)) if f is not None]
+        ac = as_completed(first, with_results=False)
+        for fut in ac:
+            chunk = chunks.pop(fut.key)
+            try:
+                results = fut.result()
+            except Exception as exc:  # the worker died too often (KilledWorker) or the task could not run
+                results = [(_lost(study, k, exc), None) for k in chunk]
+            for row, traj in results:
+                times.append(row["case_wall_time_s"])
+                finished(row, traj)
+            fut.release()
+            submit(ac)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _lost(study, case, exc) -> dict:
+    row = {"case": case, "seed": int(study.seeds[case]),
+           **{n: float(v) for n, v in zip(study.parameter_names, study.values[case])},
+           "status": "lost", "reason": f"{type(exc).__name__}: {exc}", "case_wall_time_s": float("nan")}
+    return {c: jsonable(row.get(c)) for c in table_columns(study)}

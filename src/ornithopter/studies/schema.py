@@ -1,0 +1,325 @@
+"""The study schema: every table, key, rule and default of a study file, in one place.
+
+A study file is TOML:
+
+.. code-block:: toml
+
+    [study]
+    name = "mass_and_lift"
+    scenario = "paper_level_flight"   # packaged scenario name, or a path relative to this file
+    design = "monte_carlo"            # full_factorial | one_at_a_time | monte_carlo
+    cases = 200                       # monte_carlo: number of cases
+    seed = 1                          # monte_carlo: the study seed (per-case seeds derive from it)
+
+    [run]
+    analysis = "flight"               # trim | flight (trim, then simulate `duration`)
+    duration = 5.0                    # default: the scenario's
+    floquet = true                    # Floquet multipliers of each trimmed orbit
+    outputs = []                      # summary metrics kept (empty: all)
+    trajectories = false              # keep each case's trajectory (trajectories/case_NNNNNN.parquet)
+
+    [[parameters]]
+    name = "bodies.fuselage.mass"     # ornithopter.studies.paths: what may be varied
+    mode = "scale"                    # set (default) | scale
+    distribution = "normal"           # uniform | normal | truncated_normal | lognormal
+    mean = 1.0
+    std = 0.02
+
+Grid parameters give ``values = [...]`` or ``start``, ``stop``, ``num``
+(``num`` evenly spaced values, both ends included) instead of a distribution.
+Validation is strict and happens before any work: unknown keys, wrong types,
+NaN, out-of-range values and impossible combinations raise
+:class:`~ornithopter.errors.InputError` naming the key path
+(``parameters[1].std``), the value and the rule.
+
+>>> validate_study({"study": {"name": "s", "design": "one_at_a_time"},
+...                 "parameters": [{"name": "stroke.amplitude", "values": [0.5, 0.7]}]}).run.analysis
+'flight'
+>>> validate_study({"study": {"name": "s", "design": "monte_carlo", "cases": 10},
+...                 "parameters": [{"name": "bodies.fuselage.mass", "distribution": "normal", "mean": 1.0}]})
+Traceback (most recent call last):
+...
+ornithopter.errors.InputError: parameters[0].std: required key is missing: a normal distribution needs mean and std
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic_core import PydanticCustomError
+
+from ..errors import InputError, unknown_key_rule
+
+__all__ = ["StudyDocument", "validate_study", "DESIGNS", "DISTRIBUTIONS", "ANALYSES", "GRID_DESIGNS"]
+
+#: Designs: how cases are made from the parameters.
+DESIGNS = ("full_factorial", "one_at_a_time", "monte_carlo")
+GRID_DESIGNS = ("full_factorial", "one_at_a_time")
+#: Distributions and the keys each needs.
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
+                 "truncated_normal": ("mean", "std", "low", "high"), "lognormal": ("median", "sigma")}
+#: What runs per case.
+ANALYSES = ("trim", "flight")
+
+
+def _rule(text: str, **context):
+    return PydanticCustomError("rule", text, context or None)
+
+
+def _number(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _rule("must be a number")
+    if not math.isfinite(value):
+        raise _rule("must be finite (no NaN or inf)")
+    return float(value)
+
+
+def _positive(value):
+    value = _number(value)
+    if value <= 0.0:
+        raise _rule("must be positive")
+    return value
+
+
+def _string(value):
+    if not isinstance(value, str):
+        raise _rule("must be a string")
+    return value
+
+
+def _flag(value):
+    if not isinstance(value, bool):
+        raise _rule("must be true or false")
+    return value
+
+
+def _int(minimum):
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise _rule(f"must be an integer >= {minimum}")
+        return value
+
+    return BeforeValidator(check)
+
+
+def _choice(choices, what):
+    def check(value):
+        if value not in choices:
+            raise _rule(f"unknown {what} (choose from {list(choices)})")
+        return value
+
+    return BeforeValidator(check)
+
+
+def _numbers(value):
+    if not isinstance(value, list) or not value:
+        raise _rule("must be a non-empty list of numbers")
+    for i, x in enumerate(value):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise _rule("must be a finite number", index=i)
+    if len(set(value)) != len(value):
+        raise _rule("values must not repeat")
+    return tuple(float(x) for x in value)
+
+
+def _names(value):
+    if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+        raise _rule("must be a list of metric names")
+    return tuple(value)
+
+
+def _tables(value):
+    if not isinstance(value, list) or not value or not all(isinstance(x, dict) for x in value):
+        raise _rule("must be one or more [[parameters]] tables")
+    return value
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+Positive = Annotated[float, BeforeValidator(_positive)]
+Text = Annotated[str, BeforeValidator(_string)]
+Flag = Annotated[bool, BeforeValidator(_flag)]
+
+
+class _Table(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+
+
+class StudyTable(_Table):
+    """``[study]``: name, base scenario, design."""
+
+    name: Text = Field(description="name of the study (required)")
+    description: Text = Field("", description="free text")
+    scenario: Text = Field("paper_level_flight", description="packaged scenario name or scenario file (relative "
+                                                              "to the study file)")
+    design: Annotated[str, _choice(DESIGNS, "design")] = Field(description="how cases are made (required)")
+    cases: Annotated[int, _int(1)] | None = Field(None, description="monte_carlo: number of cases (required there)")
+    seed: Annotated[int, _int(0)] = Field(0, description="monte_carlo: study seed; case k draws from "
+                                                         "SeedSequence(seed, spawn_key=(k,))")
+
+
+class RunTable(_Table):
+    """``[run]``: what runs per case and what is kept."""
+
+    analysis: Annotated[str, _choice(ANALYSES, "analysis")] = Field(
+        "flight", description="trim: trim (and Floquet multipliers) only; flight: trim, then simulate duration")
+    duration: Positive | None = Field(None, description="simulated time after trim [s] (default: the scenario's)")
+    floquet: Flag = Field(True, description="Floquet multipliers of each trimmed orbit")
+    outputs: Annotated[tuple[str, ...], BeforeValidator(_names)] = Field(
+        (), description="summary metrics kept in the table (empty: all)")
+    trajectories: Flag = Field(False, description="keep each case's trajectory as Parquet")
+
+
+class ParameterTable(_Table):
+    """``[[parameters]]``: one varied parameter: a grid or a distribution."""
+
+    name: Text = Field(description="parameter name or vehicle path (required)")
+    mode: Annotated[str, _choice(("set", "scale"), "mode")] = Field(
+        "set", description="set: the value replaces the field; scale: it multiplies the base value")
+    values: Annotated[tuple[float, ...], BeforeValidator(_numbers)] | None = None
+    start: Number | None = None
+    stop: Number | None = None
+    num: Annotated[int, _int(2)] | None = None
+    distribution: Annotated[str, _choice(tuple(DISTRIBUTIONS), "distribution")] | None = None
+    low: Number | None = None
+    high: Number | None = None
+    mean: Number | None = None
+    std: Positive | None = None
+    median: Positive | None = None
+    sigma: Positive | None = None
+
+
+class StudyDocument(_Table):
+    """A whole study document."""
+
+    study: StudyTable
+    run: RunTable = RunTable()
+    parameters: Annotated[list[ParameterTable], BeforeValidator(_tables)]
+
+
+_GENERIC_RULES = {"missing": "required key is missing", "model_type": "must be a table",
+                  "model_attributes_type": "must be a table", "dict_type": "must be a table"}
+_GRID_KEYS = ("values", "start", "stop", "num")
+_RANDOM_KEYS = ("distribution", "low", "high", "mean", "std", "median", "sigma")
+
+
+def validate_study(doc: Any) -> StudyDocument:
+    """Check a parsed study document (nested dicts, as TOML gives) against the schema.
+
+    Returns
+    -------
+    StudyDocument
+        With every default filled in.
+
+    Raises
+    ------
+    InputError
+        For the first problem found (no file named: the caller adds it).
+    """
+    if not isinstance(doc, dict):
+        raise InputError("", doc, "a study must be a table")
+    try:
+        out = StudyDocument.model_validate(doc)
+    except ValidationError as exc:
+        raise _input_error(exc.errors()[0], doc) from None
+    _check_combinations(out, doc)
+    return out
+
+
+def _check_combinations(d: StudyDocument, doc: dict) -> None:
+    st = d.study
+    grid = st.design in GRID_DESIGNS
+    if st.design == "monte_carlo" and st.cases is None:
+        raise InputError("study.cases", InputError._NO_VALUE, "required key is missing: a monte_carlo design "
+                                                               "needs the number of cases")
+    if grid and st.cases is not None:
+        raise InputError("study.cases", st.cases, f"a {st.design} design makes its cases from the parameters' "
+                                                  "values: leave cases out")
+    names = [p.name for p in d.parameters]
+    for i, p in enumerate(d.parameters):
+        key = f"parameters[{i}]"
+        given = set(doc["parameters"][i])
+        if p.name in names[:i]:
+            raise InputError(f"{key}.name", p.name, "parameter varied twice")
+        if grid:
+            extra = sorted(given & set(_RANDOM_KEYS))
+            if extra:
+                raise InputError(f"{key}.{extra[0]}", doc["parameters"][i][extra[0]],
+                                 f"a {st.design} design takes grid values (values, or start/stop/num), "
+                                 "not distributions")
+            if p.values is None and (p.start is None or p.stop is None or p.num is None):
+                if p.values is None and not (given & {"start", "stop", "num"}):
+                    raise InputError(f"{key}.values", InputError._NO_VALUE,
+                                     "required key is missing: give values = [...] or start, stop and num")
+                missing = [k for k in ("start", "stop", "num") if getattr(p, k) is None]
+                raise InputError(f"{key}.{missing[0]}", InputError._NO_VALUE,
+                                 "required key is missing: give start, stop and num together")
+            if p.values is not None and given & {"start", "stop", "num"}:
+                k = sorted(given & {"start", "stop", "num"})[0]
+                raise InputError(f"{key}.{k}", doc["parameters"][i][k], "give values or start/stop/num, not both")
+            if p.values is None and p.start == p.stop:
+                raise InputError(f"{key}.stop", p.stop, "must differ from start")
+        else:
+            extra = sorted(given & set(_GRID_KEYS))
+            if extra:
+                raise InputError(f"{key}.{extra[0]}", doc["parameters"][i][extra[0]],
+                                 "a monte_carlo design draws from distributions, not grid values")
+            if p.distribution is None:
+                raise InputError(f"{key}.distribution", InputError._NO_VALUE,
+                                 f"required key is missing (choose from {list(DISTRIBUTIONS)})")
+            needed = DISTRIBUTIONS[p.distribution]
+            for k in needed:
+                if getattr(p, k) is None:
+                    raise InputError(f"{key}.{k}", InputError._NO_VALUE, f"required key is missing: a "
+                                     f"{p.distribution.replace('_', ' ')} distribution needs {' and '.join(needed)}"
+                                     if len(needed) == 2 else f"required key is missing: a "
+                                     f"{p.distribution.replace('_', ' ')} distribution needs {', '.join(needed)}")
+            for k in sorted(set(_RANDOM_KEYS) - {"distribution"} - set(needed)):
+                if k in given:
+                    raise InputError(f"{key}.{k}", doc["parameters"][i][k],
+                                     f"not a parameter of the {p.distribution} distribution (it takes "
+                                     f"{', '.join(needed)})")
+            if p.low is not None and p.high is not None and not p.low < p.high:
+                raise InputError(f"{key}.high", p.high, f"must be above low ({p.low})")
+            if p.distribution == "truncated_normal" and not p.low < p.mean < p.high:
+                raise InputError(f"{key}.mean", p.mean, f"must lie between low ({p.low}) and high ({p.high})")
+
+
+def _input_error(err: dict, doc: dict) -> InputError:
+    loc = list(err["loc"])
+    ctx = err.get("ctx") or {}
+    kind = err["type"]
+    if kind == "rule" and ctx.get("index") is not None:
+        loc.append(ctx["index"])
+        value = _at(doc, loc)
+    elif kind == "missing":
+        value = InputError._NO_VALUE
+    else:
+        value = err.get("input")
+    key = ""
+    for part in loc:
+        key += f"[{part}]" if isinstance(part, int) else (f".{part}" if key else str(part))
+    if kind == "rule":
+        rule = err["msg"]
+    elif kind == "extra_forbidden":
+        rule = unknown_key_rule(str(loc[-1]), _model_at(loc[:-1]).model_fields)
+    else:
+        rule = _GENERIC_RULES.get(kind, err["msg"])
+    return InputError(key, value, rule)
+
+
+def _at(doc, loc):
+    for part in loc:
+        doc = doc[part]
+    return doc
+
+
+def _model_at(loc) -> type[BaseModel]:
+    model: Any = StudyDocument
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        ann = model.model_fields[part].annotation
+        model = ParameterTable if part == "parameters" else ann
+    return model

@@ -1,0 +1,16 @@
+"""System identification from flight logs (Morelli & Klein, *Aircraft System Identification*, 2016).
+
+- :mod:`.log`: flight logs read from CSV with the columns of ``trajectory.csv``;
+- :mod:`.equation_error`: the canonical form inverted on the measured states,
+  least squares on the generalized aerodynamic force;
+- :mod:`.output_error`: maximum likelihood by simulating the model against the log
+  (multiple shooting, or the periodic mode on the phase-averaged stroke), with
+  Cramér–Rao bounds corrected for coloured residuals;
+- :mod:`.compare`: run metrics side by side with reference (flight-test) metrics.
+
+The inertial-parameter regressor is :mod:`ornithopter.dynamics.regressor`.
+"""
+
+from .log import FlightLog, log_columns, noise_estimate, read_log
+
+__all__ = ["FlightLog", "read_log", "log_columns", "noise_estimate"]

@@ -1,0 +1,558 @@
+"""Output-error maximum likelihood: the model simulated against the log.
+
+The cost is J(θ) = ½ Σ_k rₖᵀ R⁻¹ rₖ with rₖ = zₖ − ŷₖ(θ) over the chosen
+channels, R = diag(σ²) the measurement-noise covariance: the given noise levels,
+otherwise re-estimated from the residuals after each convergence (relaxation,
+Morelli & Klein §6.3). It is minimised by Levenberg–Marquardt
+(:func:`scipy.optimize.least_squares`) with output sensitivities from forward
+differences of flights run in parallel (:func:`~ornithopter.sim.simulate_many`).
+
+**Multiple shooting** (``method="output_error"``). The vehicle is unstable (a
+Floquet multiplier of about −1.6 per flap), so one long simulation diverges
+from the log for any parameter error. The log is split into segments of a few
+flap periods, each simulated from its own initial state; the longitudinal
+initial states (u, w, q, Θ, and z when altitude is logged) of every segment are
+estimated with the parameters, the others are taken from the log (smoothed).
+
+**Periodic mode** (``method="periodic"``). The log of trimmed flapping flight
+is phase-averaged over its complete strokes (:func:`phase_average`) and the
+model's periodic orbit is fitted to the averaged cycle: the unknowns are the
+parameters and the orbit's initial state (u, w, q, Θ); the periodicity
+conditions x(T) = x(0) enter as heavily weighted residuals, and the bounds use
+the sensitivities along the orbit (the initial state eliminated by the implicit
+function theorem). Cumulative channels (position, altitude, yaw) are compared
+with their linear trend and mean removed.
+
+Cramér–Rao bounds: :func:`.common.coloured_covariance`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import InputError
+from ..rotations import euler_from_quat, quat_from_euler
+from ..sim import simulate_many
+from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
+                     fit_quality, log_state)
+
+__all__ = ["output_error", "periodic_fit", "phase_average", "DEFAULT_CHANNELS", "CUMULATIVE"]
+
+#: Channels fitted by default (those of them the log has).
+DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_b_m_s2", "az_b_m_s2")
+
+#: Channels that accumulate (compared without trend and mean in the periodic mode).
+CUMULATIVE = ("x_m", "y_m", "z_m", "altitude_m", "yaw_rad", "work_joint_J", "work_external_J")
+
+_IC_NAMES = ("u", "w", "q", "pitch", "z")
+
+
+def _channels(log, channels):
+    if channels is None:
+        channels = [c for c in DEFAULT_CHANNELS if c in log]
+        if not channels:
+            raise InputError("columns", log.names, f"none of the default output-error channels {list(DEFAULT_CHANNELS)}"
+                             " is in the log; name channels explicitly", file=log.source)
+    for c in channels:
+        if c not in log:
+            raise InputError(c, InputError._NO_VALUE, f"channel to fit is not in the log (it has {log.names})",
+                             file=log.source)
+    return list(channels)
+
+
+def _sigma(log, channels, floor_rel=1e-4):
+    s = []
+    for c in channels:
+        y = log[c]
+        scale = np.nanstd(y) if np.isfinite(y).sum() > 1 else 1.0
+        s.append(max(float(log.noise.get(c, 0.0)), floor_rel * max(scale, 1e-12)))
+    return np.array(s)
+
+
+def _set_ic(p, v, ic, names):
+    p, v = p.copy(), v.copy()
+    yaw, pitch, roll = euler_from_quat(p[3:7])
+    for n, x in zip(names, ic):
+        if n == "u":
+            v[0] = x
+        elif n == "w":
+            v[2] = x
+        elif n == "q":
+            v[4] = x
+        elif n == "pitch":
+            pitch = x
+        elif n == "z":
+            p[2] = x
+    p[3:7] = quat_from_euler(yaw, pitch, roll)
+    return p, v
+
+
+def _ic_of(p, v, names):
+    _, pitch, _ = euler_from_quat(p[3:7])
+    vals = {"u": v[0], "w": v[2], "q": v[4], "pitch": pitch, "z": p[2]}
+    return np.array([vals[n] for n in names])
+
+
+class _Flights:
+    """Setups per parameter vector, and flights of segments in parallel."""
+
+    def __init__(self, scenario, held, free, workers):
+        self.scenario, self.held, self.free, self.workers = scenario, held, free, workers
+        self.cache = {}
+        self.count = 0
+
+    def sim(self, theta):
+        key = tuple(float(x) for x in theta)
+        if key not in self.cache:
+            if len(self.cache) > 64:
+                self.cache.clear()
+            st = self.scenario.setup({**self.held, **dict(zip(self.free, key))})
+            self.cache[key] = (st, st.simulator())
+        return self.cache[key]
+
+    def run(self, jobs, dt):
+        """jobs: list of (theta, p0, v0, t0, t1) -> list of SimResult or None (failed)."""
+        flights = []
+        for theta, p0, v0, t0, t1 in jobs:
+            st, sim = self.sim(theta)
+            flights.append((sim, sim.initial_state(p0, v0, t0), (t0, t1), {"method": st.method}))
+        sc = self.scenario
+        res = simulate_many(flights, workers=self.workers, output_dt=dt, rtol=sc.rtol, atol=sc.atol,
+                            envelope=None)
+        self.count += len(flights)
+        return res
+
+
+def _outputs(res, channels, n, detrend=False):
+    """(n, c) model outputs on the first n output samples (NaN past a stop)."""
+    cols = res.columns()
+    out = np.full((n, len(channels)), np.nan)
+    m = min(n, res.t.size)
+    for j, c in enumerate(channels):
+        y = np.asarray(cols[c][:m], dtype=float)
+        out[:m, j] = y
+    if detrend:
+        tt = res.t[:m] - res.t[0]
+        for j, c in enumerate(channels):
+            if c in CUMULATIVE and m > 1:
+                y = out[:m, j]
+                slope = (y[-1] - y[0]) / (tt[-1] if tt[-1] > 0 else 1.0)
+                y = y - slope * tt
+                out[:m, j] = y - y[:-1].mean()
+    return out
+
+
+def output_error(scenario, log, free, *, channels=None, segment_periods: float = 2.0, segments: int | None = None,
+                 initial_states=None, trim_result=None, start: dict | None = None, workers: int | None = None,
+                 max_relaxations: int = 3, step: float = 1e-6, max_nfev: int = 60, progress=None) -> Identification:
+    """Output-error (maximum-likelihood) estimate with multiple shooting (see the module documentation).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The model; starting values come from it (its trimmed flight).
+    log : FlightLog
+    free : sequence of str
+        Parameters in the trim vocabulary.
+    channels : sequence of str, optional
+        Log channels fitted (default: those of :data:`DEFAULT_CHANNELS` the log has).
+    segment_periods : float
+        Segment length in flap periods (default 2: short against the divergence
+        time of the unstable orbit).
+    segments : int, optional
+        Number of segments (default: as many as fit in the log).
+    initial_states : sequence of str, optional
+        Estimated initial states per segment, from ``u, w, q, pitch, z``
+        (default: u, w, q, pitch, and z when an altitude channel is fitted).
+    trim_result, start, workers
+        The scenario's trim if computed; starting values overriding the
+        scenario's; threads of the parallel flights.
+    max_relaxations : int
+        Noise re-estimation rounds (for channels without given noise).
+    step : float
+        Relative finite-difference step.
+    max_nfev : int
+        Residual evaluations per round.
+    progress : callable, optional
+        ``progress(n_flights)`` after every batch of flights.
+
+    Returns
+    -------
+    Identification
+    """
+    free = check_free(scenario, free)
+    channels = _channels(log, channels)
+    T = scenario.period
+    seg_len = segment_periods * T
+    dt = log.dt
+    n_per = int(round(seg_len / dt))
+    log.require(min_duration=seg_len, min_samples=n_per + 1, what=f"output error with {segment_periods:g}-period "
+                f"segments")
+    n_avail = (len(log) - 1) // n_per
+    n_seg = n_avail if segments is None else min(int(segments), n_avail)
+    if initial_states is None:
+        initial_states = ["u", "w", "q", "pitch"] + (["z"] if {"altitude_m", "z_m"} & set(channels) else [])
+    ic_names = list(initial_states)
+    for n in ic_names:
+        if n not in _IC_NAMES:
+            raise InputError("initial_states", n, f"must be one of {list(_IC_NAMES)}")
+    held, start0 = base_parameters(scenario, free, trim_result=trim_result)
+    if start:
+        start0.update({k: float(v) for k, v in start.items() if k in start0})
+    flights = _Flights(scenario, held, free, workers)
+    theta0 = np.array([start0[n] for n in free])
+    st0, _ = flights.sim(theta0)
+    seg_idx = [(s * n_per, s * n_per + n_per) for s in range(n_seg)]
+    base_states = [log_state(log, i0, st0.model, st0.reference, airspeed=scenario.airspeed) for i0, _ in seg_idx]
+    ic0 = np.concatenate([_ic_of(p, v, ic_names) for p, v in base_states])
+    Z = [np.column_stack([log[c][i0:i1 + 1] for c in channels]) for i0, i1 in seg_idx]
+    npar, nic = len(free), len(ic_names)
+    x0 = np.concatenate([theta0, ic0])
+    sigma = _sigma(log, channels)
+
+    def simulate(x_list, segs_list):
+        jobs = []
+        for x, segs in zip(x_list, segs_list):
+            th = x[:npar]
+            for s in segs:
+                p, v = _set_ic(*base_states[s], x[npar + s * nic:npar + (s + 1) * nic], ic_names)
+                i0, i1 = seg_idx[s]
+                jobs.append((th, p, v, float(log.t[i0]), float(log.t[i1])))
+        res = flights.run(jobs, dt)
+        if progress is not None:
+            progress(len(jobs))
+        out, k = [], 0
+        for segs in segs_list:
+            d = {}
+            for s in segs:
+                d[s] = _outputs(res[k], channels, n_per + 1)
+                k += 1
+            out.append(d)
+        return out
+
+    cache = {}
+
+    def predict(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = simulate([x], [range(n_seg)])[0]
+        return cache[key]
+
+    def fun(x, sig):
+        pred = predict(x)
+        r = []
+        for s in range(n_seg):
+            e = (Z[s] - pred[s]) / sig
+            miss = np.isnan(pred[s]) & np.isfinite(Z[s])
+            e = np.where(miss, 1e3, e)  # a flight that stopped early: a large residual
+            r.append(np.where(np.isfinite(e), e, 0.0).ravel())
+        return np.concatenate(r)
+
+    def sensitivities(x, sig):
+        """(n_seg list of (N, c, npar + nic)) weighted output sensitivities ∂(ŷ/σ)/∂x_local."""
+        base = predict(x)
+        xs, segs = [], []
+        hs = step * np.maximum(1.0, np.abs(x))
+        for i in range(npar):
+            xp = x.copy()
+            xp[i] += hs[i]
+            xs.append(xp)
+            segs.append(range(n_seg))
+        for s in range(n_seg):
+            for j in range(nic):
+                xp = x.copy()
+                xp[npar + s * nic + j] += hs[npar + s * nic + j]
+                xs.append(xp)
+                segs.append([s])
+        outs = simulate(xs, segs)
+        G = [np.zeros((n_per + 1, len(channels), npar + nic)) for _ in range(n_seg)]
+        for i in range(npar):
+            for s in range(n_seg):
+                G[s][:, :, i] = (outs[i][s] - base[s]) / hs[i] / sig
+        k = npar
+        for s in range(n_seg):
+            for j in range(nic):
+                G[s][:, :, npar + j] = (outs[k][s] - base[s]) / hs[npar + s * nic + j] / sig
+                k += 1
+        return [np.nan_to_num(g) for g in G]
+
+    def jac(x, sig):
+        G = sensitivities(x, sig)
+        rows = []
+        for s in range(n_seg):
+            Js = np.zeros((G[s].shape[0] * G[s].shape[1], x.size))
+            g = G[s].reshape(-1, npar + nic)
+            Js[:, :npar] = -g[:, :npar]
+            Js[:, npar + s * nic:npar + (s + 1) * nic] = -g[:, npar:]
+            rows.append(Js)
+        return np.concatenate(rows)
+
+    given = np.array([c in log.noise_given for c in channels])
+    # stage 0: the segments' initial states alone, the parameters at their starting values (keeps the
+    # first Gauss-Newton steps from trading parameter errors against poor initial states)
+    def fun_ic(ic, sig):
+        return fun(np.r_[theta0, ic], sig)
+
+    def jac_ic(ic, sig):
+        return jac(np.r_[theta0, ic], sig)[:, npar:]
+
+    if nic:
+        r0 = least_squares(fun_ic, ic0, jac=jac_ic, args=(sigma,), method="lm", x_scale="jac", max_nfev=10)
+        x0 = np.r_[theta0, r0.x]
+    res = None
+    n_eval = 0
+    converged = False
+    for _ in range(max(1, max_relaxations)):
+        res = least_squares(fun, x0 if res is None else res.x, jac=jac, args=(sigma,), method="lm", x_scale="jac",
+                            xtol=1e-8, ftol=1e-8, max_nfev=max_nfev)
+        n_eval += res.nfev
+        pred = predict(res.x)
+        r = np.concatenate([Z[s] - pred[s] for s in range(n_seg)])
+        new = np.sqrt(np.nanmean(r**2, axis=0))
+        new = np.where(given, sigma, np.maximum(new, 1e-6 * sigma))
+        done = np.all(np.abs(new / sigma - 1) < 0.02)
+        sigma = new
+        converged = res.status > 0
+        if done or given.all():
+            break
+    x = res.x
+    pred = predict(x)
+    G = sensitivities(x, sigma)
+    E = [(Z[s] - pred[s]) / sigma for s in range(n_seg)]
+    # covariance of all unknowns: assemble the block structure into one information problem
+    Gfull = []
+    for s in range(n_seg):
+        g = np.zeros(G[s].shape[:2] + (x.size,))
+        g[:, :, :npar] = G[s][:, :, :npar]
+        g[:, :, npar + s * nic:npar + (s + 1) * nic] = G[s][:, :, npar:]
+        Gfull.append(g)
+    cov_w, cov = coloured_covariance(Gfull, E)
+    cov_p, cov_wp = cov[:npar, :npar], cov_w[:npar, :npar]
+    tt = np.concatenate([log.t[i0:i1 + 1] for i0, i1 in seg_idx])
+    Zc = np.concatenate(Z)
+    Pc = np.concatenate([pred[s] for s in range(n_seg)])
+    fit = {c: fit_quality(Zc[:, j], Pc[:, j]) for j, c in enumerate(channels)}
+    ics = x[npar:].reshape(n_seg, nic)
+    return Identification(
+        method="output_error", converged=bool(converged), names=list(free), estimate=x[:npar],
+        std=np.sqrt(np.clip(np.diag(cov_p), 0, None)), initial=theta0, correlation=correlation_from_covariance(cov_p),
+        fit=fit, parameters={**held, **dict(zip(free, map(float, x[:npar])))},
+        std_white=np.sqrt(np.clip(np.diag(cov_wp), 0, None)), cost=float(res.cost), iterations=n_eval,
+        message=str(res.message),
+        time={c: tt for c in channels}, measured={c: Zc[:, j] for j, c in enumerate(channels)},
+        predicted={c: Pc[:, j] for j, c in enumerate(channels)},
+        extra={"segments": [[float(log.t[i0]), float(log.t[i1])] for i0, i1 in seg_idx],
+               "initial_state_names": ic_names, "initial_states": ics.tolist(),
+               "noise_sigma": dict(zip(channels, map(float, sigma))), "flights": flights.count})
+
+
+def phase_average(log, period: float, *, channels=None, bins: int | None = None, phase_channel: str | None = None):
+    """Ensemble average of a log over its complete flap periods.
+
+    Parameters
+    ----------
+    log : FlightLog
+    period : float [s]
+    channels : sequence of str, optional
+        Default: all of the log's.
+    bins : int, optional
+        Samples per averaged cycle (default: period / log step, rounded).
+    phase_channel : str, optional
+        A wing-angle channel (e.g. ``theta11_rad``) to align on: the time offset
+        of the log against the model's stroke is found from its first Fourier
+        coefficient at 1/period (the model's stroke is a sine of phase 0 at t = 0).
+        Default: the log's time is the model's.
+
+    Returns
+    -------
+    t : (bins + 1,) ndarray [s]
+        Phase times 0 … T (the last sample repeats the first, closing the cycle).
+    mean : dict of str to (bins + 1,) ndarray
+    sem : dict of str to (bins + 1,) ndarray
+        Standard error of each bin's mean.
+    cycles : int
+        Complete cycles averaged.
+    offset : float [s]
+        Model time = log time − offset.
+    """
+    channels = list(log.names if channels is None else channels)
+    dt = log.dt
+    if bins is None:
+        bins = int(round(period / dt))
+    offset = 0.0
+    if phase_channel is not None:
+        y = log[phase_channel]
+        ok = np.isfinite(y)
+        w = 2 * np.pi / period
+        c = np.sum((y[ok] - y[ok].mean()) * np.exp(-1j * w * log.t[ok]))
+        # y ≈ A sin(w (t − offset)) = A cos(w (t − offset) − π/2): its coefficient has phase −(w offset + π/2)
+        offset = float(((-np.angle(c) - np.pi / 2) / w) % period)
+    tm = log.t - offset
+    k0 = math.ceil((tm[0] - 1e-9 * period) / period)
+    k1 = math.floor((tm[-1] + 1e-9 * period) / period)
+    cycles = k1 - k0
+    if cycles < 1:
+        raise InputError("t_s", f"{tm[-1] - tm[0]:.6g} s", f"too short for phase averaging (needs at least one "
+                         f"complete flap period of {period:.6g} s)", file=log.source)
+    sel = (tm >= k0 * period - 1e-9 * period) & (tm < k1 * period - 1e-9 * period)
+    phase = (tm[sel] - k0 * period) % period
+    b = np.minimum((np.round(phase / period * bins)).astype(int), bins) % bins
+    mean, sem = {}, {}
+    tt = np.arange(bins + 1) * period / bins
+    for ch in channels:
+        y = np.asarray(log[ch][sel], dtype=float)
+        if ch in CUMULATIVE:
+            ok = np.isfinite(y)
+            if ok.sum() > 1:
+                cf = np.polyfit(tm[sel][ok], y[ok], 1)
+                y = y - np.polyval(cf, tm[sel])
+        m = np.full(bins, np.nan)
+        s = np.full(bins, np.nan)
+        for i in range(bins):
+            yi = y[(b == i) & np.isfinite(y)]
+            if yi.size:
+                m[i] = yi.mean()
+                s[i] = yi.std(ddof=1) / np.sqrt(yi.size) if yi.size > 1 else np.nan
+        if ch in CUMULATIVE:
+            m = m - np.nanmean(m)
+        mean[ch] = np.r_[m, m[:1]]
+        sem[ch] = np.r_[s, s[:1]]
+    return tt, mean, sem, int(cycles), offset
+
+
+def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start: dict | None = None,
+                 workers: int | None = None, phase_channel: str | None = "auto", step: float = 1e-6,
+                 max_nfev: int = 60, periodicity_weight: float = 1e4, progress=None) -> Identification:
+    """Fit the model's periodic orbit to the phase-averaged log (see the module documentation).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    log : FlightLog
+        Trimmed flapping flight, at least one complete period.
+    free : sequence of str
+    channels : sequence of str, optional
+        Default: those of :data:`DEFAULT_CHANNELS` the log has.
+    phase_channel : str or None
+        Wing-angle channel to align the log on the model's stroke; ``"auto"``:
+        the first stroke joint's angle when logged, else none.
+    periodicity_weight : float
+        Weight of the periodicity residuals (u, w, q, Θ after one period minus
+        at its start, relative to 1 m/s, 1 rad/s, 1 rad).
+
+    Returns
+    -------
+    Identification
+        ``extra`` holds the orbit's initial state, the cycles averaged and the offset.
+    """
+    free = check_free(scenario, free)
+    channels = _channels(log, channels)
+    T = scenario.period
+    vehicle = scenario.vehicle
+    if phase_channel == "auto":
+        phase_channel = None
+        if vehicle.stroke is not None and f"{vehicle.stroke.joints[0]}_rad" in log:
+            phase_channel = f"{vehicle.stroke.joints[0]}_rad"
+    tt, mean, sem, cycles, offset = phase_average(log, T, channels=channels, phase_channel=phase_channel)
+    # the orbit's initial state starts from the scenario's trim
+    from ..trim import trim
+
+    tr = trim_result if trim_result is not None else trim(scenario, floquet=False)
+    held, start0 = base_parameters(scenario, free, trim_result=tr)
+    if start:
+        start0.update({k: float(v) for k, v in start.items() if k in start0})
+    flights = _Flights(scenario, held, free, workers)
+    theta0 = np.array([start0[n] for n in free])
+    npar = len(free)
+    ic_names = ["u", "w", "q", "pitch"]
+    p_base, v_base = tr.p0.copy(), tr.v0.copy()
+    ic0 = _ic_of(p_base, v_base, ic_names)
+    Zm = np.column_stack([mean[c] for c in channels])
+    n = Zm.shape[0]
+    dt = T / (n - 1)
+    # noise of a bin mean: the given (or estimated) sample noise over √cycles, floored by the bin scatter
+    sig_sample = _sigma(log, channels)
+    sem_med = np.array([np.nanmedian(sem[c]) if np.isfinite(sem[c]).any() else 0.0 for c in channels])
+    sigma = np.maximum(sig_sample / math.sqrt(cycles), np.nan_to_num(sem_med))
+    scale_pw = np.array([1.0, 1.0, 1.0, 1.0]) / periodicity_weight
+
+    def run(xs):
+        jobs = []
+        for x in xs:
+            p, v = _set_ic(p_base, v_base, x[npar:], ic_names)
+            jobs.append((x[:npar], p, v, 0.0, T))
+        res = flights.run(jobs, dt)
+        if progress is not None:
+            progress(len(jobs))
+        out = []
+        for r in res:
+            y = _outputs(r, channels, n, detrend=True)
+            if r.t.size >= n and r.completed:
+                xT = _ic_of(r.p[n - 1], r.v[n - 1], ic_names)
+                x0_ = _ic_of(r.p[0], r.v[0], ic_names)
+                g = xT - x0_
+            else:
+                g = np.full(4, np.nan)
+            out.append((y, g))
+        return out
+
+    cache = {}
+
+    def predict(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = run([x])[0]
+        return cache[key]
+
+    def fun(x):
+        y, g = predict(x)
+        e = np.where(np.isnan(y), 1e3, (Zm - y) / sigma)
+        pg = np.where(np.isnan(g), 1e3, g / scale_pw)
+        return np.r_[e.ravel(), pg]
+
+    def partials(x):
+        y0, g0 = predict(x)
+        hs = step * np.maximum(1.0, np.abs(x))
+        xs = []
+        for i in range(x.size):
+            xp = x.copy()
+            xp[i] += hs[i]
+            xs.append(xp)
+        outs = run(xs)
+        Gy = np.stack([(o[0] - y0) / h for o, h in zip(outs, hs)], axis=-1)  # (n, c, nx)
+        Gg = np.stack([(o[1] - g0) / h for o, h in zip(outs, hs)], axis=-1)  # (4, nx)
+        return np.nan_to_num(Gy), np.nan_to_num(Gg)
+
+    def jac(x):
+        Gy, Gg = partials(x)
+        return np.concatenate([-(Gy / sigma[None, :, None]).reshape(-1, x.size), Gg / scale_pw[:, None]])
+
+    x0 = np.r_[theta0, ic0]
+    res = least_squares(fun, x0, jac=jac, method="lm", x_scale="jac", xtol=1e-8, ftol=1e-8, max_nfev=max_nfev)
+    x = res.x
+    y, g = predict(x)
+    Gy, Gg = partials(x)
+    # sensitivities along the periodic orbit: dx0/dθ = −(∂g/∂x0)⁻¹ ∂g/∂θ
+    dx0 = -np.linalg.lstsq(Gg[:, npar:], Gg[:, :npar], rcond=None)[0]
+    Gorb = (Gy[:, :, :npar] + np.einsum("kcj,jp->kcp", Gy[:, :, npar:], dx0)) / sigma[None, :, None]
+    E = (Zm - y) / sigma
+    cov_w, cov = coloured_covariance([Gorb[:-1]], [E[:-1]])  # the closing sample repeats the first
+    fit = {c: fit_quality(Zm[:-1, j], y[:-1, j]) for j, c in enumerate(channels)}
+    periodicity = float(np.nanmax(np.abs(g)))
+    converged = bool(res.status > 0 and periodicity < 1e-3)
+    return Identification(
+        method="periodic", converged=converged, names=list(free), estimate=x[:npar],
+        std=np.sqrt(np.clip(np.diag(cov), 0, None)), initial=theta0, correlation=correlation_from_covariance(cov),
+        fit=fit, parameters={**held, **dict(zip(free, map(float, x[:npar])))},
+        std_white=np.sqrt(np.clip(np.diag(cov_w), 0, None)), cost=float(res.cost), iterations=int(res.nfev),
+        message=f"{res.message} (periodicity residual {periodicity:.2e})",
+        time={c: tt for c in channels}, measured={c: Zm[:, j] for j, c in enumerate(channels)},
+        predicted={c: y[:, j] for j, c in enumerate(channels)},
+        extra={"cycles": cycles, "offset_s": offset, "orbit_initial_state": dict(zip(ic_names, map(float, x[npar:]))),
+               "bin_sigma": dict(zip(channels, map(float, sigma))), "periodicity_residual": periodicity,
+               "flights": flights.count, "start_trim": tr.parameters})
