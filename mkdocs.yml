@@ -70,6 +70,8 @@ nav:
   - Scenarios: scenarios.md
   - Flight: flight.md
   - Simulation core: simulation.md
+  - Sweeps and Monte Carlo: sweeps.md
+  - System identification: identification.md
   - 3-D view and renders: viewer.md
   - Exchange (MJCF, URDF, netCDF): exchange.md
   - Tutorial: tutorial.md

@@ -58,6 +58,7 @@ class FlightRun:
     trim: TrimResult | None
     result: object
     wall_time: float
+    autopilot: object = None
 
     def window(self, cycles: int = 2) -> np.ndarray:
         """Boolean mask of the output samples in the last ``cycles`` full flap periods."""
@@ -86,6 +87,7 @@ class FlightRun:
                                   np.abs(eul[m, 2]), np.abs(eul[m, 0])])
         torques = res.joint_torques[m]
         power = res.joint_power[m]
+        out_hold = self._hold_metrics()
         tr = self.trim
         fm = None if tr is None or tr.floquet_multipliers is None else tr.floquet_multipliers
         out = {
@@ -110,6 +112,7 @@ class FlightRun:
             "joint_torque_max_Nm": {name: float(np.max(np.abs(torques[:, j])))
                                     for j, name in enumerate(res.joint_names)},
             "joint_mean_power_W": {name: float(np.mean(power[:, j])) for j, name in enumerate(res.joint_names)},
+            **out_hold,
             "status": res.status,
             "reason": res.reason,
             "duration_s": float(res.t[-1] - res.t[0]),
@@ -120,6 +123,42 @@ class FlightRun:
                         "total_mass_kg": sc.vehicle.total_mass, "joints": list(sc.vehicle.joint_names)},
         }
         return out
+
+    def _hold_metrics(self) -> dict:
+        """Deviations from the commanded altitude, airspeed and heading, and the largest roll, after the first 2 s.
+
+        Commands: the scenario's altitude and airspeed and the initial heading, plus the
+        autopilot's commanded offsets. The airspeed is the mean over one flap period
+        (centred moving mean of |v − Rᵀ w| with the steady wind w), so the stroke's own
+        oscillation is not counted.
+        """
+        from .rotations import quat_to_matrix
+
+        res = self.result
+        sc = self.scenario
+        keys = ("altitude_deviation_max_m", "airspeed_deviation_max_m_s", "roll_max_rad", "heading_deviation_max_rad")
+        m = res.t >= res.t[0] + 2.0
+        if not np.any(m):
+            return dict.fromkeys(keys)
+        cmds = self.autopilot.commands if self.autopilot is not None else None
+        off = np.array([cmds.at(t) for t in res.t]) if cmds is not None else np.zeros((res.t.size, 3))
+        wind = np.array(sc.wind, dtype=float)
+        speed = np.array([np.linalg.norm(res.v[k, :3] - quat_to_matrix(res.p[k, 3:7]).T @ wind)
+                          for k in range(res.t.size)])
+        dt = res.t[1] - res.t[0] if res.t.size > 1 else sc.period
+        w = max(1, int(round(sc.period / dt)))
+        mean_speed = np.convolve(speed, np.ones(w) / w, mode="same")
+        valid = m & (np.arange(res.t.size) >= w // 2) & (np.arange(res.t.size) < res.t.size - w // 2)
+        eul = res.euler
+        dpsi = eul[:, 0] - eul[0, 0] - off[:, 1]
+        dpsi = (dpsi + np.pi) % (2 * np.pi) - np.pi
+        return {
+            "altitude_deviation_max_m": float(np.max(np.abs(res.altitude - sc.altitude - off[:, 2])[m])),
+            "airspeed_deviation_max_m_s": float(np.max(np.abs(mean_speed - sc.airspeed - off[:, 0])[valid]))
+            if np.any(valid) else None,
+            "roll_max_rad": float(np.max(np.abs(eul[m, 2]))),
+            "heading_deviation_max_rad": float(np.max(np.abs(dpsi[m]))),
+        }
 
     def plot(self, kind: str = "longitudinal"):
         """Figure of the flight: ``kind`` is ``longitudinal``, ``lateral``, ``joints`` or ``path``.
@@ -217,6 +256,12 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     sc = default_scenario() if scenario is None else scenario
     if duration is not None:
         sc = sc.replace(duration=float(duration))
+    if sc.autopilot.get("enabled") and sc.law != "partial_feedback_linearization":
+        from .errors import InputError
+
+        raise InputError("control.law", sc.law, "the autopilot needs partial_feedback_linearization",
+                         ) if not sc.source or sc.source.startswith("<") else InputError(
+            "control.law", sc.law, "the autopilot needs partial_feedback_linearization").with_file(sc.source)
     wall0 = _time.perf_counter()
     use_trim = sc.trim_enabled if do_trim is None else bool(do_trim)
     tr = None
@@ -230,9 +275,24 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
         params = start_parameters(sc, guess)
         setup = sc.setup(params)
         p0, v0 = orbit_state(setup, airspeed=sc.airspeed, pitch=guess["pitch"])
-    sim = setup.simulator()
+    controller = setup.controller
+    autopilot = None
+    if sc.autopilot.get("enabled") and tr is not None:
+        from .control.autopilot import Commands
+        from .linear import design_autopilot
+
+        steps = []
+        for step in sc.autopilot["steps"]:
+            steps += [(step["time"], q, step[q]) for q in ("airspeed", "heading", "altitude") if q in step]
+        commands = Commands.steps(steps, ramp=sc.autopilot["ramp"])
+        autopilot, _, _ = design_autopilot(setup, tr, inputs=tuple(sc.autopilot["inputs"]), commands=commands)
+        controller = autopilot
+    from .sim import Simulator
+
+    sim = Simulator(setup.model, setup.reference, controller, forces=setup.disturbed_aero())
     # an output spacing that divides the flap period puts the cycle windows on samples
     output_dt = sc.period / max(1, round(sc.period / sc.output_dt))
     res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, sc.duration), output_dt=output_dt, rtol=sc.rtol,
                   atol=sc.atol, method=setup.method, envelope=setup.envelope(), progress=progress)
-    return FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=_time.perf_counter() - wall0)
+    return FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=_time.perf_counter() - wall0,
+                     autopilot=autopilot)

@@ -14,9 +14,11 @@ time-periodic (LTP) model is
 
     δẋ = A(t) δx + B(t) δu,        A = ∂f/∂x,  B = ∂f/∂u along x*(t).
 
-:func:`linearize` integrates the orbit together with the variational
-equations Φ̇ = A Φ, Γ̇ = A Γ + B (DOP853, rtol 1e-11; A and B by central
-differences of the compiled right-hand side, step 1e-6), so Φ(T) is the
+:func:`linearize` flies the orbit once (compiled DOP853, rtol 1e-12), takes
+A and B by central differences of the compiled right-hand side (step 1e-6) on
+a grid of 2N points per period, and integrates the variational equations
+Φ̇ = A Φ, Γ̇ = A Γ + B by classical Runge–Kutta with N steps (midpoints on the
+half grid; N = 512 by default), so Φ(T) is the
 monodromy matrix — its first 16 rows and columns are the trim's Floquet
 states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] and its eigenvalues the trim's
 Floquet multipliers, plus 1 twice for the neutral heading and altitude — and
@@ -249,29 +251,30 @@ class PeriodicModel:
 
     def sampled(self, phases) -> list:
         """``control.StateSpace`` models frozen at the given phases (fractions of the period)."""
-        return [self._ss(*self.at_phase(ph), f"phase_{ph:.4f}") for ph in np.atleast_1d(phases)]
+        return [self._ss(*self.at_phase(ph), f"phase_{round(ph * 1e4):04d}e-4") for ph in np.atleast_1d(phases)]
 
-    def transition(self, K=None, *, t_end=None):
-        """State transition Φ(t_end, 0) of δẋ = (A − B K(t)) δx (K: (N, nu, nx) gain table or None).
+    def transition(self, K=None):
+        """State transition Φ(T, 0) of δẋ = (A − B K(t)) δx over one period (K: (N, nu, nx) gain table or None).
 
-        Integrates with A, B (and K) linearly interpolated between the phases.
+        Classical Runge–Kutta on the table's grid, midpoints by linear interpolation.
         """
         nx = self.A.shape[1]
-        T = self.period
-        t_end = T if t_end is None else float(t_end)
-
-        def rhs(t, y):
-            a, b = self.at_phase(t / T)
-            if K is not None:
-                N = self.phases.size
-                z = (t / T % 1.0) * N
-                k0 = int(math.floor(z)) % N
-                f = z - math.floor(z)
-                a = a - b @ ((1 - f) * K[k0] + f * K[(k0 + 1) % N])
-            return (a @ y.reshape(nx, nx)).ravel()
-
-        sol = solve_ivp(rhs, (0.0, t_end), np.eye(nx).ravel(), method="DOP853", rtol=1e-10, atol=1e-12)
-        return sol.y[:, -1].reshape(nx, nx)
+        N = self.phases.size
+        h = self.period / N
+        if K is None:
+            Acl = self.A
+        else:
+            Acl = self.A - np.einsum("kxi,kiy->kxy", self.B, K)
+        Phi = np.eye(nx)
+        for k in range(N):
+            a0, a2 = Acl[k], Acl[(k + 1) % N]
+            a1 = 0.5 * (a0 + a2)
+            k1 = a0 @ Phi
+            k2 = a1 @ (Phi + 0.5 * h * k1)
+            k3 = a1 @ (Phi + 0.5 * h * k2)
+            k4 = a2 @ (Phi + h * k3)
+            Phi = Phi + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return Phi
 
     def response(self, u, t, x0=None):
         """Response of the LTP model to an input history: (N_t, nx) states at times ``t``.
@@ -299,8 +302,8 @@ class PeriodicModel:
 
 
 def linearize(setup, trim, *, inputs=("tail_pitch", "tail_roll", "stroke_amplitude", "stroke_bias",
-                                      "stroke_frequency"), outputs=None, n_phases: int = 64,
-              rtol: float = 1e-11, atol: float = 1e-12) -> PeriodicModel:
+                                      "stroke_frequency"), outputs=None, n_phases: int = 512,
+              rtol: float = 1e-12, atol: float = 1e-13) -> PeriodicModel:
     """The linear time-periodic model about a trimmed orbit (module documentation).
 
     Parameters
@@ -315,7 +318,11 @@ def linearize(setup, trim, *, inputs=("tail_pitch", "tail_roll", "stroke_amplitu
     outputs : sequence of str, optional
         State names observed (default: all states).
     n_phases : int
-        Phases at which A and B are tabulated.
+        Phases at which A and B are tabulated, and Runge–Kutta steps of the
+        transition matrix over the period (A and B are also evaluated at the
+        midpoints).
+    rtol, atol : float
+        Tolerances of the orbit's flight (compiled DOP853).
 
     Returns
     -------
@@ -355,24 +362,34 @@ def linearize(setup, trim, *, inputs=("tail_pitch", "tail_roll", "stroke_amplitu
             B[:, i] = (plus[i].f(t, x) - minus[i].f(t, x)) / (2 * STEP)
         return A, B
 
-    def rhs(t, y):
-        x = y[:nx]
-        A, B = AB(t, x)
-        Phi = y[nx:nx + nx * nx].reshape(nx, nx)
-        G = y[nx + nx * nx:].reshape(nx, nu)
-        return np.concatenate([base.f(t, x), (A @ Phi).ravel(), (A @ G + B).ravel()])
-
-    x0 = flight_state(trim.p0, trim.v0)
-    y0 = np.concatenate([x0, np.eye(nx).ravel(), np.zeros(nx * nu)])
-    sol = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=rtol, atol=atol, dense_output=True)
-    Phi = sol.y[nx:nx + nx * nx, -1].reshape(nx, nx)
-    Gam = sol.y[nx + nx * nx:, -1].reshape(nx, nu)
-    phases = np.arange(n_phases) * T / n_phases
-    orbit = np.array([sol.sol(t)[:nx] for t in phases])
-    A = np.empty((n_phases, nx, nx))
-    B = np.empty((n_phases, nx, nu))
-    for k, t in enumerate(phases):
-        A[k], B[k] = AB(t, orbit[k])
+    # the orbit on a grid of 2N points per period, from the compiled simulator at tight tolerances
+    sim = base.sim
+    M2 = 2 * n_phases
+    res = sim.run(sim.initial_state(trim.p0, trim.v0, 0.0), (0.0, T), output_dt=T / M2, rtol=rtol, atol=atol,
+                  record=False, envelope=None)
+    if res.t.size < M2 + 1:
+        raise RuntimeError(f"the orbit's one-period flight stopped: {res.reason}")
+    grid = [AB(res.t[k], flight_state(res.p[k], res.v[k])) for k in range(M2 + 1)]
+    # Φ and Γ by classical Runge-Kutta on the grid (steps T/N, midpoints on the half grid)
+    Phi = np.eye(nx)
+    Gam = np.zeros((nx, nu))
+    h = T / n_phases
+    for k in range(n_phases):
+        (A0, B0), (A1, B1), (A2, B2) = grid[2 * k], grid[2 * k + 1], grid[2 * k + 2]
+        Z = np.hstack([Phi, Gam])
+        Bz0 = np.hstack([np.zeros((nx, nx)), B0])
+        Bz1 = np.hstack([np.zeros((nx, nx)), B1])
+        Bz2 = np.hstack([np.zeros((nx, nx)), B2])
+        k1 = A0 @ Z + Bz0
+        k2 = A1 @ (Z + 0.5 * h * k1) + Bz1
+        k3 = A1 @ (Z + 0.5 * h * k2) + Bz1
+        k4 = A2 @ (Z + h * k3) + Bz2
+        Z = Z + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        Phi, Gam = Z[:, :nx], Z[:, nx:]
+    phases = res.t[0:M2:2].copy()
+    orbit = np.array([flight_state(res.p[k], res.v[k]) for k in range(0, M2, 2)])
+    A = np.array([grid[k][0] for k in range(0, M2, 2)])
+    B = np.array([grid[k][1] for k in range(0, M2, 2)])
     return PeriodicModel(period=T, phases=phases, A=A, B=B, orbit=orbit, monodromy=Phi, gamma=Gam, states=names,
                          inputs=tuple(inputs), outputs=outputs, C=C, input_spec=spec,
                          wall_time=_time.perf_counter() - wall0, floquet=floquet(Phi, period=T))

@@ -1,6 +1,8 @@
-"""Compiled strip loop: tree kinematics, section loads, Jacobian-transpose projection.
+"""Compiled strip loop: section loads and their Jacobian-transpose projection, on the tree's kinematics workspace.
 
-One pass down the tree gives every body's rotation, origin and body-frame
+The kinematics pass of :func:`ornithopter.dynamics.recursive.forward_kinematics`
+(done once per evaluation, shared with the dynamics in the simulator's fused
+right-hand side) gives every body's rotation, origin and body-frame
 velocities; each strip's relative air velocity gives its section loads; the
 strip wrenches are summed per body at the body origin and carried up the tree
 (``f_a += R_ab f_b``, ``m_a += R_ab m_b + o_b × R_ab f_b``), the joint torque of
@@ -18,6 +20,7 @@ from numba import njit
 from ..dynamics.recursive import NWORK, forward_kinematics, quat_rotation, quat_to_matrix
 from ..protocols import FORCE_SIGNATURE
 from .coefficients import delaurier_section, qs_section, wagner_section
+from .gusts import field_wind
 
 #: Model kinds understood by the kernel.
 KIND_QUASI_STEADY = 0
@@ -101,7 +104,6 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
         Written with the lag-state rates.
     """
     nb = parent.shape[0]
-    nv = v.shape[0]
     ns = strip_f.shape[0]
     # per body: wind in K_b (3), wrench at the body origin (6)
     S = np.zeros((nb, 9))
@@ -282,3 +284,48 @@ def aero_force(t, p, v, x, data, W, Q, xdot):
     o += 17 * ns
     par = data[o:o + npar * ns].reshape((ns, npar))
     _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind, rho, False, par, Q, xdot)
+
+
+@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
+def aero_force_field(t, p, v, x, data, W, Q, xdot):
+    """Force kernel of the strips in a frozen wind field: ``data`` = :func:`pack_data` then the field's
+    packed parameters (:attr:`ornithopter.aero.gusts.WindField.packed`); each strip sees the constant wind
+    plus the field at its own inertial quarter-chord point."""
+    nb = int(data[0])
+    ns = int(data[1])
+    npar = int(data[2])
+    kind = int(data[3])
+    rho = data[4]
+    o = 8
+    tree_f = data[o:o + 15 * nb].reshape((nb, 15))
+    o += 15 * nb
+    parent_f = data[o:o + nb]
+    o += nb
+    strip_f = data[o:o + 17 * ns].reshape((ns, 17))
+    o += 17 * ns
+    par = data[o:o + npar * ns].reshape((ns, npar))
+    o += npar * ns
+    fp = data[o:]
+    I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
+    wind = np.empty((max(ns, 2), 3))
+    q = np.empty(3)
+    r = np.empty(3)
+    w = np.empty(3)
+    for s in range(ns):
+        b = int(strip_f[s, 15])
+        for i in range(3):
+            q[i] = W[b, 18 + i] + W[b, 3 * i] * strip_f[s, 0] + W[b, 1 + 3 * i] * strip_f[s, 1] \
+                + W[b, 2 + 3 * i] * strip_f[s, 2]
+        r[0] = p[0] + I00 * q[0] + I01 * q[1] + I02 * q[2]
+        r[1] = p[1] + I10 * q[0] + I11 * q[1] + I12 * q[2]
+        r[2] = p[2] + I20 * q[0] + I21 * q[1] + I22 * q[2]
+        w[0] = data[5]
+        w[1] = data[6]
+        w[2] = data[7]
+        field_wind(fp, r, w)
+        for i in range(3):
+            wind[s, i] = w[i]
+    if ns < 2:
+        wind[1] = wind[0]
+    _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind[:ns] if ns >= 2 else wind,
+                 rho, False, par, Q, xdot)

@@ -13,7 +13,7 @@ from ..vehicle.description import Vehicle
 from ..errors import InputError
 from ..dynamics.recursive import pack_tree
 from ..protocols import CompiledKernel, ForceModel
-from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_force, aero_kernel, pack_data, strip_positions
+from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 
@@ -246,7 +246,7 @@ class AeroModel:
 
     # ---------------------------------------------------------------- calls
     def _wind_array(self, t, p):
-        if self._gust is None:
+        if self._gust is None and self._environment.field is None:
             return self._wind
         pos = strip_positions(self._tree_f, self._parent, self._strip_f, self._strip_i, p)
         return np.ascontiguousarray(self._environment.wind_at(t, pos))
@@ -304,10 +304,16 @@ class AeroModel:
         ornithopter.protocols.CompiledKernel or None
             :func:`ornithopter.aero._kernel.aero_force` and the packed tree,
             strips, section parameters, density and constant wind; None when
-            the environment has a gust function (evaluated from Python).
+            the environment has a gust function (evaluated from Python). With a
+            frozen wind field (``Environment.field``) the kernel is
+            :func:`ornithopter.aero._kernel.aero_force_field` with the field's
+            parameters appended.
         """
         if self._gust is not None:
             return None
+        field = self._environment.field
+        if field is not None:
+            return CompiledKernel(aero_force_field, np.concatenate([self._data, field.packed]))
         return CompiledKernel(aero_force, self._data)
 
     def evaluate(self, t: float, p, v, x=None) -> AeroResult:

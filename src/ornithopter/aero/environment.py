@@ -66,12 +66,17 @@ class Environment:
     gust : callable or None
         Extra wind ``gust(t, r_i) -> (m, 3)`` [m/s] in K_I at time ``t`` [s]
         and inertial points ``r_i`` (m, 3) [m]; it must accept a batch of
-        points (a (3,) return is broadcast to all of them).
+        points (a (3,) return is broadcast to all of them). Evaluated from
+        Python: the aerodynamic models then have no compiled kernel.
+    field : ornithopter.aero.gusts.WindField or None
+        A frozen field of 1-cosine gusts and turbulence, added to the wind at
+        every strip's position; evaluated inside the compiled strip loop.
     """
 
     density: float = SEA_LEVEL_DENSITY
     wind_i: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust: Optional[GustFunction] = None
+    field: Optional[object] = None
 
     def __post_init__(self):
         rho = self.density
@@ -84,16 +89,19 @@ class Environment:
         object.__setattr__(self, "wind_i", tuple(float(c) for c in w))
         if self.gust is not None and not callable(self.gust):
             raise InputError("environment.gust", self.gust, "gust must be a callable gust(t, r_i) or None")
+        if self.field is not None and not hasattr(self.field, "packed"):
+            raise InputError("environment.field", self.field, "field must be an ornithopter.aero.gusts.WindField")
 
     @classmethod
-    def isa(cls, altitude: float, *, wind_i=(0.0, 0.0, 0.0), gust: Optional[GustFunction] = None) -> "Environment":
+    def isa(cls, altitude: float, *, wind_i=(0.0, 0.0, 0.0), gust: Optional[GustFunction] = None,
+            field=None) -> "Environment":
         """Environment with the ISA density at ``altitude`` [m] (see :func:`isa_density`)."""
-        return cls(density=isa_density(altitude), wind_i=wind_i, gust=gust)
+        return cls(density=isa_density(altitude), wind_i=wind_i, gust=gust, field=field)
 
     @property
     def has_gust(self) -> bool:
-        """bool: whether a position- and time-dependent gust is set."""
-        return self.gust is not None
+        """bool: whether a position- and time-dependent gust function or wind field is set."""
+        return self.gust is not None or self.field is not None
 
     def wind_at(self, t: float, r_i) -> np.ndarray:
         """Wind velocity in K_I at inertial points.
@@ -109,6 +117,8 @@ class Environment:
         """
         r = np.atleast_2d(np.asarray(r_i, dtype=float))
         w = np.broadcast_to(np.asarray(self.wind_i), r.shape).copy()
+        if self.field is not None:
+            w += self.field.at(r)
         if self.gust is not None:
             g = np.asarray(self.gust(float(t), r), dtype=float)
             try:

@@ -17,7 +17,8 @@ from ..errors import InputError
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "trim", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep")
+COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep",
+                   "identify", "compare")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -36,7 +36,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_are, solve_discrete_are
 
 from ..protocols import LAW_SIGNATURE, CompiledKernel
@@ -374,9 +373,10 @@ def _periodic_interp(tab, s):
 def periodic_lqr(A, B, period: float, Q, R, *, max_periods: int = 200, tol: float = 1e-9):
     """Periodic LQR: the periodic solution of the Riccati equation and its gains at the table's phases.
 
-    Solves −Ṗ = AᵀP + PA − P B R⁻¹ Bᵀ P + Q backward in time (A(t), B(t)
-    linearly interpolated between the phases) from the Riccati solution of the
-    cycle-averaged model, one period at a time, until P(0) repeats, and
+    Solves −Ṗ = AᵀP + PA − P B R⁻¹ Bᵀ P + Q backward in time by classical
+    Runge–Kutta on the table's grid (midpoints by linear interpolation), from
+    the Riccati solution of the cycle-averaged model, one period at a time,
+    until P(0) repeats (to ``tol``, relative), and
     returns K(t_k) = R⁻¹ Bᵀ(t_k) P(t_k) (Bittanti & Colaneri, *Periodic Systems*, 2009).
 
     Parameters
@@ -403,32 +403,28 @@ def periodic_lqr(A, B, period: float, Q, R, *, max_periods: int = 200, tol: floa
         P = solve_continuous_are(A.mean(0), B.mean(0), Q, R)
     except (np.linalg.LinAlgError, ValueError):
         P = np.eye(nx)
+    S = np.einsum("kxi,ij,kyj->kxy", B, Ri, B)  # B R⁻¹ Bᵀ at the phases
+    h = T / N
 
-    def rhs(t, y):
-        Pm = y.reshape(nx, nx)
-        a = _periodic_interp(A, t / T)
-        b = _periodic_interp(B, t / T)
-        Pb = Pm @ b
-        return -(a.T @ Pm + Pm @ a - Pb @ Ri @ Pb.T + Q).ravel()
+    def f(k, Pm, half):
+        a = A[k] if not half else 0.5 * (A[k] + A[(k + 1) % N])
+        sb = S[k] if not half else 0.5 * (S[k] + S[(k + 1) % N])
+        return a.T @ Pm + Pm @ a - Pm @ sb @ Pm + Q
 
-    ts = np.arange(N, 0, -1) * T / N
-    ts = np.r_[T, ts[1:], 0.0]
-    table = None
-    for _ in range(max_periods):
-        sol = solve_ivp(rhs, (T, 0.0), P.ravel(), t_eval=ts, rtol=1e-10, atol=1e-12, method="DOP853")
-        Pnew = sol.y[:, -1].reshape(nx, nx)
-        Pnew = 0.5 * (Pnew + Pnew.T)
-        done = np.max(np.abs(Pnew - P)) <= tol * max(1.0, np.max(np.abs(Pnew)))
-        P = Pnew
-        table = sol.y.T.reshape(-1, nx, nx)
-        if done:
-            break
-    # table rows: t = T, T(N−1)/N, ..., T/N, 0 → phases 0..N−1 ascending (P(T) = P(0))
     Ps = np.empty((N, nx, nx))
-    Ps[0] = table[-1]
-    for k in range(1, N):
-        Ps[k] = table[N - k]
-    Ps = 0.5 * (Ps + np.transpose(Ps, (0, 2, 1)))
+    for _ in range(max_periods):
+        P_start = P
+        # backward in time: dP/d(−t) = AᵀP + PA − P S P + Q, classical Runge-Kutta from t_{k+1} to t_k
+        for k in range(N - 1, -1, -1):
+            k1 = f((k + 1) % N, P, False)
+            k2 = f(k, P + 0.5 * h * k1, True)
+            k3 = f(k, P + 0.5 * h * k2, True)
+            k4 = f(k, P + h * k3, False)
+            P = P + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            P = 0.5 * (P + P.T)
+            Ps[k] = P
+        if np.max(np.abs(P - P_start)) <= tol * max(1.0, np.max(np.abs(P))):
+            break
     K = np.einsum("ij,kxj,kxy->kiy", Ri, B, Ps)
     return K, Ps
 

@@ -46,6 +46,7 @@ _KEYS = {
     "method": ("integration", "method"), "rtol": ("integration", "rtol"), "atol": ("integration", "atol"),
     "output_dt": ("integration", "output_dt"),
     "envelope": ("envelope", None),
+    "autopilot": ("autopilot", None), "gust": ("gust", None), "turbulence": ("turbulence", None),
 }
 
 
@@ -164,6 +165,9 @@ class Scenario:
     atol: float | None = None
     output_dt: float | None = None
     envelope: Mapping[str, float] | None = None
+    autopilot: Mapping[str, Any] | None = None
+    gust: Mapping[str, Any] | None = None
+    turbulence: Mapping[str, Any] | None = None
     vehicle_source: str | None = None
     source: str | None = None
     base_dir: Any = None
@@ -228,6 +232,9 @@ class Scenario:
         d["trim"] = {"enabled": self.trim_enabled, "free": list(self.trim_free), "initial": dict(self.trim_initial),
                      "tolerance": self.trim_tolerance, "max_iterations": self.trim_max_iterations}
         d["envelope"] = dict(self.envelope)
+        d["autopilot"] = dict(self.autopilot)
+        d["gust"] = dict(self.gust)
+        d["turbulence"] = dict(self.turbulence)
         d["source"] = self.source
         return d
 
@@ -428,6 +435,21 @@ def _resolve(given: dict) -> dict:
         raise InputError("integration.output_dt", it.output_dt, f"must not exceed the duration ({sc.duration} s)")
     out.update(method=it.method, rtol=it.rtol, atol=it.atol, output_dt=it.output_dt)
     out["envelope"] = en.model_dump()
+    ap = doc.autopilot.model_dump()
+    ap["steps"] = [dict(x) for x in ap["steps"]]
+    ap["inputs"] = list(ap["inputs"])
+    from ..linear import INPUTS
+
+    for i, name in enumerate(ap["inputs"]):
+        if name not in INPUTS and not name.startswith("joint:"):
+            raise InputError(f"autopilot.inputs[{i}]", name, f"unknown input (use one of {', '.join(INPUTS)})")
+    if ap["enabled"] and ct.law == "computed_torque":
+        raise InputError("control.law", ct.law, "the autopilot needs partial_feedback_linearization")
+    out["autopilot"] = ap
+    gu = doc.gust.model_dump()
+    gu["velocity"] = list(gu["velocity"])
+    out["gust"] = gu
+    out["turbulence"] = doc.turbulence.model_dump()
     if fl.altitude <= en.min_altitude:
         raise InputError("flight.altitude", fl.altitude, f"must be above envelope.min_altitude ({en.min_altitude} m)")
     out["source"] = given.get("source", "<scenario>")

@@ -242,6 +242,53 @@ class EnvelopeTable(_Table):
     min_altitude: Number = Field(0.0, description="ground level [m]")
 
 
+def _steps(value):
+    if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
+        raise _rule("must be a list of tables like { time = 20.0, altitude = 1.0 }")
+    out = []
+    for i, step in enumerate(value):
+        for k, x in step.items():
+            if k not in ("time", "airspeed", "heading", "altitude"):
+                raise _rule("step keys are time, airspeed, heading and altitude", index=i)
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise _rule("step values must be finite numbers", index=i)
+        if "time" not in step:
+            raise _rule("every step needs a time [s]", index=i)
+        out.append({k: float(x) for k, x in step.items()})
+    return tuple(out)
+
+
+class AutopilotTable(_Table):
+    """[autopilot]: the periodic-LQR autopilot designed on the trimmed orbit (docs/control.md)."""
+
+    enabled: Flag = Field(False, description="fly with the autopilot")
+    inputs: Annotated[tuple[str, ...], BeforeValidator(_names)] = Field(
+        ("tail_pitch", "tail_roll", "stroke_amplitude"), description="inputs the autopilot uses")
+    steps: Annotated[tuple, BeforeValidator(_steps)] = Field(
+        (), description="commanded steps: offsets of airspeed [m/s], heading [rad], altitude [m] from a time [s]")
+    ramp: Positive = Field(2.0, description="each commanded step ramps in over this time [s]")
+
+
+class GustTable(_Table):
+    """[gust]: one discrete 1-cosine gust in the frozen field (none unless start_time is given)."""
+
+    start_time: NonNegative | None = Field(None, description="time the vehicle meets the gust at the nominal airspeed [s]")
+    duration: Positive = Field(0.5, description="gust duration at the nominal airspeed [s] (its length 2 d_m / V)")
+    velocity: Annotated[tuple[float, float, float], BeforeValidator(_vector3)] = Field(
+        (0.0, 0.0, -1.0), description="peak gust velocity in K_I (NED) [m/s]; [0, 0, -1] is a 1 m/s up-gust")
+
+
+class TurbulenceTable(_Table):
+    """[turbulence]: Dryden or von Karman turbulence, frozen field, MIL-F-8785C low-altitude scales."""
+
+    model: Annotated[str, _choice(("none", "dryden", "von_karman"), "turbulence model")] = Field(
+        "none", description="turbulence model")
+    seed: Annotated[int, BeforeValidator(lambda v: v if isinstance(v, int) and not isinstance(v, bool) and v >= 0
+                                         else (_ for _ in ()).throw(_rule("must be a non-negative integer")))] = Field(
+        0, description="seed of the random phases")
+    wind_6m: NonNegative = Field(1.0, description="mean wind at 6 m (20 ft) setting the intensity: sigma_w = 0.1 W6 [m/s]")
+
+
 class ScenarioDocument(_Table):
     """A whole scenario document: the tables of a scenario file, each optional but ``[scenario]``."""
 
@@ -255,6 +302,9 @@ class ScenarioDocument(_Table):
     trim: TrimTable = TrimTable()
     integration: IntegrationTable = IntegrationTable()
     envelope: EnvelopeTable = EnvelopeTable()
+    autopilot: AutopilotTable = AutopilotTable()
+    gust: GustTable = GustTable()
+    turbulence: TurbulenceTable = TurbulenceTable()
 
 
 _GENERIC_RULES = {

@@ -85,6 +85,39 @@ class FlightSetup:
 
         return Simulator(self.model, self.reference, self.controller, forces=self.aero)
 
+    def wind_field(self):
+        """The scenario's frozen gust and turbulence field (:class:`~ornithopter.aero.gusts.WindField`), or None.
+
+        Its origin is the start of the flight, (0, 0, −altitude), and its axis the
+        initial heading (north); a gust is placed by time at the scenario's airspeed;
+        turbulence covers the flight (MIL-F-8785C low-altitude intensities and scales).
+        """
+        from ..aero.gusts import WindField, low_altitude_turbulence, one_minus_cosine, turbulence
+
+        sc = self.scenario
+        gusts = ()
+        if sc.gust.get("start_time") is not None:
+            gusts = (one_minus_cosine(start_time=sc.gust["start_time"], duration=sc.gust["duration"],
+                                      velocity=sc.gust["velocity"], airspeed=sc.airspeed),)
+        tb = None
+        if sc.turbulence.get("model", "none") != "none":
+            sigma, length = low_altitude_turbulence(sc.altitude, sc.turbulence["wind_6m"])
+            tb = turbulence(sigma=sigma, length=length, seed=sc.turbulence["seed"], model=sc.turbulence["model"],
+                            extent=2.0 * sc.airspeed * sc.duration + 100.0)
+        if not gusts and tb is None:
+            return None
+        return WindField(gusts=gusts, turbulence=tb, origin=(0.0, 0.0, -sc.altitude), direction=(1.0, 0.0, 0.0))
+
+    def disturbed_aero(self):
+        """The aerodynamic model flying in the scenario's gusts and turbulence (``aero`` itself when there are none)."""
+        field = self.wind_field()
+        if field is None or self.aero is None:
+            return self.aero
+        from ..aero import Environment
+
+        env = self.aero.environment
+        return self.aero.with_environment(Environment(density=env.density, wind_i=env.wind_i, field=field))
+
     def envelope(self):
         """The scenario's :class:`~ornithopter.sim.Envelope`."""
         from ..sim import Envelope

@@ -13,10 +13,11 @@ grid. Two backends compute it: ``"compiled"`` — the default whenever the
 dynamics, the reference, the control law and every force model offer a compiled
 kernel (:mod:`ornithopter.protocols`) — fuses them into one compiled
 right-hand side driven by a compiled DOP853 (no Python per step or
-evaluation); ``"scipy"`` evaluates the right-hand side through the Python
-protocols and integrates with :func:`scipy.integrate` (any of its methods,
-and any Python ``stop`` event). Both take the same steps to rounding. The quaternion is integrated as four free numbers; the right-hand
-side always uses the normalised quaternion and adds the constraint-stabilising
+evaluation); ``"scipy"`` steps SciPy's solvers (any of their methods, and any
+Python ``stop`` event) on that right-hand side called from Python, or on the
+Python protocols when a part has no kernel. With DOP853 both take the same
+steps to rounding. The quaternion is integrated as four free numbers; the
+right-hand side always uses the normalised quaternion and adds the constraint-stabilising
 term ``−λ (|η|² − 1) η`` (λ = ``quaternion_gain``) to η̇, which leaves unit
 quaternions on the exact solution and pulls drift back to the unit sphere;
 outputs are normalised.
@@ -33,7 +34,7 @@ import os
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
@@ -41,7 +42,7 @@ from scipy.optimize import brentq
 
 from ..dynamics.kinematic_equation import position_derivative_stabilized
 from ..dynamics.recursive import NWORK
-from ..protocols import CompiledKernel, compiled_kernel_of
+from ..protocols import compiled_kernel_of
 from . import _kernels as _fused
 from .result import SimResult
 

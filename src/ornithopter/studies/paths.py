@@ -243,7 +243,7 @@ def parse_parameter(name: str, mode: str, scenario, *, key: str = "name") -> Par
         if mode == "set" and len(set(values)) > 1:
             raise err("the path names several different values (every station): use mode = 'scale', "
                       "or name one station with stations[n]")
-        return _finish(name, mode, "vehicle", float(values[0]), steps, err)
+        return _finish(name, mode, "vehicle", float(max(values, key=abs)), steps, err)
     try:
         entry = trim_parameter(name)
     except KeyError:

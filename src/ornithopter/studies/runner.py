@@ -373,7 +373,7 @@ def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) 
                                                            f"({type(exc).__name__}: {exc})") from None
         else:
             cluster = LocalCluster(n_workers=int(workers or _cores()), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
             client = Client(cluster)
     try:
         slots = max(1, sum(client.nthreads().values()))

@@ -301,7 +301,7 @@ def coloured_covariance(G_blocks, e_blocks, *, max_lag: int | None = None) -> tu
         N = e.shape[0]
         ok = np.isfinite(e)
         e = np.where(ok, e, 0.0)
-        G = np.where(ok[:, :, None], G, 0.0)
+        G = np.nan_to_num(np.where(ok[:, :, None], G, 0.0))
         s2 = (e**2).sum(0) / np.maximum(ok.sum(0), 1)  # per channel
         F += np.einsum("kcp,kcq->pq", G, G)
         Fw += np.einsum("kcp,c,kcq->pq", G, s2, G)
@@ -328,7 +328,10 @@ def coloured_covariance(G_blocks, e_blocks, *, max_lag: int | None = None) -> tu
             w = 1.0 - tau / (L + 1)  # Bartlett taper keeps the estimate positive semi-definite
             term = np.einsum("kcp,cd,kdq->pq", G[:N - tau], R, G[tau:]) * w
             Mid += term if tau == 0 else term + term.T
-    Finv = np.linalg.pinv(F)
+    # directions the record does not inform get a huge variance, not the pseudo-inverse's zero
+    lam, vec = np.linalg.eigh(0.5 * (F + F.T))
+    lam = np.maximum(lam, max(float(lam.max()) * 1e-14, 1e-100))
+    Finv = (vec / lam) @ vec.T
     cov_white = Finv @ Fw @ Finv
     cov = Finv @ Mid @ Finv
     return cov_white, 0.5 * (cov + cov.T)

@@ -115,21 +115,30 @@ class _Flights:
 
     def run(self, jobs, dt):
         """jobs: list of (theta, p0, v0, t0, t1) -> list of SimResult or None (failed)."""
-        flights = []
-        for theta, p0, v0, t0, t1 in jobs:
-            st, sim = self.sim(theta)
+        flights, where = [], []
+        for k, (theta, p0, v0, t0, t1) in enumerate(jobs):
+            try:
+                st, sim = self.sim(theta)
+            except InputError:  # a step left the parameter's domain: no flight, a large residual
+                continue
+            where.append(k)
             flights.append((sim, sim.initial_state(p0, v0, t0), (t0, t1), {"method": st.method}))
         sc = self.scenario
         res = simulate_many(flights, workers=self.workers, output_dt=dt, rtol=sc.rtol, atol=sc.atol,
                             envelope=None)
         self.count += len(flights)
-        return res
+        out = [None] * len(jobs)
+        for k, r in zip(where, res):
+            out[k] = r
+        return out
 
 
 def _outputs(res, channels, n, detrend=False):
-    """(n, c) model outputs on the first n output samples (NaN past a stop)."""
-    cols = res.columns()
+    """(n, c) model outputs on the first n output samples (NaN past a stop, all NaN without a flight)."""
     out = np.full((n, len(channels)), np.nan)
+    if res is None:
+        return out
+    cols = res.columns()
     m = min(n, res.t.size)
     for j, c in enumerate(channels):
         y = np.asarray(cols[c][:m], dtype=float)
@@ -491,7 +500,7 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
         out = []
         for r in res:
             y = _outputs(r, channels, n, detrend=True)
-            if r.t.size >= n and r.completed:
+            if r is not None and r.t.size >= n and r.completed:
                 xT = _ic_of(r.p[n - 1], r.v[n - 1], ic_names)
                 x0_ = _ic_of(r.p[0], r.v[0], ic_names)
                 g = xT - x0_

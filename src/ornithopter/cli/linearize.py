@@ -1,0 +1,107 @@
+"""``ornithopter linearize``: linear models about the trimmed orbit, and the autopilot's closed-loop multipliers."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_path, atomic_write_text
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "linearize", help="linear time-periodic and cycle-averaged models about the trimmed orbit",
+        description="Trim a scenario, build the linear time-periodic model about its orbit (inputs: tail pitch and "
+                    "roll commands, stroke amplitude, bias and frequency), design the periodic-LQR autopilot and "
+                    "verify its closed-loop Floquet multipliers on the nonlinear simulator. Writes "
+                    "linearization.json, ltp.npz, lti.npz and multipliers.png/.svg. Exit status: 0 done, 1 no trim "
+                    "found, 2 bad input.")
+    p.add_argument("--scenario", metavar="FILE", default=None,
+                   help="scenario TOML file or packaged scenario name (default: paper_level_flight)")
+    p.add_argument("--output", metavar="DIR", default="out/linearize", help="output folder (default: out/linearize)")
+    p.add_argument("--phases", type=int, default=512, metavar="N",
+                   help="phases per period of the tabulated model and Runge-Kutta steps (default 512)")
+    p.add_argument("--quiet", action="store_true", help="no report")
+    p.set_defaults(func=run)
+
+
+def _pairs(z):
+    return [[float(c.real), float(c.imag)] for c in z]
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from ..errors import InputError
+    from ..flight import jsonable
+    from ..linear import closed_loop_monodromy, design_autopilot, linearize
+    from ..scenario import default_scenario, load_scenario
+    from ..trim import TrimError, trim
+
+    if args.phases < 16:
+        raise InputError("--phases", args.phases, "must be an integer >= 16")
+    sc = default_scenario() if args.scenario is None else load_scenario(args.scenario)
+    if sc.law != "partial_feedback_linearization":
+        raise InputError("control.law", sc.law, "linearize needs partial_feedback_linearization").with_file(sc.source) \
+            if sc.source and not sc.source.startswith("<") else InputError(
+            "control.law", sc.law, "linearize needs partial_feedback_linearization")
+    if sc.aero_model in ("wagner", "delaurier"):
+        raise InputError("aero.model", sc.aero_model, "linearize needs aerodynamics without lag states "
+                         "(quasi_steady or none)")
+    try:
+        tr = trim(sc, floquet=False)
+    except TrimError as exc:
+        print(f"ornithopter linearize: {exc}", file=sys.stderr)
+        return 1
+    setup = sc.setup(tr.parameters)
+    model = linearize(setup, tr, n_phases=args.phases)
+    ap_inputs = tuple(sc.autopilot["inputs"])
+    idx = [model.inputs.index(u) for u in ap_inputs]
+    sub = dataclasses.replace(model, B=model.B[:, :, idx], gamma=model.gamma[:, idx], inputs=ap_inputs,
+                              input_spec=tuple(model.input_spec[i] for i in idx))
+    autopilot, _, info = design_autopilot(setup, tr, inputs=ap_inputs, model=sub)
+    closed, _ = closed_loop_monodromy(setup, tr, autopilot)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / "ltp.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            model.to_npz(fh)
+    A, B = model.lti_matrices()
+    with atomic_path(out / "lti.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, A=A, B=B, C=model.C, D=np.zeros((model.C.shape[0], B.shape[1])),
+                     states=np.array(model.states), inputs=np.array(model.inputs), outputs=np.array(model.outputs))
+    doc = {
+        "scenario": sc.name,
+        "states": list(model.states),
+        "inputs": list(model.inputs),
+        "outputs": list(model.outputs),
+        "period_s": model.period,
+        "phases": args.phases,
+        "floquet_open": _pairs(model.multipliers),
+        "floquet_open_modes": model.eigenstructure(),
+        "floquet_closed": _pairs(closed),
+        "floquet_closed_linear": _pairs(info["closed_loop_multipliers"]),
+        "autopilot": {"design": "periodic LQR", "inputs": list(ap_inputs),
+                      "max_closed_loop_modulus": float(np.max(np.abs(closed)))},
+        "lti_eigenvalues": _pairs(np.linalg.eigvals(A)),
+        "trim": tr.to_dict(),
+    }
+    atomic_write_text(out / "linearization.json", json.dumps(jsonable(doc), indent=2) + "\n")
+    from ..plots import save_figure
+    from ..plots.control import plot_multipliers
+
+    save_figure(plot_multipliers({"open loop": model.multipliers, "autopilot (nonlinear)": closed}),
+                out / "multipliers.png")
+    if not args.quiet:
+        print("Floquet multipliers, open loop (largest first; dominant state):")
+        for mode in model.eigenstructure()[:8]:
+            re, im = mode["multiplier"]
+            print(f"  {re:+.6f} {im:+.6f}i   |mu| = {mode['modulus']:.6f}   {mode['dominant_state']}")
+        print(f"with the autopilot (nonlinear simulator): largest |mu| = {np.max(np.abs(closed)):.4f}")
+        print(f"wrote {out / 'linearization.json'}, ltp.npz, lti.npz, multipliers.png")
+    return 0
