@@ -70,6 +70,7 @@ nav:
   - Scenarios: scenarios.md
   - Flight: flight.md
   - Simulation core: simulation.md
+  - Flight control and stability: control.md
   - Sweeps and Monte Carlo: sweeps.md
   - System identification: identification.md
   - 3-D view and renders: viewer.md

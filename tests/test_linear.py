@@ -89,7 +89,7 @@ def test_ltp_response_to_a_tail_input_matches_the_nonlinear_flight(ltp, paper_se
     du = np.zeros(len(ltp.inputs))
     du[i] = 2e-3
     lin = ltp.response(lambda tt: du, t)
-    law0 = linear._law(paper_setup, ltp.input_spec, T)  # noqa: SLF001 - the module's own open-loop law
+    law0 = linear.make_autopilot(paper_setup, ltp.input_spec, T)
     out = []
     for law in (law0, law0.replace(u0=du)):
         sim = Simulator(paper_setup.model, paper_setup.reference, law, forces=paper_setup.aero)

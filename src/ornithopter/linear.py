@@ -47,7 +47,7 @@ from .orbits import FloquetResult, floquet
 from .rotations import quat_from_euler
 from .sim import Simulator, simulate_many
 
-__all__ = ["INPUTS", "PeriodicModel", "linearize", "nonlinear_system", "design_autopilot",
+__all__ = ["INPUTS", "PeriodicModel", "linearize", "nonlinear_system", "design_autopilot", "make_autopilot",
            "closed_loop_monodromy", "DEFAULT_AUTOPILOT_INPUTS", "default_weights"]
 
 #: Input names, their kind and (for joint commands) the joint they command.
@@ -101,20 +101,28 @@ def _check_setup(setup):
                          "(quasi_steady or none)")
 
 
-def _law(setup, inputs, period, *, orbit=None, gains=None, u0=None, feedback=False, limits=None,
+def make_autopilot(setup, inputs, period, *, orbit=None, gains=None, u0=None, feedback=False, limits=None,
          commands=None, input_names=()):
-    """An :class:`Autopilot` of the setup (open loop unless gains are given)."""
+    """An :class:`~ornithopter.control.autopilot.Autopilot` of the setup: open loop (the orbit's inputs ``u0``
+    held, no feedback) unless gains are given.
+
+    Parameters
+    ----------
+    setup : FlightSetup
+    inputs : sequence
+        The input specification (as ``PeriodicModel.input_spec``).
+    period : float [s]
+        Flap period.
+    """
     n = setup.model.n
     nx = 2 * n + 10
     nu = len(inputs)
     kp, kd = setup.scenario.gains
-    ref = setup.reference
     vehicle = setup.vehicle
     stroke = np.array([j in (vehicle.stroke.joints if vehicle.stroke else ()) for j in vehicle.joint_names])
     sc = setup.scenario
     amp = float(setup.parameters.get("stroke.amplitude", sc.amplitude))
     bias = float(setup.parameters.get("stroke.bias", sc.bias))
-    del ref
     orbit = np.zeros((1, nx)) if orbit is None else orbit
     gains = np.zeros((orbit.shape[0], nu, nx)) if gains is None else gains
     return Autopilot(inputs=inputs, period=period, orbit=orbit, gains=gains, kp=kp, kd=kd, stroke=stroke,
@@ -348,7 +356,7 @@ def linearize(setup, trim, *, inputs=("tail_pitch", "tail_roll", "stroke_amplitu
     forces = setup.aero
 
     def chart(u0):
-        law = _law(setup, spec, T, u0=u0)
+        law = make_autopilot(setup, spec, T, u0=u0)
         return _Chart(Simulator(setup.model, setup.reference, law, forces=forces), n)
 
     base = chart(np.zeros(nu))
@@ -418,7 +426,7 @@ def nonlinear_system(setup, trim=None, *, inputs=DEFAULT_AUTOPILOT_INPUTS, outpu
     names = flight_state_names(setup.vehicle.joint_names)
     outputs = tuple(names) if outputs is None else tuple(outputs)
     idx = [names.index(o) for o in outputs]
-    law = _VariableInputLaw(_law(setup, spec, T))
+    law = _VariableInputLaw(make_autopilot(setup, spec, T))
     chart = _Chart(Simulator(setup.model, setup.reference, law, forces=setup.aero), n)
 
     def updfcn(t, x, u, params):
@@ -497,7 +505,7 @@ def design_autopilot(setup, trim, *, inputs=DEFAULT_AUTOPILOT_INPUTS, Q=None, R=
     mult = mult[np.argsort(-np.abs(mult))]
     if limits is None:
         limits = [0.6 if kind == "joint" else 0.2 for kind, _ in spec]
-    ap = _law(setup, spec, model.period, orbit=model.orbit, gains=K, feedback=True, limits=limits,
+    ap = make_autopilot(setup, spec, model.period, orbit=model.orbit, gains=K, feedback=True, limits=limits,
               commands=commands, input_names=model.inputs)
     return ap, model, {"closed_loop_multipliers": mult, "P": P, "K": K, "Q": Q, "R": R,
                        "closed_loop_monodromy": Phi_cl}
