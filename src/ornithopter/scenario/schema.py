@@ -31,10 +31,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
-from pydantic_core import PydanticCustomError
+from pydantic import BeforeValidator, Field, ValidationError
 
-from ..errors import InputError, unknown_key_rule
+from ..errors import InputError
+from ..validation import Flag, NonNegative, Number, Positive, StrictTable, Text, input_error
+from ..validation import choice as _choice
+from ..validation import rule as _rule
 
 __all__ = ["ScenarioDocument", "validate_document", "PAPER_TAIL", "PAPER_AERO_PARAMS", "AERO_MODELS", "LAWS",
            "METHODS", "SEA_LEVEL_DENSITY"]
@@ -57,30 +59,12 @@ SEA_LEVEL_DENSITY = 1.225
 # ------------------------------------------------------------------ value rules
 
 
-def _rule(text: str, **context):
-    return PydanticCustomError("rule", text, context or None)
 
 
-def _number(value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _rule("must be a number")
-    if not math.isfinite(value):
-        raise _rule("must be finite (no NaN or inf)")
-    return float(value)
 
 
-def _positive(value):
-    value = _number(value)
-    if value <= 0.0:
-        raise _rule("must be positive")
-    return value
 
 
-def _non_negative(value):
-    value = _number(value)
-    if value < 0.0:
-        raise _rule("must be non-negative")
-    return value
 
 
 def _positive_int(value):
@@ -104,25 +88,10 @@ def _vector3(value):
     return tuple(float(x) for x in value)
 
 
-def _choice(choices, what):
-    def check(value):
-        if value not in choices:
-            raise _rule(f"unknown {what} (choose from {list(choices)})")
-        return value
-
-    return BeforeValidator(check)
 
 
-def _string(value):
-    if not isinstance(value, str):
-        raise _rule("must be a string")
-    return value
 
 
-def _flag(value):
-    if not isinstance(value, bool):
-        raise _rule("must be true or false")
-    return value
 
 
 def _names(value):
@@ -148,17 +117,12 @@ def _table(value):
     return value
 
 
-Number = Annotated[float, BeforeValidator(_number)]
-Positive = Annotated[float, BeforeValidator(_positive)]
-NonNegative = Annotated[float, BeforeValidator(_non_negative)]
 PositiveInt = Annotated[int, BeforeValidator(_positive_int)]
 Gain = Annotated[Any, BeforeValidator(_gain)]
-Text = Annotated[str, BeforeValidator(_string)]
-Flag = Annotated[bool, BeforeValidator(_flag)]
 
 
-class _Table(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+class _Table(StrictTable):
+    """A strict scenario table."""
 
 
 class ScenarioTable(_Table):
@@ -307,14 +271,6 @@ class ScenarioDocument(_Table):
     turbulence: TurbulenceTable = TurbulenceTable()
 
 
-_GENERIC_RULES = {
-    "missing": "required key is missing",
-    "model_type": "must be a table",
-    "model_attributes_type": "must be a table",
-    "dict_type": "must be a table",
-}
-
-
 def validate_document(doc: Any) -> ScenarioDocument:
     """Check a parsed scenario document (nested dicts, as TOML gives) against the schema.
 
@@ -347,45 +303,4 @@ def validate_document(doc: Any) -> ScenarioDocument:
     try:
         return ScenarioDocument.model_validate(doc)
     except ValidationError as exc:
-        raise _input_error(exc.errors()[0], doc) from None
-
-
-def _input_error(err: dict, doc: dict) -> InputError:
-    loc = list(err["loc"])
-    ctx = err.get("ctx") or {}
-    kind = err["type"]
-    if kind == "rule" and ctx.get("index") is not None:
-        loc.append(ctx["index"])
-        value = _at(doc, loc)
-    elif kind == "missing":
-        value = InputError._NO_VALUE
-    else:
-        value = err.get("input")
-    key = _key(loc)
-    if kind == "rule":
-        rule = err["msg"]
-    elif kind == "extra_forbidden":
-        rule = unknown_key_rule(str(loc[-1]), _model_at(loc[:-1]).model_fields)
-    else:
-        rule = _GENERIC_RULES.get(kind, err["msg"])
-    return InputError(key, value, rule)
-
-
-def _key(loc) -> str:
-    out = ""
-    for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out
-
-
-def _at(doc, loc):
-    for part in loc:
-        doc = doc[part]
-    return doc
-
-
-def _model_at(loc) -> type[BaseModel]:
-    model: type[BaseModel] = ScenarioDocument
-    for part in loc:
-        model = model.model_fields[part].annotation
-    return model
+        raise input_error(exc.errors()[0], doc, ScenarioDocument) from None

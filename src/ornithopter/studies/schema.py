@@ -47,10 +47,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
-from pydantic_core import PydanticCustomError
+from pydantic import BaseModel, BeforeValidator, Field, ValidationError
 
-from ..errors import InputError, unknown_key_rule
+from ..errors import InputError
+from ..validation import Flag, Number, Positive, StrictTable, Text, input_error
+from ..validation import choice as _choice
+from ..validation import rule as _rule
 
 __all__ = ["StudyDocument", "validate_study", "DESIGNS", "DISTRIBUTIONS", "ANALYSES", "GRID_DESIGNS"]
 
@@ -64,35 +66,14 @@ DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
 ANALYSES = ("trim", "flight")
 
 
-def _rule(text: str, **context):
-    return PydanticCustomError("rule", text, context or None)
 
 
-def _number(value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _rule("must be a number")
-    if not math.isfinite(value):
-        raise _rule("must be finite (no NaN or inf)")
-    return float(value)
 
 
-def _positive(value):
-    value = _number(value)
-    if value <= 0.0:
-        raise _rule("must be positive")
-    return value
 
 
-def _string(value):
-    if not isinstance(value, str):
-        raise _rule("must be a string")
-    return value
 
 
-def _flag(value):
-    if not isinstance(value, bool):
-        raise _rule("must be true or false")
-    return value
 
 
 def _int(minimum):
@@ -104,13 +85,6 @@ def _int(minimum):
     return BeforeValidator(check)
 
 
-def _choice(choices, what):
-    def check(value):
-        if value not in choices:
-            raise _rule(f"unknown {what} (choose from {list(choices)})")
-        return value
-
-    return BeforeValidator(check)
 
 
 def _numbers(value):
@@ -136,14 +110,10 @@ def _tables(value):
     return value
 
 
-Number = Annotated[float, BeforeValidator(_number)]
-Positive = Annotated[float, BeforeValidator(_positive)]
-Text = Annotated[str, BeforeValidator(_string)]
-Flag = Annotated[bool, BeforeValidator(_flag)]
 
 
-class _Table(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+class _Table(StrictTable):
+    """A strict study table."""
 
 
 class StudyTable(_Table):
@@ -198,8 +168,6 @@ class StudyDocument(_Table):
     parameters: Annotated[list[ParameterTable], BeforeValidator(_tables)]
 
 
-_GENERIC_RULES = {"missing": "required key is missing", "model_type": "must be a table",
-                  "model_attributes_type": "must be a table", "dict_type": "must be a table"}
 _GRID_KEYS = ("values", "start", "stop", "num")
 _RANDOM_KEYS = ("distribution", "low", "high", "mean", "std", "median", "sigma")
 
@@ -222,7 +190,7 @@ def validate_study(doc: Any) -> StudyDocument:
     try:
         out = StudyDocument.model_validate(doc)
     except ValidationError as exc:
-        raise _input_error(exc.errors()[0], doc) from None
+        raise input_error(exc.errors()[0], doc, _model_at) from None
     _check_combinations(out, doc)
     return out
 
@@ -286,33 +254,8 @@ def _check_combinations(d: StudyDocument, doc: dict) -> None:
                 raise InputError(f"{key}.mean", p.mean, f"must lie between low ({p.low}) and high ({p.high})")
 
 
-def _input_error(err: dict, doc: dict) -> InputError:
-    loc = list(err["loc"])
-    ctx = err.get("ctx") or {}
-    kind = err["type"]
-    if kind == "rule" and ctx.get("index") is not None:
-        loc.append(ctx["index"])
-        value = _at(doc, loc)
-    elif kind == "missing":
-        value = InputError._NO_VALUE
-    else:
-        value = err.get("input")
-    key = ""
-    for part in loc:
-        key += f"[{part}]" if isinstance(part, int) else (f".{part}" if key else str(part))
-    if kind == "rule":
-        rule = err["msg"]
-    elif kind == "extra_forbidden":
-        rule = unknown_key_rule(str(loc[-1]), _model_at(loc[:-1]).model_fields)
-    else:
-        rule = _GENERIC_RULES.get(kind, err["msg"])
-    return InputError(key, value, rule)
 
 
-def _at(doc, loc):
-    for part in loc:
-        doc = doc[part]
-    return doc
 
 
 def _model_at(loc) -> type[BaseModel]:

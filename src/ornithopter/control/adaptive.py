@@ -1,0 +1,558 @@
+"""Passivity-based adaptive joint control (Slotine & Li 1987) for the floating-base vehicle (docs/control.md §7).
+
+The joints track θ_d(t) with the sliding variable and reference rates
+
+    s = θ̇ − θ̇_r,   θ̇_r = θ̇_d − Λ (θ − θ_d),   θ̈_r = θ̈_d − Λ (θ̇ − θ̇_d),
+
+the torque and the update law
+
+    τ_j = Y_j(p, v, v_r, v̇_r) â − Q_j − K s,     â̇ = −Γ Y_jᵀ s,
+
+with v_r = [v_b; θ̇_r] and v̇_r = [v̇_b; θ̈_r] (``b`` the six base rows, ``j``
+the joint rows) and Y the Slotine–Li regressor, linear in the inertial
+parameters π (:func:`slotine_li_regressor`):
+
+    Y(p, v, v_r, v̇_r) π = M(p) v̇_r + C(p, v) v_r + E(p),
+
+where C is the factorization with Ṁ − 2C skew-symmetric.
+
+**The unactuated base is a measured disturbance.** The base reference
+velocity is the base velocity itself, so the full sliding vector is
+[0; s] and the base rows carry no error. The base acceleration v̇_b is
+measured (an IMU on the fuselage) and the external joint moments Q_j (the
+aerodynamic hinge moments) are known; in simulation the measurement is the
+base acceleration consistent with the applied torque (the algebraic loop
+τ_j(v̇_b), v̇_b(τ_j) is solved exactly from the plant's base rows) and the
+external forces are those of the force models the loop wraps. The joint
+rows of the canonical form then read M_jj ṡ + C_jj s = Y_j ã − K s with
+ã = â − π, and since (Ṁ − 2C)_jj is a principal block of a skew matrix it
+is skew, so
+
+    V = ½ sᵀ M_jj s + ½ ãᵀ Γ⁻¹ ã,    V̇ = −sᵀ K s ≤ 0.
+
+Only the parameters of the bodies that the joints carry enter the joint
+rows (the fuselage's do not), so those are adapted: by default every body
+but the root (the two wings and both tail links, 40 parameters for the
+Slow Hawk).
+
+**States.** The estimates â are integrated with the flight as the states of
+a force model (:meth:`AdaptiveJointControl.loop`) that wraps the flight's
+external force models (the aerodynamics): in each evaluation of the
+right-hand side it evaluates them, solves the control and returns their
+generalized force together with the state rates [their own, â̇]. The
+control law (:attr:`AdaptiveJointControl.law`, the public
+:class:`~ornithopter.protocols.ControlLaw` protocol) returns the torque the
+loop computed for the same state, checking that the simulator's bias
+``h`` equals the loop's (every external force model must be wrapped).
+
+Examples
+--------
+>>> import numpy as np, ornithopter as orn
+>>> from ornithopter.dynamics import Model
+>>> from ornithopter.dynamics.regressor import inertial_parameters, inertial_regressor
+>>> from ornithopter.control.adaptive import slotine_li_regressor
+>>> model = Model(orn.slow_hawk())
+>>> rng = np.random.default_rng(1)
+>>> p = np.r_[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, rng.normal(size=4)]
+>>> v, vdot = rng.normal(size=10), rng.normal(size=10)
+>>> bool(np.allclose(slotine_li_regressor(model, p, v, v, vdot), inertial_regressor(model, p, v, vdot)))
+True
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from ..dynamics.regressor import inertial_parameters
+from ..kinematics import body_jacobians, body_poses
+from ..rotations import axis_angle_matrix, skew
+
+__all__ = ["slotine_li_regressor", "parameter_mass_matrix", "scaled_estimate", "AdaptiveJointControl",
+           "AdaptiveLaw", "AdaptiveLoop"]
+
+
+def _inertia_map(w) -> np.ndarray:
+    """(3, 6) L(w) with I w = L(w) [Ixx, Ixy, Ixz, Iyy, Iyz, Izz]."""
+    x, y, z = w
+    return np.array([[x, y, z, 0.0, 0.0, 0.0],
+                     [0.0, x, 0.0, y, z, 0.0],
+                     [0.0, 0.0, x, 0.0, y, z]])
+
+
+def _check_state(model, p, v):
+    t = model.tree
+    p = np.asarray(p, dtype=float)
+    v = np.asarray(v, dtype=float)
+    if p.shape != (t.nq,) or v.shape != (t.nv,):
+        raise ValueError(f"p, v must have shapes ({t.nq},), ({t.nv},); got {p.shape}, {v.shape}")
+    return t, p, v
+
+
+def _regressor_parts(model, p, v, v_r, a_r):
+    """Body Jacobians J (nb, 6, nv) and the per-body Slotine–Li blocks A (nb, 6, 10)."""
+    t, p, v = _check_state(model, p, v)
+    v_r = np.asarray(v_r, dtype=float)
+    a_r = np.asarray(a_r, dtype=float)
+    if v_r.shape != (t.nv,) or a_r.shape != (t.nv,):
+        raise ValueError(f"v_r, a_r must have shape ({t.nv},); got {v_r.shape}, {a_r.shape}")
+    theta, thd = p[7:], v[6:]
+    J = body_jacobians(t, theta)
+    pn = p.copy()
+    pn[3:7] /= np.linalg.norm(pn[3:7])
+    R_ib, _ = body_poses(t, pn)
+    V = J @ v
+    Vr = J @ v_r
+    lin = np.empty((t.nb, 3))
+    ang = np.empty((t.nb, 3))
+    lin[0], ang[0] = a_r[:3], a_r[3:6]
+    for b in range(1, t.nb):
+        a = t.parent[b]
+        R = t.R0[b] @ axis_angle_matrix(t.axis[b], theta[b - 1])  # child -> parent
+        s = np.asarray(t.axis[b])
+        sw = s * thd[b - 1]  # the actual joint rate moves the frames
+        lin[b] = -np.cross(sw, Vr[b, :3]) + R.T @ (lin[a] + np.cross(ang[a], t.origin[b]))
+        ang[b] = np.cross(Vr[b, 3:], sw) + R.T @ ang[a] + s * a_r[6 + b - 1]
+    gz = np.array([0.0, 0.0, float(model.gravity)])
+    A = np.zeros((t.nb, 6, 10))
+    for b in range(t.nb):
+        vb, wb = V[b, :3], V[b, 3:]
+        vr, wr = Vr[b, :3], Vr[b, 3:]
+        acc = lin[b] - R_ib[b].T @ gz
+        Wr = skew(wr)
+        A[b, :3, 0] = acc + np.cross(wr, vb)
+        A[b, :3, 1:4] = skew(ang[b]) + Wr @ skew(wb)
+        A[b, 3:, 0] = np.cross(vr, vb)
+        A[b, 3:, 1:4] = -skew(acc) - Wr @ skew(vb) + skew(vr) @ skew(wb)
+        A[b, 3:, 4:] = _inertia_map(ang[b]) + Wr @ _inertia_map(wb)
+    return J, A
+
+
+def slotine_li_regressor(model, p, v, v_r, a_r) -> np.ndarray:
+    """Regressor Y with ``Y @ π = M(p) a_r + C(p, v) v_r + E(p)``, C the skew-consistent factorization.
+
+    Each body contributes the wrench ``F_b = M_b (A_r,b − [g_b; 0]) + ad*_{V_r,b} (M_b V_b)``
+    with V_b = J_b v, V_r,b = J_b v_r and A_r,b = J_b a_r + J̇_b v_r (J̇ along the
+    actual motion); per body ``C_b(V) W = ad*_W (M_b V)`` is skew in W, so
+    ``C = Σ J_bᵀ (M_b J̇_b + C_b J_b)`` makes Ṁ − 2C skew-symmetric. For
+    ``v_r = v`` it is :func:`ornithopter.dynamics.regressor.inertial_regressor`.
+
+    Parameters
+    ----------
+    model : Model
+        Supplies the tree (kinematics) and the gravity.
+    p : (nq,) array_like
+        Position state [r, η, θ].
+    v : (nv,) array_like [m/s, rad/s]
+        Velocity state.
+    v_r : (nv,) array_like [m/s, rad/s]
+        Reference velocity.
+    a_r : (nv,) array_like [m/s², rad/s²]
+        Reference acceleration.
+
+    Returns
+    -------
+    Y : (nv, 10 nb) ndarray
+        Column block b multiplies π_b (see :func:`~ornithopter.dynamics.regressor.inertial_parameters`).
+    """
+    J, A = _regressor_parts(model, p, v, v_r, a_r)
+    return np.concatenate([J[b].T @ A[b] for b in range(J.shape[0])], axis=1)
+
+
+def _spatial_inertia(pi_b) -> np.ndarray:
+    m, h = pi_b[0], pi_b[1:4]
+    xx, xy, xz, yy, yz, zz = pi_b[4:]
+    Mb = np.zeros((6, 6))
+    Mb[:3, :3] = m * np.eye(3)
+    Mb[:3, 3:] = -skew(h)
+    Mb[3:, :3] = skew(h)
+    Mb[3:, 3:] = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+    return Mb
+
+
+def _mass_matrix_from(J, pi) -> np.ndarray:
+    return sum(J[b].T @ _spatial_inertia(pi[10 * b:10 * b + 10]) @ J[b] for b in range(J.shape[0]))
+
+
+def parameter_mass_matrix(model, p, pi) -> np.ndarray:
+    """Mass matrix M(p; π) = Σ_b J_bᵀ M_b(π_b) J_b of the tree with inertial parameters π.
+
+    Parameters
+    ----------
+    model : Model
+    p : (nq,) array_like
+    pi : (10 nb,) array_like [kg, kg m, kg m²]
+
+    Returns
+    -------
+    M : (nv, nv) ndarray [kg, kg m, kg m²]
+    """
+    t = model.tree
+    pi = np.asarray(pi, dtype=float)
+    if pi.shape != (10 * t.nb,):
+        raise ValueError(f"pi must have shape ({10 * t.nb},), got {pi.shape}")
+    return _mass_matrix_from(body_jacobians(t, np.asarray(p, dtype=float)[7:]), pi)
+
+
+def scaled_estimate(vehicle, bodies=("right_wing", "left_wing"), factor: float = 1.5) -> np.ndarray:
+    """Inertial parameters π with the named bodies' π_b scaled by ``factor`` (a heavier or lighter body).
+
+    Scaling the whole π_b (mass, first moment and inertia together) keeps the
+    body physically consistent: the same shape and centre of mass, ``factor``
+    times the mass. ``factor = 1.5`` is the wing inertia wrong by 50 %.
+
+    Parameters
+    ----------
+    vehicle : Vehicle or Model
+    bodies : sequence of str
+        Body names.
+    factor : float
+
+    Returns
+    -------
+    pi : (10 nb,) ndarray
+    """
+    veh = getattr(vehicle, "vehicle", vehicle)
+    pi = inertial_parameters(veh)
+    for name in bodies:
+        if name not in veh.body_names:
+            raise ValueError(f"unknown body {name!r} (bodies: {list(veh.body_names)})")
+        b = veh.body_names.index(name)
+        pi[10 * b:10 * b + 10] *= float(factor)
+    return pi
+
+
+class AdaptiveLaw:
+    """The control-law face of :class:`AdaptiveJointControl` (``prescribed`` False, ``torque``).
+
+    Returns the torque that the control's :class:`AdaptiveLoop` computed for
+    the same (t, p, v) in the same right-hand-side evaluation.
+    """
+
+    prescribed = False
+
+    def __init__(self, control: "AdaptiveJointControl"):
+        self._control = control
+
+    def torque(self, t, p, v, ref, M, h) -> np.ndarray:
+        """Applied generalized force τ (nv,), base rows zero [N, N m].
+
+        Parameters
+        ----------
+        t : float [s]
+        p : (nq,) ndarray, v : (nv,) ndarray
+        ref : (3, n) array_like
+            Rows θ_d, θ̇_d, θ̈_d (the control's own reference is used; they must agree).
+        M : (nv, nv) ndarray
+        h : (nv,) ndarray
+            C v + E − Q as the simulator computed it.
+        """
+        last = getattr(self._control._cell, "last", None)
+        p = np.asarray(p, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if last is None or last[0] != float(t) or not (np.array_equal(last[1], p) and np.array_equal(last[2], v)):
+            raise RuntimeError("the adaptive law has no estimate for this state: pass the control's loop() as the "
+                               "simulator's only force model (it wraps the external force models)")
+        tau, h_loop = last[3], last[4]
+        if not np.allclose(h_loop, h, rtol=1e-9, atol=1e-12 * (1.0 + np.abs(h).max())):
+            raise RuntimeError("the simulator's external forces differ from the adaptive loop's: every external "
+                               "force model must be wrapped by AdaptiveJointControl.loop()")
+        return tau.copy()
+
+
+class AdaptiveLoop:
+    """The force-model face of :class:`AdaptiveJointControl`: the estimates â as states, â̇ the update law.
+
+    Wraps the flight's external force models: ``n_states`` is theirs plus
+    the number of adapted parameters, the generalized force is theirs.
+    """
+
+    def __init__(self, control: "AdaptiveJointControl", forces=()):
+        self._control = control
+        self.forces = tuple(forces)
+        self._slices = []
+        o = 0
+        for f in self.forces:
+            k = int(f.n_states)
+            self._slices.append((o, k))
+            o += k
+        self._n_ext = o
+
+    @property
+    def n_states(self) -> int:
+        """int: states of the wrapped force models, then the adapted parameters."""
+        return self._n_ext + self._control.n_adapted
+
+    def initial_state(self, t, p, v) -> np.ndarray:
+        """(n_states,) ndarray: the wrapped models' initial states, then the initial estimates."""
+        parts = [np.asarray(f.initial_state(t, p, v), dtype=float).reshape(-1) for f in self.forces]
+        return np.concatenate(parts + [self._control.initial_estimate[self._control.adapted]])
+
+    def generalized_force(self, t, p, v, x=None):
+        """(Q (nv,), xdot (n_states,)): the wrapped models' force; their rates and â̇ = −Γ Y_jᵀ s."""
+        ctl = self._control
+        x = self.initial_state(t, p, v) if x is None else np.asarray(x, dtype=float)
+        p = np.asarray(p, dtype=float)
+        v = np.asarray(v, dtype=float)
+        Q = np.zeros(ctl.model.nv)
+        xdot = np.zeros(self.n_states)
+        for f, (o, k) in zip(self.forces, self._slices):
+            Qf, xd = f.generalized_force(t, p, v, np.ascontiguousarray(x[o:o + k]))
+            Q += Qf
+            xdot[o:o + k] = xd
+        a_hat = ctl.initial_estimate.copy()
+        a_hat[ctl.adapted] = x[self._n_ext:]
+        out = ctl.solve(t, p, v, a_hat, Q)
+        xdot[self._n_ext:] = out["a_hat_dot"]
+        ctl._cell.last = (float(t), p.copy(), v.copy(), out["tau"], out["h"])
+        return Q, xdot
+
+
+class AdaptiveJointControl:
+    """Slotine–Li adaptive tracking of the joints, base motion measured (module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        The vehicle's model: its kinematics and gravity form the regressor;
+        its inertia stands for the plant only where a measurement is emulated
+        (the base acceleration) and in :meth:`analyse`.
+    reference : Reference
+        Joint reference θ_d(t) (the simulator's).
+    estimate : (10 nb,) array_like, optional
+        Initial parameter estimate π̂(0) (default: the model's own, exact).
+    lam : float or (n,) array_like [1/s]
+        Λ = diag(lam).
+    k : float or (n,) array_like [N m s/rad], optional
+        K = diag(k); default ``2 lam`` times the diagonal of the estimated
+        joint inertia M̂_jj at the reference's start (the sliding variable's
+        pole near 2 lam on every joint, light tail links included).
+    gamma : float or (n_adapted,) array_like
+        Adaptation gain. A float γ gives Γ = γ diag(σ²), σ_i the scale of
+        parameter i from the initial estimate of its body (m, m ℓ, m ℓ² for
+        mass, first moment and inertia entries, ℓ the body's radius of
+        gyration), so γ is in 1/J; an array gives Γ's diagonal itself.
+    bodies : sequence of str, optional
+        Bodies whose parameters are adapted (default: all but the root).
+
+    Attributes
+    ----------
+    law : AdaptiveLaw
+        The control law to give the simulator.
+    adapted : (n_adapted,) ndarray of int
+        Indices of the adapted entries of π.
+    gamma : (n_adapted,) ndarray
+        Diagonal of Γ.
+    """
+
+    def __init__(self, model, reference, estimate=None, *, lam=20.0, k=None, gamma=2.0e4, bodies=None):
+        self.model = model
+        self.reference = reference
+        t = model.tree
+        n = model.n
+        self.truth = inertial_parameters(model.vehicle)
+        est = self.truth.copy() if estimate is None else np.array(estimate, dtype=float).reshape(-1)
+        if est.shape != (10 * t.nb,) or not np.all(np.isfinite(est)):
+            raise ValueError(f"estimate must be {10 * t.nb} finite numbers, got shape {est.shape}")
+        self.initial_estimate = est
+        names = list(model.vehicle.body_names)
+        bodies = names[1:] if bodies is None else list(bodies)
+        for name in bodies:
+            if name not in names:
+                raise ValueError(f"unknown body {name!r} (bodies: {names})")
+        idx = sorted(names.index(b) for b in bodies)
+        self.adapted = np.concatenate([np.arange(10 * b, 10 * b + 10) for b in idx]).astype(int)
+        self.lam = self._per_joint("lam", lam, n)
+        if k is None:
+            th0 = np.asarray(reference(0.0)[0], dtype=float)
+            p0 = np.r_[np.zeros(3), 1.0, 0.0, 0.0, 0.0, th0]
+            Mhat = parameter_mass_matrix(model, p0, est)
+            k = 2.0 * self.lam * np.diag(Mhat)[6:]
+        self.k = self._per_joint("k", k, n)
+        if np.ndim(gamma) == 0:
+            g = float(gamma)
+            if not (np.isfinite(g) and g > 0):
+                raise ValueError(f"gamma must be positive and finite, got {gamma}")
+            self.gamma = g * self._scales(est)[self.adapted] ** 2
+        else:
+            self.gamma = np.array(gamma, dtype=float).reshape(-1)
+            if self.gamma.shape != (self.adapted.size,) or not np.all(self.gamma > 0):
+                raise ValueError(f"gamma must be a positive number or {self.adapted.size} positive numbers")
+        self.law = AdaptiveLaw(self)
+        self._cell = threading.local()
+
+    @staticmethod
+    def _per_joint(name, value, n):
+        g = np.array(value, dtype=float).reshape(-1)
+        if g.size == 1:
+            g = np.full(n, g[0])
+        if g.size != n or not np.all(np.isfinite(g)) or not np.all(g > 0):
+            raise ValueError(f"{name} must be a positive number or {n} positive numbers, got {np.ravel(value)}")
+        return g
+
+    @staticmethod
+    def _scales(pi) -> np.ndarray:
+        out = np.empty_like(pi)
+        for b in range(pi.size // 10):
+            m = abs(pi[10 * b])
+            tr = abs(pi[10 * b + 4] + pi[10 * b + 7] + pi[10 * b + 9])
+            ell = np.sqrt(tr / (2.0 * m)) if m > 0 else 1.0
+            out[10 * b] = m
+            out[10 * b + 1:10 * b + 4] = m * ell
+            out[10 * b + 4:10 * b + 10] = m * ell ** 2
+        return out
+
+    @property
+    def n_adapted(self) -> int:
+        """int: number of adapted parameters."""
+        return int(self.adapted.size)
+
+    def loop(self, forces=None) -> AdaptiveLoop:
+        """The force model carrying â, wrapping the flight's external force models (None, one, or a list)."""
+        if forces is None:
+            forces = ()
+        elif not isinstance(forces, (list, tuple)):
+            forces = (forces,)
+        return AdaptiveLoop(self, forces)
+
+    def simulator(self, forces=None, **options):
+        """A :class:`~ornithopter.sim.Simulator` flying this control (``forces`` wrapped by :meth:`loop`)."""
+        from ..sim import Simulator
+
+        return Simulator(self.model, self.reference, self.law, forces=self.loop(forces), **options)
+
+    # ------------------------------------------------------------------ the law
+    def _errors(self, t, p, v):
+        th_d, thd_d, thdd_d = (np.asarray(r, dtype=float) for r in self.reference(t))
+        th, thd = p[7:], v[6:]
+        e = th - th_d
+        thd_r = thd_d - self.lam * e
+        thdd_r = thdd_d - self.lam * (thd - thd_d)
+        return e, thd - thd_r, thd_r, thdd_r
+
+    def solve(self, t, p, v, a_hat, Q) -> dict:
+        """The control at one state: torque, measured base acceleration and estimate rate.
+
+        Parameters
+        ----------
+        t : float [s]
+        p : (nq,) ndarray
+            Position state (normalised quaternion).
+        v : (nv,) ndarray
+        a_hat : (10 nb,) ndarray
+            Current estimate π̂ (non-adapted entries at their initial value).
+        Q : (nv,) ndarray [N, N m]
+            External generalized force (known to the law on the joint rows).
+
+        Returns
+        -------
+        dict with ``tau`` (nv,) applied generalized force (base rows zero),
+        ``vdot`` (nv,) the plant's acceleration under it, ``h`` (nv,) the
+        plant's C v + E − Q, ``s``, ``e`` (n,), ``a_hat_dot`` (n_adapted,).
+        """
+        model = self.model
+        e, s, thd_r, thdd_r = self._errors(t, p, v)
+        M = model.mass_matrix(p)
+        h = np.asarray(model.nonlinear_effects(p, v), dtype=float) - Q
+        v_r = np.r_[v[:6], thd_r]
+        J, A0 = _regressor_parts(model, p, v, v_r, np.r_[np.zeros(6), thdd_r])
+        nb = J.shape[0]
+        Y0j = np.concatenate([J[b, :, 6:].T @ A0[b] for b in range(nb)], axis=1)
+        b_j = Y0j @ a_hat - Q[6:] - self.k * s
+        Mhat = _mass_matrix_from(J, a_hat)
+        # algebraic loop: M v̇ = τ − h with τ_j = M̂_jb v̇_b + b_j (the base acceleration is measured)
+        Aloop = M.copy()
+        Aloop[6:, :6] -= Mhat[6:, :6]
+        rhs = -h
+        rhs[6:] += b_j
+        vdot = np.linalg.solve(Aloop, rhs)
+        tau = np.zeros(model.nv)
+        tau[6:] = Mhat[6:, :6] @ vdot[:6] + b_j
+        Yj = Y0j + self._acceleration_part(J, np.r_[vdot[:6], np.zeros(model.n)])
+        a_dot = -self.gamma * (Yj[:, self.adapted].T @ s)
+        return {"tau": tau, "vdot": vdot, "h": h, "s": s, "e": e, "a_hat_dot": a_dot, "Y_j": Yj}
+
+    @staticmethod
+    def _acceleration_part(J, a) -> np.ndarray:
+        """Joint rows of Σ_b J_bᵀ M_b(π_b) J_b a as a regressor (n, 10 nb)."""
+        blocks = []
+        for b in range(J.shape[0]):
+            Ab = J[b] @ a
+            al, alpha = Ab[:3], Ab[3:]
+            B = np.zeros((6, 10))
+            B[:3, 0] = al
+            B[:3, 1:4] = skew(alpha)
+            B[3:, 1:4] = -skew(al)
+            B[3:, 4:] = _inertia_map(alpha)
+            blocks.append(J[b, :, 6:].T @ B)
+        return np.concatenate(blocks, axis=1)
+
+    # ------------------------------------------------------------------ analysis
+    def estimates(self, result) -> np.ndarray:
+        """(N, 10 nb) ndarray: π̂ along a run of :meth:`simulator` (the last states of ``result.xf``)."""
+        xf = np.asarray(result.xf, dtype=float)
+        out = np.tile(self.initial_estimate, (xf.shape[0], 1))
+        out[:, self.adapted] = xf[:, xf.shape[1] - self.n_adapted:]
+        return out
+
+    def lyapunov(self, t, p, v, a_hat) -> float:
+        """V = ½ sᵀ M_jj s + ½ ãᵀ Γ⁻¹ ã [J] at one state, ã = â − π (true π of the model)."""
+        p = np.asarray(p, dtype=float)
+        v = np.asarray(v, dtype=float)
+        _, s, _, _ = self._errors(t, p, v)
+        Mjj = self.model.mass_matrix(p)[6:, 6:]
+        at = (np.asarray(a_hat, dtype=float) - self.truth)[self.adapted]
+        return 0.5 * s @ Mjj @ s + 0.5 * at @ (at / self.gamma)
+
+    def analyse(self, result, *, step: float = 1e-6) -> dict:
+        """Tracking error, sliding variable, Lyapunov function and its rate along a run.
+
+        The rate is computed two ways: the law's ``Vdot_law = −sᵀ K s`` and
+        ``Vdot`` from the plant's recorded accelerations,
+        ``sᵀ M_jj ṡ + ½ sᵀ Ṁ_jj s + ãᵀ Γ⁻¹ â̇`` with ṡ = θ̈ − θ̈_r from the
+        simulator's v̇, Ṁ_jj by central differences along θ̇ (``step`` [s])
+        and â̇ the update law at the recorded v̇_b: an independent check of
+        the passivity argument.
+
+        Parameters
+        ----------
+        result : SimResult
+            A run of :meth:`simulator` (recorded, ``record=True``).
+
+        Returns
+        -------
+        dict of ndarrays: ``t`` (N,), ``e``, ``s`` (N, n) [rad, rad/s],
+        ``a_hat`` (N, 10 nb), ``V``, ``Vdot``, ``Vdot_law`` (N,) [J, W],
+        ``tau`` (N, n) [N m], ``joint_power`` (N,) [W].
+        """
+        model = self.model
+        t_all = np.asarray(result.t, dtype=float)
+        P = np.asarray(result.p, dtype=float)
+        Vv = np.asarray(result.v, dtype=float)
+        VD = np.asarray(result.vdot, dtype=float)
+        A = self.estimates(result)
+        N, n = t_all.size, model.n
+        out = {"t": t_all, "e": np.empty((N, n)), "s": np.empty((N, n)), "a_hat": A, "V": np.empty(N),
+               "Vdot": np.empty(N), "Vdot_law": np.empty(N)}
+        for i in range(N):
+            t, p, v, vd = t_all[i], P[i], Vv[i], VD[i]
+            e, s, thd_r, thdd_r = self._errors(t, p, v)
+            M = model.mass_matrix(p)
+            Mjj = M[6:, 6:]
+            pp, pm = p.copy(), p.copy()
+            pp[7:] += step * v[6:]
+            pm[7:] -= step * v[6:]
+            Mdot = (model.mass_matrix(pp)[6:, 6:] - model.mass_matrix(pm)[6:, 6:]) / (2.0 * step)
+            sdot = vd[6:] - thdd_r
+            Yj = slotine_li_regressor(model, p, v, np.r_[v[:6], thd_r], np.r_[vd[:6], thdd_r])[6:]
+            a_dot = -self.gamma * (Yj[:, self.adapted].T @ s)
+            at = (A[i] - self.truth)[self.adapted]
+            out["e"][i], out["s"][i] = e, s
+            out["V"][i] = 0.5 * s @ Mjj @ s + 0.5 * at @ (at / self.gamma)
+            out["Vdot"][i] = s @ Mjj @ sdot + 0.5 * s @ Mdot @ s + at @ (a_dot / self.gamma)
+            out["Vdot_law"][i] = -s @ (self.k * s)
+        tau = np.asarray(result.tau, dtype=float)[:, 6:]
+        out["tau"] = tau
+        out["joint_power"] = np.einsum("ij,ij->i", tau, Vv[:, 6:])
+        return out
