@@ -265,17 +265,13 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
 _core_inline = njit(error_model="numpy", inline="always")(_core.py_func)
 
 
-@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
-def aero_force(t, p, v, x, data, W, Q, xdot):
-    """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
-    ``data`` (:func:`pack_data`), constant wind."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _unpack(data):
+    """Views of the constants packed by :func:`pack_data`, and the offset where they end."""
     nb = int(data[0])
     ns = int(data[1])
     npar = int(data[2])
-    kind = int(data[3])
-    rho = data[4]
     o = 8
-    wind = data[5:8].reshape((1, 3))
     tree_f = data[o:o + 15 * nb].reshape((nb, 15))
     o += 15 * nb
     parent_f = data[o:o + nb]
@@ -283,6 +279,15 @@ def aero_force(t, p, v, x, data, W, Q, xdot):
     strip_f = data[o:o + 17 * ns].reshape((ns, 17))
     o += 17 * ns
     par = data[o:o + npar * ns].reshape((ns, npar))
+    return int(data[3]), data[4], tree_f, parent_f, strip_f, par, o + npar * ns
+
+
+@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
+def aero_force(t, p, v, x, data, W, Q, xdot):
+    """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
+    ``data`` (:func:`pack_data`), constant wind."""
+    kind, rho, tree_f, parent_f, strip_f, par, _ = _unpack(data)
+    wind = data[5:8].reshape((1, 3))
     _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind, rho, False, par, Q, xdot)
 
 
@@ -291,20 +296,8 @@ def aero_force_field(t, p, v, x, data, W, Q, xdot):
     """Force kernel of the strips in a frozen wind field: ``data`` = :func:`pack_data` then the field's
     packed parameters (:attr:`ornithopter.aero.gusts.WindField.packed`); each strip sees the constant wind
     plus the field at its own inertial quarter-chord point."""
-    nb = int(data[0])
-    ns = int(data[1])
-    npar = int(data[2])
-    kind = int(data[3])
-    rho = data[4]
-    o = 8
-    tree_f = data[o:o + 15 * nb].reshape((nb, 15))
-    o += 15 * nb
-    parent_f = data[o:o + nb]
-    o += nb
-    strip_f = data[o:o + 17 * ns].reshape((ns, 17))
-    o += 17 * ns
-    par = data[o:o + npar * ns].reshape((ns, npar))
-    o += npar * ns
+    kind, rho, tree_f, parent_f, strip_f, par, o = _unpack(data)
+    ns = strip_f.shape[0]
     fp = data[o:]
     I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
     wind = np.empty((max(ns, 2), 3))
