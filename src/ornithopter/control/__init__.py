@@ -2,8 +2,12 @@
 
 from .laws import CONTROLLERS, ComputedTorque, PartialFeedbackLinearization, PrescribedMotion, make_controller
 from .references import JointReference, flapping_reference
+from .adaptive import AdaptiveJointControl, FixedEstimateLaw, slotine_li_regressor
 
 __all__ = [
+    "AdaptiveJointControl",
+    "FixedEstimateLaw",
+    "slotine_li_regressor",
     "CONTROLLERS",
     "ComputedTorque",
     "PartialFeedbackLinearization",

@@ -65,12 +65,12 @@ import threading
 
 import numpy as np
 
-from ..dynamics.regressor import inertial_parameters
+from ..dynamics.regressor import inertial_parameters, inertial_regressor
 from ..kinematics import body_jacobians, body_poses
 from ..rotations import axis_angle_matrix, skew
 
 __all__ = ["slotine_li_regressor", "parameter_mass_matrix", "scaled_estimate", "AdaptiveJointControl",
-           "AdaptiveLaw", "AdaptiveLoop"]
+           "AdaptiveLaw", "AdaptiveLoop", "FixedEstimateLaw"]
 
 
 def _inertia_map(w) -> np.ndarray:
@@ -346,7 +346,7 @@ class AdaptiveJointControl:
         Diagonal of Γ.
     """
 
-    def __init__(self, model, reference, estimate=None, *, lam=20.0, k=None, gamma=2.0e4, bodies=None):
+    def __init__(self, model, reference, estimate=None, *, lam=20.0, k=None, gamma=5.0e3, bodies=None):
         self.model = model
         self.reference = reference
         t = model.tree
@@ -556,3 +556,40 @@ class AdaptiveJointControl:
         out["tau"] = tau
         out["joint_power"] = np.einsum("ij,ij->i", tau, Vv[:, 6:])
         return out
+
+
+class FixedEstimateLaw:
+    """A joint law (computed torque, PFL) that sees the inertia of a fixed parameter estimate π̂.
+
+    The wrapped law is given M(p; π̂) and C v + E (π̂) − Q in place of the
+    plant's, with the external force Q known exactly (as for
+    :class:`AdaptiveJointControl`): the fixed-parameter counterpart of the
+    adaptive law, for side-by-side comparisons with a wrong inertia.
+
+    Parameters
+    ----------
+    law : ControlLaw
+        E.g. :class:`~ornithopter.control.ComputedTorque`.
+    model : Model
+        The plant (its inertia only recovers Q from the simulator's h).
+    estimate : (10 nb,) array_like
+        π̂ the law believes.
+    """
+
+    prescribed = False
+
+    def __init__(self, law, model, estimate):
+        self.inner = law
+        self.model = model
+        self.estimate = np.array(estimate, dtype=float).reshape(-1)
+        if self.estimate.shape != (10 * model.tree.nb,):
+            raise ValueError(f"estimate must have {10 * model.tree.nb} entries, got {self.estimate.size}")
+
+    def torque(self, t, p, v, ref, M, h) -> np.ndarray:
+        """(nv,) ndarray: the wrapped law's τ computed with the estimate's M̂ and ĥ."""
+        p = np.asarray(p, dtype=float)
+        v = np.asarray(v, dtype=float)
+        Q = np.asarray(self.model.nonlinear_effects(p, v), dtype=float) - np.asarray(h, dtype=float)
+        M_hat = parameter_mass_matrix(self.model, p, self.estimate)
+        h_hat = inertial_regressor(self.model, p, v, np.zeros(self.model.nv)) @ self.estimate - Q
+        return np.asarray(self.inner.torque(t, p, v, ref, M_hat, h_hat), dtype=float)
