@@ -65,20 +65,12 @@ import threading
 
 import numpy as np
 
-from ..dynamics.regressor import inertial_parameters, inertial_regressor
-from ..kinematics import body_jacobians, body_poses
-from ..rotations import axis_angle_matrix, skew
+from ..dynamics.regressor import inertia_map, inertial_parameters, inertial_regressor, regressor_blocks
+from ..kinematics import body_jacobians
+from ..rotations import skew
 
 __all__ = ["slotine_li_regressor", "parameter_mass_matrix", "scaled_estimate", "AdaptiveJointControl",
            "AdaptiveLaw", "AdaptiveLoop", "FixedEstimateLaw"]
-
-
-def _inertia_map(w) -> np.ndarray:
-    """(3, 6) L(w) with I w = L(w) [Ixx, Ixy, Ixz, Iyy, Iyz, Izz]."""
-    x, y, z = w
-    return np.array([[x, y, z, 0.0, 0.0, 0.0],
-                     [0.0, x, 0.0, y, z, 0.0],
-                     [0.0, 0.0, x, 0.0, y, z]])
 
 
 def _check_state(model, p, v):
@@ -97,36 +89,7 @@ def _regressor_parts(model, p, v, v_r, a_r):
     a_r = np.asarray(a_r, dtype=float)
     if v_r.shape != (t.nv,) or a_r.shape != (t.nv,):
         raise ValueError(f"v_r, a_r must have shape ({t.nv},); got {v_r.shape}, {a_r.shape}")
-    theta, thd = p[7:], v[6:]
-    J = body_jacobians(t, theta)
-    pn = p.copy()
-    pn[3:7] /= np.linalg.norm(pn[3:7])
-    R_ib, _ = body_poses(t, pn)
-    V = J @ v
-    Vr = J @ v_r
-    lin = np.empty((t.nb, 3))
-    ang = np.empty((t.nb, 3))
-    lin[0], ang[0] = a_r[:3], a_r[3:6]
-    for b in range(1, t.nb):
-        a = t.parent[b]
-        R = t.R0[b] @ axis_angle_matrix(t.axis[b], theta[b - 1])  # child -> parent
-        s = np.asarray(t.axis[b])
-        sw = s * thd[b - 1]  # the actual joint rate moves the frames
-        lin[b] = -np.cross(sw, Vr[b, :3]) + R.T @ (lin[a] + np.cross(ang[a], t.origin[b]))
-        ang[b] = np.cross(Vr[b, 3:], sw) + R.T @ ang[a] + s * a_r[6 + b - 1]
-    gz = np.array([0.0, 0.0, float(model.gravity)])
-    A = np.zeros((t.nb, 6, 10))
-    for b in range(t.nb):
-        vb, wb = V[b, :3], V[b, 3:]
-        vr, wr = Vr[b, :3], Vr[b, 3:]
-        acc = lin[b] - R_ib[b].T @ gz
-        Wr = skew(wr)
-        A[b, :3, 0] = acc + np.cross(wr, vb)
-        A[b, :3, 1:4] = skew(ang[b]) + Wr @ skew(wb)
-        A[b, 3:, 0] = np.cross(vr, vb)
-        A[b, 3:, 1:4] = -skew(acc) - Wr @ skew(vb) + skew(vr) @ skew(wb)
-        A[b, 3:, 4:] = _inertia_map(ang[b]) + Wr @ _inertia_map(wb)
-    return J, A
+    return regressor_blocks(model, p, v, v_r, a_r)
 
 
 def slotine_li_regressor(model, p, v, v_r, a_r) -> np.ndarray:
@@ -484,7 +447,7 @@ class AdaptiveJointControl:
             B[:3, 0] = al
             B[:3, 1:4] = skew(alpha)
             B[3:, 1:4] = -skew(al)
-            B[3:, 4:] = _inertia_map(alpha)
+            B[3:, 4:] = inertia_map(alpha)
             blocks.append(J[b, :, 6:].T @ B)
         return np.concatenate(blocks, axis=1)
 

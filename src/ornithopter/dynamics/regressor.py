@@ -56,6 +56,8 @@ __all__ = [
     "inertial_parameters",
     "inertial_regressor",
     "inertial_regressor_batch",
+    "regressor_blocks",
+    "inertia_map",
     "parameter_labels",
     "body_inertia_from_parameters",
 ]
@@ -68,7 +70,7 @@ def _skew(a) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def _inertia_map(w) -> np.ndarray:
+def inertia_map(w) -> np.ndarray:
     """(3, 6) L(w) with I w = L(w) [Ixx, Ixy, Ixz, Iyy, Iyz, Izz]."""
     x, y, z = w
     return np.array([[x, y, z, 0.0, 0.0, 0.0],
@@ -150,42 +152,71 @@ def inertial_regressor(model, p, v, vdot) -> np.ndarray:
         Column block b multiplies π_b (see :func:`inertial_parameters`).
     """
     t = model.tree
-    g = float(model.gravity)
     p = np.asarray(p, dtype=float)
     v = np.asarray(v, dtype=float)
     vdot = np.asarray(vdot, dtype=float)
     if p.shape != (t.nq,) or v.shape != (t.nv,) or vdot.shape != (t.nv,):
         raise ValueError(f"p, v, vdot must have shapes ({t.nq},), ({t.nv},), ({t.nv},); "
                          f"got {p.shape}, {v.shape}, {vdot.shape}")
-    theta, thd, thdd = p[7:], v[6:], vdot[6:]
+    J, A = regressor_blocks(model, p, v, v, vdot)
+    return np.concatenate([J[b].T @ A[b] for b in range(t.nb)], axis=1)
+
+
+def regressor_blocks(model, p, v, v_r, a_r) -> tuple[np.ndarray, np.ndarray]:
+    """Body Jacobians and per-body blocks of the regressor of ``M(p) a_r + C(p, v) v_r + E(p)``.
+
+    Each body contributes the wrench ``F_b = M_b (A_r,b − [g_b; 0]) + ad*_{V_r,b} (M_b V_b)``
+    with ``V_b = J_b v``, ``V_r,b = J_b v_r`` and ``A_r,b = J_b a_r + J̇_b v_r`` (J̇ along the
+    actual motion), linear in the body's parameters: ``F_b = A_b π_b``. Per body
+    ``C_b(V) W = ad*_W (M_b V)`` is skew in W, so ``C = Σ J_bᵀ (M_b J̇_b + C_b J_b)``
+    makes Ṁ − 2C skew-symmetric. With ``v_r = v`` and ``a_r = v̇`` this is
+    :func:`inertial_regressor`; other references give the Slotine–Li regressor of
+    adaptive control.
+
+    Parameters
+    ----------
+    model : Model
+    p : (nq,) ndarray
+    v, v_r, a_r : (nv,) ndarray [m/s, rad/s; m/s^2, rad/s^2]
+
+    Returns
+    -------
+    J : (nb, 6, nv) ndarray
+        Body Jacobians (body-frame twists ``[v_b; ω_b] = J_b v``).
+    A : (nb, 6, 10) ndarray
+        Per-body blocks; the regressor is ``[J_0ᵀ A_0, ..., J_nbᵀ A_nb]``.
+    """
+    t = model.tree
+    theta, thd = p[7:], v[6:]
     J = body_jacobians(t, theta)
     pn = p.copy()
     pn[3:7] /= np.linalg.norm(pn[3:7])
     R_ib, _ = body_poses(t, pn)
-    V = J @ v  # (nb, 6) body velocities [v_b, ω_b]
-    lin_d = np.empty((t.nb, 3))
-    ang_d = np.empty((t.nb, 3))
-    lin_d[0], ang_d[0] = vdot[:3], vdot[3:6]
+    V = J @ v
+    Vr = J @ v_r
+    lin = np.empty((t.nb, 3))
+    ang = np.empty((t.nb, 3))
+    lin[0], ang[0] = a_r[:3], a_r[3:6]
     for b in range(1, t.nb):
         a = t.parent[b]
         R = t.R0[b] @ axis_angle_matrix(t.axis[b], theta[b - 1])  # child -> parent
         s = np.asarray(t.axis[b])
-        sw = s * thd[b - 1]
-        lin_d[b] = -np.cross(sw, V[b, :3]) + R.T @ (lin_d[a] + np.cross(ang_d[a], t.origin[b]))
-        ang_d[b] = np.cross(V[b, 3:], sw) + R.T @ ang_d[a] + s * thdd[b - 1]
-    Y = np.zeros((t.nv, 10 * t.nb))
-    gz = np.array([0.0, 0.0, g])
+        sw = s * thd[b - 1]  # the actual joint rate moves the frames
+        lin[b] = -np.cross(sw, Vr[b, :3]) + R.T @ (lin[a] + np.cross(ang[a], t.origin[b]))
+        ang[b] = np.cross(Vr[b, 3:], sw) + R.T @ ang[a] + s * a_r[6 + b - 1]
+    gz = np.array([0.0, 0.0, float(model.gravity)])
+    A = np.zeros((t.nb, 6, 10))
     for b in range(t.nb):
         vb, wb = V[b, :3], V[b, 3:]
-        acc = lin_d[b] + np.cross(wb, vb) - R_ib[b].T @ gz
-        W, Wd = _skew(wb), _skew(ang_d[b])
-        A = np.zeros((6, 10))
-        A[:3, 0] = acc
-        A[:3, 1:4] = Wd + W @ W
-        A[3:, 1:4] = -_skew(acc)
-        A[3:, 4:] = _inertia_map(ang_d[b]) + W @ _inertia_map(wb)
-        Y[:, 10 * b:10 * b + 10] = J[b].T @ A
-    return Y
+        vr, wr = Vr[b, :3], Vr[b, 3:]
+        acc = lin[b] - R_ib[b].T @ gz
+        Wr = _skew(wr)
+        A[b, :3, 0] = acc + np.cross(wr, vb)
+        A[b, :3, 1:4] = _skew(ang[b]) + Wr @ _skew(wb)
+        A[b, 3:, 0] = np.cross(vr, vb)
+        A[b, 3:, 1:4] = -_skew(acc) - Wr @ _skew(vb) + _skew(vr) @ _skew(wb)
+        A[b, 3:, 4:] = inertia_map(ang[b]) + Wr @ inertia_map(wb)
+    return J, A
 
 
 def inertial_regressor_batch(model, P, V, VDOT) -> np.ndarray:
