@@ -16,11 +16,15 @@ def ltp(paper_setup, paper_trim):
 
 @pytest.fixture(scope="module")
 def tight_monodromy(paper_scenario, paper_trim):
-    """The trim's central-difference monodromy with tight tolerances (rtol 1e-12) and a step of 1e-4."""
+    """The trim's central-difference monodromy with tight tolerances (rtol 1e-12) and a step of 2.5e-5.
+
+    Its truncation error sets the comparison: with steps 2e-4, 1e-4, 5e-5, 2.5e-5 the largest distance to the
+    LTP multipliers was 5.1e-6, 1.4e-6, 5.1e-7, 3.9e-7 (the LTP model unchanged).
+    """
     from ornithopter.trim import floquet_multipliers
 
     return floquet_multipliers(paper_scenario.replace(rtol=1e-12, atol=1e-13), paper_trim.parameters,
-                               paper_trim.p0, paper_trim.v0, step=1e-4)
+                               paper_trim.p0, paper_trim.v0, step=2.5e-5)
 
 
 def test_ltp_monodromy_reproduces_the_trims_floquet_multipliers(ltp, tight_monodromy, paper_trim):
@@ -32,7 +36,7 @@ def test_ltp_monodromy_reproduces_the_trims_floquet_multipliers(ltp, tight_monod
     mu = ltp.multipliers
     distinct = [z for z in mult if abs(abs(z) - 0.1191) > 1e-3 and abs(z) > 1e-3]  # the joint cluster aside
     for z in distinct:
-        assert np.min(np.abs(mu - z)) < 2e-6, z
+        assert np.min(np.abs(mu - z)) < 1e-6, z
     assert np.sum(np.abs(mu - 1.0) < 1e-8) == 2  # heading and altitude
     assert mu[0].real == pytest.approx(-1.6217, abs=1e-3) and abs(mu[0].imag) < 1e-12
 

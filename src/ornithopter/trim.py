@@ -62,13 +62,19 @@ from .rotations import euler_from_quat, quat_from_euler, quat_to_matrix
 from .sim import level_flight_state, simulate_many
 
 __all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "orbit_state",
-           "start_parameters", "FlightFlow", "FLOQUET_STATES"]
+           "start_parameters", "FlightFlow", "FLOQUET_STATES", "FLOQUET_STEP"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = ("u", "v", "w", "p", "q", "r", "roll", "pitch")
 
-#: Finite-difference step of the shooting Jacobian and of the monodromy, relative to max(1, |z|).
+#: Finite-difference step of the shooting Jacobian, relative to max(1, |z|).
 STEP = 1e-6
+
+#: Central-difference step of the monodromy matrix (absolute, in the perturbation coordinates). With the
+#: flights' rtol 1e-9 the error of the paper case's multipliers against a converged reference (rtol 1e-12,
+#: step 2.5e-5) was 1.2e-3 at 1e-6, 5e-4 at 1e-5, 6e-5 at 1e-4, 2.7e-5 at 3e-4 and 1.1e-4 at 1e-3: integration
+#: noise / step below, truncation above.
+FLOQUET_STEP = 3e-4
 
 #: Output samples per period of the shooting flows (the mean airspeed is their average).
 N_OUT = 64
@@ -481,7 +487,7 @@ def _floquet_names(law: str, joint_names) -> tuple:
     return FLOQUET_STATES + tuple(joint_names) + tuple(f"{j}_rate" for j in joint_names)
 
 
-def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = STEP):
+def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP):
     """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0)."""
     p0 = np.asarray(p0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
@@ -520,13 +526,16 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = STEP):
     return floquet(phi, period=flow.period), phi, flow.n_evaluations - before
 
 
-def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = STEP, workers: int | None = None):
+def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = FLOQUET_STEP,
+                        workers: int | None = None):
     """Floquet multipliers of the orbit through (p0, v0): eigenvalues of the monodromy matrix.
 
     The monodromy matrix is formed by central finite differences of the
-    one-period flow map in the states [u, v, w, p, q, r, Φ, Θ, θ, θ̇]; for
-    the prescribed-motion law the joint states are not free and are left out.
-    The perturbed flights run in parallel on ``workers`` threads.
+    one-period flow map in the states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] with
+    the step ``step`` (default :data:`FLOQUET_STEP`, chosen for the flights'
+    default tolerances); for the prescribed-motion law the joint states are
+    not free and are left out. The perturbed flights run in parallel on
+    ``workers`` threads.
 
     Returns
     -------
