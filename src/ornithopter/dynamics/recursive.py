@@ -370,6 +370,34 @@ def _root_gravity(p, g, out):
 
 
 @njit(cache=True)
+def _motion_to_child(R, o, a, out):
+    """out = X a: [Rᵀ (a_lin + a_ang × o); Rᵀ a_ang]."""
+    l0 = a[0] + a[4] * o[2] - a[5] * o[1]
+    l1 = a[1] + a[5] * o[0] - a[3] * o[2]
+    l2 = a[2] + a[3] * o[1] - a[4] * o[0]
+    out[0] = R[0] * l0 + R[3] * l1 + R[6] * l2
+    out[1] = R[1] * l0 + R[4] * l1 + R[7] * l2
+    out[2] = R[2] * l0 + R[5] * l1 + R[8] * l2
+    out[3] = R[0] * a[3] + R[3] * a[4] + R[6] * a[5]
+    out[4] = R[1] * a[3] + R[4] * a[4] + R[7] * a[5]
+    out[5] = R[2] * a[3] + R[5] * a[4] + R[8] * a[5]
+
+
+@njit(cache=True)
+def _force_to_parent_add(R, o, f, out):
+    """out += Xᵀ f: [R f_lin; R f_ang + o × R f_lin]."""
+    gx = R[0] * f[0] + R[1] * f[1] + R[2] * f[2]
+    gy = R[3] * f[0] + R[4] * f[1] + R[5] * f[2]
+    gz = R[6] * f[0] + R[7] * f[1] + R[8] * f[2]
+    out[0] += gx
+    out[1] += gy
+    out[2] += gz
+    out[3] += R[0] * f[3] + R[1] * f[4] + R[2] * f[5] + o[1] * gz - o[2] * gy
+    out[4] += R[3] * f[3] + R[4] * f[4] + R[5] * f[5] + o[2] * gx - o[0] * gz
+    out[5] += R[6] * f[3] + R[7] * f[4] + R[8] * f[5] + o[0] * gy - o[1] * gx
+
+
+@njit(cache=True)
 def cholesky_solve(A, b, n):
     """Solve A x = b for SPD A (n x n) in place: A is overwritten by its factor, b by x."""
     for j in range(n):
@@ -535,24 +563,18 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
             qd = v[5 + b]
             qdd = a[5 + b]
             zx, zy, zz = geom[b, 12], geom[b, 13], geom[b, 14]
-            ox, oy, oz = geom[b, 9], geom[b, 10], geom[b, 11]
-            R = W[b, 9:18]
-            al0, al1, al2 = A[pb, 0], A[pb, 1], A[pb, 2]
-            aw0, aw1, aw2 = A[pb, 3], A[pb, 4], A[pb, 5]
-            # X a_p = [Rᵀ (a_lin + a_ang × o); Rᵀ a_ang]
-            l0 = al0 + aw1 * oz - aw2 * oy
-            l1 = al1 + aw2 * ox - aw0 * oz
-            l2 = al2 + aw0 * oy - aw1 * ox
+            _motion_to_child(W[b, 9:18], geom[b, 9:12], A[pb], A[b])  # X a_p
+            # + S qdd + V_b × (S qd)
             vx, vy, vz, wx, wy, wz = W[b, 21], W[b, 22], W[b, 23], W[b, 24], W[b, 25], W[b, 26]
             sx = zx * qd
             sy = zy * qd
             sz = zz * qd
-            A[b, 0] = R[0] * l0 + R[3] * l1 + R[6] * l2 + vy * sz - vz * sy
-            A[b, 1] = R[1] * l0 + R[4] * l1 + R[7] * l2 + vz * sx - vx * sz
-            A[b, 2] = R[2] * l0 + R[5] * l1 + R[8] * l2 + vx * sy - vy * sx
-            A[b, 3] = R[0] * aw0 + R[3] * aw1 + R[6] * aw2 + zx * qdd + wy * sz - wz * sy
-            A[b, 4] = R[1] * aw0 + R[4] * aw1 + R[7] * aw2 + zy * qdd + wz * sx - wx * sz
-            A[b, 5] = R[2] * aw0 + R[5] * aw1 + R[8] * aw2 + zz * qdd + wx * sy - wy * sx
+            A[b, 0] += vy * sz - vz * sy
+            A[b, 1] += vz * sx - vx * sz
+            A[b, 2] += vx * sy - vy * sx
+            A[b, 3] += zx * qdd + wy * sz - wz * sy
+            A[b, 4] += zy * qdd + wz * sx - wx * sz
+            A[b, 5] += zz * qdd + wx * sy - wy * sx
         I6 = inertia[b]
         m = I6[0, 0]
         hx = I6[5, 1]
@@ -582,19 +604,7 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
         F[b, 5] = n2 + vx * k1 - vy * k0 + wx * j1 - wy * j0
     for b in range(nb - 1, 0, -1):
         tau[5 + b] = F[b, 3] * geom[b, 12] + F[b, 4] * geom[b, 13] + F[b, 5] * geom[b, 14]
-        R = W[b, 9:18]
-        ox, oy, oz = geom[b, 9], geom[b, 10], geom[b, 11]
-        fx, fy, fz, nx, ny, nz = F[b, 0], F[b, 1], F[b, 2], F[b, 3], F[b, 4], F[b, 5]
-        gx = R[0] * fx + R[1] * fy + R[2] * fz
-        gy = R[3] * fx + R[4] * fy + R[5] * fz
-        gz = R[6] * fx + R[7] * fy + R[8] * fz
-        a_ = parent[b]
-        F[a_, 0] += gx
-        F[a_, 1] += gy
-        F[a_, 2] += gz
-        F[a_, 3] += R[0] * nx + R[1] * ny + R[2] * nz + oy * gz - oz * gy
-        F[a_, 4] += R[3] * nx + R[4] * ny + R[5] * nz + oz * gx - ox * gz
-        F[a_, 5] += R[6] * nx + R[7] * ny + R[8] * nz + ox * gy - oy * gx
+        _force_to_parent_add(W[b, 9:18], geom[b, 9:12], F[b], F[parent[b]])
     for i in range(6):
         tau[i] = F[0, i]
 
@@ -655,34 +665,6 @@ def _inertia_to_parent(R, o, Ia, out, S33):
             out[i, 3 + j] += BB[i, j]
             out[3 + j, i] += BB[i, j]
             out[3 + i, 3 + j] += C[i, j]
-
-
-@njit(cache=True)
-def _motion_to_child(R, o, a, out):
-    """out = X a: [Rᵀ (a_lin + a_ang × o); Rᵀ a_ang]."""
-    l0 = a[0] + a[4] * o[2] - a[5] * o[1]
-    l1 = a[1] + a[5] * o[0] - a[3] * o[2]
-    l2 = a[2] + a[3] * o[1] - a[4] * o[0]
-    out[0] = R[0] * l0 + R[3] * l1 + R[6] * l2
-    out[1] = R[1] * l0 + R[4] * l1 + R[7] * l2
-    out[2] = R[2] * l0 + R[5] * l1 + R[8] * l2
-    out[3] = R[0] * a[3] + R[3] * a[4] + R[6] * a[5]
-    out[4] = R[1] * a[3] + R[4] * a[4] + R[7] * a[5]
-    out[5] = R[2] * a[3] + R[5] * a[4] + R[8] * a[5]
-
-
-@njit(cache=True)
-def _force_to_parent_add(R, o, f, out):
-    """out += Xᵀ f: [R f_lin; R f_ang + o × R f_lin]."""
-    gx = R[0] * f[0] + R[1] * f[1] + R[2] * f[2]
-    gy = R[3] * f[0] + R[4] * f[1] + R[5] * f[2]
-    gz = R[6] * f[0] + R[7] * f[1] + R[8] * f[2]
-    out[0] += gx
-    out[1] += gy
-    out[2] += gz
-    out[3] += R[0] * f[3] + R[1] * f[4] + R[2] * f[5] + o[1] * gz - o[2] * gy
-    out[4] += R[3] * f[3] + R[4] * f[4] + R[5] * f[5] + o[2] * gx - o[0] * gz
-    out[5] += R[6] * f[3] + R[7] * f[4] + R[8] * f[5] + o[0] * gy - o[1] * gx
 
 
 @njit(cache=True)
