@@ -75,6 +75,8 @@ nav:
   - System identification: identification.md
   - 3-D view and renders: viewer.md
   - Exchange (MJCF, URDF, netCDF): exchange.md
+  - Input ranges and checks: inputs.md
+  - Result folders and exit codes: outputs.md
   - Tutorial: tutorial.md
   - API reference:
       - ornithopter: api/index.md

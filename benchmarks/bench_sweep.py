@@ -1,52 +1,120 @@
 """Monte Carlo throughput: the paper_monte_carlo study on a local Dask cluster vs the same cases serially.
 
-    python benchmarks/bench_sweep.py                 # the first 40 cases (a representative subset)
-    python benchmarks/bench_sweep.py --cases 1000    # the whole 1000-case study
+    python benchmarks/bench_sweep.py                                  # paired subset: the first 60 cases
+    python benchmarks/bench_sweep.py --cases 1000 --serial-cases 100  # the whole study, a serial sample
+    python benchmarks/bench_sweep.py --cases 1000 --serial-cases 1000 # the whole study both ways (~25 min)
+    python benchmarks/bench_sweep.py --cases 60 --dask-defaults       # also a cluster with Dask's defaults
 
-Both runs fly the same cases (trim with Floquet multipliers + 5 s flight each):
-serially in this process (``run_study(serial=True)``, one thread) and on a
-local cluster of ``--workers`` single-threaded processes (cluster start-up
-included). Prints wall times, the ratio and flights per second, and the
-1000-case wall time extrapolated from the subset when a subset is run.
+The same cases (trim with Floquet multipliers + 5 s flight each) run in one
+command: serially in this process (``run_study(serial=True)``, one thread,
+its first case loading the compiled kernels like any fresh process) and on a
+local cluster of ``--workers`` single-threaded processes started by
+``run_study(workers=N)`` (cluster start-up and each worker's first case
+included). ``--dask-defaults`` adds a third run on a cluster with Dask's
+default settings (profiler, monitors, work stealing), the A/B of
+:data:`ornithopter.studies.runner.LOCAL_CLUSTER_CONFIG`.
+
+Printed: wall times, flights per second, the ratio; the CPU seconds of each
+run (this process, and the worker processes from ``RUSAGE_CHILDREN``), which
+do not depend on what else runs on the machine; ``cores * serial CPU /
+parallel CPU``, the ratio the run would reach on otherwise idle cores; and the load
+average before and after each run (other jobs on the machine slow the
+parallel run more than the serial one).
+
+With ``--serial-cases K`` below ``--cases``, only the first K cases run
+serially, and the serial time of all the cases is estimated by scaling with
+the cases' relative costs (their wall times on the workers).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
+import os
 import platform
+import resource
 import tempfile
 import time
 from datetime import date
 
+import numpy as np
+
 from ornithopter.studies import load_study, run_study
+
+TIMING = ("wall_time_s", "simulation_wall_time_s", "real_time_factor", "case_wall_time_s")
+
+
+def _cpu(who) -> float:
+    r = resource.getrusage(who)
+    return r.ru_utime + r.ru_stime
+
+
+def _load() -> str:
+    return "/".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _timed(label, fn):
+    load0 = _load()
+    self0, kids0 = _cpu(resource.RUSAGE_SELF), _cpu(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    table = fn()
+    wall = time.perf_counter() - t0
+    own, kids = _cpu(resource.RUSAGE_SELF) - self0, _cpu(resource.RUSAGE_CHILDREN) - kids0
+    print(f"  {label:<34s} wall {wall:8.1f} s  cpu {own + kids:8.1f} s (client {own:.1f}, workers {kids:.1f})  "
+          f"load {load0} -> {_load()}", flush=True)
+    return table, wall, own + kids
+
+
+def _dask_defaults(study, folder, workers):
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        return run_study(study, folder, client=client)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cases", type=int, default=40)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=60, help="first N cases of paper_monte_carlo (1000: all)")
+    ap.add_argument("--serial-cases", type=int, default=None, help="first K cases run serially (default: N)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--dask-defaults", action="store_true", help="also run on a cluster with Dask's defaults")
     args = ap.parse_args()
     full = load_study("paper_monte_carlo")
     n = min(args.cases, full.n_cases)
+    k = n if args.serial_cases is None else min(args.serial_cases, n)
     study = dataclasses.replace(full, values=full.values[:n], seeds=full.seeds[:n])
+    sample = dataclasses.replace(full, values=full.values[:k], seeds=full.seeds[:k])
+    print(f"{date.today()} {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs): {n} cases of "
+          f"paper_monte_carlo, {args.workers} workers, {k} serial", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        serial = run_study(study, f"{tmp}/serial", serial=True)
-        t_serial = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        dask = run_study(study, f"{tmp}/dask", workers=args.workers)
-        t_dask = time.perf_counter() - t0
-    same = serial.drop(columns=[c for c in serial.columns if "wall_time" in c or c == "real_time_factor"]).equals(
-        dask.drop(columns=[c for c in dask.columns if "wall_time" in c or c == "real_time_factor"]))
-    print(f"{date.today()} {platform.node()} ({platform.processor() or platform.machine()}), {n} cases of "
-          f"paper_monte_carlo, {args.workers} workers")
-    print(f"serial, one process: {t_serial:8.1f} s  {n / t_serial:6.3f} flights/s")
-    print(f"local Dask cluster:  {t_dask:8.1f} s  {n / t_dask:6.3f} flights/s  (ratio {t_serial / t_dask:.2f}x)")
-    print(f"completed {int((dask['status'] == 'completed').sum())}/{n}; tables identical: {same}")
-    if n < full.n_cases:
-        print(f"extrapolated to {full.n_cases} cases (linear in cases, start-up counted once): serial "
-              f"{t_serial / n * full.n_cases:.0f} s, Dask {t_dask / n * full.n_cases:.0f} s")
+        serial, t_serial, c_serial = _timed(f"serial, one process ({k} cases)",
+                                            lambda: run_study(sample, f"{tmp}/serial", serial=True))
+        dask, t_dask, c_dask = _timed("local Dask cluster (run_study)",
+                                      lambda: run_study(study, f"{tmp}/dask", workers=args.workers))
+        if args.dask_defaults:
+            _, t_def, c_def = _timed("local Dask cluster, Dask defaults",
+                                     lambda: _dask_defaults(study, f"{tmp}/defaults", args.workers))
+
+    def strip(t):
+        return t.drop(columns=[c for c in TIMING if c in t.columns]).reset_index(drop=True)
+
+    same = strip(serial).equals(strip(dask.iloc[:k]))
+    cost = dask["case_wall_time_s"].to_numpy()
+    scale = float(np.sum(cost) / np.sum(cost[:k]))
+    t_ser_all, c_ser_all = t_serial * scale, c_serial * scale
+    est = "" if k == n else f" (estimated from {k} cases x {scale:.3f}, the cases' relative costs on the workers)"
+    print(f"serial, one process: {t_ser_all:8.1f} s  {n / t_ser_all:6.3f} flights/s{est}")
+    cores = min(args.workers, len(os.sched_getaffinity(0)))
+    print(f"local Dask cluster:  {t_dask:8.1f} s  {n / t_dask:6.3f} flights/s  ratio {t_ser_all / t_dask:.2f}x; "
+          f"CPU-bound ratio {cores} x serial CPU / parallel CPU = {cores * c_ser_all / c_dask:.2f}x")
+    print(f"mean case: serial {t_serial / k:.3f} s, on a worker {np.mean(cost):.3f} s")
+    if args.dask_defaults:
+        print(f"Dask defaults:       {t_def:8.1f} s  {n / t_def:6.3f} flights/s  ratio {t_ser_all / t_def:.2f}x; "
+              f"CPU-bound ratio {cores * c_ser_all / c_def:.2f}x")
+    print(f"completed {int((dask['status'] == 'completed').sum())}/{n}; serial and Dask tables identical "
+          f"(first {k} cases, timing columns aside): {same}")
 
 
 if __name__ == "__main__":

@@ -83,7 +83,5 @@ def test_vehicle_without_stroke_exits_2(tmp_path, capsys):
 
 
 def test_points_must_be_at_least_two(tmp_path, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["mass-properties", "--points", "1", "--output", str(tmp_path)])
-    assert info.value.code == 2
+    assert main(["mass-properties", "--points", "1", "--output", str(tmp_path)]) == 2
     assert "--points" in capsys.readouterr().err

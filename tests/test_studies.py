@@ -157,16 +157,102 @@ def test_killed_client_then_rerun_completes_without_recomputing(serial_table, st
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the client and its local cluster, as a reboot would
         proc.wait(timeout=30)
-    done = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in cases.glob("*.json")}
+    done = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in cases.glob("case_*.json")}
     assert 2 <= len(done) < N_CASES
     assert not (out / "results.parquet").exists()
+    # the killed run is marked incomplete, and reading it says so
+    meta = json.loads((out / "study.json").read_text())
+    assert meta["complete"] is False and meta["n_cases"] == N_CASES
+    with pytest.warns(UserWarning, match="partial study results"):
+        partial = load_results(out)
+    assert partial.attrs["complete"] is False and partial.attrs["source"] == "cases" and len(partial) == len(done)
+    # what a kill in the middle of a write leaves: temporaries of a case row and of the table
+    (cases / ".case_000007.k1ll3d_x.tmp.json").write_text('{"case": 7, "sta')
+    (out / ".results.k1ll3d_x.tmp.parquet").write_bytes(b"PAR1")
     lines = []
     table = run_study(study_file, out, serial=True, log=lines.append)
     assert f"{len(done)} already done, {N_CASES - len(done)} to run" in lines[0]
     for name, (mtime, content) in done.items():
         assert (cases / name).stat().st_mtime_ns == mtime and (cases / name).read_bytes() == content
     _same(table, serial_table)
-    _same(load_results(out), serial_table)
+    # no leftovers: only the rows, the tables, the manifest and the study's files
+    assert sorted(p.name for p in cases.iterdir()) == [f"case_{k:06d}.json" for k in range(N_CASES)]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "cases", "manifest.json", "results.csv", "results.parquet", "study.json", "study.toml"]
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name or p.name.startswith(".staging-")]
+    meta = json.loads((out / "study.json").read_text())
+    assert meta["complete"] is True and meta["n_done"] == N_CASES
+    assert sum(meta["counts"].values()) == N_CASES
+    assert meta["counts"] == table["status"].value_counts().to_dict()
+    loaded = load_results(out)
+    assert loaded.attrs["complete"] is True and loaded.attrs["problem"] == ""
+    _same(loaded, serial_table)
+
+
+def _cannot_write_into() -> Path:
+    """An existing folder nobody may create entries in, root included."""
+    return Path("/proc/sys")
+
+
+@pytest.mark.parametrize("kind", ["file", "under_file", "cannot_create", "not_writable"])
+def test_sweep_checks_the_output_folder_before_any_work(study_file, tmp_path, capsys, monkeypatch, kind):
+    from ornithopter.studies import runner
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("a case ran before the output folder was checked")
+
+    monkeypatch.setattr(runner, "_run_dask", no_work)
+    monkeypatch.setattr(runner, "run_case", no_work)
+    (tmp_path / "a_file").write_text("x")
+    out = {"file": tmp_path / "a_file", "under_file": tmp_path / "a_file" / "out",
+           "cannot_create": _cannot_write_into() / "ornithopter_out", "not_writable": _cannot_write_into()}[kind]
+    rule = {"file": "is a file, not a folder", "under_file": f"passes through {tmp_path / 'a_file'}, which is a file",
+            "cannot_create": "cannot be created", "not_writable": "is not writable"}[kind]
+    assert main(["sweep", str(study_file), "--output", str(out), "--workers", "2"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert f"--output = '{out}'" in err and rule in err
+    assert (tmp_path / "a_file").read_text() == "x"
+
+
+def test_a_changed_or_unfinished_table_is_reported(study_file, tmp_path):
+    from ornithopter.results import check_results
+    from ornithopter.studies import ResultStore, table_columns
+
+    study = load_study(study_file)
+    out = tmp_path / "out"
+    store = ResultStore(out)
+    store.open(study)
+    rows = {}
+    for k in range(N_CASES):  # rows as a run would leave them; case 3's worker died too often
+        row = {c: None for c in table_columns(study)}
+        row.update(case=k, seed=int(study.seeds[k]), status="lost" if k == 3 else "completed", reason="r")
+        rows[k] = row
+        store.write(row)
+    from ornithopter.studies.runner import _table
+
+    assert store.write_table(_table(study, rows), study.n_cases) is False  # a lost case: not complete
+    meta = json.loads((out / "study.json").read_text())
+    assert meta["complete"] is False and meta["counts"] == {"completed": N_CASES - 1, "lost": 1}
+    assert check_results(out).sets["sweep"].complete  # the table itself is whole
+    with pytest.warns(UserWarning, match="complete = false"):
+        assert load_results(out).attrs["complete"] is False
+    # a lost case is computed again by a rerun, which completes the study
+    assert set(store.done()) == set(range(N_CASES)) - {3}
+    rows[3]["status"] = "completed"
+    assert store.write_table(_table(study, rows), study.n_cases) is True
+    assert load_results(out).attrs["complete"] is True
+    # a table changed after it was written is not the study's table any more
+    (out / "results.csv").write_text((out / "results.csv").read_text().replace(",r,", ",edited,"))
+    with pytest.warns(UserWarning, match="results.csv changed"):
+        assert load_results(out).attrs["complete"] is False
+    (out / "results.parquet").write_bytes(b"PAR1 cut short")
+    with pytest.warns(UserWarning, match="results.parquet cannot be read"):
+        t = load_results(out)
+    assert t.attrs["source"] == "cases" and len(t) == N_CASES and not t.attrs["complete"]
+    # and a new run into the folder marks it incomplete until it has written its table
+    ResultStore(out).open(study)
+    assert json.loads((out / "study.json").read_text())["complete"] is False
 
 
 def test_cli_runs_a_study_and_draws_its_report(study_file, tmp_path, capsys):
@@ -176,6 +262,15 @@ def test_cli_runs_a_study_and_draws_its_report(study_file, tmp_path, capsys):
     assert main(["sweep", "--report", str(out), "--quiet"]) == 0
     names = {p.name for p in (out / "figures").glob("*.png")}
     assert {"histograms.png", "success_rate.png", "tornado.png"} <= names
+    # the figures folder is checked before anything is drawn
+    for p in (out / "figures").iterdir():
+        p.unlink()
+    (out / "figures").rmdir()
+    (out / "figures").write_text("not a folder")
+    capsys.readouterr()
+    assert main(["sweep", "--report", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--report = '{out / 'figures'}': is a file, not a folder" in err and len(err.strip().splitlines()) == 1
 
 
 def test_grid_study_report(tmp_path):

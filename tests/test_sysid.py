@@ -207,3 +207,84 @@ def test_identify_and_compare_cli(tmp_path, truth_run, identification_scenario, 
     bad.write_text('[pitch_amplitude_rad]\nvalue = 9.0\nunit = "deg"\nsource = "x"\n')
     assert main(["compare", str(tmp_path / "run"), "--reference", str(bad)]) == 2
     assert "pitch_amplitude_rad.unit" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- convergence, bounds, lag models
+def test_output_error_converged_at_the_optimum_even_when_the_optimiser_runs_out(identification_scenario, clean_log):
+    """Started at the truth with 2 evaluations allowed: the optimiser stops on its limit, the fit is converged."""
+    noisy = clean_log.select(CH).with_noise(SIG, seed=1)
+    ident = output_error(identification_scenario, noisy, FREE, segments=1, max_relaxations=1, max_nfev=2,
+                         start=TRUTH)
+    assert "maximum number of function evaluations" in ident.message
+    assert ident.converged and ident.extra["decrement"] < 1e-3, ident.message
+    assert np.all(np.abs(ident.estimate - [1.2, 0.8]) < 3.5 * ident.std)
+    # far from the optimum after one evaluation: not converged
+    far = output_error(identification_scenario, noisy, FREE, segments=1, max_relaxations=1, max_nfev=1)
+    assert not far.converged and far.extra["decrement"] > 1.0
+
+
+def test_output_error_respects_bounds_and_reports_them(identification_scenario, clean_log):
+    noisy = clean_log.select(CH).with_noise(SIG, seed=2)
+    ident = output_error(identification_scenario, noisy, FREE, segments=1, max_relaxations=1, max_nfev=20,
+                         bounds={"aero.wing_lift_scale": (0.5, 1.1)})
+    assert ident.estimate[0] <= 1.1 + 1e-12 and ident.estimate[0] == pytest.approx(1.1, abs=1e-6)
+    assert ident.extra["at_bound"] == {"aero.wing_lift_scale": "upper", "aero.tail_lift_scale": None}
+    doc = ident.to_dict()
+    assert doc["identifiability"]["aero.wing_lift_scale"] == {**doc["identifiability"]["aero.wing_lift_scale"],
+                                                              "identifiable": False, "at_bound": "upper"}
+    assert doc["bounds"]["aero.tail_lift_scale"] == [1e-3, 5.0]
+    with pytest.raises(InputError, match="outside the bounds"):
+        output_error(identification_scenario, noisy, FREE, bounds={"aero.wing_lift_scale": (2.0, 3.0)})
+
+
+def test_equation_error_lag_model_message_names_the_file(tmp_path, clean_log, capsys):
+    path = tmp_path / "lag.toml"
+    path.write_text('[scenario]\nname = "lag"\n[aero]\nmodel = "wagner"\nstrips = 4\n')
+    from ornithopter.scenario import load_scenario
+
+    with pytest.raises(InputError) as err:
+        equation_error(load_scenario(path), clean_log, FREE)
+    assert str(path) in str(err.value) and "lag states" in str(err.value)
+    log = tmp_path / "log.csv"
+    clean_log.select(CH).save(log)
+    assert main(["identify", "--scenario", str(path), "--log", str(log), "--free", "aero.wing_lift_scale",
+                 "--method", "equation_error", "--output", str(tmp_path / "o")]) == 2
+    msg = capsys.readouterr().err
+    assert str(path) in msg and "lag states" in msg and not (tmp_path / "o").exists()
+
+
+# ----------------------------------------------------------------------------- coverage of the bounds
+def _coverage_band(n, claim=0.9545, alpha=1e-3):
+    """Two-sided binomial (1 − alpha) band of the number of intervals covering the truth out of n."""
+    from scipy.stats import binom
+
+    return int(binom.ppf(alpha / 2, n, claim)), int(binom.isf(alpha / 2, n, claim))
+
+
+def test_equation_error_bounds_cover_the_truth_as_often_as_they_claim(identification_scenario, clean_log):
+    """30 noise seeds (noise on u, w, q, Θ): the ±2σ intervals cover the truth within the binomial band of 95.4 %."""
+    sig = {"u_m_s": 0.02, "w_m_s": 0.02, "q_rad_s": 0.05, "pitch_rad": 0.005}
+    z = []
+    for seed in range(30):
+        ident = equation_error(identification_scenario, clean_log.with_noise(sig, seed=100 + seed), FREE)
+        z.append((ident.estimate - [1.2, 0.8]) / ident.std)
+    z = np.array(z)
+    lo, hi = _coverage_band(z.shape[0])
+    covered = (np.abs(z) < 2).sum(axis=0)
+    assert np.all((covered >= lo) & (covered <= hi)), (covered, lo, hi)
+    # and the bounds are not vacuous: the normalized errors scatter on the scale of one bound
+    assert np.all((z.std(axis=0) > 0.3) & (z.std(axis=0) < 1.5)), z.std(axis=0)
+
+
+def test_output_error_bounds_cover_the_truth(identification_scenario, clean_log):
+    """6 seeds × 2 parameters of output error: ±2σ coverage within the binomial band."""
+    z = []
+    for seed in range(6):
+        noisy = clean_log.select(CH).with_noise(SIG, seed=200 + seed)
+        ident = output_error(identification_scenario, noisy, FREE, segments=1, max_relaxations=1, max_nfev=4,
+                             start=TRUTH)
+        assert ident.converged, ident.message
+        z.append((ident.estimate - [1.2, 0.8]) / ident.std)
+    z = np.abs(np.array(z)).ravel()
+    lo, hi = _coverage_band(z.size)
+    assert lo <= (z < 2).sum() <= hi, (z, lo, hi)

@@ -540,7 +540,7 @@ def test_round_trip_random_tree(seed):
 def test_round_trip_of_awkward_floats():
     doc = small_doc()
     doc["bodies"]["arm"]["mass"] = 0.1 + 0.2  # 0.30000000000000004
-    doc["bodies"]["hand"]["com"] = [1e-300, -5e-324, 123456789.123456789]
+    doc["bodies"]["hand"]["com"] = [1e-300, -5e-324, 987.654321123456789]  # within the 1 km length limit
     v = vehicle_from_dict(doc)
     assert loads_vehicle(dumps_vehicle(v)) == v
 

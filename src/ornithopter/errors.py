@@ -3,14 +3,37 @@
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable
 
 __all__ = ["InputError", "unknown_key_rule"]
 
 
 def _show(value: object) -> str:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10 ** 20:
+        return _show_huge_int(value)
     text = repr(value)
     return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _one_line(text: str) -> str:
+    r"""``text`` with every unprintable character (a newline in a key, a NUL in a file name) escaped.
+
+    >>> _one_line("bodies.a\nb: must be a table")
+    'bodies.a\\nb: must be a table'
+    """
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
+
+
+def _show_huge_int(value: int) -> str:
+    """A huge integer by its size, not its thousands of digits (str() fails past 4300 digits)."""
+    sign = "-" if value < 0 else ""
+    if abs(value).bit_length() < 14000:
+        d = str(abs(value))
+        return f"{sign}{d[0]}.{d[1:4]}e{len(d) - 1} (an integer of {len(d)} digits)"
+    return f"{sign}1e{int(math.log10(abs(value)))} (an integer of thousands of digits)"
 
 
 class InputError(ValueError):
@@ -50,7 +73,7 @@ class InputError(ValueError):
         where = ": ".join(part for part in (self.file, self.key) if part)
         if self.value is not InputError._NO_VALUE:
             where += f" = {_show(self.value)}"
-        return f"{where}: {self.rule}" if where else self.rule
+        return _one_line(f"{where}: {self.rule}" if where else str(self.rule))
 
     def with_file(self, file: str) -> "InputError":
         """Return a copy of this error that names ``file``."""

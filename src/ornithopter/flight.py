@@ -8,14 +8,22 @@
     run.plot("longitudinal").savefig("states.png")
 
 Summary metrics (:meth:`FlightRun.summary`) are computed over the last two
-complete flap cycles of the run (cycles counted from t = 0; the output spacing
-is adjusted to divide the flap period, so the window's ends are samples); an
-amplitude is (max − min)/2.
+complete flap cycles of the run (cycles counted from t = 0); an amplitude is
+(max − min)/2. The output grid is t0 + k·dt (and the final instant, also when
+off the grid) with dt = T / round(T / output_dt),
+the spacing nearest the scenario's ``output_dt`` that divides the flap period T
+(2.0072 ms for 0.002 s at 4.7 Hz), so the cycle windows' ends are samples;
+``summary.json`` records it as ``output_dt_s``.
+
+Before any work :func:`fly` estimates the memory the output will take
+(:func:`estimate_output`) and refuses, with the estimate and the fix, a run that
+would not fit.
 """
 
 from __future__ import annotations
 
-import json
+import math
+import os
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,10 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from ._files import atomic_write_text
+from .results import jsonable, to_json
 from .scenario import Scenario, default_scenario
 from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
 
-__all__ = ["FlightRun", "fly", "jsonable", "SUMMARY_KEYS"]
+__all__ = ["FlightRun", "fly", "jsonable", "SUMMARY_KEYS", "output_spacing", "estimate_output",
+           "check_resources"]
 
 #: Keys every summary holds (see docs/flight.md for their definitions).
 SUMMARY_KEYS = (
@@ -116,6 +126,7 @@ class FlightRun:
             "status": res.status,
             "reason": res.reason,
             "duration_s": float(res.t[-1] - res.t[0]),
+            "output_dt_s": float(res.t[1] - res.t[0]) if res.t.size > 1 else None,
             "window_s": [float(tw[0]), float(tw[-1])] if tw.size else None,
             "trim": None if tr is None else tr.to_dict(),
             "scenario": sc.to_dict(),
@@ -180,16 +191,39 @@ class FlightRun:
                                      wind_i=self.scenario.wind)
 
     def save(self, folder, *, figures: bool = True) -> dict[str, Path]:
-        """Write trajectory (CSV + NPZ + netCDF), ``summary.json``, the figures and the 3-D view into ``folder``."""
+        """Write trajectory (CSV + NPZ + netCDF), ``summary.json``, the figures and the 3-D view into ``folder``.
+
+        The files form one result set (:mod:`ornithopter.results`): written into a
+        staging folder, moved into place, and sealed by ``manifest.json``; the
+        previous flight's set in ``folder`` is replaced as a whole.
+
+        Returns
+        -------
+        dict of str to Path
+            The files written, by kind (``trajectory``, ``summary``, ``netcdf``, figures, ``view``).
+
+        Raises
+        ------
+        InputError
+            ``folder`` is a file, passes through one, or cannot be created or written.
+        """
+        from .results import prepare_output, result_set
+
+        folder = prepare_output(folder, option="folder")
+        with result_set(folder, "simulate", inputs={"scenario": self.scenario.source,
+                                                    "vehicle": self.scenario.vehicle_source}) as stage:
+            staged = self._write(stage, figures)
+        return {k: folder / Path(p).relative_to(stage) for k, p in staged.items()}
+
+    def _write(self, folder: Path, figures: bool) -> dict[str, Path]:
         from .sim.dataset import write_netcdf
 
-        folder = Path(folder)
         paths = dict(self.result.save(folder))
         dataset = self.to_xarray()
         paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
         summary = self.summary()
         spath = folder / "summary.json"
-        atomic_write_text(spath, json.dumps(jsonable(summary), indent=2) + "\n")
+        atomic_write_text(spath, to_json(summary, indent=2) + "\n")
         paths["summary"] = spath
         if figures:
             from .plots import save_figure
@@ -211,19 +245,126 @@ class FlightRun:
         return paths
 
 
-def jsonable(x):
-    """``x`` with NumPy scalars and arrays as Python numbers and lists, non-finite numbers as None (for JSON)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return float(x) if np.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    return x
+def output_spacing(scenario: Scenario) -> float:
+    """The output spacing a flight uses [s]: T / round(T / output_dt), nearest ``output_dt`` dividing the period T.
+
+    Examples
+    --------
+    >>> from ornithopter.scenario import default_scenario
+    >>> round(output_spacing(default_scenario()) * 1e3, 4)   # 0.002 s at 4.7 Hz
+    2.0072
+    """
+    return scenario.period / max(1, round(scenario.period / scenario.output_dt))
+
+
+#: Bytes held in memory per output sample and per trajectory column, all copies counted
+#: (result arrays, recorded loads, the table and the netCDF dataset written from them);
+#: measured 2.3 kB per sample for the paper's vehicle (55 columns), rounded up.
+BYTES_PER_VALUE_IN_MEMORY = 48
+#: Bytes on disk per output sample and column (CSV text, NPZ and netCDF together), measured 29, rounded up.
+BYTES_PER_VALUE_ON_DISK = 40
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def estimate_output(scenario: Scenario) -> dict:
+    """Size of a flight's output before running it.
+
+    Returns
+    -------
+    dict
+        ``samples`` (output grid points), ``columns`` (trajectory columns),
+        ``memory_bytes`` (held while the run is summarised and saved) and
+        ``disk_bytes`` (CSV + NPZ + netCDF).
+
+    Examples
+    --------
+    >>> from ornithopter.scenario import default_scenario
+    >>> est = estimate_output(default_scenario())        # 5 s of the paper's case
+    >>> est["samples"], est["memory_bytes"] < 50e6          # 5 s = 2491 dt: the final instant on the grid
+    (2492, True)
+    """
+    dt = output_spacing(scenario)
+    grid = math.floor(scenario.duration / dt + 1e-9) + 1           # t0 + k dt, as the simulator samples it
+    samples = grid + (1 if (grid - 1) * dt < scenario.duration * (1 - 1e-12) else 0)   # and the final instant
+    nj = scenario.vehicle.n_joints
+    nv = 6 + nj
+    columns = 1 + (7 + nj) + nv + 3 * nv + 3 + 8   # t, p, v, tau/Q/v-dot, Euler angles, energies and flight
+    return {"samples": samples, "columns": columns,
+            "memory_bytes": samples * columns * BYTES_PER_VALUE_IN_MEMORY,
+            "disk_bytes": samples * columns * BYTES_PER_VALUE_ON_DISK}
+
+
+def _size(n: float) -> str:
+    if not math.isfinite(n):
+        return "an unbounded amount"
+    for unit, f in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= f:
+            return f"{n / f:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def check_resources(scenario: Scenario, folder=None, *, memory_fraction: float = 0.5,
+                    key: str = "simulation.duration") -> dict:
+    """Refuse, before any work, a flight whose output would not fit in memory (or on disk in ``folder``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    folder : path-like, optional
+        The output folder: its free disk space is checked too.
+    memory_fraction : float
+        Share of the memory available now that the output may take.
+    key : str
+        How the duration was given, for the message (a flag such as ``--duration``,
+        or the scenario key, then with the scenario's file).
+
+    Returns
+    -------
+    dict
+        :func:`estimate_output`'s estimate.
+
+    Raises
+    ------
+    InputError
+        On ``key`` with the estimate and the fix (a coarser
+        ``integration.output_dt`` or a shorter duration).
+    """
+    from .errors import InputError
+
+    est = estimate_output(scenario)
+    fix = ("use a coarser [integration] output_dt or a shorter duration (the output is held in memory "
+           "while the run is summarised and saved)")
+    def error(rule):
+        exc = InputError(key, scenario.duration, rule)
+        src = getattr(scenario, "source", None)
+        return exc.with_file(src) if key.startswith("simulation.") and src and not src.startswith("<") else exc
+
+    avail = _available_memory()
+    if avail is not None and est["memory_bytes"] > memory_fraction * avail:
+        raise error(f"the output ({est['samples']:.6g} samples x {est['columns']} columns at output_dt "
+                         f"{output_spacing(scenario):.6g} s) would take about {_size(est['memory_bytes'])} of memory, "
+                         f"more than {memory_fraction:.0%} of the {_size(avail)} available; {fix}")
+    if folder is not None:
+        import shutil
+
+        free = shutil.disk_usage(folder).free
+        if est["disk_bytes"] > free:
+            raise error(f"the output files would take about {_size(est['disk_bytes'])} and {folder} has "
+                             f"{_size(free)} free; {fix}")
+    return est
 
 
 def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_trim: bool | None = None,
@@ -256,6 +397,7 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     sc = default_scenario() if scenario is None else scenario
     if duration is not None:
         sc = sc.replace(duration=float(duration))
+    check_resources(sc)
     if sc.autopilot.get("enabled") and sc.law != "partial_feedback_linearization":
         from .errors import InputError
 
@@ -290,8 +432,7 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     from .sim import Simulator
 
     sim = Simulator(setup.model, setup.reference, controller, forces=setup.disturbed_aero())
-    # an output spacing that divides the flap period puts the cycle windows on samples
-    output_dt = sc.period / max(1, round(sc.period / sc.output_dt))
+    output_dt = output_spacing(sc)
     res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, sc.duration), output_dt=output_dt, rtol=sc.rtol,
                   atol=sc.atol, method=setup.method, envelope=setup.envelope(), progress=progress)
     return FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=_time.perf_counter() - wall0,

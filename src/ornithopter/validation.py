@@ -1,4 +1,8 @@
-"""Building blocks of the package's strict input files (scenarios, studies): pydantic types and error conversion.
+"""Building blocks of the package's strict input files: bounded pydantic types, error conversion, file reading.
+
+Numbers are bounded by the ranges of :mod:`ornithopter.limits` (:func:`bounded`,
+:func:`Bounded`); :func:`read_text` and :func:`parse_toml` are the one place
+input files are read (UTF-8, a leading byte-order mark dropped).
 
 Every rule broken by a value becomes one :class:`~ornithopter.errors.InputError`
 naming the key path, the value and the rule; the caller adds the file.
@@ -18,15 +22,20 @@ flight.airspeed = -1: must be positive
 from __future__ import annotations
 
 import math
+import os
+import tomllib
+from pathlib import Path
 from typing import Annotated, Any, Callable
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict
 from pydantic_core import PydanticCustomError
 
 from .errors import InputError, unknown_key_rule
+from .limits import LIMITS
 
 __all__ = ["rule", "number", "positive", "non_negative", "string", "flag", "choice", "Number", "Positive",
-           "NonNegative", "Text", "Flag", "StrictTable", "GENERIC_RULES", "input_error", "key_path", "value_at"]
+           "NonNegative", "Text", "Flag", "StrictTable", "GENERIC_RULES", "input_error", "key_path", "value_at", "bounded", "Bounded",
+           "read_text", "parse_toml", "read_toml", "BOM"]
 
 
 def rule(text: str, **context) -> PydanticCustomError:
@@ -35,16 +44,14 @@ def rule(text: str, **context) -> PydanticCustomError:
 
 
 def number(value) -> float:
-    """A finite number (not a boolean)."""
+    """A finite number (not a boolean) within the generic ``parameter`` limit (no overflow)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise rule("must be a number")
-    if not math.isfinite(value):
-        raise rule("must be finite (no NaN or inf)")
-    return float(value)
+    return bounded(value, "parameter")
 
 
 def positive(value) -> float:
-    """A finite number > 0."""
+    """A finite number > 0 (within the generic ``parameter`` limit)."""
     value = number(value)
     if value <= 0.0:
         raise rule("must be positive")
@@ -57,6 +64,40 @@ def non_negative(value) -> float:
     if value < 0.0:
         raise rule("must be non-negative")
     return value
+
+
+def bounded(value, limit: str, sign: str | None = None):
+    """``value`` within ``LIMITS[limit]`` (:mod:`ornithopter.limits`), as a float (an int for integer limits).
+
+    ``sign`` ("positive" or "non-negative") gives a broken sign its own
+    message before the range is checked.
+
+    >>> bounded(4.7, "frequency")
+    4.7
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise rule("must be an integer" if LIMITS[limit].integer else "must be a number")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise rule("must be finite (no NaN or inf)")
+    if sign == "positive" and value <= 0:
+        raise rule("must be positive")
+    if sign == "non-negative" and value < 0:
+        raise rule("must be non-negative")
+    broken = LIMITS[limit].violation(value)
+    if broken is not None:
+        raise rule(broken)
+    return int(value) if LIMITS[limit].integer else float(value)
+
+
+def Bounded(limit: str, sign: str | None = None):
+    """The pydantic type of a number within ``LIMITS[limit]`` (see :func:`bounded`).
+
+    >>> from pydantic import TypeAdapter
+    >>> TypeAdapter(Bounded("mass")).validate_python(0.34)
+    0.34
+    """
+    kind = int if LIMITS[limit].integer else float
+    return Annotated[kind, BeforeValidator(lambda value: bounded(value, limit, sign))]
 
 
 def string(value) -> str:
@@ -158,3 +199,64 @@ def _walk(model: type[BaseModel], loc) -> type[BaseModel]:
         if not isinstance(part, int):
             model = model.model_fields[part].annotation
     return model
+
+
+# ------------------------------------------------------------------ reading input files
+#: The UTF-8 byte-order mark. Input files that start with it are accepted (it is dropped).
+BOM = "\ufeff"
+
+
+def read_text(path: str | os.PathLike, what: str) -> str:
+    """The text of an input file: UTF-8, with a leading byte-order mark dropped.
+
+    Parameters
+    ----------
+    path : path
+        The file.
+    what : str
+        What the file is, for the message (``"vehicle file"``).
+
+    Raises
+    ------
+    InputError
+        Naming the file, when it cannot be read or is not UTF-8 text (with
+        the offset of the first bad byte).
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError("", InputError._NO_VALUE, f"cannot read {what} ({exc.strerror or exc})",
+                         file=str(path)) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError("", InputError._NO_VALUE,
+                         f"{what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                         "save it as UTF-8", file=str(path)) from None
+    return text[1:] if text.startswith(BOM) else text
+
+
+def parse_toml(text: str, file: str) -> dict:
+    r"""Parse TOML text (a leading byte-order mark dropped); a syntax error is an :class:`InputError` naming ``file``.
+
+    >>> parse_toml("\ufeff[scenario]\nname = 'x'\n", "s.toml")
+    {'scenario': {'name': 'x'}}
+    >>> parse_toml("[scenario\n", "s.toml")
+    Traceback (most recent call last):
+    ...
+    ornithopter.errors.InputError: s.toml: malformed TOML: Expected ']' at the end of a table declaration (at line 1, column 10)
+    """
+    if text.startswith(BOM):
+        text = text[1:]
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("", InputError._NO_VALUE, f"malformed TOML: {exc}", file=file) from None
+    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. a float literal tomllib cannot build
+        raise InputError("", InputError._NO_VALUE, f"malformed TOML: {exc}", file=file) from None
+
+
+def read_toml(path: str | os.PathLike, what: str) -> dict:
+    """Read and parse a TOML input file (:func:`read_text`, then :func:`parse_toml`)."""
+    return parse_toml(read_text(path, what), str(path))

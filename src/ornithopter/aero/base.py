@@ -11,6 +11,7 @@ import numpy as np
 from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
 from ..errors import InputError
+from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree
 from ..protocols import CompiledKernel, ForceModel
 from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions
@@ -360,15 +361,16 @@ class AeroModel:
 
 
 def _check_positive(key, value, *, allow_zero=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or violation("parameter", value) is not None \
             or value < 0 or (value == 0 and not allow_zero):
-        raise InputError(key, value, "must be a " + ("non-negative" if allow_zero else "positive") + " number")
+        raise InputError(key, value, "must be a " + ("non-negative" if allow_zero else "positive") + " number"
+                         f" ({LIMITS['parameter'].rule})")
     return float(value)
 
 
 def _check_number(key, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise InputError(key, value, "must be a finite number")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or violation("parameter", value) is not None:
+        raise InputError(key, value, f"must be a finite number ({LIMITS['parameter'].rule})")
     return float(value)
 
 

@@ -17,7 +17,7 @@ from ..errors import InputError
 __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep",
+COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep", "verify",
                    "identify", "compare")
 
 
@@ -25,7 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The top-level argument parser with every subcommand registered."""
     from .. import __version__
 
-    parser = argparse.ArgumentParser(
+    from ._common import OneLineParser
+
+    parser = OneLineParser(
         prog="ornithopter",
         description="Nonlinear multibody flight dynamics of flapping-wing aircraft.",
     )
@@ -38,9 +40,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (0 success, 2 bad input, 1 failure)."""
+    """Run the command line; returns the exit code (0 success, 1 failure, 2 bad input, 3 run stopped early).
+
+    Never raises for bad input: a bad flag, file or value gives one line on
+    stderr and 2 (``--help`` and ``--version`` print and give 0).
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # --help, --version (0) or a bad flag (2, one line on stderr)
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
@@ -53,6 +62,10 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
+    finally:
+        from ..results import discard_empty_outputs
+
+        discard_empty_outputs()
 
 
 if __name__ == "__main__":  # pragma: no cover

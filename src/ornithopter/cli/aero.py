@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 from .._files import atomic_path, atomic_write_text
-from ._common import add_output_argument, add_vehicle_argument, vehicle_from_args
+from ._common import add_output_argument, add_vehicle_argument, bounded, limited, vehicle_from_args
 
 
 #: Model names offered by ``--model`` (the keys of :data:`ornithopter.aero.MODELS`; kept here so that
@@ -25,13 +23,13 @@ def register(sub) -> None:
     add_vehicle_argument(p)
     p.add_argument("--model", choices=MODEL_NAMES, default="quasi_steady",
                    help="aerodynamic model (default: quasi_steady)")
-    p.add_argument("--airspeed", type=float, default=5.0, metavar="U", help="airspeed [m/s] (default 5)")
-    p.add_argument("--frequency", type=float, default=None, metavar="F",
+    p.add_argument("--airspeed", type=limited("velocity"), default=5.0, metavar="U", help="airspeed [m/s] (default 5)")
+    p.add_argument("--frequency", type=limited("frequency"), default=None, metavar="F",
                    help="flapping frequency [Hz] (default: the vehicle's stroke frequency)")
-    p.add_argument("--strips", type=int, default=20, metavar="N", help="strips per surface (default 20)")
-    p.add_argument("--cycles", type=int, default=3, metavar="N",
+    p.add_argument("--strips", type=limited("strips"), default=20, metavar="N", help="strips per surface (default 20)")
+    p.add_argument("--cycles", type=bounded(1, 1000, integer=True), default=3, metavar="N",
                    help="cycles run for models with states; the last is reported (default 3)")
-    p.add_argument("--samples", type=int, default=200, metavar="N", help="samples over the stroke (default 200)")
+    p.add_argument("--samples", type=bounded(2, 100000, integer=True), default=200, metavar="N", help="samples over the stroke (default 200)")
     add_output_argument(p, "out/aero")
     p.set_defaults(func=run)
 
@@ -43,8 +41,10 @@ def run(args: argparse.Namespace) -> int:
     from ..plots.aero import plot_spanwise_lift, plot_stroke_loads
 
     from ..errors import InputError
+    from ..results import prepare_output, result_set, to_json
 
     vehicle = vehicle_from_args(args)
+    folder = prepare_output(args.output)
     try:
         model = make_model(args.model, vehicle, n_strips=args.strips)
         result = wind_tunnel(model, airspeed=args.airspeed, frequency=args.frequency, cycles=args.cycles,
@@ -53,28 +53,28 @@ def run(args: argparse.Namespace) -> int:
         if exc.file is None:
             raise exc.with_file(args.vehicle or "command line") from None
         raise
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out / "stroke_loads.csv") as tmp:
-        result.to_pandas().to_csv(tmp, index=False, float_format="%.9g")
-    import pandas as pd
+    with result_set(folder, "aero", inputs={"vehicle": args.vehicle, "model": args.model}) as out:
+        with atomic_path(out / "stroke_loads.csv") as tmp:
+            result.to_pandas().to_csv(tmp, index=False, float_format="%.9g")
+        import pandas as pd
 
-    spans = {"phase": np.repeat(result.phase, result.strip_span.size),
-             "surface": np.tile([result.surface_names[i] for i in result.strip_surface], result.phase.size),
-             "y0_m": np.tile(result.strip_span, result.phase.size),
-             "lift_per_span_N_m": (result.strip_lift / result.strip_width).ravel()}
-    with atomic_path(out / "spanwise_lift.csv") as tmp:
-        pd.DataFrame(spans).to_csv(tmp, index=False, float_format="%.9g")
-    import matplotlib.pyplot as plt
+        spans = {"phase": np.repeat(result.phase, result.strip_span.size),
+                 "surface": np.tile([result.surface_names[i] for i in result.strip_surface], result.phase.size),
+                 "y0_m": np.tile(result.strip_span, result.phase.size),
+                 "lift_per_span_N_m": (result.strip_lift / result.strip_width).ravel()}
+        with atomic_path(out / "spanwise_lift.csv") as tmp:
+            pd.DataFrame(spans).to_csv(tmp, index=False, float_format="%.9g")
+        import matplotlib.pyplot as plt
 
-    for name, fn in (("stroke_loads.png", plot_stroke_loads), ("spanwise_lift.png", plot_spanwise_lift)):
-        with atomic_path(out / name) as tmp:
-            fig = fn(result, tmp)
-            plt.close(fig)
-    summary = result.summary()
-    summary["vehicle"] = vehicle.name
-    summary["strips_per_surface"] = args.strips
-    atomic_write_text(out / "aero_summary.json", json.dumps(summary, indent=2) + "\n")
+        for name, fn in (("stroke_loads.png", plot_stroke_loads), ("spanwise_lift.png", plot_spanwise_lift)):
+            with atomic_path(out / name) as tmp:
+                fig = fn(result, tmp)
+                plt.close(fig)
+        summary = result.summary()
+        summary["vehicle"] = vehicle.name
+        summary["strips_per_surface"] = args.strips
+        atomic_write_text(out / "aero_summary.json", to_json(summary, indent=2) + "\n")
+    out = folder
     print(f"{args.model}: mean lift {summary['mean_lift_N']:.4g} N, mean thrust {summary['mean_thrust_N']:.4g} N, "
           f"mean pitch moment {summary['mean_pitch_moment_Nm']:.4g} N m; wrote {out}/")
     return 0

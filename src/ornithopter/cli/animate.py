@@ -59,6 +59,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .. import viewer
+    from ..results import check_inputs, prepare_output_file, record_file
     from ..vehicle import load_vehicle
 
     run_dir = Path(args.run_dir)
@@ -78,8 +79,13 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError("--video", args.video, 'MP4 needs imageio-ffmpeg: pip install "ornithopter[video]" '
                                  "(or write a .gif)") from None
     out = Path(args.output) if args.output else (run_dir if run_dir.is_dir() else run_dir.parent) / "flight.html"
-    if out.is_dir():
-        raise InputError("--output", str(out), "is a folder; give a file name")
+    source = None
+    if run_dir.is_dir() and (run_dir / "trajectory.nc").is_file():
+        source = check_inputs(run_dir, ["trajectory.nc"])
+    if not args.no_html:
+        prepare_output_file(out, "--output")
+    if args.video is not None:
+        prepare_output_file(args.video, "--video")
     ds = viewer.open_run(run_dir)
     vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
     ds, vehicle = viewer.flight_dataset(ds, vehicle)
@@ -90,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
             opts["max_frames"] = args.max_frames
         viewer.save_html(out, ds, vehicle, **opts)
         written.append(str(out))
+        if source is not None and out.parent.resolve() == run_dir.resolve():
+            record_file(run_dir, out.name, source.name)   # the run folder stays verifiable
     if args.video is not None:
         viewer.save_video(args.video, ds, vehicle, fps=args.fps, speed=args.speed, duration=args.duration,
                           forces=not args.no_forces)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from .._files import atomic_write_text
@@ -26,12 +27,17 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..results import MANIFEST, check_inputs, prepare_output, result_set, to_json
     from ..sysid.compare import compare_metrics, format_table, load_reference
 
     run_dir = Path(args.run_dir)
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
         raise InputError("RUN_DIR", str(run_dir), "has no summary.json (run `ornithopter simulate --output DIR`)")
+    source = check_inputs(run_dir, ["summary.json"])
+    if source is None and not args.quiet:
+        print(f"ornithopter compare: note: {run_dir} has no {MANIFEST}; its files may not come from one "
+              "complete run", file=sys.stderr)
     try:
         summary = json.loads(summary_path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
@@ -39,15 +45,20 @@ def run(args: argparse.Namespace) -> int:
     metrics = summary.get("metrics", summary) if isinstance(summary, dict) else {}
     reference = load_reference(args.reference)
     rows = compare_metrics(metrics, reference)
-    out = Path(args.output) if args.output else run_dir
+    out = prepare_output(args.output if args.output else run_dir)
     doc = {"run": str(run_dir), "reference": str(args.reference), "metrics": rows}
-    atomic_write_text(out / "comparison.json", json.dumps(doc, indent=2) + "\n")
-    shown = [r for r in rows if r["run"] is not None]
-    if shown:
-        from ..plots import save_figure
-        from ..plots.identification import plot_comparison
+    same = out.resolve() == run_dir.resolve()
+    depends = {"set": source.name, "run_id": source.run_id} if source is not None and same else None
+    with result_set(out, "compare", depends_on=depends,
+                    inputs={"run": str(run_dir), "run_id": None if source is None else source.run_id,
+                            "reference": str(args.reference)}) as stage:
+        atomic_write_text(stage / "comparison.json", to_json(doc, indent=2) + "\n")
+        shown = [r for r in rows if r["run"] is not None]
+        if shown:
+            from ..plots import save_figure
+            from ..plots.identification import plot_comparison
 
-        save_figure(plot_comparison(shown), out / "comparison", formats=("png",), dpi=120)
+            save_figure(plot_comparison(shown), stage / "comparison", formats=("png",), dpi=120)
     if not args.quiet:
         print(format_table(rows))
         print(f"wrote {out / 'comparison.json'}")

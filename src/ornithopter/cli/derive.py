@@ -37,8 +37,11 @@ def run(args: argparse.Namespace) -> int:
     from ..dynamics.codegen import STATS, cache_key, load_equations, load_generated
     from ..dynamics.symbolic import tree_structure
     from ..errors import InputError
+    from ..results import prepare_output_file
 
     vehicle = vehicle_from_args(args)
+    if args.latex and args.output:
+        prepare_output_file(args.output, "--output")
     structure = tree_structure(vehicle)
     key = cache_key(structure)
     print(f"vehicle {vehicle.name}: {len(vehicle.bodies)} bodies, {vehicle.n_joints} joints")

@@ -5,6 +5,13 @@ layout p = [r (K_I), η (scalar first), θ], v = [v (K_0), ω (K_0), θ̇].
 Torque file (JSON): ``{"tau": [6 + n numbers]}`` (zero if omitted).
 Default state: the vehicle level at the inertial origin, at rest, with all
 joint angles zero (p = [0, 0, 0, 1, 0, 0, 0, 0…], v = 0).
+
+Every entry is checked finite and within its range in
+:data:`ornithopter.limits.LIMITS` (``position``, ``quaternion``, ``angle``,
+``velocity``, ``angular_rate``, ``force``) before anything is computed; the
+files are UTF-8 (a leading byte-order mark is accepted). ``--json`` prints
+strict JSON (RFC 8259): a non-finite number in the results would be written as
+``null``, never as ``NaN`` or ``Infinity``.
 """
 
 from __future__ import annotations
@@ -17,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..limits import LIMITS
+from ..validation import read_text
 from ._common import add_vehicle_argument, vehicle_from_args
 
 
@@ -40,21 +49,23 @@ def register(sub) -> None:
 
 
 def _read_json(path: str) -> dict:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError("", path, f"cannot read the file ({exc.strerror or exc})", file=path) from None
+    text = read_text(path, "JSON file")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError("", f"line {exc.lineno} column {exc.colno}", f"not valid JSON ({exc.msg})",
+                         file=path) from None
+    except (ValueError, RecursionError) as exc:  # an integer of thousands of digits, nesting too deep
+        raise InputError("", InputError._NO_VALUE, f"not valid JSON ({exc.__class__.__name__}: {exc})",
                          file=path) from None
     if not isinstance(doc, dict):
         raise InputError("", type(doc).__name__, "the document must be a JSON object", file=path)
     return doc
 
 
-def _vector(doc: dict, key: str, length: int, path: str, what: str) -> np.ndarray:
+def _vector(doc: dict, key: str, segments: list[tuple[int, str]], path: str, what: str) -> np.ndarray:
+    """The list ``doc[key]``: ``segments`` gives (count, limit name, label) of consecutive entries."""
+    length = sum(count for count, _, _ in segments)
     if key not in doc:
         raise InputError(key, InputError._NO_VALUE, f"missing key {key!r} ({what}, {length} numbers)", file=path)
     val = doc[key]
@@ -62,29 +73,58 @@ def _vector(doc: dict, key: str, length: int, path: str, what: str) -> np.ndarra
         raise InputError(key, val, f"must be a list of {length} numbers ({what})", file=path)
     if len(val) != length:
         raise InputError(key, val, f"must have {length} numbers ({what}), got {len(val)}", file=path)
-    for i, x in enumerate(val):
+    limits = [(name, label) for count, name, label in segments for _ in range(count)]
+    out = np.empty(length)
+    for i, (x, (name, label)) in enumerate(zip(val, limits)):
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise InputError(f"{key}[{i}]", x, "must be a number", file=path)
-        if not math.isfinite(x):
+        if isinstance(x, float) and not math.isfinite(x):
             raise InputError(f"{key}[{i}]", x, "must be finite (no NaN or inf)", file=path)
-    return np.array(val, dtype=float)
+        broken = LIMITS[name].violation(x)
+        if broken is not None:
+            raise InputError(f"{key}[{i}]", x, f"{broken} ({label})", file=path)
+        out[i] = float(x)
+    return out
 
 
 def read_state(path: str, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Read a state file for a vehicle with ``n`` joints; returns (p, v) with η normalised."""
     doc = _read_json(path)
-    p = _vector(doc, "p", 7 + n, path, "r (3), quaternion scalar first (4), joint angles")
-    v = _vector(doc, "v", 6 + n, path, "body velocity (3), body angular velocity (3), joint rates")
-    nrm = float(np.linalg.norm(p[3:7]))
-    if nrm < 1e-12:
-        raise InputError("p[3:7]", p[3:7].tolist(), "the quaternion must have non-zero length", file=path)
-    p[3:7] /= nrm
+    p = _vector(doc, "p", [(3, "position", "inertial position r"), (4, "quaternion", "quaternion η"),
+                           (n, "angle", "joint angle")], path,
+                "r (3), quaternion scalar first (4), joint angles")
+    v = _vector(doc, "v", [(3, "velocity", "body velocity"), (3, "angular_rate", "body angular velocity"),
+                           (n, "angular_rate", "joint rate")], path,
+                "body velocity (3), body angular velocity (3), joint rates")
+    eta = p[3:7]
+    big = float(np.abs(eta).max())
+    scaled = eta / big if big > 0 else eta
+    nrm = big * float(np.linalg.norm(scaled))
+    if not nrm >= 1e-12:
+        raise InputError("p[3:7]", eta.tolist(), "the quaternion must have non-zero length", file=path)
+    p[3:7] = scaled / np.linalg.norm(scaled)
     return p, v
 
 
 def read_tau(path: str, n: int) -> np.ndarray:
     """Read a generalized-force file ``{"tau": [6 + n numbers]}``."""
-    return _vector(_read_json(path), "tau", 6 + n, path, "base force (3), base moment (3), joint torques")
+    return _vector(_read_json(path), "tau", [(6 + n, "force", "generalised force")], path,
+                   "base force (3), base moment (3), joint torques")
+
+
+def strict_json(value):
+    """``value`` with every non-finite float replaced by None, so that it dumps as strict JSON.
+
+    >>> strict_json({"a": [1.0, float("nan")], "b": float("inf")})
+    {'a': [1.0, None], 'b': None}
+    """
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict_json(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(x) for x in value]
+    return value
 
 
 def evaluate(model, p, v, tau) -> dict:
@@ -137,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
     model = Model(vehicle, engine=args.engine)
     out = evaluate(model, p, v, tau)
     if args.json:
-        print(json.dumps(out))
+        print(json.dumps(strict_json(out), allow_nan=False))
         return 0
     names = out["velocity_names"]
     lines = [f"vehicle {vehicle.name}, engine {model.engine_name}, gravity {model.gravity:g} m/s^2",

@@ -29,6 +29,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..results import prepare_output_file
     from ..vehicle.exchange import save_mjcf, save_urdf
 
     fmt = args.format
@@ -50,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     vehicle = vehicle_from_args(args)
     if out is None:
         out = Path("out") / f"{vehicle.name}.{'xml' if fmt == 'mjcf' else 'urdf'}"
+    prepare_output_file(out, "--output")
     (save_mjcf if fmt == "mjcf" else save_urdf)(vehicle, out)
     print(f"wrote {out} ({fmt.upper()}: {len(vehicle.bodies)} bodies, {vehicle.n_joints} revolute joints, "
           f"{len(vehicle.surfaces)} lifting surfaces)")

@@ -12,7 +12,7 @@ from pathlib import Path
 from .._files import atomic_write_text
 from ..errors import InputError
 
-METHODS = ("equation_error", "output_error", "periodic")
+METHODS = ("equation_error", "output_error", "periodic", "metrics")
 
 
 def register(sub) -> None:
@@ -21,19 +21,31 @@ def register(sub) -> None:
         description="Fit the free parameters (trim vocabulary: aero.*, wing.incidence, wing.twist_gain, stroke.*, "
                     "joint.*) of a scenario's model to a flight log whose columns are those of trajectory.csv. "
                     "Starting values come from the scenario (its trimmed flight). Writes identification.json, "
-                    "identified_scenario.toml and figures. Exit status: 0 converged, 1 not converged, 2 bad input.")
+                    "identified_scenario.toml and figures. --method metrics fits the re-trimmed orbit's summary metrics to "
+                    "reference metrics (--reference, e.g. the Slow Hawk flight test) instead of a log. "
+                    "Exit status: 0 converged, 1 not converged, 2 bad input.")
     p.add_argument("--scenario", metavar="FILE", default=None,
                    help="scenario TOML file or packaged name (default: paper_level_flight)")
-    p.add_argument("--log", metavar="LOG.csv", required=True, help="flight log (CSV, trajectory.csv columns)")
+    p.add_argument("--log", metavar="LOG.csv", default=None,
+                   help="flight log (CSV, trajectory.csv columns); required except for --method metrics")
+    p.add_argument("--reference", metavar="FILE", default=None,
+                   help="--method metrics: reference metrics (TOML of value, unit, source[, uncertainty]) or a "
+                        "packaged name (default: slow_hawk_flight_test)")
     p.add_argument("--free", metavar="NAME[,NAME...]", required=True, help="parameters to estimate")
     p.add_argument("--method", choices=METHODS, default="output_error",
                    help="equation_error (fast, biased by noise), output_error (maximum likelihood, multiple "
-                        "shooting; default) or periodic (fit the periodic orbit to the phase-averaged stroke)")
+                        "shooting; default), periodic (fit the periodic orbit to the phase-averaged stroke) or "
+                        "metrics (fit the re-trimmed orbit's summary metrics to --reference)")
     p.add_argument("--channels", metavar="NAME[,NAME...]", default=None,
                    help="log channels fitted by output_error/periodic (default: u, w, q, pitch, altitude, "
                         "ax, az where logged)")
     p.add_argument("--noise", metavar="CHANNEL=SIGMA[,...]", default=None,
                    help="known noise standard deviations per channel (default: estimated)")
+    p.add_argument("--bounds", metavar="NAME=LO:HI[,...]", default=None,
+                   help="output_error/metrics: parameter bounds overriding the physical defaults (an empty side is "
+                        "unbounded)")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="REL",
+                   help="--method metrics: relative uncertainty of reference values that state none (default 0.1)")
     p.add_argument("--segment-periods", type=float, default=2.0,
                    help="output_error segment length in flap periods (default 2)")
     p.add_argument("--output", metavar="DIR", default="out/identify", help="output folder (default: out/identify)")
@@ -92,14 +104,30 @@ def identified_toml(scenario, ident) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..scenario import default_scenario, load_scenario, loads_scenario
+    from ..scenario import default_scenario, load_scenario
     from ..sysid import read_log
+    from ..sysid.bounds import parse_bounds
     from ..sysid.common import check_free
     from ..sysid.equation_error import equation_error
     from ..sysid.output_error import output_error, periodic_fit
 
     sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
     free = check_free(sc, [n for n in args.free.split(",") if n.strip()], source="--free")
+    bounds = parse_bounds(args.bounds)
+    if args.method == "metrics":
+        return _run_metrics(args, sc, free, bounds)
+    if args.log is None:
+        raise InputError("--log", InputError._NO_VALUE, f"--method {args.method} needs a flight log (--log LOG.csv)")
+    if args.reference is not None or args.uncertainty is not None:
+        raise InputError("--reference" if args.reference is not None else "--uncertainty", InputError._NO_VALUE,
+                         "only --method metrics takes reference metrics")
+    if bounds and args.method != "output_error":
+        raise InputError("--bounds", args.bounds, "bounds are taken by --method output_error and metrics")
+    if bounds:
+        from ..sysid.bounds import resolve_bounds
+        from ..sysid.common import base_parameters
+
+        resolve_bounds(free, [base_parameters(sc, free)[1][n] for n in free], bounds, source="--bounds")
     noise = _parse_noise(args.noise)
     aero = sc.setup({}).aero if sc.aero_model != "none" else None
     nf = int(getattr(aero, "n_states", 0) or 0) if aero is not None else 0
@@ -110,6 +138,10 @@ def run(args: argparse.Namespace) -> int:
         log.require(min_duration=args.segment_periods * sc.period, what="output error")
     elif args.method == "periodic":
         log.require(min_duration=sc.period, what="the periodic fit (one flap period)")
+    elif args.method == "equation_error" and nf:
+        raise InputError("aero.model", sc.aero_model, "equation error needs a force model without lag states "
+                         "(quasi_steady); use --method output_error or periodic",
+                         file=sc.source if sc.source and not sc.source.startswith("<") else None)
     bar = None
     progress = None
     if not args.quiet:
@@ -122,31 +154,68 @@ def run(args: argparse.Namespace) -> int:
             ident = equation_error(sc, log, free)
         elif args.method == "output_error":
             ident = output_error(sc, log, free, channels=channels, segment_periods=args.segment_periods,
-                                 progress=progress)
+                                 bounds=bounds, progress=progress)
         else:
             ident = periodic_fit(sc, log, free, channels=channels, progress=progress)
     finally:
         if bar is not None:
             bar.close()
+    _write(args, sc, ident, {"log": str(args.log)})
+    return 0 if ident.converged else 1
+
+
+def _run_metrics(args, sc, free, bounds) -> int:
+    from ..sysid.compare import load_reference
+    from ..sysid.metrics_fit import RELATIVE_UNCERTAINTY, fit_metrics
+
+    if args.log is not None:
+        raise InputError("--log", args.log, "--method metrics fits reference metrics (--reference), not a log")
+    ref_name = args.reference or "slow_hawk_flight_test"
+    reference = load_reference(ref_name)
+    rel = RELATIVE_UNCERTAINTY if args.uncertainty is None else args.uncertainty
+    if not (math.isfinite(rel) and rel > 0):
+        raise InputError("--uncertainty", rel, "must be a positive relative uncertainty (e.g. 0.1)")
+    bar = None
+    progress = None
+    if not args.quiet:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(desc="identify (metrics)", unit=" trims", leave=False, disable=None)
+        progress = bar.update
+    try:
+        fit = fit_metrics(sc, reference, free, bounds=bounds, relative_uncertainty=rel, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    _write(args, sc, fit, {"reference": str(ref_name)})
+    return 0 if fit.converged else 1
+
+
+def _write(args, sc, ident, source: dict) -> None:
+    """Write the output folder: identification.json, identified_scenario.toml and the figures."""
+    from ..scenario import loads_scenario
+
     out = Path(args.output)
     doc = ident.to_dict()
-    doc["log"] = str(args.log)
+    doc.update(source)
     doc["scenario"] = sc.name
-    atomic_write_text(out / "identification.json", json.dumps(doc, indent=2) + "\n")
     text = identified_toml(sc, ident)
     loads_scenario(text)  # the file must load as a scenario
+    atomic_write_text(out / "identification.json", json.dumps(doc, indent=2) + "\n")
     atomic_write_text(out / "identified_scenario.toml", text)
     if not args.no_figures:
         from ..plots import save_figure
-        from ..plots.identification import plot_identification
+        from ..plots.identification import plot_identification, plot_metrics_fit
 
-        for kind in ("fit", "residuals"):
-            save_figure(plot_identification(ident, kind=kind), out / f"identification_{kind}", formats=("png",),
-                        dpi=120)
+        if ident.method == "metrics":
+            save_figure(plot_metrics_fit(ident), out / "metrics_fit", formats=("png",), dpi=120)
+        else:
+            for kind in ("fit", "residuals"):
+                save_figure(plot_identification(ident, kind=kind), out / f"identification_{kind}",
+                            formats=("png",), dpi=120)
     if not args.quiet:
         print(ident.summary())
         print(f"wrote {out / 'identification.json'}, {out / 'identified_scenario.toml'}")
-    return 0 if ident.converged else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

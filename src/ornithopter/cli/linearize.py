@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-from pathlib import Path
 
 import numpy as np
 
 from .._files import atomic_path, atomic_write_text
+from ._common import bounded
 
 
 def register(sub) -> None:
@@ -23,7 +22,7 @@ def register(sub) -> None:
     p.add_argument("--scenario", metavar="FILE", default=None,
                    help="scenario TOML file or packaged scenario name (default: paper_level_flight)")
     p.add_argument("--output", metavar="DIR", default="out/linearize", help="output folder (default: out/linearize)")
-    p.add_argument("--phases", type=int, default=512, metavar="N",
+    p.add_argument("--phases", type=bounded(16, 8192, integer=True), default=512, metavar="N",
                    help="phases per period of the tabulated model and Runge-Kutta steps (default 512)")
     p.add_argument("--quiet", action="store_true", help="no report")
     p.set_defaults(func=run)
@@ -37,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from ..errors import InputError
-    from ..flight import jsonable
+    from ..results import prepare_output, result_set, to_json
     from ..linear import closed_loop_monodromy, design_autopilot, linearize
     from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError, trim
@@ -52,10 +51,11 @@ def run(args: argparse.Namespace) -> int:
     if sc.aero_model in ("wagner", "delaurier"):
         raise InputError("aero.model", sc.aero_model, "linearize needs aerodynamics without lag states "
                          "(quasi_steady or none)")
+    folder = prepare_output(args.output)
     try:
         tr = trim(sc, floquet=False)
     except TrimError as exc:
-        print(f"ornithopter linearize: {exc}", file=sys.stderr)
+        print(f"ornithopter linearize: {exc} (nothing written to {folder})", file=sys.stderr)
         return 1
     setup = sc.setup(tr.parameters)
     model = linearize(setup, tr, n_phases=args.phases)
@@ -65,38 +65,38 @@ def run(args: argparse.Namespace) -> int:
                               input_spec=tuple(model.input_spec[i] for i in idx))
     autopilot, _, info = design_autopilot(setup, tr, inputs=ap_inputs, model=sub)
     closed, _ = closed_loop_monodromy(setup, tr, autopilot)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out / "ltp.npz") as tmp:
-        with open(tmp, "wb") as fh:
-            model.to_npz(fh)
-    A, B = model.lti_matrices()
-    with atomic_path(out / "lti.npz") as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, A=A, B=B, C=model.C, D=np.zeros((model.C.shape[0], B.shape[1])),
-                     states=np.array(model.states), inputs=np.array(model.inputs), outputs=np.array(model.outputs))
-    doc = {
-        "scenario": sc.name,
-        "states": list(model.states),
-        "inputs": list(model.inputs),
-        "outputs": list(model.outputs),
-        "period_s": model.period,
-        "phases": args.phases,
-        "floquet_open": _pairs(model.multipliers),
-        "floquet_open_modes": model.eigenstructure(),
-        "floquet_closed": _pairs(closed),
-        "floquet_closed_linear": _pairs(info["closed_loop_multipliers"]),
-        "autopilot": {"design": "periodic LQR", "inputs": list(ap_inputs),
-                      "max_closed_loop_modulus": float(np.max(np.abs(closed)))},
-        "lti_eigenvalues": _pairs(np.linalg.eigvals(A)),
-        "trim": tr.to_dict(),
-    }
-    atomic_write_text(out / "linearization.json", json.dumps(jsonable(doc), indent=2) + "\n")
-    from ..plots import save_figure
-    from ..plots.control import plot_multipliers
+    with result_set(folder, "linearize", inputs={"scenario": sc.source}) as out:
+        with atomic_path(out / "ltp.npz") as tmp:
+            with open(tmp, "wb") as fh:
+                model.to_npz(fh)
+        A, B = model.lti_matrices()
+        with atomic_path(out / "lti.npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, A=A, B=B, C=model.C, D=np.zeros((model.C.shape[0], B.shape[1])),
+                         states=np.array(model.states), inputs=np.array(model.inputs), outputs=np.array(model.outputs))
+        doc = {
+            "scenario": sc.name,
+            "states": list(model.states),
+            "inputs": list(model.inputs),
+            "outputs": list(model.outputs),
+            "period_s": model.period,
+            "phases": args.phases,
+            "floquet_open": _pairs(model.multipliers),
+            "floquet_open_modes": model.eigenstructure(),
+            "floquet_closed": _pairs(closed),
+            "floquet_closed_linear": _pairs(info["closed_loop_multipliers"]),
+            "autopilot": {"design": "periodic LQR", "inputs": list(ap_inputs),
+                          "max_closed_loop_modulus": float(np.max(np.abs(closed)))},
+            "lti_eigenvalues": _pairs(np.linalg.eigvals(A)),
+            "trim": tr.to_dict(),
+        }
+        atomic_write_text(out / "linearization.json", to_json(doc, indent=2) + "\n")
+        from ..plots import save_figure
+        from ..plots.control import plot_multipliers
 
-    save_figure(plot_multipliers({"open loop": model.multipliers, "autopilot (nonlinear)": closed}),
-                out / "multipliers.png")
+        save_figure(plot_multipliers({"open loop": model.multipliers, "autopilot (nonlinear)": closed}),
+                    out / "multipliers.png")
+    out = folder
     if not args.quiet:
         print("Floquet multipliers, open loop (largest first; dominant state):")
         for mode in model.eigenstructure()[:8]:

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 from .._files import atomic_write_text
 from ._common import add_output_argument, add_vehicle_argument, vehicle_from_args
@@ -45,18 +43,20 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..mass_properties import stroke_sweep
     from ..plots import save_figure
+    from ..results import prepare_output, result_set, to_json
     from ..plots.mass_properties import mass_properties_figure
 
     vehicle = vehicle_from_args(args)
+    folder = prepare_output(args.output)
     sweep = stroke_sweep(vehicle, points=args.points, about=args.about)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
     summary = sweep.summary()
     summary["vehicle_file"] = str(args.vehicle) if args.vehicle else "built-in slow_hawk"
     summary["files"] = {"figure": ["mass_properties.png", "mass_properties.svg"], "table": "mass_properties.csv"}
-    atomic_write_text(out / "mass_properties.csv", sweep.to_pandas().to_csv(index=False, float_format="%.10g"))
-    save_figure(mass_properties_figure(sweep), out / "mass_properties.png")
-    atomic_write_text(out / "mass_properties.json", json.dumps(summary, indent=2) + "\n")
+    with result_set(folder, "mass-properties", inputs={"vehicle": args.vehicle}) as out:
+        atomic_write_text(out / "mass_properties.csv", sweep.to_pandas().to_csv(index=False, float_format="%.10g"))
+        save_figure(mass_properties_figure(sweep), out / "mass_properties.png")
+        atomic_write_text(out / "mass_properties.json", to_json(summary, indent=2) + "\n")
+    out = folder
     ch = summary["moi_change_percent"]
     st = summary["stroke"]
     print(f"{vehicle.name}: total mass {summary['total_mass_kg']:.4f} kg; stroke {', '.join(st['joints'])} "

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 
@@ -24,14 +23,14 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..flight import jsonable
+    from ..results import to_json
     from ..scenario import load_scenario, packaged_scenarios
     from ..vehicle import load_vehicle
 
     if args.list:
         names = packaged_scenarios()
         if args.json:
-            print(json.dumps(names))
+            print(to_json(names))
         else:
             for name in names:
                 print(f"{name}  ({load_scenario(name).description or 'no description'})")
@@ -40,10 +39,10 @@ def run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.show, vehicle=vehicle, vehicle_source=args.vehicle)
     rows = sc.provenance()
     if args.json:
-        print(json.dumps([{"key": k, "value": jsonable(v), "source": s} for k, v, s in rows], indent=2))
+        print(to_json([{"key": k, "value": v, "source": s} for k, v, s in rows], indent=2))
         return 0
     width = max(len(k) for k, _, _ in rows)
     print(f"# scenario {sc.name!r} from {sc.source}")
     for key, value, source in rows:
-        print(f"{key:<{width}}  = {json.dumps(jsonable(value))}   [{source}]")
+        print(f"{key:<{width}}  = {to_json(value)}   [{source}]")
     return 0

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import math
+import sys
 from pathlib import Path
 
-from ..errors import InputError
+from ._common import limited
 
 
 def register(sub) -> None:
@@ -23,7 +23,7 @@ def register(sub) -> None:
                         "the paper's case; docs/scenarios.md)")
     p.add_argument("--vehicle", metavar="FILE", default=None,
                    help="vehicle TOML replacing the scenario's vehicle")
-    p.add_argument("--duration", metavar="S", type=float, default=None,
+    p.add_argument("--duration", metavar="S", type=limited("duration"), default=None,
                    help="simulated time after trim [s] (default: the scenario's, 5 s for the paper's case)")
     p.add_argument("--output", metavar="DIR", default="out/simulate", help="output folder (default: out/simulate)")
     p.add_argument("--no-trim", action="store_true",
@@ -35,7 +35,8 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..flight import fly
+    from ..flight import check_resources, fly
+    from ..results import prepare_output
     from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError
     from ..vehicle import load_vehicle
@@ -43,15 +44,17 @@ def run(args: argparse.Namespace) -> int:
     vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
     over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
     sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise InputError("--duration", args.duration, "must be a positive number of seconds")
+    if args.duration is not None:
+        sc = sc.replace(duration=float(args.duration))
+    out = prepare_output(args.output)
+    check_resources(sc, out, key="simulation.duration" if args.duration is None else "--duration")
     try:
-        flight = fly(sc, duration=args.duration, do_trim=False if args.no_trim else None,
-                     floquet=not args.no_floquet, progress=not args.quiet)
+        flight = fly(sc, do_trim=False if args.no_trim else None, floquet=not args.no_floquet,
+                     progress=not args.quiet)
     except TrimError as exc:
-        print(f"ornithopter simulate: {exc}", file=__import__("sys").stderr)
+        print(f"ornithopter simulate: {exc} (nothing written to {out})", file=sys.stderr)
         return 1
-    paths = flight.save(Path(args.output), figures=not args.no_figures)
+    paths = flight.save(out, figures=not args.no_figures)
     s = flight.summary()
     if not args.quiet:
         tr = flight.trim
@@ -64,5 +67,7 @@ def run(args: argparse.Namespace) -> int:
               f"{s['mean_airspeed_m_s']:.4f} m/s, mean climb {s['mean_climb_rate_m_s']:.2e} m/s, pitch amplitude "
               f"{s['pitch_amplitude_rad']:.4f} rad, wing tracking error {s['wing_tracking_error_max_rad']:.2e} rad")
         print(f"wall time {s['wall_time_s']:.1f} s (simulation {s['real_time_factor']:.1f}x real time)")
-        print(f"wrote {len(paths)} outputs to {args.output}/: " + ", ".join(sorted(p.name for p in paths.values())))
+        print(f"wrote {len(paths)} outputs and manifest.json to {args.output}/: "
+              + ", ".join(sorted(p.name for p in paths.values())))
     return 0 if flight.result.completed else 3
+

@@ -17,7 +17,10 @@ def register(sub) -> None:
                     "DIR/results.csv. Each finished case is written at once to DIR/cases/, so rerunning the same "
                     "command resumes and skips what is done. Without --scheduler a local Dask cluster runs on "
                     "this machine's cores. With --report DIR, draw the figures of a finished study instead. "
-                    "Exit status: 0 every case ran (failed cases are rows with their status), 2 bad input.")
+                    "DIR is checked before any work; DIR/study.json says whether the results are complete "
+                    "(key complete) and DIR/manifest.json lists the tables with their hashes. "
+                    "Exit status: 0 every case ran (failed cases are rows with their status), 1 some cases were "
+                    "lost to dying workers (rerun to retry them), 2 bad input.")
     p.add_argument("study", metavar="STUDY", nargs="?", default=None,
                    help="study TOML file or packaged study name (docs/sweeps.md)")
     p.add_argument("--output", metavar="DIR", default=None, help="results folder (required to run a study)")
@@ -43,9 +46,15 @@ def run(args: argparse.Namespace) -> int:
         if args.study is not None or args.output is not None:
             raise InputError("--report", args.report, "draws the figures of a finished study folder: give no "
                                                       "STUDY or --output with it")
+        import warnings
+
         from ..studies.report import save_report
 
-        paths = save_report(Path(args.report), metrics=args.metric)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UserWarning)
+            paths = save_report(Path(args.report), metrics=args.metric)
+        for w in caught:
+            print(f"ornithopter sweep: note: {w.message}", file=sys.stderr)
         if not args.quiet:
             print(f"wrote {len(paths)} figures to {Path(args.report) / 'figures'}/: "
                   + ", ".join(sorted(p.name for p in paths)))
@@ -66,8 +75,10 @@ def run(args: argparse.Namespace) -> int:
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     table = run_study(study, Path(args.output), scheduler=args.scheduler, workers=args.workers, serial=args.serial,
                       chunk_size=args.chunk_size, progress=not args.quiet, log=log)
+    complete = bool(table.attrs.get("complete", True))
     if not args.quiet:
         counts = table["status"].value_counts().to_dict()
         print(f"{len(table)} cases: " + ", ".join(f"{v} {k}" for k, v in counts.items())
-              + f"; table {Path(args.output) / 'results.parquet'} (and results.csv)")
-    return 0
+              + f"; table {Path(args.output) / 'results.parquet'} (and results.csv), "
+              + ("complete" if complete else "NOT complete: rerun the same command to retry the lost cases"))
+    return 0 if complete else 1

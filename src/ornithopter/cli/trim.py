@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -46,7 +45,7 @@ def report(result) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..flight import jsonable
+    from ..results import prepare_output, result_set, to_json
     from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError, trim
     from ..vehicle import load_vehicle
@@ -54,16 +53,18 @@ def run(args: argparse.Namespace) -> int:
     vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
     over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
     sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
+    folder = prepare_output(args.output)
     try:
         result = trim(sc, floquet=not args.no_floquet, progress=not args.quiet)
     except TrimError as exc:
-        print(f"ornithopter trim: {exc}", file=sys.stderr)
+        print(f"ornithopter trim: {exc} (nothing written to {folder})", file=sys.stderr)
         return 1
     doc = result.to_dict()
     doc["floquet_states"] = list(result.floquet_states)
     doc["scenario"] = sc.to_dict()
-    out = Path(args.output) / "trim.json"
-    atomic_write_text(out, json.dumps(jsonable(doc), indent=2) + "\n")
+    out = folder / "trim.json"
+    with result_set(folder, "trim", inputs={"scenario": sc.source, "vehicle": args.vehicle}) as stage:
+        atomic_write_text(stage / "trim.json", to_json(doc, indent=2) + "\n")
     if not args.quiet:
         print(report(result))
         print(f"wrote {out}")

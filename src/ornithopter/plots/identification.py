@@ -80,3 +80,42 @@ def plot_comparison(rows):
     for k, r in enumerate(rows):
         ax.text(ratio[k], k, f"  {r['run']:.3g} / {r['reference']:.3g} {r['unit']}", va="center", fontsize=8)
     return fig
+
+
+def plot_metrics_fit(fit):
+    """The metrics fit: model over reference per metric, at the start and at the estimate, with the ±σ band.
+
+    Parameters
+    ----------
+    fit : MetricsFit
+        :func:`ornithopter.sysid.metrics_fit.fit_metrics` result.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    m = len(fit.metrics)
+    fig = _figure(figsize=(7.5, 0.6 * m + 1.8), constrained_layout=True)
+    ax = fig.subplots()
+    y = np.arange(m)
+    ref = np.asarray(fit.reference, dtype=float)
+    rel = np.asarray(fit.sigma, dtype=float) / np.abs(ref)
+    for k in range(m):
+        ax.fill_betweenx([k - 0.4, k + 0.4], 1 - rel[k], 1 + rel[k], color="0.85", lw=0)
+    ax.barh(y - 0.2, np.asarray(fit.initial_model) / ref, height=0.35, color="0.6", label="start")
+    ax.barh(y + 0.2, np.asarray(fit.model) / ref, height=0.35, color="C0", label="fit")
+    ax.axvline(1.0, color="0.2", lw=1)
+    ax.set_yticks(y, fit.metrics)
+    ax.invert_yaxis()
+    ax.set_xlabel("model / reference (grey band: ±1 σ of the reference)")
+    for k in range(m):
+        ax.text(fit.model[k] / ref[k], k + 0.2, f"  {fit.model[k]:.3g} / {ref[k]:.3g} {fit.units[k]}", va="center",
+                fontsize=8)
+    parts = [f"{n} = {e:.3g} ± {s:.2g}" for n, e, s in zip(fit.names, fit.estimate, fit.std)]
+    est = "\n".join(", ".join(parts[i:i + 2]) for i in range(0, len(parts), 2))
+    ax.set_title(est, fontsize=8)
+    top = max(1.0 + float(rel.max()), float(np.nanmax(np.asarray(fit.model) / ref)),
+              float(np.nanmax(np.asarray(fit.initial_model) / ref)))
+    ax.set_xlim(0.0, 1.5 * top)
+    ax.legend(loc="center right", fontsize=8)
+    return fig

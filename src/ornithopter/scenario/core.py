@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -13,6 +12,7 @@ from types import SimpleNamespace
 from typing import Any
 
 from ..errors import InputError
+from ..validation import parse_toml, read_text
 from ..vehicle import Vehicle, load_vehicle, slow_hawk
 from . import schema
 from .parameters import TRIM_PARAMETERS, trim_parameter
@@ -351,7 +351,7 @@ def _resolve(given: dict) -> dict:
         path = Path(sc.vehicle)
         if not path.is_absolute() and given.get("base_dir") is not None:
             path = Path(given["base_dir"]) / path
-        if not path.exists():
+        if not path.is_file():
             raise InputError("scenario.vehicle", sc.vehicle, f"neither a preset ({sorted(PRESETS)}) nor an existing file")
         vehicle, source = load_vehicle(path), sc.vehicle
     out["vehicle"], out["vehicle_source"] = vehicle, given.get("vehicle_source") or source
@@ -499,10 +499,7 @@ def scenario_from_dict(doc: Mapping[str, Any], *, base_dir=None, source: str = "
 def loads_scenario(text: str, *, file: str = "<string>", base_dir=None, vehicle: Vehicle | None = None,
                    vehicle_source: str | None = None) -> Scenario:
     """Parse a scenario from TOML text; errors name ``file``; ``vehicle`` replaces the one it names."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("", InputError._NO_VALUE, f"malformed TOML: {exc}", file=file) from None
+    doc = parse_toml(text, file)
     try:
         return scenario_from_dict(doc, base_dir=base_dir, source=file, vehicle=vehicle,
                                   vehicle_source=vehicle_source)
@@ -527,10 +524,11 @@ def load_scenario(path, *, vehicle: Vehicle | None = None, vehicle_source: str |
     if not path.exists() and path.suffix == "" and str(path) in packaged_scenarios():
         path = SCENARIO_FOLDER / f"{path}.toml"
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        hint = f"; packaged scenarios: {packaged_scenarios()}" if path.suffix == "" else ""
-        raise InputError("", InputError._NO_VALUE, f"cannot read scenario file ({exc.__class__.__name__}: {exc}){hint}",
+        text = read_text(path, "scenario file")
+    except InputError as exc:
+        if path.suffix != "" or path.exists():
+            raise
+        raise InputError("", InputError._NO_VALUE, f"{exc.rule}; packaged scenarios: {packaged_scenarios()}",
                          file=str(path)) from None
     return loads_scenario(text, file=str(path), base_dir=path.parent, vehicle=vehicle, vehicle_source=vehicle_source)
 

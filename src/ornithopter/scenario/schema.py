@@ -34,7 +34,8 @@ from typing import Annotated, Any
 from pydantic import BeforeValidator, Field, ValidationError
 
 from ..errors import InputError
-from ..validation import Flag, NonNegative, Number, Positive, StrictTable, Text, input_error
+from ..limits import LIMITS
+from ..validation import Bounded, Flag, Number, StrictTable, Text, bounded, input_error
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
@@ -67,24 +68,33 @@ SEA_LEVEL_DENSITY = 1.225
 
 
 
-def _positive_int(value):
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise _rule("must be a positive integer")
-    return value
+def _positive_int(limit):
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise _rule("must be a positive integer")
+        return bounded(value, limit)
+
+    return BeforeValidator(check)
 
 
-def _gain(value):
-    values = value if isinstance(value, list) else [value]
-    for i, x in enumerate(values):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x <= 0:
-            raise _rule("gains must be positive finite numbers", index=i if isinstance(value, list) else None)
-    return tuple(float(x) for x in values) if isinstance(value, list) else float(value)
+def _gain(limit):
+    def check(value):
+        values = value if isinstance(value, list) else [value]
+        for i, x in enumerate(values):
+            if (isinstance(x, bool) or not isinstance(x, (int, float)) or x <= 0
+                    or LIMITS[limit].violation(x) is not None):
+                raise _rule(f"gains must be positive finite numbers; {LIMITS[limit].rule}",
+                            index=i if isinstance(value, list) else None)
+        return tuple(float(x) for x in values) if isinstance(value, list) else float(value)
+
+    return BeforeValidator(check)
 
 
 def _vector3(value):
     if (not isinstance(value, (list, tuple)) or len(value) != 3
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
-        raise _rule("must be a list of 3 finite numbers [m/s]")
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                       and LIMITS["velocity"].violation(x) is None for x in value)):
+        raise _rule(f"must be a list of 3 finite numbers; each {LIMITS['velocity'].rule}")
     return tuple(float(x) for x in value)
 
 
@@ -117,8 +127,27 @@ def _table(value):
     return value
 
 
-PositiveInt = Annotated[int, BeforeValidator(_positive_int)]
-Gain = Annotated[Any, BeforeValidator(_gain)]
+# Every number of a scenario, with its range from ornithopter.limits.LIMITS.
+Strips = Annotated[int, _positive_int("strips")]
+Iterations = Annotated[int, _positive_int("iterations")]
+KpGain = Annotated[Any, _gain("kp")]
+KdGain = Annotated[Any, _gain("kd")]
+Duration = Bounded("duration", "positive")
+EventTime = Bounded("time", "non-negative")
+TimeSpan = Bounded("time_span", "positive")
+OutputStep = Bounded("output_dt", "positive")
+Airspeed = Bounded("airspeed", "positive")
+Velocity = Bounded("velocity")
+Altitude = Bounded("altitude")
+IsaAltitude = Bounded("isa_altitude")
+Angle = Bounded("angle")
+Frequency = Bounded("frequency", "positive")
+Amplitude = Bounded("stroke_amplitude", "non-negative")
+Density = Bounded("density", "positive")
+AttitudeLimit = Bounded("attitude_limit", "positive")
+Tolerance = Bounded("tolerance", "positive")
+WindSpeed = Bounded("wind_speed", "non-negative")
+Seed = Bounded("seed", "non-negative")
 
 
 class _Table(StrictTable):
@@ -131,34 +160,34 @@ class ScenarioTable(_Table):
     name: Text = Field(description="name of the scenario (required)")
     vehicle: Text = Field("slow_hawk", description="preset name, or a vehicle TOML path relative to this file")
     description: Text = Field("", description="free text")
-    duration: Positive = Field(5.0, description="simulated time after trim [s]")
+    duration: Duration = Field(5.0, description="simulated time after trim [s]")
 
 
 class FlightTable(_Table):
     """``[flight]``: the flight condition."""
 
-    airspeed: Positive = Field(5.0, description="requested mean airspeed, and the initial guess [m/s]")
-    altitude: Number = Field(50.0, description="initial altitude [m]")
-    climb_rate: Number = Field(0.0, description="requested mean climb rate [m/s]")
-    pitch: Number = Field(0.2, description="first guess of the pitch attitude [rad]")
+    airspeed: Airspeed = Field(5.0, description="requested mean airspeed, and the initial guess [m/s]")
+    altitude: Altitude = Field(50.0, description="initial altitude [m]")
+    climb_rate: Velocity = Field(0.0, description="requested mean climb rate [m/s]")
+    pitch: Angle = Field(0.2, description="first guess of the pitch attitude [rad]")
 
 
 class StrokeTable(_Table):
     """``[stroke]``: the wing stroke (unset keys: the vehicle's ``[stroke]``)."""
 
-    frequency: Positive | None = Field(None, description="flapping frequency [Hz]")
-    amplitude: NonNegative | None = Field(None, description="stroke amplitude [rad]")
-    bias: Number | None = Field(None, description="mean stroke angle [rad]")
-    phase: Number = Field(0.0, description="stroke phase at t = 0 [rad] (0: mid-stroke moving up)")
+    frequency: Frequency | None = Field(None, description="flapping frequency [Hz]")
+    amplitude: Amplitude | None = Field(None, description="stroke amplitude [rad]")
+    bias: Angle | None = Field(None, description="mean stroke angle [rad]")
+    phase: Angle = Field(0.0, description="stroke phase at t = 0 [rad] (0: mid-stroke moving up)")
 
 
 class AeroTable(_Table):
     """``[aero]``: the aerodynamic model and the air."""
 
     model: Annotated[str, _choice(AERO_MODELS, "model")] = Field("quasi_steady", description="aerodynamic model")
-    strips: PositiveInt = Field(20, description="blade-element strips per surface")
-    density: Positive | None = Field(None, description=f"air density [kg/m^3] (default {SEA_LEVEL_DENSITY})")
-    altitude_isa: Number | None = Field(None, description="ISA altitude giving the density [m] (instead of density)")
+    strips: Strips = Field(20, description="blade-element strips per surface")
+    density: Density | None = Field(None, description=f"air density [kg/m^3] (default {SEA_LEVEL_DENSITY})")
+    altitude_isa: IsaAltitude | None = Field(None, description="ISA altitude giving the density [m] (instead of density)")
     wind: Annotated[tuple[float, float, float], BeforeValidator(_vector3)] = Field(
         (0.0, 0.0, 0.0), description="steady wind, inertial frame [m/s]")
     params: Annotated[dict[str, Any], BeforeValidator(_table)] = Field(
@@ -170,9 +199,9 @@ class ControlTable(_Table):
 
     law: Annotated[str, _choice(LAWS, "control law")] = Field("partial_feedback_linearization",
                                                               description="control law")
-    kp: Gain | None = Field(None, description="stiffness gain [1/s^2], one number or one per joint "
+    kp: KpGain | None = Field(None, description="stiffness gain [1/s^2], one number or one per joint "
                                               "(default: the law's)")
-    kd: Gain | None = Field(None, description="damping gain [1/s], one number or one per joint (default: the law's)")
+    kd: KdGain | None = Field(None, description="damping gain [1/s], one number or one per joint (default: the law's)")
 
 
 class TrimTable(_Table):
@@ -183,8 +212,8 @@ class TrimTable(_Table):
         ("wing.incidence", "wing.twist_gain"), description="the two free trim parameters")
     initial: Annotated[dict[str, Number], _table_of_numbers("parameter = value")] = Field(
         default_factory=dict, description="starting values of trim parameters")
-    tolerance: Positive = Field(1e-8, description="required max-norm of the trim residuals")
-    max_iterations: PositiveInt = Field(40, description="iteration limit of each trim stage")
+    tolerance: Tolerance = Field(1e-8, description="required max-norm of the trim residuals")
+    max_iterations: Iterations = Field(40, description="iteration limit of each trim stage")
 
 
 class IntegrationTable(_Table):
@@ -192,18 +221,21 @@ class IntegrationTable(_Table):
 
     method: Annotated[str, _choice(METHODS, "method")] = Field(
         "auto", description="auto (LSODA for computed torque, else DOP853) or a method name")
-    rtol: Positive = Field(1e-9, description="relative tolerance")
-    atol: Positive = Field(1e-10, description="absolute tolerance")
-    output_dt: Positive = Field(0.002, description="output spacing [s]")
+    rtol: Tolerance = Field(1e-9, description="relative tolerance")
+    atol: Tolerance = Field(1e-10, description="absolute tolerance")
+    output_dt: OutputStep = Field(0.002, description="output spacing [s]")
 
 
 class EnvelopeTable(_Table):
     """``[envelope]``: where a run stops."""
 
-    max_speed: Positive = Field(30.0, description="largest ground speed [m/s]")
-    max_pitch: Positive = Field(math.radians(85.0), description="largest |pitch| [rad]")
-    max_roll: Positive = Field(math.radians(90.0), description="largest |roll| [rad]")
-    min_altitude: Number = Field(0.0, description="ground level [m]")
+    max_speed: Airspeed = Field(30.0, description="largest ground speed [m/s]")
+    max_pitch: AttitudeLimit = Field(math.radians(85.0), description="largest |pitch| [rad]")
+    max_roll: AttitudeLimit = Field(math.radians(90.0), description="largest |roll| [rad]")
+    min_altitude: Altitude = Field(0.0, description="ground level [m]")
+
+
+_STEP_LIMITS = {"time": "time", "airspeed": "velocity", "heading": "angle", "altitude": "altitude"}
 
 
 def _steps(value):
@@ -214,8 +246,9 @@ def _steps(value):
         for k, x in step.items():
             if k not in ("time", "airspeed", "heading", "altitude"):
                 raise _rule("step keys are time, airspeed, heading and altitude", index=i)
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise _rule("step values must be finite numbers", index=i)
+            limit = _STEP_LIMITS[k]
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or LIMITS[limit].violation(x) is not None:
+                raise _rule(f"step values must be finite numbers; {k} {LIMITS[limit].rule}", index=i)
         if "time" not in step:
             raise _rule("every step needs a time [s]", index=i)
         out.append({k: float(x) for k, x in step.items()})
@@ -230,14 +263,14 @@ class AutopilotTable(_Table):
         ("tail_pitch", "tail_roll", "stroke_amplitude"), description="inputs the autopilot uses")
     steps: Annotated[tuple, BeforeValidator(_steps)] = Field(
         (), description="commanded steps: offsets of airspeed [m/s], heading [rad], altitude [m] from a time [s]")
-    ramp: Positive = Field(2.0, description="each commanded step ramps in over this time [s]")
+    ramp: TimeSpan = Field(2.0, description="each commanded step ramps in over this time [s]")
 
 
 class GustTable(_Table):
     """[gust]: one discrete 1-cosine gust in the frozen field (none unless start_time is given)."""
 
-    start_time: NonNegative | None = Field(None, description="time the vehicle meets the gust at the nominal airspeed [s]")
-    duration: Positive = Field(0.5, description="gust duration at the nominal airspeed [s] (its length 2 d_m / V)")
+    start_time: EventTime | None = Field(None, description="time the vehicle meets the gust at the nominal airspeed [s]")
+    duration: TimeSpan = Field(0.5, description="gust duration at the nominal airspeed [s] (its length 2 d_m / V)")
     velocity: Annotated[tuple[float, float, float], BeforeValidator(_vector3)] = Field(
         (0.0, 0.0, -1.0), description="peak gust velocity in K_I (NED) [m/s]; [0, 0, -1] is a 1 m/s up-gust")
 
@@ -247,10 +280,9 @@ class TurbulenceTable(_Table):
 
     model: Annotated[str, _choice(("none", "dryden", "von_karman"), "turbulence model")] = Field(
         "none", description="turbulence model")
-    seed: Annotated[int, BeforeValidator(lambda v: v if isinstance(v, int) and not isinstance(v, bool) and v >= 0
-                                         else (_ for _ in ()).throw(_rule("must be a non-negative integer")))] = Field(
+    seed: Seed = Field(
         0, description="seed of the random phases")
-    wind_6m: NonNegative = Field(1.0, description="mean wind at 6 m (20 ft) setting the intensity: sigma_w = 0.1 W6 [m/s]")
+    wind_6m: WindSpeed = Field(1.0, description="mean wind at 6 m (20 ft) setting the intensity: sigma_w = 0.1 W6 [m/s]")
 
 
 class ScenarioDocument(_Table):
@@ -259,7 +291,7 @@ class ScenarioDocument(_Table):
     scenario: ScenarioTable
     flight: FlightTable = FlightTable()
     stroke: StrokeTable = StrokeTable()
-    joints: Annotated[dict[str, Number], _table_of_numbers("joint name = angle")] = Field(
+    joints: Annotated[dict[str, Angle], _table_of_numbers("joint name = angle")] = Field(
         default_factory=dict, description="angles of held joints [rad]")
     aero: AeroTable = AeroTable()
     control: ControlTable = ControlTable()

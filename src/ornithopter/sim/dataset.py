@@ -25,13 +25,12 @@ folder's ``trajectory.nc`` alone is enough to redraw the flight
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from .._files import atomic_path
+from ..results import to_json
 from ..rotations import quat_to_matrix
 
 __all__ = ["result_to_dataset", "surface_load_history", "write_netcdf", "CONVENTIONS_NOTE"]
@@ -95,22 +94,6 @@ def _version() -> str:
     from .. import __version__
 
     return __version__
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (str, int, bool)) or x is None:
-        return x
-    return str(x)
 
 
 def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_i=None, title: str | None = None):
@@ -247,7 +230,7 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
         attrs["vehicle_name"] = vehicle.name
         attrs["vehicle_toml"] = dumps_vehicle(vehicle)
     if sc_dict is not None:
-        attrs["scenario_json"] = json.dumps(_jsonable(sc_dict), sort_keys=True)
+        attrs["scenario_json"] = to_json(sc_dict, sort_keys=True, default=str)
     if forces is not None:
         attrs["force_model"] = type(forces).__name__
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)

@@ -95,13 +95,19 @@ def success_rate(table: pd.DataFrame, *, confidence: float = 0.95) -> tuple[floa
 
 
 def save_report(folder, *, metrics=None) -> list[Path]:
-    """Draw the standard figures of a study folder into ``folder/figures`` (PNG); return their paths."""
+    """Draw the standard figures of a study folder into ``folder/figures`` (PNG); return their paths.
+
+    ``folder/figures`` is checked before anything is drawn (InputError when it
+    cannot be written). A study that is not complete (:func:`load_results`)
+    is drawn from the cases it has, with a :class:`UserWarning`.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     from ..plots import save_figure
+    from ..results import prepare_output
     from .runner import load_results
 
     folder = Path(folder)
@@ -110,6 +116,7 @@ def save_report(folder, *, metrics=None) -> list[Path]:
         raise InputError("--report", str(folder), "holds no study (no study.json): give a folder written by "
                                                   "ornithopter sweep --output")
     meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    prepare_output(folder / "figures", option="--report")
     table = load_results(folder)
     params = [p["name"] for p in meta["parameters"]]
     chosen = list(metrics) if metrics else [m for m in DEFAULT_METRICS if m in table.columns]

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
+import re
 import time
+import warnings
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -15,11 +19,12 @@ import pandas as pd
 from .._files import atomic_path, atomic_write_text
 from ..errors import InputError
 from ..flight import FlightRun, fly, jsonable
+from ..results import check_results, prepare_output, result_set
 from ..trim import TrimError, trim
 from .study import Study, load_study
 
 __all__ = ["run_study", "run_case", "load_results", "metric_names", "table_columns", "ResultStore",
-           "STATUSES", "RETRIED_STATUSES"]
+           "STATUSES", "RETRIED_STATUSES", "LOCAL_CLUSTER_CONFIG", "RESULT_SET"]
 
 #: Statuses a case row may hold: the simulator's (``completed``, ``envelope``, ``ground``, ...) plus these.
 STATUSES = {"completed": "the case ran to its end", "no_trim": "no trim within tolerance (reason: best residual)",
@@ -28,6 +33,29 @@ STATUSES = {"completed": "the case ran to its end", "no_trim": "no trim within t
             "lost": "the worker running it died too often; retried when the study is run again"}
 #: Statuses a rerun computes again (not results of the case itself).
 RETRIED_STATUSES = ("lost",)
+
+#: Dask settings of the local cluster :func:`run_study` starts itself (a client or scheduler you give keeps
+#: its own). Every case is one long, serial computation, so the per-process services that watch short
+#: tasks cost CPU that the cases need (measured in ``benchmarks/README.md``, Sweeps): the statistical
+#: profiler (samples every worker thread's stack every 10 ms), the memory monitor (100 ms), the system
+#: monitor (500 ms), the event-loop tick watchdog (20 ms) and work stealing (at most two tasks per thread
+#: are in flight, so there is nothing to steal). Worker processes also run their BLAS, OpenMP and Numba
+#: thread pools on one thread (one case per core).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.tick.interval": "1s",
+    "distributed.scheduler.work-stealing": False,
+    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                                            "OPENBLAS_NUM_THREADS": 1, "NUMBA_NUM_THREADS": 1},
+}
+
+#: Name of the result set (``manifest.json``, :mod:`ornithopter.results`) holding ``results.parquet`` and
+#: ``results.csv``.
+RESULT_SET = "sweep"
+#: Temporaries of atomic writes (``.<stem>.<random>.tmp<suffix>``) a killed run may leave in ``cases/``.
+_TEMPORARY = re.compile(r"^\..+\.tmp(\.[A-Za-z0-9]+)?$")
 
 _FLIGHT_METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
                    "pitch_amplitude_rad", "pitch_rate_max_rad_s", "mean_airspeed_m_s", "mean_climb_rate_m_s",
@@ -170,16 +198,32 @@ class ResultStore:
     """The output folder of a study: one JSON file per finished case, then the table.
 
     Layout of ``folder``: ``study.toml`` (the study file), ``study.json``
-    (its description and fingerprint), ``cases/case_NNNNNN.json`` (one row
-    each, written atomically as the case finishes), ``trajectories/case_NNNNNN.parquet``
-    (when kept, written before the row), ``results.parquet`` and ``results.csv``.
+    (its description, fingerprint and whether the results are complete),
+    ``cases/case_NNNNNN.json`` (one row each, written atomically as the case
+    finishes), ``trajectories/case_NNNNNN.parquet`` (when kept, written before
+    the row), ``results.parquet`` and ``results.csv`` (written at the end,
+    atomically, as the result set ``sweep`` of ``manifest.json``,
+    :mod:`ornithopter.results`).
+
+    ``study.json`` key ``complete`` is ``false`` from the moment a run starts
+    until it has written the table of every case (none ``lost``); ``counts``
+    gives the cases by status and ``n_done`` the cases with a row.
     """
 
     def __init__(self, folder):
         self.folder = Path(folder)
+        self._meta: dict = {}
 
-    def open(self, study: Study) -> None:
-        """Create the folder, or check that it holds this study (InputError for another one)."""
+    def check(self, study: Study) -> None:
+        """Check the folder before any work (nothing is written but the folder itself).
+
+        Raises
+        ------
+        InputError
+            The path is a file, passes through a file, cannot be created or is
+            not writable; or it holds something else than this study's results.
+        """
+        self.folder = prepare_output(self.folder)
         meta = self.folder / "study.json"
         if meta.exists():
             try:
@@ -190,17 +234,35 @@ class ResultStore:
                 raise InputError("--output", str(self.folder),
                                  f"holds the results of another study ({old.get('name', '?')!r}, or the same one "
                                  "with other cases or settings): give another --output folder, or remove it")
-            return
-        if self.folder.exists() and any(self.folder.iterdir()):
-            if not (self.folder / "cases").is_dir():
-                raise InputError("--output", str(self.folder), "exists and holds no study results: give an "
-                                                                "empty or new folder")
-        (self.folder / "cases").mkdir(parents=True, exist_ok=True)
+        elif any(self.folder.iterdir()) and not (self.folder / "cases").is_dir():
+            raise InputError("--output", str(self.folder), "exists and holds no study results: give an "
+                                                            "empty or new folder")
+
+    def open(self, study: Study) -> None:
+        """Check the folder (:meth:`check`), remove what a killed run left, mark the results incomplete."""
+        self.check(study)
+        for sub in ("cases", "trajectories"):
+            folder = self.folder / sub
+            if folder.is_dir():
+                for entry in folder.iterdir():
+                    if _TEMPORARY.match(entry.name) and entry.is_file():
+                        with contextlib.suppress(OSError):
+                            entry.unlink()
+        (self.folder / "cases").mkdir(exist_ok=True)
         if study.text:
             atomic_write_text(self.folder / "study.toml", study.text)
-        atomic_write_text(meta, json.dumps(jsonable(study.to_dict()), indent=2) + "\n")
+        self._meta = jsonable(study.to_dict())
+        self._write_meta(complete=False, rows={})
+
+    def _write_meta(self, *, complete: bool, rows: dict) -> None:
+        counts = Counter(r["status"] for r in rows.values())
+        meta = {**self._meta, "complete": bool(complete), "n_done": len(rows),
+                "counts": dict(sorted(counts.items())),
+                "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        atomic_write_text(self.folder / "study.json", json.dumps(meta, indent=2) + "\n")
 
     def case_path(self, case: int) -> Path:
+        """Path of one case's row."""
         return self.folder / "cases" / f"case_{case:06d}.json"
 
     def done(self) -> dict[int, dict]:
@@ -222,12 +284,29 @@ class ResultStore:
                 trajectory.to_parquet(tmp)
         atomic_write_text(self.case_path(row["case"]), json.dumps(row) + "\n")
 
-    def write_table(self, table: pd.DataFrame) -> None:
-        """``results.parquet`` and ``results.csv``, atomically."""
-        with atomic_path(self.folder / "results.parquet") as tmp:
-            table.to_parquet(tmp, index=False)
-        with atomic_path(self.folder / "results.csv") as tmp:
-            table.to_csv(tmp, index=False)
+    def write_table(self, table: pd.DataFrame, n_cases: int | None = None) -> bool:
+        """Write ``results.parquet`` and ``results.csv`` as one result set, then mark completeness.
+
+        Both tables are staged and moved into place together (``manifest.json``
+        lists them with sizes and hashes); ``study.json`` is rewritten last with
+        ``complete`` true when the table holds every case of the study and none
+        is ``lost``.
+
+        Returns
+        -------
+        bool
+            Whether the results are complete.
+        """
+        n = len(table) if n_cases is None else int(n_cases)
+        complete = len(table) == n and not (table["status"] == "lost").any()
+        rows = {int(c): {"status": s} for c, s in zip(table["case"], table["status"])}
+        with result_set(self.folder, RESULT_SET, inputs={"study": self._meta.get("name"),
+                                                         "fingerprint": self._meta.get("fingerprint"),
+                                                         "complete": complete}) as stage:
+            table.to_parquet(stage / "results.parquet", index=False)
+            table.to_csv(stage / "results.csv", index=False)
+        self._write_meta(complete=complete, rows=rows)
+        return complete
 
 
 def _table(study: Study, rows: dict[int, dict]) -> pd.DataFrame:
@@ -248,20 +327,63 @@ def _table(study: Study, rows: dict[int, dict]) -> pd.DataFrame:
 
 
 def load_results(folder) -> pd.DataFrame:
-    """The results table of a study folder (``results.parquet``), as a DataFrame.
+    """The results table of a study folder, as a DataFrame, and whether it is complete.
 
-    A study still running (or interrupted) has no table yet: its finished
-    cases are read from ``cases/`` instead.
+    Returns ``results.parquet``; a study still running or interrupted before
+    its first table (or a table that cannot be read) gives the rows of its
+    finished cases (``cases/``) instead.
+    ``table.attrs`` says which:
+
+    * ``complete`` (bool): the table holds every case of the study (none
+      ``lost``), as written at the end of a run that finished, and the table
+      files are the ones it wrote (``manifest.json``);
+    * ``n_cases`` (int or None), ``counts`` (cases by status), ``fingerprint``
+      (the study's SHA-256), ``source`` (``"results.parquet"`` or ``"cases"``)
+      and ``problem`` (why it is not complete, or ``""``).
+
+    A table that is not complete also raises a :class:`UserWarning` naming the folder.
     """
     folder = Path(folder)
-    table = folder / "results.parquet"
-    if table.exists():
-        return pd.read_parquet(table)
-    if not (folder / "cases").is_dir():
+    table_path = folder / "results.parquet"
+    if not table_path.exists() and not (folder / "cases").is_dir():
         raise InputError("", InputError._NO_VALUE, "no study results here (no results.parquet, no cases/)",
                          file=str(folder))
-    rows = [json.loads(p.read_text(encoding="utf-8")) for p in sorted((folder / "cases").glob("case_*.json"))]
-    return pd.DataFrame(rows)
+    try:
+        meta = json.loads((folder / "study.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        meta = {}
+    problem = ""
+    table = None
+    if table_path.exists():
+        try:
+            table = pd.read_parquet(table_path)
+        except (OSError, ValueError) as exc:
+            problem = f"results.parquet cannot be read ({type(exc).__name__}: {exc})"
+    if table is not None:
+        source = "results.parquet"
+        status = check_results(folder)
+        entry = status.sets.get(RESULT_SET)
+        if entry is None:
+            problem = "its table is not recorded in manifest.json (a run cut short while writing it)"
+        elif not entry.complete:
+            problem = "; ".join(entry.problems)
+        elif meta.get("complete") is not True:
+            problem = ("the study is not finished (study.json: complete = false): a run is going on or was "
+                       "interrupted, or cases were lost; rerun the study to complete it")
+    else:
+        rows = []
+        for p in sorted((folder / "cases").glob("case_*.json")):
+            with contextlib.suppress(OSError, ValueError):
+                rows.append(json.loads(p.read_text(encoding="utf-8")))
+        table = pd.DataFrame(rows)
+        source = "cases"
+        problem = (problem or "no results table yet") + f": {len(rows)} finished cases read from cases/"
+    counts = table["status"].value_counts().to_dict() if "status" in table else {}
+    table.attrs.update(complete=not problem, n_cases=meta.get("n_cases"), fingerprint=meta.get("fingerprint"),
+                       counts={str(k): int(v) for k, v in counts.items()}, source=source, problem=problem)
+    if problem:
+        warnings.warn(f"{folder}: partial study results: {problem}", UserWarning, stacklevel=2)
+    return table
 
 
 def _cores() -> int:
@@ -305,7 +427,14 @@ def run_study(study, output=None, *, client=None, scheduler: str | None = None, 
     Returns
     -------
     pandas.DataFrame
-        Columns :func:`table_columns`, sorted by ``case``.
+        Columns :func:`table_columns`, sorted by ``case``; ``attrs["complete"]``:
+        every case has its row and none is ``lost``.
+
+    Raises
+    ------
+    InputError
+        Before any case runs: ``output`` is a file, passes through a file,
+        cannot be created or written, or holds another study's results.
     """
     if not isinstance(study, Study):
         study = load_study(study)
@@ -351,8 +480,10 @@ def run_study(study, output=None, *, client=None, scheduler: str | None = None, 
         if bar is not None:
             bar.close()
     table = _table(study, rows)
+    complete = len(table) == study.n_cases and not (table["status"] == "lost").any()
     if store is not None:
-        store.write_table(table)
+        complete = store.write_table(table, study.n_cases)
+    table.attrs["complete"] = complete
     lost = int((table["status"] == "lost").sum())
     say(f"ran {len(todo)} cases in {time.perf_counter() - t0:.1f} s; {int((table['status'] == 'completed').sum())} "
         f"of {len(table)} completed" + (f"; {lost} lost to dying workers (run again to retry them)" if lost else ""))
@@ -360,6 +491,7 @@ def run_study(study, output=None, *, client=None, scheduler: str | None = None, 
 
 
 def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) -> None:
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -372,9 +504,15 @@ def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) 
                 raise InputError("--scheduler", scheduler, f"cannot connect to a Dask scheduler there "
                                                            f"({type(exc).__name__}: {exc})") from None
         else:
-            cluster = LocalCluster(n_workers=int(workers or _cores()), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
-            client = Client(cluster)
+            settings = contextlib.ExitStack()
+            settings.enter_context(dask.config.set(_local_cluster_config()))
+            try:
+                cluster = LocalCluster(n_workers=int(workers or _cores()), threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
+                client = Client(cluster)
+            except BaseException:
+                settings.close()
+                raise
     try:
         slots = max(1, sum(client.nthreads().values()))
         queue = list(todo)
@@ -421,6 +559,17 @@ def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) 
             client.close()
             if cluster is not None:
                 cluster.close()
+                settings.close()
+
+
+def _local_cluster_config() -> dict:
+    """:data:`LOCAL_CLUSTER_CONFIG`, the worker environment merged over the one Dask already sets."""
+    import dask
+    import distributed  # noqa: F401  (loads the defaults of the distributed.* settings)
+
+    env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
+    env.update(LOCAL_CLUSTER_CONFIG["distributed.nanny.pre-spawn-environ"])
+    return {**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": env}
 
 
 def _lost(study, case, exc) -> dict:

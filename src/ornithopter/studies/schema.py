@@ -50,7 +50,8 @@ from typing import Annotated, Any
 from pydantic import BaseModel, BeforeValidator, Field, ValidationError
 
 from ..errors import InputError
-from ..validation import Flag, Number, Positive, StrictTable, Text, input_error
+from ..limits import LIMITS, violation
+from ..validation import Flag, Number, Positive, StrictTable, Text, bounded, input_error
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
@@ -76,11 +77,11 @@ ANALYSES = ("trim", "flight")
 
 
 
-def _int(minimum):
+def _int(minimum, limit="cases"):
     def check(value):
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise _rule(f"must be an integer >= {minimum}")
-        return value
+        return bounded(value, limit)
 
     return BeforeValidator(check)
 
@@ -91,8 +92,8 @@ def _numbers(value):
     if not isinstance(value, list) or not value:
         raise _rule("must be a non-empty list of numbers")
     for i, x in enumerate(value):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise _rule("must be a finite number", index=i)
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or violation("parameter", x) is not None:
+            raise _rule(f"must be a finite number; {LIMITS['parameter'].rule}", index=i)
     if len(set(value)) != len(value):
         raise _rule("values must not repeat")
     return tuple(float(x) for x in value)
@@ -125,7 +126,7 @@ class StudyTable(_Table):
                                                               "to the study file)")
     design: Annotated[str, _choice(DESIGNS, "design")] = Field(description="how cases are made (required)")
     cases: Annotated[int, _int(1)] | None = Field(None, description="monte_carlo: number of cases (required there)")
-    seed: Annotated[int, _int(0)] = Field(0, description="monte_carlo: study seed; case k draws from "
+    seed: Annotated[int, _int(0, "seed")] = Field(0, description="monte_carlo: study seed; case k draws from "
                                                          "SeedSequence(seed, spawn_key=(k,))")
 
 

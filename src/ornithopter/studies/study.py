@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -15,6 +14,7 @@ import pandas as pd
 from scipy import stats
 
 from ..errors import InputError
+from ..validation import parse_toml, read_text
 from ..scenario import load_scenario, packaged_scenarios
 from . import schema
 from .paths import Parameter, parse_parameter
@@ -200,10 +200,7 @@ def study_from_dict(doc: dict, *, base_dir=None, source: str = "<study>", text: 
 
 def loads_study(text: str, *, file: str = "<string>", base_dir=None) -> Study:
     """Parse a study from TOML text; errors name ``file``."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("", InputError._NO_VALUE, f"malformed TOML: {exc}", file=file) from None
+    doc = parse_toml(text, file)
     try:
         return study_from_dict(doc, base_dir=base_dir, source=file, text=text)
     except InputError as exc:
@@ -227,8 +224,8 @@ def load_study(path) -> Study:
     if not path.exists() and path.suffix == "" and str(path) in packaged_studies():
         path = STUDY_FOLDER / f"{path}.toml"
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("", InputError._NO_VALUE, f"cannot read study file ({exc.__class__.__name__}: {exc}); "
-                         f"packaged studies: {packaged_studies()}", file=str(path)) from None
+        text = read_text(path, "study file")
+    except InputError as exc:
+        raise InputError("", InputError._NO_VALUE, f"{exc.rule}; packaged studies: {packaged_studies()}",
+                         file=str(path)) from None
     return loads_study(text, file=str(path), base_dir=path.parent)

@@ -97,6 +97,8 @@ class Identification:
         out["cost"] = num(self.cost)
         out["evaluations"] = int(self.iterations)
         out["message"] = self.message
+        if "bounds" in self.extra:
+            out["bounds"] = self.extra["bounds"]
         ident = self.identifiability()
         out["identifiability"] = ident
         return out
@@ -105,8 +107,9 @@ class Identification:
         """Per parameter: ``identifiable`` (bool), relative bound and the largest |correlation| with another.
 
         A parameter is reported not identifiable from the log when its bound is
-        larger than ``max_relative_std`` of max(|estimate|, 1e-3), or its
-        correlation with another free parameter exceeds ``max_correlation``.
+        larger than ``max_relative_std`` of max(|estimate|, 1e-3), its
+        correlation with another free parameter exceeds ``max_correlation``, or
+        it ended on a bound of the optimiser (``extra["at_bound"]``).
         """
         out = {}
         C = np.asarray(self.correlation, dtype=float)
@@ -114,9 +117,12 @@ class Identification:
             rel = float(self.std[k] / max(abs(self.estimate[k]), 1e-3)) if np.isfinite(self.std[k]) else math.inf
             others = np.abs(np.delete(C[k], k)) if C.shape[0] > 1 else np.zeros(1)
             cmax = float(np.nanmax(others)) if others.size else 0.0
-            ok = bool(rel <= max_relative_std and cmax <= max_correlation)
+            bound = dict(self.extra.get("at_bound", {})).get(name)
+            ok = bool(rel <= max_relative_std and cmax <= max_correlation and bound is None)
             out[name] = {"identifiable": ok, "relative_std": rel if math.isfinite(rel) else None,
                          "max_abs_correlation": cmax}
+            if "at_bound" in self.extra:
+                out[name]["at_bound"] = bound
         return out
 
     def summary(self) -> str:
@@ -290,8 +296,10 @@ def coloured_covariance(G_blocks, e_blocks, *, max_lag: int | None = None) -> tu
     cov_white : (p, p) ndarray
         s² F⁻¹ with s² the mean squared weighted residual (per channel).
     cov : (p, p) ndarray
-        The coloured-residual (Morelli–Klein) covariance; never below ``cov_white``
-        on the diagonal by more than round-off.
+        The coloured-residual (Morelli–Klein) covariance: above ``cov_white``
+        for positively correlated residuals (the usual case of model error),
+        below it for negatively correlated ones (e.g. the residuals of a
+        smoothed differentiation, as in equation error).
     """
     p = G_blocks[0].shape[2]
     F = np.zeros((p, p))

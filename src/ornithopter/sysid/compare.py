@@ -6,6 +6,7 @@ A reference file is TOML with one table per metric of ``summary.json``::
     value = 0.1571
     unit = "rad"
     source = "Grauer & Hubbard 2009, sec. V"
+    uncertainty = 0.02     # optional: one standard deviation, in the metric's unit
 
 The packaged ``slow_hawk_flight_test`` reference holds the published
 flight-test measurements of the modified Slow Hawk in trimmed level flight.
@@ -18,11 +19,12 @@ flight-test measurements of the modified Slow Hawk in trimmed level flight.
 from __future__ import annotations
 
 import math
-import tomllib
 from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError
+from ..limits import LIMITS, violation
+from ..validation import parse_toml, read_text
 
 __all__ = ["load_reference", "compare_metrics", "PACKAGED_REFERENCES", "format_table"]
 
@@ -38,7 +40,8 @@ def load_reference(path_or_name) -> dict:
     Returns
     -------
     dict of str to dict
-        Metric → ``{"value": float, "unit": str, "source": str}``.
+        Metric → ``{"value": float, "unit": str, "source": str}``, plus
+        ``"uncertainty": float`` (one standard deviation, in the metric's unit) where the file states one.
 
     Raises
     ------
@@ -54,22 +57,19 @@ def load_reference(path_or_name) -> dict:
         p = Path(name)
         if not p.is_file():
             raise InputError("file", name, f"no such reference file (packaged references: {list(PACKAGED_REFERENCES)})")
-        text, src = p.read_text(encoding="utf-8"), str(p)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("", InputError._NO_VALUE, f"not valid TOML ({exc})", file=src) from None
+        text, src = read_text(p, "reference file"), str(p)
+    doc = parse_toml(text, src)
     out = {}
     for metric, entry in doc.items():
         if not isinstance(entry, dict):
             raise InputError(metric, entry, "each metric is a table with value, unit and source", file=src)
-        extra = set(entry) - {"value", "unit", "source"}
+        extra = set(entry) - {"value", "unit", "source", "uncertainty"}
         if extra:
             raise InputError(f"{metric}.{sorted(extra)[0]}", entry[sorted(extra)[0]],
-                             "unknown key (allowed keys: source, unit, value)", file=src)
+                             "unknown key (allowed keys: source, uncertainty, unit, value)", file=src)
         v = entry.get("value")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(f"{metric}.value", v, "must be a finite number", file=src)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or violation("parameter", v) is not None:
+            raise InputError(f"{metric}.value", v, f"must be a finite number; {LIMITS['parameter'].rule}", file=src)
         unit = entry.get("unit")
         if not isinstance(unit, str):
             raise InputError(f"{metric}.unit", unit, "must be a string such as \"m/s\"", file=src)
@@ -83,6 +83,12 @@ def load_reference(path_or_name) -> dict:
         if not isinstance(source, str) or not source.strip():
             raise InputError(f"{metric}.source", source, "say where the value comes from", file=src)
         out[metric] = {"value": float(v), "unit": unit, "source": source}
+        if "uncertainty" in entry:
+            u = entry["uncertainty"]
+            if isinstance(u, bool) or not isinstance(u, (int, float)) or violation("parameter", u) is not None or u <= 0:
+                raise InputError(f"{metric}.uncertainty", u, "must be a positive number (one standard deviation, "
+                                 "in the metric's unit)", file=src)
+            out[metric]["uncertainty"] = float(u)
     if not out:
         raise InputError("", InputError._NO_VALUE, "the reference file has no metrics", file=src)
     return out

@@ -31,6 +31,12 @@ from .common import (Identification, base_parameters, check_free, coloured_covar
 
 __all__ = ["equation_error", "measured_generalized_force", "STATE_CHANNELS"]
 
+def _aero_models():
+    from .. import aero
+
+    return aero.MODELS
+
+
 #: Velocity channels of the base, in state order.
 STATE_CHANNELS = ("u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s")
 
@@ -156,8 +162,13 @@ def equation_error(scenario, log, free, *, window: float | None = None, trim_res
         the same rows on the valid samples.
     """
     free = check_free(scenario, free)
+    src = scenario.source if scenario.source and not scenario.source.startswith("<") else None
     if scenario.aero_model == "none":
-        raise InputError("aero.model", "none", "equation error fits the aerodynamic force: the scenario has none")
+        raise InputError("aero.model", "none", "equation error fits the aerodynamic force: the scenario has none",
+                         file=src)
+    if getattr(_aero_models().get(scenario.aero_model), "states_per_strip", 0):
+        raise InputError("aero.model", scenario.aero_model, "equation error needs a force model without lag "
+                         "states (quasi_steady); use --method output_error or periodic", file=src)
     held, start0 = base_parameters(scenario, free, trim_result=trim_result)
     if start:
         start0.update({k: float(v) for k, v in start.items() if k in start0})
@@ -166,7 +177,7 @@ def equation_error(scenario, log, free, *, window: float | None = None, trim_res
     P, V, _, Qm, rows, valid = measured_generalized_force(log, model, window=window, period=scenario.period)
     if base_setup.aero is not None and getattr(base_setup.aero, "n_states", 0):
         raise InputError("aero.model", scenario.aero_model, "equation error needs a force model without lag "
-                         "states (quasi_steady); use --method output_error or periodic")
+                         "states (quasi_steady); use --method output_error or periodic", file=src)
     if valid.sum() < max(10, 2 * len(free)):
         raise InputError("t_s", int(valid.sum()), "too few samples with every needed channel for equation error",
                          file=log.source)

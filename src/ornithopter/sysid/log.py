@@ -296,8 +296,6 @@ class FlightLog:
 
     def save(self, path) -> Path:
         """Write the log as CSV (``t_s`` first, NaN as empty cells)."""
-        import pandas as pd
-
         path = Path(path)
         self.to_pandas().to_csv(path, float_format="%.10g", na_rep="")
         return path

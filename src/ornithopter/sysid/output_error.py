@@ -36,10 +36,12 @@ from scipy.optimize import least_squares
 from ..errors import InputError
 from ..rotations import euler_from_quat, quat_from_euler
 from ..sim import simulate_many
+from .bounds import at_bound, resolve_bounds
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
                      fit_quality, log_state)
 
-__all__ = ["output_error", "periodic_fit", "phase_average", "DEFAULT_CHANNELS", "CUMULATIVE"]
+__all__ = ["output_error", "periodic_fit", "phase_average", "gauss_newton_decrement", "DEFAULT_CHANNELS", "CUMULATIVE",
+           "DECREMENT_TOLERANCE"]
 
 #: Channels fitted by default (those of them the log has).
 DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_b_m_s2", "az_b_m_s2")
@@ -48,6 +50,45 @@ DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_
 CUMULATIVE = ("x_m", "y_m", "z_m", "altitude_m", "yaw_rad", "work_joint_J", "work_external_J")
 
 _IC_NAMES = ("u", "w", "q", "pitch", "z")
+
+#: Convergence: the cost decrease a Gauss–Newton step would still bring, ½ gᵀF⁻¹g in units of the weighted
+#: cost (a remaining step of √(2 × 1e-3) ≈ 0.045 standard deviations along the worst direction).
+DECREMENT_TOLERANCE = 1e-3
+
+
+def gauss_newton_decrement(G_blocks, e_blocks, *, free=None) -> float:
+    """½ gᵀ F⁻¹ g: the weighted-cost decrease of the Gauss–Newton step from the current estimate.
+
+    Parameters
+    ----------
+    G_blocks : list of (N, c, p) ndarray
+        Weighted output sensitivities ∂(ŷ/σ)/∂x.
+    e_blocks : list of (N, c) ndarray
+        Weighted residuals (z − ŷ)/σ.
+    free : (p,) sequence of bool, optional
+        Unknowns that may move (those on a bound excluded).
+
+    Returns
+    -------
+    float
+        Zero at a stationary point of the cost; Morelli & Klein's small cost
+        change between iterations, measured without another iteration.
+    """
+    p = G_blocks[0].shape[2]
+    keep = np.ones(p, bool) if free is None else np.asarray(free, bool)
+    F = np.zeros((p, p))
+    g = np.zeros(p)
+    for G, e in zip(G_blocks, e_blocks):
+        ok = np.isfinite(e)
+        e = np.where(ok, e, 0.0)
+        G = np.nan_to_num(np.where(ok[:, :, None], G, 0.0))
+        F += np.einsum("kcp,kcq->pq", G, G)
+        g += np.einsum("kcp,kc->p", G, e)
+    if not keep.any():
+        return 0.0
+    Fk, gk = F[np.ix_(keep, keep)], g[keep]
+    step = np.linalg.lstsq(Fk, gk, rcond=1e-12)[0]
+    return float(0.5 * gk @ step)
 
 
 def _channels(log, channels):
@@ -156,7 +197,8 @@ def _outputs(res, channels, n, detrend=False):
 
 def output_error(scenario, log, free, *, channels=None, segment_periods: float = 2.0, segments: int | None = None,
                  initial_states=None, trim_result=None, start: dict | None = None, workers: int | None = None,
-                 max_relaxations: int = 3, step: float = 1e-6, max_nfev: int = 60, progress=None) -> Identification:
+                 max_relaxations: int = 3, step: float = 1e-6, max_nfev: int = 60, bounds: dict | None = None,
+                 progress=None) -> Identification:
     """Output-error (maximum-likelihood) estimate with multiple shooting (see the module documentation).
 
     Parameters
@@ -185,12 +227,23 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
         Relative finite-difference step.
     max_nfev : int
         Residual evaluations per round.
+    bounds : dict of str to (float, float), optional
+        Bounds of the parameters overriding the physical defaults
+        (:func:`~ornithopter.sysid.bounds.default_bounds`: lift scales in (0, 5],
+        incidence within ±0.5 rad, ...); the initial states are unbounded. A
+        parameter that ends on a bound is reported (``extra["at_bound"]``) and
+        flagged not identifiable.
     progress : callable, optional
         ``progress(n_flights)`` after every batch of flights.
 
     Returns
     -------
     Identification
+        ``converged`` is true when the optimiser met its tolerances or when the
+        Gauss–Newton step left at the estimate would lower the cost by less
+        than :data:`DECREMENT_TOLERANCE` (its size is then below a few percent
+        of a standard deviation: the optimum is reached even if the optimiser
+        ran out of evaluations).
     """
     free = check_free(scenario, free)
     channels = _channels(log, channels)
@@ -213,6 +266,7 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
         start0.update({k: float(v) for k, v in start.items() if k in start0})
     flights = _Flights(scenario, held, free, workers)
     theta0 = np.array([start0[n] for n in free])
+    lower, upper = resolve_bounds(free, theta0, bounds)
     st0, _ = flights.sim(theta0)
     seg_idx = [(s * n_per, s * n_per + n_per) for s in range(n_seg)]
     base_states = [log_state(log, i0, st0.model, st0.reference, airspeed=scenario.airspeed) for i0, _ in seg_idx]
@@ -315,9 +369,14 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     res = None
     n_eval = 0
     converged = False
+    lo_all = np.r_[lower, np.full(x0.size - npar, -np.inf)]
+    hi_all = np.r_[upper, np.full(x0.size - npar, np.inf)]
+    bounded = bool(np.isfinite(lo_all).any() or np.isfinite(hi_all).any())
+    x0 = np.clip(x0, lo_all, hi_all)
     for _ in range(max(1, max_relaxations)):
-        res = least_squares(fun, x0 if res is None else res.x, jac=jac, args=(sigma,), method="lm", x_scale="jac",
-                            xtol=1e-8, ftol=1e-8, max_nfev=max_nfev)
+        res = least_squares(fun, x0 if res is None else res.x, jac=jac, args=(sigma,),
+                            method="trf" if bounded else "lm", x_scale="jac", xtol=1e-8, ftol=1e-8,
+                            max_nfev=max_nfev, **({"bounds": (lo_all, hi_all)} if bounded else {}))
         n_eval += res.nfev
         pred = predict(res.x)
         r = np.concatenate([Z[s] - pred[s] for s in range(n_seg)])
@@ -341,6 +400,9 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
         Gfull.append(g)
     cov_w, cov = coloured_covariance(Gfull, E)
     cov_p, cov_wp = cov[:npar, :npar], cov_w[:npar, :npar]
+    on_bound = at_bound(x[:npar], lower, upper)
+    decrement = gauss_newton_decrement(Gfull, E, free=[b is None for b in on_bound] + [True] * (x.size - npar))
+    converged = bool(converged or decrement < DECREMENT_TOLERANCE)
     tt = np.concatenate([log.t[i0:i1 + 1] for i0, i1 in seg_idx])
     Zc = np.concatenate(Z)
     Pc = np.concatenate([pred[s] for s in range(n_seg)])
@@ -351,12 +413,14 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
         std=np.sqrt(np.clip(np.diag(cov_p), 0, None)), initial=theta0, correlation=correlation_from_covariance(cov_p),
         fit=fit, parameters={**held, **dict(zip(free, map(float, x[:npar])))},
         std_white=np.sqrt(np.clip(np.diag(cov_wp), 0, None)), cost=float(res.cost), iterations=n_eval,
-        message=str(res.message),
+        message=f"{res.message} (Gauss-Newton decrement {decrement:.2e})",
         time={c: tt for c in channels}, measured={c: Zc[:, j] for j, c in enumerate(channels)},
         predicted={c: Pc[:, j] for j, c in enumerate(channels)},
         extra={"segments": [[float(log.t[i0]), float(log.t[i1])] for i0, i1 in seg_idx],
                "initial_state_names": ic_names, "initial_states": ics.tolist(),
-               "noise_sigma": dict(zip(channels, map(float, sigma))), "flights": flights.count})
+               "noise_sigma": dict(zip(channels, map(float, sigma))), "flights": flights.count,
+               "bounds": {n: [float(a), float(b)] for n, a, b in zip(free, lower, upper)},
+               "at_bound": dict(zip(free, on_bound)), "decrement": decrement})
 
 
 def phase_average(log, period: float, *, channels=None, bins: int | None = None, phase_channel: str | None = None):

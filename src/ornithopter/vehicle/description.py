@@ -17,11 +17,16 @@ bodies, each hanging from its parent on a revolute joint. Frames:
 
 All values are SI (m, kg, kg m^2, rad, s). Instances validate themselves on
 construction and raise :class:`~ornithopter.errors.InputError` naming
-the key path, value and rule.
+the key path, value and rule. Every number is checked finite and within its
+range in :data:`ornithopter.limits.LIMITS`; after the per-body rules, a
+:class:`Vehicle` checks that its mass matrix (:func:`mass_matrix_at`) is
+finite, symmetric and safely positive definite at zero and at three fixed
+spreads of joint angles (docs/inputs.md).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -30,6 +35,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from ..errors import InputError
+from ..limits import LIMITS
 
 __all__ = [
     "RevoluteJoint",
@@ -38,6 +44,7 @@ __all__ = [
     "LiftingSurface",
     "Stroke",
     "Vehicle",
+    "mass_matrix_at",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -51,7 +58,7 @@ def _is_number(x) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
-def _finite_vector(key: str, value, n: int = 3) -> tuple[float, ...]:
+def _finite_vector(key: str, value, n: int = 3, limit: str = "length") -> tuple[float, ...]:
     if isinstance(value, (str, bytes, Mapping)):
         raise InputError(key, value, f"must be a list of {n} numbers")
     try:
@@ -60,22 +67,40 @@ def _finite_vector(key: str, value, n: int = 3) -> tuple[float, ...]:
         raise InputError(key, value, f"must be a list of {n} numbers") from None
     if len(seq) != n:
         raise InputError(key, value, f"must be a list of {n} numbers, got {len(seq)}")
-    out = []
-    for i, x in enumerate(seq):
-        if not _is_number(x):
-            raise InputError(f"{key}[{i}]", x, "must be a number")
-        if not math.isfinite(x):
-            raise InputError(f"{key}[{i}]", x, "must be finite (no NaN or inf)")
-        out.append(float(x))
-    return tuple(out)
+    return tuple(_finite_number(f"{key}[{i}]", x, limit) for i, x in enumerate(seq))
 
 
-def _finite_number(key: str, value) -> float:
+def _finite_number(key: str, value, limit: str, sign: str | None = None) -> float:
+    """``value`` as a float within ``LIMITS[limit]``.
+
+    ``sign`` ("positive" or "non-negative") gives a broken sign its own
+    message (e.g. "mass must be positive") before the range is checked.
+    """
     if not _is_number(value):
         raise InputError(key, value, "must be a number")
-    if not math.isfinite(value):
+    if not isinstance(value, numbers.Integral) and not math.isfinite(value):
         raise InputError(key, value, "must be finite (no NaN or inf)")
-    return float(value)
+    if sign == "positive" and value <= 0:
+        raise InputError(key, value, f"{key.rpartition('.')[2]} must be positive")
+    if sign == "non-negative" and value < 0:
+        raise InputError(key, value, f"{key.rpartition('.')[2]} must be non-negative")
+    return LIMITS[limit].convert(value, key)
+
+
+def _direction(key: str, value) -> tuple[float, float, float]:
+    """A non-zero direction (components within the ``direction`` limit); its length is computed scaled."""
+    vec = _finite_vector(key, value, limit="direction")
+    if _norm(vec) < 1e-12:
+        raise InputError(key, list(vec), "direction must have non-zero length")
+    return vec
+
+
+def _norm(vec) -> float:
+    """Euclidean length, scaled first so that no square overflows or underflows to zero."""
+    big = max(abs(x) for x in vec)
+    if big == 0.0:
+        return 0.0
+    return big * math.sqrt(sum((x / big) ** 2 for x in vec))
 
 
 def _matrix3(key: str, value) -> Mat3:
@@ -87,22 +112,26 @@ def _matrix3(key: str, value) -> Mat3:
         raise InputError(key, value, "must be a 3x3 list of lists of numbers") from None
     if len(rows) != 3:
         raise InputError(key, value, "must be a 3x3 list of lists of numbers")
-    return tuple(_finite_vector(f"{key}[{i}]", r) for i, r in enumerate(rows))  # type: ignore[return-value]
+    return tuple(_finite_vector(f"{key}[{i}]", r, limit="inertia") for i, r in enumerate(rows))  # type: ignore[return-value]
 
 
 def _check_inertia(key: str, inertia: Mat3) -> None:
     J = np.array(inertia, dtype=float)
-    scale = max(np.abs(J).max(), 1e-300)
-    if np.abs(J - J.T).max() > _REL_TOL * scale:
+    scale = float(np.abs(J).max())
+    if scale == 0.0:
+        raise InputError(key, inertia, "inertia tensor must be positive definite (principal moments [0, 0, 0])")
+    Js = J / scale  # entries in [-1, 1]: nothing below can overflow
+    if not np.isfinite(Js).all() or np.abs(Js - Js.T).max() > _REL_TOL:
         raise InputError(key, inertia, "inertia tensor must be symmetric")
-    eig = np.linalg.eigvalsh(0.5 * (J + J.T))
-    if eig.min() <= _REL_TOL * scale:
+    eig_s = np.linalg.eigvalsh(0.5 * (Js + Js.T))
+    eig = eig_s * scale
+    if not np.isfinite(eig_s).all() or eig_s.min() <= _REL_TOL:
         raise InputError(
             key, inertia,
             f"inertia tensor must be positive definite (principal moments {eig.tolist()})",
         )
     a, b, c = eig
-    if c > a + b + _REL_TOL * scale:
+    if eig_s[2] > eig_s[0] + eig_s[1] + _REL_TOL:
         raise InputError(
             key, inertia,
             "principal moments violate the triangle inequality "
@@ -169,17 +198,18 @@ class RevoluteJoint:
     def __post_init__(self):
         k = self._key
         object.__setattr__(self, "name", _name(f"{k}.name", self.name))
-        axis = _finite_vector(f"{k}.axis", self.axis)
-        if math.sqrt(sum(a * a for a in axis)) < 1e-12:
+        axis = _finite_vector(f"{k}.axis", self.axis, limit="direction")
+        if _norm(axis) < 1e-12:
             raise InputError(f"{k}.axis", list(axis), "joint axis must have non-zero length")
         object.__setattr__(self, "axis", axis)
         object.__setattr__(self, "origin", _finite_vector(f"{k}.origin", self.origin))
-        object.__setattr__(self, "rpy", _finite_vector(f"{k}.rpy", self.rpy))
+        object.__setattr__(self, "rpy", _finite_vector(f"{k}.rpy", self.rpy, limit="angle"))
 
     @property
     def unit_axis(self) -> np.ndarray:
         """(3,) ndarray: the joint axis normalised to unit length."""
         a = np.array(self.axis)
+        a = a / np.abs(a).max()
         return a / np.linalg.norm(a)
 
     @property
@@ -220,9 +250,7 @@ class Body:
     def __post_init__(self):
         k = self._key or f"bodies.{self.name}"
         object.__setattr__(self, "name", _name(k, self.name))
-        m = _finite_number(f"{k}.mass", self.mass)
-        if m <= 0.0:
-            raise InputError(f"{k}.mass", self.mass, "mass must be positive")
+        m = _finite_number(f"{k}.mass", self.mass, "mass", sign="positive")
         object.__setattr__(self, "mass", m)
         object.__setattr__(self, "com", _finite_vector(f"{k}.com", self.com))
         inertia = _matrix3(f"{k}.inertia", self.inertia)
@@ -263,11 +291,9 @@ class Station:
     def __post_init__(self):
         k = self._key
         object.__setattr__(self, "position", _finite_vector(f"{k}.position", self.position))
-        c = _finite_number(f"{k}.chord", self.chord)
-        if c < 0.0:
-            raise InputError(f"{k}.chord", self.chord, "chord must be non-negative")
+        c = _finite_number(f"{k}.chord", self.chord, "chord", sign="non-negative")
         object.__setattr__(self, "chord", c)
-        object.__setattr__(self, "incidence", _finite_number(f"{k}.incidence", self.incidence))
+        object.__setattr__(self, "incidence", _finite_number(f"{k}.incidence", self.incidence, "angle"))
 
 
 @dataclass(frozen=True)
@@ -325,24 +351,25 @@ class LiftingSurface:
             i = int(np.argmin(gaps))
             raise InputError(f"{k}.stations[{i + 1}].position", list(stations[i + 1].position),
                              "consecutive stations must not coincide")
-        cd = _finite_vector(f"{k}.chord_direction", self.chord_direction)
-        nr = _finite_vector(f"{k}.normal", self.normal)
-        for key, vec in ((f"{k}.chord_direction", cd), (f"{k}.normal", nr)):
-            if np.linalg.norm(vec) < 1e-12:
-                raise InputError(key, list(vec), "direction must have non-zero length")
-        c_hat = np.array(cd) / np.linalg.norm(cd)
-        n_hat = np.array(nr) / np.linalg.norm(nr)
+        cd = _direction(f"{k}.chord_direction", self.chord_direction)
+        nr = _direction(f"{k}.normal", self.normal)
+        c_hat = np.array(cd) / _norm(cd)
+        n_hat = np.array(nr) / _norm(nr)
         if abs(c_hat @ n_hat) > 1e-6:
             raise InputError(f"{k}.normal", list(nr), "normal must be perpendicular to chord_direction")
         span = pts[-1] - pts[0]
-        s_hat = span / np.linalg.norm(span)
+        if _norm(span) <= 1e-9:
+            raise InputError(f"{k}.stations[{len(stations) - 1}].position", list(stations[-1].position),
+                             "the last station must not coincide with the first (the span has no length)")
+        s_hat = span / _norm(span)
         if abs(s_hat @ c_hat) > 0.99 or abs(s_hat @ n_hat) > 0.99:
             raise InputError(f"{k}.stations", pts.tolist(),
                              "the span (first to last station) must not run along the chord or the normal")
         object.__setattr__(self, "chord_direction", cd)
         object.__setattr__(self, "normal", nr)
-        object.__setattr__(self, "zero_lift_angle", _finite_number(f"{k}.zero_lift_angle", self.zero_lift_angle))
-        object.__setattr__(self, "twist_gain", _finite_number(f"{k}.twist_gain", self.twist_gain))
+        object.__setattr__(self, "zero_lift_angle", _finite_number(f"{k}.zero_lift_angle", self.zero_lift_angle,
+                                                                   "angle"))
+        object.__setattr__(self, "twist_gain", _finite_number(f"{k}.twist_gain", self.twist_gain, "twist_gain"))
 
 
 @dataclass(frozen=True)
@@ -377,14 +404,10 @@ class Stroke:
         for i, j in enumerate(joints):
             _name(f"{k}.joints[{i}]", j)
         object.__setattr__(self, "joints", joints)
-        a = _finite_number(f"{k}.amplitude", self.amplitude)
-        if a < 0:
-            raise InputError(f"{k}.amplitude", self.amplitude, "amplitude must be non-negative")
+        a = _finite_number(f"{k}.amplitude", self.amplitude, "stroke_amplitude", sign="non-negative")
         object.__setattr__(self, "amplitude", a)
-        object.__setattr__(self, "bias", _finite_number(f"{k}.bias", self.bias))
-        f = _finite_number(f"{k}.frequency", self.frequency)
-        if f <= 0:
-            raise InputError(f"{k}.frequency", self.frequency, "frequency must be positive")
+        object.__setattr__(self, "bias", _finite_number(f"{k}.bias", self.bias, "angle"))
+        f = _finite_number(f"{k}.frequency", self.frequency, "frequency", sign="positive")
         object.__setattr__(self, "frequency", f)
 
     def angles(self, n: int = 181) -> np.ndarray:
@@ -479,6 +502,9 @@ class Vehicle:
             for i, j in enumerate(self.stroke.joints):
                 if j not in jnames:
                     raise InputError(f"stroke.joints[{i}]", j, f"joint does not exist (joints are {self.joint_names})")
+        problem = _mass_matrix_problem(bodies)
+        if problem is not None:
+            raise InputError("bodies", list(self.body_names), problem)
 
     # ------------------------------------------------------------------ views
     @property
@@ -539,3 +565,99 @@ class Vehicle:
         for k, val in angles.items():
             th[self.joint_index(k)] = val
         return th
+
+
+# ------------------------------------------------------------------ whole-vehicle check
+#: Smallest eigenvalue allowed for the mass matrix scaled to a unit diagonal: the matrix stays
+#: positive definite under any rounding of a correct algorithm (relative errors ~1e-16 per entry).
+MASS_MATRIX_MIN_SCALED_EIGENVALUE = 1e-10
+
+
+def _rodrigues(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def _skew(x) -> np.ndarray:
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+def mass_matrix_at(bodies: tuple[Body, ...], theta) -> np.ndarray:
+    """Mass matrix of a tree at joint angles ``theta``, from the bodies alone (independent of the dynamics).
+
+    Body-frame velocity coordinates v = [v (K_0), ω (K_0), θ̇]; M = Σ_b J_bᵀ I_b J_b with
+    J_b the Jacobian of body b's (origin velocity, angular velocity) in its own frame
+    and I_b its spatial inertia about its frame origin. ``bodies`` is in tree order.
+
+    Parameters
+    ----------
+    bodies : tuple of Body
+        Root first, every body after its parent.
+    theta : (n,) array_like [rad]
+        Joint angles, n = len(bodies) - 1.
+
+    Returns
+    -------
+    M : (6 + n, 6 + n) ndarray [kg, kg m, kg m^2]
+    """
+    n = len(bodies) - 1
+    index = {b.name: i for i, b in enumerate(bodies)}
+    nv = 6 + n
+    jac = []
+    M = np.zeros((nv, nv))
+    for i, b in enumerate(bodies):
+        if b.parent is None:
+            J = np.zeros((6, nv))
+            J[:, :6] = np.eye(6)
+        else:
+            jt = b.joint
+            R = rpy_matrix(jt.rpy) @ _rodrigues(jt.unit_axis, float(theta[i - 1]))
+            X = np.zeros((6, 6))
+            X[:3, :3] = R.T
+            X[:3, 3:] = -R.T @ _skew(jt.origin)
+            X[3:, 3:] = R.T
+            J = X @ jac[index[b.parent]]
+            J[3:, 5 + i] += jt.unit_axis
+        jac.append(J)
+        c = np.array(b.com)
+        cx = _skew(c)
+        inertia = np.zeros((6, 6))
+        inertia[:3, :3] = b.mass * np.eye(3)
+        inertia[:3, 3:] = -b.mass * cx
+        inertia[3:, :3] = b.mass * cx
+        inertia[3:, 3:] = np.array(b.inertia) - b.mass * cx @ cx
+        M += J.T @ inertia @ J
+    return M
+
+
+def _test_angles(n: int) -> list[np.ndarray]:
+    """Joint configurations of the whole-vehicle check: zero, and three fixed spreads of angles."""
+    k = np.arange(n)
+    return [np.zeros(n), 1.0 + 0.37 * k, -0.9 + 1.71 * k, np.pi * np.cos(2.3 * k + 0.4)]
+
+
+@functools.lru_cache(maxsize=256)
+def _mass_matrix_problem(bodies: tuple[Body, ...]) -> str | None:
+    """Why the tree's mass matrix is not finite, symmetric and positive definite, or None."""
+    for theta in _test_angles(len(bodies) - 1):
+        with np.errstate(all="ignore"):
+            M = mass_matrix_at(bodies, theta)
+        where = "at zero joint angles" if not theta.any() else f"at joint angles {np.round(theta, 3).tolist()}"
+        if not np.isfinite(M).all():
+            return f"the mass matrix is not finite {where}"
+        d = np.sqrt(np.diag(M))
+        if not (d > 0).all():
+            return f"the mass matrix has a zero diagonal entry {where}"
+        Ms = M / d[:, None] / d[None, :]
+        if np.abs(Ms - Ms.T).max() > 1e-9:
+            return f"the mass matrix is not symmetric {where}"
+        eig, vec = np.linalg.eigh(0.5 * (Ms + Ms.T))
+        low = float(eig[0])
+        if not low > MASS_MATRIX_MIN_SCALED_EIGENVALUE:
+            names = ["u", "v", "w", "p", "q", "r"] + [b.joint.name for b in bodies[1:]]
+            mode = [nm for nm, x in zip(names, vec[:, 0]) if abs(x) > 0.3]
+            return (f"the mass matrix is not safely positive definite {where} (smallest eigenvalue of the "
+                    f"unit-diagonal matrix {low:.3g}, needs > {MASS_MATRIX_MIN_SCALED_EIGENVALUE:g}; nearly "
+                    f"dependent velocities: {', '.join(mode)}): masses, inertias and lengths too far apart "
+                    "in scale, or joints that move the same bodies the same way")
+    return None

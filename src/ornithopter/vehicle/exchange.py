@@ -54,6 +54,7 @@ import numpy as np
 
 from .._files import atomic_write_text
 from ..errors import InputError
+from ..validation import read_text
 from .description import Body, RevoluteJoint, Vehicle, rpy_matrix
 from .io import vehicle_from_dict, vehicle_to_dict
 
@@ -710,11 +711,7 @@ def loads_xml_vehicle(text: str, *, file: str = "<xml>") -> Vehicle:
 
 def _read(path) -> tuple[str, str]:
     path = Path(path)
-    try:
-        return path.read_text(encoding="utf-8"), str(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("", InputError._NO_VALUE, f"cannot read vehicle file ({exc.__class__.__name__}: {exc})",
-                         file=str(path)) from None
+    return read_text(path, "vehicle file"), str(path)
 
 
 def load_mjcf(path: str | os.PathLike) -> Vehicle:

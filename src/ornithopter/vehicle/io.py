@@ -39,7 +39,6 @@ file, the key path, the value and the rule broken.
 from __future__ import annotations
 
 import os
-import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -49,6 +48,7 @@ from .._files import atomic_write_text
 
 from .description import Body, LiftingSurface, RevoluteJoint, Station, Stroke, Vehicle
 from ..errors import InputError, unknown_key_rule
+from ..validation import parse_toml, read_text
 
 __all__ = ["load_vehicle", "loads_vehicle", "save_vehicle", "dumps_vehicle", "vehicle_from_dict", "vehicle_to_dict"]
 
@@ -196,10 +196,7 @@ def loads_vehicle(text: str, *, file: str = "<string>") -> Vehicle:
     file : str
         Name used in error messages.
     """
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("", InputError._NO_VALUE, f"malformed TOML: {exc}", file=file) from None
+    doc = parse_toml(text, file)
     try:
         return vehicle_from_dict(doc)
     except InputError as exc:
@@ -220,11 +217,7 @@ def load_vehicle(path: str | os.PathLike) -> Vehicle:
         names the file, key path (or XML element), value and rule.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("", InputError._NO_VALUE, f"cannot read vehicle file ({exc.__class__.__name__}: {exc})",
-                         file=str(path)) from None
+    text = read_text(path, "vehicle file")
     if path.suffix.lower() in (".xml", ".mjcf", ".urdf"):
         from .exchange import loads_xml_vehicle
 

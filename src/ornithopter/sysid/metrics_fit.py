@@ -1,0 +1,696 @@
+"""Metrics fit: scenario parameters chosen so that the re-trimmed orbit matches reference summary metrics.
+
+Flight-test data often survive only as a few numbers of the trimmed flight
+(Grauer & Hubbard 2009, §V: altitude and heave-velocity amplitudes, maximum
+heave acceleration, pitch amplitude, maximum pitch rate). :func:`fit_metrics`
+estimates a handful of model parameters θ (trim vocabulary, e.g. the lift
+scales or the Wagner coefficients of an unsteady model) so that the metrics of
+the model's *trimmed periodic orbit* match them:
+
+    min_θ ½ Σ_i r_i²,   r_i = (m_i(θ) − z_i) / σ_i,   lower ≤ θ ≤ upper,
+
+with z_i the reference values, σ_i their stated uncertainty (the reference
+file's ``uncertainty``, else ``relative_uncertainty`` × |z_i|, 10 % by
+default), and m_i(θ) the metrics of the orbit trimmed anew for every θ (the
+scenario's trim parameters, e.g. incidence and twist gain, are re-solved so the
+vehicle stays in trimmed level flight). The bounded problem is solved by
+:func:`scipy.optimize.least_squares` (trust-region reflective) with a
+forward-difference Jacobian whose trims run in parallel threads.
+
+What is reported, honestly:
+
+- per metric the model value, the reference, the residual and r_i;
+- the Cramér–Rao bounds of θ for the stated uncertainties, Cov = (JᵀJ)⁻¹ (J the
+  weighted Jacobian), and the correlation matrix; when the fit leaves
+  residuals larger than the uncertainties (χ² per degree of freedom above 1) the
+  bounds scaled by √(χ²/dof) are given too (``std_scaled``);
+- the singular values of the Jacobian with columns scaled to relative changes
+  (∂r/∂ln θ) and its condition number, the weakest parameter direction;
+- parameters that end on a bound, and per parameter whether it is identifiable
+  (relative bound ≤ 0.5, no correlation above 0.98, not on a bound).
+
+Orbit metrics (:func:`orbit_metrics`) follow the definitions of
+:meth:`~ornithopter.flight.FlightRun.summary` (amplitude = (max − min)/2, maxima
+of |·|), evaluated on one period of the trimmed orbit sampled 256 times per
+period with each extremum refined by a parabola through its three samples (so
+the metrics are smooth functions of θ, as finite differences need).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import InputError
+from ..rotations import euler_from_quat
+from .bounds import at_bound, resolve_bounds
+from .common import check_free, correlation_from_covariance
+
+__all__ = ["METRICS", "MetricsFit", "orbit_metrics", "fit_metrics", "scenario_with"]
+
+#: The five summary metrics of a trimmed flight that the metrics fit matches by default.
+METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
+           "pitch_amplitude_rad", "pitch_rate_max_rad_s")
+
+#: Convergence: largest ½ gᵀ(JᵀJ)⁻¹g (the decrease of ½χ² a Gauss–Newton step would still bring) at the estimate.
+DECREMENT_TOLERANCE = 1e-3
+
+#: Default relative uncertainty of a reference value without a stated ``uncertainty``.
+RELATIVE_UNCERTAINTY = 0.1
+
+
+def scenario_with(scenario, values: dict):
+    """The scenario with parameter values (trim vocabulary) written into its own keys.
+
+    ``aero.<name>`` goes to ``[aero.params]``, ``joint.<name>`` to ``[joints]``,
+    ``stroke.amplitude``/``stroke.bias`` to ``[stroke]``.
+
+    Raises
+    ------
+    InputError
+        For a scenario trim parameter (the trim solves it) or a name without a
+        scenario key (``wing.incidence``, ``wing.twist_gain`` when not trimmed).
+    """
+    aero = dict(scenario.aero_params)
+    hold = dict(scenario.hold)
+    changes = {}
+    for name, value in values.items():
+        if name in scenario.trim_free:
+            raise InputError("--free", name, "is a trim parameter of the scenario: the trim solves it for every "
+                             "fitted value (free other parameters, or change [trim] free)", file=_src(scenario))
+        if name.startswith("aero."):
+            aero[name[5:]] = float(value)
+        elif name.startswith("joint."):
+            hold[name[6:]] = float(value)
+        elif name == "stroke.amplitude":
+            changes["amplitude"] = float(value)
+        elif name == "stroke.bias":
+            changes["bias"] = float(value)
+        else:
+            raise InputError("--free", name, "has no scenario key to hold it outside the trim (free aero.*, "
+                             "joint.* or stroke.* parameters)", file=_src(scenario))
+    return scenario.replace(aero_params=aero, hold=hold, **changes)
+
+
+def _src(scenario):
+    s = scenario.source
+    return s if s and not s.startswith("<") else None
+
+
+def _extremum(y, sign):
+    """Largest value of sign·y over a periodic sample (last sample = first), refined by a parabola."""
+    z = sign * np.asarray(y, dtype=float)[:-1]
+    n = z.size
+    k = int(np.argmax(z))
+    a, b, c = z[(k - 1) % n], z[k], z[(k + 1) % n]
+    den = a - 2 * b + c
+    if den < 0:
+        d = 0.5 * (a - c) / den
+        return float(b - 0.25 * (a - c) * d)
+    return float(b)
+
+
+def orbit_metrics(setup, p0, v0, xf0=None, *, samples: int = 256) -> dict:
+    """The five summary metrics of a periodic orbit, from one period of flight.
+
+    Parameters
+    ----------
+    setup : FlightSetup
+        The scenario's setup with the trim parameters applied (``scenario.setup(trim.parameters)``).
+    p0, v0 : (nq,), (nv,) ndarray
+        Initial state of the orbit.
+    xf0 : (nf,) ndarray, optional
+        Initial aerodynamic lag states (default: their quasi-steady equilibrium).
+    samples : int
+        Output samples per period.
+
+    Returns
+    -------
+    dict of str to float
+        :data:`METRICS` in SI units ([m], [m/s], [m/s²], [rad], [rad/s]).
+
+    Examples
+    --------
+    >>> from ornithopter.scenario import default_scenario
+    >>> from ornithopter.trim import trim
+    >>> sc = default_scenario().replace(strips=6)
+    >>> tr = trim(sc, floquet=False)
+    >>> m = orbit_metrics(sc.setup(tr.parameters), tr.p0, tr.v0)
+    >>> round(m["pitch_amplitude_rad"], 3)
+    0.046
+    """
+    sc = setup.scenario
+    T = sc.period
+    sim = setup.simulator()
+    res = sim.run(sim.initial_state(p0, v0, 0.0, xf0=xf0), (0.0, T), output_dt=T / samples,
+                  rtol=sc.rtol, atol=sc.atol, method=setup.method)
+    n = min(samples + 1, res.t.size)
+    h = res.altitude[:n]
+    w = res.v[:n, 2]
+    az = res.acceleration_body[:n, 2]
+    pitch = euler_from_quat(res.p[:n, 3:7])[:, 1]
+    q = res.v[:n, 4]
+
+    def amp(y):
+        return 0.5 * (_extremum(y, 1.0) + _extremum(y, -1.0))
+
+    def absmax(y):
+        return max(_extremum(y, 1.0), _extremum(y, -1.0))
+
+    return {"altitude_amplitude_m": amp(h), "heave_velocity_amplitude_m_s": amp(w),
+            "heave_acceleration_max_m_s2": absmax(az), "pitch_amplitude_rad": amp(pitch),
+            "pitch_rate_max_rad_s": absmax(q)}
+
+
+@dataclass
+class TrimmedOrbit:
+    """A periodic orbit of trimmed flight in every state, aerodynamic lag states included.
+
+    Attributes
+    ----------
+    parameters : dict
+        The scenario's trim parameters.
+    p0, v0 : (nq,), (nv,) ndarray
+    xf0 : (nf,) ndarray or None
+        Initial lag states (None for a model without them).
+    residual : float
+        Largest periodicity (u, w, q, Θ and lag states) and mean-airspeed/climb residual.
+    x : (4 + nf,) ndarray
+        The shooting unknowns [u, w, q, Θ, lag states].
+    jacobian : ndarray or None
+        The shooting Jacobian (reused as a chord Jacobian by nearby solves).
+    """
+
+    parameters: dict
+    p0: np.ndarray
+    v0: np.ndarray
+    xf0: np.ndarray | None
+    residual: float
+    x: np.ndarray
+    jacobian: np.ndarray | None = None
+
+
+#: Newton iterations with a nearby orbit's (chord) Jacobian before a fresh finite-difference Jacobian is taken.
+CHORD_ITERATIONS = 6
+
+
+class _LagShooting:
+    """One-period flights from [u, w, q, Θ, lag states] with the joints on their reference (flow maps for orbits)."""
+
+    def __init__(self, scenario, workers):
+        self.sc = scenario.replace(law="prescribed", kp=None, kd=None,
+                                   method="DOP853" if scenario.method == "auto" else scenario.method)
+        self.free = tuple(scenario.trim_free)
+        self.workers = workers
+        self.target = np.array([scenario.airspeed, scenario.climb_rate])
+        self.wind = np.array(scenario.wind, dtype=float)
+        self._setups: dict = {}
+
+    def setup(self, params):
+        key = tuple(float(params[k]) for k in self.free)
+        if key not in self._setups:
+            if len(self._setups) > 8:
+                self._setups.clear()
+            st = self.sc.setup(dict(zip(self.free, key)))
+            self._setups[key] = (st, st.simulator())
+        return self._setups[key]
+
+    def initial(self, x, params):
+        from ..trim import orbit_state
+
+        st, sim = self.setup(params)
+        p, v = orbit_state(st, airspeed=self.sc.airspeed, pitch=x[3], u=x[0], w=x[1], q=x[2])
+        return st, sim, p, v
+
+    def batch(self, points):
+        from ..sim import simulate_many
+
+        jobs, out = [], []
+        for x, params in points:
+            try:
+                st, sim, p, v = self.initial(x, params)
+            except InputError as exc:
+                out.append(exc)
+                continue
+            out.append(None)
+            jobs.append((len(out) - 1, (sim, sim.initial_state(p, v, 0.0, xf0=np.asarray(x[4:], float)),
+                                        (0.0, self.sc.period), {"method": st.method})))
+        T = self.sc.period
+        results = simulate_many([j for _, j in jobs], workers=self.workers, output_dt=T / 64, rtol=self.sc.rtol,
+                                atol=self.sc.atol, record=False)
+        for (k, _), res in zip(jobs, results):
+            if not res.completed:
+                out[k] = RuntimeError(f"the one-period flight stopped: {res.reason}")
+                continue
+            xT = np.r_[res.v[-1, 0], res.v[-1, 2], res.v[-1, 4], euler_from_quat(res.p[-1, 3:7])[1], res.xf[-1]]
+            out[k] = (xT, res)
+        return out
+
+    def __call__(self, x, params):
+        out = self.batch([(x, params)])[0]
+        if isinstance(out, Exception):
+            raise out
+        return out
+
+    def extra(self, x0, xT, params, res):
+        from ..rotations import quat_to_matrix
+
+        v = res.v[:-1, :3]
+        if np.any(self.wind):
+            v = v - np.einsum("kji,j->ki", np.array([quat_to_matrix(q) for q in res.p[:-1, 3:7]]), self.wind)
+        speed = float(np.mean(np.linalg.norm(v, axis=1)))
+        climb = (res.altitude[-1] - res.altitude[0]) / self.sc.period
+        return np.array([speed, climb]) - self.target
+
+
+def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int | None = 1) -> TrimmedOrbit:
+    """The scenario's trimmed periodic orbit, periodic in the aerodynamic lag states too.
+
+    :func:`ornithopter.trim.trim` starts the lag states of unsteady models
+    (Wagner, DeLaurier) from their quasi-steady equilibrium every period, so its
+    orbit is not periodic in them. Here, from that trim (or from ``start``, a
+    nearby orbit whose Jacobian is reused as a chord Jacobian), the shooting
+    unknowns are u, w, q, Θ, every lag state and the trim parameters; the
+    residuals the state after one period minus the initial one and the mean
+    airspeed and climb rate minus the requested ones
+    (:func:`ornithopter.orbits.periodic_orbit`). The joints follow their
+    reference exactly (the partial feedback linearization law's motion).
+
+    Raises
+    ------
+    ornithopter.trim.TrimError
+        When the residual does not reach the scenario's trim tolerance.
+    """
+    from ..orbits import periodic_orbit
+    from ..trim import TrimError, trim
+
+    tol = scenario.trim_tolerance
+    shoot = _LagShooting(scenario, workers)
+    if start is None:
+        tr = trim(scenario, floquet=False, workers=workers)
+        st, sim = shoot.setup(tr.parameters)
+        if st.aero is None or not getattr(st.aero, "n_states", 0):
+            return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, None, float(tr.residual),
+                                np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
+        y0 = sim.initial_state(tr.p0, tr.v0, 0.0)
+        xf = y0[sim.nq + sim.nv:sim.nq + sim.nv + sim.nf]
+        x0 = np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1], xf]
+        params0, jac = dict(tr.parameters), "broyden"
+    else:
+        if start.xf0 is None:
+            tr = trim(scenario, floquet=False, workers=workers, guess={"pitch": float(start.x[3]), **start.parameters})
+            return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, None, float(tr.residual),
+                                np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
+        x0, params0 = np.array(start.x, float), dict(start.parameters)
+        jac = (lambda z, _J=start.jacobian: _J) if start.jacobian is not None else "broyden"
+    orbit = periodic_orbit(shoot, x0, params=params0, free_params=list(shoot.free), extra=shoot.extra,
+                           jacobian=jac, step=1e-6, tol=tol, max_iter=CHORD_ITERATIONS if start is not None
+                           else 4 * scenario.trim_max_iterations, batch=shoot.batch)
+    if start is not None and not orbit.residual <= tol:  # the chord Jacobian is stale here: a fresh one
+        orbit = periodic_orbit(shoot, orbit.x0, params=orbit.params, free_params=list(shoot.free),
+                               extra=shoot.extra, jacobian="broyden", step=1e-6, tol=tol,
+                               max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
+    if not orbit.residual <= tol:
+        raise TrimError(f"no periodic orbit with lag states: residual {orbit.residual:.3e} above the trim tolerance "
+                        f"{tol:g} ({orbit.message})")
+    params = {k: float(orbit.params[k]) for k in shoot.free}
+    st, sim, p0, v0 = shoot.initial(orbit.x0, params)
+    J = orbit.jacobian if orbit.jacobian is not None else (start.jacobian if start is not None else None)
+    return TrimmedOrbit(params, p0, v0, np.array(orbit.x0[4:]), float(orbit.residual), np.array(orbit.x0), J)
+
+
+@dataclass
+class MetricsFit:
+    """Result of :func:`fit_metrics` (what ``metrics_fit.json`` holds).
+
+    Attributes
+    ----------
+    converged : bool
+    names : list of str
+        Free parameters.
+    estimate, std, initial, lower, upper : (p,) ndarray
+        Estimates, Cramér–Rao bounds for the stated reference uncertainty,
+        starting values and bounds.
+    std_scaled : (p,) ndarray
+        ``std`` × max(1, √(χ²/dof)) (equal to ``std`` when dof = 0).
+    correlation : (p, p) ndarray
+    metrics : list of str
+    reference, sigma, model, initial_model : (m,) ndarray
+        Reference values, their uncertainties, the model's metrics at the estimate and at the start.
+    units, sources : list of str
+    jacobian : (m, p) ndarray
+        ∂r/∂θ at the estimate (r weighted by 1/σ).
+    singular_values : (min(m, p),) ndarray
+        Of the Jacobian with columns scaled by max(|θ|, 1e-3) (relative sensitivities).
+    weakest_direction : (p,) ndarray
+        The right singular vector of the smallest singular value (in relative changes).
+    trim_parameters : dict
+        The scenario's trim parameters at the estimate.
+    cost, chi2 : float
+        ½ Σ r² and Σ r².
+    evaluations : int
+        Trims run.
+    message : str
+    wall_time : float [s]
+    """
+
+    converged: bool
+    names: list
+    estimate: np.ndarray
+    std: np.ndarray
+    std_scaled: np.ndarray
+    initial: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    correlation: np.ndarray
+    metrics: list
+    reference: np.ndarray
+    sigma: np.ndarray
+    model: np.ndarray
+    initial_model: np.ndarray
+    units: list
+    sources: list
+    jacobian: np.ndarray
+    singular_values: np.ndarray
+    weakest_direction: np.ndarray
+    trim_parameters: dict
+    cost: float
+    chi2: float
+    evaluations: int
+    message: str
+    wall_time: float = 0.0
+    uncertainty_source: list = field(default_factory=list)
+
+    method = "metrics"
+
+    @property
+    def residuals(self) -> np.ndarray:
+        """(m,) ndarray: weighted residuals (model − reference)/σ at the estimate."""
+        return (self.model - self.reference) / self.sigma
+
+    @property
+    def condition_number(self) -> float:
+        """Largest over smallest singular value of the scaled Jacobian (inf when one is zero)."""
+        s = self.singular_values
+        return float(s[0] / s[-1]) if s.size and s[-1] > 0 else math.inf
+
+    @property
+    def at_bound(self) -> list:
+        """Per parameter ``"lower"``, ``"upper"`` or None."""
+        return at_bound(self.estimate, self.lower, self.upper)
+
+    def identifiability(self, *, max_relative_std: float = 0.5, max_correlation: float = 0.98) -> dict:
+        """Per parameter: ``identifiable``, ``relative_std``, ``max_abs_correlation``, ``at_bound``.
+
+        Not identifiable: the bound exceeds ``max_relative_std`` of max(|estimate|, 1e-3),
+        a correlation with another free parameter exceeds ``max_correlation``, or
+        the estimate sits on a bound (the data push it out of the physical range).
+        """
+        out = {}
+        C = np.asarray(self.correlation, dtype=float)
+        bound = self.at_bound
+        for k, name in enumerate(self.names):
+            rel = float(self.std[k] / max(abs(self.estimate[k]), 1e-3))
+            others = np.abs(np.delete(C[k], k)) if C.shape[0] > 1 else np.zeros(0)
+            cmax = float(np.nanmax(others)) if others.size else 0.0
+            ok = bool(math.isfinite(rel) and rel <= max_relative_std and cmax <= max_correlation
+                      and bound[k] is None)
+            out[name] = {"identifiable": ok, "relative_std": rel if math.isfinite(rel) else None,
+                         "max_abs_correlation": cmax, "at_bound": bound[k]}
+        return out
+
+    def to_dict(self) -> dict:
+        """The ``metrics_fit.json`` document (the keys of ``identification.json``, then the details)."""
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        bound = self.at_bound
+        r = self.residuals
+        return {
+            "method": "metrics",
+            "converged": bool(self.converged),
+            "parameters": {n: {"estimate": num(e), "std": num(s), "initial": num(i), "std_scaled": num(ss),
+                               "lower": num(lo), "upper": num(hi), "at_bound": b}
+                           for n, e, s, i, ss, lo, hi, b in zip(self.names, self.estimate, self.std, self.initial,
+                                                                 self.std_scaled, self.lower, self.upper, bound)},
+            "correlation": [[num(c) for c in row] for row in np.asarray(self.correlation)],
+            "fit": {m: {"model": num(y), "reference": num(z), "sigma": num(s), "unit": u,
+                        "residual": num(y - z), "relative_error": num((y - z) / abs(z)) if z else None,
+                        "normalized_residual": num(ri), "initial_model": num(y0), "source": src,
+                        "uncertainty_source": us}
+                    for m, y, z, s, u, ri, y0, src, us in zip(self.metrics, self.model, self.reference, self.sigma,
+                                                              self.units, r, self.initial_model, self.sources,
+                                                              self.uncertainty_source)},
+            "identifiability": {**self.identifiability(),
+                                "singular_values": [num(s) for s in self.singular_values],
+                                "condition_number": num(self.condition_number),
+                                "weakest_direction": dict(zip(self.names, map(num, self.weakest_direction)))},
+            "trim_parameters": {k: float(v) for k, v in self.trim_parameters.items()},
+            "cost": num(self.cost),
+            "chi2": num(self.chi2),
+            "dof": len(self.metrics) - len(self.names),
+            "evaluations": int(self.evaluations),
+            "message": self.message,
+            "wall_time_s": num(self.wall_time),
+        }
+
+    def summary(self) -> str:
+        """A printable report: parameters, then metrics."""
+        ident = self.identifiability()
+        lines = [f"metrics fit: {'converged' if self.converged else 'NOT converged'} ({self.message}); "
+                 f"chi2 {self.chi2:.4g} for {len(self.metrics) - len(self.names)} dof, "
+                 f"condition number {self.condition_number:.3g}",
+                 f"{'parameter':<26}{'initial':>10}{'estimate':>12}{'std':>11}{'bounds':>18}  identifiable"]
+        for k, n in enumerate(self.names):
+            b = ident[n]["at_bound"]
+            flag = "yes" if ident[n]["identifiable"] else ("NO (at " + b + " bound)" if b else "NO")
+            lines.append(f"{n:<26}{self.initial[k]:>10.4g}{self.estimate[k]:>12.5g}{self.std[k]:>11.3g}"
+                         f"{f'[{self.lower[k]:.3g}, {self.upper[k]:.3g}]':>18}  {flag}")
+        lines.append(f"{'metric':<32}{'reference':>11}{'sigma':>9}{'start':>10}{'fit':>10}{'r/sigma':>9}")
+        for m, z, s, y0, y, ri in zip(self.metrics, self.reference, self.sigma, self.initial_model, self.model,
+                                      self.residuals):
+            lines.append(f"{m:<32}{z:>11.4g}{s:>9.3g}{y0:>10.4g}{y:>10.4g}{ri:>9.2f}")
+        return "\n".join(lines)
+
+
+def _uncertainties(reference, metrics, relative, source):
+    sig, where = [], []
+    for m in metrics:
+        entry = reference[m]
+        u = entry.get("uncertainty")
+        if u is not None:
+            sig.append(float(u))
+            where.append("reference file")
+        else:
+            sig.append(relative * abs(entry["value"]))
+            where.append(f"assumed {relative:g} of the value")
+        if not sig[-1] > 0:
+            raise InputError(f"{m}.uncertainty", sig[-1], "a reference metric needs a positive uncertainty (state "
+                             "`uncertainty` in the reference file for a zero value)", file=source)
+    return np.array(sig), where
+
+
+def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metrics=None,
+                relative_uncertainty: float = RELATIVE_UNCERTAINTY, start: dict | None = None,
+                workers: int | None = None, step: float = 1e-3, max_nfev: int = 40, tol: float = 1e-6,
+                progress=None) -> MetricsFit:
+    """Fit parameters so that the re-trimmed orbit's summary metrics match reference metrics.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The model; its ``[trim] free`` parameters are re-trimmed for every value
+        tried (the scenario is trimmed even when ``[trim] enabled = false``).
+    reference : dict or str or Path
+        :func:`~ornithopter.sysid.compare.load_reference` output, or a file or packaged name for it.
+    free : sequence of str
+        At most as many parameters as metrics, from the trim vocabulary (``aero.*``,
+        ``joint.*``, ``stroke.*``), not the scenario's trim parameters.
+    bounds : dict of str to (float, float), optional
+        Overrides of the physical defaults (:func:`~ornithopter.sysid.bounds.default_bounds`).
+    metrics : sequence of str, optional
+        The reference metrics matched (default: those of :data:`METRICS` the reference has).
+    relative_uncertainty : float
+        σ of a reference value without a stated ``uncertainty``, relative to |value|.
+    start : dict, optional
+        Starting values overriding the scenario's.
+    workers : int, optional
+        Threads for the trims of the finite-difference Jacobian (default: the machine's cores).
+    step : float
+        Forward-difference step, relative to max(|θ|, 0.1) (taken backwards at an upper bound).
+    max_nfev : int
+        Residual evaluations (trims) of the optimiser, Jacobians not counted.
+    tol : float
+        ``ftol``, ``xtol`` and ``gtol`` of the optimiser.
+    progress : callable, optional
+        ``progress(n_trims)`` after each batch of trims.
+
+    Returns
+    -------
+    MetricsFit
+
+    Raises
+    ------
+    InputError
+        Bad free names or bounds, more free parameters than metrics, a metric the
+        reference lacks or a starting value outside its bounds (before any trim).
+    """
+    from ..trim import TrimError
+    from .compare import load_reference
+
+    wall0 = _time.perf_counter()
+    src = _src(scenario)
+    ref_src = None
+    if not isinstance(reference, dict):
+        ref_src = str(reference)
+        reference = load_reference(reference)
+    if metrics is None:
+        metrics = [m for m in METRICS if m in reference]
+        if not metrics:
+            raise InputError("reference", sorted(reference), f"the reference has none of the metrics {list(METRICS)}",
+                             file=ref_src)
+    metrics = list(metrics)
+    for m in metrics:
+        if m not in METRICS:
+            raise InputError("metrics", m, f"the metrics fit matches orbit metrics {list(METRICS)}")
+        if m not in reference:
+            raise InputError(m, InputError._NO_VALUE, "metric not in the reference", file=ref_src)
+    free = check_free(scenario, free)
+    if len(free) > len(metrics):
+        raise InputError("--free", free, f"{len(free)} free parameters cannot be determined by {len(metrics)} "
+                         "metrics (free at most as many as there are metrics)")
+    if not scenario.trim_free:
+        raise InputError("trim.free", [], "the metrics fit re-trims the scenario for every value: it needs trim "
+                         "parameters ([trim] free)", file=src)
+    start0 = {n: float(getattr(scenario.aero_parameters, n[5:])) if n.startswith("aero.")
+              else float(scenario.hold.get(n[6:], 0.0)) if n.startswith("joint.")
+              else float(scenario.amplitude if n == "stroke.amplitude" else scenario.bias) for n in free
+              if n.startswith(("aero.", "joint.", "stroke."))}
+    scenario_with(scenario, {n: start0.get(n, 0.0) for n in free})  # rejects trim parameters, wing.* names
+    if start:
+        start0.update({k: float(v) for k, v in start.items() if k in start0})
+    theta0 = np.array([start0[n] for n in free])
+    lower, upper = resolve_bounds(free, theta0, bounds, source="bounds")
+    z = np.array([reference[m]["value"] for m in metrics])
+    sigma, sig_src = _uncertainties(reference, metrics, relative_uncertainty, ref_src)
+    sc_trim = scenario.replace(trim_enabled=True)
+    nthreads = max(1, int(workers or os.cpu_count() or 1))
+    scale = np.maximum(np.abs(theta0), 0.1)
+    solved = [(theta0.copy(), trimmed_orbit(sc_trim, workers=workers))]  # orbits met so far, by parameter value
+    count = [1]
+    cache: dict = {}
+
+    def solve(theta, depth=0):
+        """The orbit at theta, continued from the nearest solved one (bisecting the way when a solve fails)."""
+        d = [float(np.max(np.abs((theta - th) / scale))) for th, _ in solved]
+        th_near, near = solved[int(np.argmin(d))]
+        sc = scenario_with(sc_trim, dict(zip(free, map(float, theta))))
+        try:
+            orbit = trimmed_orbit(sc, start=near, workers=1)
+        except (TrimError, InputError):
+            if depth >= 4 or min(d) < 1e-9:
+                raise
+            solve(0.5 * (th_near + theta), depth + 1)
+            return solve(theta, depth + 1)
+        count[0] += 1
+        solved.append((np.array(theta, dtype=float), orbit))
+        return orbit
+
+    def evaluate(theta):
+        key = tuple(float(x) for x in theta)
+        if key in cache:
+            return cache[key]
+        try:
+            orbit = solve(np.array(key))
+        except (TrimError, InputError):
+            out = (None, None)
+        else:
+            sc = scenario_with(sc_trim, dict(zip(free, key)))
+            m = orbit_metrics(sc.setup(orbit.parameters), orbit.p0, orbit.v0, orbit.xf0)
+            out = (np.array([m[k] for k in metrics]), dict(orbit.parameters))
+        cache[key] = out
+        return out
+
+    def run_many(thetas):
+        if nthreads == 1:
+            out = [evaluate(t) for t in thetas]
+        else:
+            with ThreadPoolExecutor(max_workers=min(nthreads, len(thetas))) as ex:
+                out = list(ex.map(evaluate, thetas))
+        if progress is not None:
+            progress(len(thetas))
+        return out
+
+    def fun(theta):
+        y, _ = evaluate(theta)
+        if progress is not None:
+            progress(1)
+        if y is None:  # no trim there: a large residual keeps the optimiser away
+            return np.full(len(metrics), 1e3)
+        return (y - z) / sigma
+
+    def steps(theta):
+        h = step * np.maximum(np.abs(theta), 0.1)
+        back = theta + h > upper
+        return np.where(back, -h, h)
+
+    def jac(theta):
+        base = fun(theta)
+        h = steps(theta)
+        xs = []
+        for i in range(theta.size):
+            xp = theta.copy()
+            xp[i] += h[i]
+            xs.append(xp)
+        outs = run_many(xs)
+        J = np.zeros((len(metrics), theta.size))
+        for i, (y, _) in enumerate(outs):
+            J[:, i] = ((y - z) / sigma - base) / h[i] if y is not None else 0.0
+        return J
+
+    y_start, _ = evaluate(theta0)
+    if y_start is None:
+        raise InputError("--free", dict(zip(free, theta0)), "the scenario does not trim at the starting values",
+                         file=src)
+    res = least_squares(fun, theta0, jac=jac, bounds=(lower, upper), method="trf", x_scale="jac", ftol=tol,
+                        xtol=tol, gtol=tol, max_nfev=max_nfev)
+    x = res.x
+    y, trim_params = evaluate(x)
+    J = jac(x)
+    r = (y - z) / sigma
+    # convergence: the Gauss-Newton step left at the estimate (free directions) would lower ½χ² by less than
+    # DECREMENT_TOLERANCE, i.e. it is below ~0.045 σ; the optimiser's own step-size test alone is not enough
+    free_dir = np.array([b is None for b in at_bound(x, lower, upper)])
+    g = J.T @ r
+    decrement = 0.0
+    if free_dir.any():
+        Jf = J[:, free_dir]
+        dx = np.linalg.lstsq(Jf, -r, rcond=None)[0]
+        decrement = float(-(g[free_dir] @ dx) / 2)
+    chi2 = float(r @ r)
+    converged = bool(decrement <= DECREMENT_TOLERANCE)
+    F = J.T @ J
+    lam, vec = np.linalg.eigh(0.5 * (F + F.T))
+    lam = np.maximum(lam, max(float(lam.max()) * 1e-14, 1e-300))
+    cov = (vec / lam) @ vec.T
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    dof = len(metrics) - len(free)
+    scale = math.sqrt(max(1.0, chi2 / dof)) if dof > 0 else 1.0
+    Js = J * np.maximum(np.abs(x), 1e-3)[None, :]
+    _, sv, vt = np.linalg.svd(Js, full_matrices=False)
+    weakest = vt[-1] * (1 if vt[-1][np.argmax(np.abs(vt[-1]))] > 0 else -1)
+    return MetricsFit(
+        converged=converged, names=list(free), estimate=x, std=std, std_scaled=std * scale, initial=theta0,
+        lower=lower, upper=upper, correlation=correlation_from_covariance(cov), metrics=metrics, reference=z,
+        sigma=sigma, model=y, initial_model=y_start, units=[reference[m]["unit"] for m in metrics],
+        sources=[reference[m]["source"] for m in metrics], jacobian=J, singular_values=sv,
+        weakest_direction=weakest, trim_parameters=trim_params, cost=0.5 * chi2, chi2=chi2, evaluations=count[0],
+        message=f"{res.message} (Gauss-Newton decrement {decrement:.2e})", wall_time=_time.perf_counter() - wall0,
+        uncertainty_source=sig_src)
