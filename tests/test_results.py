@@ -42,7 +42,8 @@ def no_work(monkeypatch):
 
 
 @pytest.mark.parametrize("command", [["simulate", "--no-floquet"], ["trim"], ["aero", "--strips", "3"],
-                                     ["mass-properties"], ["linearize"]])
+                                     ["mass-properties"], ["linearize"],
+                                     ["identify", "--method", "metrics", "--free", "aero.wing_lift_scale"]])
 @pytest.mark.parametrize("case", ["file", "under_file", "uncreatable", "unwritable"])
 def test_bad_output_folder_exits_2_before_work(tmp_path, capsys, no_work, command, case):
     afile = tmp_path / "afile"

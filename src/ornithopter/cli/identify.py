@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
-import tomllib
 from pathlib import Path
 
 from .._files import atomic_write_text
@@ -74,10 +72,12 @@ def identified_toml(scenario, ident) -> str:
     """TOML text of the scenario with the identified values written in (loadable by ``simulate --scenario``)."""
     import tomli_w
 
+    from ..validation import read_toml
+
     doc = {}
     src = scenario.source
     if src and not src.startswith("<") and Path(src).is_file():
-        doc = tomllib.loads(Path(src).read_text(encoding="utf-8"))
+        doc = read_toml(src, "scenario file")
         veh = doc.get("scenario", {}).get("vehicle")
         if isinstance(veh, str) and (veh.endswith(".toml")) and not Path(veh).is_absolute():
             doc["scenario"]["vehicle"] = str((Path(src).parent / veh).resolve())
@@ -104,6 +104,7 @@ def identified_toml(scenario, ident) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..results import prepare_output
     from ..scenario import default_scenario, load_scenario
     from ..sysid import read_log
     from ..sysid.bounds import parse_bounds
@@ -142,6 +143,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("aero.model", sc.aero_model, "equation error needs a force model without lag states "
                          "(quasi_steady); use --method output_error or periodic",
                          file=sc.source if sc.source and not sc.source.startswith("<") else None)
+    folder = prepare_output(args.output)
     bar = None
     progress = None
     if not args.quiet:
@@ -160,11 +162,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    _write(args, sc, ident, {"log": str(args.log)})
+    _write(folder, args, sc, ident, {"log": str(args.log)})
     return 0 if ident.converged else 1
 
 
 def _run_metrics(args, sc, free, bounds) -> int:
+    from ..results import prepare_output
     from ..sysid.compare import load_reference
     from ..sysid.metrics_fit import RELATIVE_UNCERTAINTY, fit_metrics
 
@@ -175,6 +178,7 @@ def _run_metrics(args, sc, free, bounds) -> int:
     rel = RELATIVE_UNCERTAINTY if args.uncertainty is None else args.uncertainty
     if not (math.isfinite(rel) and rel > 0):
         raise InputError("--uncertainty", rel, "must be a positive relative uncertainty (e.g. 0.1)")
+    folder = prepare_output(args.output)
     bar = None
     progress = None
     if not args.quiet:
@@ -187,35 +191,36 @@ def _run_metrics(args, sc, free, bounds) -> int:
     finally:
         if bar is not None:
             bar.close()
-    _write(args, sc, fit, {"reference": str(ref_name)})
+    _write(folder, args, sc, fit, {"reference": str(ref_name)})
     return 0 if fit.converged else 1
 
 
-def _write(args, sc, ident, source: dict) -> None:
-    """Write the output folder: identification.json, identified_scenario.toml and the figures."""
+def _write(folder: Path, args, sc, ident, source: dict) -> None:
+    """Write the result set: identification.json, identified_scenario.toml and the figures."""
+    from ..results import MANIFEST, result_set, to_json
     from ..scenario import loads_scenario
 
-    out = Path(args.output)
     doc = ident.to_dict()
     doc.update(source)
     doc["scenario"] = sc.name
     text = identified_toml(sc, ident)
     loads_scenario(text)  # the file must load as a scenario
-    atomic_write_text(out / "identification.json", json.dumps(doc, indent=2) + "\n")
-    atomic_write_text(out / "identified_scenario.toml", text)
-    if not args.no_figures:
-        from ..plots import save_figure
-        from ..plots.identification import plot_identification, plot_metrics_fit
+    with result_set(folder, "identify", inputs={"scenario": sc.source, **source}) as out:
+        atomic_write_text(out / "identification.json", to_json(doc, indent=2) + "\n")
+        atomic_write_text(out / "identified_scenario.toml", text)
+        if not args.no_figures:
+            from ..plots import save_figure
+            from ..plots.identification import plot_identification, plot_metrics_fit
 
-        if ident.method == "metrics":
-            save_figure(plot_metrics_fit(ident), out / "metrics_fit", formats=("png",), dpi=120)
-        else:
-            for kind in ("fit", "residuals"):
-                save_figure(plot_identification(ident, kind=kind), out / f"identification_{kind}",
-                            formats=("png",), dpi=120)
+            if ident.method == "metrics":
+                save_figure(plot_metrics_fit(ident), out / "metrics_fit", formats=("png",), dpi=120)
+            else:
+                for kind in ("fit", "residuals"):
+                    save_figure(plot_identification(ident, kind=kind), out / f"identification_{kind}",
+                                formats=("png",), dpi=120)
     if not args.quiet:
         print(ident.summary())
-        print(f"wrote {out / 'identification.json'}, {out / 'identified_scenario.toml'}")
+        print(f"wrote {folder / 'identification.json'}, {folder / 'identified_scenario.toml'} and {MANIFEST}")
 
 
 if __name__ == "__main__":  # pragma: no cover
