@@ -433,7 +433,8 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
 
     sim = Simulator(setup.model, setup.reference, controller, forces=setup.disturbed_aero())
     output_dt = output_spacing(sc)
-    res = sim.run(sim.initial_state(p0, v0, 0.0), (0.0, sc.duration), output_dt=output_dt, rtol=sc.rtol,
+    y0 = sim.initial_state(p0, v0, 0.0) if tr is None else tr.initial_state(sim)  # the trim's lag states too
+    res = sim.run(y0, (0.0, sc.duration), output_dt=output_dt, rtol=sc.rtol,
                   atol=sc.atol, method=setup.method, envelope=setup.envelope(), progress=progress)
     return FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=_time.perf_counter() - wall0,
                      autopilot=autopilot)

@@ -37,13 +37,24 @@ The starting guess comes from a cycle-averaged trim with the body held fixed
 
 Stability: the Floquet multipliers are the eigenvalues of the monodromy matrix
 Φ(T) = ∂x(T)/∂x(0), by central finite differences (step 1e-6 in every state) of the flow map
-in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] (Dietl & Garcia
-2008), every perturbed flow in parallel (:func:`~ornithopter.orbits.monodromy`,
+in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] and the lag states
+(Dietl & Garcia 2008), every perturbed flow in parallel (:func:`~ornithopter.orbits.monodromy`,
 :func:`~ornithopter.orbits.floquet`). A multiplier outside the unit circle
 marks an unstable orbit.
 
-Aerodynamic lag states (Wagner, DeLaurier models) start each period from
-their quasi-steady equilibrium and are not part of the periodicity conditions.
+Aerodynamic lag states (Wagner, DeLaurier models: ``setup.aero.n_states > 0``)
+are states of the periodic system too. Stage 1 starts them from their
+quasi-steady equilibrium at t = 0 (a guess: over one period they then change
+by about their own size); the final stage (stage 2, or a stage "1b" with the
+joints on their reference for the prescribed law) adds every lag state to the
+unknowns and its periodicity to the residuals, solved by Broyden's method
+from one forward-difference Jacobian (N + 6 flows for N lag states, in
+parallel; a chord Jacobian — stage 1 for the body, −I for the lag states —
+converges only linearly for Wagner and stalls for DeLaurier, whose lag states
+couple strongly to the body). The orbit returned (``TrimResult.xf0``) is then
+periodic in every integrated state, and its monodromy matrix includes the lag
+states.
+Quasi-steady scenarios have no lag states and take exactly the path above.
 """
 
 from __future__ import annotations
@@ -99,14 +110,15 @@ class TrimResult:
     p0, v0 : (nq,), (nv,) ndarray
         Initial state of the orbit (t = 0).
     residual : float
-        Largest |x(T) − x(0)| over the periodicity conditions [m/s, rad, rad/s].
+        Largest |x(T) − x(0)| over the periodicity conditions [m/s, rad, rad/s]: u, w, q, Θ, the joints
+        when the law leaves them free, and the lag states.
     airspeed_error, climb_rate_error : float [m/s]
         Mean airspeed and climb-rate errors of the orbit.
     mean_airspeed, mean_climb_rate : float [m/s]
     floquet_multipliers : (m,) complex ndarray or None
         Eigenvalues of the monodromy matrix, sorted by decreasing modulus.
     floquet_states : tuple of str
-        Names of the states of the monodromy matrix.
+        Names of the states of the monodromy matrix (the lag states last, ``lag_0``, ``lag_1``, ...).
     monodromy : (m, m) ndarray or None
         Φ(T) in those states.
     n_evaluations : int
@@ -116,6 +128,10 @@ class TrimResult:
         The cycle-averaged starting guess (``pitch`` and parameters).
     floquet : FloquetResult or None
         Multipliers, exponents and eigenvectors of the monodromy matrix.
+    xf0 : (nf,) ndarray or None
+        Aerodynamic lag states of the orbit at t = 0 (the force model's own
+        units and order, :meth:`~ornithopter.protocols.ForceModel.initial_state`);
+        None for a model without states.
     """
 
     parameters: dict
@@ -133,6 +149,30 @@ class TrimResult:
     wall_time: float
     guess: dict = field(default_factory=dict)
     floquet: FloquetResult | None = None
+    xf0: np.ndarray | None = None
+
+    def initial_state(self, sim) -> np.ndarray:
+        """Integrated state of ``sim`` at t = 0 on the trimmed orbit, lag states included.
+
+        Parameters
+        ----------
+        sim : Simulator
+            A simulator of the trimmed scenario (``scenario.setup(trim.parameters).simulator()``).
+
+        Returns
+        -------
+        (n_states,) ndarray
+            ``sim.initial_state(p0, v0, 0.0, xf0=xf0)``.
+
+        Raises
+        ------
+        ValueError
+            When ``sim`` has another number of force-model states than the trim.
+        """
+        if self.xf0 is not None and sim.nf != self.xf0.size:
+            raise ValueError(f"the simulator has {sim.nf} force-model states, the trimmed orbit {self.xf0.size} "
+                             "(a simulator of another scenario or strip count)")
+        return sim.initial_state(self.p0, self.v0, 0.0, xf0=self.xf0)
 
     @property
     def pitch(self) -> float:
@@ -167,6 +207,9 @@ class TrimResult:
             "n_evaluations": self.n_evaluations,
             "wall_time_s": self.wall_time,
             "guess": self.guess,
+            "lag_states": None if self.xf0 is None else {
+                "count": int(self.xf0.size), "rms": float(np.sqrt(np.mean(self.xf0 ** 2))),
+                "max_abs": float(np.abs(self.xf0).max()), "values": [float(x) for x in self.xf0]},
         }
 
 
@@ -237,16 +280,20 @@ class FlightFlow:
         return self._setups[key]
 
     def run_many(self, flights, *, n_out: int = N_OUT) -> list:
-        """SimResults of one period from each ``(params, p0, v0)``; an exception instance where one fails."""
+        """SimResults of one period from each ``(params, p0, v0[, xf0])``; an exception instance where one fails.
+
+        ``xf0`` (the force-model states at t = 0) defaults to their quasi-steady equilibrium.
+        """
         jobs, out = [], []
-        for params, p0, v0 in flights:
+        for params, p0, v0, *rest in flights:
+            xf0 = rest[0] if rest else None
             try:
                 st, sim = self.setup(params)
             except InputError as exc:  # a parameter left its domain
                 out.append(exc)
                 continue
             out.append(None)
-            jobs.append((len(out) - 1, (sim, sim.initial_state(p0, v0, 0.0), (0.0, self.period),
+            jobs.append((len(out) - 1, (sim, sim.initial_state(p0, v0, 0.0, xf0=xf0), (0.0, self.period),
                                         {"method": st.method, "envelope": st.envelope()})))
         sc = self.scenario
         results = simulate_many([job for _, job in jobs], workers=self.workers, output_dt=self.period / n_out,
@@ -258,6 +305,12 @@ class FlightFlow:
             self.on_flow(len(jobs))
         return out
 
+    def lag_equilibrium(self, params: dict, p0, v0) -> np.ndarray:
+        """(nf,) force-model states in their quasi-steady equilibrium at t = 0 for the state (p0, v0)."""
+        _, sim = self.setup(params)
+        y0 = sim.initial_state(p0, v0, 0.0)
+        return y0[sim.nq + sim.nv:sim.nq + sim.nv + sim.nf].copy()
+
 
 def _airspeed_mean(res, wind_i) -> float:
     """Mean airspeed [m/s] over the samples of a one-period run (its last sample, the period's end, left out)."""
@@ -268,11 +321,12 @@ def _airspeed_mean(res, wind_i) -> float:
 
 
 class _Longitudinal:
-    """The shooting problem in x = [u, w, q, Θ] (+ θ, θ̇ when ``joints``) as flow maps of :mod:`ornithopter.orbits`."""
+    """The shooting problem in x = [u, w, q, Θ] (+ θ, θ̇ when ``joints``, + lag states when ``lag``) as flow maps."""
 
-    def __init__(self, flow: FlightFlow, *, joints: bool):
+    def __init__(self, flow: FlightFlow, *, joints: bool, lag: bool = False):
         self.flow = flow
         self.joints = joints
+        self.lag = lag
         sc = flow.scenario
         self.wind = np.array(sc.wind, dtype=float)
         self.target = np.array([sc.airspeed, sc.climb_rate])
@@ -284,15 +338,25 @@ class _Longitudinal:
         return orbit_state(st, airspeed=self.flow.scenario.airspeed, pitch=x[3], u=x[0], w=x[1], q=x[2], theta=th,
                            theta_dot=thd)
 
-    def state(self, p, v):
+    def n_body(self, params) -> int:
+        """Unknowns before the lag states: 4, or 4 + 2 n with the joints."""
+        return 4 + (2 * self.flow.setup(params)[0].model.n if self.joints else 0)
+
+    def lag_start(self, x, params):
+        """(nf,) lag states at t = 0 of the unknowns ``x`` (None without ``lag``)."""
+        return np.asarray(x[self.n_body(params):], dtype=float) if self.lag else None
+
+    def state(self, p, v, xf=None):
         base = [v[0], v[2], v[4], euler_from_quat(p[3:7])[1]]
-        return np.concatenate([base, p[7:], v[6:]]) if self.joints else np.array(base)
+        out = np.concatenate([base, p[7:], v[6:]]) if self.joints else np.array(base)
+        return np.concatenate([out, xf]) if self.lag else out
 
     def batch(self, points):
         starts = []
         for x, params in points:
             try:
-                starts.append((params, *self.initial(x, params)))
+                start = (params, *self.initial(x, params))
+                starts.append(start + (self.lag_start(x, params),) if self.lag else start)
             except InputError as exc:
                 starts.append(exc)
         good = [s for s in starts if not isinstance(s, Exception)]
@@ -300,7 +364,8 @@ class _Longitudinal:
         out = []
         for start in starts:
             res = start if isinstance(start, Exception) else next(results)
-            out.append(res if isinstance(res, Exception) else (self.state(res.p[-1], res.v[-1]), res))
+            out.append(res if isinstance(res, Exception) else
+                       (self.state(res.p[-1], res.v[-1], res.xf[-1] if self.lag else None), res))
         return out
 
     def __call__(self, x, params):
@@ -435,18 +500,26 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                                 step=STEP, tol=0.1 * tol, max_iter=scenario.trim_max_iterations, batch=base.batch)
         if not orbit1.residual <= tol:
             _raise_no_trim(scenario, orbit1.x0, orbit1.params, orbit1.residual, "with the joints on their reference")
-        n_eval = flow1.n_evaluations
-        if scenario.law == "prescribed":
+        lag = st0.aero is not None and bool(getattr(st0.aero, "n_states", 0))
+        if scenario.law == "prescribed" and not lag:
             flow, shoot, orbit = flow1, base, orbit1
         else:
-            # stage 2: the scenario's law, joints free, chord Jacobian from stage 1
-            flow = FlightFlow(scenario, workers=workers, on_flow=progressed)
-            shoot = _Longitudinal(flow, joints=True)
+            # stage 2: the scenario's law, joints free (stage 1b: joints still on their reference), and the lag
+            # states as unknowns
+            joints = scenario.law != "prescribed"
+            flow = FlightFlow(scenario, workers=workers, on_flow=progressed) if joints else flow1
+            shoot = _Longitudinal(flow, joints=joints, lag=lag)
             p1, v1 = base.initial(orbit1.x0, orbit1.params)
-            x2 = shoot.state(p1, v1)
+            x2 = shoot.state(p1, v1, flow.lag_equilibrium(orbit1.params, p1, v1) if lag else None)
             n2 = x2.size - 4
-            jacobian = "forward"  # when stage 1 started on the orbit and made no Jacobian
-            if orbit1.jacobian is not None:
+            if lag:
+                # Broyden from one forward-difference Jacobian: a chord Jacobian (stage 1 for the body, -I for
+                # the lag states) converges only linearly for Wagner (~50 flows at 6 strips) and stalls for
+                # DeLaurier, whose lag states couple strongly to the body and to each other
+                jacobian = "broyden"
+            elif orbit1.jacobian is None:  # stage 1 started on the orbit and made no Jacobian
+                jacobian = "forward"
+            else:  # chord Jacobian from stage 1
                 base_rows = np.r_[0:4, 4 + n2:6 + n2]  # (u, w, q, Θ) periodicity, then the two means
                 chord = np.zeros((n2 + 6, n2 + 6))
                 chord[np.ix_(base_rows, base_rows)] = orbit1.jacobian  # unknowns (u, w, q, Θ, θ, θ̇, parameters)
@@ -455,18 +528,20 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
             orbit = periodic_orbit(shoot, x2, params=orbit1.params, free_params=list(scenario.trim_free),
                                    extra=shoot.extra, jacobian=jacobian, step=STEP, tol=tol,
                                    max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
-            n_eval += flow.n_evaluations
             if not orbit.residual <= tol:
-                _raise_no_trim(scenario, orbit.x0, orbit.params, orbit.residual, f"with the {scenario.law} law")
+                _raise_no_trim(scenario, orbit.x0, orbit.params, orbit.residual,
+                               f"with the {scenario.law} law" + (" and periodic lag states" if lag else ""))
+        n_eval = flow1.n_evaluations + (flow.n_evaluations if flow is not flow1 else 0)
     finally:
         if bar is not None:
             bar.close()
     params = {k: float(orbit.params[k]) for k in scenario.trim_free}
     p0, v0 = shoot.initial(orbit.x0, params)
+    xf0 = shoot.lag_start(orbit.x0, params) if shoot.lag else None
     n_per = orbit.residuals.size - 2
     fq = phi = None
     if floquet:
-        fq, phi, n_floquet = _floquet(flow, params, p0, v0)
+        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0)
         n_eval += n_floquet
     names = scenario.vehicle.joint_names
     V = scenario.airspeed
@@ -476,30 +551,34 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       mean_climb_rate=float(orbit.residuals[n_per + 1] + scenario.climb_rate),
                       floquet_multipliers=None if fq is None else fq.multipliers,
                       monodromy=phi,
-                      floquet_states=_floquet_names(scenario.law, names), n_evaluations=n_eval,
-                      wall_time=_time.perf_counter() - wall0, guess=dict(guess),
-                      floquet=fq)
+                      floquet_states=_floquet_names(scenario.law, names, 0 if xf0 is None else xf0.size),
+                      n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess),
+                      floquet=fq, xf0=None if xf0 is None else np.array(xf0))
 
 
-def _floquet_names(law: str, joint_names) -> tuple:
+def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:
+    lag = tuple(f"lag_{k}" for k in range(n_lag))
     if law == "prescribed":
-        return FLOQUET_STATES
-    return FLOQUET_STATES + tuple(joint_names) + tuple(f"{j}_rate" for j in joint_names)
+        return FLOQUET_STATES + lag
+    return FLOQUET_STATES + tuple(joint_names) + tuple(f"{j}_rate" for j in joint_names) + lag
 
 
-def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP):
-    """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0)."""
+def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None):
+    """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0])."""
     p0 = np.asarray(p0, dtype=float)
+    nb = 8 + (2 * (p0.size - 7) if flow.scenario.law != "prescribed" else 0)  # body and joint states
     v0 = np.asarray(v0, dtype=float)
     joints = flow.scenario.law != "prescribed"
     n = p0.size - 7
     yaw = euler_from_quat(p0[3:7])[0]
 
-    def to_vec(p, v):
+    def to_vec(p, v, xf=None):
         e = euler_from_quat(p[3:7])
         s = list(v[:6]) + [e[2], e[1]]
         if joints:
             s += list(p[7:]) + list(v[6:])
+        if xf0 is not None:
+            s += list(xf)
         return np.array(s)
 
     def from_vec(x):
@@ -509,14 +588,15 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP)
         if joints:
             p[7:] = x[8:8 + n]
             v[6:] = x[8 + n:8 + 2 * n]
-        return p, v
+        return (p, v) if xf0 is None else (p, v, x[nb:])
 
     # the map of perturbations δx = x − x0, so that every state is perturbed by the same absolute step
-    x0 = to_vec(p0, v0)
+    x0 = to_vec(p0, v0, xf0)
 
     def batch(points):
         results = flow.run_many([(params, *from_vec(x0 + dx)) for dx, _ in points], n_out=4)
-        return [r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1]) - x0 for r in results]
+        return [r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1], None if xf0 is None else r.xf[-1]) - x0
+                for r in results]
 
     def flow_map(dx, _params):
         return batch([(dx, _params)])[0]
@@ -527,15 +607,18 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP)
 
 
 def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = FLOQUET_STEP,
-                        workers: int | None = None):
+                        workers: int | None = None, xf0=None):
     """Floquet multipliers of the orbit through (p0, v0): eigenvalues of the monodromy matrix.
 
     The monodromy matrix is formed by central finite differences of the
     one-period flow map in the states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] with
     the step ``step`` (default :data:`FLOQUET_STEP`, chosen for the flights'
     default tolerances); for the prescribed-motion law the joint states are
-    not free and are left out. The perturbed flights run in parallel on
-    ``workers`` threads.
+    not free and are left out. With ``xf0`` (the aerodynamic lag states of the
+    orbit at t = 0, e.g. ``TrimResult.xf0``) the lag states are states of the
+    monodromy matrix too, after the others; without it they start every
+    flight from their quasi-steady equilibrium. The perturbed flights run in
+    parallel on ``workers`` threads.
 
     Returns
     -------
@@ -543,5 +626,6 @@ def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = FLO
         Sorted by decreasing modulus.
     monodromy : (m, m) ndarray
     """
-    result, phi, _ = _floquet(FlightFlow(scenario, workers=workers), parameters, p0, v0, step=step)
+    result, phi, _ = _floquet(FlightFlow(scenario, workers=workers), parameters, p0, v0, step=step,
+                              xf0=None if xf0 is None else np.asarray(xf0, dtype=float))
     return result.multipliers, phi

@@ -148,7 +148,7 @@ def run_case(study: Study, case: int, *, threads: int = 1):
                 setup = sc.setup(tr.parameters)
                 sim = setup.simulator()
                 output_dt = sc.period / max(1, round(sc.period / sc.output_dt))
-                res = sim.run(sim.initial_state(tr.p0, tr.v0, 0.0), (0.0, sc.duration), output_dt=output_dt,
+                res = sim.run(tr.initial_state(sim), (0.0, sc.duration), output_dt=output_dt,
                               rtol=sc.rtol, atol=sc.atol, method=setup.method, envelope=setup.envelope())
                 run = FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=time.perf_counter() - t0)
                 summary = run.summary()

@@ -272,15 +272,16 @@ class _LagShooting:
 def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int | None = 1) -> TrimmedOrbit:
     """The scenario's trimmed periodic orbit, periodic in the aerodynamic lag states too.
 
-    :func:`ornithopter.trim.trim` starts the lag states of unsteady models
-    (Wagner, DeLaurier) from their quasi-steady equilibrium every period, so its
-    orbit is not periodic in them. Here, from that trim (or from ``start``, a
-    nearby orbit whose Jacobian is reused as a chord Jacobian), the shooting
-    unknowns are u, w, q, Θ, every lag state and the trim parameters; the
+    Without ``start`` this is :func:`ornithopter.trim.trim` (whose orbit is
+    periodic in every state, lag states included) in the fit's terms. With
+    ``start``, a nearby orbit, the orbit is continued from it: the shooting
+    unknowns are u, w, q, Θ, every lag state and the trim parameters, the
     residuals the state after one period minus the initial one and the mean
     airspeed and climb rate minus the requested ones
-    (:func:`ornithopter.orbits.periodic_orbit`). The joints follow their
-    reference exactly (the partial feedback linearization law's motion).
+    (:func:`ornithopter.orbits.periodic_orbit`), the joints on their reference
+    exactly (the partial feedback linearization law's motion), and the nearby
+    orbit's Jacobian is reused as a chord Jacobian for a few iterations
+    (:data:`CHORD_ITERATIONS`) before a fresh one is taken.
 
     Raises
     ------
@@ -294,25 +295,19 @@ def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int |
     shoot = _LagShooting(scenario, workers)
     if start is None:
         tr = trim(scenario, floquet=False, workers=workers)
-        st, sim = shoot.setup(tr.parameters)
-        if st.aero is None or not getattr(st.aero, "n_states", 0):
-            return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, None, float(tr.residual),
-                                np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
-        y0 = sim.initial_state(tr.p0, tr.v0, 0.0)
-        xf = y0[sim.nq + sim.nv:sim.nq + sim.nv + sim.nf]
-        x0 = np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1], xf]
-        params0, jac = dict(tr.parameters), "broyden"
-    else:
-        if start.xf0 is None:
-            tr = trim(scenario, floquet=False, workers=workers, guess={"pitch": float(start.x[3]), **start.parameters})
-            return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, None, float(tr.residual),
-                                np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
-        x0, params0 = np.array(start.x, float), dict(start.parameters)
-        jac = (lambda z, _J=start.jacobian: _J) if start.jacobian is not None else "broyden"
+        xf0 = None if tr.xf0 is None else np.array(tr.xf0, dtype=float)
+        x = np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1], [] if xf0 is None else xf0]
+        residual = max(float(tr.residual), abs(tr.airspeed_error), abs(tr.climb_rate_error))
+        return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, xf0, residual, x)
+    if start.xf0 is None:
+        tr = trim(scenario, floquet=False, workers=workers, guess={"pitch": float(start.x[3]), **start.parameters})
+        return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, None, float(tr.residual),
+                            np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
+    x0, params0 = np.array(start.x, float), dict(start.parameters)
+    jac = (lambda z, _J=start.jacobian: _J) if start.jacobian is not None else "broyden"
     orbit = periodic_orbit(shoot, x0, params=params0, free_params=list(shoot.free), extra=shoot.extra,
-                           jacobian=jac, step=1e-6, tol=tol, max_iter=CHORD_ITERATIONS if start is not None
-                           else 4 * scenario.trim_max_iterations, batch=shoot.batch)
-    if start is not None and not orbit.residual <= tol:  # the chord Jacobian is stale here: a fresh one
+                           jacobian=jac, step=1e-6, tol=tol, max_iter=CHORD_ITERATIONS, batch=shoot.batch)
+    if not orbit.residual <= tol:  # the chord Jacobian is stale here: a fresh one
         orbit = periodic_orbit(shoot, orbit.x0, params=orbit.params, free_params=list(shoot.free),
                                extra=shoot.extra, jacobian="broyden", step=1e-6, tol=tol,
                                max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
@@ -321,7 +316,7 @@ def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int |
                         f"{tol:g} ({orbit.message})")
     params = {k: float(orbit.params[k]) for k in shoot.free}
     st, sim, p0, v0 = shoot.initial(orbit.x0, params)
-    J = orbit.jacobian if orbit.jacobian is not None else (start.jacobian if start is not None else None)
+    J = orbit.jacobian if orbit.jacobian is not None else start.jacobian
     return TrimmedOrbit(params, p0, v0, np.array(orbit.x0[4:]), float(orbit.residual), np.array(orbit.x0), J)
 
 
