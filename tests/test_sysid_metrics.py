@@ -161,3 +161,15 @@ def test_identify_metrics_cli(tmp_path, synthetic_reference, capsys):
     assert main(["identify", "--free", "aero.wing_lift_scale", "--output", str(bad)]) == 2
     assert "--log" in capsys.readouterr().err
     assert not bad.exists()
+
+
+@pytest.mark.parametrize("extra, flag", [(["--noise", "u=0.01"], "--noise"), (["--channels", "u,w"], "--channels"),
+                                         (["--segment-periods", "3"], "--segment-periods")])
+def test_identify_metrics_refuses_log_options(tmp_path, capsys, extra, flag):
+    from ornithopter.cli import main
+
+    rc = main(["identify", "--method", "metrics", "--free", "aero.wing_lift_scale", "--output",
+               str(tmp_path / "o"), *extra])
+    err = capsys.readouterr().err
+    assert rc == 2 and flag in err and "log-based" in err, err
+    assert not (tmp_path / "o").exists()

@@ -73,7 +73,7 @@ from .rotations import euler_from_quat, quat_from_euler, quat_to_matrix
 from .sim import level_flight_state, simulate_many
 
 __all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "orbit_state",
-           "start_parameters", "FlightFlow", "FLOQUET_STATES", "FLOQUET_STEP"]
+           "start_parameters", "FlightFlow", "PeriodicShooting", "FLOQUET_STATES", "FLOQUET_STEP"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = ("u", "v", "w", "p", "q", "r", "roll", "pitch")
@@ -320,8 +320,26 @@ def _airspeed_mean(res, wind_i) -> float:
     return float(np.mean(np.linalg.norm(v, axis=1)))
 
 
-class _Longitudinal:
-    """The shooting problem in x = [u, w, q, Θ] (+ θ, θ̇ when ``joints``, + lag states when ``lag``) as flow maps."""
+class PeriodicShooting:
+    """The shooting problem of a trim as flow maps for :func:`ornithopter.orbits.periodic_orbit`.
+
+    The unknowns are x = [u, w, q, Θ] (+ θ, θ̇ of the joints when ``joints``, + the
+    force model's lag states when ``lag``); calling it with ``(x, params)`` flies
+    one flap period and returns (x(T), the SimResult); :meth:`extra` gives the mean
+    airspeed and climb-rate errors. :func:`trim` solves it in stages; a caller may
+    solve it from its own start (e.g. continuing from a nearby orbit with its
+    Jacobian).
+
+    Parameters
+    ----------
+    flow : FlightFlow
+        The one-period flights of the scenario (its law: ``prescribed`` keeps the
+        joints on their reference).
+    joints : bool
+        Joint angles and rates are unknowns too (laws that leave the joints free).
+    lag : bool
+        The force model's states (Wagner, DeLaurier) are unknowns too.
+    """
 
     def __init__(self, flow: FlightFlow, *, joints: bool, lag: bool = False):
         self.flow = flow
@@ -491,7 +509,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         sc1 = scenario.replace(law="prescribed", kp=None, kd=None,
                                method="DOP853" if scenario.method == "auto" else scenario.method)
         flow1 = FlightFlow(sc1, workers=workers, on_flow=progressed)
-        base = _Longitudinal(flow1, joints=False)
+        base = PeriodicShooting(flow1, joints=False)
         params0 = start_parameters(scenario, guess)
         st0, _ = flow1.setup(params0)
         _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
@@ -508,7 +526,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
             # states as unknowns
             joints = scenario.law != "prescribed"
             flow = FlightFlow(scenario, workers=workers, on_flow=progressed) if joints else flow1
-            shoot = _Longitudinal(flow, joints=joints, lag=lag)
+            shoot = PeriodicShooting(flow, joints=joints, lag=lag)
             p1, v1 = base.initial(orbit1.x0, orbit1.params)
             x2 = shoot.state(p1, v1, flow.lag_equilibrium(orbit1.params, p1, v1) if lag else None)
             n2 = x2.size - 4

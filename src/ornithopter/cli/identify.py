@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from .._files import atomic_write_text
+from ._common import bounded
 from ..errors import InputError
 
 METHODS = ("equation_error", "output_error", "periodic", "metrics")
@@ -42,9 +43,9 @@ def register(sub) -> None:
     p.add_argument("--bounds", metavar="NAME=LO:HI[,...]", default=None,
                    help="output_error/metrics: parameter bounds overriding the physical defaults (an empty side is "
                         "unbounded)")
-    p.add_argument("--uncertainty", type=float, default=None, metavar="REL",
+    p.add_argument("--uncertainty", type=bounded(0.0, 10.0, lo_open=True), default=None, metavar="REL",
                    help="--method metrics: relative uncertainty of reference values that state none (default 0.1)")
-    p.add_argument("--segment-periods", type=float, default=2.0,
+    p.add_argument("--segment-periods", type=bounded(0.25, 1000.0, "flap periods"), default=None,
                    help="output_error segment length in flap periods (default 2)")
     p.add_argument("--output", metavar="DIR", default="out/identify", help="output folder (default: out/identify)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -129,6 +130,9 @@ def run(args: argparse.Namespace) -> int:
         from ..sysid.common import base_parameters
 
         resolve_bounds(free, [base_parameters(sc, free)[1][n] for n in free], bounds, source="--bounds")
+    if args.segment_periods is not None and args.method != "output_error":
+        raise InputError("--segment-periods", args.segment_periods, "is for --method output_error")
+    args.segment_periods = 2.0 if args.segment_periods is None else args.segment_periods
     noise = _parse_noise(args.noise)
     aero = sc.setup({}).aero if sc.aero_model != "none" else None
     nf = int(getattr(aero, "n_states", 0) or 0) if aero is not None else 0
@@ -173,6 +177,10 @@ def _run_metrics(args, sc, free, bounds) -> int:
 
     if args.log is not None:
         raise InputError("--log", args.log, "--method metrics fits reference metrics (--reference), not a log")
+    for flag, value in (("--channels", args.channels), ("--noise", args.noise),
+                        ("--segment-periods", args.segment_periods)):
+        if value is not None:
+            raise InputError(flag, value, "is for the log-based methods; --method metrics fits --reference metrics")
     ref_name = args.reference or "slow_hawk_flight_test"
     reference = load_reference(ref_name)
     rel = RELATIVE_UNCERTAINTY if args.uncertainty is None else args.uncertainty

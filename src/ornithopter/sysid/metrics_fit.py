@@ -200,75 +200,6 @@ class TrimmedOrbit:
 CHORD_ITERATIONS = 6
 
 
-class _LagShooting:
-    """One-period flights from [u, w, q, Θ, lag states] with the joints on their reference (flow maps for orbits)."""
-
-    def __init__(self, scenario, workers):
-        self.sc = scenario.replace(law="prescribed", kp=None, kd=None,
-                                   method="DOP853" if scenario.method == "auto" else scenario.method)
-        self.free = tuple(scenario.trim_free)
-        self.workers = workers
-        self.target = np.array([scenario.airspeed, scenario.climb_rate])
-        self.wind = np.array(scenario.wind, dtype=float)
-        self._setups: dict = {}
-
-    def setup(self, params):
-        key = tuple(float(params[k]) for k in self.free)
-        if key not in self._setups:
-            if len(self._setups) > 8:
-                self._setups.clear()
-            st = self.sc.setup(dict(zip(self.free, key)))
-            self._setups[key] = (st, st.simulator())
-        return self._setups[key]
-
-    def initial(self, x, params):
-        from ..trim import orbit_state
-
-        st, sim = self.setup(params)
-        p, v = orbit_state(st, airspeed=self.sc.airspeed, pitch=x[3], u=x[0], w=x[1], q=x[2])
-        return st, sim, p, v
-
-    def batch(self, points):
-        from ..sim import simulate_many
-
-        jobs, out = [], []
-        for x, params in points:
-            try:
-                st, sim, p, v = self.initial(x, params)
-            except InputError as exc:
-                out.append(exc)
-                continue
-            out.append(None)
-            jobs.append((len(out) - 1, (sim, sim.initial_state(p, v, 0.0, xf0=np.asarray(x[4:], float)),
-                                        (0.0, self.sc.period), {"method": st.method})))
-        T = self.sc.period
-        results = simulate_many([j for _, j in jobs], workers=self.workers, output_dt=T / 64, rtol=self.sc.rtol,
-                                atol=self.sc.atol, record=False)
-        for (k, _), res in zip(jobs, results):
-            if not res.completed:
-                out[k] = RuntimeError(f"the one-period flight stopped: {res.reason}")
-                continue
-            xT = np.r_[res.v[-1, 0], res.v[-1, 2], res.v[-1, 4], euler_from_quat(res.p[-1, 3:7])[1], res.xf[-1]]
-            out[k] = (xT, res)
-        return out
-
-    def __call__(self, x, params):
-        out = self.batch([(x, params)])[0]
-        if isinstance(out, Exception):
-            raise out
-        return out
-
-    def extra(self, x0, xT, params, res):
-        from ..rotations import quat_to_matrix
-
-        v = res.v[:-1, :3]
-        if np.any(self.wind):
-            v = v - np.einsum("kji,j->ki", np.array([quat_to_matrix(q) for q in res.p[:-1, 3:7]]), self.wind)
-        speed = float(np.mean(np.linalg.norm(v, axis=1)))
-        climb = (res.altitude[-1] - res.altitude[0]) / self.sc.period
-        return np.array([speed, climb]) - self.target
-
-
 def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int | None = 1) -> TrimmedOrbit:
     """The scenario's trimmed periodic orbit, periodic in the aerodynamic lag states too.
 
@@ -289,10 +220,13 @@ def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int |
         When the residual does not reach the scenario's trim tolerance.
     """
     from ..orbits import periodic_orbit
-    from ..trim import TrimError, trim
+    from ..trim import FlightFlow, PeriodicShooting, TrimError, trim
 
     tol = scenario.trim_tolerance
-    shoot = _LagShooting(scenario, workers)
+    joints_on_reference = scenario.replace(law="prescribed", kp=None, kd=None,
+                                           method="DOP853" if scenario.method == "auto" else scenario.method)
+    shoot = PeriodicShooting(FlightFlow(joints_on_reference, workers=workers), joints=False, lag=True)
+    free = list(scenario.trim_free)
     if start is None:
         tr = trim(scenario, floquet=False, workers=workers)
         xf0 = None if tr.xf0 is None else np.array(tr.xf0, dtype=float)
@@ -305,17 +239,17 @@ def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int |
                             np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
     x0, params0 = np.array(start.x, float), dict(start.parameters)
     jac = (lambda z, _J=start.jacobian: _J) if start.jacobian is not None else "broyden"
-    orbit = periodic_orbit(shoot, x0, params=params0, free_params=list(shoot.free), extra=shoot.extra,
+    orbit = periodic_orbit(shoot, x0, params=params0, free_params=free, extra=shoot.extra,
                            jacobian=jac, step=1e-6, tol=tol, max_iter=CHORD_ITERATIONS, batch=shoot.batch)
     if not orbit.residual <= tol:  # the chord Jacobian is stale here: a fresh one
-        orbit = periodic_orbit(shoot, orbit.x0, params=orbit.params, free_params=list(shoot.free),
+        orbit = periodic_orbit(shoot, orbit.x0, params=orbit.params, free_params=free,
                                extra=shoot.extra, jacobian="broyden", step=1e-6, tol=tol,
                                max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
     if not orbit.residual <= tol:
         raise TrimError(f"no periodic orbit with lag states: residual {orbit.residual:.3e} above the trim tolerance "
                         f"{tol:g} ({orbit.message})")
-    params = {k: float(orbit.params[k]) for k in shoot.free}
-    st, sim, p0, v0 = shoot.initial(orbit.x0, params)
+    params = {k: float(orbit.params[k]) for k in free}
+    p0, v0 = shoot.initial(orbit.x0, params)
     J = orbit.jacobian if orbit.jacobian is not None else start.jacobian
     return TrimmedOrbit(params, p0, v0, np.array(orbit.x0[4:]), float(orbit.residual), np.array(orbit.x0), J)
 
