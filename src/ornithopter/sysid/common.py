@@ -116,9 +116,11 @@ class Identification:
         for k, name in enumerate(self.names):
             rel = float(self.std[k] / max(abs(self.estimate[k]), 1e-3)) if np.isfinite(self.std[k]) else math.inf
             others = np.abs(np.delete(C[k], k)) if C.shape[0] > 1 else np.zeros(1)
-            cmax = float(np.nanmax(others)) if others.size else 0.0
+            # an undefined correlation (NaN: a singular information matrix) leaves the parameter unidentifiable
+            cmax = float(others.max()) if others.size and np.all(np.isfinite(others)) else (
+                math.nan if others.size else 0.0)
             bound = dict(self.extra.get("at_bound", {})).get(name)
-            ok = bool(rel <= max_relative_std and cmax <= max_correlation and bound is None)
+            ok = bool(rel <= max_relative_std and math.isfinite(cmax) and cmax <= max_correlation and bound is None)
             out[name] = {"identifiable": ok, "relative_std": rel if math.isfinite(rel) else None,
                          "max_abs_correlation": cmax}
             if "at_bound" in self.extra:

@@ -616,7 +616,8 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
     E = (Zm - y) / sigma
     cov_w, cov = coloured_covariance([Gorb[:-1]], [E[:-1]])  # the closing sample repeats the first
     fit = {c: fit_quality(Zm[:-1, j], y[:-1, j]) for j, c in enumerate(channels)}
-    periodicity = float(np.nanmax(np.abs(g)))
+    finite_g = np.abs(np.asarray(g, dtype=float)[np.isfinite(g)])
+    periodicity = float(finite_g.max()) if finite_g.size else math.nan
     converged = bool(res.status > 0 and periodicity < 1e-3)
     return Identification(
         method="periodic", converged=converged, names=list(free), estimate=x[:npar],
