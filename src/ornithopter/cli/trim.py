@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .._files import atomic_write_text
 
 
@@ -35,6 +37,10 @@ def report(result) -> str:
                  f"pitch = {s['pitch']:.6f} rad")
     lines.append(f"periodicity residual {result.residual:.2e}; mean airspeed {result.mean_airspeed:.8f} m/s, "
                  f"mean climb rate {result.mean_climb_rate:.2e} m/s")
+    if result.xf0 is not None:
+        xf = np.asarray(result.xf0, dtype=float)
+        lines.append(f"aerodynamic lag states: {xf.size}, periodic too (rms {np.sqrt(np.mean(xf ** 2)):.4g}, "
+                     f"largest |x| {np.max(np.abs(xf)):.4g}; all in trim.json lag_states)")
     if result.floquet_multipliers is not None:
         lines.append("Floquet multipliers (largest first; dominant state of the mode):")
         for z, name in zip(result.floquet_multipliers, result.dominant_states()):
