@@ -26,6 +26,7 @@ import copy
 import json
 import math
 import os
+import re
 import tomllib
 from collections import Counter
 from pathlib import Path
@@ -41,6 +42,7 @@ from ornithopter.dynamics import Model
 from ornithopter.errors import InputError
 from ornithopter.scenario import DEFAULT_SCENARIO_FILE, load_scenario
 from ornithopter.vehicle import DEFAULT_VEHICLE_FILE, load_vehicle, slow_hawk
+from ornithopter.vehicle.exchange import to_mjcf, to_urdf
 
 EXAMPLES = int(os.environ.get("ORNITHOPTER_FUZZ_EXAMPLES", "250"))
 #: Set (by ``tools/fuzz.py --seed``, with pytest's ``--hypothesis-seed``): draw other examples than the CI run's.
@@ -286,6 +288,45 @@ def test_structural_mutations_of_the_torque_file(folder, doc):
     tau = _outcome("torque structural", lambda p: read_tau(str(p), MODEL.vehicle.n_joints), path)
     if tau is not None:
         assert np.isfinite(tau).all()
+
+
+MJCF_BYTES = to_mjcf(slow_hawk()).encode("utf-8")
+URDF_BYTES = to_urdf(slow_hawk()).encode("utf-8")
+_NUMBER = re.compile(rb"-?\d+(\.\d+)?(e-?\d+)?")
+_ODD_NUMBERS = [b"1e308", b"-1e308", b"1e400", b"nan", b"inf", b"-0", b"0", b"1" + b"0" * 400, b"1e-320", b"x"]
+
+
+@st.composite
+def numeric(draw, data: bytes):
+    """1 to 3 numbers of an XML text replaced by huge, tiny, zero, non-finite or non-numeric tokens."""
+    spans = [m.span() for m in _NUMBER.finditer(data)]
+    out = bytearray(data)
+    for _ in range(draw(st.integers(1, 3))):
+        a, b = draw(st.sampled_from(spans))
+        token = draw(st.sampled_from(_ODD_NUMBERS))
+        out = out[:a] + token + out[b:]
+        spans = [m.span() for m in _NUMBER.finditer(bytes(out))] or [(0, 0)]
+    return bytes(out)
+
+
+def _xml_vehicle_case(folder: Path, test: str, data: bytes, suffix: str) -> None:
+    path = folder / f"vehicle{suffix}"
+    path.write_bytes(data)
+    vehicle = _outcome(test, load_vehicle, path)
+    if vehicle is not None:
+        _assert_spd_mass_matrices(vehicle, len(data))
+
+
+@FUZZ
+@given(data=st.one_of(textual(MJCF_BYTES), numeric(MJCF_BYTES)))
+def test_mutations_of_an_mjcf_vehicle(folder, data):
+    _xml_vehicle_case(folder, "mjcf", data, ".xml")
+
+
+@FUZZ
+@given(data=st.one_of(textual(URDF_BYTES), numeric(URDF_BYTES)))
+def test_mutations_of_a_urdf_vehicle(folder, data):
+    _xml_vehicle_case(folder, "urdf", data, ".urdf")
 
 
 def test_the_mutations_reach_both_outcomes():
