@@ -271,7 +271,12 @@ def test_cli_flags_are_bounded(capsys):
                        (["simulate", "--duration", "nan"], "--duration"),
                        (["aero", "--strips", "1000000000"], "--strips"),
                        (["aero", "--airspeed", "inf"], "--airspeed"),
-                       (["linearize", "--phases", str(10 ** 400)], "--phases")):
+                       (["linearize", "--phases", str(10 ** 400)], "--phases"),
+                       (["mass-properties", "--points", "1000000000"], "--points"),
+                       (["animate", "run", "--fps", "1e308"], "--fps"),
+                       (["animate", "run", "--max-frames", "1e3"], "--max-frames"),
+                       (["sweep", "paper_monte_carlo_small", "--workers", "1000000"], "--workers"),
+                       (["identify", "--method", "metrics", "--free", "x", "--uncertainty", "nan"], "--uncertainty")):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and flag in err and "must" in err, err

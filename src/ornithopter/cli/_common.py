@@ -35,16 +35,18 @@ def bounded(lo: float, hi: float, unit: str = "", *, integer: bool = False, lo_o
     """
     import math
 
+    rule = (f"must be {'an integer' if integer else 'a number'} in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+            f"{' ' + unit if unit else ''}")
+
     def parse(text: str):
         try:
             value = int(text) if integer else float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if integer else 'a number'}") from None
+            raise argparse.ArgumentTypeError(f"{text!r}: {rule}") from None
         if not integer and not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{text!r}: must be finite")
+            raise argparse.ArgumentTypeError(f"{text!r}: must be finite; {rule}")
         if value < lo or (lo_open and value == lo) or value > hi:
-            left = "(" if lo_open else "["
-            raise argparse.ArgumentTypeError(f"{text}: must be in {left}{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
+            raise argparse.ArgumentTypeError(f"{text}: {rule}")
         return value
 
     return parse

@@ -3,32 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from ..errors import InputError
-
-
-def _positive(name):
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (math.isfinite(x) and x > 0):
-            raise argparse.ArgumentTypeError(f"{name} must be a positive number, got {text!r}")
-        return x
-    return parse
-
-
-def _frames(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--max-frames must be an integer, got {text!r}") from None
-    if n < 2:
-        raise argparse.ArgumentTypeError(f"--max-frames must be at least 2, got {n}")
-    return n
+from ._common import bounded
 
 
 def register(sub) -> None:
@@ -44,14 +22,14 @@ def register(sub) -> None:
     p.add_argument("--vehicle", metavar="FILE", default=None,
                    help="vehicle file (TOML, MJCF or URDF) replacing the one stored in trajectory.nc")
     p.add_argument("--no-forces", action="store_true", help="leave out the force arrows")
-    p.add_argument("--max-frames", metavar="N", type=_frames, default=None,
+    p.add_argument("--max-frames", metavar="N", type=bounded(2, 100000, integer=True), default=None,
                    help="thin longer runs evenly to N frames (default 3000)")
     p.add_argument("--video", metavar="FILE", default=None,
                    help="also render FILE (.gif, or .mp4 with the 'video' extra)")
-    p.add_argument("--fps", metavar="F", type=_positive("--fps"), default=25.0, help="video frame rate (default 25)")
-    p.add_argument("--speed", metavar="X", type=_positive("--speed"), default=0.25,
+    p.add_argument("--fps", metavar="F", type=bounded(0, 240, "frames/s", lo_open=True), default=25.0, help="video frame rate (default 25)")
+    p.add_argument("--speed", metavar="X", type=bounded(0, 1000, lo_open=True), default=0.25,
                    help="video: simulated seconds per second of video (default 0.25, four times slower)")
-    p.add_argument("--duration", metavar="S", type=_positive("--duration"), default=None,
+    p.add_argument("--duration", metavar="S", type=bounded(0, 3600, "s", lo_open=True), default=None,
                    help="video: simulated seconds to render (default: the first second)")
     p.add_argument("--no-html", action="store_true", help="write only the --video")
     p.set_defaults(func=run)

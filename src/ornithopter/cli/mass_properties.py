@@ -5,19 +5,9 @@ from __future__ import annotations
 import argparse
 
 from .._files import atomic_write_text
-from ._common import add_output_argument, add_vehicle_argument, vehicle_from_args
+from ._common import add_output_argument, add_vehicle_argument, bounded, vehicle_from_args
 
 DEFAULT_OUTPUT = "out/mass_properties"
-
-
-def _points(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--points must be an integer >= 2, got {text!r}") from None
-    if n < 2:
-        raise argparse.ArgumentTypeError(f"--points must be an integer >= 2, got {n}")
-    return n
 
 
 def register(sub) -> None:
@@ -32,7 +22,7 @@ def register(sub) -> None:
     )
     add_vehicle_argument(p)
     add_output_argument(p, DEFAULT_OUTPUT)
-    p.add_argument("--points", metavar="N", type=_points, default=181,
+    p.add_argument("--points", metavar="N", type=bounded(2, 100000, integer=True), default=181,
                    help="number of wing angles in the sweep (default: 181)")
     p.add_argument("--about", choices=("com", "origin"), default="com",
                    help="reference point of the inertia: the vehicle centre of mass (default) or the fuselage "

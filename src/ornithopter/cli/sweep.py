@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from ._common import bounded
 
 
 def register(sub) -> None:
@@ -27,10 +28,10 @@ def register(sub) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786); default: start a local "
                         "cluster")
-    p.add_argument("--workers", metavar="N", type=int, default=None,
+    p.add_argument("--workers", metavar="N", type=bounded(1, 1024, integer=True), default=None,
                    help="worker processes of the local cluster (default: this machine's cores)")
     p.add_argument("--serial", action="store_true", help="run the cases one after another in this process")
-    p.add_argument("--chunk-size", metavar="N", type=int, default=None,
+    p.add_argument("--chunk-size", metavar="N", type=bounded(1, 1000000, integer=True), default=None,
                    help="cases per Dask task (default: sized from the measured case time)")
     p.add_argument("--report", metavar="DIR", default=None,
                    help="draw the figures of the study in DIR (metric vs parameter, histograms, success rate, "
