@@ -63,7 +63,7 @@ from ._files import atomic_write_text
 from .errors import InputError
 
 __all__ = ["MANIFEST", "prepare_output", "prepare_output_file", "result_set", "check_results", "check_inputs",
-           "ResultStatus", "SetStatus", "jsonable", "to_json", "record_file", "discard_empty_outputs"]
+           "ResultStatus", "SetStatus", "jsonable", "to_json", "record_file", "discarding_empty_outputs"]
 
 #: Name of the manifest written last into every result folder.
 MANIFEST = "manifest.json"
@@ -114,19 +114,27 @@ def to_json(x: Any, **kwargs) -> str:
 
 # ----------------------------------------------------------------------------------------------- checks before work
 
-_CREATED: list[Path] = []   # folders prepare_output created in this process, deepest first
+_CREATED: list[Path] | None = None   # while discarding_empty_outputs() is active: folders made, deepest first
 
 
-def discard_empty_outputs() -> None:
-    """Remove the folders :func:`prepare_output` created that are still empty (a run that wrote nothing).
+@contextlib.contextmanager
+def discarding_empty_outputs() -> Iterator[None]:
+    """Remove, when the block ends, the folders :func:`prepare_output` created in it that are still empty.
 
-    The command line calls it when a command ends, so a run refused or failed
-    after the check leaves no empty folder behind.
+    The command line runs each command inside it, so a run refused or failed
+    after the check leaves no empty folder behind. Outside such a block
+    nothing is recorded.
     """
-    while _CREATED:
-        folder = _CREATED.pop(0)
-        with contextlib.suppress(OSError):
-            folder.rmdir()   # only succeeds when empty
+    global _CREATED
+    outer, _CREATED = _CREATED, []
+    try:
+        yield
+    finally:
+        created, _CREATED = _CREATED, outer
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()   # only succeeds when empty
+
 
 def _os_reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
@@ -162,7 +170,8 @@ def prepare_output(path: str | os.PathLike, option: str = "--output") -> Path:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(option, str(folder), f"cannot be created ({_os_reason(exc)})") from None
-    _CREATED.extend(missing)   # deepest first
+    if _CREATED is not None:
+        _CREATED.extend(missing)   # deepest first
     probe = folder / f"{_STAGING}probe-{uuid.uuid4().hex}"
     try:
         probe.mkdir()
@@ -241,13 +250,6 @@ def _read_manifest(folder: Path) -> dict | None:
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT or not isinstance(doc.get("sets"), dict):
         return None
     return doc
-
-
-def _set_files(folder: Path, manifest: dict | None, name: str) -> set[str]:
-    if manifest is None:
-        return set()
-    entry = manifest["sets"].get(name)
-    return set(entry.get("files", {})) if isinstance(entry, dict) else set()
 
 
 @contextlib.contextmanager
@@ -452,23 +454,28 @@ def check_results(folder: str | os.PathLike, *, hashes: bool = True) -> ResultSt
                 present.add(rel)
     if doc is None:
         return ResultStatus(folder, False, {}, sorted(present))
-    sets = {}
-    listed = set()
-    for name, entry in doc["sets"].items():
-        files = entry.get("files", {}) if isinstance(entry, dict) else {}
-        problems = []
-        for rel, meta in files.items():
-            listed.add(rel)
-            p = folder / rel
-            if not p.is_file():
-                problems.append(f"{rel} missing")
-            elif p.stat().st_size != meta.get("size"):
-                problems.append(f"{rel} changed size")
-            elif hashes and _sha256(p) != meta.get("sha256"):
-                problems.append(f"{rel} changed")
-        sets[name] = SetStatus(name, str(entry.get("run_id", "")), entry.get("created"), entry.get("command"),
-                               dict(files), problems)
+    sets = {name: _set_status(folder, name, entry, hashes) for name, entry in doc["sets"].items()}
+    listed = set().union(*(s.files for s in sets.values()))
     return ResultStatus(folder, True, sets, sorted(present - listed))
+
+
+def _file_problem(folder: Path, rel: str, meta: Mapping, hashes: bool) -> str | None:
+    """What is wrong with one recorded file (missing, resized, changed), or None."""
+    p = folder / rel
+    if not p.is_file():
+        return f"{rel} missing"
+    if p.stat().st_size != meta.get("size"):
+        return f"{rel} changed size"
+    if hashes and _sha256(p) != meta.get("sha256"):
+        return f"{rel} changed"
+    return None
+
+
+def _set_status(folder: Path, name: str, entry, hashes: bool) -> SetStatus:
+    files = entry.get("files", {}) if isinstance(entry, dict) else {}
+    problems = [q for rel, meta in files.items() if (q := _file_problem(folder, rel, meta, hashes)) is not None]
+    return SetStatus(name, str(entry.get("run_id", "")), entry.get("created"), entry.get("command"), dict(files),
+                     problems)
 
 
 def check_inputs(folder: str | os.PathLike, files, option: str = "RUN_DIR") -> SetStatus | None:
@@ -501,18 +508,19 @@ def check_inputs(folder: str | os.PathLike, files, option: str = "RUN_DIR") -> S
     for rel in files:
         if not (folder / rel).is_file():
             raise InputError(option, str(folder), f"has no {rel}")
-    status = check_results(folder, hashes=True)
-    if not status.manifest:
+    doc = _read_manifest(folder)
+    if doc is None:
         return None
     holder = None
-    for rel in files:
-        owner = next((s for s in status.sets.values() if rel in s.files), None)
+    for rel in files:   # only the files read are hashed
+        owner = next((n for n, e in doc["sets"].items() if isinstance(e, dict) and rel in e.get("files", {})), None)
         if owner is None:
             raise InputError(option, str(folder), f"{rel} is not part of the results recorded in {MANIFEST} "
                              "(left by another run or copied in); rerun the command that writes it")
-        bad = [p for p in owner.problems if p.split(" ")[0] == rel]
-        if bad:
-            raise InputError(option, str(folder), f"{bad[0]} since `{owner.name}` wrote it "
-                             f"(run {owner.run_id[:12]}); rerun it")
-        holder = holder or owner
+        entry = doc["sets"][owner]
+        problem = _file_problem(folder, rel, entry["files"][rel], hashes=True)
+        if problem is not None:
+            raise InputError(option, str(folder), f"{problem} since `{owner}` wrote it "
+                             f"(run {str(entry.get('run_id', ''))[:12]}); rerun it")
+        holder = holder or _set_status(folder, owner, entry, hashes=False)
     return holder

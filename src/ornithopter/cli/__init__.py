@@ -45,13 +45,16 @@ def main(argv: list[str] | None = None) -> int:
     Never raises for bad input: a bad flag, file or value gives one line on
     stderr and 2 (``--help`` and ``--version`` print and give 0).
     """
+    from ..results import discarding_empty_outputs
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:   # --help, --version (0) or a bad flag (2, one line on stderr)
         return exc.code if isinstance(exc.code, int) else 2
     try:
-        return int(args.func(args) or 0)
+        with discarding_empty_outputs():
+            return int(args.func(args) or 0)
     except InputError as exc:
         print(f"ornithopter {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -62,10 +65,6 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
-    finally:
-        from ..results import discard_empty_outputs
-
-        discard_empty_outputs()
 
 
 if __name__ == "__main__":  # pragma: no cover
