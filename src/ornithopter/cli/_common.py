@@ -30,34 +30,25 @@ def add_output_argument(parser: argparse.ArgumentParser, default: str) -> None:
 def bounded(lo: float, hi: float, unit: str = "", *, integer: bool = False, lo_open: bool = False):
     """An argparse ``type=`` for a number flag: finite, within [lo, hi] (or (lo, hi] with ``lo_open``).
 
-    Integers are parsed as integers (``1e3`` refused), so ``10**400``-sized text
-    is refused by the range check, never overflowing later.
+    The range is a :class:`~ornithopter.limits.Limit` of its own (for flags that no
+    entry of :data:`~ornithopter.limits.LIMITS` describes), checked like one.
     """
-    import math
+    from ..limits import Limit
 
-    rule = (f"must be {'an integer' if integer else 'a number'} in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
-            f"{' ' + unit if unit else ''}")
-
-    def parse(text: str):
-        try:
-            value = int(text) if integer else float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r}: {rule}") from None
-        if not integer and not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{text!r}: must be finite; {rule}")
-        if value < lo or (lo_open and value == lo) or value > hi:
-            raise argparse.ArgumentTypeError(f"{text}: {rule}")
-        return value
-
-    return parse
+    return _limit_type(Limit(lo, hi, unit or "-", "command-line flag", "", low_open=lo_open, integer=integer))
 
 
 def limited(name: str):
     """An argparse ``type=`` for a number flag checked against :data:`ornithopter.limits.LIMITS` ``[name]``."""
-    def parse(text: str):
-        from ..limits import LIMITS
+    from ..limits import LIMITS
 
-        lim = LIMITS[name]
+    return _limit_type(LIMITS[name])
+
+
+def _limit_type(lim):
+    """Parse a flag's text as the limit's kind of number (integers exactly: ``10**400`` is refused, not
+    overflowed) and check it against the limit."""
+    def parse(text: str):
         try:
             value = int(text) if lim.integer else float(text)
         except ValueError:
