@@ -195,6 +195,20 @@ def _outputs(res, channels, n, detrend=False):
     return out
 
 
+def _remember_last(f):
+    """``f(x)`` of a parameter vector, the last result kept (the optimiser asks for the same point twice)."""
+    last = {}
+
+    def g(x):
+        key = x.tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = f(x)
+        return last[key]
+
+    return g
+
+
 def output_error(scenario, log, free, *, channels=None, segment_periods: float = 2.0, segments: int | None = None,
                  initial_states=None, trim_result=None, start: dict | None = None, workers: int | None = None,
                  max_relaxations: int = 3, step: float = 1e-6, max_nfev: int = 60, bounds: dict | None = None,
@@ -296,14 +310,7 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
             out.append(d)
         return out
 
-    cache = {}
-
-    def predict(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = simulate([x], [range(n_seg)])[0]
-        return cache[key]
+    predict = _remember_last(lambda x: simulate([x], [range(n_seg)])[0])
 
     def fun(x, sig):
         pred = predict(x)
@@ -573,14 +580,7 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
             out.append((y, g))
         return out
 
-    cache = {}
-
-    def predict(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = run([x])[0]
-        return cache[key]
+    predict = _remember_last(lambda x: run([x])[0])
 
     def fun(x):
         y, g = predict(x)
