@@ -1,7 +1,9 @@
 """The simulation core: compiled backend against SciPy, fused user kernels against their Python
-protocol path, a user's Python controller, batch flights, kernel validation."""
+protocol path, a user's Python controller, batch flights, kernel validation, the DOP853 table."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from numba import njit
 from ornithopter.control import PartialFeedbackLinearization
 from ornithopter.protocols import FORCE_SIGNATURE, LAW_SIGNATURE, CompiledKernel, ControlLaw, ForceModel
 from ornithopter.sim import Envelope, Simulator, simulate_many
+from ornithopter.sim import _dop853 as _dop
 
 # ---------------------------------------------------------------- user kernels used below
 
@@ -407,3 +410,143 @@ def test_recorded_outputs_equal_the_python_evaluation(paper_setup, paper_trim):
         assert np.isnan(light["tau"]).all()
         for key in ("p", "v", "ref", "kinetic_energy", "potential_energy"):
             np.testing.assert_allclose(light[key], rec[key], rtol=1e-13, atol=1e-13)
+
+
+# ---------------------------------------------------------------- the DOP853 coefficient table
+
+
+def _rooted_trees(order):
+    """Rooted trees with at most ``order`` nodes, by order: each a sorted tuple of its subtrees."""
+    by_order = {1: [()]}
+    for n in range(2, order + 1):
+        found = set()
+
+        def children(rest, smallest, acc):
+            if rest == 0:
+                found.add(tuple(sorted(acc)))
+                return
+            for m in range(1, rest + 1):
+                for t in by_order[m]:
+                    if smallest is None or (m, t) >= smallest:
+                        children(rest - m, (m, t), acc + [t])
+
+        children(n - 1, None, [])
+        by_order[n] = sorted(found)
+    return by_order
+
+
+def _tree_order(t):
+    return 1 + sum(_tree_order(c) for c in t)
+
+
+def _tree_gamma(t):
+    """Density γ(t): the exact solution's Taylor coefficient of the tree is 1/γ(t)."""
+    return _tree_order(t) * math.prod(_tree_gamma(c) for c in t)
+
+
+def _elementary_weights(t, A):
+    """Φ(t) of every stage: 1 for the single node, Π_children (A Φ(child)) otherwise."""
+    phi = np.ones(A.shape[0])
+    for c in t:
+        phi = phi * (A @ _elementary_weights(c, A))
+    return phi
+
+
+def _dense_weights(theta):
+    """Weights b(θ) of the 7th-order dense output over the 16 stages, from its polynomial form (as integrated)."""
+    n = _dop.N_STAGES_EXTENDED
+    b = np.zeros(n)
+    b[:_dop.N_STAGES] = _dop.B
+    e0, e12 = np.eye(n)[0], np.eye(n)[_dop.N_STAGES]
+    rows = [b, e0 - b, 2.0 * b - (e12 + e0), *_dop.D]
+    w = np.zeros(n)
+    for i, r in enumerate(reversed(rows)):
+        w = (w + r) * (theta if i % 2 == 0 else 1.0 - theta)
+    return w
+
+
+def _dop853_step(f, t, y, h):
+    """One DOP853 step from the table in Python: new state and all 16 stages (for the dense output)."""
+    K = np.zeros((_dop.N_STAGES_EXTENDED, y.size))
+    for i in range(_dop.N_STAGES_EXTENDED):
+        if i == _dop.N_STAGES:
+            continue
+        K[i] = f(t + _dop.C[i] * h, y + h * (_dop.A[i, :i] @ K[:i]))
+        if i == _dop.N_STAGES - 1:
+            y_new = y + h * (_dop.B @ K[:_dop.N_STAGES])
+            K[_dop.N_STAGES] = f(t + h, y_new)
+    return y_new, K
+
+
+TREES = _rooted_trees(8)
+
+
+def test_rooted_tree_counts():
+    """The tree enumeration behind the order conditions: 1, 1, 2, 4, 9, 20, 48, 115 trees of orders 1–8."""
+    assert [len(TREES[n]) for n in range(1, 9)] == [1, 1, 2, 4, 9, 20, 48, 115]
+    assert _tree_gamma(((),)) == 2 and _tree_gamma(((), ())) == 3 and _tree_gamma((((),),)) == 6
+
+
+def test_dop853_table_shapes_and_row_sums():
+    assert (_dop.N_STAGES, _dop.N_STAGES_EXTENDED, _dop.INTERPOLATOR_POWER) == (12, 16, 7)
+    assert _dop.A.shape == (16, 16) and _dop.C.shape == (16,) and _dop.D.shape == (4, 16)
+    assert np.all(np.triu(_dop.A) == 0.0)  # explicit
+    np.testing.assert_allclose(_dop.A.sum(axis=1), _dop.C, rtol=0, atol=1e-15)  # c_i = Σ_j a_ij
+    np.testing.assert_array_equal(_dop.B, _dop.A[12, :12])
+    assert not _dop.A.flags.writeable
+
+
+@pytest.mark.parametrize("order", range(1, 9))
+def test_dop853_weights_satisfy_the_order_conditions(order):
+    """b·Φ(t) = 1/γ(t) for every rooted tree t up to order 8 (b·1 = 1, b·c = 1/2, b·c² = 1/3, b·Ac = 1/6, …);
+    the error estimates vanish on the trees of their orders (E5 through 5, E3 through 3) and not above."""
+    A12, A13 = _dop.A[:12, :12], _dop.A[:13, :13]
+    for t in TREES[order]:
+        g = _tree_gamma(t)
+        assert abs(_dop.B @ _elementary_weights(t, A12) - 1.0 / g) * g < 1e-13
+    e5 = max(abs(_dop.E5 @ _elementary_weights(t, A13)) for t in TREES[order])
+    e3 = max(abs(_dop.E3 @ _elementary_weights(t, A13)) for t in TREES[order])
+    assert (e5 < 1e-14) == (order <= 5)
+    assert (e3 < 1e-14) == (order <= 3)
+
+
+@pytest.mark.parametrize("theta", [0.3, 0.5, 0.9, 1.0])
+def test_dop853_dense_output_has_order_7(theta):
+    """b(θ)·Φ(t) = θ^|t| / γ(t) for every tree up to order 7, and not for all of order 8 inside the step."""
+    worst = {}
+    for n in range(1, 9):
+        worst[n] = max(abs(_dense_weights(theta) @ _elementary_weights(t, _dop.A) - theta ** n / _tree_gamma(t))
+                       * _tree_gamma(t) for t in TREES[n])
+    assert max(worst[n] for n in range(1, 8)) < 1e-12
+    assert (worst[8] > 1e-4) == (theta < 1.0)  # at θ = 1 the dense output is the 8th-order step
+
+
+def test_dop853_converges_with_order_8():
+    """Fixed steps on y' = y cos t (y = exp(sin t)): halving h divides the error by about 2⁸, and the dense
+    output's error inside a step by about 2⁸ (local error of a 7th-order interpolant)."""
+    def f(t, y):
+        return y * np.cos(t)
+
+    errs, dense_errs = [], []
+    for n in (8, 16):
+        h = 3.0 / n
+        y, t = np.array([1.0]), 0.0
+        for k in range(n):
+            y_new, K = _dop853_step(f, t, y, h)
+            if k == 0:
+                dense = y + h * (_dense_weights(0.4) @ K)
+                dense_errs.append(abs(dense[0] - np.exp(np.sin(0.4 * h))))
+            y, t = y_new, t + h
+        errs.append(abs(y[0] - np.exp(np.sin(3.0))))
+    assert 7.5 < math.log2(errs[0] / errs[1]) < 8.5
+    assert 7.5 < math.log2(dense_errs[0] / dense_errs[1]) < 9.0
+
+
+def test_dop853_table_rounds_to_scipys():
+    """The package's own table gives the same float64 numbers as SciPy's (so both backends take the same steps)."""
+    scipy_table = pytest.importorskip("scipy.integrate._ivp.dop853_coefficients",
+                                      reason="SciPy's private DOP853 table is not importable in this version")
+    assert (scipy_table.N_STAGES, scipy_table.N_STAGES_EXTENDED, scipy_table.INTERPOLATOR_POWER) == (
+        _dop.N_STAGES, _dop.N_STAGES_EXTENDED, _dop.INTERPOLATOR_POWER)
+    for name in ("C", "A", "B", "E3", "E5", "D"):
+        np.testing.assert_array_equal(getattr(_dop, name), getattr(scipy_table, name), err_msg=name)

@@ -8,10 +8,10 @@ of the signatures in :mod:`ornithopter.protocols` (so one compiled, cached
 right-hand side serves any combination of kernels). One kinematics pass per
 evaluation fills the workspace that CRBA, RNEA and the force kernels read.
 
-:func:`integrate` is the Dormand–Prince 8(5,3) method with SciPy's step-size
-control, error norm, initial step and 7th-order dense output (same
-coefficients, taken from SciPy), the envelope events located on the dense
-output, and the uniform output grid; it runs a given number of steps and
+:func:`integrate` is the Dormand–Prince 8(5,3) method (coefficients in
+:mod:`ornithopter.sim._dop853`) with SciPy's step-size control, error norm,
+initial step and 7th-order dense output, the envelope events located on the
+dense output, and the uniform output grid; it runs a given number of steps and
 returns, so a caller can resume it (a progress bar) without changing the step
 sequence. No Python runs per step or per evaluation.
 """
@@ -22,11 +22,11 @@ import math
 
 import numpy as np
 from numba import njit, types
-from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from ..dynamics.kinematic_equation import position_derivative_into
 from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, quat_rotation, rnea_ws
 from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
+from . import _dop853 as _dop
 
 #: Force models fused into one right-hand side.
 FORCE_SLOTS = 3
@@ -117,7 +117,7 @@ def flight_rhs(t, y, dy, ctx):
 
 
 # ---------------------------------------------------------------------------
-# DOP853 (Hairer, Nørsett & Wanner; coefficients and control as in SciPy)
+# DOP853 (Hairer, Nørsett & Wanner; coefficients in _dop853, step control as in SciPy)
 
 _NS = _dop.N_STAGES
 _A = np.ascontiguousarray(_dop.A[:_NS, :_NS])
