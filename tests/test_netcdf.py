@@ -71,13 +71,66 @@ def test_surface_loads_add_up_to_the_aerodynamic_resultant(flight):
 
 
 def test_netcdf_round_trip(flight, tmp_path):
+    from ornithopter.sim.dataset import read_netcdf
+
     res, vehicle, aero = flight
     path = res.to_netcdf(tmp_path / "trajectory.nc", vehicle=vehicle, forces=aero)
     assert path.read_bytes()[:4] == b"\x89HDF"                      # netCDF-4 (HDF5 container)
-    with xr.open_dataset(path) as back:
-        ref = res.to_xarray(vehicle=vehicle, forces=aero)
-        xr.testing.assert_identical(back.load(), ref)
+    back = read_netcdf(path)
+    ref = res.to_xarray(vehicle=vehicle, forces=aero)
+    assert f"ornithopter {orn.__version__}" in back.attrs.pop("history")     # the file's audit trail
+    xr.testing.assert_identical(back, ref)
     assert [p.name for p in tmp_path.iterdir()] == ["trajectory.nc"]       # atomic: no temporary left
+    # plain xarray reads it too: every variable under its name, the labels as <dimension>_label
+    with xr.open_dataset(path) as plain:
+        assert set(ref.data_vars) <= set(plain.data_vars)
+        assert list(plain["joint_label"].values) == list(vehicle.joint_names)
+        assert list(plain["surface_label"].values) == ["right_wing", "left_wing", "tail"]
+        np.testing.assert_array_equal(plain["joint_angle"].values, res.theta)
+        # the CF time decodes to datetimes whose offset from the reference instant is the simulation time
+        seconds = (plain["time"].values - np.datetime64("1970-01-01T00:00:00")) / np.timedelta64(1, "s")
+        np.testing.assert_allclose(seconds, res.t, rtol=0, atol=1e-6)
+
+
+def _cf_failures(path):
+    """``(high, medium, exceptions)`` of the IOOS compliance checker's CF-1.10 suite on ``path``."""
+    from compliance_checker.runner import CheckSuite
+
+    suite = CheckSuite()
+    suite.load_all_available_checkers()
+    ds = suite.load_dataset(str(path))
+    groups, exceptions = suite.run_all(ds, ["cf:1.10"], skip_checks=[])["cf:1.10"]
+    report = suite.build_structure("cf:1.10", groups, str(path))
+    messages = lambda results: [m for r in results if r.value[0] < r.value[1] for m in r.msgs]   # noqa: E731
+    return messages(report["high_priorities"]), messages(report["medium_priorities"]), exceptions
+
+
+@pytest.mark.filterwarnings("ignore:The ioos_sos checker is deprecated:DeprecationWarning")
+def test_trajectory_netcdf_passes_the_cf_compliance_checker(flight, tmp_path):
+    res, vehicle, aero = flight
+    path = res.to_netcdf(tmp_path / "trajectory.nc", vehicle=vehicle, forces=aero, scenario={"name": "gusty"})
+    high, medium, exceptions = _cf_failures(path)
+    assert high == [] and exceptions == {}, (high, exceptions)
+    # what is left are the recommendations on the dimension order (time first is what every reader indexes)
+    assert all("recommended order" in m for m in medium), medium
+    # and the checker does see the defects this layout avoids: a float coordinate with a _FillValue,
+    # a time coordinate without standard_name, string labels as a coordinate variable (the checker fails on it)
+    import netCDF4
+
+    bad = tmp_path / "bad.nc"
+    with netCDF4.Dataset(path) as src, netCDF4.Dataset(bad, "w") as dst:
+        dst.setncatts({k: src.getncattr(k) for k in src.ncattrs()})
+        dst.createDimension("time", len(src.dimensions["time"]))
+        dst.createDimension("joint", len(src.dimensions["joint"]))
+        t = dst.createVariable("time", "f8", ("time",), fill_value=np.nan)
+        t[:], t.units, t.long_name = src["time"][:], "s", "time"
+        j = dst.createVariable("joint", str, ("joint",))
+        j[:] = np.asarray(vehicle.joint_names, dtype=object)
+        v = dst.createVariable("joint_angle", "f8", ("time", "joint"))
+        v[:], v.units, v.long_name = src["joint_angle"][:], "rad", "joint angle"
+    high_bad, _, exceptions_bad = _cf_failures(bad)
+    assert any("_FillValue" in m for m in high_bad) and any("standard_name='time'" in m for m in high_bad)
+    assert "check_coordinate_variables_strict_monotonicity" in exceptions_bad    # a string coordinate variable
 
 
 def test_simulate_writes_netcdf_and_view_and_animate_redraws_them(tmp_path, capsys):

@@ -8,7 +8,7 @@ what they index:
 ============================  =====================================================
 dimension                     coordinate values
 ============================  =====================================================
-``time``                      output instants [s] since the start of the run
+``time``                      output instants [s] of the simulation clock (CF time)
 ``axis``                      ``x``, ``y``, ``z`` (the frame is in the variable)
 ``quaternion_component``      ``eta0`` (scalar), ``eta1``, ``eta2``, ``eta3``
 ``joint``                     the joint-angle names, in state order
@@ -21,6 +21,21 @@ conventions, the vehicle as TOML text (``vehicle_toml``, when the vehicle is
 given) and the scenario as JSON (``scenario_json``, when given), so a run
 folder's ``trajectory.nc`` alone is enough to redraw the flight
 (``ornithopter animate``).
+
+The file is CF-1.10 (it passes the IOOS ``compliance-checker``): ``time`` is a
+CF time coordinate in :data:`TIME_UNITS` (a simulated flight has no calendar
+date: the nominal reference instant 1970-01-01 00:00:00 stands for the zero of
+the simulation clock, so a value is the simulation time in seconds), has
+``standard_name = "time"`` and no ``_FillValue``; the angles, altitude and
+airspeed carry their CF standard names; and the string labels of the
+dimensions ``axis``, ``quaternion_component``, ``joint`` and ``surface``, which
+CF does not allow as coordinate variables (those must be numeric and
+monotonic), are written as label variables ``<dimension>_label`` (auxiliary
+coordinates). :func:`read_netcdf` reads such a file back into the labelled
+layout of :func:`result_to_dataset`; plain ``xarray.open_dataset`` also reads
+it (every variable under its own name and dimensions, the labels under
+``<dimension>_label``, time decoded as datetimes from the nominal reference
+unless ``decode_times=False``).
 """
 
 from __future__ import annotations
@@ -33,7 +48,14 @@ from .._files import atomic_path
 from ..results import to_json
 from ..rotations import quat_to_matrix
 
-__all__ = ["result_to_dataset", "surface_load_history", "write_netcdf", "CONVENTIONS_NOTE"]
+__all__ = ["result_to_dataset", "surface_load_history", "write_netcdf", "read_netcdf", "CONVENTIONS_NOTE",
+           "TIME_UNITS"]
+
+#: Units of the ``time`` coordinate: CF time, seconds from a nominal reference instant standing for t = 0.
+TIME_UNITS = "seconds since 1970-01-01 00:00:00"
+
+#: The dimensions labelled by strings: in a file, their labels are the variables ``<dimension>_label``.
+_LABELLED_DIMS = ("axis", "quaternion_component", "joint", "surface")
 
 #: The frame conventions written into every dataset (attribute ``frames``).
 CONVENTIONS_NOTE = (
@@ -91,7 +113,7 @@ def surface_load_history(result, forces) -> tuple[tuple[str, ...], np.ndarray, n
 
 
 def _version() -> str:
-    from .. import __version__
+    from .._version import __version__
 
     return __version__
 
@@ -154,9 +176,12 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
                         standard_name="altitude", positive="up"),
         "attitude_quaternion": var(("time", "quaternion_component"), result.quaternion, "1",
                                    "unit attitude quaternion rotating K_0 vectors into K_I (scalar first)"),
-        "yaw": var(("time",), eul[:, 0], "rad", "yaw angle psi (3-2-1 Euler sequence)"),
-        "pitch": var(("time",), eul[:, 1], "rad", "pitch angle Theta (3-2-1 Euler sequence, nose up positive)"),
-        "roll": var(("time",), eul[:, 2], "rad", "roll angle Phi (3-2-1 Euler sequence, right wing down positive)"),
+        "yaw": var(("time",), eul[:, 0], "rad", "yaw angle psi (3-2-1 Euler sequence, nose right positive)",
+                   standard_name="platform_yaw_fore_starboard"),
+        "pitch": var(("time",), eul[:, 1], "rad", "pitch angle Theta (3-2-1 Euler sequence, nose up positive)",
+                     standard_name="platform_pitch_fore_up"),
+        "roll": var(("time",), eul[:, 2], "rad", "roll angle Phi (3-2-1 Euler sequence, right wing down positive)",
+                    standard_name="platform_roll_starboard_down"),
         "velocity_body": var(("time", "axis"), v_b, "m s-1",
                              "inertial velocity of the fuselage origin, in the fuselage frame K_0 (u, v, w)"),
         "velocity_inertial": var(("time", "axis"), np.einsum("nij,nj->ni", R, v_b), "m s-1",
@@ -166,7 +191,8 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
         "acceleration_body": var(("time", "axis"), result.acceleration_body, "m s-2",
                                  "inertial acceleration of the fuselage origin, in K_0"),
         "airspeed": var(("time",), airspeed, "m s-1",
-                        "speed of the fuselage origin relative to the air (wind of the run's environment)"),
+                        "speed of the fuselage origin relative to the air (wind of the run's environment)",
+                        standard_name="platform_speed_wrt_air"),
         "joint_angle": var(("time", "joint"), result.theta, "rad", "joint angle"),
         "joint_rate": var(("time", "joint"), result.theta_dot, "rad s-1", "joint angular rate"),
         "joint_acceleration": var(("time", "joint"), result.vdot[:, 6:], "rad s-2", "joint angular acceleration"),
@@ -190,8 +216,9 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
                                  "states of the force model (e.g. Wagner lag states)"),
     }
     coords = {
-        # seconds since the start of the run, deliberately not a CF calendar time ("seconds since <date>")
-        "time": ("time", t, {"units": "s", "long_name": "time since the start of the run"}),
+        # CF time: the nominal reference instant of TIME_UNITS is the zero of the simulation clock
+        "time": ("time", t, {"units": TIME_UNITS, "standard_name": "time", "axis": "T", "calendar": "standard",
+                             "long_name": "simulation time (seconds from the zero of the simulation clock)"}),
         "axis": ("axis", np.array(["x", "y", "z"]), {"long_name": "vector component (frame named by the variable)"}),
         "quaternion_component": ("quaternion_component", np.array(["eta0", "eta1", "eta2", "eta3"]),
                                  {"long_name": "quaternion component, eta0 the scalar part"}),
@@ -236,17 +263,72 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
 
 
+def _to_cf(dataset, history: str):
+    """``dataset`` in the layout of the file: string dimension coordinates as label variables, ``history`` added."""
+    ds = dataset.copy()
+    for dim in _LABELLED_DIMS:
+        if dim in ds.coords and ds[dim].dims == (dim,):
+            labels = ds[dim]
+            ds = ds.drop_vars(dim).assign_coords(
+                {f"{dim}_label": ((dim,), np.asarray(labels.values, dtype=str), dict(labels.attrs))})
+    previous = ds.attrs.get("history")
+    ds.attrs["history"] = f"{previous}\n{history}" if previous else history
+    return ds
+
+
 def write_netcdf(dataset, path) -> Path:
-    """Write ``dataset`` as netCDF-4 at ``path`` (atomically, compressed); returns the path.
+    """Write ``dataset`` as a CF-1.10 netCDF-4 file at ``path`` (atomically, compressed); returns the path.
+
+    The string labels of the dimensions become label variables
+    ``<dimension>_label``, coordinates get no ``_FillValue``, and a line
+    (UTC time, package version) is appended to the ``history`` attribute; see
+    the module docstring and :func:`read_netcdf`.
 
     Parameters
     ----------
     dataset : xarray.Dataset
+        In the layout of :func:`result_to_dataset`.
     path : str or PathLike
     """
+    from datetime import datetime, timezone
+
     path = Path(path)
-    encoding = {name: {"zlib": True, "complevel": 4} for name, da in dataset.data_vars.items()
-                if da.dtype.kind == "f"}
+    now = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    ds = _to_cf(dataset, f"{now} ornithopter {_version()}: trajectory written (ornithopter.sim.dataset.write_netcdf)")
+    encoding = {name: {"zlib": True, "complevel": 4} for name, da in ds.data_vars.items() if da.dtype.kind == "f"}
+    for name in ds.coords:
+        encoding[name] = {"_FillValue": None}
     with atomic_path(path) as tmp:
-        dataset.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
+        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
     return path
+
+
+def read_netcdf(path):
+    """Read a ``trajectory.nc`` written by :func:`write_netcdf` back into the layout of :func:`result_to_dataset`.
+
+    ``time`` stays in seconds of the simulation clock (not decoded as dates)
+    and the label variables ``<dimension>_label`` become the string
+    coordinates of their dimensions again (``.sel(joint="theta11")`` works).
+
+    Parameters
+    ----------
+    path : str or PathLike
+
+    Returns
+    -------
+    xarray.Dataset
+        Loaded into memory (the file is closed).
+    """
+    import xarray as xr
+
+    with xr.open_dataset(path, engine="netcdf4", decode_times=False) as opened:
+        ds = opened.load()
+    for dim in _LABELLED_DIMS:
+        name = f"{dim}_label"
+        if name in ds.variables and ds[name].dims == (dim,):
+            labels = ds[name]
+            ds = ds.drop_vars(name).assign_coords({dim: (dim, np.asarray(labels.values, dtype=str),
+                                                         dict(labels.attrs))})
+    for da in ds.variables.values():
+        da.encoding.pop("coordinates", None)
+    return ds

@@ -219,7 +219,10 @@ class SimResult:
 
         One variable per quantity (units, long names, frames in the names),
         dimensions ``time``, ``axis``, ``quaternion_component``, ``joint``
-        (and ``surface`` with a force model); see :mod:`ornithopter.sim.dataset`.
+        (and ``surface`` with a force model); ``time`` is a CF time coordinate
+        (seconds from a nominal reference instant standing for t = 0); see
+        :mod:`ornithopter.sim.dataset`. :meth:`to_netcdf` writes it as a CF-1.10
+        file, which :func:`ornithopter.sim.dataset.read_netcdf` reads back.
 
         Parameters
         ----------
