@@ -45,11 +45,19 @@ class InputError(ValueError):
         Dotted key path inside the document, e.g. ``bodies.right_wing.inertia``.
         Empty when the problem concerns the whole document.
     value : object
-        The offending value (shown with ``repr``).
+        The offending value (shown with ``repr``). A problem with no value to
+        show (a missing key, an unreadable file) is made with :meth:`rule_only`.
     rule : str
         The rule the value breaks, in words.
     file : str, optional
         The file the value came from, when it came from a file.
+
+    Attributes
+    ----------
+    key, value, rule, file
+        As given (``value`` is None when :attr:`has_value` is False).
+    has_value : bool
+        Whether the error carries a value (False for :meth:`rule_only` errors).
 
     Examples
     --------
@@ -58,37 +66,82 @@ class InputError(ValueError):
     fast.toml: flight.airspeed = -1.0: must be positive
     >>> print(InputError("flight.airspeed", -1.0, "must be positive"))
     flight.airspeed = -1.0: must be positive
+    >>> print(InputError.rule_only("bodies.wing.mass", "required key is missing", file="v.toml"))
+    v.toml: bodies.wing.mass: required key is missing
     """
 
+    # Passing this as ``value`` is the same as :meth:`rule_only` (kept for older callers).
     _NO_VALUE = object()
 
     def __init__(self, key: str, value: object, rule: str, *, file: str | None = None):
         self.key = key
-        self.value = value
+        self.has_value = value is not InputError._NO_VALUE
+        self.value = value if self.has_value else None
         self.rule = rule
         self.file = file
         super().__init__(self._message())
 
+    @classmethod
+    def rule_only(cls, key: str, rule: str, *, file: str | None = None) -> "InputError":
+        """An error with no value to show: a missing key, an unreadable or malformed file, a missing option.
+
+        Parameters
+        ----------
+        key : str
+            Dotted key path (empty for the whole document).
+        rule : str
+            The rule broken, in words.
+        file : str, optional
+            The file concerned.
+
+        Examples
+        --------
+        >>> err = InputError.rule_only("stroke.amplitude", "no stroke amplitude given")
+        >>> print(err)
+        stroke.amplitude: no stroke amplitude given
+        >>> err.has_value, err.value
+        (False, None)
+        """
+        return cls(key, InputError._NO_VALUE, rule, file=file)
+
     def _message(self) -> str:
         where = ": ".join(part for part in (self.file, self.key) if part)
-        if self.value is not InputError._NO_VALUE:
+        if self.has_value:
             where += f" = {_show(self.value)}"
         return _one_line(f"{where}: {self.rule}" if where else str(self.rule))
 
+    def _value_arg(self) -> object:
+        return self.value if self.has_value else InputError._NO_VALUE
+
     def with_file(self, file: str) -> "InputError":
         """Return a copy of this error that names ``file``."""
-        err = type(self)(self.key, self.value, self.rule, file=str(file))
+        err = type(self)(self.key, self._value_arg(), self.rule, file=str(file))
         err.__cause__ = self.__cause__
         return err
 
-    def __reduce__(self):  # keep pickling (multiprocessing) working
-        return (_rebuild, (type(self), self.key, self.value, self.rule, self.file))
+    def with_key(self, key: str, *, file: str | None = None) -> "InputError":
+        """Return a copy of this error at another key path (a value, or its absence, kept).
+
+        For re-raising an error of an inner document under its place in an
+        outer one, e.g. ``exc.with_key(f"vehicle.{exc.key}")``; ``file``
+        names the file of the copy (default: this error's).
+
+        Examples
+        --------
+        >>> inner = InputError.rule_only("stroke.amplitude", "required key is missing")
+        >>> print(inner.with_key("vehicle." + inner.key, file="s.toml"))
+        s.toml: vehicle.stroke.amplitude: required key is missing
+        """
+        err = type(self)(key, self._value_arg(), self.rule, file=self.file if file is None else str(file))
+        err.__cause__ = self.__cause__
+        return err
+
+    def __reduce__(self):  # keep pickling (multiprocessing) working, "no value" included
+        return (_rebuild, (type(self), self.key, self.has_value, self.value, self.rule, self.file))
 
 
-def _rebuild(cls, key, value, rule, file):
-    return cls(key, value, rule, file=file)
-
-
+def _rebuild(cls, key, has_value, value, rule, file):
+    return cls(key, value if has_value else InputError._NO_VALUE, rule, file=file)
 
 
 def unknown_key_rule(key: str, allowed: Iterable[str]) -> str:

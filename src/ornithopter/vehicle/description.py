@@ -28,14 +28,13 @@ from __future__ import annotations
 
 import functools
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 import numpy as np
 
 from ..errors import InputError
-from ..limits import LIMITS
+from ..validation import bounded, checked, matrix3_of, vector_of
 
 __all__ = [
     "RevoluteJoint",
@@ -53,38 +52,18 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 _REL_TOL = 1e-9
 
 
-def _is_number(x) -> bool:
-    """True for real numbers (Python or NumPy), False for booleans and everything else."""
-    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
-
-
 def _finite_vector(key: str, value, n: int = 3, limit: str = "length") -> tuple[float, ...]:
-    if isinstance(value, (str, bytes, Mapping)):
-        raise InputError(key, value, f"must be a list of {n} numbers")
-    try:
-        seq = tuple(value)
-    except TypeError:
-        raise InputError(key, value, f"must be a list of {n} numbers") from None
-    if len(seq) != n:
-        raise InputError(key, value, f"must be a list of {n} numbers, got {len(seq)}")
-    return tuple(_finite_number(f"{key}[{i}]", x, limit) for i, x in enumerate(seq))
+    """``value`` as ``n`` floats within ``LIMITS[limit]`` (the vehicle file's check: :func:`~ornithopter.validation.vector_of`)."""
+    return checked(key, value, vector_of, limit, n)
 
 
 def _finite_number(key: str, value, limit: str, sign: str | None = None) -> float:
-    """``value`` as a float within ``LIMITS[limit]``.
+    """``value`` as a float within ``LIMITS[limit]`` (the vehicle file's check: :func:`~ornithopter.validation.bounded`).
 
     ``sign`` ("positive" or "non-negative") gives a broken sign its own
-    message (e.g. "mass must be positive") before the range is checked.
+    message naming the key (e.g. "mass must be positive") before the range is checked.
     """
-    if not _is_number(value):
-        raise InputError(key, value, "must be a number")
-    if not isinstance(value, numbers.Integral) and not math.isfinite(value):
-        raise InputError(key, value, "must be finite (no NaN or inf)")
-    if sign == "positive" and value <= 0:
-        raise InputError(key, value, f"{key.rpartition('.')[2]} must be positive")
-    if sign == "non-negative" and value < 0:
-        raise InputError(key, value, f"{key.rpartition('.')[2]} must be non-negative")
-    return LIMITS[limit].convert(value, key)
+    return checked(key, value, bounded, limit, sign, label=key.rpartition(".")[2])
 
 
 def _direction(key: str, value) -> tuple[float, float, float]:
@@ -104,15 +83,8 @@ def _norm(vec) -> float:
 
 
 def _matrix3(key: str, value) -> Mat3:
-    if isinstance(value, (str, bytes, Mapping)):
-        raise InputError(key, value, "must be a 3x3 list of lists of numbers")
-    try:
-        rows = tuple(value)
-    except TypeError:
-        raise InputError(key, value, "must be a 3x3 list of lists of numbers") from None
-    if len(rows) != 3:
-        raise InputError(key, value, "must be a 3x3 list of lists of numbers")
-    return tuple(_finite_vector(f"{key}[{i}]", r, limit="inertia") for i, r in enumerate(rows))  # type: ignore[return-value]
+    """``value`` as a 3x3 matrix of inertia entries (the vehicle file's check: :func:`~ornithopter.validation.matrix3_of`)."""
+    return checked(key, value, matrix3_of, "inertia")
 
 
 def _check_inertia(key: str, inertia: Mat3) -> None:
