@@ -22,8 +22,7 @@ scenarios), :mod:`ornithopter.orbits`, :mod:`ornithopter.trim` (``trim``,
 and :mod:`ornithopter.errors`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
+from ._version import __version__
 from .dynamics import Model
 from .errors import InputError
 from .flight import FlightRun, fly
@@ -31,11 +30,6 @@ from .scenario import Scenario, default_scenario, load_scenario
 from .sim import Envelope, SimResult, Simulator, simulate, simulate_many
 from .trim import TrimError, TrimResult
 from .vehicle import Vehicle, load_vehicle, loads_vehicle, save_vehicle, slow_hawk
-
-try:
-    __version__ = version("ornithopter")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0+unknown"
 
 __all__ = [
     "__version__",

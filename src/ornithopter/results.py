@@ -302,7 +302,7 @@ def _commit(folder: Path, stage: Path, name: str, run_id: str, depends_on, input
 
 
 def _commit_locked(folder: Path, stage: Path, name: str, run_id: str, depends_on, inputs) -> None:
-    from . import __version__
+    from ._version import __version__
 
     files = {}
     for p in sorted(stage.rglob("*")):

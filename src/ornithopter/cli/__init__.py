@@ -23,7 +23,7 @@ COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mas
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level argument parser with every subcommand registered."""
-    from .. import __version__
+    from .._version import __version__
 
     from ._common import OneLineParser
 

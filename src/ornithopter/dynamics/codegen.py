@@ -84,7 +84,7 @@ def _cache_root(cache_dir) -> Path:
 
 def cache_key(structure: TreeStructure) -> str:
     """str: 16-hex-digit hash of a structure, the package version and :data:`GENERATOR_VERSION`."""
-    from .. import __version__
+    from .._version import __version__
 
     text = f"ornithopter={__version__};generator={GENERATOR_VERSION};{structure.describe()}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]

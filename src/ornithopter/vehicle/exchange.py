@@ -110,7 +110,7 @@ def _indent(elem: ET.Element) -> None:
 
 
 def _header(vehicle: Vehicle, fmt: str) -> str:
-    from .. import __version__
+    from .._version import __version__
 
     lines = [
         f"{fmt} description of the vehicle {vehicle.name!r}, written by ornithopter {__version__}.",

@@ -43,7 +43,7 @@ THREE_VERSION = _three_version()
 
 def render_page(scene: dict) -> str:
     """The HTML page drawing ``scene`` (a :func:`~ornithopter.viewer.scene.scene_data` dict)."""
-    from .. import __version__
+    from .._version import __version__
 
     data = json.dumps(scene, separators=(",", ":"), allow_nan=False)
     data = data.replace("<", "\\u003c")  # nothing in the data can close the <script> element
