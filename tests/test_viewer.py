@@ -14,9 +14,9 @@ from ornithopter.errors import InputError
 from ornithopter.kinematics import body_poses
 from ornithopter.rotations import quat_from_euler, quat_to_matrix
 from ornithopter.vehicle import slow_hawk
+from ornithopter.vehicle.geometry import equivalent_ellipsoid, surface_outline
 from ornithopter.vehicle.random import random_inertia
 from ornithopter.viewer.frames import NED_TO_SCENE, ned_to_scene, rotation_to_scene, scene_quaternion
-from ornithopter.viewer.shapes import equivalent_ellipsoid, surface_outline
 
 ROOT = Path(__file__).resolve().parents[1]
 

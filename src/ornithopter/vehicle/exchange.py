@@ -56,6 +56,7 @@ from .._files import atomic_write_text
 from ..errors import InputError
 from ..validation import read_text
 from .description import Body, RevoluteJoint, Vehicle, rpy_matrix
+from .geometry import equivalent_ellipsoid, surface_mesh, surface_outline
 from .io import vehicle_from_dict, vehicle_to_dict
 
 __all__ = [
@@ -145,8 +146,6 @@ def to_mjcf(vehicle: Vehicle) -> str:
     >>> loads_mjcf(text) == slow_hawk()                  # an equal vehicle comes back
     True
     """
-    from ..viewer.shapes import equivalent_ellipsoid, surface_mesh
-
     root = ET.Element("mujoco", model=vehicle.name)
     ET.SubElement(root, "compiler", angle="radian", eulerseq="XYZ", autolimits="true")
     ET.SubElement(root, "option", gravity=f"0 0 {_num(_G)}")
@@ -221,8 +220,6 @@ def to_urdf(vehicle: Vehicle) -> str:
     str
         XML text; Pinocchio loads it with ``buildModelFromXML(text, JointModelFreeFlyer())``.
     """
-    from ..viewer.shapes import equivalent_ellipsoid, surface_outline
-
     robot = ET.Element("robot", name=vehicle.name)
     surfaces_of: dict[str, list] = {}
     for s in vehicle.surfaces:

@@ -154,7 +154,7 @@ def save_video(path, source, vehicle=None, *, fps: float = 25.0, speed: float = 
     path : str or PathLike
         Output file; the suffix picks the format.
     source, vehicle
-        As :func:`ornithopter.viewer.flight_dataset` (a FlightRun, a SimResult
+        As :func:`ornithopter.viewer.sources.flight_dataset` (a FlightRun, a SimResult
         with its vehicle, a dataset or a run folder).
     fps, speed, duration, start, forces
         As :func:`render_frames`.
@@ -172,7 +172,7 @@ def save_video(path, source, vehicle=None, *, fps: float = 25.0, speed: float = 
         For ``.mp4`` without the ``imageio-ffmpeg`` package.
     """
     from .._files import atomic_path
-    from . import flight_dataset
+    from .sources import flight_dataset
 
     path = Path(path)
     suffix = path.suffix.lower()
