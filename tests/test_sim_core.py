@@ -226,6 +226,60 @@ def test_scipy_methods_still_run(paper_setup, paper_trim):
     np.testing.assert_allclose(a.p, b.p, atol=1e-6)
 
 
+@pytest.mark.parametrize("method", ["DOP853", "RK45", "LSODA", "Radau", "BDF"])
+def test_every_scipy_method_converges_to_the_compiled_solution(paper_sim, paper_y0, method):
+    """solve_ivp with each SciPy method lands on the tight compiled solution to its own tolerance."""
+    tight = paper_sim.run(paper_y0, (0.0, 0.1), output_dt=0.01, rtol=1e-11, atol=1e-12, record=False)
+    res = paper_sim.run(paper_y0, (0.0, 0.1), output_dt=0.01, rtol=1e-8, atol=1e-9, record=False, method=method,
+                        backend="scipy")
+    assert res.completed and res.reason == "reached t = 0.1 s"
+    np.testing.assert_array_equal(res.t, tight.t)
+    assert np.abs(res.p - tight.p).max() < 1e-7
+    assert np.abs(res.v - tight.v).max() < 1e-5
+
+
+def test_scipy_backend_samples_the_final_instant_off_the_grid(paper_sim, paper_y0):
+    """An end off the output grid is the last sample on both backends, with the same state."""
+    runs = [paper_sim.run(paper_y0, (0.0, 0.105), output_dt=0.01, record=False, backend=b)
+            for b in ("compiled", "scipy")]
+    for r in runs:
+        assert r.completed and r.t.size == 12 and r.t[-1] == 0.105
+        np.testing.assert_allclose(np.diff(r.t[:-1]), 0.01, rtol=1e-12)
+    np.testing.assert_array_equal(runs[0].t, runs[1].t)
+    np.testing.assert_allclose(runs[0].p, runs[1].p, rtol=0, atol=1e-9)
+
+
+def test_stop_condition_ends_the_scipy_run_where_it_reaches_zero(paper_sim, paper_y0):
+    """A user's stop event g(t, y) ends the run at its root (on the dense output), sampled there last."""
+    x0 = paper_y0[0]
+    free = paper_sim.run(paper_y0, (0.0, 0.3), output_dt=0.01, record=False)
+    x_stop = x0 + 0.5 * (free.p[-1, 0] - x0)  # halfway along the flight path
+    res = paper_sim.run(paper_y0, (0.0, 0.3), output_dt=0.01, record=False, stop=lambda t, y: x_stop - y[0])
+    assert res.status == "stop_condition" and "stop condition at t = " in res.reason
+    assert res.p[-1, 0] == pytest.approx(x_stop, abs=1e-9)
+    assert 0.1 < res.t[-1] < 0.2
+    np.testing.assert_allclose(np.diff(res.t[:-1]), 0.01, rtol=1e-9)  # the grid up to the stop
+    k = res.t.size - 1
+    np.testing.assert_allclose(res.p[:k], free.p[:k], rtol=0, atol=1e-8)
+    timed = paper_sim.run(paper_y0, (0.0, 0.3), output_dt=0.01, record=False, stop=lambda t, y: 0.1234 - t)
+    assert timed.status == "stop_condition" and timed.t[-1] == pytest.approx(0.1234, abs=1e-12)
+
+
+def test_scipy_progress_bar_does_not_change_the_steps(paper_sim, paper_y0):
+    a = paper_sim.run(paper_y0, (0.0, 0.2), output_dt=0.01, record=False, backend="scipy")
+    b = paper_sim.run(paper_y0, (0.0, 0.2), output_dt=0.01, record=False, backend="scipy", progress=True)
+    np.testing.assert_array_equal(a.p, b.p)
+    assert a.nfev == b.nfev
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
+def test_non_finite_start_stops_the_scipy_run(paper_sim, paper_y0):
+    y = paper_y0.copy()
+    y[paper_sim.nq] = np.inf
+    res = paper_sim.run(y, (0.0, 0.1), envelope=None, record=False, backend="scipy")
+    assert res.status == "non_finite" and "t = 0 s" in res.reason and res.t.size == 1
+
+
 # ---------------------------------------------------------------- fused user kernels
 
 

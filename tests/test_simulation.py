@@ -322,6 +322,17 @@ def test_non_finite_state_stops_with_partial_result():
     assert np.all(np.isfinite(res.joint_torques))
 
 
+def test_non_finite_derivative_at_the_start_stops_at_once():
+    """A derivative that is non-finite from the first evaluation ends the run with the start only."""
+    veh = slow_hawk()
+    model = Model(veh)
+    sim = Simulator(model, flapping_reference(veh, hold=HOLD), PrescribedMotion(), forces=_NaNAfter(-1.0, model.nv))
+    p0, v0 = level_flight_state(model, airspeed=5.0, altitude=50.0)
+    res = sim.run(sim.initial_state(p0, v0), (0.0, 1.0), output_dt=0.01)
+    assert res.status == "non_finite" and "derivative at t = 0 s" in res.reason
+    assert res.t.tolist() == [0.0]
+
+
 # ---------------------------------------------------------------- SimResult
 
 

@@ -13,10 +13,11 @@ grid. Two backends compute it: ``"compiled"`` — the default whenever the
 dynamics, the reference, the control law and every force model offer a compiled
 kernel (:mod:`ornithopter.protocols`) — fuses them into one compiled
 right-hand side driven by a compiled DOP853 (no Python per step or
-evaluation); ``"scipy"`` steps SciPy's solvers (any of their methods, and any
-Python ``stop`` event) on that right-hand side called from Python, or on the
-Python protocols when a part has no kernel. With DOP853 both take the same
-steps to rounding. The quaternion is integrated as four free numbers; the
+evaluation); ``"scipy"`` runs :func:`scipy.integrate.solve_ivp` (any of its
+methods; the envelope and any Python ``stop`` condition as terminal events,
+the output grid as ``t_eval``) on that right-hand side called from Python, or
+on the Python protocols when a part has no kernel. With DOP853 both take the
+same steps to rounding. The quaternion is integrated as four free numbers; the
 right-hand side always uses the normalised quaternion and adds the constraint-stabilising
 term ``−λ (|η|² − 1) η`` (λ = ``quaternion_gain``) to η̇, which leaves unit
 quaternions on the exact solution and pulls drift back to the unit sphere;
@@ -37,8 +38,7 @@ from dataclasses import dataclass
 from typing import Callable, Iterable
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
-from scipy.optimize import brentq
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau, solve_ivp
 
 from ..dynamics.kinematic_equation import position_derivative_stabilized
 from ..dynamics.recursive import NWORK
@@ -79,6 +79,41 @@ class Envelope:
 
 class _NonFinite(ArithmeticError):
     pass
+
+
+def _guarded_solver(base, bar):
+    """``base`` (a SciPy ``OdeSolver``) whose step fails on a non-finite derivative and moves ``bar``.
+
+    A non-finite derivative ends the step as a solver failure whose message
+    says where, so :func:`scipy.integrate.solve_ivp` returns what it has
+    integrated so far; any failure message starts with its instant.
+    """
+
+    class Guarded(base):
+        def _step_impl(self):
+            t_old = self.t
+            try:
+                ok, message = super()._step_impl()
+            except _NonFinite as exc:
+                return False, str(exc)
+            if not ok:
+                return False, f"integrator failed at t = {self.t:.6g} s: {message}"
+            if bar is not None:
+                bar.update(self.t - t_old)
+            return ok, message
+
+    Guarded.__name__ = base.__name__
+    return Guarded
+
+
+def _terminal_event(name, g):
+    """``g`` as a terminal :func:`~scipy.integrate.solve_ivp` event named ``name``: fires where g leaves g > 0."""
+
+    def event(t, y):
+        return g(t, y)
+
+    event.terminal, event.direction, event.__name__ = True, -1.0, name
+    return event
 
 
 class Simulator:
@@ -122,7 +157,6 @@ class Simulator:
         else:
             force_list = (forces,)
         self.force_models = force_list
-        self.forces = forces
         self.quaternion_gain = float(quaternion_gain)
         self.nq, self.nv, self.n = model.nq, model.nv, model.n
         sizes = [int(f.n_states) for f in force_list]
@@ -490,79 +524,48 @@ class Simulator:
 
     def _run_scipy(self, y0, t0, tf, t_grid, rtol, atol, max_step, method, envelope, stop, bar):
         wall0 = _time.perf_counter()
-        status, reason = "completed", f"reached t = {tf:g} s"
+        outside = self._outside_at_start(envelope, t0, y0)
+        if outside is not None:  # already outside the envelope: nothing to integrate
+            return np.array([t0]), y0[None].copy(), *outside, _time.perf_counter() - wall0, 0
+        if not np.isfinite(y0).all():
+            return (np.array([t0]), y0[None].copy(), "non_finite", f"non-finite state at t = {t0:.6g} s",
+                    _time.perf_counter() - wall0, 0)
         rhs = self._python_rhs()
+        nfev = [0]
 
         def fun(t, y):
+            nfev[0] += 1
             out = rhs(t, y)
             if not math.isfinite(out.sum()):  # one reduction: NaN or inf anywhere
                 raise _NonFinite(f"non-finite state derivative at t = {t:.6g} s")
             return out
 
-        events = self._events(envelope, stop)
-        solver = _METHODS[method](fun, t0, y0, tf, rtol=rtol, atol=atol, max_step=max_step)
-        n_out = t_grid.size
-        ts = [t0]
-        ys = [y0.copy()]
-        k_next = 1
-        ev_prev = [g(t0, y0) for _, g in events]
-        outside = [name for (name, _), a in zip(events, ev_prev) if a < 0.0]
-        if outside:  # already outside the envelope: nothing to integrate
-            status, reason = outside[0], f"{outside[0].replace('_', ' ')} at the start (t = {t0:.6g} s)"
-            solver.status = "finished"
-        while solver.status == "running":
-            t_old = solver.t
-            try:
-                msg = solver.step()
-            except _NonFinite as exc:
-                status, reason = "non_finite", str(exc)
-                break
-            if solver.status == "failed":
-                status, reason = "failed", f"integrator failed at t = {solver.t:.6g} s: {msg}"
-                break
-            t_new = solver.t
-            y_new = solver.y
-            if not np.all(np.isfinite(y_new)):
-                status, reason = "non_finite", f"non-finite state at t = {t_new:.6g} s"
-                break
-            sol = None
-            t_end = t_new
-            ev_now = [g(t_new, y_new) for _, g in events]
-            hit = None
-            for (name, g), a, b in zip(events, ev_prev, ev_now):
-                # an event fires where its function leaves the positive side
-                if (b < 0.0 and a >= 0.0) or (b == 0.0 and a > 0.0):
-                    sol = sol or solver.dense_output()
-                    if b == 0.0:
-                        tc = t_new
-                    elif a == 0.0:
-                        tc = t_old
-                    else:
-                        tc = brentq(lambda s: g(s, sol(s)), t_old, t_new, xtol=1e-12)
-                    if hit is None or tc < hit[0]:
-                        hit = (tc, name)
-            ev_prev = ev_now
-            if hit is not None:
-                t_end, status = hit
-                reason = f"{status.replace('_', ' ')} at t = {t_end:.6g} s"
-            if k_next < n_out and t_grid[k_next] <= t_end:
-                sol = sol or solver.dense_output()
-                k_stop = int(np.searchsorted(t_grid, t_end, side="right"))
-                for k in range(k_next, k_stop):
-                    ts.append(t_grid[k])
-                    ys.append(sol(t_grid[k]))
-                k_next = k_stop
-            if hit is not None:
-                if ts[-1] < t_end:
-                    ts.append(t_end)
-                    ys.append(sol(t_end) if t_end < t_new else y_new.copy())
-                break
-            if bar is not None:
-                bar.update(t_new - t_old)
-        if status == "completed" and ts[-1] < tf:  # the final instant, when it is off the output grid
-            ts.append(tf)
-            ys.append(solver.y.copy())
-        return np.array(ts), np.array(ys), status, reason, _time.perf_counter() - wall0, solver.nfev
+        events = [_terminal_event(name, g) for name, g in self._events(envelope, stop)]
+        t_eval = t_grid[t_grid <= tf]
+        if t_eval[-1] < tf:  # the final instant, when it is off the output grid
+            t_eval = np.append(t_eval, tf)
+        try:
+            sol = solve_ivp(fun, (t0, tf), y0, method=_guarded_solver(_METHODS[method], bar), t_eval=t_eval,
+                            events=events or None, rtol=rtol, atol=atol, max_step=max_step)
+        except _NonFinite as exc:  # before the first step (its initial derivative or step size)
+            return np.array([t0]), y0[None].copy(), "non_finite", str(exc), _time.perf_counter() - wall0, nfev[0]
+        if np.size(sol.t) == 0:  # failed in the first step
+            t, Y = np.array([t0]), y0[None].copy()
+        else:
+            t, Y = sol.t, sol.y.T
+        if sol.status == 1:  # a terminal event: the earliest one stops the run
+            k = min((k for k, te in enumerate(sol.t_events) if te.size), key=lambda k: sol.t_events[k][0])
+            status = events[k].__name__
+            t_end = sol.t_events[k][0]
+            reason = f"{status.replace('_', ' ')} at t = {t_end:.6g} s"
+            if t[-1] < t_end:
+                t, Y = np.append(t, t_end), np.vstack([Y, sol.y_events[k][:1]])
+        elif sol.status == -1:
+            status = "non_finite" if sol.message.startswith("non-finite") else "failed"
+            reason = sol.message
+        else:
+            status, reason = "completed", f"reached t = {tf:g} s"
+        return t, Y, status, reason, _time.perf_counter() - wall0, nfev[0]
 
     def _events(self, envelope, stop):
         events = []
