@@ -43,8 +43,8 @@ from scipy.integrate import solve_ivp
 
 from .control.autopilot import Autopilot, Commands, discrete_lqr, flight_state, flight_state_names, periodic_lqr
 from .errors import InputError
+from .layout import P_Z, THETA, THETA_DOT, TWIST, V_P, V_Q, V_R, V_THETA, X_PITCH, X_ROLL, FlightChart, StateLayout
 from .orbits import FloquetResult, floquet
-from .rotations import quat_from_euler
 from .sim import Simulator, simulate_many
 
 __all__ = ["INPUTS", "PeriodicModel", "linearize", "nonlinear_system", "design_autopilot", "make_autopilot",
@@ -115,7 +115,7 @@ def make_autopilot(setup, inputs, period, *, orbit=None, gains=None, u0=None, fe
         Flap period.
     """
     n = setup.model.n
-    nx = 2 * n + 10
+    nx = FlightChart(n).size
     nu = len(inputs)
     kp, kd = setup.scenario.gains
     vehicle = setup.vehicle
@@ -132,41 +132,40 @@ def make_autopilot(setup, inputs, period, *, orbit=None, gains=None, u0=None, fe
 
 
 class _Chart:
-    """The flight dynamics in the state x (module documentation): ẋ = f(t, x) from a simulator's ẏ."""
+    """The flight dynamics in the flight chart x (:class:`~ornithopter.layout.FlightChart`): ẋ = f(t, x) from ẏ."""
 
     def __init__(self, sim: Simulator, n: int):
         self.sim = sim
         self.n = n
         self.rhs = sim.rhs_function()
+        self.chart = FlightChart(n)
+        self.layout = StateLayout(n, n_force=sim.nf)
+        c = self.chart
+        self._theta, self._theta_dot, self._yaw, self._alt = c.theta, c.theta_dot, c.yaw, c.altitude
+
+    def full(self, x):
+        """(p (nq,), v (nv,)) of x."""
+        return self.chart.to_full(x)
 
     def y(self, x):
-        n = self.n
-        p = np.empty(7 + n)
-        p[0] = 0.0
-        p[1] = 0.0
-        p[2] = -x[9 + 2 * n]
-        p[3:7] = quat_from_euler(x[8 + 2 * n], x[7], x[6])
-        p[7:] = x[8:8 + n]
-        v = np.concatenate([x[:6], x[8 + n:8 + 2 * n]])
-        return self.sim.pack(p, v)
+        return self.sim.pack(*self.chart.to_full(x))
 
     def f(self, t, x):
-        n = self.n
-        nq = 7 + n
+        lay = self.layout
         dy = self.rhs(t, self.y(x))
-        vd = dy[nq:nq + 6 + n]
-        ph, th = x[6], x[7]
-        p_, q_, r_ = x[3], x[4], x[5]
+        pd, vd = dy[lay.p], dy[lay.v]
+        ph, th = x[X_ROLL], x[X_PITCH]
+        p_, q_, r_ = x[V_P], x[V_Q], x[V_R]
         sp, cp = math.sin(ph), math.cos(ph)
         qr = q_ * sp + r_ * cp
         out = np.empty_like(x)
-        out[:6] = vd[:6]
-        out[6] = p_ + math.tan(th) * qr
-        out[7] = q_ * cp - r_ * sp
-        out[8:8 + n] = dy[7:7 + n]
-        out[8 + n:8 + 2 * n] = vd[6:]
-        out[8 + 2 * n] = qr / math.cos(th)
-        out[9 + 2 * n] = -dy[2]
+        out[:V_THETA] = vd[TWIST]
+        out[X_ROLL] = p_ + math.tan(th) * qr
+        out[X_PITCH] = q_ * cp - r_ * sp
+        out[self._theta] = pd[THETA]
+        out[self._theta_dot] = vd[THETA_DOT]
+        out[self._yaw] = qr / math.cos(th)
+        out[self._alt] = -pd[P_Z]
         return out
 
 
@@ -341,7 +340,7 @@ def linearize(setup, trim, *, inputs=("tail_pitch", "tail_roll", "stroke_amplitu
     _check_setup(setup)
     wall0 = _time.perf_counter()
     n = setup.model.n
-    nx = 2 * n + 10
+    nx = FlightChart(n).size
     spec = _resolve_inputs(setup, inputs)
     nu = len(spec)
     T = setup.scenario.period
@@ -543,7 +542,7 @@ def closed_loop_monodromy(setup, trim, autopilot: Autopilot, *, step: float = 1e
     """
     sc = setup.scenario
     n = setup.model.n
-    nx = 2 * n + 10
+    nx = FlightChart(n).size
     sim = Simulator(setup.model, setup.reference, autopilot, forces=setup.aero)
     chart = _Chart(sim, n)
     x0 = flight_state(trim.p0, trim.v0)
@@ -553,15 +552,14 @@ def closed_loop_monodromy(setup, trim, autopilot: Autopilot, *, step: float = 1e
         for sgn in (1.0, -1.0):
             x = x0.copy()
             x[j] += sgn * step
-            y = chart.y(x)
-            flights.append((sim, sim.initial_state(y[:7 + n], y[7 + n:7 + n + 6 + n]), (0.0, T)))
+            flights.append((sim, sim.initial_state(*chart.full(x)), (0.0, T)))
     res = simulate_many(flights, workers=workers, output_dt=T / 4, rtol=sc.rtol, atol=sc.atol, record=False,
                         envelope=None)
     end = [flight_state(r.p[-1], r.v[-1]) for r in res]
     Phi = np.empty((nx, nx))
     for j in range(nx):
         d = end[2 * j] - end[2 * j + 1]
-        d[nx - 2] = (d[nx - 2] + math.pi) % (2 * math.pi) - math.pi
+        d[chart.chart.yaw] = (d[chart.chart.yaw] + math.pi) % (2 * math.pi) - math.pi
         Phi[:, j] = d / (2 * step)
     mult = np.linalg.eigvals(Phi)
     return mult[np.argsort(-np.abs(mult))], Phi

@@ -68,15 +68,16 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .errors import InputError
+from .layout import BASE_STATE_NAMES, ETA, P_THETA, FloquetChart, OrbitChart
 from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
-from .rotations import euler_from_quat, quat_from_euler, quat_to_matrix
+from .rotations import euler_from_quat, quat_to_matrix
 from .sim import level_flight_state, simulate_many
 
 __all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "orbit_state",
            "start_parameters", "FlightFlow", "PeriodicShooting", "FLOQUET_STATES", "FLOQUET_STEP"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
-FLOQUET_STATES = ("u", "v", "w", "p", "q", "r", "roll", "pitch")
+FLOQUET_STATES = BASE_STATE_NAMES
 
 #: Finite-difference step of the shooting Jacobian, relative to max(1, |z|).
 STEP = 1e-6
@@ -177,7 +178,7 @@ class TrimResult:
     @property
     def pitch(self) -> float:
         """float [rad]: initial pitch attitude Θ."""
-        return float(euler_from_quat(self.p0[3:7])[1])
+        return float(euler_from_quat(self.p0[ETA])[1])
 
     @property
     def stable(self) -> bool | None:
@@ -316,7 +317,7 @@ def _airspeed_mean(res, wind_i) -> float:
     """Mean airspeed [m/s] over the samples of a one-period run (its last sample, the period's end, left out)."""
     v = res.v[:-1, :3]
     if np.any(wind_i):
-        v = v - np.einsum("kji,j->ki", np.array([quat_to_matrix(q) for q in res.p[:-1, 3:7]]), wind_i)
+        v = v - np.einsum("kji,j->ki", np.array([quat_to_matrix(q) for q in res.p[:-1, ETA]]), wind_i)
     return float(np.mean(np.linalg.norm(v, axis=1)))
 
 
@@ -349,25 +350,29 @@ class PeriodicShooting:
         self.wind = np.array(sc.wind, dtype=float)
         self.target = np.array([sc.airspeed, sc.climb_rate])
 
+    def chart(self, n_joints: int, n_lag: int = 0) -> OrbitChart:
+        """The unknowns' chart (:class:`~ornithopter.layout.OrbitChart`) for ``n_joints`` joints and ``n_lag`` lag
+        states (counted only with ``lag``)."""
+        return OrbitChart(n_joints, joints=self.joints, n_lag=n_lag if self.lag else 0)
+
     def initial(self, x, params):
         st, _ = self.flow.setup(params)
-        n = st.model.n
-        th, thd = (x[4:4 + n], x[4 + n:4 + 2 * n]) if self.joints else (None, None)
-        return orbit_state(st, airspeed=self.flow.scenario.airspeed, pitch=x[3], u=x[0], w=x[1], q=x[2], theta=th,
-                           theta_dot=thd)
+        c = self.chart(st.model.n)
+        th, thd = (x[c.theta], x[c.theta_dot]) if self.joints else (None, None)
+        return orbit_state(st, airspeed=self.flow.scenario.airspeed, pitch=x[c.pitch], u=x[c.u], w=x[c.w], q=x[c.q],
+                           theta=th, theta_dot=thd)
 
     def n_body(self, params) -> int:
         """Unknowns before the lag states: 4, or 4 + 2 n with the joints."""
-        return 4 + (2 * self.flow.setup(params)[0].model.n if self.joints else 0)
+        return self.chart(self.flow.setup(params)[0].model.n).n_body
 
     def lag_start(self, x, params):
         """(nf,) lag states at t = 0 of the unknowns ``x`` (None without ``lag``)."""
         return np.asarray(x[self.n_body(params):], dtype=float) if self.lag else None
 
     def state(self, p, v, xf=None):
-        base = [v[0], v[2], v[4], euler_from_quat(p[3:7])[1]]
-        out = np.concatenate([base, p[7:], v[6:]]) if self.joints else np.array(base)
-        return np.concatenate([out, xf]) if self.lag else out
+        """The unknowns' chart of a state: (p (nq,), v (nv,)[, lag states xf])."""
+        return self.chart(p.size - P_THETA, 0 if xf is None else np.size(xf)).from_full(p, v, xf)
 
     def batch(self, points):
         starts = []
@@ -574,39 +579,27 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       floquet=fq, xf0=None if xf0 is None else np.array(xf0))
 
 
+def _floquet_chart(law: str, joint_names, n_lag: int = 0) -> FloquetChart:
+    """The monodromy matrix's chart: joint states unless the law is prescribed, then the lag states."""
+    return FloquetChart(joint_names, joints=law != "prescribed", n_lag=n_lag)
+
+
 def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:
-    lag = tuple(f"lag_{k}" for k in range(n_lag))
-    if law == "prescribed":
-        return FLOQUET_STATES + lag
-    return FLOQUET_STATES + tuple(joint_names) + tuple(f"{j}_rate" for j in joint_names) + lag
+    return _floquet_chart(law, joint_names, n_lag).names
 
 
 def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None):
     """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0])."""
     p0 = np.asarray(p0, dtype=float)
-    nb = 8 + (2 * (p0.size - 7) if flow.scenario.law != "prescribed" else 0)  # body and joint states
     v0 = np.asarray(v0, dtype=float)
-    joints = flow.scenario.law != "prescribed"
-    n = p0.size - 7
-    yaw = euler_from_quat(p0[3:7])[0]
+    chart = _floquet_chart(flow.scenario.law, p0.size - P_THETA, 0 if xf0 is None else np.size(xf0))
 
     def to_vec(p, v, xf=None):
-        e = euler_from_quat(p[3:7])
-        s = list(v[:6]) + [e[2], e[1]]
-        if joints:
-            s += list(p[7:]) + list(v[6:])
-        if xf0 is not None:
-            s += list(xf)
-        return np.array(s)
+        return chart.from_full(p, v, xf)
 
     def from_vec(x):
-        p, v = p0.copy(), v0.copy()
-        v[:6] = x[:6]
-        p[3:7] = quat_from_euler(yaw, x[7], x[6])
-        if joints:
-            p[7:] = x[8:8 + n]
-            v[6:] = x[8 + n:8 + 2 * n]
-        return (p, v) if xf0 is None else (p, v, x[nb:])
+        p, v, xf = chart.to_full(x, p0, v0)
+        return (p, v) if xf0 is None else (p, v, np.zeros(0) if xf is None else xf)
 
     # the map of perturbations δx = x − x0, so that every state is perturbed by the same absolute step
     x0 = to_vec(p0, v0, xf0)

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit
 from scipy.linalg import solve_continuous_are, solve_discrete_are
 
+from ..layout import P_ETA, P_THETA, P_Z, V_THETA, X_PITCH, X_ROLL, X_THETA, FlightChart
 from ..protocols import LAW_SIGNATURE, CompiledKernel
 from .kernels import partial_feedback_linearization
 
@@ -51,38 +52,37 @@ _HEAD = 8
 
 
 def flight_state_names(joint_names) -> tuple:
-    """Names of the flight state x = [u, v, w, p, q, r, roll, pitch, θ, θ̇, yaw, altitude]."""
-    j = tuple(joint_names)
-    return ("u", "v", "w", "p", "q", "r", "roll", "pitch") + j + tuple(f"{k}_rate" for k in j) + ("yaw", "altitude")
+    """Names of the flight state x = [u, v, w, p, q, r, roll, pitch, θ, θ̇, yaw, altitude] (the flight chart)."""
+    return FlightChart(joint_names).names
 
 
 @njit(cache=True)
 def _flight_state(p, v, x):
-    """Fill x (2n + 10) from p (normalised quaternion) and v."""
-    n = p.size - 7
-    w, a, b, c = p[3], p[4], p[5], p[6]
+    """Fill x (2n + 10, :class:`~ornithopter.layout.FlightChart`) from p (normalised quaternion) and v."""
+    n = p.size - P_THETA
+    w, a, b, c = p[P_ETA], p[P_ETA + 1], p[P_ETA + 2], p[P_ETA + 3]
     nrm = math.sqrt(w * w + a * a + b * b + c * c)
     w /= nrm
     a /= nrm
     b /= nrm
     c /= nrm
-    for i in range(6):
+    for i in range(V_THETA):
         x[i] = v[i]
-    x[6] = math.atan2(2 * (b * c + w * a), 1 - 2 * (a * a + b * b))
+    x[X_ROLL] = math.atan2(2 * (b * c + w * a), 1 - 2 * (a * a + b * b))
     s = 2 * (a * c - w * b)
     s = min(1.0, max(-1.0, s))
-    x[7] = -math.asin(s)
+    x[X_PITCH] = -math.asin(s)
     for k in range(n):
-        x[8 + k] = p[7 + k]
-        x[8 + n + k] = v[6 + k]
-    x[8 + 2 * n] = math.atan2(2 * (a * b + w * c), 1 - 2 * (b * b + c * c))
-    x[9 + 2 * n] = -p[2]
+        x[X_THETA + k] = p[P_THETA + k]
+        x[X_THETA + n + k] = v[V_THETA + k]
+    x[X_THETA + 2 * n] = math.atan2(2 * (a * b + w * c), 1 - 2 * (b * b + c * c))
+    x[X_THETA + 2 * n + 1] = -p[P_Z]
 
 
 def flight_state(p, v) -> np.ndarray:
     """(2n + 10,) ndarray: the flight state x of (p, v) (:func:`flight_state_names`)."""
     p = np.ascontiguousarray(p, dtype=float)
-    x = np.empty(2 * (p.size - 7) + 10)
+    x = np.empty(X_THETA + 2 * (p.size - P_THETA) + 2)
     _flight_state(p, np.ascontiguousarray(v, dtype=float), x)
     return x
 
