@@ -71,7 +71,7 @@ def test_scaled_estimate_and_bad_input(model, paper_setup):
 def adaptive_flight(paper_setup, paper_trim):
     """Three flaps of the trimmed paper case, wing inertia 50 % wrong, wings 5 mrad off the reference."""
     ctl = AdaptiveJointControl(paper_setup.model, paper_setup.reference, scaled_estimate(paper_setup.vehicle))
-    sim = ctl.simulator(paper_setup.aero)
+    sim = Simulator(paper_setup.model, ctl.reference, ctl.law, forces=ctl.loop(paper_setup.aero))
     y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
     y0[7:9] += OFFSET
     res = sim.run(y0, (0.0, DURATION), rtol=1e-7, atol=1e-9, output_dt=2e-3)

@@ -299,6 +299,12 @@ class AdaptiveJointControl:
     bodies : sequence of str, optional
         Bodies whose parameters are adapted (default: all but the root).
 
+    Notes
+    -----
+    The simulator that flies the control is the caller's: it takes the law
+    and the loop wrapping the flight's external force models,
+    ``Simulator(model, ctl.reference, ctl.law, forces=ctl.loop(aero))``.
+
     Attributes
     ----------
     law : AdaptiveLaw
@@ -379,12 +385,6 @@ class AdaptiveJointControl:
             forces = (forces,)
         return AdaptiveLoop(self, forces)
 
-    def simulator(self, forces=None, **options):
-        """A :class:`~ornithopter.sim.Simulator` flying this control (``forces`` wrapped by :meth:`loop`)."""
-        from ..sim import Simulator
-
-        return Simulator(self.model, self.reference, self.law, forces=self.loop(forces), **options)
-
     # ------------------------------------------------------------------ the law
     def _errors(self, t, p, v):
         th_d, thd_d, thdd_d = (np.asarray(r, dtype=float) for r in self.reference(t))
@@ -453,7 +453,7 @@ class AdaptiveJointControl:
 
     # ------------------------------------------------------------------ analysis
     def estimates(self, result) -> np.ndarray:
-        """(N, 10 nb) ndarray: π̂ along a run of :meth:`simulator` (the last states of ``result.xf``)."""
+        """(N, 10 nb) ndarray: π̂ along a run flown with :attr:`law` and :meth:`loop` (last states of ``xf``)."""
         xf = np.asarray(result.xf, dtype=float)
         out = np.tile(self.initial_estimate, (xf.shape[0], 1))
         out[:, self.adapted] = xf[:, xf.shape[1] - self.n_adapted:]
@@ -481,7 +481,7 @@ class AdaptiveJointControl:
         Parameters
         ----------
         result : SimResult
-            A run of :meth:`simulator` (recorded, ``record=True``).
+            A run flown with :attr:`law` and :meth:`loop` (recorded, ``record=True``).
 
         Returns
         -------
