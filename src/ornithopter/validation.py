@@ -43,7 +43,7 @@ from .errors import InputError, unknown_key_rule
 from .limits import LIMITS
 
 __all__ = ["rule", "number", "positive", "non_negative", "string", "flag", "choice", "Number", "Positive",
-           "NonNegative", "Text", "Flag", "StrictTable", "GENERIC_RULES", "input_error", "key_path", "value_at",
+           "NonNegative", "Text", "Flag", "StrictTable", "GENERIC_RULES", "first_error", "input_error", "key_path", "value_at",
            "bounded", "Bounded", "bounded_rule", "vector_of", "matrix3_of", "Vector", "Matrix3", "checked", "RuleBroken",
            "read_text", "parse_toml", "read_toml", "BOM"]
 
@@ -119,7 +119,7 @@ def bounded_rule(value, limit: str, sign: str | None = None, label: str | None =
     True
     """
     lim = LIMITS[limit]
-    if not _is_number(value) or (lim.integer and not isinstance(value, numbers.Integral)):
+    if not _is_number(value):
         return "must be an integer" if lim.integer else "must be a number"
     if not isinstance(value, numbers.Integral) and not math.isfinite(value):
         return "must be finite (no NaN or inf)"
@@ -335,6 +335,24 @@ def value_at(doc, loc):
     for part in loc:
         doc = doc[part]
     return doc
+
+
+def first_error(errors: list[dict]) -> dict:
+    """The error of ``ValidationError.errors()`` to report: the first, but a table's unknown key before its missing one.
+
+    A misspelt key (``mas = 0.3``) is both unknown and leaves a required key
+    missing; its unknown-key rule suggests the right spelling.
+
+    >>> first_error([{"type": "missing", "loc": ("a", "mass")}, {"type": "extra_forbidden", "loc": ("a", "mas")}])
+    {'type': 'extra_forbidden', 'loc': ('a', 'mas')}
+    """
+    first = errors[0]
+    if first["type"] == "missing":
+        table = tuple(first["loc"][:-1])
+        for err in errors[1:]:
+            if err["type"] == "extra_forbidden" and tuple(err["loc"][:-1]) == table:
+                return err
+    return first
 
 
 def input_error(err: dict, doc: Any, model_at: Callable[[list], type[BaseModel]] | type[BaseModel]) -> InputError:

@@ -35,7 +35,7 @@ from pydantic import BeforeValidator, Field, ValidationError
 
 from ..errors import InputError
 from ..limits import LIMITS
-from ..validation import Bounded, Flag, Number, StrictTable, Text, bounded, input_error
+from ..validation import Bounded, Flag, Number, StrictTable, Text, bounded, first_error, input_error
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
@@ -335,4 +335,4 @@ def validate_document(doc: Any) -> ScenarioDocument:
     try:
         return ScenarioDocument.model_validate(doc)
     except ValidationError as exc:
-        raise input_error(exc.errors()[0], doc, ScenarioDocument) from None
+        raise input_error(first_error(exc.errors()), doc, ScenarioDocument) from None

@@ -47,11 +47,11 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, Field, ValidationError
+from pydantic import BeforeValidator, Field, ValidationError
 
 from ..errors import InputError
 from ..limits import LIMITS, violation
-from ..validation import Flag, Number, Positive, StrictTable, Text, bounded, input_error
+from ..validation import Flag, Number, Positive, StrictTable, Text, bounded, first_error, input_error
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
@@ -191,7 +191,7 @@ def validate_study(doc: Any) -> StudyDocument:
     try:
         out = StudyDocument.model_validate(doc)
     except ValidationError as exc:
-        raise input_error(exc.errors()[0], doc, _model_at) from None
+        raise input_error(first_error(exc.errors()), doc, StudyDocument) from None
     _check_combinations(out, doc)
     return out
 
@@ -200,8 +200,8 @@ def _check_combinations(d: StudyDocument, doc: dict) -> None:
     st = d.study
     grid = st.design in GRID_DESIGNS
     if st.design == "monte_carlo" and st.cases is None:
-        raise InputError("study.cases", InputError._NO_VALUE, "required key is missing: a monte_carlo design "
-                                                               "needs the number of cases")
+        raise InputError.rule_only("study.cases", "required key is missing: a monte_carlo design needs the number "
+                                                  "of cases")
     if grid and st.cases is not None:
         raise InputError("study.cases", st.cases, f"a {st.design} design makes its cases from the parameters' "
                                                   "values: leave cases out")
@@ -219,11 +219,11 @@ def _check_combinations(d: StudyDocument, doc: dict) -> None:
                                  "not distributions")
             if p.values is None and (p.start is None or p.stop is None or p.num is None):
                 if p.values is None and not (given & {"start", "stop", "num"}):
-                    raise InputError(f"{key}.values", InputError._NO_VALUE,
-                                     "required key is missing: give values = [...] or start, stop and num")
+                    raise InputError.rule_only(f"{key}.values", "required key is missing: give values = [...] or "
+                                                                "start, stop and num")
                 missing = [k for k in ("start", "stop", "num") if getattr(p, k) is None]
-                raise InputError(f"{key}.{missing[0]}", InputError._NO_VALUE,
-                                 "required key is missing: give start, stop and num together")
+                raise InputError.rule_only(f"{key}.{missing[0]}",
+                                           "required key is missing: give start, stop and num together")
             if p.values is not None and given & {"start", "stop", "num"}:
                 k = sorted(given & {"start", "stop", "num"})[0]
                 raise InputError(f"{key}.{k}", doc["parameters"][i][k], "give values or start/stop/num, not both")
@@ -235,15 +235,14 @@ def _check_combinations(d: StudyDocument, doc: dict) -> None:
                 raise InputError(f"{key}.{extra[0]}", doc["parameters"][i][extra[0]],
                                  "a monte_carlo design draws from distributions, not grid values")
             if p.distribution is None:
-                raise InputError(f"{key}.distribution", InputError._NO_VALUE,
-                                 f"required key is missing (choose from {list(DISTRIBUTIONS)})")
+                raise InputError.rule_only(f"{key}.distribution",
+                                           f"required key is missing (choose from {list(DISTRIBUTIONS)})")
             needed = DISTRIBUTIONS[p.distribution]
             for k in needed:
                 if getattr(p, k) is None:
-                    raise InputError(f"{key}.{k}", InputError._NO_VALUE, f"required key is missing: a "
-                                     f"{p.distribution.replace('_', ' ')} distribution needs {' and '.join(needed)}"
-                                     if len(needed) == 2 else f"required key is missing: a "
-                                     f"{p.distribution.replace('_', ' ')} distribution needs {', '.join(needed)}")
+                    joined = " and ".join(needed) if len(needed) == 2 else ", ".join(needed)
+                    raise InputError.rule_only(f"{key}.{k}", f"required key is missing: a "
+                                               f"{p.distribution.replace('_', ' ')} distribution needs {joined}")
             for k in sorted(set(_RANDOM_KEYS) - {"distribution"} - set(needed)):
                 if k in given:
                     raise InputError(f"{key}.{k}", doc["parameters"][i][k],
@@ -253,17 +252,3 @@ def _check_combinations(d: StudyDocument, doc: dict) -> None:
                 raise InputError(f"{key}.high", p.high, f"must be above low ({p.low})")
             if p.distribution == "truncated_normal" and not p.low < p.mean < p.high:
                 raise InputError(f"{key}.mean", p.mean, f"must lie between low ({p.low}) and high ({p.high})")
-
-
-
-
-
-
-def _model_at(loc) -> type[BaseModel]:
-    model: Any = StudyDocument
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        ann = model.model_fields[part].annotation
-        model = ParameterTable if part == "parameters" else ann
-    return model

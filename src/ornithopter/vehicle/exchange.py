@@ -57,7 +57,7 @@ from ..errors import InputError
 from ..validation import read_text
 from .description import Body, RevoluteJoint, Vehicle, rpy_matrix
 from .geometry import equivalent_ellipsoid, surface_mesh, surface_outline
-from .io import vehicle_from_dict, vehicle_to_dict
+from ._schema import vehicle_from_dict, vehicle_to_dict
 
 __all__ = [
     "to_mjcf",
@@ -351,7 +351,7 @@ def _assemble(reader: _Reader, name: str, bodies: list[Body], meta: dict | None)
         try:
             vehicle = vehicle_from_dict(full)
         except InputError as exc:
-            raise InputError(f"{_META_NAME}: {exc.key}", exc.value, exc.rule, file=reader.file) from None
+            raise exc.with_key(f"{_META_NAME}: {exc.key}", file=reader.file) from None
     return vehicle
 
 
