@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from ornithopter.flight import fly  # noqa: E402
+from ornithopter.outputs import save_flight  # noqa: E402
 from ornithopter.scenario import default_scenario  # noqa: E402
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -38,7 +39,7 @@ for key in ("mean_airspeed_m_s", "mean_climb_rate_m_s", "altitude_amplitude_m", 
             "wing_tracking_error_max_rad", "lateral_state_max"):
     print(f"{key:32s} {s[key]: .4g}")
 
-paths = run.save(out)          # trajectory.csv/.npz, summary.json, flight path and state-history figures
+paths = save_flight(run, out)  # trajectory.csv/.npz, summary.json, flight path and state-history figures
 
 res = run.result               # a SimResult: arrays (res.t, res.p, res.v, res.euler, ...), .to_pandas(), .save()
 df = res.to_pandas()           # one column per named quantity, indexed by time [s]

@@ -9,6 +9,7 @@ import pytest
 
 from ornithopter.cli import main
 from ornithopter.errors import InputError
+from ornithopter.outputs import save_flight
 from ornithopter.sysid import FlightLog, log_columns, read_log
 from ornithopter.sysid.common import coloured_covariance
 from ornithopter.sysid.equation_error import equation_error
@@ -177,7 +178,7 @@ def test_unidentifiable_parameters_are_reported(identification_scenario, clean_l
 
 # ----------------------------------------------------------------------------- CLI
 def test_identify_and_compare_cli(tmp_path, truth_run, identification_scenario, capsys):
-    truth_run.save(tmp_path / "run")
+    save_flight(truth_run, tmp_path / "run")
     sc_file = tmp_path / "sc.toml"
     sc_file.write_text('[scenario]\nname = "t"\nduration = 1.0\n[aero]\nstrips = 6\n[trim]\nenabled = false\n'
                        f'initial = {{ "wing.incidence" = {truth_run.trim.parameters["wing.incidence"]}, '

@@ -76,8 +76,8 @@ def identified_toml(scenario, ident) -> str:
     from ..validation import read_toml
 
     doc = {}
-    src = scenario.source
-    if src and not src.startswith("<") and Path(src).is_file():
+    src = scenario.file
+    if src and Path(src).is_file():
         doc = read_toml(src, "scenario file")
         veh = doc.get("scenario", {}).get("vehicle")
         if isinstance(veh, str) and (veh.endswith(".toml")) and not Path(veh).is_absolute():
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.method == "equation_error" and nf:
         raise InputError("aero.model", sc.aero_model, "equation error needs a force model without lag states "
                          "(quasi_steady); use --method output_error or periodic",
-                         file=sc.source if sc.source and not sc.source.startswith("<") else None)
+                         file=sc.file)
     folder = prepare_output(args.output)
     bar = None
     progress = None

@@ -45,9 +45,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--phases", args.phases, "must be an integer >= 16")
     sc = default_scenario() if args.scenario is None else load_scenario(args.scenario)
     if sc.law != "partial_feedback_linearization":
-        raise InputError("control.law", sc.law, "linearize needs partial_feedback_linearization").with_file(sc.source) \
-            if sc.source and not sc.source.startswith("<") else InputError(
-            "control.law", sc.law, "linearize needs partial_feedback_linearization")
+        raise InputError("control.law", sc.law, "linearize needs partial_feedback_linearization", file=sc.file)
     if sc.aero_model in ("wagner", "delaurier"):
         raise InputError("aero.model", sc.aero_model, "linearize needs aerodynamics without lag states "
                          "(quasi_steady or none)")

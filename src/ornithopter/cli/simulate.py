@@ -36,6 +36,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..flight import check_resources, fly
+    from ..outputs import save_flight
     from ..results import prepare_output
     from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     except TrimError as exc:
         print(f"ornithopter simulate: {exc} (nothing written to {out})", file=sys.stderr)
         return 1
-    paths = flight.save(out, figures=not args.no_figures)
+    paths = save_flight(flight, out, figures=not args.no_figures)
     s = flight.summary()
     if not args.quiet:
         tr = flight.trim

@@ -3,8 +3,8 @@
 Every plotting function builds a :class:`matplotlib.figure.Figure` directly,
 without :mod:`matplotlib.pyplot`, so figures render on machines with no
 display (the Agg canvas) and never open windows. Results never import this
-package: it reads them (``plot(result, "longitudinal")``,
-:meth:`ornithopter.flight.FlightRun.plot`).
+package: it reads them (``plot(result, "longitudinal")``, ``plot(run, "path")``
+for a :class:`~ornithopter.flight.FlightRun`).
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ def plot(result, kind: str = "longitudinal", **kwargs):
 
     Parameters
     ----------
-    result : SimResult
+    result : SimResult or FlightRun
+        A flight's result; a FlightRun also gives its vehicle to the ``path`` figure.
     kind : {"longitudinal", "lateral", "joints", "path"}
         State histories (longitudinal or lateral), joint tracking, torque and
         power, or the side-view flight path (``vehicle=`` adds silhouettes).
@@ -41,6 +42,10 @@ def plot(result, kind: str = "longitudinal", **kwargs):
              "joints": flight.plot_joints, "path": flight.plot_flight_path}
     if kind not in funcs:
         raise ValueError(f"kind must be one of {list(PLOT_KINDS)}, got {kind!r}")
+    if hasattr(result, "result") and hasattr(result, "setup"):  # a FlightRun
+        if kind == "path":
+            kwargs.setdefault("vehicle", result.setup.vehicle)
+        result = result.result
     return funcs[kind](result, **kwargs)
 
 

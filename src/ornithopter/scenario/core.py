@@ -177,7 +177,7 @@ class Scenario:
         given = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                  if f.init and getattr(self, f.name) is not None}
         object.__setattr__(self, "_given", given)
-        file = self.source if self.source and not self.source.startswith("<") else None
+        file = self.file
         try:
             resolved = _resolve(given)
         except InputError as exc:
@@ -186,6 +186,20 @@ class Scenario:
             raise exc.with_file(file) from None
         for k, v in resolved.items():
             object.__setattr__(self, k, v)
+
+    @property
+    def file(self) -> str | None:
+        """str or None: the path of the file the scenario was read from; None for one not from a file.
+
+        ``source`` is the file's path, or a name in angle brackets
+        (``"<scenario>"``, ``"<string>"``) for a scenario built in Python or
+        parsed from text.
+
+        >>> Scenario("x").file is None
+        True
+        """
+        src = self.source
+        return src if src and not src.startswith("<") else None
 
     def __eq__(self, other):
         """Same case flown: every resolved value equal (``description``, ``source`` and ``base_dir`` aside)."""
@@ -258,7 +272,7 @@ class Scenario:
         >>> [row for row in sc.provenance() if row[0] in ("scenario.duration", "flight.airspeed")]
         [('scenario.duration', 1.0, 'python'), ('flight.airspeed', 5.0, 'default')]
         """
-        given_by = self.source if self.source and not self.source.startswith("<") else "python"
+        given_by = self.file or "python"
         rows = []
         for attr, (table, key) in _KEYS.items():
             value = self.vehicle_source if attr == "vehicle" else getattr(self, attr)
@@ -438,12 +452,12 @@ def _resolve(given: dict) -> dict:
     ap = doc.autopilot.model_dump()
     ap["steps"] = [dict(x) for x in ap["steps"]]
     ap["inputs"] = list(ap["inputs"])
-    from ..linear import INPUTS
+    from ..control.inputs import INPUTS
 
     for i, name in enumerate(ap["inputs"]):
         if name not in INPUTS and not name.startswith("joint:"):
             raise InputError(f"autopilot.inputs[{i}]", name, f"unknown input (use one of {', '.join(INPUTS)})")
-    if ap["enabled"] and ct.law == "computed_torque":
+    if ap["enabled"] and ct.law != "partial_feedback_linearization":
         raise InputError("control.law", ct.law, "the autopilot needs partial_feedback_linearization")
     out["autopilot"] = ap
     gu = doc.gust.model_dump()

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import InputError
 from ..vehicle import Vehicle
-from .parameters import Changes, trim_parameter
+from .parameters import with_values
 
 __all__ = ["FlightSetup"]
 
@@ -43,47 +41,54 @@ class FlightSetup:
 
     @classmethod
     def build(cls, scenario, parameters: dict) -> "FlightSetup":
-        """Build the flight of ``scenario`` with the trim ``parameters`` (name -> value) applied."""
+        """Build the flight of ``scenario`` with the named ``parameters`` (name -> value) applied.
+
+        The values are applied by :func:`ornithopter.scenario.parameters.with_values` (any name of the
+        registry: trim parameters, flight conditions, vehicle fields); the setup's ``scenario`` is the
+        scenario with them applied.
+        """
         from ..control import flapping_reference, make_controller
         from ..dynamics import Model
 
-        changes = Changes(amplitude=scenario.amplitude, bias=scenario.bias, hold=dict(scenario.hold),
-                          aero_params=dict(scenario.aero_params))
-        for name, value in parameters.items():
-            try:
-                entry = trim_parameter(name)
-            except KeyError:
-                raise KeyError(f"unknown trim parameter {name!r}") from None
-            entry.apply(changes, name[len(entry.prefix):], float(value))
-        vehicle = scenario.vehicle
-        if changes.incidence != 0.0 or changes.twist_gain is not None:
-            vehicle = _wing_surfaces_changed(vehicle, changes.incidence, changes.twist_gain)
+        applied = with_values(scenario, parameters, source=scenario.vehicle_source)
+        vehicle = applied.vehicle
         model = Model(vehicle)
-        reference = flapping_reference(vehicle, frequency=scenario.frequency, amplitude=changes.amplitude,
-                                       bias=changes.bias, phase=scenario.phase, hold=changes.hold)
-        if scenario.law == "prescribed":
+        reference = flapping_reference(vehicle, frequency=applied.frequency, amplitude=applied.amplitude,
+                                       bias=applied.bias, phase=applied.phase, hold=applied.hold)
+        if applied.law == "prescribed":
             controller = make_controller("prescribed")
         else:
-            kp, kd = scenario.gains
-            controller = make_controller(scenario.law, kp=kp, kd=kd)
+            kp, kd = applied.gains
+            controller = make_controller(applied.law, kp=kp, kd=kd)
         aero = None
-        if scenario.aero_model != "none":
+        if applied.aero_model != "none":
             from .. import aero as aero_pkg
 
-            model_cls = aero_pkg.MODELS[scenario.aero_model]
-            params = model_cls.params_type(**changes.aero_params)
-            env = aero_pkg.Environment(density=scenario.density, wind_i=scenario.wind)
-            aero = model_cls(vehicle, params=params, environment=env, n_strips=scenario.strips)
-        method = scenario.method
+            model_cls = aero_pkg.MODELS[applied.aero_model]
+            params = applied.aero_parameters
+            env = aero_pkg.Environment(density=applied.density, wind_i=applied.wind)
+            aero = model_cls(vehicle, params=params, environment=env, n_strips=applied.strips)
+        method = applied.method
         if method == "auto":
-            method = "LSODA" if scenario.law == "computed_torque" else "DOP853"
-        return cls(scenario, dict(parameters), vehicle, model, aero, reference, controller, method)
+            method = "LSODA" if applied.law == "computed_torque" else "DOP853"
+        return cls(applied, dict(parameters), vehicle, model, aero, reference, controller, method)
 
-    def simulator(self):
-        """A :class:`~ornithopter.sim.Simulator` of this setup."""
+    def simulator(self, controller=None, *, disturbed: bool = False):
+        """A :class:`~ornithopter.sim.Simulator` of this setup.
+
+        Parameters
+        ----------
+        controller : control law, optional
+            Default: the setup's law (a flight's autopilot replaces it).
+        disturbed : bool
+            Fly in the scenario's gusts and turbulence (:meth:`disturbed_aero`) instead of
+            calm air (the trim's orbit is calm air's).
+        """
         from ..sim import Simulator
 
-        return Simulator(self.model, self.reference, self.controller, forces=self.aero)
+        forces = self.disturbed_aero() if disturbed else self.aero
+        return Simulator(self.model, self.reference, self.controller if controller is None else controller,
+                         forces=forces)
 
     def wind_field(self):
         """The scenario's frozen gust and turbulence field (:class:`~ornithopter.aero.gusts.WindField`), or None.
@@ -123,19 +128,3 @@ class FlightSetup:
         from ..sim import Envelope
 
         return Envelope(**self.scenario.envelope)
-
-
-def _wing_surfaces_changed(vehicle: Vehicle, d_incidence: float, twist_gain: float | None) -> Vehicle:
-    """Vehicle with the surfaces of the stroke bodies pitched by ``d_incidence`` and/or given a twist gain."""
-    stroke = vehicle.stroke
-    if stroke is None:
-        raise InputError("trim.free", "wing.*", "the vehicle has no [stroke]: no wing surfaces to change")
-    bodies = {b.name for b in vehicle.bodies[1:] if b.joint.name in stroke.joints}
-    surfaces = []
-    for s in vehicle.surfaces:
-        if s.body in bodies:
-            stations = tuple(dataclasses.replace(st, incidence=st.incidence + d_incidence) for st in s.stations)
-            s = dataclasses.replace(s, stations=stations,
-                                    twist_gain=s.twist_gain if twist_gain is None else twist_gain)
-        surfaces.append(s)
-    return dataclasses.replace(vehicle, surfaces=tuple(surfaces))

@@ -10,6 +10,7 @@ import os
 import re
 import time
 import warnings
+import weakref
 from collections import Counter
 from pathlib import Path
 
@@ -18,10 +19,10 @@ import pandas as pd
 
 from .._files import atomic_path, atomic_write_text
 from ..errors import InputError
-from ..flight import FlightRun, fly, jsonable
+from ..flight import fly, jsonable
 from ..results import check_results, prepare_output, result_set
-from ..trim import TrimError, trim
-from .study import Study, load_study
+from ..trim import TrimError, floquet_state_names, trim
+from .study import Study, load_study, metric_names
 
 __all__ = ["run_study", "run_case", "load_results", "metric_names", "table_columns", "ResultStore",
            "STATUSES", "RETRIED_STATUSES", "LOCAL_CLUSTER_CONFIG", "RESULT_SET"]
@@ -57,21 +58,7 @@ RESULT_SET = "sweep"
 #: Temporaries of atomic writes (``.<stem>.<random>.tmp<suffix>``) a killed run may leave in ``cases/``.
 _TEMPORARY = re.compile(r"^\..+\.tmp(\.[A-Za-z0-9]+)?$")
 
-_FLIGHT_METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
-                   "pitch_amplitude_rad", "pitch_rate_max_rad_s", "mean_airspeed_m_s", "mean_climb_rate_m_s",
-                   "wing_tracking_error_max_rad", "wing_rate_tracking_error_max_rad_s", "lateral_state_max",
-                   "trim_residual", "floquet_moduli", "wall_time_s", "simulation_wall_time_s", "real_time_factor",
-                   "mean_pitch_rad", "mean_altitude_m", "joint_torque_max_Nm", "joint_mean_power_W", "duration_s")
-_TRIM_METRICS = ("trim_residual", "floquet_moduli", "wall_time_s")
-
-
-def metric_names(scenario, analysis: str) -> list[str]:
-    """The ``summary.json`` metrics a study with this ``analysis`` can keep (``[run] outputs``)."""
-    return list(_FLIGHT_METRICS if analysis == "flight" else _TRIM_METRICS)
-
-
-def _n_floquet(scenario) -> int:
-    return 8 + (0 if scenario.law == "prescribed" else 2 * scenario.vehicle.n_joints)
+_COLUMNS: "weakref.WeakKeyDictionary[Study, list]" = weakref.WeakKeyDictionary()
 
 
 def table_columns(study: Study) -> list[str]:
@@ -84,6 +71,8 @@ def table_columns(study: Study) -> list[str]:
     moduli as ``floquet_moduli[k]``, by decreasing modulus), ``floquet_modulus_max`` and
     ``case_wall_time_s``.
     """
+    if study in _COLUMNS:
+        return list(_COLUMNS[study])
     sc = study.scenario
     cols = ["case", "seed", *study.parameter_names, "status", "reason"]
     if sc.trim_enabled:
@@ -92,12 +81,14 @@ def table_columns(study: Study) -> list[str]:
     for m in study.outputs or metric_names(sc, study.analysis):
         if m == "floquet_moduli":
             if study.floquet and sc.trim_enabled:
-                cols += [f"floquet_moduli[{k}]" for k in range(_n_floquet(sc))] + ["floquet_modulus_max"]
+                cols += [f"floquet_moduli[{k}]" for k in range(len(floquet_state_names(sc)))]
+                cols.append("floquet_modulus_max")
         elif m in ("joint_torque_max_Nm", "joint_mean_power_W"):
             cols += [f"{m}.{j}" for j in sc.vehicle.joint_names]
         else:
             cols.append(m)
-    return cols + ["case_wall_time_s"]
+    _COLUMNS[study] = cols + ["case_wall_time_s"]
+    return list(_COLUMNS[study])
 
 
 def run_case(study: Study, case: int, *, threads: int = 1):
@@ -119,7 +110,6 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         The flight's trajectory when the study keeps trajectories.
     """
     wall0 = time.perf_counter()
-    sc0 = study.scenario
     row: dict = {"case": int(case), "seed": int(study.seeds[case]),
                  **{n: float(v) for n, v in zip(study.parameter_names, study.values[case])}}
     traj = None
@@ -129,31 +119,19 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         row.update(status="invalid", reason=str(exc))
         return _finish(study, row, None, wall0), None
     try:
-        summary = {}
-        tr = None
-        if not sc.trim_enabled:
-            run = fly(sc, floquet=False)
+        if study.analysis == "trim" and sc.trim_enabled:
+            t0 = time.perf_counter()
+            tr = trim(sc, floquet=study.floquet, workers=threads)
+            fm = tr.floquet_multipliers
+            summary = {"trim_residual": float(tr.residual), "wall_time_s": time.perf_counter() - t0,
+                       "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm]}
+            status, reason = "completed", "trimmed"
+        else:  # the flight fly() flies: gusts, turbulence and the autopilot of the scenario included
+            run = fly(sc, floquet=study.floquet, workers=threads)
+            tr = run.trim
             summary = run.summary()
             status, reason = run.result.status, run.result.reason
             traj = run.result.to_pandas() if study.trajectories else None
-        else:
-            t0 = time.perf_counter()
-            tr = trim(sc, floquet=study.floquet and sc.trim_enabled, workers=threads)
-            if study.analysis == "trim":
-                fm = tr.floquet_multipliers
-                summary = {"trim_residual": float(tr.residual), "wall_time_s": time.perf_counter() - t0,
-                           "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm]}
-                status, reason = "completed", "trimmed"
-            else:
-                setup = sc.setup(tr.parameters)
-                sim = setup.simulator()
-                output_dt = sc.period / max(1, round(sc.period / sc.output_dt))
-                res = sim.run(tr.initial_state(sim), (0.0, sc.duration), output_dt=output_dt,
-                              rtol=sc.rtol, atol=sc.atol, method=setup.method, envelope=setup.envelope())
-                run = FlightRun(scenario=sc, setup=setup, trim=tr, result=res, wall_time=time.perf_counter() - t0)
-                summary = run.summary()
-                status, reason = res.status, res.reason
-                traj = res.to_pandas() if study.trajectories else None
         row.update(status=status, reason=reason)
         if tr is not None:
             row.update({f"trim.{k}": float(v) for k, v in tr.parameters.items()})

@@ -14,12 +14,28 @@ import pandas as pd
 from scipy import stats
 
 from ..errors import InputError
+from ..metrics import HOLD_METRICS, METRICS, TRIM_METRICS
 from ..validation import parse_toml, read_text
 from ..scenario import load_scenario, packaged_scenarios
 from . import schema
 from .paths import Parameter, parse_parameter
 
-__all__ = ["Study", "load_study", "loads_study", "packaged_studies", "case_seed", "STUDY_FOLDER"]
+__all__ = ["Study", "load_study", "loads_study", "packaged_studies", "case_seed", "metric_names", "STUDY_FOLDER"]
+
+#: Metrics of a flight a study can keep, beyond the window and hold metrics of :mod:`ornithopter.metrics`.
+_RUN_METRICS = ("trim_residual", "floquet_moduli", "wall_time_s", "simulation_wall_time_s", "real_time_factor",
+                "duration_s")
+
+
+def metric_names(scenario, analysis: str) -> list[str]:
+    """The ``summary.json`` metrics a study with this ``analysis`` can keep (``[run] outputs``).
+
+    ``flight``: every metric of :mod:`ornithopter.metrics` (window and command-holding ones) and
+    the run's own (trim residual, Floquet moduli, timings, duration); ``trim``: the trim's.
+    """
+    if analysis == "flight":
+        return [*METRICS, *HOLD_METRICS, *_RUN_METRICS]
+    return list(TRIM_METRICS)
 
 #: Folder of the packaged studies.
 STUDY_FOLDER = Path(str(resources.files("ornithopter.studies") / "data"))
@@ -185,8 +201,6 @@ def study_from_dict(doc: dict, *, base_dir=None, source: str = "<study>", text: 
         pass  # a flight from the cycle-averaged guess is allowed (the scenario says so)
     params = [parse_parameter(p.name, p.mode, scenario, key=f"parameters[{i}].name")
               for i, p in enumerate(d.parameters)]
-    from .runner import metric_names
-
     known = metric_names(scenario, d.run.analysis)
     for i, name in enumerate(d.run.outputs):
         if name not in known:

@@ -1,0 +1,258 @@
+"""The summary metrics of a flight: one definition of every name, used everywhere.
+
+``summary.json`` (:meth:`ornithopter.flight.FlightRun.summary`), the study
+table, ``ornithopter compare`` and the metrics fit
+(:func:`ornithopter.sysid.fit_metrics`) all compute their metrics with
+:func:`flight_metrics`, so one name means one number. A metric is computed over
+a *window* of a flight's output samples: the last two complete flap cycles of a
+flight, or one period of a periodic orbit.
+
+Definitions (the window's samples t_k, values y_k):
+
+amplitude
+    (max − min)/2, each extremum refined by the parabola through the extreme
+    sample and its two neighbours (wrapping around for one exact period of a
+    periodic orbit, whose last sample repeats the first): the metric is then a
+    smooth function of the flight's parameters and its sampling error is
+    O(Δt⁴) instead of O(Δt²).
+maximum of |y|
+    the larger of the refined max of y and of −y.
+mean
+    the time mean, ∫ y dt / (t_end − t_start) by the trapezoidal rule.
+
+=====================================  ============================================================
+name                                   definition
+=====================================  ============================================================
+``altitude_amplitude_m``               amplitude of the altitude h = −z [m]
+``heave_velocity_amplitude_m_s``       amplitude of the body-axis heave velocity w [m/s]
+``heave_acceleration_max_m_s2``        maximum of the body-axis heave acceleration |a_z| of the
+                                       fuselage origin [m/s²]
+``pitch_amplitude_rad``                amplitude of the pitch attitude Θ [rad]
+``pitch_rate_max_rad_s``               maximum of the pitch rate |q| [rad/s]
+``mean_airspeed_m_s``                  mean of |v − Rᵀ w_i| (airspeed in the steady wind) [m/s]
+``mean_climb_rate_m_s``                (h_end − h_start)/(t_end − t_start) [m/s]
+``mean_pitch_rad``                     mean of Θ [rad]
+``mean_altitude_m``                    mean of h [m]
+``wing_tracking_error_max_rad``        maximum |θ − θ_ref| over the stroke joints [rad]
+``wing_rate_tracking_error_max_rad_s`` maximum |θ̇ − θ̇_ref| over the stroke joints [rad/s]
+``lateral_state_max``                  maximum of |v|, |p|, |r| [SI] and |Φ|, |ψ| [rad]
+``joint_torque_max_Nm``                per joint, maximum of |τ| [N m]
+``joint_mean_power_W``                 per joint, mean of τ θ̇ [W]
+=====================================  ============================================================
+
+:data:`ORBIT_METRICS` are the five a flight test reports (Grauer & Hubbard
+2009, §V), matched by the metrics fit. :data:`HOLD_METRICS` (deviations from
+the commands after the first 2 s) come from :func:`hold_metrics`.
+
+>>> set(ORBIT_METRICS) <= set(METRICS), METRICS["pitch_rate_max_rad_s"]
+(True, 'rad/s')
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import quat_to_matrix
+
+__all__ = ["METRICS", "ORBIT_METRICS", "HOLD_METRICS", "TRIM_METRICS", "flight_metrics", "hold_metrics",
+           "airspeed", "extremum"]
+
+#: Window metrics: name -> unit (definitions in the module documentation).
+METRICS = {
+    "altitude_amplitude_m": "m", "heave_velocity_amplitude_m_s": "m/s", "heave_acceleration_max_m_s2": "m/s^2",
+    "pitch_amplitude_rad": "rad", "pitch_rate_max_rad_s": "rad/s", "mean_airspeed_m_s": "m/s",
+    "mean_climb_rate_m_s": "m/s", "wing_tracking_error_max_rad": "rad",
+    "wing_rate_tracking_error_max_rad_s": "rad/s", "lateral_state_max": "SI", "mean_pitch_rad": "rad",
+    "mean_altitude_m": "m", "joint_torque_max_Nm": "N m", "joint_mean_power_W": "W",
+}
+
+#: The trimmed-flight metrics a flight test reports, matched by the metrics fit.
+ORBIT_METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
+                 "pitch_amplitude_rad", "pitch_rate_max_rad_s")
+
+#: Command-holding metrics (:func:`hold_metrics`).
+HOLD_METRICS = ("altitude_deviation_max_m", "airspeed_deviation_max_m_s", "roll_max_rad",
+                "heading_deviation_max_rad")
+
+#: Metrics of a trim on its own (a study's ``analysis = "trim"``).
+TRIM_METRICS = ("trim_residual", "floquet_moduli", "wall_time_s")
+
+
+def extremum(y, sign: float = 1.0, *, periodic: bool = False) -> float:
+    """Largest value of ``sign·y`` over a sample, refined by the parabola through its extreme sample and neighbours.
+
+    Parameters
+    ----------
+    y : (n,) array_like
+    sign : {1, -1}
+        1 for the maximum of y, −1 for the maximum of −y.
+    periodic : bool
+        ``y`` is one exact period whose last sample repeats the first: neighbours wrap around.
+
+    Returns
+    -------
+    float
+        The refined maximum of ``sign·y`` (the sample's maximum where the parabola does not
+        open downwards, or at an end of a non-periodic sample).
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 33)
+    >>> y = np.cos(2 * np.pi * (t - 0.01))          # the true maximum is 1
+    >>> round(float(y.max()), 5), round(extremum(y, periodic=True), 5)
+    (0.99803, 0.99998)
+    """
+    z = sign * np.asarray(y, dtype=float)
+    if periodic:
+        z = z[:-1]
+    n = z.size
+    k = int(np.argmax(z))
+    if n < 3 or (not periodic and k in (0, n - 1)):
+        return float(z[k])
+    a, b, c = z[(k - 1) % n], z[k], z[(k + 1) % n]
+    den = a - 2 * b + c
+    if den < 0:
+        d = 0.5 * (a - c) / den
+        return float(b - 0.25 * (a - c) * d)
+    return float(b)
+
+
+def _amplitude(y, periodic):
+    return 0.5 * (extremum(y, 1.0, periodic=periodic) + extremum(y, -1.0, periodic=periodic))
+
+
+def _absmax(y, periodic):
+    return max(extremum(y, 1.0, periodic=periodic), extremum(y, -1.0, periodic=periodic))
+
+
+def airspeed(result, wind_i=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """(n,) ndarray [m/s]: |v − Rᵀ w_i| at every sample, the airspeed in a steady wind ``wind_i`` (inertial, m/s)."""
+    v = np.asarray(result.v)[:, :3]
+    wind = np.asarray(wind_i, dtype=float)
+    if np.any(wind):
+        R = np.array([quat_to_matrix(q) for q in np.asarray(result.p)[:, 3:7]])
+        v = v - np.einsum("kji,j->ki", R, wind)
+    return np.linalg.norm(v, axis=1)
+
+
+def _mean(y, t):
+    return float(np.trapezoid(y, t) / (t[-1] - t[0])) if t.size > 1 else float("nan")
+
+
+def flight_metrics(result, window=None, *, periodic: bool = False, wind_i=(0.0, 0.0, 0.0),
+                   stroke_joints=(), names=None) -> dict:
+    """The summary metrics (:data:`METRICS`) of a flight over a window of its samples.
+
+    Parameters
+    ----------
+    result : SimResult
+    window : (n,) bool ndarray, optional
+        The samples the metrics are computed over (default: all).
+    periodic : bool
+        The window is one exact period of a periodic orbit (its last sample repeats the first):
+        extrema are refined across the period's ends.
+    wind_i : (3,) array_like [m/s]
+        Steady wind in the inertial frame (for the airspeed).
+    stroke_joints : sequence of int
+        Indices of the stroke joints (for the tracking errors; none gives 0).
+    names : sequence of str, optional
+        Compute only these metrics (default: all of :data:`METRICS`).
+
+    Returns
+    -------
+    dict
+        Metric name -> float (per-joint metrics: dict of joint name -> float).
+    """
+    t_all = np.asarray(result.t)
+    m = np.ones(t_all.size, dtype=bool) if window is None else np.asarray(window, dtype=bool)
+    want = set(METRICS if names is None else names)
+    t = t_all[m]
+    v = np.asarray(result.v)[m]
+    eul = np.asarray(result.euler)[m]
+    h = np.asarray(result.altitude)[m]
+    out: dict = {}
+    if "altitude_amplitude_m" in want:
+        out["altitude_amplitude_m"] = _amplitude(h, periodic)
+    if "heave_velocity_amplitude_m_s" in want:
+        out["heave_velocity_amplitude_m_s"] = _amplitude(v[:, 2], periodic)
+    if "heave_acceleration_max_m_s2" in want:
+        out["heave_acceleration_max_m_s2"] = _absmax(np.asarray(result.acceleration_body)[m, 2], periodic)
+    if "pitch_amplitude_rad" in want:
+        out["pitch_amplitude_rad"] = _amplitude(eul[:, 1], periodic)
+    if "pitch_rate_max_rad_s" in want:
+        out["pitch_rate_max_rad_s"] = _absmax(v[:, 4], periodic)
+    if "mean_airspeed_m_s" in want:
+        speed = airspeed(result, wind_i)[m]
+        out["mean_airspeed_m_s"] = _mean(speed, t)
+    if "mean_climb_rate_m_s" in want:
+        out["mean_climb_rate_m_s"] = float((h[-1] - h[0]) / (t[-1] - t[0])) if t.size > 1 else float("nan")
+    stroke = list(stroke_joints)
+    if "wing_tracking_error_max_rad" in want:
+        err = np.abs(np.asarray(result.tracking_error)[m][:, stroke]) if stroke else np.zeros((1, 1))
+        out["wing_tracking_error_max_rad"] = float(err.max())
+    if "wing_rate_tracking_error_max_rad_s" in want:
+        err = np.abs(np.asarray(result.rate_tracking_error)[m][:, stroke]) if stroke else np.zeros((1, 1))
+        out["wing_rate_tracking_error_max_rad_s"] = float(err.max())
+    if "lateral_state_max" in want:
+        lateral = np.concatenate([np.abs(v[:, 1]), np.abs(v[:, 3]), np.abs(v[:, 5]), np.abs(eul[:, 2]),
+                                  np.abs(eul[:, 0])])
+        out["lateral_state_max"] = float(lateral.max())
+    if "mean_pitch_rad" in want:
+        out["mean_pitch_rad"] = _mean(eul[:, 1], t)
+    if "mean_altitude_m" in want:
+        out["mean_altitude_m"] = _mean(h, t)
+    if "joint_torque_max_Nm" in want:
+        torques = np.asarray(result.joint_torques)[m]
+        out["joint_torque_max_Nm"] = {name: float(np.max(np.abs(torques[:, j])))
+                                      for j, name in enumerate(result.joint_names)}
+    if "joint_mean_power_W" in want:
+        power = np.asarray(result.joint_power)[m]
+        out["joint_mean_power_W"] = {name: _mean(power[:, j], t) for j, name in enumerate(result.joint_names)}
+    return {k: out[k] for k in METRICS if k in out}
+
+
+def hold_metrics(result, *, altitude: float, airspeed_command: float, period: float, wind_i=(0.0, 0.0, 0.0),
+                 commands=None, settle: float = 2.0) -> dict:
+    """Deviations from the commanded altitude, airspeed and heading, and the largest roll, after ``settle`` seconds.
+
+    Parameters
+    ----------
+    result : SimResult
+    altitude, airspeed_command : float [m, m/s]
+        The commanded altitude and airspeed (the scenario's), before the command offsets.
+    period : float [s]
+        Flap period: the airspeed is its mean over one period (centred moving mean), so the
+        stroke's own oscillation is not counted.
+    wind_i : (3,) array_like [m/s]
+    commands : Commands, optional
+        The autopilot's command offsets (airspeed, heading, altitude) over time; the heading
+        command is relative to the initial heading.
+    settle : float [s]
+        Samples before ``t0 + settle`` are left out.
+
+    Returns
+    -------
+    dict
+        :data:`HOLD_METRICS` -> float (all None when the flight is shorter than ``settle``).
+    """
+    t = np.asarray(result.t)
+    m = t >= t[0] + settle
+    if not np.any(m):
+        return dict.fromkeys(HOLD_METRICS)
+    off = np.array([commands.at(x) for x in t]) if commands is not None else np.zeros((t.size, 3))
+    speed = airspeed(result, wind_i)
+    dt = t[1] - t[0] if t.size > 1 else period
+    w = max(1, int(round(period / dt)))
+    mean_speed = np.convolve(speed, np.ones(w) / w, mode="same")
+    valid = m & (np.arange(t.size) >= w // 2) & (np.arange(t.size) < t.size - w // 2)
+    eul = np.asarray(result.euler)
+    dpsi = eul[:, 0] - eul[0, 0] - off[:, 1]
+    dpsi = (dpsi + np.pi) % (2 * np.pi) - np.pi
+    alt = np.asarray(result.altitude)
+    return {
+        "altitude_deviation_max_m": float(np.max(np.abs(alt - altitude - off[:, 2])[m])),
+        "airspeed_deviation_max_m_s": float(np.max(np.abs(mean_speed - airspeed_command - off[:, 0])[valid]))
+        if np.any(valid) else None,
+        "roll_max_rad": float(np.max(np.abs(eul[m, 2]))),
+        "heading_deviation_max_rad": float(np.max(np.abs(dpsi[m]))),
+    }
