@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -51,7 +53,8 @@ def test_eigenstructure_names_the_modes(ltp):
 def test_python_control_state_space_objects(ltp):
     import control
 
-    sys = ltp.lti()
+    with pytest.warns(linear.StabilityMismatchWarning):        # the paper's orbit: see the test below
+        sys = ltp.lti()
     assert isinstance(sys, control.StateSpace)
     assert sys.state_labels == list(ltp.states) and sys.input_labels == list(ltp.inputs)
     A, B = ltp.lti_matrices()
@@ -68,6 +71,77 @@ def test_python_control_state_space_objects(ltp):
     own = solve_ivp(lambda tt, x: A @ x + B @ u[:, 0], (0.0, 0.5), np.zeros(A.shape[0]), t_eval=t, rtol=1e-10,
                     atol=1e-12).y
     assert np.allclose(resp.states, own, atol=1e-7 * max(1.0, np.abs(own).max()))
+
+
+def test_the_cycle_average_hides_the_orbits_instability_and_lti_says_so(ltp):
+    from scipy.linalg import solve_continuous_are
+
+    A, B = ltp.lti_matrices()
+    assert np.max(np.linalg.eigvals(A).real) <= 1e-9              # the average looks (marginally) stable
+    assert np.max(np.abs(ltp.multipliers)) == pytest.approx(1.6217, abs=1e-3)     # the orbit is not
+    with pytest.warns(linear.StabilityMismatchWarning, match=r"orbit is unstable \(largest Floquet multiplier "
+                                                             r"modulus 1\.62"):
+        ltp.lti()
+    # an LQR designed on the average destabilises the orbit (the autopilot's periodic design stabilises it:
+    # tests/test_autopilot.py, closed-loop multipliers inside 0.9 on the nonlinear flight)
+    inputs = tuple(linear.DEFAULT_AUTOPILOT_INPUTS)
+    idx = [ltp.inputs.index(u) for u in inputs]
+    sub = dataclasses.replace(ltp, B=ltp.B[:, :, idx], gamma=ltp.gamma[:, idx], inputs=inputs,
+                              input_spec=tuple(ltp.input_spec[i] for i in idx))
+    Q, R = linear.default_weights(ltp.states, inputs)
+    Bs = B[:, idx]
+    K_avg = np.linalg.solve(R, Bs.T @ solve_continuous_are(A, Bs, Q, R))
+    assert np.max(np.linalg.eigvals(A - Bs @ K_avg).real) < 0                    # stable on the average ...
+    mu_avg = np.linalg.eigvals(sub.transition(np.broadcast_to(K_avg, (ltp.phases.size,) + K_avg.shape)))
+    assert np.max(np.abs(mu_avg)) == pytest.approx(2.03, abs=0.01)              # ... unstable on the orbit
+
+
+def _model(A_of_t, period, n=256):
+    """A hand-built PeriodicModel of δẋ = A(t) δx (one input that does nothing), its multipliers from its own Φ(T)."""
+    from ornithopter.orbits import floquet
+
+    phases = np.arange(n) * period / n
+    A = np.array([A_of_t(t) for t in phases])
+    nx = A.shape[1]
+    names = tuple(f"x{i}" for i in range(nx))
+    model = linear.PeriodicModel(period=period, phases=phases, A=A, B=np.zeros((n, nx, 1)), orbit=np.zeros((n, nx)),
+                                 monodromy=np.eye(nx), gamma=np.zeros((nx, 1)), states=names, inputs=("u",),
+                                 outputs=names, C=np.eye(nx))
+    phi = model.transition()
+    return dataclasses.replace(model, monodromy=phi, floquet=floquet(phi, period=period))
+
+
+def test_lti_warns_only_when_its_stability_disagrees_with_the_multipliers():
+    import warnings
+
+    # Markus-Yamabe: every frozen A(t) and the average have eigenvalues -1/4 ± ..., yet x = e^(t/2) (cos t, -sin t)
+    def markus_yamabe(t):
+        c, s = np.cos(t), np.sin(t)
+        return np.array([[-1 + 1.5 * c * c, 1 - 1.5 * c * s], [-1 - 1.5 * s * c, -1 + 1.5 * s * s]])
+
+    hidden = _model(markus_yamabe, np.pi, n=512)
+    assert np.max(np.abs(hidden.multipliers)) == pytest.approx(np.exp(np.pi / 2), rel=1e-4)   # Φ(T) to O(h²)
+    with pytest.warns(linear.StabilityMismatchWarning, match="cycle-averaged model is not unstable"):
+        hidden.lti()
+    # the reverse: the inverted damped Mathieu oscillator x'' + 0.1 x' + (-0.1 + 0.6 cos t) x = 0 is stabilised by
+    # the oscillation (multipliers 0.73) while its average is an unstable saddle (eigenvalue 0.27)
+    kapitza = _model(lambda t: np.array([[0.0, 1.0], [0.1 - 0.6 * np.cos(t), -0.1]]), 2 * np.pi, n=512)
+    assert np.max(np.abs(kapitza.multipliers)) == pytest.approx(0.7304, abs=1e-3)
+    with pytest.warns(linear.StabilityMismatchWarning, match="model is unstable .* orbit is not unstable"):
+        kapitza.lti()
+    # agreements: constant stable, constant unstable, and neutral modes (the heading's λ = 0, μ = 1)
+    agree = [_model(lambda t: np.array([[-1.0, 2.0], [0.0, -0.5]]), 1.0),
+             _model(lambda t: np.array([[0.3, 0.0], [1.0, -2.0]]), 1.0),
+             _model(lambda t: np.array([[0.0, 0.0], [0.0, -1.0]]) + 0.5 * np.sin(2 * np.pi * t) * np.eye(2), 1.0)]
+    for model in agree:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", linear.StabilityMismatchWarning)
+            sys = model.lti()
+        assert np.allclose(sys.A, model.A.mean(axis=0))
+    # a model without multipliers is not checked
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", linear.StabilityMismatchWarning)
+        dataclasses.replace(hidden, floquet=None).lti()
 
 
 def test_nonlinear_io_system_linearizes_to_the_ltp_model(ltp, paper_setup, paper_trim):

@@ -40,6 +40,110 @@ def _imports():
     return [(a, b, names) for a, b, names in out if b.split(".")[0] == "ornithopter"]
 
 
+#: The package's layers, lowest first (docs/conventions.md, "Package layers"). A module imports
+#: from its own layer or a lower one, never from a higher one, function-level imports included;
+#: within a layer the imports form no cycle. A module belongs to the layer of the longest dotted
+#: prefix listed here ("sim" places ornithopter.sim and every module in it).
+LAYERS = (
+    ("errors", "limits", "_version", "_files", "validation", "results"),  # foundations
+    ("rotations", "orbits", "protocols", "layout", "metrics"),             # generic numerics, contracts
+    ("vehicle",),
+    ("kinematics", "mass_properties"),
+    ("dynamics",),
+    ("aero", "control"),
+    ("sim",),
+    ("scenario",),
+    ("trim", "linear"),
+    ("flight",),
+    ("sysid", "studies", "envs"),
+    ("outputs", "plots", "viewer"),
+    ("cli",),
+)
+#: The package root (the curated face) sits above every layer: nothing inside imports it.
+ROOT_RANK = len(LAYERS)
+_RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
+
+
+def _modules() -> set[str]:
+    return {_module_name(p) for p in SRC.rglob("*.py")}
+
+
+def _rank(module: str) -> int | None:
+    """The layer of a module (None when no layer lists it)."""
+    parts = module.split(".")[1:]
+    if not parts:
+        return ROOT_RANK
+    for k in range(len(parts), 0, -1):
+        rank = _RANK.get(".".join(parts[:k]))
+        if rank is not None:
+            return rank
+    return None
+
+
+def _edges() -> set[tuple[str, str]]:
+    """(importer, imported module) for every import, lazy ones included.
+
+    ``from pkg import name`` goes to the module ``pkg.name`` when there is one, else to ``pkg``.
+    """
+    modules = _modules()
+    out = set()
+    for importer, target, names in _imports():
+        targets = {f"{target}.{n}" for n in names if f"{target}.{n}" in modules}
+        if len(targets) < len(names) or not names:
+            targets.add(target)
+        out.update((importer, t) for t in targets if t != importer)
+    return out
+
+
+def _cycles(edges) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan, iterative)."""
+    graph: dict[str, list[str]] = {}
+    for a, b in edges:
+        graph.setdefault(a, []).append(b)
+        graph.setdefault(b, [])
+    index, low, on, stack, out = {}, {}, set(), [], []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(graph[root]))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(graph[w])))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    out.append(sorted(comp))
+    return out
+
+
+def _upward(edges) -> list[str]:
+    """Every import that goes to a higher layer, as ``importer -> imported (rank a < rank b)``."""
+    ranked = [(a, b, _rank(a), _rank(b)) for a, b in edges]
+    return sorted(f"{a} -> {b} (rank {ra} < rank {rb})" for a, b, ra, rb in ranked
+                  if ra is not None and rb is not None and ra < rb)
+
+
 def _layer(module: str) -> str:
     parts = module.split(".")
     return parts[1] if len(parts) > 1 else ""
@@ -65,14 +169,31 @@ def test_one_input_error_type():
             assert target == "ornithopter.errors", f"{importer} imports InputError from {target}"
 
 
-@pytest.mark.parametrize("lower, upper", [
-    ("sim", "plots"), ("sim", "flight"), ("sim", "trim"), ("sim", "scenario"),
-    ("dynamics", "sim"), ("vehicle", "dynamics"), ("orbits", "sim"), ("orbits", "trim"),
-    ("scenario", "trim"), ("scenario", "flight"), ("trim", "flight"), ("plots", "flight"),
-])
-def test_imports_flow_one_way(lower, upper):
-    offending = [(a, b) for a, b, _ in _imports() if _layer(a) == lower and _layer(b) == upper]
-    assert not offending, f"{lower} must not import {upper}: {offending}"
+def test_every_module_has_a_layer():
+    unplaced = sorted(m for m in _modules() if _rank(m) is None)
+    assert not unplaced, f"modules no layer lists (add them to LAYERS and docs/conventions.md): {unplaced}"
+
+
+def test_imports_flow_one_way():
+    upward = _upward(_edges())
+    assert not upward, f"{len(upward)} import(s) run up the layers:\n" + "\n".join(upward)
+
+
+def test_the_helpers_see_what_they_check():
+    # a lazy upward import and a two-module cycle, as the checks above would meet them
+    assert _upward({("ornithopter.sim.x", "ornithopter.flight")}) == [
+        f"ornithopter.sim.x -> ornithopter.flight (rank {_RANK['sim']} < rank {_RANK['flight']})"]
+    assert not _upward({("ornithopter.flight", "ornithopter.sim"), ("ornithopter.aero.a", "ornithopter.control")})
+    assert _cycles({("a", "b"), ("b", "c"), ("c", "a"), ("c", "d")}) == [["a", "b", "c"]]
+    assert _cycles({("a", "b"), ("b", "c")}) == []
+    assert _rank("ornithopter") == ROOT_RANK and _rank("ornithopter.cli.trim") == _RANK["cli"]
+    # the package's own lazy imports are in the graph (the command line imports the viewer inside a function)
+    assert ("ornithopter.cli.animate", "ornithopter.viewer") in _edges()
+
+
+def test_no_import_cycles():
+    cycles = _cycles(_edges())
+    assert not cycles, f"{len(cycles)} import cycle(s), function-level imports counted: {cycles}"
 
 
 def test_the_derivation_never_imports_the_generator():
@@ -89,6 +210,6 @@ def test_modules_import_only_public_names_of_other_packages():
         private = [n for n in names if n.startswith("_") and not n.startswith("__")]
         if private or any(part.startswith("_") and part != "__init__" for part in target.split(".")[1:]):
             offending.append((importer, target, private))
-    allowed_files = {"ornithopter._files"}  # the package's shared atomic-write helper
+    allowed_files = {"ornithopter._files", "ornithopter._version"}  # shared atomic-write helper, the version
     offending = [o for o in offending if o[1] not in allowed_files]
     assert not offending, offending

@@ -29,8 +29,14 @@ both as ``control.StateSpace`` with named states, inputs and outputs, and
 :func:`nonlinear_system` wraps the full nonlinear flight as a
 ``control.NonlinearIOSystem``.
 
-:func:`design_autopilot` designs the periodic LQR autopilot on the LTP model
-and :func:`closed_loop_monodromy` checks it on the nonlinear simulator.
+The cycle average is not a stability model of the orbit: on the paper's orbit
+every eigenvalue of Ā has real part ≤ 0 while the Floquet multipliers are
+−1.62 and 1.18, and an LQR designed on (Ā, B̄) destabilises the orbit (largest
+closed-loop multiplier of the LTP model 2.03). :meth:`PeriodicModel.lti` warns
+(:class:`StabilityMismatchWarning`) when its stability disagrees with the
+multipliers. :func:`design_autopilot` designs the periodic LQR autopilot on the
+LTP model and :func:`closed_loop_monodromy` checks it on the nonlinear
+simulator.
 """
 
 from __future__ import annotations
@@ -47,7 +53,7 @@ from .layout import P_Z, THETA, THETA_DOT, TWIST, V_P, V_Q, V_R, V_THETA, X_PITC
 from .orbits import FloquetResult, floquet
 from .sim import Simulator, simulate_many
 
-__all__ = ["INPUTS", "PeriodicModel", "linearize", "nonlinear_system", "design_autopilot", "make_autopilot",
+__all__ = ["INPUTS", "PeriodicModel", "StabilityMismatchWarning", "linearize", "nonlinear_system", "design_autopilot", "make_autopilot",
            "closed_loop_monodromy", "DEFAULT_AUTOPILOT_INPUTS", "default_weights"]
 
 #: Input names, their kind and (for joint commands) the joint they command.
@@ -64,6 +70,38 @@ DEFAULT_AUTOPILOT_INPUTS = ("tail_pitch", "tail_roll", "stroke_amplitude")
 
 #: Finite-difference step of A and B.
 STEP = 1e-6
+
+#: Growth per period below which a mode counts as neutral when stability verdicts are compared (|μ| ≤ 1 + tol).
+STABILITY_TOL = 1e-6
+
+
+class StabilityMismatchWarning(UserWarning):
+    """The cycle-averaged (LTI) model's stability disagrees with the Floquet multipliers of its orbit.
+
+    Averaging A(t) over a flap keeps the mean coupling and drops the
+    parametric (periodic) part, which is what destabilises the paper's orbit;
+    design on the periodic model (:func:`design_autopilot`) instead.
+    """
+
+
+def _stability_mismatch(eigenvalues, multipliers, period: float, tol: float = STABILITY_TOL) -> str | None:
+    """Why the averaged model's stability disagrees with the orbit's multipliers, or None when they agree.
+
+    A mode is unstable when it grows by more than ``tol`` per period: an
+    eigenvalue λ of Ā when Re λ > log(1 + tol) / T, a multiplier μ when |μ| > 1 + tol
+    (so the neutral heading and altitude, λ = 0 and μ = 1, are neutral in both).
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    mu = np.asarray(multipliers, dtype=complex)
+    rate, growth = float(np.max(lam.real)), float(np.max(np.abs(mu)))
+    lti_unstable = rate > math.log1p(tol) / period
+    orbit_unstable = growth > 1.0 + tol
+    if lti_unstable == orbit_unstable:
+        return None
+    say = lambda bad: "unstable" if bad else "not unstable"  # noqa: E731
+    return (f"the cycle-averaged model is {say(lti_unstable)} (largest eigenvalue real part {rate:.4g} 1/s) but "
+            f"the orbit is {say(orbit_unstable)} (largest Floquet multiplier modulus {growth:.4g}): its "
+            "stability is not the orbit's; design on the periodic model (linear.design_autopilot)")
 
 
 def _resolve_inputs(setup, names):
@@ -232,7 +270,7 @@ class PeriodicModel:
                 for m, e, s in zip(fq.multipliers, fq.exponents, names)]
 
     def lti_matrices(self) -> tuple:
-        """(Ā, B̄): the cycle averages of A(t) and B(t) over the phases."""
+        """(Ā, B̄): the cycle averages of A(t) and B(t) over the phases (not a stability model: see :meth:`lti`)."""
         return self.A.mean(axis=0), self.B.mean(axis=0)
 
     def _ss(self, A, B, name):
@@ -243,8 +281,32 @@ class PeriodicModel:
                           inputs=list(self.inputs), outputs=list(self.outputs), name=name)
 
     def lti(self):
-        """``control.StateSpace`` of the cycle-averaged model (Ā, B̄, C, 0), named states, inputs and outputs."""
+        """``control.StateSpace`` of the cycle-averaged model (Ā, B̄, C, 0), named states, inputs and outputs.
+
+        The average drops the periodic part of A(t), and with it what makes a
+        flapping orbit unstable: on the paper's orbit every eigenvalue of Ā has
+        real part ≤ 0 while the Floquet multipliers are −1.62 and 1.18, and an
+        LQR designed on (Ā, B̄) destabilises the orbit (largest multiplier of the
+        LTP model with that gain: 2.03). Use it for frequency-domain intuition,
+        not for stability or design (:func:`design_autopilot` works on the
+        periodic model).
+
+        Warns
+        -----
+        StabilityMismatchWarning
+            When the model's stability (an eigenvalue of Ā with Re λ > 0)
+            disagrees with the Floquet multipliers of the orbit (a multiplier
+            outside the unit circle), neutral modes aside (tolerance
+            :data:`STABILITY_TOL` of growth per period); nothing is checked
+            when the model carries no multipliers.
+        """
+        import warnings
+
         A, B = self.lti_matrices()
+        if self.floquet is not None:
+            why = _stability_mismatch(np.linalg.eigvals(A), self.floquet.multipliers, self.period)
+            if why is not None:
+                warnings.warn(why, StabilityMismatchWarning, stacklevel=2)
         return self._ss(A, B, "cycle_average")
 
     def at_phase(self, phase: float) -> tuple:
