@@ -415,3 +415,153 @@ def test_joint_torque_only_moves_when_applied():
     # d/dt (M v) at v = 0 is M a = tau, whose base part is zero: base momentum does not change
     np.testing.assert_allclose((model.mass_matrix(p) @ a)[:6], 0.0, atol=1e-15)
     assert a[6] > 0  # the driven joint accelerates in the torque's direction
+
+
+# ---------------------------------------------------------------------------
+# model/data split: create_data() and the (model, data) algorithms
+
+
+def test_data_workspace_gives_the_model_methods_results(model):
+    from ornithopter.dynamics import algorithms as alg
+
+    data = model.create_data()
+    rng = np.random.default_rng(41)
+    for _ in range(3):
+        p, v = random_state(model, rng)
+        a = rng.normal(size=model.nv)
+        tau = rng.normal(size=model.nv)
+        np.testing.assert_array_equal(alg.crba(model, data, p), model.mass_matrix(p))
+        np.testing.assert_array_equal(alg.rnea(model, data, p, v, a), model.inverse_dynamics(p, v, a))
+        np.testing.assert_array_equal(alg.rnea(model, data, p, v, np.zeros(model.nv)), model.nonlinear_effects(p, v))
+        np.testing.assert_array_equal(alg.rnea(model, data, p, np.zeros(model.nv), np.zeros(model.nv)),
+                                      model.generalized_gravity(p))
+        np.testing.assert_array_equal(alg.aba(model, data, p, v, tau), model.forward_dynamics(p, v, tau))
+        np.testing.assert_array_equal(alg.coriolis_matrix(model, data, p, v), model.coriolis_matrix(p, v))
+        # the outputs live in the workspace and are overwritten by the next call
+        assert alg.aba(model, data, p, v, tau) is data.vdot
+
+
+def test_data_named_views_match_the_kinematics_module(model):
+    from ornithopter.dynamics import algorithms as alg
+
+    data = model.create_data()
+    p, v = random_state(model, np.random.default_rng(42))
+    assert alg.compute_kinematics(model, data, p, v) is data
+    R_0b, r_0b = kinematics.relative_poses(model, p[7:])
+    v_b, w_b = kinematics.body_velocities(model, p, v)
+    np.testing.assert_allclose(data.R_0b, R_0b, atol=1e-13)
+    np.testing.assert_allclose(data.r_0b, r_0b, atol=1e-13)
+    np.testing.assert_allclose(data.v_b, v_b, atol=1e-12)
+    np.testing.assert_allclose(data.omega_b, w_b, atol=1e-12)
+    np.testing.assert_array_equal(data.twist, np.hstack([data.v_b, data.omega_b]))
+    for b in range(1, model.tree.nb):  # R_0b = R_0a R_ab down the tree
+        a = model.tree.parent[b]
+        np.testing.assert_allclose(data.R_0b[b], data.R_0b[a] @ data.R_ab[b], atol=1e-13)
+    assert np.shares_memory(data.r_0b, data.work)
+
+
+def test_data_refuses_a_foreign_workspace_and_bad_shapes():
+    from ornithopter.dynamics import algorithms as alg
+    from ornithopter.errors import InputError
+
+    small, big = Model(random_vehicle(5, 2)), Model(random_vehicle(6, 4))
+    p = np.r_[0, 0, 0, 1, 0, 0, 0, np.zeros(big.n)]
+    with pytest.raises(InputError, match=r"data.nb = 2: must match the model's 4 bodies"):
+        alg.crba(big, small.create_data(), p)
+    with pytest.raises(InputError, match=r"p = \(3,\): must have shape \(10,\)"):
+        alg.crba(big, big.create_data(), p[:3])
+    with pytest.raises(InputError, match="data = 'ndarray': must be a Data"):
+        alg.crba(big, np.zeros((5, 27)), p)
+
+
+def test_create_data_needs_the_numeric_engine():
+    from ornithopter.errors import InputError
+
+    class Symbolic:  # what create_data reads of a symbolic model: no packed tree
+        packed = None
+        engine_name = "symbolic"
+
+    with pytest.raises(InputError, match="engine = 'symbolic': create_data needs the numeric engine"):
+        Model.create_data(Symbolic())
+
+
+# ---------------------------------------------------------------------------
+# Model.with_vehicle: a changed vehicle of the same tree reuses the packed structure
+
+
+def _replace_body(vehicle, index, **changes):
+    import dataclasses
+
+    body = dataclasses.replace(vehicle.bodies[index], **changes)
+    return dataclasses.replace(vehicle, bodies=vehicle.bodies[:index] + (body,) + vehicle.bodies[index + 1:])
+
+
+def _same_dynamics(a, b, seed=43):
+    rng = np.random.default_rng(seed)
+    for _ in range(3):
+        p, v = random_state(a, rng)
+        tau = rng.normal(size=a.nv)
+        np.testing.assert_array_equal(a.mass_matrix(p), b.mass_matrix(p))
+        np.testing.assert_array_equal(a.nonlinear_effects(p, v), b.nonlinear_effects(p, v))
+        np.testing.assert_array_equal(a.inverse_dynamics(p, v, tau), b.inverse_dynamics(p, v, tau))
+        np.testing.assert_array_equal(a.forward_dynamics(p, v, tau), b.forward_dynamics(p, v, tau))
+    for x, y in zip(a.packed, b.packed):
+        np.testing.assert_array_equal(x, y)
+    for f in ("R0", "origin", "axis", "mass", "com", "inertia"):
+        np.testing.assert_array_equal(getattr(a.tree, f), getattr(b.tree, f))
+
+
+def test_with_vehicle_new_inertial_parameters_equal_a_fresh_model():
+    import dataclasses
+
+    base = Model(slow_hawk())
+    b = base.vehicle.bodies[2]
+    changed = _replace_body(base.vehicle, 2, mass=1.3 * b.mass, com=(0.01, 0.2, -0.003),
+                            inertia=tuple(tuple(1.1 * x for x in row) for row in b.inertia))
+    new = base.with_vehicle(changed)
+    _same_dynamics(new, Model(changed))
+    assert new.vehicle is changed and new.engine is not base.engine
+    assert new.packed.parent is base.packed.parent and new.packed.geom is base.packed.geom
+    assert new.packed.inertia is not base.packed.inertia
+    np.testing.assert_array_equal(new.packed.inertia[[0, 1, 3, 4]], base.packed.inertia[[0, 1, 3, 4]])
+    p = np.r_[0, 0, 0, 1, 0, 0, 0, 0.3 * np.ones(base.n)]
+    assert not np.allclose(new.mass_matrix(p), base.mass_matrix(p))  # the change is seen
+    # a joint placement changes geom only
+    jt = changed.bodies[4].joint
+    moved = _replace_body(changed, 4, joint=dataclasses.replace(jt, origin=(jt.origin[0] - 0.05, 0.0, 0.01),
+                                                                rpy=(0.0, 0.1, 0.0)))
+    newer = new.with_vehicle(moved)
+    _same_dynamics(newer, Model(moved))
+    assert newer.packed.inertia is new.packed.inertia and newer.packed.geom is not new.packed.geom
+    assert newer.tree.mass is new.tree.mass
+
+
+def test_with_vehicle_of_equal_bodies_shares_the_engine_and_keeps_gravity():
+    import dataclasses
+
+    base = Model(slow_hawk(), gravity=3.7)
+    renamed = dataclasses.replace(base.vehicle, description="same tree, other text", surfaces=())
+    new = base.with_vehicle(renamed)
+    assert new.vehicle is renamed and new.engine is base.engine and new.tree is base.tree
+    assert new.gravity == 3.7 and base.with_vehicle(base.vehicle) is base
+
+
+def test_with_vehicle_of_a_random_tree_matches_a_fresh_model():
+    veh = random_vehicle(7, 5)
+    changed = _replace_body(veh, 3, mass=2.0 * veh.bodies[3].mass)
+    _same_dynamics(Model(veh).with_vehicle(changed), Model(changed))
+
+
+def test_with_vehicle_refuses_another_topology():
+    from ornithopter.errors import InputError
+
+    base = Model(slow_hawk())
+    other = random_vehicle(1, 5)  # five bodies, another tree
+    assert other.parent_indices != base.vehicle.parent_indices and len(other.bodies) == len(base.vehicle.bodies)
+    with pytest.raises(InputError, match=r"vehicle = \[-1, 0, 0, 1, 3\]: with_vehicle needs the same tree topology "
+                                         r"\(parent indices \[-1, 0, 0, 0, 3\]\); a different tree needs Model"):
+        base.with_vehicle(other)
+    with pytest.raises(InputError, match="same tree topology"):
+        base.with_vehicle(random_vehicle(5, 2))
+    with pytest.raises(TypeError, match="must be a Vehicle"):
+        base.with_vehicle(base.tree)

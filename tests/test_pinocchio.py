@@ -120,3 +120,29 @@ def test_mdot_equals_c_plus_ct_for_both(pair):
         assert np.abs(Mdot_pin - C_pin - C_pin.T).max() < 1e-7 * scale
         # both are valid factorizations of the same velocity term
         assert rel(C @ v, C_pin @ v) < 1e-10
+
+
+def test_data_path_and_repacked_model_against_pinocchio():
+    """The (model, data) algorithms of a model repacked for a heavier wing equal Pinocchio's of that vehicle."""
+    import dataclasses
+
+    from ornithopter.dynamics import algorithms as alg
+
+    veh = slow_hawk()
+    wing = veh.bodies[1]
+    heavier = dataclasses.replace(veh, bodies=(veh.bodies[0], dataclasses.replace(wing, mass=2.0 * wing.mass,
+                                                                                  com=(0.02, 0.3, 0.01)))
+                                  + veh.bodies[2:])
+    model = Model(veh).with_vehicle(heavier)
+    data = model.create_data()
+    pm = to_pinocchio(heavier)
+    pd = pm.createData()
+    rng = np.random.default_rng(6)
+    for p, v in states(model, 7):
+        q = to_pinocchio_configuration(p)
+        tau = rng.normal(size=model.nv)
+        assert rel(alg.crba(model, data, p), pin_mass_matrix(pm, pd, q)) < 1e-10
+        assert rel(alg.rnea(model, data, p, v, np.zeros(model.nv)), pin.nonLinearEffects(pm, pd, q, v).copy()) < 1e-10
+        assert rel(alg.aba(model, data, p, v, tau), pin.aba(pm, pd, q, v, tau).copy()) < 1e-10
+    # and the vehicle before the change is not what Pinocchio sees
+    assert rel(Model(veh).mass_matrix(p), pin_mass_matrix(pm, pd, q)) > 1e-3

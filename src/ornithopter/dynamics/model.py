@@ -20,10 +20,13 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from .. import kinematics
+from ..errors import InputError
 from ..kinematics import TreeArrays, tree_arrays
 from ..rotations import quat_to_matrix
 from ..vehicle.description import Vehicle
 from . import kinematic_equation as _km
+from ._layout import updated_tree
+from .algorithms import Data
 
 __all__ = ["Model", "ENGINES"]
 
@@ -86,13 +89,106 @@ class Model:
         if not np.isfinite(gravity):
             raise ValueError(f"gravity must be finite, got {gravity}")
         eng = _make_engine(vehicle, engine, gravity)
-        tree: TreeArrays = tree_arrays(vehicle)
+        self._set(vehicle, tree_arrays(vehicle), engine, eng, gravity)
+
+    def _set(self, vehicle: Vehicle, tree: TreeArrays, engine_name: str, eng, gravity: float) -> None:
         zeros = np.zeros(tree.nv)
         zeros.setflags(write=False)
         for k, val in (("vehicle", vehicle), ("tree", tree), ("n", tree.n), ("nq", tree.nq), ("nv", tree.nv),
-                       ("engine_name", engine), ("engine", eng), ("gravity", gravity), ("_zeros", zeros),
+                       ("engine_name", engine_name), ("engine", eng), ("gravity", gravity), ("_zeros", zeros),
                        ("_fd", getattr(eng, "forward_dynamics", None))):
             object.__setattr__(self, k, val)
+
+    def with_vehicle(self, vehicle: Vehicle) -> "Model":
+        """The model of a vehicle of the same tree topology, reusing this model's packed structure.
+
+        Made for parameter changes that keep the tree (new masses, centres of
+        mass, inertias, joint placements or axes, surfaces, stroke): no engine
+        is rebuilt from scratch and nothing already packed is packed again.
+
+        Parameters
+        ----------
+        vehicle : Vehicle
+            The changed vehicle. Its ``parent_indices`` must equal this model's
+            (same number of bodies, each body on the same parent); names,
+            parameters, surfaces and stroke may differ.
+
+        Returns
+        -------
+        Model
+            The same engine kind and gravity. ``self`` when ``vehicle`` is this
+            model's vehicle. With the numeric engine its packed tree shares
+            ``parent`` with this one always, ``geom`` when the joint placements
+            are equal and ``inertia`` when the inertial parameters are equal;
+            when they differ only the changed arrays (the spatial inertias of
+            the changed bodies) are recomputed. The result equals
+            ``Model(vehicle, engine=..., gravity=...)`` to the last bit. The
+            symbolic engine is made for the new vehicle (its derivation is
+            cached per structure).
+
+        Raises
+        ------
+        InputError
+            When the tree topology differs (key ``vehicle``, the new parent
+            indices as the value): build ``Model(vehicle)`` instead.
+        TypeError
+            When ``vehicle`` is not a Vehicle.
+
+        Notes
+        -----
+        Only the topology is checked here: the vehicle itself was validated
+        when it was constructed.
+
+        Examples
+        --------
+        >>> import dataclasses, ornithopter as orn
+        >>> model = Model(orn.slow_hawk())
+        >>> tail = dataclasses.replace(model.vehicle.bodies[4], mass=0.05)
+        >>> heavier = dataclasses.replace(model.vehicle, bodies=model.vehicle.bodies[:4] + (tail,))
+        >>> new = model.with_vehicle(heavier)
+        >>> new.packed.geom is model.packed.geom, new.packed.inertia is model.packed.inertia
+        (True, False)
+        """
+        if not isinstance(vehicle, Vehicle):
+            raise TypeError(f"vehicle must be a Vehicle, got {type(vehicle).__name__}")
+        if vehicle is self.vehicle:
+            return self
+        if vehicle.parent_indices != self.vehicle.parent_indices:
+            raise InputError("vehicle", list(vehicle.parent_indices),
+                             f"with_vehicle needs the same tree topology (parent indices "
+                             f"{list(self.vehicle.parent_indices)}); a different tree needs Model(vehicle)")
+        tree = updated_tree(self.tree, self.vehicle.bodies, vehicle.bodies)
+        if tree is self.tree:
+            eng = self.engine
+        elif self.engine_name == "numeric":
+            eng = self.engine.repacked(tree)
+        else:
+            eng = _make_engine(vehicle, self.engine_name, self.gravity)
+        new = object.__new__(Model)
+        new._set(vehicle, tree, self.engine_name, eng, self.gravity)
+        return new
+
+    def create_data(self):
+        """A fresh workspace of this model (Pinocchio's ``createData``).
+
+        Returns
+        -------
+        ornithopter.dynamics.algorithms.Data
+            Preallocated kinematics workspace and algorithm outputs, filled by
+            :func:`~ornithopter.dynamics.algorithms.compute_kinematics`,
+            :func:`~ornithopter.dynamics.algorithms.crba`,
+            :func:`~ornithopter.dynamics.algorithms.rnea`,
+            :func:`~ornithopter.dynamics.algorithms.aba` and
+            :func:`~ornithopter.dynamics.algorithms.coriolis_matrix`.
+
+        Raises
+        ------
+        InputError
+            With the symbolic engine (the workspace is the numeric engine's).
+        """
+        if self.packed is None:
+            raise InputError("engine", self.engine_name, "create_data needs the numeric engine (a packed tree)")
+        return Data(self.tree.nb)
 
     def __setattr__(self, key, value):
         raise AttributeError(f"Model is immutable (cannot set {key!r})")

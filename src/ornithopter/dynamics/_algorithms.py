@@ -1,0 +1,489 @@
+"""Recursive algorithms on the packed tree, compiled with Numba.
+
+R. Featherstone, *Rigid Body Dynamics Algorithms* (2008), on body-frame
+quantities (spatial motion ``[linear; angular]``, force ``[force; moment]``,
+each body's quantities in its own frame at its origin). The ``*_ws`` kernels
+read a kinematics workspace ``W`` filled by
+:func:`~ornithopter.dynamics._layout.forward_kinematics` and write into
+preallocated outputs; the others allocate their own workspace:
+
+* :func:`crba_ws`, :func:`crba` — mass matrix (composite-rigid-body algorithm);
+* :func:`rnea_ws`, :func:`rnea` — ``τ = M a + C v + E`` (recursive Newton–Euler,
+  gravity as a fictitious upward acceleration of the root,
+  ``a_0 = -[R(η)ᵀ g_I; 0]``, ``g_I = [0, 0, g]`` NED);
+* :func:`aba_ws`, :func:`aba`, :func:`aba_batch` — forward dynamics of a
+  floating base (articulated-body algorithm), :func:`crba_rnea_solve` the same
+  by CRBA + RNEA + Cholesky;
+* :func:`coriolis` — the Coriolis matrix of the paper's eq (12) (see
+  :mod:`ornithopter.dynamics.recursive`).
+
+Joint ``k`` moves body ``k + 1`` with motion subspace ``S = [0; z]`` (``z`` the
+unit axis in the child frame); ``v[0:6]`` is the root's spatial velocity in K_0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._layout import G_AXIS, G_ORIGIN, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
+from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
+                       force_to_parent_add, inertia_to_parent, motion_to_child, mv6, quat_rotation, root_gravity)
+
+__all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
+           "coriolis"]
+
+
+@njit(cache=True)
+def crba_ws(parent, geom, inertia, W, M, Ic):
+    """Mass matrix into ``M`` (nv, nv) by the composite-rigid-body algorithm, from the filled ``W``.
+
+    Composite inertias are carried as ``[m, h (3), Ī (9)]`` (mass, first moment
+    and rotational inertia about the body origin) and moved to the parent by
+    rotation and the parallel-axis shift; ``Ic`` (nb, 13) is scratch.
+    """
+    nb = parent.shape[0]
+    for b in range(nb):
+        I6 = inertia[b]
+        Ic[b, 0] = I6[0, 0]
+        Ic[b, 1] = I6[5, 1]
+        Ic[b, 2] = I6[3, 2]
+        Ic[b, 3] = I6[4, 0]
+        for i in range(3):
+            for j in range(3):
+                Ic[b, 4 + 3 * i + j] = I6[3 + i, 3 + j]
+    nv = nb + 5
+    for i in range(nv):
+        for j in range(nv):
+            M[i, j] = 0.0
+    T = np.empty(9)
+    for b in range(nb - 1, -1, -1):
+        m = Ic[b, 0]
+        hx = Ic[b, 1]
+        hy = Ic[b, 2]
+        hz = Ic[b, 3]
+        if b > 0:
+            col = 5 + b
+            zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+            # F = Ic S = [z × h; Ī z]
+            fx = zy * hz - zz * hy
+            fy = zz * hx - zx * hz
+            fz = zx * hy - zy * hx
+            nx = Ic[b, 4] * zx + Ic[b, 5] * zy + Ic[b, 6] * zz
+            ny = Ic[b, 7] * zx + Ic[b, 8] * zy + Ic[b, 9] * zz
+            nz = Ic[b, 10] * zx + Ic[b, 11] * zy + Ic[b, 12] * zz
+            M[col, col] = zx * nx + zy * ny + zz * nz
+            j = b
+            while j > 0:
+                R = W[j, W_REL:W_REL + 9]
+                ox, oy, oz = geom[j, G_ORIGIN], geom[j, G_ORIGIN + 1], geom[j, G_ORIGIN + 2]
+                gx = R[0] * fx + R[1] * fy + R[2] * fz
+                gy = R[3] * fx + R[4] * fy + R[5] * fz
+                gz = R[6] * fx + R[7] * fy + R[8] * fz
+                mx = R[0] * nx + R[1] * ny + R[2] * nz + oy * gz - oz * gy
+                my = R[3] * nx + R[4] * ny + R[5] * nz + oz * gx - ox * gz
+                mz = R[6] * nx + R[7] * ny + R[8] * nz + ox * gy - oy * gx
+                fx, fy, fz, nx, ny, nz = gx, gy, gz, mx, my, mz
+                j = parent[j]
+                if j > 0:
+                    val = nx * geom[j, G_AXIS] + ny * geom[j, G_AXIS + 1] + nz * geom[j, G_AXIS + 2]
+                    M[5 + j, col] = val
+                    M[col, 5 + j] = val
+            M[0, col] = fx
+            M[1, col] = fy
+            M[2, col] = fz
+            M[3, col] = nx
+            M[4, col] = ny
+            M[5, col] = nz
+            M[col, 0] = fx
+            M[col, 1] = fy
+            M[col, 2] = fz
+            M[col, 3] = nx
+            M[col, 4] = ny
+            M[col, 5] = nz
+            # composite of b into its parent: h' = R h, Ī' = R Ī Rᵀ, then the shift by the joint origin o
+            R = W[b, W_REL:W_REL + 9]
+            ox, oy, oz = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
+            px = R[0] * hx + R[1] * hy + R[2] * hz
+            py = R[3] * hx + R[4] * hy + R[5] * hz
+            pz = R[6] * hx + R[7] * hy + R[8] * hz
+            for i in range(3):
+                for k in range(3):
+                    T[3 * i + k] = (Ic[b, 4 + 3 * i] * R[3 * k] + Ic[b, 5 + 3 * i] * R[3 * k + 1]
+                                    + Ic[b, 6 + 3 * i] * R[3 * k + 2])  # (Ī Rᵀ)[i, k]
+            a = parent[b]
+            oo = ox * ox + oy * oy + oz * oz
+            oh = ox * px + oy * py + oz * pz
+            o = (ox, oy, oz)
+            hp = (px, py, pz)
+            for i in range(3):
+                for k in range(3):
+                    s = R[3 * i] * T[k] + R[3 * i + 1] * T[3 + k] + R[3 * i + 2] * T[6 + k]
+                    s -= m * o[i] * o[k] + hp[i] * o[k] + o[i] * hp[k]
+                    if i == k:
+                        s += m * oo + 2.0 * oh
+                    Ic[a, 4 + 3 * i + k] += s
+            Ic[a, 0] += m
+            Ic[a, 1] += px + m * ox
+            Ic[a, 2] += py + m * oy
+            Ic[a, 3] += pz + m * oz
+        else:
+            for i in range(3):
+                M[i, i] = m
+            # [[m 1, -S(h)], [S(h), Ī]]
+            M[0, 4] = hz
+            M[0, 5] = -hy
+            M[1, 3] = -hz
+            M[1, 5] = hx
+            M[2, 3] = hy
+            M[2, 4] = -hx
+            M[4, 0] = hz
+            M[5, 0] = -hy
+            M[3, 1] = -hz
+            M[5, 1] = hx
+            M[3, 2] = hy
+            M[4, 2] = -hx
+            for i in range(3):
+                for j in range(3):
+                    M[3 + i, 3 + j] = Ic[0, 4 + 3 * i + j]
+
+
+@njit(cache=True)
+def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
+    """τ = M a + C v + E into ``tau`` (nv,) by recursive Newton–Euler, from the filled ``W``.
+
+    ``W`` must hold the velocities of ``v``; ``A``, ``F`` (nb, 6) are scratch.
+    Transforms act as rotations and cross products with the joint origins.
+    """
+    nb = parent.shape[0]
+    r = quat_rotation(p)
+    # root acceleration minus gravity: a_0 - [Rᵀ g_I; 0] (Rᵀ g_I = g × the last row of R)
+    A[0, 0] = a[0] - g * r[6]
+    A[0, 1] = a[1] - g * r[7]
+    A[0, 2] = a[2] - g * r[8]
+    A[0, 3] = a[3]
+    A[0, 4] = a[4]
+    A[0, 5] = a[5]
+    for b in range(nb):
+        if b > 0:
+            pb = parent[b]
+            qd = v[5 + b]
+            qdd = a[5 + b]
+            zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+            motion_to_child(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], A[pb], A[b])  # X a_p
+            # + S qdd + V_b × (S qd)
+            vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
+            wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
+            sx = zx * qd
+            sy = zy * qd
+            sz = zz * qd
+            A[b, 0] += vy * sz - vz * sy
+            A[b, 1] += vz * sx - vx * sz
+            A[b, 2] += vx * sy - vy * sx
+            A[b, 3] += zx * qdd + wy * sz - wz * sy
+            A[b, 4] += zy * qdd + wz * sx - wx * sz
+            A[b, 5] += zz * qdd + wx * sy - wy * sx
+        I6 = inertia[b]
+        m = I6[0, 0]
+        hx = I6[5, 1]
+        hy = I6[3, 2]
+        hz = I6[4, 0]
+        vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
+        wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
+        ax, ay, az, bx, by, bz = A[b, 0], A[b, 1], A[b, 2], A[b, 3], A[b, 4], A[b, 5]
+        # I a = [m a_lin + a_ang × h; h × a_lin + Ī a_ang]; momentum I V likewise
+        f0 = m * ax + by * hz - bz * hy
+        f1 = m * ay + bz * hx - bx * hz
+        f2 = m * az + bx * hy - by * hx
+        n0 = hy * az - hz * ay + I6[3, 3] * bx + I6[3, 4] * by + I6[3, 5] * bz
+        n1 = hz * ax - hx * az + I6[4, 3] * bx + I6[4, 4] * by + I6[4, 5] * bz
+        n2 = hx * ay - hy * ax + I6[5, 3] * bx + I6[5, 4] * by + I6[5, 5] * bz
+        k0 = m * vx + wy * hz - wz * hy
+        k1 = m * vy + wz * hx - wx * hz
+        k2 = m * vz + wx * hy - wy * hx
+        j0 = hy * vz - hz * vy + I6[3, 3] * wx + I6[3, 4] * wy + I6[3, 5] * wz
+        j1 = hz * vx - hx * vz + I6[4, 3] * wx + I6[4, 4] * wy + I6[4, 5] * wz
+        j2 = hx * vy - hy * vx + I6[5, 3] * wx + I6[5, 4] * wy + I6[5, 5] * wz
+        # + V ×* (I V) = [ω × k; v × k + ω × j]
+        F[b, 0] = f0 + wy * k2 - wz * k1
+        F[b, 1] = f1 + wz * k0 - wx * k2
+        F[b, 2] = f2 + wx * k1 - wy * k0
+        F[b, 3] = n0 + vy * k2 - vz * k1 + wy * j2 - wz * j1
+        F[b, 4] = n1 + vz * k0 - vx * k2 + wz * j0 - wx * j2
+        F[b, 5] = n2 + vx * k1 - vy * k0 + wx * j1 - wy * j0
+    for b in range(nb - 1, 0, -1):
+        tau[5 + b] = F[b, 3] * geom[b, G_AXIS] + F[b, 4] * geom[b, G_AXIS + 1] + F[b, 5] * geom[b, G_AXIS + 2]
+        force_to_parent_add(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], F[b], F[parent[b]])
+    for i in range(6):
+        tau[i] = F[0, i]
+
+
+
+@njit(cache=True)
+def aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, V6, du, IA, S33, S6):
+    """v̇ solving M v̇ + C v + E = τ into ``qdd`` (nv,) by the articulated-body algorithm.
+
+    Reads the filled ``W`` (velocities of ``v``); the remaining arrays are
+    scratch (:func:`aba_workspace`). Transforms act as rotations and cross
+    products with the joint origins.
+    """
+    nb = parent.shape[0]
+    c = V6[0]
+    pA = V6[1]
+    U = V6[2]
+    Acc = V6[3]
+    d = du[0]
+    u = du[1]
+    Ia = IA[nb]
+    tmp = S6[0]
+    h = S6[1]
+    Vb = S6[2]
+    Sq = S6[3]
+    pa = S6[4]
+    ag = S6[5]
+    for i in range(6):
+        Sq[i] = 0.0
+        c[0, i] = 0.0
+    for b in range(nb):
+        for i in range(6):
+            Vb[i] = W[b, W_VEL + i]
+            for j in range(6):
+                IA[b, i, j] = inertia[b, i, j]
+        if b > 0:
+            qd = v[5 + b]
+            Sq[3] = geom[b, G_AXIS] * qd
+            Sq[4] = geom[b, G_AXIS + 1] * qd
+            Sq[5] = geom[b, G_AXIS + 2] * qd
+            cross_motion(Vb, Sq, c[b])
+        mv6(inertia[b], Vb, h)
+        cross_force(Vb, h, pA[b])
+    for b in range(nb - 1, 0, -1):
+        ax, ay, az = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+        for i in range(6):
+            U[b, i] = IA[b, i, 3] * ax + IA[b, i, 4] * ay + IA[b, i, 5] * az
+        d[b] = U[b, 3] * ax + U[b, 4] * ay + U[b, 5] * az
+        u[b] = tau[5 + b] - (pA[b, 3] * ax + pA[b, 4] * ay + pA[b, 5] * az)
+        inv = 1.0 / d[b]
+        for i in range(6):
+            for j in range(6):
+                Ia[i, j] = IA[b, i, j] - U[b, i] * U[b, j] * inv
+        mv6(Ia, c[b], pa)
+        for i in range(6):
+            pa[i] += pA[b, i] + U[b, i] * u[b] * inv
+        pb = parent[b]
+        R = W[b, W_REL:W_REL + 9]
+        o = geom[b, G_ORIGIN:G_ORIGIN + 3]
+        inertia_to_parent(R, o, Ia, IA[pb], S33)
+        force_to_parent_add(R, o, pa, pA[pb])
+    # root: IA0 a0' = tau0 - pA0, with a0' = a0 - a_g
+    for i in range(6):
+        pa[i] = tau[i] - pA[0, i]
+        for j in range(6):
+            Ia[i, j] = IA[0, i, j]
+    cholesky_solve(Ia, pa, 6)
+    root_gravity(p, g, ag)
+    for i in range(6):
+        Acc[0, i] = pa[i]
+        qdd[i] = pa[i] + ag[i]
+    for b in range(1, nb):
+        ax, ay, az = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+        motion_to_child(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], Acc[parent[b]], tmp)
+        for i in range(6):
+            tmp[i] += c[b, i]
+        s = 0.0
+        for i in range(6):
+            s += U[b, i] * tmp[i]
+        acc = (u[b] - s) / d[b]
+        qdd[5 + b] = acc
+        for i in range(6):
+            Acc[b, i] = tmp[i]
+        Acc[b, 3] += ax * acc
+        Acc[b, 4] += ay * acc
+        Acc[b, 5] += az * acc
+
+
+@njit(cache=True)
+def aba_workspace(nb):
+    """Scratch arrays of :func:`aba_ws` for a tree of ``nb`` bodies."""
+    return np.empty((4, nb, 6)), np.empty((2, nb)), np.empty((nb + 1, 6, 6)), np.empty((6, 3, 3)), np.empty((6, 6))
+
+
+@njit(cache=True)
+def crba(parent, geom, inertia, theta):
+    """Mass matrix M(θ), (nv, nv), by the composite-rigid-body algorithm."""
+    nb = parent.shape[0]
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, theta, np.zeros(nb + 5), W)
+    M = np.empty((nb + 5, nb + 5))
+    crba_ws(parent, geom, inertia, W, M, np.empty((nb, 13)))
+    return M
+
+
+@njit(cache=True)
+def rnea(parent, geom, inertia, p, v, a, g):
+    """τ = M(θ) a + C(p, v) v + E(p), (nv,), by recursive Newton–Euler."""
+    nb = parent.shape[0]
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[7:], v, W)
+    tau = np.empty(nb + 5)
+    rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, np.empty((nb, 6)), np.empty((nb, 6)))
+    return tau
+
+
+@njit(cache=True)
+def aba(parent, geom, inertia, p, v, tau, g):
+    """v̇ solving M v̇ + C v + E = τ, (nv,), by the articulated-body algorithm."""
+    nb = parent.shape[0]
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[7:], v, W)
+    qdd = np.empty(nb + 5)
+    aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, *aba_workspace(nb))
+    return qdd
+
+
+@njit(cache=True)
+def aba_batch(parent, geom, inertia, P, Vs, TAU, g):
+    """Forward dynamics of many states: row k of the result solves state k, (N, nv)."""
+    nb = parent.shape[0]
+    N = P.shape[0]
+    out = np.empty((N, nb + 5))
+    W = np.empty((nb, NWORK))
+    work = aba_workspace(nb)
+    for k in range(N):
+        forward_kinematics(parent, geom, P[k, 7:], Vs[k], W)
+        aba_ws(parent, geom, inertia, W, P[k], Vs[k], TAU[k], g, out[k], *work)
+    return out
+
+
+@njit(cache=True)
+def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
+    """v̇ by CRBA + RNEA + Cholesky (the alternative to :func:`aba`) on one kinematics pass, (nv,)."""
+    nb = parent.shape[0]
+    nv = nb + 5
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[7:], v, W)
+    M = np.empty((nv, nv))
+    crba_ws(parent, geom, inertia, W, M, np.empty((nb, 13)))
+    b = np.empty(nv)
+    rnea_ws(parent, geom, inertia, W, p, v, np.zeros(nv), g, b, np.empty((nb, 6)), np.empty((nb, 6)))
+    for i in range(nv):
+        b[i] = tau[i] - b[i]
+    cholesky_solve(M, b, nv)
+    return b
+
+
+@njit(cache=True)
+def coriolis(parent, geom, inertia, theta, v):
+    """Coriolis matrix C(θ, v) of the paper's eq (12) factorization, (nv, nv)."""
+    nb = parent.shape[0]
+    nv = nb + 5
+    X = np.empty((nb, 6, 6))
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, theta, v, W)
+    motion_transforms(parent, geom, W, X)
+    Ib = inertia
+    J = np.zeros((nb, 6, nv))
+    Jd = np.zeros((nb, 6, nv))
+    for i in range(6):
+        J[0, i, i] = 1.0
+    C = np.zeros((nv, nv))
+    H = np.zeros((6, nv))
+    Vb = np.empty(6)
+    h = np.empty(6)
+    Sq = np.zeros(6)
+    B = np.empty((6, 6))
+    Wm = np.empty((6, 6))
+    K = np.empty((6, nv))
+    IJ = np.empty((6, nv))
+    col = np.empty(6)
+    tmp = np.empty(6)
+    for b in range(nb):
+        if b > 0:
+            pb = parent[b]
+            ax, ay, az = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+            qd = v[5 + b]
+            Sq[3] = ax * qd
+            Sq[4] = ay * qd
+            Sq[5] = az * qd
+            for k in range(nv):
+                for i in range(6):
+                    s = 0.0
+                    t = 0.0
+                    for j in range(6):
+                        s += X[b, i, j] * J[pb, j, k]
+                        t += X[b, i, j] * Jd[pb, j, k]
+                    J[b, i, k] = s
+                    Jd[b, i, k] = t
+            J[b, 3, 5 + b] += ax
+            J[b, 4, 5 + b] += ay
+            J[b, 5, 5 + b] += az
+            # Jd_b = X Jd_p - (S qd) x J_b
+            for k in range(nv):
+                for i in range(6):
+                    col[i] = J[b, i, k]
+                cross_motion(Sq, col, tmp)
+                for i in range(6):
+                    Jd[b, i, k] -= tmp[i]
+        for i in range(6):
+            s = 0.0
+            for k in range(nv):
+                s += J[b, i, k] * v[k]
+            Vb[i] = s
+        I = Ib[b]
+        mv6(I, Vb, h)
+        # B = 1/2 (V x* I + I V x + bar(h))
+        cross_force_bar_matrix(h, B)
+        cross_motion_matrix(Vb, Wm)
+        for i in range(6):
+            for j in range(6):
+                s = 0.0
+                t = 0.0
+                for k in range(6):
+                    # (V x*) = -(V x)^T  => (V x* I)[i, j] = -sum_k Wm[k, i] I[k, j]
+                    s -= Wm[k, i] * I[k, j]
+                    t += I[i, k] * Wm[k, j]
+                B[i, j] = 0.5 * (B[i, j] + s + t)
+        # K = I Jd + B J ; IJ = I J
+        for i in range(6):
+            for k in range(nv):
+                s = 0.0
+                t = 0.0
+                for j in range(6):
+                    s += I[i, j] * Jd[b, j, k] + B[i, j] * J[b, j, k]
+                    t += I[i, j] * J[b, j, k]
+                K[i, k] = s
+                IJ[i, k] = t
+        for r in range(nv):
+            for k in range(nv):
+                s = 0.0
+                for i in range(6):
+                    s += J[b, i, r] * K[i, k]
+                C[r, k] += s
+        for r in range(6):
+            for k in range(nv):
+                s = 0.0
+                for i in range(6):
+                    s += J[b, i, r] * IJ[i, k]
+                H[r, k] += s
+    # floating-base (Boltzmann–Hamel) completion
+    h0 = np.empty(6)
+    for i in range(6):
+        s = 0.0
+        for k in range(nv):
+            s += H[i, k] * v[k]
+        h0[i] = s
+    for i in range(6):
+        Vb[i] = v[i]
+    cross_motion_matrix(Vb, Wm)
+    cross_force_bar_matrix(h0, B)
+    for i in range(6):
+        for k in range(nv):
+            s = 0.0
+            for j in range(6):
+                s -= Wm[j, i] * H[j, k]  # (V0 x* H)[i, k]
+            C[i, k] -= 0.5 * s
+            C[k, i] += 0.5 * s
+    for i in range(6):
+        for j in range(6):
+            C[i, j] += 0.5 * B[i, j]
+    return C
