@@ -14,7 +14,7 @@ from ..errors import InputError
 from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree
 from ..protocols import CompiledKernel, ForceModel
-from ._kernel import DETAIL_COLUMNS, N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions
+from ._kernel import N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 
@@ -120,7 +120,6 @@ class AeroResult:
         return pd.DataFrame(data)
 
 
-_EMPTY = np.zeros(0)
 _DUMMY_DETAIL = np.zeros((1, N_DETAIL))
 
 
@@ -380,6 +379,3 @@ def _check_slope(key, value):
             raise InputError(key, value, "lift slope must be 'thin_airfoil', 'helmbold', 'jones' or a number [1/rad]")
         return value
     return _check_positive(key, value)
-
-
-DETAIL = DETAIL_COLUMNS

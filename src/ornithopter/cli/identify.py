@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
 
 from .._files import atomic_write_text
@@ -229,7 +228,3 @@ def _write(folder: Path, args, sc, ident, source: dict) -> None:
     if not args.quiet:
         print(ident.summary())
         print(f"wrote {folder / 'identification.json'}, {folder / 'identified_scenario.toml'} and {MANIFEST}")
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(1)

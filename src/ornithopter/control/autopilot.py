@@ -361,15 +361,6 @@ class Autopilot:
         return tau
 
 
-def _periodic_interp(tab, s):
-    """Linear interpolation of a table over phase s ∈ [0, 1) (rows at s_k = k/N, periodic)."""
-    N = tab.shape[0]
-    z = (s % 1.0) * N
-    k0 = int(math.floor(z)) % N
-    f = z - math.floor(z)
-    return (1.0 - f) * tab[k0] + f * tab[(k0 + 1) % N]
-
-
 def periodic_lqr(A, B, period: float, Q, R, *, max_periods: int = 200, tol: float = 1e-9):
     """Periodic LQR: the periodic solution of the Riccati equation and its gains at the table's phases.
 
