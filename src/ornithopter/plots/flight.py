@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import body_poses
+from ..layout import POSITION, V_P, V_Q, V_R, V_U, V_V, V_W
 
 __all__ = ["plot_flight_path", "plot_longitudinal", "plot_lateral", "plot_joints", "vehicle_outline"]
 
@@ -91,7 +92,7 @@ def plot_flight_path(result, vehicle=None, *, n_silhouettes: int = 6, silhouette
         idx = np.linspace(0, len(result.t) - 1, n_silhouettes).round().astype(int)
         for k in idx:
             p = result.p[k]
-            origin = p[:3]
+            origin = p[POSITION]
             for chain in vehicle_outline(vehicle, p):
                 d = chain - origin
                 sx = silhouette_inches * dx_per_in / length
@@ -128,10 +129,10 @@ def plot_longitudinal(result, *, wing_joint: int = 0):
     series = [
         ("x [m]", result.position[:, 0]),
         ("h [m]", result.altitude),
-        ("u [m/s]", result.v[:, 0]),
-        ("w [m/s]", result.v[:, 2]),
+        ("u [m/s]", result.v[:, V_U]),
+        ("w [m/s]", result.v[:, V_W]),
         ("Θ [rad]", eul[:, 1]),
-        ("q [rad/s]", result.v[:, 4]),
+        ("q [rad/s]", result.v[:, V_Q]),
         (f"{name} [rad]", result.theta[:, wing_joint]),
     ]
     _stack(fig, series, result.t, "Longitudinal states")
@@ -149,9 +150,9 @@ def plot_lateral(result):
     eul = result.euler
     series = [
         ("y [m]", result.position[:, 1]),
-        ("v [m/s]", result.v[:, 1]),
-        ("p [rad/s]", result.v[:, 3]),
-        ("r [rad/s]", result.v[:, 5]),
+        ("v [m/s]", result.v[:, V_V]),
+        ("p [rad/s]", result.v[:, V_P]),
+        ("r [rad/s]", result.v[:, V_R]),
         ("Φ [rad]", eul[:, 2]),
         ("Ψ [rad]", eul[:, 0]),
     ]

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_path, atomic_write_text
+from ..layout import ETA, P_ETA, P_Z, POSITION, THETA, THETA_DOT, V_B, V_P, V_THETA, W_B, StateLayout
 from ..rotations import euler_from_quat
 
 __all__ = ["SimResult"]
@@ -75,14 +76,14 @@ class SimResult:
     @classmethod
     def from_states(cls, sim, t, Y, *, status, reason, wall_time, record=True, nfev=0) -> "SimResult":
         """Build a result from integrated states ``Y`` (N, n_states) of simulator ``sim``."""
-        nq, nv = sim.nq, sim.nv
+        lay = StateLayout(sim.n, n_force=sim.nf)
         rec = sim.record(t, Y, full=record)
-        XF = Y[:, nq + nv:nq + nv + sim.nf].copy()
+        XF = Y[:, lay.force].copy()
         P, V, vdot, tau, Q = rec["p"], rec["v"], rec["vdot"], rec["tau"], rec["Q"]
         th_ref, thd_ref = rec["ref"][:, 0].copy(), rec["ref"][:, 1].copy()
         T, Vp = rec["kinetic_energy"], rec["potential_energy"]
         model = sim.model
-        return cls(t=t, p=P, v=V, xf=XF, work_joint=Y[:, -2].copy(), work_external=Y[:, -1].copy(),
+        return cls(t=t, p=P, v=V, xf=XF, work_joint=Y[:, lay.work_joint].copy(), work_external=Y[:, lay.work_external].copy(),
                    vdot=vdot, tau=tau, Q=Q, theta_ref=th_ref, theta_dot_ref=thd_ref,
                    joint_names=tuple(model.vehicle.joint_names), status=status, reason=reason,
                    wall_time=float(wall_time), nfev=int(nfev), kinetic_energy=T, potential_energy=Vp)
@@ -96,17 +97,17 @@ class SimResult:
     @property
     def position(self) -> np.ndarray:
         """(N, 3) ndarray [m]: fuselage origin in K_I (north, east, down)."""
-        return self.p[:, :3]
+        return self.p[:, POSITION]
 
     @property
     def altitude(self) -> np.ndarray:
         """(N,) ndarray [m]: h = −z."""
-        return -self.p[:, 2]
+        return -self.p[:, P_Z]
 
     @property
     def quaternion(self) -> np.ndarray:
         """(N, 4) ndarray: unit attitude quaternion (scalar first)."""
-        return self.p[:, 3:7]
+        return self.p[:, ETA]
 
     @property
     def euler(self) -> np.ndarray:
@@ -116,44 +117,44 @@ class SimResult:
     @property
     def theta(self) -> np.ndarray:
         """(N, n) ndarray [rad]: joint angles."""
-        return self.p[:, 7:]
+        return self.p[:, THETA]
 
     @property
     def theta_dot(self) -> np.ndarray:
         """(N, n) ndarray [rad/s]: joint rates."""
-        return self.v[:, 6:]
+        return self.v[:, THETA_DOT]
 
     @property
     def velocity_body(self) -> np.ndarray:
         """(N, 3) ndarray [m/s]: [u, v, w] of the fuselage origin in K_0."""
-        return self.v[:, :3]
+        return self.v[:, V_B]
 
     @property
     def rates_body(self) -> np.ndarray:
         """(N, 3) ndarray [rad/s]: [p, q, r]."""
-        return self.v[:, 3:6]
+        return self.v[:, W_B]
 
     @property
     def velocity_inertial(self) -> np.ndarray:
         """(N, 3) ndarray [m/s]: fuselage origin velocity in K_I."""
         from ..rotations import quat_to_matrix
 
-        return np.einsum("nij,nj->ni", np.array([quat_to_matrix(q) for q in self.quaternion]), self.velocity_body)
+        return np.einsum("nij,nj->ni", quat_to_matrix(self.quaternion), self.velocity_body)
 
     @property
     def acceleration_body(self) -> np.ndarray:
         """(N, 3) ndarray [m/s²]: inertial acceleration of the fuselage origin, in K_0 (v̇ + ω × v)."""
-        return self.vdot[:, :3] + np.cross(self.rates_body, self.velocity_body)
+        return self.vdot[:, V_B] + np.cross(self.rates_body, self.velocity_body)
 
     @property
     def joint_torques(self) -> np.ndarray:
         """(N, n) ndarray [N m]: joint torques."""
-        return self.tau[:, 6:]
+        return self.tau[:, THETA_DOT]
 
     @property
     def joint_power(self) -> np.ndarray:
         """(N, n) ndarray [W]: mechanical power delivered by each joint (torque × rate)."""
-        return self.tau[:, 6:] * self.theta_dot
+        return self.joint_torques * self.theta_dot
 
     @property
     def total_energy(self) -> np.ndarray:
@@ -177,15 +178,15 @@ class SimResult:
         acc = self.acceleration_body
         cols: dict[str, np.ndarray] = {"t_s": self.t}
         for i, k in enumerate(("x_m", "y_m", "z_m")):
-            cols[k] = self.p[:, i]
+            cols[k] = self.position[:, i]
         cols["altitude_m"] = self.altitude
         for i in range(4):
-            cols[f"eta{i}"] = self.p[:, 3 + i]
+            cols[f"eta{i}"] = self.p[:, P_ETA + i]
         cols["yaw_rad"], cols["pitch_rad"], cols["roll_rad"] = eul[:, 0], eul[:, 1], eul[:, 2]
         for i, k in enumerate(("u_m_s", "v_m_s", "w_m_s")):
-            cols[k] = self.v[:, i]
+            cols[k] = self.velocity_body[:, i]
         for i, k in enumerate(("p_rad_s", "q_rad_s", "r_rad_s")):
-            cols[k] = self.v[:, 3 + i]
+            cols[k] = self.v[:, V_P + i]
         for i, k in enumerate(("ax_b_m_s2", "ay_b_m_s2", "az_b_m_s2")):
             cols[k] = acc[:, i]
         for j, name in enumerate(self.joint_names):
@@ -198,7 +199,7 @@ class SimResult:
         for i, lab in enumerate(labels):
             cols[f"Q_{lab}"] = self.Q[:, i]
         for j, name in enumerate(self.joint_names):
-            cols[f"Q_{name}"] = self.Q[:, 6 + j]
+            cols[f"Q_{name}"] = self.Q[:, V_THETA + j]
         cols["kinetic_energy_J"] = self.kinetic_energy
         cols["potential_energy_J"] = self.potential_energy
         cols["work_joint_J"] = self.work_joint

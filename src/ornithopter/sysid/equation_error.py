@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 from scipy.signal import savgol_filter
 
 from ..errors import InputError
+from ..layout import ETA, P_THETA, TWIST, V_THETA
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
                      fit_quality)
 
@@ -105,22 +106,22 @@ def measured_generalized_force(log, model, *, window: float | None = None, perio
         from ..rotations import quat_from_euler
 
         e = np.column_stack([_smooth(log[a], w, 0, dt) for a in att])
-        eta = np.array([quat_from_euler(*row) for row in e])
-    P[:, 3:7] = eta / np.linalg.norm(eta, axis=1, keepdims=True)
+        eta = quat_from_euler(*e.T)
+    P[:, ETA] = eta / np.linalg.norm(eta, axis=1, keepdims=True)
     for j, n in enumerate(names):
-        P[:, 7 + j] = _smooth(log[f"{n}_rad"], w, 0, dt)
+        P[:, P_THETA + j] = _smooth(log[f"{n}_rad"], w, 0, dt)
     vel = list(STATE_CHANNELS) + [f"{n}_rate_rad_s" for n in names]
     for i, n in enumerate(vel):
         V[:, i] = _smooth(log[n], w, 0, dt)
         VD[:, i] = _smooth(log[n], w, 1, dt)
     rows = np.zeros(model.nv, dtype=bool)
-    rows[:6] = True
+    rows[TWIST] = True
     tau = np.zeros((N, model.nv))
     for j, n in enumerate(names):
         col = f"{n}_torque_Nm"
         if col in log:
-            rows[6 + j] = True
-            tau[:, 6 + j] = _smooth(log[col], w, 0, dt)
+            rows[V_THETA + j] = True
+            tau[:, V_THETA + j] = _smooth(log[col], w, 0, dt)
             valid &= np.isfinite(log[col])
     Q = np.array([model.inverse_dynamics(p, v, a) for p, v, a in zip(P, V, VD)]) - tau
     # the ends of a Savitzky-Golay fit are extrapolations: drop half a window at each end

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..errors import InputError
-from ..rotations import euler_from_quat, quat_from_euler
+from ..layout import InitialConditionChart
 from ..sim import simulate_many
 from .bounds import at_bound, resolve_bounds
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
@@ -48,8 +48,6 @@ DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_
 
 #: Channels that accumulate (compared without trend and mean in the periodic mode).
 CUMULATIVE = ("x_m", "y_m", "z_m", "altitude_m", "yaw_rad", "work_joint_J", "work_external_J")
-
-_IC_NAMES = ("u", "w", "q", "pitch", "z")
 
 #: Convergence: the cost decrease a Gauss–Newton step would still bring, ½ gᵀF⁻¹g in units of the weighted
 #: cost (a remaining step of √(2 × 1e-3) ≈ 0.045 standard deviations along the worst direction).
@@ -111,30 +109,6 @@ def _sigma(log, channels, floor_rel=1e-4):
         scale = np.nanstd(y) if np.isfinite(y).sum() > 1 else 1.0
         s.append(max(float(log.noise.get(c, 0.0)), floor_rel * max(scale, 1e-12)))
     return np.array(s)
-
-
-def _set_ic(p, v, ic, names):
-    p, v = p.copy(), v.copy()
-    yaw, pitch, roll = euler_from_quat(p[3:7])
-    for n, x in zip(names, ic):
-        if n == "u":
-            v[0] = x
-        elif n == "w":
-            v[2] = x
-        elif n == "q":
-            v[4] = x
-        elif n == "pitch":
-            pitch = x
-        elif n == "z":
-            p[2] = x
-    p[3:7] = quat_from_euler(yaw, pitch, roll)
-    return p, v
-
-
-def _ic_of(p, v, names):
-    _, pitch, _ = euler_from_quat(p[3:7])
-    vals = {"u": v[0], "w": v[2], "q": v[4], "pitch": pitch, "z": p[2]}
-    return np.array([vals[n] for n in names])
 
 
 class _Flights:
@@ -271,10 +245,8 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     n_seg = n_avail if segments is None else min(int(segments), n_avail)
     if initial_states is None:
         initial_states = ["u", "w", "q", "pitch"] + (["z"] if {"altitude_m", "z_m"} & set(channels) else [])
-    ic_names = list(initial_states)
-    for n in ic_names:
-        if n not in _IC_NAMES:
-            raise InputError("initial_states", n, f"must be one of {list(_IC_NAMES)}")
+    ic_chart = InitialConditionChart(initial_states)  # refuses names outside layout.INITIAL_CONDITION_NAMES
+    ic_names = list(ic_chart.names)
     held, start0 = base_parameters(scenario, free, trim_result=trim_result)
     if start:
         start0.update({k: float(v) for k, v in start.items() if k in start0})
@@ -284,7 +256,7 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     st0, _ = flights.sim(theta0)
     seg_idx = [(s * n_per, s * n_per + n_per) for s in range(n_seg)]
     base_states = [log_state(log, i0, st0.model, st0.reference, airspeed=scenario.airspeed) for i0, _ in seg_idx]
-    ic0 = np.concatenate([_ic_of(p, v, ic_names) for p, v in base_states])
+    ic0 = np.concatenate([ic_chart.from_full(p, v) for p, v in base_states])
     Z = [np.column_stack([log[c][i0:i1 + 1] for c in channels]) for i0, i1 in seg_idx]
     npar, nic = len(free), len(ic_names)
     x0 = np.concatenate([theta0, ic0])
@@ -295,7 +267,7 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
         for x, segs in zip(x_list, segs_list):
             th = x[:npar]
             for s in segs:
-                p, v = _set_ic(*base_states[s], x[npar + s * nic:npar + (s + 1) * nic], ic_names)
+                p, v = ic_chart.to_full(x[npar + s * nic:npar + (s + 1) * nic], *base_states[s])
                 i0, i1 = seg_idx[s]
                 jobs.append((th, p, v, float(log.t[i0]), float(log.t[i1])))
         res = flights.run(jobs, dt)
@@ -548,9 +520,10 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
     flights = _Flights(scenario, held, free, workers)
     theta0 = np.array([start0[n] for n in free])
     npar = len(free)
-    ic_names = ["u", "w", "q", "pitch"]
+    ic_chart = InitialConditionChart(("u", "w", "q", "pitch"))
+    ic_names = list(ic_chart.names)
     p_base, v_base = tr.p0.copy(), tr.v0.copy()
-    ic0 = _ic_of(p_base, v_base, ic_names)
+    ic0 = ic_chart.from_full(p_base, v_base)
     Zm = np.column_stack([mean[c] for c in channels])
     n = Zm.shape[0]
     dt = T / (n - 1)
@@ -563,7 +536,7 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
     def run(xs):
         jobs = []
         for x in xs:
-            p, v = _set_ic(p_base, v_base, x[npar:], ic_names)
+            p, v = ic_chart.to_full(x[npar:], p_base, v_base)
             jobs.append((x[:npar], p, v, 0.0, T))
         res = flights.run(jobs, dt)
         if progress is not None:
@@ -572,11 +545,11 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
         for r in res:
             y = _outputs(r, channels, n, detrend=True)
             if r is not None and r.t.size >= n and r.completed:
-                xT = _ic_of(r.p[n - 1], r.v[n - 1], ic_names)
-                x0_ = _ic_of(r.p[0], r.v[0], ic_names)
+                xT = ic_chart.from_full(r.p[n - 1], r.v[n - 1])
+                x0_ = ic_chart.from_full(r.p[0], r.v[0])
                 g = xT - x0_
             else:
-                g = np.full(4, np.nan)
+                g = np.full(ic_chart.size, np.nan)
             out.append((y, g))
         return out
 
