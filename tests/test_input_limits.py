@@ -228,6 +228,49 @@ def test_scenario_huge_numbers_from_a_file_name_the_file(tmp_path):
     assert msg.startswith(str(path)) and "aero.params.stall_angle" in msg and "[-1e9, 1e9]" in msg
 
 
+def test_scenario_file_is_the_path_of_its_file_or_none(tmp_path):
+    from ornithopter.scenario import DEFAULT_SCENARIO_FILE, Scenario, default_scenario
+
+    path = tmp_path / "s.toml"
+    path.write_text("[scenario]\nname = 'x'\nduration = 1.0\n", encoding="utf-8")
+    sc = load_scenario(path)
+    assert sc.file == str(path) == sc.source
+    assert ("scenario.duration", 1.0, str(path)) in sc.provenance()
+    assert default_scenario().file == str(DEFAULT_SCENARIO_FILE)
+    for built in (Scenario("x", duration=1.0), loads_scenario("[scenario]\nname = 'x'\nduration = 1.0\n")):
+        assert built.file is None and built.source.startswith("<")
+        assert ("scenario.duration", 1.0, "python") in built.provenance()
+    # an error found while resolving a file's scenario names the file; one of a Python scenario names none
+    path.write_text("[scenario]\nname = 'x'\n[joints]\nnot_a_joint = 0.1\n", encoding="utf-8")
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    assert info.value.file == str(path) and info.value.key.startswith("joints")
+    with pytest.raises(InputError) as info:
+        Scenario("x", hold={"not_a_joint": 0.1})
+    assert info.value.file is None and info.value.key.startswith("joints")
+
+
+def test_cli_linearize_refusal_names_the_scenario_file(tmp_path, capsys):
+    path = tmp_path / "ct.toml"
+    path.write_text("[scenario]\nname = 'ct'\n[control]\nlaw = 'computed_torque'\n", encoding="utf-8")
+    assert main(["linearize", "--scenario", str(path), "--output", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"{path}: control.law = 'computed_torque': linearize needs partial_feedback_linearization")
+    assert not (tmp_path / "out").exists()
+
+
+def test_numpy_numbers_are_numbers_for_every_schema():
+    """One number check: a NumPy scalar is a number for a scenario as for a vehicle (bool is not)."""
+    from ornithopter.scenario import Scenario
+    from ornithopter.vehicle import Stroke
+
+    assert Scenario("x", airspeed=np.float32(6.0), strips=np.int64(12)).airspeed == 6.0
+    assert Stroke(joints=("q",), amplitude=np.float32(0.5)).amplitude == 0.5
+    with pytest.raises(InputError) as info:
+        Scenario("x", airspeed=np.bool_(True))
+    assert info.value.key == "flight.airspeed" and info.value.rule == "must be a number"
+
+
 def test_a_number_too_long_for_python_is_a_toml_error_naming_the_file():
     with pytest.raises(InputError) as info:
         parse_toml("x = " + "9" * 5000 + "\n", "long.toml")

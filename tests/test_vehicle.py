@@ -602,3 +602,131 @@ def test_docs_example_vehicle_loads(tmp_path, capsys):
     assert main(["validate", str(path)]) == 0
     shown = re.search(r"```text\nsimple_flapper.toml: OK\n(.*?)```", text, re.S).group(1)
     assert capsys.readouterr().out.splitlines()[1:] == shown.rstrip("\n").splitlines()
+
+
+# ------------------------------------------------------- one validation system
+def _scenario_error(doc: dict) -> InputError:
+    from ornithopter.scenario.schema import validate_document
+
+    with pytest.raises(InputError) as info:
+        validate_document({"scenario": {"name": "x"}, **doc})
+    return info.value
+
+
+@pytest.mark.parametrize("value, rule", [
+    (2000.0, "must be a number in (0, 1000] Hz"),
+    (10 ** 400, "must be a number in (0, 1000] Hz"),
+    (math.nan, "must be finite (no NaN or inf)"),
+    ("fast", "must be a number"),
+    (True, "must be a number"),
+])
+def test_a_vehicle_key_and_a_scenario_key_of_one_limit_break_the_same_rule(tmp_path, value, rule):
+    """stroke.frequency of a vehicle file and of a scenario file: one limit, one check, one message."""
+    doc = base_doc()
+    doc["stroke"]["frequency"] = value
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps(doc), encoding="utf-8")
+    with pytest.raises(InputError) as info:
+        load_vehicle(path)
+    vehicle_err = info.value
+    scenario_err = _scenario_error({"stroke": {"frequency": value}})
+    assert vehicle_err.key == scenario_err.key == "stroke.frequency"
+    assert vehicle_err.rule == scenario_err.rule == rule
+    assert str(vehicle_err) == f"{path}: {scenario_err}"
+
+
+def test_the_file_schema_and_the_constructors_give_one_message_for_one_value():
+    """A value refused in a file is refused with the same words by the dataclass (Python API)."""
+    cases = [  # (document edit, constructor call, key of the constructor's error)
+        (("bodies", "left_wing", "mass", -0.04), lambda: Body(name="b", mass=-0.04, com=(0, 0, 0), inertia=I_OK),
+         "bodies.b.mass"),
+        (("bodies", "left_wing", "com", [0.1, 0.2]), lambda: Body(name="b", mass=1.0, com=[0.1, 0.2], inertia=I_OK),
+         "bodies.b.com"),
+        (("bodies", "left_wing", "inertia", [[1e-3, 0, 0], [0, "big", 0], [0, 0, 1e-3]]),
+         lambda: Body(name="b", mass=1.0, com=(0, 0, 0), inertia=[[1e-3, 0, 0], [0, "big", 0], [0, 0, 1e-3]]),
+         "bodies.b.inertia[1][1]"),
+        (("stroke", "amplitude", 4.0), lambda: Stroke(joints=("q",), amplitude=4.0), "stroke.amplitude"),
+    ]
+    for (*where, value), build, key in cases:
+        doc = base_doc()
+        table = doc
+        for k in where[:-1]:
+            table = table[k]
+        table[where[-1]] = value
+        with pytest.raises(InputError) as from_file:
+            vehicle_from_dict(doc)
+        with pytest.raises(InputError) as from_python:
+            build()
+        assert from_python.value.key == key
+        assert from_file.value.rule == from_python.value.rule, (from_file.value, from_python.value)
+        assert from_file.value.value == from_python.value.value
+
+
+def test_a_misspelt_required_key_is_reported_as_unknown_with_the_right_spelling(tmp_path):
+    doc = base_doc()
+    doc["bodies"]["left_wing"]["mas"] = doc["bodies"]["left_wing"].pop("mass")
+    err = load_bad(tmp_path, doc)
+    check(err, "bodies.left_wing.mas", None, "unknown key", "did you mean 'mass'")
+    # the scenario and study schemas follow the same rule (before: "scenario.name: required key is missing")
+    from ornithopter.scenario import loads_scenario
+    from ornithopter.studies.schema import validate_study
+
+    with pytest.raises(InputError) as info:
+        loads_scenario("[scenario]\nnme = 'x'\n", file="s.toml")
+    assert str(info.value) == ("s.toml: scenario.nme = 'x': unknown key (did you mean 'name'? allowed keys: "
+                               "description, duration, name, vehicle)")
+    with pytest.raises(InputError) as info:
+        validate_study({"study": {"nam": "s", "design": "one_at_a_time"},
+                        "parameters": [{"name": "stroke.amplitude", "values": [0.5]}]})
+    assert info.value.key == "study.nam" and "did you mean 'name'" in str(info.value)
+
+
+def test_a_missing_key_is_an_error_without_a_value_in_every_schema(tmp_path):
+    doc = base_doc()
+    del doc["surfaces"]["tail"]["stations"][1]["chord"]
+    err = load_bad(tmp_path, doc)
+    check(err, "surfaces.tail.stations[1].chord", None, "required key is missing")
+    assert err.has_value is False and err.value is None
+    assert str(err) == f"{tmp_path / 'bad.toml'}: surfaces.tail.stations[1].chord: required key is missing"
+
+
+def test_rule_only_errors_keep_no_value_through_pickling_with_file_and_with_key():
+    import pickle
+
+    err = InputError.rule_only("bodies.x.mass", "required key is missing")
+    assert (err.has_value, err.value, str(err)) == (False, None, "bodies.x.mass: required key is missing")
+    named = err.with_file("v.toml")
+    assert str(named) == "v.toml: bodies.x.mass: required key is missing" and not named.has_value
+    again = pickle.loads(pickle.dumps(named))
+    assert str(again) == str(named) and again.has_value is False and again.file == "v.toml"
+    moved = named.with_key("vehicle.bodies.x.mass")
+    assert str(moved) == "v.toml: vehicle.bodies.x.mass: required key is missing"
+    # None is a value like any other
+    assert str(InputError("k", None, "must be a number")) == "k = None: must be a number"
+
+
+def test_a_missing_key_in_mjcf_metadata_is_named_without_a_value(tmp_path):
+    import re
+
+    from ornithopter.vehicle.exchange import to_mjcf
+
+    text = to_mjcf(slow_hawk())
+    text, n = re.subn(r"&quot;amplitude&quot;:[^,}]*,", "", text)
+    assert n == 1
+    path = tmp_path / "hawk.xml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError) as info:
+        load_vehicle(path)
+    assert str(info.value) == f"{path}: ornithopter_vehicle: stroke.amplitude: required key is missing"
+
+
+def test_vehicle_io_and_exchange_import_no_cycle():
+    """exchange (MJCF/URDF) and io (format dispatch) both take the dict converters from the schema module."""
+    import ast
+    from pathlib import Path
+
+    import ornithopter.vehicle.exchange as exchange
+
+    tree = ast.parse(Path(exchange.__file__).read_text(encoding="utf-8"))
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    assert "io" not in imported and "_schema" in imported

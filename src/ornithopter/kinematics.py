@@ -158,9 +158,10 @@ def relative_poses(model, theta) -> tuple[np.ndarray, np.ndarray]:
     r = np.empty((t.nb, 3))
     R[0] = np.eye(3)
     r[0] = 0.0
+    R_joint = axis_angle_matrix(t.axis[1:], theta)
     for b in range(1, t.nb):
         a = t.parent[b]
-        R[b] = R[a] @ t.R0[b] @ axis_angle_matrix(t.axis[b], theta[b - 1])
+        R[b] = R[a] @ t.R0[b] @ R_joint[b - 1]
         r[b] = r[a] + R[a] @ t.origin[b]
     return R, r
 

@@ -130,7 +130,7 @@ def airspeed(result, wind_i=(0.0, 0.0, 0.0)) -> np.ndarray:
     v = np.asarray(result.v)[:, :3]
     wind = np.asarray(wind_i, dtype=float)
     if np.any(wind):
-        R = np.array([quat_to_matrix(q) for q in np.asarray(result.p)[:, 3:7]])
+        R = quat_to_matrix(np.asarray(result.p)[:, 3:7])
         v = v - np.einsum("kji,j->ki", R, wind)
     return np.linalg.norm(v, axis=1)
 

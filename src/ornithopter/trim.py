@@ -317,7 +317,7 @@ def _airspeed_mean(res, wind_i) -> float:
     """Mean airspeed [m/s] over the samples of a one-period run (its last sample, the period's end, left out)."""
     v = res.v[:-1, :3]
     if np.any(wind_i):
-        v = v - np.einsum("kji,j->ki", np.array([quat_to_matrix(q) for q in res.p[:-1, ETA]]), wind_i)
+        v = v - np.einsum("kji,j->ki", quat_to_matrix(res.p[:-1, ETA]), wind_i)
     return float(np.mean(np.linalg.norm(v, axis=1)))
 
 

@@ -29,13 +29,15 @@ from __future__ import annotations
 
 
 import math
+import numbers
 from typing import Annotated, Any
 
 from pydantic import BeforeValidator, Field, ValidationError
 
 from ..errors import InputError
 from ..limits import LIMITS
-from ..validation import Bounded, Flag, Number, StrictTable, Text, bounded, first_error, input_error
+from ..validation import (Bounded, Flag, Number, RuleBroken, StrictTable, Text, bounded, bounded_rule, first_error,
+                          input_error, vector_of)
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
@@ -60,17 +62,9 @@ SEA_LEVEL_DENSITY = 1.225
 # ------------------------------------------------------------------ value rules
 
 
-
-
-
-
-
-
-
-
 def _positive_int(limit):
     def check(value):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
             raise _rule("must be a positive integer")
         return bounded(value, limit)
 
@@ -81,8 +75,7 @@ def _gain(limit):
     def check(value):
         values = value if isinstance(value, list) else [value]
         for i, x in enumerate(values):
-            if (isinstance(x, bool) or not isinstance(x, (int, float)) or x <= 0
-                    or LIMITS[limit].violation(x) is not None):
+            if bounded_rule(x, limit, "positive") is not None:
                 raise _rule(f"gains must be positive finite numbers; {LIMITS[limit].rule}",
                             index=i if isinstance(value, list) else None)
         return tuple(float(x) for x in values) if isinstance(value, list) else float(value)
@@ -91,17 +84,10 @@ def _gain(limit):
 
 
 def _vector3(value):
-    if (not isinstance(value, (list, tuple)) or len(value) != 3
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                       and LIMITS["velocity"].violation(x) is None for x in value)):
-        raise _rule(f"must be a list of 3 finite numbers; each {LIMITS['velocity'].rule}")
-    return tuple(float(x) for x in value)
-
-
-
-
-
-
+    try:
+        return vector_of(value, "velocity")
+    except RuleBroken:
+        raise _rule(f"must be a list of 3 finite numbers; each {LIMITS['velocity'].rule}") from None
 
 
 def _names(value):
@@ -247,7 +233,7 @@ def _steps(value):
             if k not in ("time", "airspeed", "heading", "altitude"):
                 raise _rule("step keys are time, airspeed, heading and altitude", index=i)
             limit = _STEP_LIMITS[k]
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or LIMITS[limit].violation(x) is not None:
+            if bounded_rule(x, limit) is not None:
                 raise _rule(f"step values must be finite numbers; {k} {LIMITS[limit].rule}", index=i)
         if "time" not in step:
             raise _rule("every step needs a time [s]", index=i)

@@ -149,7 +149,7 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
     t = np.asarray(result.t, dtype=float)
     N = t.size
     joints = list(result.joint_names)
-    R = np.array([quat_to_matrix(q) for q in result.quaternion]) if N else np.zeros((0, 3, 3))
+    R = quat_to_matrix(result.quaternion) if N else np.zeros((0, 3, 3))
     v_b = result.velocity_body
     r_i = result.position
     # airspeed: velocity of the fuselage origin relative to the air, in K_0

@@ -667,12 +667,12 @@ def level_flight_state(model, *, airspeed: float, pitch: float = 0.0, altitude: 
     p : (nq,) ndarray
     v : (nv,) ndarray
     """
-    from ..rotations import quat_from_euler
-
     p = np.zeros(model.nq)
     v = np.zeros(model.nv)
     p[2] = -altitude
-    p[3:7] = quat_from_euler(0.0, pitch, 0.0)
+    # the pitch-only quaternion qy(Θ) of rotations.quat_from_euler(0, Θ, 0), written out: the trim
+    # builds its states here once per residual, and it is exact
+    p[3:7] = math.cos(0.5 * pitch), 0.0, math.sin(0.5 * pitch), 0.0
     if theta is not None:
         p[7:] = theta
     v[0] = airspeed

@@ -44,14 +44,14 @@ ornithopter.errors.InputError: parameters[0].std: required key is missing: a nor
 
 from __future__ import annotations
 
-import math
+import numbers
 from typing import Annotated, Any
 
 from pydantic import BeforeValidator, Field, ValidationError
 
 from ..errors import InputError
-from ..limits import LIMITS, violation
-from ..validation import Flag, Number, Positive, StrictTable, Text, bounded, first_error, input_error
+from ..limits import LIMITS
+from ..validation import Flag, Number, Positive, StrictTable, Text, bounded, bounded_rule, first_error, input_error
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
@@ -67,32 +67,20 @@ DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
 ANALYSES = ("trim", "flight")
 
 
-
-
-
-
-
-
-
-
-
-
 def _int(minimum, limit="cases"):
     def check(value):
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
             raise _rule(f"must be an integer >= {minimum}")
         return bounded(value, limit)
 
     return BeforeValidator(check)
 
 
-
-
 def _numbers(value):
     if not isinstance(value, list) or not value:
         raise _rule("must be a non-empty list of numbers")
     for i, x in enumerate(value):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or violation("parameter", x) is not None:
+        if bounded_rule(x, "parameter") is not None:
             raise _rule(f"must be a finite number; {LIMITS['parameter'].rule}", index=i)
     if len(set(value)) != len(value):
         raise _rule("values must not repeat")
@@ -109,8 +97,6 @@ def _tables(value):
     if not isinstance(value, list) or not value or not all(isinstance(x, dict) for x in value):
         raise _rule("must be one or more [[parameters]] tables")
     return value
-
-
 
 
 class _Table(StrictTable):

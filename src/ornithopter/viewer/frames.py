@@ -84,20 +84,20 @@ def rotation_to_scene(R_ib) -> np.ndarray:
 
 
 def threejs_quaternion(R) -> np.ndarray:
-    """three.js quaternion ``[x, y, z, w]`` (scalar last) of one rotation matrix.
+    """three.js quaternion(s) ``[x, y, z, w]`` (scalar last) of rotation matrices.
 
     Parameters
     ----------
-    R : (3, 3) array_like
-        A proper rotation matrix (in whatever pair of frames three.js uses it for).
+    R : (3, 3) or (..., 3, 3) array_like
+        Proper rotation matrices (in whatever pair of frames three.js uses them for).
 
     Returns
     -------
-    q : (4,) ndarray
-        Unit quaternion, scalar last, w >= 0.
+    q : (4,) or (..., 4) ndarray
+        Unit quaternions, scalar last, w >= 0.
     """
     q = matrix_to_quat(R)  # scalar first, q0 >= 0
-    return np.array([q[1], q[2], q[3], q[0]])
+    return q[..., [1, 2, 3, 0]]
 
 
 def scene_quaternion(R_ib) -> np.ndarray:
@@ -115,5 +115,5 @@ def scene_quaternion(R_ib) -> np.ndarray:
     """
     R = rotation_to_scene(R_ib)
     flat = R.reshape(-1, 3, 3)
-    out = np.array([threejs_quaternion(m) for m in flat])
+    out = threejs_quaternion(flat)
     return out.reshape(R.shape[:-2] + (4,))
