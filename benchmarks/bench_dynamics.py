@@ -6,6 +6,11 @@ Each figure is the median over ``--repeat`` runs of ``timeit`` with
 "forward_dynamics (kernel in a compiled loop, ABA)", which times the ABA kernel
 called from compiled code on a preallocated workspace (what the simulator's
 right-hand side pays), and is set beside Pinocchio's ``aba`` from Python.
+The rows "(data, ...)" call ``ornithopter.dynamics.algorithms`` on a
+workspace from ``Model.create_data()`` (Pinocchio's calling pattern); the last
+two rows time building a model of a vehicle whose one body has a new mass:
+``Model(vehicle)`` from scratch against ``Model.with_vehicle`` (which repacks
+only the changed arrays), ``--number`` / 100 calls each.
 ``--json FILE`` writes one entry per row: ``{"engine", "quantity",
 "us_per_call", "pinocchio_us", "ratio"}``.
 """
@@ -13,6 +18,7 @@ right-hand side pays), and is set beside Pinocchio's ``aba`` from Python.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import time
@@ -23,6 +29,7 @@ from _timing import per_call_us, random_state
 from numba import njit
 
 from ornithopter.dynamics import Model
+from ornithopter.dynamics import algorithms as alg
 from ornithopter.dynamics.recursive import aba_workspace, aba_ws, forward_kinematics, workspace
 from ornithopter.vehicle import slow_hawk
 
@@ -47,6 +54,21 @@ def aba_kernel_us(model, p, v, tau, number: int, repeat: int) -> float:
         _aba_loop(number, *args)
         times.append((time.perf_counter() - t0) / number * 1e6)
     return float(np.median(times))
+
+
+def rebuild_rows(veh, number: int, repeat: int) -> list[tuple[str, str, float]]:
+    """µs to build the model of a vehicle with one body's mass changed: from scratch, and by repacking."""
+    base = Model(veh)
+    body = veh.bodies[2]
+    count = number * (repeat + 1) + 2
+    bodies = [dataclasses.replace(body, mass=body.mass * (1 + 1e-9 * k)) for k in range(2 * count)]
+    changed = [dataclasses.replace(veh, bodies=veh.bodies[:2] + (b,) + veh.bodies[3:])
+               for b in bodies]  # distinct vehicles: no cache hit
+    fresh, repack = iter(changed[:count]), iter(changed[count:])
+    return [("numeric", "Model(vehicle) rebuild, one body's mass changed",
+             per_call_us(lambda: Model(next(fresh)), number, repeat)),
+            ("numeric", "Model.with_vehicle repack, one body's mass changed",
+             per_call_us(lambda: base.with_vehicle(next(repack)), number, repeat))]
 
 
 def main(argv=None) -> int:
@@ -76,6 +98,14 @@ def main(argv=None) -> int:
          per_call_us(lambda: eng.forward_dynamics_crba(p, v, tau), N, R)),
         ("numeric", "forward_dynamics (kernel in a compiled loop, ABA)", aba_kernel_us(num, p, v, tau, N, R)),
     ]
+    data = num.create_data()
+    zero = np.zeros(num.nv)
+    rows += [
+        ("numeric", "mass_matrix (data, CRBA)", per_call_us(lambda: alg.crba(num, data, p), N, R)),
+        ("numeric", "nonlinear_effects (data, RNEA)", per_call_us(lambda: alg.rnea(num, data, p, v, zero), N, R)),
+        ("numeric", "forward_dynamics (data, ABA)", per_call_us(lambda: alg.aba(num, data, p, v, tau), N, R)),
+    ]
+    rows += rebuild_rows(veh, max(N // 100, 5), R)
     P = np.tile(p, (1000, 1))
     V = np.tile(v, (1000, 1))
     T = np.tile(tau, (1000, 1))

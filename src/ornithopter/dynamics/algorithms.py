@@ -8,22 +8,19 @@ outputs of the algorithms, preallocated and overwritten by every call. The
 functions here take ``(model, data, ...)``, write into ``data`` and return
 the array they filled (a view into ``data``, overwritten by the next call):
 
-======================================  ==========================  ===============
-function                                computes                    fills
-======================================  ==========================  ===============
-:func:`compute_kinematics`              every body's pose and twist ``data.work``
-:func:`crba`                            M(θ)                        ``data.M``
-:func:`rnea`                            τ = M a + C v + E           ``data.tau``
-:func:`aba`                             v̇ solving M v̇ + C v + E = τ ``data.vdot``
-:func:`coriolis_matrix`                 C(p, v) (paper eq 12)       ``data.C``
-======================================  ==========================  ===============
+* :func:`compute_kinematics` — every body's pose and twist, into ``data.work``;
+* :func:`crba` — M(θ), into ``data.M``;
+* :func:`rnea` — τ = M a + C v + E, into ``data.tau``;
+* :func:`aba` — v̇ solving M v̇ + C v + E = τ, into ``data.vdot``;
+* :func:`coriolis_matrix` — C(p, v) of the paper's eq (12), into ``data.C``.
 
 Each algorithm runs its own kinematics pass first (``data.work`` then holds
 the kinematics of its ``p`` and ``v``; :func:`crba` uses zero velocity). The
 results equal the :class:`~ornithopter.dynamics.Model` methods' to the last
-bit; a data workspace belongs to one model (or one of the same tree, e.g.
-from :meth:`Model.with_vehicle <ornithopter.dynamics.Model.with_vehicle>`)
-and must not be shared between threads.
+bit. Every call overwrites the whole workspace, so one data serves any
+model with the same number of bodies (e.g. the models of
+:meth:`Model.with_vehicle <ornithopter.dynamics.Model.with_vehicle>`); it
+must not be shared between threads.
 
 Examples
 --------
@@ -78,7 +75,7 @@ class Data:
         Coriolis matrix of the last :func:`coriolis_matrix`.
     """
 
-    __slots__ = ("nb", "nv", "work", "M", "tau", "vdot", "C", "_ic", "_acc", "_force", "_aba")
+    __slots__ = ("nb", "nv", "work", "M", "tau", "vdot", "C", "_zero", "_ic", "_acc", "_force", "_aba")
 
     def __init__(self, nb: int):
         nb = int(nb)
@@ -91,6 +88,8 @@ class Data:
         self.tau = np.zeros(nv)
         self.vdot = np.zeros(nv)
         self.C = np.zeros((nv, nv))
+        self._zero = np.zeros(nv)
+        self._zero.setflags(write=False)
         self._ic = np.empty((nb, 13))
         self._acc = np.empty((nb, 6))
         self._force = np.empty((nb, 6))
@@ -143,7 +142,8 @@ def _packed(model, data: Data):
 
 
 def _vec(name: str, x, n: int) -> np.ndarray:
-    x = np.ascontiguousarray(x, dtype=np.float64)
+    if not (type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous):
+        x = np.ascontiguousarray(x, dtype=np.float64)
     if x.shape != (n,):
         raise InputError(name, x.shape, f"must have shape ({n},)")
     return x
@@ -171,7 +171,7 @@ def compute_kinematics(model, data: Data, p, v=None) -> Data:
     """
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
-    v = np.zeros(data.nv) if v is None else _vec("v", v, data.nv)
+    v = data._zero if v is None else _vec("v", v, data.nv)
     forward_kinematics(packed.parent, packed.geom, p[7:], v, data.work)
     return data
 
@@ -192,7 +192,7 @@ def crba(model, data: Data, p) -> np.ndarray:
     """
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
-    forward_kinematics(packed.parent, packed.geom, p[7:], np.zeros(data.nv), data.work)
+    forward_kinematics(packed.parent, packed.geom, p[7:], data._zero, data.work)
     crba_ws(packed.parent, packed.geom, packed.inertia, data.work, data.M, data._ic)
     return data.M
 
