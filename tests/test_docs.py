@@ -14,6 +14,8 @@ import pytest
 
 import ornithopter
 
+pytestmark = pytest.mark.docs
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

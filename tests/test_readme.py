@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.docs
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 

@@ -106,6 +106,7 @@ def test_serial_table_has_the_contract_columns(serial_table, study_file):
     assert t["reason"].notna().all()
 
 
+@pytest.mark.cluster
 def test_local_cluster_gives_the_serial_table(serial_table, study_file, client, tmp_path):
     table = run_study(study_file, tmp_path / "out", client=client)
     _same(table, serial_table)
@@ -119,6 +120,7 @@ def test_local_cluster_gives_the_serial_table(serial_table, study_file, client, 
     pd.testing.assert_frame_equal(again, table)
 
 
+@pytest.mark.cluster
 def test_killing_a_worker_loses_no_finished_case(serial_table, study_file, client, tmp_path):
     out = tmp_path / "out"
     result = {}
@@ -143,6 +145,7 @@ def test_killing_a_worker_loses_no_finished_case(serial_table, study_file, clien
     _same(table, serial_table)
 
 
+@pytest.mark.cluster
 def test_killed_client_then_rerun_completes_without_recomputing(serial_table, study_file, tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONUNBUFFERED="1")

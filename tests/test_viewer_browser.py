@@ -25,10 +25,10 @@ import pytest
 
 CHROMIUM = shutil.which("chromium")
 CHROMEDRIVER = shutil.which("chromedriver")
-pytestmark = pytest.mark.skipif(
+pytestmark = [pytest.mark.browser, pytest.mark.skipif(
     CHROMIUM is None or CHROMEDRIVER is None,
     reason="needs Debian's chromium and chromium-driver packages "
-           "(apt-get install chromium chromium-driver; .ci/run installs them)")
+           "(apt-get install chromium chromium-driver; .ci/run installs them)")]
 
 SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "images" / "flight-view.png"
 BACKGROUND = np.array([0xDD, 0xE7, 0xF0])   # scene.background of the page
