@@ -730,3 +730,11 @@ def test_vehicle_io_and_exchange_import_no_cycle():
     tree = ast.parse(Path(exchange.__file__).read_text(encoding="utf-8"))
     imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
     assert "io" not in imported and "_schema" in imported
+
+
+def test_constructor_joint_without_parent_names_the_missing_parent():
+    joint = RevoluteJoint(name="q", axis=(0, 0, 1), origin=(0, 0, 0))
+    with pytest.raises(InputError) as info:
+        Body(name="b", mass=1.0, com=(0, 0, 0), inertia=I_OK, joint=joint)
+    assert str(info.value) == "bodies.b.parent: a body has a joint exactly when it has a parent"
+    assert not info.value.has_value

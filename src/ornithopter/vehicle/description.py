@@ -230,12 +230,10 @@ class Body:
         object.__setattr__(self, "inertia", inertia)
         if self.parent is not None:
             _name(f"{k}.parent", self.parent)
-        if (self.parent is None) != (self.joint is None):
-            raise InputError(
-                f"{k}.joint" if self.parent is not None else f"{k}.parent",
-                self.parent if self.joint is None else "<joint>",
-                "a body has a joint exactly when it has a parent",
-            )
+        if self.parent is not None and self.joint is None:
+            raise InputError(f"{k}.joint", self.parent, "a body has a joint exactly when it has a parent")
+        if self.parent is None and self.joint is not None:
+            raise InputError.rule_only(f"{k}.parent", "a body has a joint exactly when it has a parent")
         if self.joint is not None and not isinstance(self.joint, RevoluteJoint):
             raise InputError(f"{k}.joint", self.joint, "must be a RevoluteJoint")
 
