@@ -13,6 +13,7 @@ from ornithopter.control.autopilot import flight_state
 
 @pytest.fixture(scope="module")
 def ltp(paper_setup, paper_trim):
+    # 15 s (trim and linearization): the tests that use it are marked slow
     return linear.linearize(paper_setup, paper_trim, n_phases=512)
 
 
@@ -29,6 +30,7 @@ def tight_monodromy(paper_scenario, paper_trim):
                                paper_trim.p0, paper_trim.v0, step=2.5e-5)
 
 
+@pytest.mark.slow
 def test_ltp_monodromy_reproduces_the_trims_floquet_multipliers(ltp, tight_monodromy, paper_trim):
     mult, phi = tight_monodromy
     # the trim's 16 states are the first 16 of the flight state; heading and altitude are neutral
@@ -43,6 +45,7 @@ def test_ltp_monodromy_reproduces_the_trims_floquet_multipliers(ltp, tight_monod
     assert mu[0].real == pytest.approx(-1.6217, abs=1e-3) and abs(mu[0].imag) < 1e-12
 
 
+@pytest.mark.slow
 def test_eigenstructure_names_the_modes(ltp):
     modes = ltp.eigenstructure()
     assert modes[0]["dominant_state"] == "w" and modes[0]["modulus"] > 1.6
@@ -50,6 +53,7 @@ def test_eigenstructure_names_the_modes(ltp):
     assert all(m["modulus"] == pytest.approx(np.hypot(*m["multiplier"])) for m in modes)
 
 
+@pytest.mark.slow
 def test_python_control_state_space_objects(ltp):
     import control
 
@@ -73,6 +77,7 @@ def test_python_control_state_space_objects(ltp):
     assert np.allclose(resp.states, own, atol=1e-7 * max(1.0, np.abs(own).max()))
 
 
+@pytest.mark.slow
 def test_the_cycle_average_hides_the_orbits_instability_and_lti_says_so(ltp):
     from scipy.linalg import solve_continuous_are
 
@@ -144,6 +149,7 @@ def test_lti_warns_only_when_its_stability_disagrees_with_the_multipliers():
         dataclasses.replace(hidden, floquet=None).lti()
 
 
+@pytest.mark.slow
 def test_nonlinear_io_system_linearizes_to_the_ltp_model(ltp, paper_setup, paper_trim):
     import control
 
@@ -157,6 +163,7 @@ def test_nonlinear_io_system_linearizes_to_the_ltp_model(ltp, paper_setup, paper
     assert np.max(np.abs(lin.B - ltp.B[0])) < 1e-6 * max(1.0, np.abs(ltp.B[0]).max())
 
 
+@pytest.mark.slow
 def test_ltp_response_to_a_tail_input_matches_the_nonlinear_flight(ltp, paper_setup, paper_trim):
     """A 0.002 rad tail-pitch step over half a period: LTP prediction vs nonlinear flight minus the orbit."""
     from ornithopter.sim import Simulator
@@ -179,6 +186,7 @@ def test_ltp_response_to_a_tail_input_matches_the_nonlinear_flight(ltp, paper_se
     assert np.max(np.abs(nonlinear - lin)) < 0.02 * peak.max()
 
 
+@pytest.mark.slow
 def test_cli_linearize_contract(tmp_path):
     import json
 
