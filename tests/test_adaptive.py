@@ -84,6 +84,7 @@ def _flap_rms(t, e, k):
     return float(np.sqrt(np.mean(e[m] ** 2)))
 
 
+@pytest.mark.slow
 def test_law_inside_simulator_is_consistent(adaptive_flight):
     """The simulator's acceleration is the loop's, and τ_j = Y_j(v̇_b) â − Q_j − K s at the simulator's v̇_b."""
     ctl, sim, res, _ = adaptive_flight
@@ -108,6 +109,7 @@ def test_unwrapped_force_model_is_refused(paper_setup, paper_trim):
             0.0, paper_trim.p0, paper_trim.v0, np.zeros((3, 4)), np.eye(10), np.zeros(10))
 
 
+@pytest.mark.slow
 def test_lyapunov_never_increases(adaptive_flight):
     """V̇ from the plant's accelerations equals −sᵀKs ≤ 0 at every sample, and V(t) is non-increasing."""
     _, _, _, an = adaptive_flight
@@ -120,6 +122,7 @@ def test_lyapunov_never_increases(adaptive_flight):
     assert V[-1] < V[0]
 
 
+@pytest.mark.slow
 def test_tracking_converges(adaptive_flight):
     _, _, _, an = adaptive_flight
     t, e = an["t"], an["e"][:, :2]
@@ -128,6 +131,7 @@ def test_tracking_converges(adaptive_flight):
     assert np.abs(e[-1]).max() < 0.1 * OFFSET
 
 
+@pytest.mark.slow
 def test_estimates_converge_in_the_excited_directions(adaptive_flight):
     """The wing's flap-axis inertia error shrinks, and so does the torque error Y_j ã over the last flap."""
     ctl, _, res, an = adaptive_flight
@@ -149,6 +153,7 @@ def test_estimates_converge_in_the_excited_directions(adaptive_flight):
     assert after < 0.5 * before
 
 
+@pytest.mark.slow
 def test_side_by_side_with_fixed_laws(adaptive_flight, paper_setup, paper_trim):
     """Exact-model PFL tracks exactly (the floor); PFL with the same wrong inertia keeps a large error."""
     _, _, _, an = adaptive_flight

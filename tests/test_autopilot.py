@@ -15,6 +15,7 @@ def design(paper_setup, paper_trim):
     return linear.design_autopilot(paper_setup, paper_trim, n_phases=256)
 
 
+@pytest.mark.slow
 def test_closed_loop_multipliers_inside_0_9_on_the_nonlinear_simulator(design, paper_setup, paper_trim):
     ap, model, info = design
     assert np.max(np.abs(model.multipliers)) > 1.6  # open loop: unstable
@@ -24,6 +25,7 @@ def test_closed_loop_multipliers_inside_0_9_on_the_nonlinear_simulator(design, p
     assert np.max(np.abs(mu)) == pytest.approx(np.max(np.abs(info["closed_loop_multipliers"])), abs=0.01)
 
 
+@pytest.mark.slow
 def test_the_autopilot_runs_compiled_and_matches_its_python_twin(design, paper_setup, paper_trim):
     ap = design[0]
     sim = Simulator(paper_setup.model, paper_setup.reference, ap, forces=paper_setup.aero)
@@ -36,6 +38,7 @@ def test_the_autopilot_runs_compiled_and_matches_its_python_twin(design, paper_s
     assert np.any(np.abs(ap.inputs_at(0.037, p, v)) > 1e-4)  # it does act off the orbit
 
 
+@pytest.mark.slow
 def test_without_feedback_the_law_is_partial_feedback_linearization(design, paper_setup, paper_trim):
     ap = design[0].replace(feedback=False)
     pfl = paper_setup.controller
@@ -47,6 +50,7 @@ def test_without_feedback_the_law_is_partial_feedback_linearization(design, pape
     assert np.array_equal(sim_a.rhs(0.1, y), sim_p.rhs(0.1, y))
 
 
+@pytest.mark.slow
 def test_a_pitch_upset_decays_with_the_autopilot_and_grows_without(design, paper_setup, paper_trim):
     ap = design[0]
     T = paper_setup.scenario.period
@@ -62,6 +66,7 @@ def test_a_pitch_upset_decays_with_the_autopilot_and_grows_without(design, paper
     assert dev["off"][-1] > 2 * 0.05 and dev["off"][-1] > 50 * dev["on"][-1]
 
 
+@pytest.mark.slow
 def test_commanded_climb_is_followed(design, paper_setup, paper_trim):
     ap = design[0].replace(commands=Commands.steps([(0.2, "altitude", 0.3)], ramp=1.0))
     sim = Simulator(paper_setup.model, paper_setup.reference, ap, forces=paper_setup.aero)
@@ -71,6 +76,7 @@ def test_commanded_climb_is_followed(design, paper_setup, paper_trim):
     assert r.altitude[-1] - h0 == pytest.approx(0.3, abs=0.06)
 
 
+@pytest.mark.slow
 def test_discrete_design_on_the_once_per_flap_map_also_stabilises(design):
     d = linear.discrete_design(design[1])
     assert np.max(np.abs(d["multipliers"])) < 1.0

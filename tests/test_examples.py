@@ -42,6 +42,7 @@ def test_own_vehicle_eom(tmp_path):
     assert e[2] == pytest.approx(-0.4 * 9.80665, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_custom_stroke(tmp_path):
     out = run_example("custom_stroke.py", cwd=tmp_path)
     # no external force: the centre of mass stays put while the fuselage moves
@@ -56,6 +57,7 @@ def test_custom_stroke(tmp_path):
     assert "reached t = 1 s" in out
 
 
+@pytest.mark.slow
 def test_paper_flight(tmp_path):
     folder = tmp_path / "out"
     out = run_example("paper_flight.py", str(folder), "--duration", "1", cwd=tmp_path)

@@ -56,6 +56,7 @@ def test_low_altitude_intensities():
                                                                       rel=1e-9)
 
 
+@pytest.mark.slow
 def test_compiled_field_path_equals_the_python_path(paper_setup, paper_trim):
     tb = turbulence(sigma=(0.3, 0.3, 0.2), length=(20, 20, 10), seed=1, extent=100.0)
     g = Gust(start=-0.2, length=1.0, velocity=(0.2, 0.1, -1.0))
