@@ -31,6 +31,7 @@ def synthetic_reference(wagner):
     return {k: {"value": m[k], "unit": "x", "source": "model", "uncertainty": 0.01 * m[k]} for k in METRICS}
 
 
+@pytest.mark.slow
 def test_lag_orbit_is_periodic_in_every_state(wagner):
     """The trim restarts lag states each period; trimmed_orbit is periodic in them too, under the scenario's law."""
     orbit = trimmed_orbit(wagner)
@@ -51,6 +52,7 @@ def test_lag_orbit_is_periodic_in_every_state(wagner):
     assert np.abs(r2.xf[-1] - r2.xf[0]).max() > 0.1 * np.abs(r2.xf[0]).max()
 
 
+@pytest.mark.slow
 def test_orbit_metrics_match_the_flight_summary(paper_scenario):
     """Quasi-steady model (its trim is periodic): orbit metrics = the summary of a trimmed flight's last cycles."""
     from ornithopter.flight import fly
@@ -63,6 +65,7 @@ def test_orbit_metrics_match_the_flight_summary(paper_scenario):
         assert m[k] == pytest.approx(s[k], rel=0.02), k  # the summary takes sampled extrema (2 ms)
 
 
+@pytest.mark.slow
 def test_metrics_fit_recovers_known_parameters_and_flags_an_undetermined_one(wagner, synthetic_reference):
     """From the default values: lift scales recovered; Wagner's slow pole b1 reported as not identifiable."""
     free = ["aero.wing_lift_scale", "aero.tail_lift_scale", "aero.b1"]
@@ -84,6 +87,7 @@ def test_metrics_fit_recovers_known_parameters_and_flags_an_undetermined_one(wag
     json.dumps(doc)
 
 
+@pytest.mark.slow
 def test_metrics_fit_respects_bounds(wagner, synthetic_reference):
     """With the wing lift scale bounded below its truth the estimate stops on the bound and says so."""
     free = ["aero.wing_lift_scale", "aero.tail_lift_scale"]
@@ -128,6 +132,7 @@ def test_reference_uncertainty_key(tmp_path):
     assert "ref.toml" in str(err.value) and "pitch_amplitude_rad.uncertainty" in str(err.value)
 
 
+@pytest.mark.slow
 def test_identify_metrics_cli(tmp_path, synthetic_reference, capsys):
     from ornithopter.cli import main
     from ornithopter.scenario import load_scenario
