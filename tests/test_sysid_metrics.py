@@ -10,7 +10,9 @@ import pytest
 from ornithopter.errors import InputError
 from ornithopter.sysid.bounds import at_bound, default_bounds, parse_bounds, resolve_bounds
 from ornithopter.sysid.compare import load_reference
-from ornithopter.sysid.metrics_fit import METRICS, fit_metrics, orbit_metrics, scenario_with, trimmed_orbit
+from ornithopter.scenario.parameters import with_values
+from ornithopter.sysid.metrics_fit import METRICS, fit_metrics, orbit_metrics
+from ornithopter.trim import trim
 
 TRUTH = {"aero.wing_lift_scale": 1.15, "aero.tail_lift_scale": 0.85}
 
@@ -25,16 +27,16 @@ def wagner():
 @pytest.fixture(scope="module")
 def synthetic_reference(wagner):
     """The five metrics of the Wagner model's lag-periodic orbit with lift scales 1.15 and 0.85, σ = 1 %."""
-    sc = scenario_with(wagner, TRUTH)
-    orbit = trimmed_orbit(sc)
+    sc = with_values(wagner, TRUTH)
+    orbit = trim(sc, floquet=False)
     m = orbit_metrics(sc.setup(orbit.parameters), orbit.p0, orbit.v0, orbit.xf0)
     return {k: {"value": m[k], "unit": "x", "source": "model", "uncertainty": 0.01 * m[k]} for k in METRICS}
 
 
 @pytest.mark.slow
 def test_lag_orbit_is_periodic_in_every_state(wagner):
-    """The trim restarts lag states each period; trimmed_orbit is periodic in them too, under the scenario's law."""
-    orbit = trimmed_orbit(wagner)
+    """The trimmed orbit is periodic in the lag states too, under the scenario's law; restarting them is not."""
+    orbit = trim(wagner, floquet=False)
     assert orbit.xf0 is not None and orbit.residual <= wagner.trim_tolerance
     st = wagner.setup(orbit.parameters)
     sim = st.simulator()
@@ -43,10 +45,9 @@ def test_lag_orbit_is_periodic_in_every_state(wagner):
                   rtol=wagner.rtol, atol=wagner.atol, method=st.method)
     assert np.abs(res.xf[32] - res.xf[0]).max() < 1e-6
     assert np.abs(res.v[64, :6] - res.v[0, :6]).max() < 1e-6
-    # the lag-reset trim is not such an orbit: its lag states change by their own size over a period
-    from ornithopter.trim import trim
-
-    tr = trim(wagner, floquet=False)
+    # restarting the lag states from their quasi-steady equilibrium leaves the orbit: they change by their own
+    # size over a period
+    tr = orbit
     r2 = sim.run(sim.initial_state(tr.p0, tr.v0, 0.0), (0.0, T), output_dt=T / 32, rtol=wagner.rtol,
                  atol=wagner.atol, method=st.method)
     assert np.abs(r2.xf[-1] - r2.xf[0]).max() > 0.1 * np.abs(r2.xf[0]).max()
@@ -62,7 +63,7 @@ def test_orbit_metrics_match_the_flight_summary(paper_scenario):
     m = orbit_metrics(run.setup, run.trim.p0, run.trim.v0)
     s = run.summary()
     for k in METRICS:
-        assert m[k] == pytest.approx(s[k], rel=0.02), k  # the summary takes sampled extrema (2 ms)
+        assert m[k] == pytest.approx(s[k], rel=2e-3), k  # one definition: refined extrema of one period or two
 
 
 @pytest.mark.slow

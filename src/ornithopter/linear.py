@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .control.inputs import DEFAULT_AUTOPILOT_INPUTS, INPUTS
 from .control.autopilot import Autopilot, Commands, discrete_lqr, flight_state, flight_state_names, periodic_lqr
 from .errors import InputError
 from .layout import P_Z, THETA, THETA_DOT, TWIST, V_P, V_Q, V_R, V_THETA, X_PITCH, X_ROLL, FlightChart, StateLayout
@@ -55,18 +56,6 @@ from .sim import Simulator, simulate_many
 
 __all__ = ["INPUTS", "PeriodicModel", "StabilityMismatchWarning", "linearize", "nonlinear_system", "design_autopilot", "make_autopilot",
            "closed_loop_monodromy", "DEFAULT_AUTOPILOT_INPUTS", "default_weights"]
-
-#: Input names, their kind and (for joint commands) the joint they command.
-INPUTS = {
-    "tail_pitch": ("joint", "theta13"),
-    "tail_roll": ("joint", "theta23"),
-    "stroke_amplitude": ("amplitude", None),
-    "stroke_bias": ("bias", None),
-    "stroke_frequency": ("frequency", None),
-}
-
-#: Inputs the autopilot uses by default.
-DEFAULT_AUTOPILOT_INPUTS = ("tail_pitch", "tail_roll", "stroke_amplitude")
 
 #: Finite-difference step of A and B.
 STEP = 1e-6

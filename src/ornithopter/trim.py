@@ -74,7 +74,7 @@ from .rotations import euler_from_quat, quat_to_matrix
 from .sim import level_flight_state, simulate_many
 
 __all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "orbit_state",
-           "start_parameters", "FlightFlow", "PeriodicShooting", "FLOQUET_STATES", "FLOQUET_STEP"]
+           "start_parameters", "floquet_state_names", "FlightFlow", "PeriodicShooting", "FLOQUET_STATES", "FLOQUET_STEP"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = BASE_STATE_NAMES
@@ -133,6 +133,12 @@ class TrimResult:
         Aerodynamic lag states of the orbit at t = 0 (the force model's own
         units and order, :meth:`~ornithopter.protocols.ForceModel.initial_state`);
         None for a model without states.
+    jacobian : (N, N) ndarray or None
+        The final shooting stage's Jacobian with respect to its unknowns (the orbit state in the
+        shooting chart, then the free parameters): a continuation from this orbit
+        (``trim(..., start=this)``) uses it as its chord Jacobian.
+    continued : bool
+        The orbit was found by continuation from a given one (``start``), not from a cold start.
     """
 
     parameters: dict
@@ -151,6 +157,8 @@ class TrimResult:
     guess: dict = field(default_factory=dict)
     floquet: FloquetResult | None = None
     xf0: np.ndarray | None = None
+    jacobian: np.ndarray | None = None
+    continued: bool = False
 
     def initial_state(self, sim) -> np.ndarray:
         """Integrated state of ``sim`` at t = 0 on the trimmed orbit, lag states included.
@@ -465,8 +473,97 @@ def _raise_no_trim(scenario, x, params, norm: float, stage: str):
     )
 
 
+#: Newton iterations of a continuation with the nearby orbit's (chord) Jacobian before a fresh one is taken.
+CHORD_ITERATIONS = 6
+
+
+def _has_lag(flow, params) -> bool:
+    st, _ = flow.setup(params)
+    return st.aero is not None and bool(getattr(st.aero, "n_states", 0))
+
+
+def _solve(shoot, x0, params, free, tol, max_iter, J=None):
+    """periodic_orbit from (x0, params): the chord Jacobian ``J`` for :data:`CHORD_ITERATIONS`, then Broyden."""
+    n = np.size(x0) + len(free)
+    common = dict(params=params, free_params=free, extra=shoot.extra, step=STEP, tol=tol, batch=shoot.batch)
+    if J is not None and np.shape(J) == (n, n):
+        orbit = periodic_orbit(shoot, x0, jacobian=lambda z, _J=np.array(J): _J, max_iter=CHORD_ITERATIONS, **common)
+        if orbit.residual <= tol:
+            return orbit
+        x0, common["params"] = orbit.x0, orbit.params  # the nearby Jacobian is stale here: Broyden from a fresh one
+    return periodic_orbit(shoot, x0, jacobian="broyden", max_iter=max_iter, **common)
+
+
+def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
+    """(orbit, shooting problem, stage-1 Jacobian) of the final stage, through stage 1.
+
+    Stage 1 starts from ``guess`` (pitch and parameters; those of ``start`` when it is given),
+    the final stage from stage 1's orbit. An orbit ``start`` with lag states starts the final
+    stage itself (its state, lag states and final Jacobian as a chord), without stage 1.
+    """
+    free = list(scenario.trim_free)
+    if start is not None:
+        guess = {"pitch": start.pitch, **start.parameters}
+    params0 = start_parameters(scenario, guess)
+    if start is not None and start.xf0 is not None and _has_lag(flow1, params0):
+        # an orbit periodic in its lag states: the final stage straight from it (stage 1 restarts the lag states
+        # every period, a problem whose solution lies elsewhere)
+        shoot = PeriodicShooting(flow, joints=joints, lag=True)
+        if start.xf0.size != flow.setup(params0)[1].nf:
+            raise TrimError("the orbit to continue from has another number of lag states")
+        x2 = shoot.state(start.p0, start.v0, start.xf0)
+        orbit = _solve(shoot, x2, params0, free, tol, 4 * scenario.trim_max_iterations, start.jacobian)
+        if not orbit.residual <= tol:
+            _raise_no_trim(scenario, orbit.x0, orbit.params, orbit.residual,
+                           f"with the {scenario.law} law and periodic lag states")
+        return orbit, shoot, None
+    st0, _ = flow1.setup(params0)
+    _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
+    orbit1 = _solve(base, [v_ref[0], v_ref[2], 0.0, guess["pitch"]], params0, free, 0.1 * tol,
+                    scenario.trim_max_iterations)
+    if not orbit1.residual <= tol:
+        _raise_no_trim(scenario, orbit1.x0, orbit1.params, orbit1.residual, "with the joints on their reference")
+    J1 = orbit1.jacobian
+    lag = _has_lag(flow1, params0)
+    if not joints and not lag:
+        return orbit1, base, J1
+    # stage 2: the scenario's law, joints free (stage 1b: joints still on their reference), and the lag
+    # states as unknowns
+    shoot = PeriodicShooting(flow, joints=joints, lag=lag)
+    p1, v1 = base.initial(orbit1.x0, orbit1.params)
+    xf = None
+    if lag:
+        nf = flow.setup(orbit1.params)[1].nf
+        near = start is not None and start.xf0 is not None and start.xf0.size == nf
+        xf = start.xf0 if near else flow.lag_equilibrium(orbit1.params, p1, v1)
+    x2 = shoot.state(p1, v1, xf)
+    n2 = x2.size - 4
+    if lag:
+        # Broyden from one forward-difference Jacobian (or a nearby orbit's as a chord): a chord Jacobian made
+        # of stage 1 for the body and -I for the lag states converges only linearly for Wagner (~50 flows at
+        # 6 strips) and stalls for DeLaurier, whose lag states couple strongly to the body and to each other
+        orbit = _solve(shoot, x2, orbit1.params, free, tol, 4 * scenario.trim_max_iterations,
+                       None if start is None else start.jacobian)
+    else:
+        if J1 is None:  # stage 1 started on the orbit and made no Jacobian
+            jacobian = "forward"
+        else:  # chord Jacobian from stage 1
+            base_rows = np.r_[0:4, 4 + n2:6 + n2]  # (u, w, q, Θ) periodicity, then the two means
+            chord = np.zeros((n2 + 6, n2 + 6))
+            chord[np.ix_(base_rows, base_rows)] = J1  # unknowns (u, w, q, Θ, θ, θ̇, parameters)
+            chord[4:4 + n2, 4:4 + n2] = -np.eye(n2)
+            jacobian = lambda z, _chord=chord: _chord  # noqa: E731
+        orbit = periodic_orbit(shoot, x2, params=orbit1.params, free_params=free,
+                               extra=shoot.extra, jacobian=jacobian, step=STEP, tol=tol,
+                               max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
+    if not orbit.residual <= tol:
+        _raise_no_trim(scenario, orbit.x0, orbit.params, orbit.residual,
+                       f"with the {scenario.law} law" + (" and periodic lag states" if lag else ""))
+    return orbit, shoot, J1
+
+
 def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict | None = None,
-         workers: int | None = None) -> TrimResult:
+         workers: int | None = None, start: "TrimResult | None" = None, fallback: bool = True) -> TrimResult:
     """Trim a scenario's periodic level flight by shooting over one flap period (see the module documentation).
 
     Parameters
@@ -484,6 +581,16 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         cycle-averaged trim.
     workers : int, optional
         Threads for the flights of a finite-difference stencil (default: the machine's cores).
+    start : TrimResult, optional
+        A trimmed orbit of a nearby scenario (the same free parameters; e.g. the nominal case of
+        a study, or the previous point of a fit): continuation from it. Its pitch and parameters
+        start stage 1 (no cycle-averaged guess); its lag states start the final stage, whose
+        Jacobian is its final Jacobian as a chord for :data:`CHORD_ITERATIONS` iterations, then
+        Broyden updates from a fresh one. ``TrimResult.continued`` says whether it succeeded.
+    fallback : bool
+        When the continuation from ``start`` fails, trim from a cold start (the cycle-averaged
+        guess); with False, raise :class:`TrimError` instead (a caller that must stay on one
+        branch of orbits, e.g. by bisecting its way).
 
     Returns
     -------
@@ -496,8 +603,6 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         the best residual and parameters reached).
     """
     wall0 = _time.perf_counter()
-    if guess is None:
-        guess = cycle_average_trim(scenario)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -509,51 +614,31 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
             _bar.update(n)
 
     tol = scenario.trim_tolerance
+    free = list(scenario.trim_free)
+    continued = False
     try:
         # stage 1: joints imposed exactly
         sc1 = scenario.replace(law="prescribed", kp=None, kd=None,
                                method="DOP853" if scenario.method == "auto" else scenario.method)
         flow1 = FlightFlow(sc1, workers=workers, on_flow=progressed)
         base = PeriodicShooting(flow1, joints=False)
-        params0 = start_parameters(scenario, guess)
-        st0, _ = flow1.setup(params0)
-        _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
-        orbit1 = periodic_orbit(base, [v_ref[0], v_ref[2], 0.0, guess["pitch"]], params=params0,
-                                free_params=list(scenario.trim_free), extra=base.extra, jacobian="broyden",
-                                step=STEP, tol=0.1 * tol, max_iter=scenario.trim_max_iterations, batch=base.batch)
-        if not orbit1.residual <= tol:
-            _raise_no_trim(scenario, orbit1.x0, orbit1.params, orbit1.residual, "with the joints on their reference")
-        lag = st0.aero is not None and bool(getattr(st0.aero, "n_states", 0))
-        if scenario.law == "prescribed" and not lag:
-            flow, shoot, orbit = flow1, base, orbit1
-        else:
-            # stage 2: the scenario's law, joints free (stage 1b: joints still on their reference), and the lag
-            # states as unknowns
-            joints = scenario.law != "prescribed"
-            flow = FlightFlow(scenario, workers=workers, on_flow=progressed) if joints else flow1
-            shoot = PeriodicShooting(flow, joints=joints, lag=lag)
-            p1, v1 = base.initial(orbit1.x0, orbit1.params)
-            x2 = shoot.state(p1, v1, flow.lag_equilibrium(orbit1.params, p1, v1) if lag else None)
-            n2 = x2.size - 4
-            if lag:
-                # Broyden from one forward-difference Jacobian: a chord Jacobian (stage 1 for the body, -I for
-                # the lag states) converges only linearly for Wagner (~50 flows at 6 strips) and stalls for
-                # DeLaurier, whose lag states couple strongly to the body and to each other
-                jacobian = "broyden"
-            elif orbit1.jacobian is None:  # stage 1 started on the orbit and made no Jacobian
-                jacobian = "forward"
-            else:  # chord Jacobian from stage 1
-                base_rows = np.r_[0:4, 4 + n2:6 + n2]  # (u, w, q, Θ) periodicity, then the two means
-                chord = np.zeros((n2 + 6, n2 + 6))
-                chord[np.ix_(base_rows, base_rows)] = orbit1.jacobian  # unknowns (u, w, q, Θ, θ, θ̇, parameters)
-                chord[4:4 + n2, 4:4 + n2] = -np.eye(n2)
-                jacobian = lambda z, _chord=chord: _chord  # noqa: E731
-            orbit = periodic_orbit(shoot, x2, params=orbit1.params, free_params=list(scenario.trim_free),
-                                   extra=shoot.extra, jacobian=jacobian, step=STEP, tol=tol,
-                                   max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
-            if not orbit.residual <= tol:
-                _raise_no_trim(scenario, orbit.x0, orbit.params, orbit.residual,
-                               f"with the {scenario.law} law" + (" and periodic lag states" if lag else ""))
+        joints = scenario.law != "prescribed"
+        flow = FlightFlow(scenario, workers=workers, on_flow=progressed) if joints else flow1
+        orbit = None
+        if start is not None:
+            try:
+                if sorted(start.parameters) != sorted(free):
+                    raise TrimError("the orbit to continue from has other free parameters")
+                orbit, shoot, J1 = _stages(scenario, flow1, base, flow, joints, None, tol, start=start)
+                continued = True
+            except (TrimError, InputError, RuntimeError, np.linalg.LinAlgError) as exc:
+                if not fallback:
+                    raise TrimError(f"no trim found for scenario {scenario.name!r} by continuation from the given "
+                                    f"orbit: {exc}", best=getattr(exc, "best", None)) from None
+        if orbit is None:
+            if guess is None:
+                guess = cycle_average_trim(scenario)
+            orbit, shoot, J1 = _stages(scenario, flow1, base, flow, joints, guess, tol)
         n_eval = flow1.n_evaluations + (flow.n_evaluations if flow is not flow1 else 0)
     finally:
         if bar is not None:
@@ -575,13 +660,30 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       floquet_multipliers=None if fq is None else fq.multipliers,
                       monodromy=phi,
                       floquet_states=_floquet_names(scenario.law, names, 0 if xf0 is None else xf0.size),
-                      n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess),
-                      floquet=fq, xf0=None if xf0 is None else np.array(xf0))
+                      n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess or {}),
+                      floquet=fq, xf0=None if xf0 is None else np.array(xf0), jacobian=orbit.jacobian,
+                      continued=continued)
 
 
 def _floquet_chart(law: str, joint_names, n_lag: int = 0) -> FloquetChart:
     """The monodromy matrix's chart: joint states unless the law is prescribed, then the lag states."""
     return FloquetChart(joint_names, joints=law != "prescribed", n_lag=n_lag)
+
+
+def floquet_state_names(scenario) -> tuple:
+    """Names of the states of a scenario's monodromy matrix, as :attr:`TrimResult.floquet_states` gives them.
+
+    The base states (:data:`FLOQUET_STATES`), the joint angles and rates for a law that
+    leaves the joints free, and the aerodynamic lag states (``lag_0``, ``lag_1``, ...) of an
+    unsteady model.
+
+    >>> from ornithopter.scenario import default_scenario
+    >>> len(floquet_state_names(default_scenario()))          # 8 + 2 x 4 joints, no lag states
+    16
+    """
+    setup = scenario.setup(start_parameters(scenario))
+    n_lag = int(getattr(setup.aero, "n_states", 0) or 0) if setup.aero is not None else 0
+    return _floquet_names(scenario.law, scenario.vehicle.joint_names, n_lag)
 
 
 def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:

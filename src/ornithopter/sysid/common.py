@@ -20,10 +20,57 @@ import numpy as np
 
 from ..errors import InputError
 from ..rotations import quat_from_euler
-from ..scenario import trim_parameter
+from ..scenario import parameters as registry
 
 __all__ = ["Identification", "base_parameters", "coloured_covariance", "fit_quality", "log_state",
-           "check_free", "correlation_from_covariance"]
+           "check_free", "correlation_from_covariance", "identifiability"]
+
+
+def identifiability(names, estimate, std, correlation, *, at_bound=None, max_relative_std: float = 0.5,
+                    max_correlation: float = 0.98) -> dict:
+    """Whether each estimated parameter is identifiable: the one rule every estimator reports by.
+
+    A parameter is not identifiable when its bound is larger than ``max_relative_std`` of
+    max(|estimate|, 1e-3) or undefined, a correlation with another free parameter exceeds
+    ``max_correlation`` or is undefined (NaN: a singular information matrix), or the estimate
+    ended on a bound of the optimiser.
+
+    Parameters
+    ----------
+    names : sequence of str
+    estimate, std : (p,) array_like
+    correlation : (p, p) array_like
+    at_bound : sequence of {"lower", "upper", None}, optional
+        Per parameter (the key ``at_bound`` of the output is present only when given).
+
+    Returns
+    -------
+    dict of str to dict
+        Per parameter: ``identifiable`` (bool), ``relative_std`` (float or None when
+        undefined), ``max_abs_correlation`` (float, or None when undefined) and ``at_bound``.
+
+    Examples
+    --------
+    >>> out = identifiability(["a", "b"], [1.0, 2.0], [0.1, 0.1], [[1.0, np.nan], [np.nan, 1.0]])
+    >>> out["a"]
+    {'identifiable': False, 'relative_std': 0.1, 'max_abs_correlation': None}
+    """
+    C = np.asarray(correlation, dtype=float).reshape(len(names), len(names))
+    out = {}
+    for k, name in enumerate(names):
+        s = float(std[k])
+        rel = s / max(abs(float(estimate[k])), 1e-3) if math.isfinite(s) else math.inf
+        others = np.abs(np.delete(C[k], k))
+        defined = bool(np.all(np.isfinite(others)))
+        cmax = float(others.max()) if others.size and defined else (0.0 if not others.size else math.nan)
+        bound = None if at_bound is None else at_bound[k]
+        ok = bool(math.isfinite(rel) and rel <= max_relative_std and math.isfinite(cmax) and cmax <= max_correlation
+                  and bound is None)
+        out[name] = {"identifiable": ok, "relative_std": rel if math.isfinite(rel) else None,
+                     "max_abs_correlation": cmax if math.isfinite(cmax) else None}
+        if at_bound is not None:
+            out[name]["at_bound"] = bound
+    return out
 
 
 @dataclass
@@ -106,26 +153,13 @@ class Identification:
     def identifiability(self, *, max_relative_std: float = 0.5, max_correlation: float = 0.98) -> dict:
         """Per parameter: ``identifiable`` (bool), relative bound and the largest |correlation| with another.
 
-        A parameter is reported not identifiable from the log when its bound is
-        larger than ``max_relative_std`` of max(|estimate|, 1e-3), its
-        correlation with another free parameter exceeds ``max_correlation``, or
-        it ended on a bound of the optimiser (``extra["at_bound"]``).
+        The rule of :func:`identifiability`, with the optimiser's bounds (``extra["at_bound"]``)
+        where the estimator had them.
         """
-        out = {}
-        C = np.asarray(self.correlation, dtype=float)
-        for k, name in enumerate(self.names):
-            rel = float(self.std[k] / max(abs(self.estimate[k]), 1e-3)) if np.isfinite(self.std[k]) else math.inf
-            others = np.abs(np.delete(C[k], k)) if C.shape[0] > 1 else np.zeros(1)
-            # an undefined correlation (NaN: a singular information matrix) leaves the parameter unidentifiable
-            cmax = float(others.max()) if others.size and np.all(np.isfinite(others)) else (
-                math.nan if others.size else 0.0)
-            bound = dict(self.extra.get("at_bound", {})).get(name)
-            ok = bool(rel <= max_relative_std and math.isfinite(cmax) and cmax <= max_correlation and bound is None)
-            out[name] = {"identifiable": ok, "relative_std": rel if math.isfinite(rel) else None,
-                         "max_abs_correlation": cmax}
-            if "at_bound" in self.extra:
-                out[name]["at_bound"] = bound
-        return out
+        bounds = self.extra.get("at_bound")
+        return identifiability(self.names, self.estimate, self.std, self.correlation,
+                               at_bound=None if bounds is None else [dict(bounds).get(n) for n in self.names],
+                               max_relative_std=max_relative_std, max_correlation=max_correlation)
 
     def summary(self) -> str:
         """A printable table of the estimates."""
@@ -141,37 +175,29 @@ class Identification:
 
 
 def check_free(scenario, free, *, source: str = "--free") -> list[str]:
-    """The free parameter names, checked against the trim vocabulary, the vehicle and the aerodynamic model.
+    """The free parameter names, checked by the scenario's parameter registry.
+
+    Any name of :mod:`ornithopter.scenario.parameters` that holds one number may be
+    identified: trim parameters (``aero.*``, ``joint.*``, ``stroke.*``, ``wing.*``), vehicle
+    fields (``bodies.<body>.mass``, ...) and flight conditions; the registry's rules decide
+    (a joint the vehicle lacks or a flapping joint, an aerodynamic parameter the model lacks
+    or one that is not numeric, ``wing.*`` without stroke surfaces).
 
     Raises
     ------
     InputError
-        Naming ``source``, the name and the rule (unknown kind of parameter, a
-        joint the vehicle lacks or a flapping joint, an aerodynamic parameter the
-        model lacks or one that is not numeric, a repeated name).
+        Naming ``source``, the name and the rule (also for a repeated name, or a vector field
+        without a component).
     """
     names = [str(n).strip() for n in free]
     if not names:
         raise InputError(source, free, "name at least one free parameter")
     if len(set(names)) != len(names):
         raise InputError(source, names, "a free parameter is named twice")
-    params_type = None
-    if scenario.aero_model != "none":
-        params_type = type(scenario.aero_parameters)
     for n in names:
-        try:
-            entry = trim_parameter(n)
-        except KeyError:
-            raise InputError(source, n, "unknown parameter (use the trim vocabulary: wing.incidence, "
-                             "wing.twist_gain, stroke.amplitude, stroke.bias, joint.<name>, aero.<parameter>)") from None
-        rule = entry.check(scenario.vehicle, n[len(entry.prefix):], params_type)
-        if rule is not None:
-            raise InputError(source, n, rule)
-        if entry.prefix == "aero.":
-            value = getattr(scenario.aero_parameters, n[5:])
-            if isinstance(value, str) or not isinstance(value, (int, float)):
-                raise InputError(source, n, f"is {value!r} in this scenario; only numeric parameters can be "
-                                 "identified (give a number in [aero.params])")
+        p = registry.resolve(scenario, n, key=source)
+        if not p.settable:
+            raise InputError(source, n, "names several values: identify one component ([k]) or one station")
     return names
 
 
@@ -180,8 +206,8 @@ def base_parameters(scenario, free, *, trim_result=None) -> tuple[dict, dict]:
 
     The scenario's flight is what ``ornithopter simulate`` flies: its trim
     parameters at their trimmed values (when ``[trim] enabled``), every other
-    registry parameter at the scenario's value. Starting values of free
-    parameters are taken from it.
+    registry parameter at the scenario's value (:func:`ornithopter.scenario.parameters.get`).
+    Starting values of free parameters are taken from it.
 
     Parameters
     ----------
@@ -206,13 +232,7 @@ def base_parameters(scenario, free, *, trim_result=None) -> tuple[dict, dict]:
         held = dict(trim_result.parameters)
     elif scenario.trim_free:
         held = {k: float(scenario.trim_initial[k]) for k in scenario.trim_free}
-    start = {}
-    for n in free:
-        if n in held:
-            start[n] = float(held[n])
-        else:
-            entry = trim_parameter(n)
-            start[n] = float(entry.start(scenario, n[len(entry.prefix):]))
+    start = {n: float(held[n]) if n in held else registry.get(scenario, n) for n in free}
     return held, start
 
 

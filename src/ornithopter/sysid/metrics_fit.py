@@ -29,11 +29,14 @@ What is reported, honestly:
 - parameters that end on a bound, and per parameter whether it is identifiable
   (relative bound ≤ 0.5, no correlation above 0.98, not on a bound).
 
-Orbit metrics (:func:`orbit_metrics`) follow the definitions of
-:meth:`~ornithopter.flight.FlightRun.summary` (amplitude = (max − min)/2, maxima
-of |·|), evaluated on one period of the trimmed orbit sampled 256 times per
-period with each extremum refined by a parabola through its three samples (so
-the metrics are smooth functions of θ, as finite differences need).
+Orbit metrics (:func:`orbit_metrics`) are :func:`ornithopter.metrics.flight_metrics`
+— the same definitions as ``summary.json`` — evaluated on one period of the
+trimmed orbit sampled 256 times per period (each extremum refined by a parabola,
+wrapping around the period, so the metrics are smooth functions of θ, as finite
+differences need). Every orbit is :func:`ornithopter.trim.trim` of the scenario
+with θ applied through the parameter registry
+(:func:`ornithopter.scenario.parameters.with_values`), continued from the nearest
+orbit already solved (``trim(..., start=...)``; bisecting the way when that fails).
 """
 
 from __future__ import annotations
@@ -48,15 +51,16 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..errors import InputError
-from ..rotations import euler_from_quat
+from ..metrics import ORBIT_METRICS, flight_metrics
+from ..scenario import parameters as registry
 from .bounds import at_bound, resolve_bounds
-from .common import check_free, correlation_from_covariance
+from .common import check_free, correlation_from_covariance, identifiability
 
-__all__ = ["METRICS", "MetricsFit", "orbit_metrics", "fit_metrics", "scenario_with"]
+__all__ = ["METRICS", "MetricsFit", "orbit_metrics", "fit_metrics"]
 
-#: The five summary metrics of a trimmed flight that the metrics fit matches by default.
-METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
-           "pitch_amplitude_rad", "pitch_rate_max_rad_s")
+#: The five summary metrics of a trimmed flight that the metrics fit matches by default
+#: (:data:`ornithopter.metrics.ORBIT_METRICS`).
+METRICS = ORBIT_METRICS
 
 #: Convergence: largest ½ gᵀ(JᵀJ)⁻¹g (the decrease of ½χ² a Gauss–Newton step would still bring) at the estimate.
 DECREMENT_TOLERANCE = 1e-3
@@ -65,59 +69,13 @@ DECREMENT_TOLERANCE = 1e-3
 RELATIVE_UNCERTAINTY = 0.1
 
 
-def scenario_with(scenario, values: dict):
-    """The scenario with parameter values (trim vocabulary) written into its own keys.
-
-    ``aero.<name>`` goes to ``[aero.params]``, ``joint.<name>`` to ``[joints]``,
-    ``stroke.amplitude``/``stroke.bias`` to ``[stroke]``.
-
-    Raises
-    ------
-    InputError
-        For a scenario trim parameter (the trim solves it) or a name without a
-        scenario key (``wing.incidence``, ``wing.twist_gain`` when not trimmed).
-    """
-    aero = dict(scenario.aero_params)
-    hold = dict(scenario.hold)
-    changes = {}
-    for name, value in values.items():
-        if name in scenario.trim_free:
-            raise InputError("--free", name, "is a trim parameter of the scenario: the trim solves it for every "
-                             "fitted value (free other parameters, or change [trim] free)", file=_src(scenario))
-        if name.startswith("aero."):
-            aero[name[5:]] = float(value)
-        elif name.startswith("joint."):
-            hold[name[6:]] = float(value)
-        elif name == "stroke.amplitude":
-            changes["amplitude"] = float(value)
-        elif name == "stroke.bias":
-            changes["bias"] = float(value)
-        else:
-            raise InputError("--free", name, "has no scenario key to hold it outside the trim (free aero.*, "
-                             "joint.* or stroke.* parameters)", file=_src(scenario))
-    return scenario.replace(aero_params=aero, hold=hold, **changes)
-
-
 def _src(scenario):
-    s = scenario.source
-    return s if s and not s.startswith("<") else None
-
-
-def _extremum(y, sign):
-    """Largest value of sign·y over a periodic sample (last sample = first), refined by a parabola."""
-    z = sign * np.asarray(y, dtype=float)[:-1]
-    n = z.size
-    k = int(np.argmax(z))
-    a, b, c = z[(k - 1) % n], z[k], z[(k + 1) % n]
-    den = a - 2 * b + c
-    if den < 0:
-        d = 0.5 * (a - c) / den
-        return float(b - 0.25 * (a - c) * d)
-    return float(b)
+    return getattr(scenario, "file", None) or (
+        scenario.source if scenario.source and not scenario.source.startswith("<") else None)
 
 
 def orbit_metrics(setup, p0, v0, xf0=None, *, samples: int = 256) -> dict:
-    """The five summary metrics of a periodic orbit, from one period of flight.
+    """The five orbit metrics (:data:`METRICS`) of a periodic orbit, from one period of flight.
 
     Parameters
     ----------
@@ -133,7 +91,8 @@ def orbit_metrics(setup, p0, v0, xf0=None, *, samples: int = 256) -> dict:
     Returns
     -------
     dict of str to float
-        :data:`METRICS` in SI units ([m], [m/s], [m/s²], [rad], [rad/s]).
+        :data:`METRICS` in SI units ([m], [m/s], [m/s²], [rad], [rad/s]), by
+        :func:`ornithopter.metrics.flight_metrics` over the period.
 
     Examples
     --------
@@ -150,108 +109,8 @@ def orbit_metrics(setup, p0, v0, xf0=None, *, samples: int = 256) -> dict:
     sim = setup.simulator()
     res = sim.run(sim.initial_state(p0, v0, 0.0, xf0=xf0), (0.0, T), output_dt=T / samples,
                   rtol=sc.rtol, atol=sc.atol, method=setup.method)
-    n = min(samples + 1, res.t.size)
-    h = res.altitude[:n]
-    w = res.v[:n, 2]
-    az = res.acceleration_body[:n, 2]
-    pitch = euler_from_quat(res.p[:n, 3:7])[:, 1]
-    q = res.v[:n, 4]
-
-    def amp(y):
-        return 0.5 * (_extremum(y, 1.0) + _extremum(y, -1.0))
-
-    def absmax(y):
-        return max(_extremum(y, 1.0), _extremum(y, -1.0))
-
-    return {"altitude_amplitude_m": amp(h), "heave_velocity_amplitude_m_s": amp(w),
-            "heave_acceleration_max_m_s2": absmax(az), "pitch_amplitude_rad": amp(pitch),
-            "pitch_rate_max_rad_s": absmax(q)}
-
-
-@dataclass
-class TrimmedOrbit:
-    """A periodic orbit of trimmed flight in every state, aerodynamic lag states included.
-
-    Attributes
-    ----------
-    parameters : dict
-        The scenario's trim parameters.
-    p0, v0 : (nq,), (nv,) ndarray
-    xf0 : (nf,) ndarray or None
-        Initial lag states (None for a model without them).
-    residual : float
-        Largest periodicity (u, w, q, Θ and lag states) and mean-airspeed/climb residual.
-    x : (4 + nf,) ndarray
-        The shooting unknowns [u, w, q, Θ, lag states].
-    jacobian : ndarray or None
-        The shooting Jacobian (reused as a chord Jacobian by nearby solves).
-    """
-
-    parameters: dict
-    p0: np.ndarray
-    v0: np.ndarray
-    xf0: np.ndarray | None
-    residual: float
-    x: np.ndarray
-    jacobian: np.ndarray | None = None
-
-
-#: Newton iterations with a nearby orbit's (chord) Jacobian before a fresh finite-difference Jacobian is taken.
-CHORD_ITERATIONS = 6
-
-
-def trimmed_orbit(scenario, *, start: TrimmedOrbit | None = None, workers: int | None = 1) -> TrimmedOrbit:
-    """The scenario's trimmed periodic orbit, periodic in the aerodynamic lag states too.
-
-    Without ``start`` this is :func:`ornithopter.trim.trim` (whose orbit is
-    periodic in every state, lag states included) in the fit's terms. With
-    ``start``, a nearby orbit, the orbit is continued from it: the shooting
-    unknowns are u, w, q, Θ, every lag state and the trim parameters, the
-    residuals the state after one period minus the initial one and the mean
-    airspeed and climb rate minus the requested ones
-    (:func:`ornithopter.orbits.periodic_orbit`), the joints on their reference
-    exactly (the partial feedback linearization law's motion), and the nearby
-    orbit's Jacobian is reused as a chord Jacobian for a few iterations
-    (:data:`CHORD_ITERATIONS`) before a fresh one is taken.
-
-    Raises
-    ------
-    ornithopter.trim.TrimError
-        When the residual does not reach the scenario's trim tolerance.
-    """
-    from ..orbits import periodic_orbit
-    from ..trim import FlightFlow, PeriodicShooting, TrimError, trim
-
-    tol = scenario.trim_tolerance
-    joints_on_reference = scenario.replace(law="prescribed", kp=None, kd=None,
-                                           method="DOP853" if scenario.method == "auto" else scenario.method)
-    shoot = PeriodicShooting(FlightFlow(joints_on_reference, workers=workers), joints=False, lag=True)
-    free = list(scenario.trim_free)
-    if start is None:
-        tr = trim(scenario, floquet=False, workers=workers)
-        xf0 = None if tr.xf0 is None else np.array(tr.xf0, dtype=float)
-        x = np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1], [] if xf0 is None else xf0]
-        residual = max(float(tr.residual), abs(tr.airspeed_error), abs(tr.climb_rate_error))
-        return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, xf0, residual, x)
-    if start.xf0 is None:
-        tr = trim(scenario, floquet=False, workers=workers, guess={"pitch": float(start.x[3]), **start.parameters})
-        return TrimmedOrbit(dict(tr.parameters), tr.p0, tr.v0, None, float(tr.residual),
-                            np.r_[tr.v0[0], tr.v0[2], tr.v0[4], euler_from_quat(tr.p0[3:7])[1]])
-    x0, params0 = np.array(start.x, float), dict(start.parameters)
-    jac = (lambda z, _J=start.jacobian: _J) if start.jacobian is not None else "broyden"
-    orbit = periodic_orbit(shoot, x0, params=params0, free_params=free, extra=shoot.extra,
-                           jacobian=jac, step=1e-6, tol=tol, max_iter=CHORD_ITERATIONS, batch=shoot.batch)
-    if not orbit.residual <= tol:  # the chord Jacobian is stale here: a fresh one
-        orbit = periodic_orbit(shoot, orbit.x0, params=orbit.params, free_params=free,
-                               extra=shoot.extra, jacobian="broyden", step=1e-6, tol=tol,
-                               max_iter=4 * scenario.trim_max_iterations, batch=shoot.batch)
-    if not orbit.residual <= tol:
-        raise TrimError(f"no periodic orbit with lag states: residual {orbit.residual:.3e} above the trim tolerance "
-                        f"{tol:g} ({orbit.message})")
-    params = {k: float(orbit.params[k]) for k in free}
-    p0, v0 = shoot.initial(orbit.x0, params)
-    J = orbit.jacobian if orbit.jacobian is not None else start.jacobian
-    return TrimmedOrbit(params, p0, v0, np.array(orbit.x0[4:]), float(orbit.residual), np.array(orbit.x0), J)
+    window = np.arange(res.t.size) <= samples
+    return flight_metrics(res, window, periodic=True, wind_i=sc.wind, names=METRICS)
 
 
 @dataclass
@@ -337,22 +196,12 @@ class MetricsFit:
     def identifiability(self, *, max_relative_std: float = 0.5, max_correlation: float = 0.98) -> dict:
         """Per parameter: ``identifiable``, ``relative_std``, ``max_abs_correlation``, ``at_bound``.
 
-        Not identifiable: the bound exceeds ``max_relative_std`` of max(|estimate|, 1e-3),
-        a correlation with another free parameter exceeds ``max_correlation``, or
-        the estimate sits on a bound (the data push it out of the physical range).
+        The rule of :func:`ornithopter.sysid.common.identifiability` (the bound exceeds
+        ``max_relative_std`` of max(|estimate|, 1e-3), a correlation exceeds ``max_correlation``
+        or is undefined, or the estimate sits on a bound: the data push it out of the physical range).
         """
-        out = {}
-        C = np.asarray(self.correlation, dtype=float)
-        bound = self.at_bound
-        for k, name in enumerate(self.names):
-            rel = float(self.std[k] / max(abs(self.estimate[k]), 1e-3))
-            others = np.abs(np.delete(C[k], k)) if C.shape[0] > 1 else np.zeros(0)
-            cmax = float(np.nanmax(others)) if others.size else 0.0
-            ok = bool(math.isfinite(rel) and rel <= max_relative_std and cmax <= max_correlation
-                      and bound[k] is None)
-            out[name] = {"identifiable": ok, "relative_std": rel if math.isfinite(rel) else None,
-                         "max_abs_correlation": cmax, "at_bound": bound[k]}
-        return out
+        return identifiability(self.names, self.estimate, self.std, self.correlation, at_bound=self.at_bound,
+                               max_relative_std=max_relative_std, max_correlation=max_correlation)
 
     def to_dict(self) -> dict:
         """The ``metrics_fit.json`` document (the keys of ``identification.json``, then the details)."""
@@ -440,8 +289,9 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
     reference : dict or str or Path
         :func:`~ornithopter.sysid.compare.load_reference` output, or a file or packaged name for it.
     free : sequence of str
-        At most as many parameters as metrics, from the trim vocabulary (``aero.*``,
-        ``joint.*``, ``stroke.*``), not the scenario's trim parameters.
+        At most as many parameters as metrics: names of the parameter registry holding one
+        number (:func:`ornithopter.sysid.common.check_free`: ``aero.*``, ``joint.*``,
+        ``stroke.*``, ``wing.*``, vehicle fields), not the scenario's trim parameters.
     bounds : dict of str to (float, float), optional
         Overrides of the physical defaults (:func:`~ornithopter.sysid.bounds.default_bounds`).
     metrics : sequence of str, optional
@@ -471,7 +321,7 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
         Bad free names or bounds, more free parameters than metrics, a metric the
         reference lacks or a starting value outside its bounds (before any trim).
     """
-    from ..trim import TrimError
+    from ..trim import TrimError, trim
     from .compare import load_reference
 
     wall0 = _time.perf_counter()
@@ -498,11 +348,11 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
     if not scenario.trim_free:
         raise InputError("trim.free", [], "the metrics fit re-trims the scenario for every value: it needs trim "
                          "parameters ([trim] free)", file=src)
-    start0 = {n: float(getattr(scenario.aero_parameters, n[5:])) if n.startswith("aero.")
-              else float(scenario.hold.get(n[6:], 0.0)) if n.startswith("joint.")
-              else float(scenario.amplitude if n == "stroke.amplitude" else scenario.bias) for n in free
-              if n.startswith(("aero.", "joint.", "stroke."))}
-    scenario_with(scenario, {n: start0.get(n, 0.0) for n in free})  # rejects trim parameters, wing.* names
+    trimmed = [n for n in free if n in scenario.trim_free]
+    if trimmed:
+        raise InputError("--free", trimmed[0], "is a trim parameter of the scenario: the trim solves it for every "
+                         "fitted value (free other parameters, or change [trim] free)", file=src)
+    start0 = {n: registry.get(scenario, n) for n in free}
     if start:
         start0.update({k: float(v) for k, v in start.items() if k in start0})
     theta0 = np.array([start0[n] for n in free])
@@ -510,9 +360,13 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
     z = np.array([reference[m]["value"] for m in metrics])
     sigma, sig_src = _uncertainties(reference, metrics, relative_uncertainty, ref_src)
     sc_trim = scenario.replace(trim_enabled=True)
+
+    def with_theta(theta):
+        return registry.with_values(sc_trim, dict(zip(free, map(float, theta))))
+
     nthreads = max(1, int(workers or os.cpu_count() or 1))
     scale = np.maximum(np.abs(theta0), 0.1)
-    solved = [(theta0.copy(), trimmed_orbit(sc_trim, workers=workers))]  # orbits met so far, by parameter value
+    solved = [(theta0.copy(), trim(with_theta(theta0), floquet=False, workers=workers))]  # orbits met so far
     count = [1]
     cache: dict = {}
 
@@ -520,9 +374,8 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
         """The orbit at theta, continued from the nearest solved one (bisecting the way when a solve fails)."""
         d = [float(np.max(np.abs((theta - th) / scale))) for th, _ in solved]
         th_near, near = solved[int(np.argmin(d))]
-        sc = scenario_with(sc_trim, dict(zip(free, map(float, theta))))
         try:
-            orbit = trimmed_orbit(sc, start=near, workers=1)
+            orbit = trim(with_theta(theta), floquet=False, workers=1, start=near, fallback=False)
         except (TrimError, InputError):
             if depth >= 4 or min(d) < 1e-9:
                 raise
@@ -541,8 +394,7 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
         except (TrimError, InputError):
             out = (None, None)
         else:
-            sc = scenario_with(sc_trim, dict(zip(free, key)))
-            m = orbit_metrics(sc.setup(orbit.parameters), orbit.p0, orbit.v0, orbit.xf0)
+            m = orbit_metrics(with_theta(key).setup(orbit.parameters), orbit.p0, orbit.v0, orbit.xf0)
             out = (np.array([m[k] for k in metrics]), dict(orbit.parameters))
         cache[key] = out
         return out
