@@ -108,12 +108,12 @@ def test_axis_angle():
 def test_gimbal_lock_keeps_the_rotation_and_warns_nothing():
     import warnings
 
-    q = quat_from_euler(0.3, np.pi / 2, 0.2)
+    R = quat_to_matrix(quat_from_euler(0.3, np.pi / 2, 0.2))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        e = euler_from_quat(q)
-    assert e[1] == pytest.approx(np.pi / 2) and e[2] == 0.0
-    np.testing.assert_allclose(quat_to_matrix(quat_from_euler(*e)), quat_to_matrix(q), atol=1e-7)
+        e = euler_from_matrix(R)
+    assert e[1] == pytest.approx(np.pi / 2) and e[2] == 0.0 and e[0] == pytest.approx(0.1)
+    np.testing.assert_allclose(quat_to_matrix(quat_from_euler(*e)), R, atol=1e-7)
 
 
 def test_invalid_quaternions_give_nan_rows():

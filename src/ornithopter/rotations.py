@@ -6,12 +6,16 @@ evolves as η̇ = ½ η ⊗ [0, ω] = ½ Q(η) ω with ω the body-frame angular
 velocity. Euler angles are yaw ψ, pitch Θ, roll Φ in the 3-2-1 sequence,
 R = Rz(ψ) Ry(Θ) Rx(Φ).
 
-The conversions between quaternions, matrices, Euler angles and axis–angle
-pairs are :class:`scipy.spatial.transform.Rotation` behind this convention
-(``scalar_first=True``; the intrinsic sequence ``"ZYX"`` is 3-2-1), and take
-one rotation or a stack of them (leading axes). Non-finite or zero
-quaternions and non-finite matrices or angles give NaN. The algebraic helpers (``skew``,
-``quat_multiply``, ``quat_rate_matrix``) are written out. Compiled code
+The conversions between quaternions, matrices and axis–angle pairs, and
+matrix to Euler angles, are :class:`scipy.spatial.transform.Rotation` behind
+this convention (``scalar_first=True``; the intrinsic sequence ``"ZYX"`` is
+3-2-1), and take one rotation or a stack of them (leading axes). Non-finite or
+zero quaternions and non-finite matrices or angles give NaN. Quaternion ⇄
+Euler angles are written out in closed form (vectorised too): they are on the
+trim's chart path, one call per residual evaluation, where a
+``Rotation`` costs about 20× the closed form per call and its different
+rounding moves the trim's Newton iterates. The algebraic helpers (``skew``,
+``quat_multiply``, ``quat_rate_matrix``) are written out as well. Compiled code
 (:mod:`ornithopter.dynamics.recursive`) has its own Numba rotation.
 """
 
@@ -110,7 +114,7 @@ def quat_rate_matrix(eta) -> np.ndarray:
 
 
 def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
-    """Quaternion of the 3-2-1 Euler angles (ψ, Θ, Φ): qz(ψ) ⊗ qy(Θ) ⊗ qx(Φ).
+    """Quaternion of the 3-2-1 Euler angles (ψ, Θ, Φ): qz(ψ) ⊗ qy(Θ) ⊗ qx(Φ), written out.
 
     Parameters
     ----------
@@ -123,10 +127,19 @@ def quat_from_euler(yaw, pitch, roll) -> np.ndarray:
         Scalar first; the sign of the product of the three elementary
         quaternions [cos(a/2), sin(a/2) axis] (η0 > 0 for |ψ|, |Θ|, |Φ| < π/2).
     """
-    angles = np.stack(np.broadcast_arrays(yaw, pitch, roll), axis=-1).astype(float)
-    q = Rotation.from_euler(_EULER_321, angles.reshape(-1, 3)).as_quat(scalar_first=True)
-    return q.reshape(angles.shape[:-1] + (4,))
-
+    yaw, pitch, roll = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (yaw, pitch, roll)))
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=-1,
+    )
 
 def euler_from_matrix(R) -> np.ndarray:
     """3-2-1 Euler angles [yaw ψ, pitch Θ, roll Φ] of body-to-inertial matrices, in rad.
@@ -145,7 +158,7 @@ def euler_from_matrix(R) -> np.ndarray:
 
 
 def euler_from_quat(eta) -> np.ndarray:
-    """3-2-1 Euler angles [ψ, Θ, Φ] of quaternion(s), in rad.
+    """3-2-1 Euler angles [ψ, Θ, Φ] of quaternion(s), in rad, written out.
 
     Parameters
     ----------
@@ -155,10 +168,17 @@ def euler_from_quat(eta) -> np.ndarray:
     Returns
     -------
     (3,) or (..., 3) ndarray
-        ψ, Φ in (−π, π], Θ in [−π/2, π/2]; at |Θ| = π/2 the roll is 0.
+        ψ, Φ in (−π, π], Θ in [−π/2, π/2] (at |Θ| = π/2 only ψ − Φ or ψ + Φ is defined;
+        :func:`euler_from_matrix` then sets Φ = 0). NaN for a zero or non-finite quaternion.
     """
-    return _convert(eta, 1, _from_quat, _euler, (3,))
-
+    q = np.asarray(eta, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    yaw = np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+    pitch = -np.arcsin(np.clip(2 * (x * z - w * y), -1.0, 1.0))
+    roll = np.arctan2(2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+    return np.stack([yaw, pitch, roll], axis=-1)
 
 def matrix_to_quat(R) -> np.ndarray:
     """Unit quaternion(s) (scalar first, η0 >= 0) of rotation matrices.
