@@ -618,7 +618,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     continued = False
     try:
         # stage 1: joints imposed exactly
-        sc1 = scenario.replace(law="prescribed", kp=None, kd=None,
+        sc1 = scenario.replace(law="prescribed", kp=None, kd=None, autopilot={**scenario.autopilot, "enabled": False},
                                method="DOP853" if scenario.method == "auto" else scenario.method)
         flow1 = FlightFlow(sc1, workers=workers, on_flow=progressed)
         base = PeriodicShooting(flow1, joints=False)
