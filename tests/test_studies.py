@@ -20,7 +20,8 @@ from ornithopter.errors import InputError
 from ornithopter.scenario import default_scenario
 from ornithopter.studies import (apply_values, case_seed, load_results, load_study, loads_study, parse_parameter,
                                  run_study)
-from ornithopter.studies.report import save_report, sensitivity, success_rate
+from ornithopter.plots.study import save_report
+from ornithopter.studies.report import sensitivity, success_rate
 
 N_CASES = 8
 SCENARIO = '[scenario]\nname = "quick"\nduration = 0.2\n[aero]\nstrips = 6\n'

@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
                                                       "STUDY or --output with it")
         import warnings
 
-        from ..studies.report import save_report
+        from ..plots.study import save_report
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", UserWarning)
