@@ -14,7 +14,7 @@ amplitude
     sample and its two neighbours (wrapping around for one exact period of a
     periodic orbit, whose last sample repeats the first): the metric is then a
     smooth function of the flight's parameters and its sampling error is
-    O(Δt⁴) instead of O(Δt²).
+    O(Δt³) or smaller instead of O(Δt²).
 maximum of |y|
     the larger of the refined max of y and of −y.
 mean
