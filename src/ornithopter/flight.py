@@ -46,8 +46,7 @@ from .results import jsonable
 from .scenario import FlightSetup, Scenario, default_scenario
 from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
 
-__all__ = ["FlightRun", "fly", "prepare", "flight_controller", "simulate_flight", "jsonable", "SUMMARY_KEYS",
-           "output_spacing", "estimate_output", "check_resources"]
+__all__ = ["FlightRun", "fly", "prepare", "simulate_flight"]
 
 #: Keys every summary holds (see docs/flight.md and :mod:`ornithopter.metrics` for their definitions).
 SUMMARY_KEYS = (*METRICS, *HOLD_METRICS, "trim_residual", "floquet_multipliers", "floquet_moduli", "wall_time_s",
@@ -230,8 +229,7 @@ def check_resources(scenario: Scenario, folder=None, *, memory_fraction: float =
            "while the run is summarised and saved)")
     def error(rule):
         exc = InputError(key, scenario.duration, rule)
-        src = getattr(scenario, "source", None)
-        return exc.with_file(src) if key.startswith("simulation.") and src and not src.startswith("<") else exc
+        return exc.with_file(scenario.file) if key.startswith("simulation.") and scenario.file else exc
 
     avail = _available_memory()
     if avail is not None and est["memory_bytes"] > memory_fraction * avail:

@@ -29,13 +29,7 @@ from .kinematics import TreeArrays, relative_poses, tree_arrays
 from .vehicle.description import Vehicle
 from .errors import InputError
 
-__all__ = [
-    "MassProperties",
-    "StrokeMassProperties",
-    "mass_properties",
-    "stroke_sweep",
-    "READING",
-]
+__all__ = ["MassProperties", "StrokeMassProperties", "mass_properties", "stroke_sweep"]
 
 #: How the inertia figures are to be read (recorded in outputs).
 READING = "inertia about the vehicle centre of mass, axes of the fuselage frame K_0"
@@ -248,8 +242,7 @@ def stroke_sweep(vehicle: Vehicle, *, points: int = 181, amplitude: float | None
     stroke = vehicle.stroke
     if joints is None:
         if stroke is None:
-            raise InputError("stroke", InputError._NO_VALUE,
-                             "the vehicle has no [stroke] table; give the stroke joints explicitly")
+            raise InputError.rule_only("stroke", "the vehicle has no [stroke] table; give the stroke joints explicitly")
         joints = stroke.joints
     joints = tuple(joints)
     if amplitude is None:
@@ -257,7 +250,7 @@ def stroke_sweep(vehicle: Vehicle, *, points: int = 181, amplitude: float | None
     if bias is None:
         bias = stroke.bias if stroke is not None else 0.0
     if amplitude is None:
-        raise InputError("stroke.amplitude", InputError._NO_VALUE, "no stroke amplitude given")
+        raise InputError.rule_only("stroke.amplitude", "no stroke amplitude given")
     if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
         raise InputError("points", points, "the sweep needs an integer number of points >= 2")
     base = np.zeros(vehicle.n_joints)

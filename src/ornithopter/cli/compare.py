@@ -10,6 +10,9 @@ from pathlib import Path
 from .._files import atomic_write_text
 from ..errors import InputError
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -41,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         summary = json.loads(summary_path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
-        raise InputError("", InputError._NO_VALUE, f"not valid JSON ({exc})", file=str(summary_path)) from None
+        raise InputError.rule_only("", f"not valid JSON ({exc})", file=str(summary_path)) from None
     metrics = summary.get("metrics", summary) if isinstance(summary, dict) else {}
     reference = load_reference(args.reference)
     rows = compare_metrics(metrics, reference)

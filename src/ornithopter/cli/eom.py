@@ -27,6 +27,9 @@ from ..limits import LIMITS
 from ..validation import read_text
 from ._common import add_vehicle_argument, vehicle_from_args
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -55,7 +58,7 @@ def _read_json(path: str) -> dict:
         raise InputError("", f"line {exc.lineno} column {exc.colno}", f"not valid JSON ({exc.msg})",
                          file=path) from None
     except (ValueError, RecursionError) as exc:  # an integer of thousands of digits, nesting too deep
-        raise InputError("", InputError._NO_VALUE, f"not valid JSON ({exc.__class__.__name__}: {exc})",
+        raise InputError.rule_only("", f"not valid JSON ({exc.__class__.__name__}: {exc})",
                          file=path) from None
     if not isinstance(doc, dict):
         raise InputError("", type(doc).__name__, "the document must be a JSON object", file=path)
@@ -66,7 +69,7 @@ def _vector(doc: dict, key: str, segments: list[tuple[int, str]], path: str, wha
     """The list ``doc[key]``: ``segments`` gives (count, limit name, label) of consecutive entries."""
     length = sum(count for count, _, _ in segments)
     if key not in doc:
-        raise InputError(key, InputError._NO_VALUE, f"missing key {key!r} ({what}, {length} numbers)", file=path)
+        raise InputError.rule_only(key, f"missing key {key!r} ({what}, {length} numbers)", file=path)
     val = doc[key]
     if not isinstance(val, list):
         raise InputError(key, val, f"must be a list of {length} numbers ({what})", file=path)

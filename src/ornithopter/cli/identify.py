@@ -10,6 +10,9 @@ from .._files import atomic_write_text
 from ._common import bounded
 from ..errors import InputError
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 METHODS = ("equation_error", "output_error", "periodic", "metrics")
 
 
@@ -118,10 +121,9 @@ def run(args: argparse.Namespace) -> int:
     if args.method == "metrics":
         return _run_metrics(args, sc, free, bounds)
     if args.log is None:
-        raise InputError("--log", InputError._NO_VALUE, f"--method {args.method} needs a flight log (--log LOG.csv)")
+        raise InputError.rule_only("--log", f"--method {args.method} needs a flight log (--log LOG.csv)")
     if args.reference is not None or args.uncertainty is not None:
-        raise InputError("--reference" if args.reference is not None else "--uncertainty", InputError._NO_VALUE,
-                         "only --method metrics takes reference metrics")
+        raise InputError.rule_only("--reference" if args.reference is not None else "--uncertainty", "only --method metrics takes reference metrics")
     if bounds and args.method != "output_error":
         raise InputError("--bounds", args.bounds, "bounds are taken by --method output_error and metrics")
     if bounds:

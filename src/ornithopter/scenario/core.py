@@ -18,7 +18,7 @@ from . import schema
 from .parameters import TRIM_PARAMETERS, trim_parameter
 
 __all__ = ["Scenario", "load_scenario", "loads_scenario", "scenario_from_dict", "default_scenario",
-           "packaged_scenarios", "DEFAULT_SCENARIO_FILE", "SCENARIO_FOLDER", "PRESETS"]
+           "packaged_scenarios"]
 
 #: Folder of the packaged scenarios.
 SCENARIO_FOLDER = Path(str(resources.files("ornithopter.scenario") / "data"))
@@ -412,7 +412,7 @@ def _resolve(given: dict) -> dict:
         try:
             params_type(**params)
         except InputError as exc:
-            raise InputError(exc.key, exc.value, exc.rule) from None
+            raise exc.with_key(exc.key) from None
         except (TypeError, ValueError) as exc:
             raise InputError("aero.params", params, str(exc)) from None
         out["aero_params"] = params
@@ -542,7 +542,7 @@ def load_scenario(path, *, vehicle: Vehicle | None = None, vehicle_source: str |
     except InputError as exc:
         if path.suffix != "" or path.exists():
             raise
-        raise InputError("", InputError._NO_VALUE, f"{exc.rule}; packaged scenarios: {packaged_scenarios()}",
+        raise InputError.rule_only("", f"{exc.rule}; packaged scenarios: {packaged_scenarios()}",
                          file=str(path)) from None
     return loads_scenario(text, file=str(path), base_dir=path.parent, vehicle=vehicle, vehicle_source=vehicle_source)
 

@@ -80,8 +80,7 @@ from typing import Any
 from ..errors import InputError
 from ..vehicle import vehicle_from_dict, vehicle_to_dict
 
-__all__ = ["TrimParameter", "TRIM_PARAMETERS", "trim_parameter", "CONDITIONS", "MODES", "Parameter", "resolve",
-           "get", "with_values", "start_value", "stroke_surfaces"]
+__all__ = ["TrimParameter", "TRIM_PARAMETERS"]
 
 #: Flight-condition names: name -> Scenario argument.
 CONDITIONS = {"flight.airspeed": "airspeed", "flight.climb_rate": "climb_rate", "flight.altitude": "altitude",
@@ -514,7 +513,7 @@ def with_values(scenario, values: Mapping[str, float], *, mode: str | Mapping[st
         try:
             vehicle = vehicle_from_dict(vehicle_doc)
         except InputError as exc:
-            raise InputError(f"vehicle.{exc.key}", exc.value, exc.rule) from None
+            raise exc.with_key(f"vehicle.{exc.key}") from None
     if incidence != 0.0 or twist is not None:
         vehicle = _stroke_surfaces_changed(vehicle, incidence, twist)
     if vehicle is not scenario.vehicle:

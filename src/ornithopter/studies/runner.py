@@ -24,8 +24,7 @@ from ..results import check_results, prepare_output, result_set
 from ..trim import TrimError, floquet_state_names, trim
 from .study import Study, load_study, metric_names
 
-__all__ = ["run_study", "run_case", "load_results", "metric_names", "table_columns", "ResultStore",
-           "STATUSES", "RETRIED_STATUSES", "LOCAL_CLUSTER_CONFIG", "RESULT_SET"]
+__all__ = ["run_study", "load_results"]
 
 #: Statuses a case row may hold: the simulator's (``completed``, ``envelope``, ``ground``, ...) plus these.
 STATUSES = {"completed": "the case ran to its end", "no_trim": "no trim within tolerance (reason: best residual)",
@@ -324,7 +323,7 @@ def load_results(folder) -> pd.DataFrame:
     folder = Path(folder)
     table_path = folder / "results.parquet"
     if not table_path.exists() and not (folder / "cases").is_dir():
-        raise InputError("", InputError._NO_VALUE, "no study results here (no results.parquet, no cases/)",
+        raise InputError.rule_only("", "no study results here (no results.parquet, no cases/)",
                          file=str(folder))
     try:
         meta = json.loads((folder / "study.json").read_text(encoding="utf-8"))

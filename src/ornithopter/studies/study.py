@@ -20,7 +20,7 @@ from ..scenario import load_scenario, packaged_scenarios
 from . import schema
 from .paths import Parameter, parse_parameter
 
-__all__ = ["Study", "load_study", "loads_study", "packaged_studies", "case_seed", "metric_names", "STUDY_FOLDER"]
+__all__ = ["Study", "load_study", "loads_study", "packaged_studies"]
 
 #: Metrics of a flight a study can keep, beyond the window and hold metrics of :mod:`ornithopter.metrics`.
 _RUN_METRICS = ("trim_residual", "floquet_moduli", "wall_time_s", "simulation_wall_time_s", "real_time_factor",
@@ -240,6 +240,6 @@ def load_study(path) -> Study:
     try:
         text = read_text(path, "study file")
     except InputError as exc:
-        raise InputError("", InputError._NO_VALUE, f"{exc.rule}; packaged studies: {packaged_studies()}",
+        raise InputError.rule_only("", f"{exc.rule}; packaged studies: {packaged_studies()}",
                          file=str(path)) from None
     return loads_study(text, file=str(path), base_dir=path.parent)

@@ -26,7 +26,7 @@ from ..errors import InputError
 from ..limits import LIMITS, violation
 from ..validation import parse_toml, read_text
 
-__all__ = ["load_reference", "compare_metrics", "PACKAGED_REFERENCES", "format_table"]
+__all__ = ["compare_metrics"]
 
 #: Packaged reference files, by name.
 PACKAGED_REFERENCES = ("slow_hawk_flight_test",)
@@ -90,7 +90,7 @@ def load_reference(path_or_name) -> dict:
                                  "in the metric's unit)", file=src)
             out[metric]["uncertainty"] = float(u)
     if not out:
-        raise InputError("", InputError._NO_VALUE, "the reference file has no metrics", file=src)
+        raise InputError.rule_only("", "the reference file has no metrics", file=src)
     return out
 
 

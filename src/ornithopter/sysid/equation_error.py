@@ -30,7 +30,7 @@ from ..layout import ETA, P_THETA, TWIST, V_THETA
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
                      fit_quality)
 
-__all__ = ["equation_error", "measured_generalized_force", "STATE_CHANNELS"]
+__all__ = ["equation_error"]
 
 def _aero_models():
     from .. import aero
@@ -163,7 +163,7 @@ def equation_error(scenario, log, free, *, window: float | None = None, trim_res
         the same rows on the valid samples.
     """
     free = check_free(scenario, free)
-    src = scenario.source if scenario.source and not scenario.source.startswith("<") else None
+    src = scenario.file
     if scenario.aero_model == "none":
         raise InputError("aero.model", "none", "equation error fits the aerodynamic force: the scenario has none",
                          file=src)

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FlightLog", "read_log", "log_columns", "noise_estimate", "UNIT_SUFFIXES"]
+__all__ = ["FlightLog", "read_log"]
 
 #: Unit suffixes of the trajectory columns, longest first (``_m_s2`` before ``_m_s`` before ``_m``).
 UNIT_SUFFIXES = ("_rad_s", "_m_s2", "_m_s", "_rad", "_Nm", "_m", "_W", "_J", "_s", "_deg", "_deg_s", "_ft",
@@ -40,7 +40,7 @@ _BASE_RE = re.compile(r"^(?P<base>.+?)(?P<suffix>_(?:rad_s|m_s2|m_s|rad|Nm|m|W|J
 
 def _err(source, key, value, rule) -> InputError:
     """InputError naming the log file, the column, the value (left out when None) and the rule."""
-    return InputError(key, InputError._NO_VALUE if value is None else value, rule, file=source)
+    return InputError.rule_only(key, rule, file=source) if value is None else InputError(key, value, rule, file=source)
 
 
 def log_columns(joint_names, n_force_states: int = 0) -> list[str]:

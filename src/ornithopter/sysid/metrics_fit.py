@@ -56,7 +56,7 @@ from ..scenario import parameters as registry
 from .bounds import at_bound, resolve_bounds
 from .common import check_free, correlation_from_covariance, identifiability
 
-__all__ = ["METRICS", "MetricsFit", "orbit_metrics", "fit_metrics"]
+__all__ = ["MetricsFit", "fit_metrics"]
 
 #: The five summary metrics of a trimmed flight that the metrics fit matches by default
 #: (:data:`ornithopter.metrics.ORBIT_METRICS`).
@@ -67,11 +67,6 @@ DECREMENT_TOLERANCE = 1e-3
 
 #: Default relative uncertainty of a reference value without a stated ``uncertainty``.
 RELATIVE_UNCERTAINTY = 0.1
-
-
-def _src(scenario):
-    return getattr(scenario, "file", None) or (
-        scenario.source if scenario.source and not scenario.source.startswith("<") else None)
 
 
 def orbit_metrics(setup, p0, v0, xf0=None, *, samples: int = 256) -> dict:
@@ -325,7 +320,7 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
     from .compare import load_reference
 
     wall0 = _time.perf_counter()
-    src = _src(scenario)
+    src = scenario.file
     ref_src = None
     if not isinstance(reference, dict):
         ref_src = str(reference)
@@ -340,7 +335,7 @@ def fit_metrics(scenario, reference, free, *, bounds: dict | None = None, metric
         if m not in METRICS:
             raise InputError("metrics", m, f"the metrics fit matches orbit metrics {list(METRICS)}")
         if m not in reference:
-            raise InputError(m, InputError._NO_VALUE, "metric not in the reference", file=ref_src)
+            raise InputError.rule_only(m, "metric not in the reference", file=ref_src)
     free = check_free(scenario, free)
     if len(free) > len(metrics):
         raise InputError("--free", free, f"{len(free)} free parameters cannot be determined by {len(metrics)} "

@@ -40,8 +40,7 @@ from .bounds import at_bound, resolve_bounds
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
                      fit_quality, log_state)
 
-__all__ = ["output_error", "periodic_fit", "phase_average", "gauss_newton_decrement", "DEFAULT_CHANNELS", "CUMULATIVE",
-           "DECREMENT_TOLERANCE"]
+__all__ = ["output_error"]
 
 #: Channels fitted by default (those of them the log has).
 DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_b_m_s2", "az_b_m_s2")
@@ -97,7 +96,7 @@ def _channels(log, channels):
                              " is in the log; name channels explicitly", file=log.source)
     for c in channels:
         if c not in log:
-            raise InputError(c, InputError._NO_VALUE, f"channel to fit is not in the log (it has {log.names})",
+            raise InputError.rule_only(c, f"channel to fit is not in the log (it has {log.names})",
                              file=log.source)
     return list(channels)
 

@@ -17,7 +17,7 @@ from ..errors import InputError
 from .frames import ned_to_scene, scene_quaternion
 from .shapes import vehicle_shapes
 
-__all__ = ["scene_data", "vehicle_from_dataset", "DEFAULT_MAX_FRAMES"]
+__all__: list[str] = []
 
 #: Most frames put into one page (longer runs are thinned evenly).
 DEFAULT_MAX_FRAMES = 3000
@@ -37,8 +37,7 @@ def vehicle_from_dataset(ds, *, file: str = "<dataset>") -> Vehicle:
 
     text = ds.attrs.get("vehicle_toml")
     if not text:
-        raise InputError("vehicle_toml", InputError._NO_VALUE,
-                         "the trajectory holds no vehicle description (attribute missing); give the vehicle",
+        raise InputError.rule_only("vehicle_toml", "the trajectory holds no vehicle description (attribute missing); give the vehicle",
                          file=file)
     vehicle = loads_vehicle(str(text), file=f"{file} (attribute vehicle_toml)")
     check_joints(ds, vehicle, file=file)

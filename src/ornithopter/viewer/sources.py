@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from .scene import vehicle_from_dataset
 
-__all__ = ["open_run", "flight_dataset"]
+__all__ = ["open_run"]
 
 
 def open_run(path):
@@ -25,17 +25,15 @@ def open_run(path):
     nc = path / "trajectory.nc" if path.is_dir() else path
     if not nc.is_file():
         where = f"folder {path}" if path.is_dir() else str(path)
-        raise InputError("", InputError._NO_VALUE,
-                         f"no trajectory.nc in {where} (write one with `ornithopter simulate` or "
+        raise InputError.rule_only("", f"no trajectory.nc in {where} (write one with `ornithopter simulate` or "
                          "SimResult.to_netcdf)", file=str(path))
     try:
         ds = read_netcdf(nc)
     except (OSError, ValueError) as exc:
-        raise InputError("", InputError._NO_VALUE, f"cannot read the netCDF file ({exc})", file=str(nc)) from None
+        raise InputError.rule_only("", f"cannot read the netCDF file ({exc})", file=str(nc)) from None
     missing = [k for k in ("position", "attitude_quaternion", "joint_angle", "altitude", "pitch") if k not in ds]
     if missing:
-        raise InputError(missing[0], InputError._NO_VALUE,
-                         "not an ornithopter trajectory (variable missing)", file=str(nc))
+        raise InputError.rule_only(missing[0], "not an ornithopter trajectory (variable missing)", file=str(nc))
     ds.attrs["_file"] = str(nc)
     return ds
 
