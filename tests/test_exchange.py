@@ -277,3 +277,19 @@ def test_cli_export_bad_input_exits_2_with_one_paragraph(tmp_path, capsys, argv,
     err = capsys.readouterr().err
     assert rc == 2 and message in err and "Traceback" not in err and err.count("\n") == 1, err
     assert list(tmp_path.iterdir()) == []                       # nothing written
+
+
+def test_xml_with_entities_or_external_references_is_refused_before_it_is_read(tmp_path):
+    """defusedxml reads vehicle XML: entity expansion and external entities are refused with one clear line."""
+    from ornithopter.vehicle import load_vehicle
+
+    bomb = ('<?xml version="1.0"?>\n<!DOCTYPE m [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;">]>\n'
+            '<mujoco model="&b;"><worldbody/></mujoco>\n')
+    external = ('<?xml version="1.0"?>\n<!DOCTYPE m [<!ENTITY x SYSTEM "file:///etc/passwd">]>\n'
+                '<robot name="&x;"><link name="base"/></robot>\n')
+    for name, text in (("bomb.xml", bomb), ("external.urdf", external)):
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        with pytest.raises(InputError, match="refused XML") as info:
+            load_vehicle(path)
+        assert str(path) in str(info.value) and "\n" not in str(info.value)

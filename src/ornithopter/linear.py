@@ -50,12 +50,12 @@ from scipy.integrate import solve_ivp
 from .control.inputs import DEFAULT_AUTOPILOT_INPUTS, INPUTS
 from .control.autopilot import Autopilot, Commands, discrete_lqr, flight_state, flight_state_names, periodic_lqr
 from .errors import InputError
+from .scenario import parameters as registry
 from .layout import P_Z, THETA, THETA_DOT, TWIST, V_P, V_Q, V_R, V_THETA, X_PITCH, X_ROLL, FlightChart, StateLayout
 from .orbits import FloquetResult, floquet
 from .sim import Simulator, simulate_many
 
-__all__ = ["INPUTS", "PeriodicModel", "StabilityMismatchWarning", "linearize", "nonlinear_system", "design_autopilot", "make_autopilot",
-           "closed_loop_monodromy", "DEFAULT_AUTOPILOT_INPUTS", "default_weights"]
+__all__ = ["PeriodicModel", "linearize", "design_autopilot"]
 
 #: Finite-difference step of A and B.
 STEP = 1e-6
@@ -148,8 +148,8 @@ def make_autopilot(setup, inputs, period, *, orbit=None, gains=None, u0=None, fe
     vehicle = setup.vehicle
     stroke = np.array([j in (vehicle.stroke.joints if vehicle.stroke else ()) for j in vehicle.joint_names])
     sc = setup.scenario
-    amp = float(setup.parameters.get("stroke.amplitude", sc.amplitude))
-    bias = float(setup.parameters.get("stroke.bias", sc.bias))
+    amp = registry.get(sc, "stroke.amplitude")  # the setup's scenario holds its parameter values
+    bias = registry.get(sc, "stroke.bias")
     orbit = np.zeros((1, nx)) if orbit is None else orbit
     gains = np.zeros((orbit.shape[0], nu, nx)) if gains is None else gains
     return Autopilot(inputs=inputs, period=period, orbit=orbit, gains=gains, kp=kp, kd=kd, stroke=stroke,

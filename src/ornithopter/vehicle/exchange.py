@@ -51,6 +51,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from defusedxml import DefusedXmlException
+from defusedxml.ElementTree import fromstring as _safe_fromstring
 
 from .._files import atomic_write_text
 from ..errors import InputError
@@ -59,18 +61,7 @@ from .description import Body, RevoluteJoint, Vehicle, rpy_matrix
 from .geometry import equivalent_ellipsoid, surface_mesh, surface_outline
 from ._schema import vehicle_from_dict, vehicle_to_dict
 
-__all__ = [
-    "to_mjcf",
-    "to_urdf",
-    "save_mjcf",
-    "save_urdf",
-    "loads_mjcf",
-    "loads_urdf",
-    "load_mjcf",
-    "load_urdf",
-    "loads_xml_vehicle",
-    "EXPORT_FORMATS",
-]
+__all__ = ["save_mjcf", "save_urdf", "load_mjcf", "load_urdf"]
 
 #: Formats accepted by ``ornithopter export --format``.
 EXPORT_FORMATS = ("mjcf", "urdf")
@@ -371,10 +362,14 @@ def _make_joint(reader: _Reader, where: str, name, axis, origin, rpy) -> Revolut
 
 
 def _parse(text: str, file: str) -> ET.Element:
+    """The XML element tree of ``text``, read by defusedxml: no DTD entities, no external references."""
     try:
-        return ET.fromstring(text)
+        return _safe_fromstring(text)
     except ET.ParseError as exc:
-        raise InputError("", InputError._NO_VALUE, f"malformed XML: {exc}", file=file) from None
+        raise InputError.rule_only("", f"malformed XML: {exc}", file=file) from None
+    except DefusedXmlException as exc:
+        raise InputError.rule_only("", f"refused XML: {exc} (entity declarations and external references "
+                                   "are not read)", file=file) from None
 
 
 # --------------------------------------------------------------------------- reading: MJCF
