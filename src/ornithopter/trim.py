@@ -277,15 +277,26 @@ class FlightFlow:
         self.n_evaluations = 0
         self.on_flow = on_flow
         self._setups: OrderedDict = OrderedDict()
+        self._last = None
 
     def setup(self, params: dict):
-        """(FlightSetup, Simulator) for trim parameter values (a few recent ones are kept)."""
+        """(FlightSetup, Simulator) for trim parameter values (a few recent ones are kept).
+
+        Each new setup is derived from the previous one (``FlightSetup.build(..., base=...)``):
+        a trim parameter changes the strips' incidences and twist, the section parameters or
+        the reference, and the model, tree and everything else are shared.
+        """
+        from .scenario import FlightSetup
+
         key = tuple(float(params[k]) for k in self.free)
         if key not in self._setups:
-            st = self.scenario.setup(dict(zip(self.free, key)))
+            st = FlightSetup.build(self.scenario, dict(zip(self.free, key)), base=self._last)
+            self._last = st
             self._setups[key] = (st, st.simulator())
             if len(self._setups) > 8:
                 self._setups.popitem(last=False)
+        else:
+            self._setups.move_to_end(key)
         return self._setups[key]
 
     def run_many(self, flights, *, n_out: int = N_OUT) -> list:

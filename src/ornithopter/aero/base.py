@@ -12,7 +12,7 @@ from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
 from ..errors import InputError
 from ..limits import LIMITS, violation
-from ..dynamics.recursive import pack_tree
+from ..dynamics.recursive import pack_tree, repack_tree
 from ..protocols import CompiledKernel, ForceModel
 from ._kernel import N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions
 from .environment import Environment
@@ -163,15 +163,21 @@ class AeroModel:
         environment = Environment() if environment is None else environment
         if not isinstance(environment, Environment):
             raise TypeError(f"environment must be an Environment, got {type(environment).__name__}")
-        self._vehicle = veh
+        strips = _strips if _strips is not None else strip_geometry(
+            veh, n_strips, strips_per_surface=strips_per_surface, groups=groups, aspect_ratios=aspect_ratios)
+        tree = tree_arrays(veh)
+        self._assemble(veh, params, environment, strips, tree, pack_tree(tree))
+
+    def _assemble(self, vehicle, params, environment, strips, tree, packed, strip_packed=None) -> None:
+        """Set every attribute from checked parts; ``strip_packed`` is ``strips.packed()`` when known."""
+        self._vehicle = vehicle
         self._params = params
         self._environment = environment
-        self._strips = _strips if _strips is not None else strip_geometry(
-            veh, n_strips, strips_per_surface=strips_per_surface, groups=groups, aspect_ratios=aspect_ratios)
-        self._tree = tree_arrays(veh)
-        packed = pack_tree(self._tree)
+        self._strips = strips
+        self._tree = tree
+        self._packed = packed
         self._tree_f, self._parent = packed.geom, packed.parent
-        self._strip_f, self._strip_i = self._strips.packed()
+        self._strip_f, self._strip_i = strips.packed() if strip_packed is None else strip_packed
         self._par = np.ascontiguousarray(self._parameter_rows(), dtype=float)
         self._rho = float(environment.density)
         self._wind = np.ascontiguousarray(np.array(environment.wind_i, dtype=float).reshape(1, 3))
@@ -180,6 +186,21 @@ class AeroModel:
         self._nv = self._tree.nv
         self._data = pack_data(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
                                self._rho, self._wind)
+
+    def _variant(self, *, vehicle=None, params=None, environment=None) -> "AeroModel":
+        """A copy with some parts replaced, reusing the strips, tree and packed arrays that do not change."""
+        new = object.__new__(type(self))
+        vehicle = self._vehicle if vehicle is None else vehicle
+        strips, tree, packed = self._strips, self._tree, self._packed
+        if vehicle is not self._vehicle:
+            strips = strips.with_vehicle(vehicle)
+            if vehicle.bodies != self._vehicle.bodies:
+                tree = tree_arrays(vehicle)
+                packed = repack_tree(packed, self._tree, tree)
+        strip_packed = (self._strip_f, self._strip_i) if strips is self._strips else None
+        new._assemble(vehicle, self._params if params is None else params,
+                      self._environment if environment is None else environment, strips, tree, packed, strip_packed)
+        return new
 
     # ---------------------------------------------------------------- views
     @property
@@ -229,12 +250,62 @@ class AeroModel:
     # -------------------------------------------------------------- variants
     def with_params(self, **changes) -> "AeroModel":
         """A copy with some parameters changed (``dataclasses.replace``), same strips and environment."""
-        params = dataclasses.replace(self._params, **changes)
-        return type(self)(self._vehicle, params=params, environment=self._environment, _strips=self._strips)
+        return self._variant(params=dataclasses.replace(self._params, **changes))
 
     def with_environment(self, environment: Environment) -> "AeroModel":
         """A copy flying in another environment."""
-        return type(self)(self._vehicle, params=self._params, environment=environment, _strips=self._strips)
+        if not isinstance(environment, Environment):
+            raise TypeError(f"environment must be an Environment, got {type(environment).__name__}")
+        return self._variant(environment=environment)
+
+    def with_vehicle(self, vehicle, *, params=None) -> "AeroModel":
+        """The same model of a changed vehicle (and optionally other parameters), reusing what did not change.
+
+        Made for parameter changes (trim parameters, a Monte Carlo case's
+        masses or aerodynamic scales): the strips follow the new surfaces
+        through :meth:`StripGeometry.with_vehicle
+        <ornithopter.aero.geometry.StripGeometry.with_vehicle>` (incidence and
+        twist-gain changes update three arrays; any other surface change cuts
+        the strips again with the same options), the packed tree is repacked
+        only where the joints changed, and the section parameter rows and
+        packed kernel data are recomputed.
+
+        Parameters
+        ----------
+        vehicle : Vehicle or Model
+            The changed vehicle (or a model with a ``vehicle`` attribute), of the
+            same tree topology.
+        params : the model's parameter dataclass, optional
+            Default: this model's parameters.
+
+        Returns
+        -------
+        AeroModel
+            Of this model's type, in this model's environment; ``self`` when
+            neither the vehicle nor the parameters change. Equal to
+            ``type(self)(vehicle, params=..., environment=..., n_strips=...)``
+            built from scratch with this model's strip options, to the last bit.
+
+        Raises
+        ------
+        InputError
+            When the tree topology differs (key ``vehicle``): build the model anew.
+        TypeError
+            When ``vehicle`` or ``params`` has the wrong type.
+        """
+        veh = vehicle if isinstance(vehicle, Vehicle) else getattr(vehicle, "vehicle", None)
+        if not isinstance(veh, Vehicle):
+            raise TypeError(f"expected a Vehicle or a Model with a .vehicle, got {type(vehicle).__name__}")
+        if params is not None and not isinstance(params, self.params_type):
+            raise TypeError(f"{type(self).__name__} needs {self.params_type.__name__} parameters, "
+                            f"got {type(params).__name__}")
+        if veh is self._vehicle and (params is None or params == self._params):
+            return self
+        if veh.parent_indices != self._vehicle.parent_indices:
+            raise InputError("vehicle", list(veh.parent_indices),
+                             f"with_vehicle needs the same tree topology (parent indices "
+                             f"{list(self._vehicle.parent_indices)}); a different tree needs a new model")
+        return self._variant(vehicle=veh, params=params)
 
     # ------------------------------------------------------------- subclass
     def _parameter_rows(self) -> np.ndarray:  # pragma: no cover - abstract

@@ -29,8 +29,9 @@ fuselage x–z plane at zero joint angles.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Mapping, Optional
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional
 
 import numpy as np
 
@@ -38,7 +39,7 @@ from ..kinematics import relative_poses
 from ..vehicle.description import Vehicle
 from ..errors import InputError
 
-__all__ = ["StripGeometry", "strip_geometry", "DEFAULT_STRIPS"]
+__all__: list[str] = []
 
 #: Default number of strips per lifting surface.
 DEFAULT_STRIPS = 20
@@ -73,6 +74,11 @@ class StripGeometry:
     aspect_ratio, area, span : (n_surfaces,) ndarray [-, m^2, m]
     slices : tuple of slice
         The strips of each surface.
+
+    Notes
+    -----
+    Strips cut by :func:`strip_geometry` also keep what :meth:`with_vehicle`
+    needs to follow incidence and twist-gain changes without cutting them again.
     """
 
     n: int
@@ -93,6 +99,7 @@ class StripGeometry:
     area: np.ndarray
     span: np.ndarray
     slices: tuple
+    _layout: Any = field(default=None, repr=False)
 
     @property
     def point_34(self) -> np.ndarray:
@@ -122,6 +129,96 @@ class StripGeometry:
                              self.twist_coefficient])
         i = np.column_stack([self.body, self.twist_index]).astype(np.int64)
         return np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(i)
+
+    def with_vehicle(self, vehicle: Vehicle) -> "StripGeometry":
+        """The strips of ``vehicle``, reusing these where its surfaces are cut the same way.
+
+        Parameters
+        ----------
+        vehicle : Vehicle
+            A vehicle whose surfaces may differ from the ones these strips were
+            cut from.
+
+        Returns
+        -------
+        StripGeometry
+            ``self`` when the surfaces give the same strips (only masses,
+            inertias or other non-surface fields changed). When only station
+            incidences and twist gains changed, a copy sharing every array but
+            ``e_c``, ``e_n`` and ``twist_coefficient``, which are recomputed
+            from the kept un-pitched strip frames. Otherwise (any change of a
+            station's position or chord, a surface's body, directions, the
+            surfaces themselves, the joints or the stroke joints)
+            :func:`strip_geometry` of ``vehicle`` with the options these strips
+            were cut with. Equal to ``strip_geometry(vehicle, ...)`` in every
+            case, to the last bit.
+
+        Raises
+        ------
+        ValueError
+            When these strips were not cut by :func:`strip_geometry` (they keep no layout).
+        """
+        lay = self._layout
+        if lay is None:
+            raise ValueError("these strips were not cut by strip_geometry: build strip_geometry(vehicle) instead")
+        if _layout_key(vehicle) != lay.key:
+            return strip_geometry(vehicle, lay.n_strips, strips_per_surface=lay.strips_per_surface,
+                                  groups=lay.groups, aspect_ratios=lay.aspect_ratios)
+        pitch = _pitch_inputs(vehicle)
+        if pitch == lay.pitch:
+            return self
+        e_c, e_n, twist = _pitched(lay, *pitch, self.span_fraction, self.surface)
+        return dataclasses.replace(self, e_c=e_c, e_n=e_n, twist_coefficient=twist,
+                                   _layout=dataclasses.replace(lay, pitch=pitch))
+
+
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """What strips need to follow incidence and twist changes: see :meth:`StripGeometry.with_vehicle`."""
+
+    key: tuple
+    pitch: tuple
+    n_strips: int
+    strips_per_surface: dict
+    groups: dict
+    aspect_ratios: dict
+    e_c0: np.ndarray
+    e_n0: np.ndarray
+    station: np.ndarray
+    fraction: np.ndarray
+
+
+def _layout_key(vehicle: Vehicle) -> tuple:
+    """Everything of a vehicle the strips depend on except station incidences and twist gains."""
+    surfaces = tuple((s.name, s.body, s.chord_direction, s.normal,
+                      tuple((st.position, st.chord) for st in s.stations)) for s in vehicle.surfaces)
+    bodies = tuple((b.name, b.parent, b.joint) for b in vehicle.bodies)
+    stroke = None if vehicle.stroke is None else tuple(vehicle.stroke.joints)
+    return surfaces, bodies, stroke
+
+
+def _pitch_inputs(vehicle: Vehicle) -> tuple:
+    """(station incidences of all surfaces in order, twist gain of each surface)."""
+    return (tuple(float(st.incidence) for s in vehicle.surfaces for st in s.stations),
+            tuple(float(s.twist_gain) for s in vehicle.surfaces))
+
+
+def _pitched(lay: _Layout, incidences: tuple, gains: tuple, span_fraction, surface):
+    """(e_c, e_n, twist_coefficient) of the strips for station incidences and surface twist gains.
+
+    The incidence of a strip is interpolated linearly between the stations of
+    its segment at the strip centre; the un-pitched frames are turned by it.
+    """
+    incs = np.array(incidences, dtype=float)
+    k = lay.station
+    inc = incs[k] + lay.fraction * (incs[k + 1] - incs[k]) if len(k) else np.zeros(0)
+    ci, sn = np.cos(inc)[:, None], np.sin(inc)[:, None]
+    e_c = ci * lay.e_c0 - sn * lay.e_n0
+    e_n = ci * lay.e_n0 + sn * lay.e_c0
+    twist = np.array(gains, dtype=float)[surface] * span_fraction if len(k) else np.zeros(0)
+    for a in (e_c, e_n, twist):
+        a.setflags(write=False)
+    return e_c, e_n, twist
 
 
 def _unit(v):
@@ -193,10 +290,11 @@ def strip_geometry(vehicle: Vehicle, n_strips: int = DEFAULT_STRIPS, *,
         P = np.array([st.position for st in surf.stations])
         pts0.append(r_rel[b] + P @ R_rel[b].T)
 
-    cols = {k: [] for k in ("body", "surface", "point", "e_c", "e_s", "e_n", "chord", "width",
-                            "span_fraction", "twist_coefficient", "twist_index")}
+    cols = {k: [] for k in ("body", "surface", "point", "e_c0", "e_s", "e_n0", "chord", "width",
+                            "span_fraction", "twist_index", "station", "segment_fraction")}
     ars, areas, spans, slices, group_names = [], [], [], [], []
     start = 0
+    first_station = 0
     for si, surf in enumerate(vehicle.surfaces):
         n = strips_per_surface.get(surf.name, n_strips)
         key = f"aero.strips_per_surface.{surf.name}" if surf.name in strips_per_surface else "aero.n_strips"
@@ -204,7 +302,6 @@ def strip_geometry(vehicle: Vehicle, n_strips: int = DEFAULT_STRIPS, *,
             raise InputError(key, n, "number of strips must be a positive integer")
         P = np.array([st.position for st in surf.stations])
         chords = np.array([st.chord for st in surf.stations])
-        incs = np.array([st.incidence for st in surf.stations])
         seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
         nseg = len(seg)
         if n < nseg:
@@ -231,7 +328,6 @@ def strip_geometry(vehicle: Vehicle, n_strips: int = DEFAULT_STRIPS, *,
                 B = P[j] + e1 * (P[j + 1] - P[j])
                 em = 0.5 * (e0 + e1)
                 chord = chords[j] + em * (chords[j + 1] - chords[j])
-                inc = incs[j] + em * (incs[j + 1] - incs[j])
                 d = B - A
                 d_perp = d - (d @ c0) * c0
                 width = float(np.linalg.norm(d_perp))
@@ -241,21 +337,22 @@ def strip_geometry(vehicle: Vehicle, n_strips: int = DEFAULT_STRIPS, *,
                 ec = np.cross(es, nn)  # right-handed (e_s, e_n, e_c); fix the sign to match the surface
                 if ec @ c0 < 0:
                     ec = -ec
-                ci, sn = np.cos(inc), np.sin(inc)
-                cols["e_c"].append(ci * ec - sn * nn)
-                cols["e_n"].append(ci * nn + sn * ec)
+                cols["e_c0"].append(ec)
+                cols["e_n0"].append(nn)
                 cols["e_s"].append(es)
+                cols["station"].append(first_station + j)
+                cols["segment_fraction"].append(em)
                 cols["point"].append(0.5 * (A + B))
                 cols["chord"].append(chord)
                 cols["width"].append(width)
                 frac = (s_before + em * seg[j]) / span
                 cols["span_fraction"].append(frac)
-                cols["twist_coefficient"].append(surf.twist_gain * frac)
                 cols["twist_index"].append(tw_index)
                 cols["body"].append(b)
                 cols["surface"].append(si)
                 area += chord * width
             s_before += seg[j]
+        first_station += len(P)
         mirrored = any(
             k != si and len(pts0[k]) == len(pts0[si]) and
             np.abs(pts0[k] @ mirror - pts0[si]).max() <= 1e-6 * max(1.0, np.abs(pts0[si]).max())
@@ -273,16 +370,22 @@ def strip_geometry(vehicle: Vehicle, n_strips: int = DEFAULT_STRIPS, *,
         a.setflags(write=False)
         return a
 
+    layout = _Layout(key=_layout_key(vehicle), pitch=_pitch_inputs(vehicle), n_strips=n_strips,
+                     strips_per_surface=strips_per_surface, groups=groups, aspect_ratios=aspect_ratios,
+                     e_c0=arr("e_c0", shape=(0, 3)), e_n0=arr("e_n0", shape=(0, 3)),
+                     station=arr("station", np.int64), fraction=arr("segment_fraction"))
+    surface_index, span_fraction = arr("surface", np.int64), arr("span_fraction")
+    e_c, e_n, twist = _pitched(layout, *layout.pitch, span_fraction, surface_index)
     out = dict(
         n=start,
-        body=arr("body", np.int64), surface=arr("surface", np.int64),
-        point=arr("point", shape=(0, 3)), e_c=arr("e_c", shape=(0, 3)), e_s=arr("e_s", shape=(0, 3)),
-        e_n=arr("e_n", shape=(0, 3)), chord=arr("chord"), width=arr("width"),
-        span_fraction=arr("span_fraction"), twist_coefficient=arr("twist_coefficient"),
+        body=arr("body", np.int64), surface=surface_index,
+        point=arr("point", shape=(0, 3)), e_c=e_c, e_s=arr("e_s", shape=(0, 3)),
+        e_n=e_n, chord=arr("chord"), width=arr("width"),
+        span_fraction=span_fraction, twist_coefficient=twist,
         twist_index=arr("twist_index", np.int64),
         surface_names=tuple(names), surface_groups=tuple(group_names),
         aspect_ratio=np.array(ars), area=np.array(areas), span=np.array(spans), slices=tuple(slices),
     )
     for k in ("aspect_ratio", "area", "span"):
         out[k].setflags(write=False)
-    return StripGeometry(**out)
+    return StripGeometry(**out, _layout=layout)

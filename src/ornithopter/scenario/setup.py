@@ -40,22 +40,47 @@ class FlightSetup:
     method: str
 
     @classmethod
-    def build(cls, scenario, parameters: dict) -> "FlightSetup":
+    def build(cls, scenario, parameters: dict, *, base: "FlightSetup | None" = None) -> "FlightSetup":
         """Build the flight of ``scenario`` with the named ``parameters`` (name -> value) applied.
 
         The values are applied by :func:`ornithopter.scenario.parameters.with_values` (any name of the
         registry: trim parameters, flight conditions, vehicle fields); the setup's ``scenario`` is the
         scenario with them applied.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        parameters : dict of str to float
+        base : FlightSetup, optional
+            A setup built before (typically of the same scenario with other parameter values)
+            whose parts are reused where the applied scenario leaves them unchanged: the
+            model is derived with :meth:`Model.with_vehicle <ornithopter.dynamics.Model.with_vehicle>`
+            when the tree topology is the same, the aerodynamic model with
+            :meth:`AeroModel.with_vehicle <ornithopter.aero.AeroModel.with_vehicle>` (incidence and
+            twist-gain changes update the strips in place of cutting them again), and the
+            reference and control law are shared when their inputs are equal. Anything else
+            (another topology, aerodynamic model or strip count) is built afresh. The result
+            equals the setup built without ``base``, to the last bit.
+
+        Returns
+        -------
+        FlightSetup
         """
         from ..control import flapping_reference, make_controller
         from ..dynamics import Model
 
         applied = with_values(scenario, parameters, source=scenario.vehicle_source)
         vehicle = applied.vehicle
-        model = Model(vehicle)
-        reference = flapping_reference(vehicle, frequency=applied.frequency, amplitude=applied.amplitude,
-                                       bias=applied.bias, phase=applied.phase, hold=applied.hold)
-        if applied.law == "prescribed":
+        same_tree = base is not None and base.vehicle.parent_indices == vehicle.parent_indices
+        model = base.model.with_vehicle(vehicle) if same_tree else Model(vehicle)
+        if base is not None and _reference_inputs(base.scenario) == _reference_inputs(applied):
+            reference = base.reference
+        else:
+            reference = flapping_reference(vehicle, frequency=applied.frequency, amplitude=applied.amplitude,
+                                           bias=applied.bias, phase=applied.phase, hold=applied.hold)
+        if base is not None and (base.scenario.law, base.scenario.gains) == (applied.law, applied.gains):
+            controller = base.controller
+        elif applied.law == "prescribed":
             controller = make_controller("prescribed")
         else:
             kp, kd = applied.gains
@@ -64,10 +89,17 @@ class FlightSetup:
         if applied.aero_model != "none":
             from .. import aero as aero_pkg
 
-            model_cls = aero_pkg.MODELS[applied.aero_model]
             params = applied.aero_parameters
             env = aero_pkg.Environment(density=applied.density, wind_i=applied.wind)
-            aero = model_cls(vehicle, params=params, environment=env, n_strips=applied.strips)
+            if same_tree and base.aero is not None and (base.scenario.aero_model, base.scenario.strips) \
+                    == (applied.aero_model, applied.strips):
+                prior = base.aero
+                if prior.environment != env:
+                    prior = prior.with_environment(env)
+                aero = prior.with_vehicle(vehicle, params=params)
+            else:
+                model_cls = aero_pkg.MODELS[applied.aero_model]
+                aero = model_cls(vehicle, params=params, environment=env, n_strips=applied.strips)
         method = applied.method
         if method == "auto":
             method = "LSODA" if applied.law == "computed_torque" else "DOP853"
@@ -128,3 +160,10 @@ class FlightSetup:
         from ..sim import Envelope
 
         return Envelope(**self.scenario.envelope)
+
+
+def _reference_inputs(scenario) -> tuple:
+    """What :func:`~ornithopter.control.flapping_reference` reads from a scenario."""
+    v = scenario.vehicle
+    return (v.stroke, v.joint_names, scenario.frequency, scenario.amplitude, scenario.bias, scenario.phase,
+            tuple(sorted(dict(scenario.hold).items())))
