@@ -39,6 +39,8 @@ plugins:
         python:
           paths: [src]
           options:
+            # a `#:` comment above a constant is its docstring (the package's convention)
+            extensions: [tools/griffe_comment_docstrings.py]
             docstring_style: numpy
             show_source: false
             show_root_heading: true
@@ -48,7 +50,8 @@ plugins:
             merge_init_into_class: true
             show_signature_annotations: false
             separate_signature: true
-            filters: ["!^_"]
+            # a module's page shows its face: the names in its __all__ (tests/test_package_layout.py)
+            filters: public
 
 validation:
   nav:
@@ -87,3 +90,4 @@ nav:
       - sim: api/sim.md
       - scenario, trim, flight: api/flight.md
       - viewer: api/viewer.md
+      - studies, identification, outputs: api/analysis.md

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -213,3 +214,95 @@ def test_modules_import_only_public_names_of_other_packages():
     allowed_files = {"ornithopter._files", "ornithopter._version"}  # shared atomic-write helper, the version
     offending = [o for o in offending if o[1] not in allowed_files]
     assert not offending, offending
+
+
+def _public_names_tool():
+    spec = importlib.util.spec_from_file_location("public_names", SRC.parents[1] / "tools" / "public_names.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _api_directives():
+    """``[(object path, options)]`` of every ``:::`` directive of the API pages (docs/api/*.md)."""
+    import yaml
+
+    out = []
+    for page in sorted((SRC.parents[1] / "docs" / "api").glob("*.md")):
+        lines = page.read_text(encoding="utf-8").splitlines()
+        for k, line in enumerate(lines):
+            if line.startswith("::: "):
+                block = []
+                for follow in lines[k + 1:]:
+                    if not follow.startswith("    "):
+                        break
+                    block.append(follow[4:])
+                options = (yaml.safe_load("\n".join(block)) or {}).get("options", {}) if block else {}
+                out.append((line[4:].strip(), options))
+    return out
+
+
+def _documented_names(directives):
+    """The names the API pages render, as mkdocstrings does with ``filters: public`` (mkdocs.yml).
+
+    A module directive renders its public members (those in its ``__all__``) that have a docstring,
+    or the ``members`` it lists; ``members: false`` renders the module's docstring alone. Returns
+    (names, rendered modules that have no ``__all__`` and so would render their internals).
+    """
+    import griffe
+
+    extensions = griffe.load_extensions(str(SRC.parents[1] / "tools" / "griffe_comment_docstrings.py"))
+    package = griffe.load("ornithopter", search_paths=[str(SRC.parent)], extensions=extensions)
+    names, unfiltered = set(), []
+    for path, options in directives:
+        obj = package if path == "ornithopter" else package[path.removeprefix("ornithopter.")]
+        if not obj.is_module:
+            names.add(obj.name)
+            continue
+        members = options.get("members")
+        if members is False:
+            continue
+        if isinstance(members, list):
+            names.update(members)
+            continue
+        if not obj.exports:
+            unfiltered.append(path)
+        names.update(name for name, member in obj.members.items() if member.is_public and member.has_docstrings)
+    return names, unfiltered
+
+
+def test_public_surface_is_curated_and_documented():
+    tool = _public_names_tool()
+    surface = tool.public_surface(SRC.parent)
+    names = tool.distinct_names(surface)
+    # the face: what a user calls, not the machinery behind it
+    assert len(names) <= 150, f"{len(names)} public names (python tools/public_names.py --verbose lists them)"
+    for internal in ("FlightFlow", "PeriodicShooting", "ResultStore", "RESULT_SET", "bounded_rule", "aba_ws",
+                     "computed_torque", "FloquetChart", "generate_source"):
+        assert internal not in names, internal
+    for face in ("trim", "TrimResult", "simulate", "linearize", "fly", "run_study", "output_error", "save_flight",
+                 "InputError", "Scenario", "Vehicle", "Model", "plot"):
+        assert face in names, face
+    # every counted module's __all__ names exist, and nothing starting with _ is advertised
+    for module, exported in surface.items():
+        mod = importlib.import_module(module)
+        for name in exported:
+            assert hasattr(mod, name) and not name.startswith("_"), f"{module}.{name}"
+    documented, unfiltered = _documented_names(_api_directives())
+    assert not unfiltered, f"API pages render modules without an __all__ (their internals): {unfiltered}"
+    undocumented = sorted(names - documented)
+    assert not undocumented, f"public names no API page (docs/api/*.md) documents: {undocumented}"
+
+
+def test_the_public_surface_counter_reads_all_and_star_imports(tmp_path):
+    tool = _public_names_tool()
+    pkg = tmp_path / "ornithopter"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text('__all__ = ["a", "__version__"]\na = b = 1\n')
+    (pkg / "sub" / "__init__.py").write_text("import os\nfrom math import pi\ndef f(): pass\n_g = 2\nclass C: pass\n")
+    (pkg / "sub" / "_hidden.py").write_text("__all__ = ['secret']\nsecret = 1\n")
+    (pkg / "_private").mkdir()
+    (pkg / "_private" / "open.py").write_text("x = 1\n")
+    surface = tool.public_surface(tmp_path)
+    assert surface == {"ornithopter": ["a"], "ornithopter.sub": ["C", "f", "os", "pi"]}
+    assert tool.distinct_names(surface) == {"a", "C", "f", "os", "pi"}

@@ -6,7 +6,7 @@ import difflib
 import math
 from collections.abc import Iterable
 
-__all__ = ["InputError", "unknown_key_rule"]
+__all__ = ["InputError"]
 
 
 def _show(value: object) -> str:

@@ -31,18 +31,7 @@ import numpy as np
 from .rotations import axis_angle_matrix, quat_to_matrix, skew
 from .vehicle.description import Vehicle
 
-__all__ = [
-    "TreeArrays",
-    "tree_arrays",
-    "relative_poses",
-    "body_poses",
-    "body_velocities",
-    "body_jacobians",
-    "point_jacobian",
-    "point_velocity",
-    "com_positions",
-    "split_state",
-]
+__all__ = ["TreeArrays", "tree_arrays", "relative_poses", "body_poses", "body_velocities", "point_jacobian"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -6,8 +6,8 @@ The full state of a vehicle with n joints (docs/conventions.md) is
     v = [v_b (3), ω_b (3), θ̇ (n)]          generalized velocities  (nv = 6 + n)
 
 with r [m] the fuselage origin in the inertial NED frame K_I, η the unit
-attitude quaternion (scalar first), θ [rad] the joint angles, v_b = [u, v, w]
-[m/s] and ω_b = [p, q, r] [rad/s] the fuselage velocity and angular velocity
+attitude quaternion (scalar first), θ [rad] the joint angles, v_b = (u, v, w)
+[m/s] and ω_b = (p, q, r) [rad/s] the fuselage velocity and angular velocity
 in the body frame K_0 and θ̇ [rad/s] the joint rates. The simulator integrates
 
     y = [p (nq), v (nv), x_f (n_force), W_joint, W_ext]    (n_states = nq + nv + n_force + n_work)
@@ -54,7 +54,7 @@ import numpy as np
 from .errors import InputError
 from .rotations import euler_from_quat, quat_from_euler
 
-__all__ = ["StateLayout", "FlightChart", "FloquetChart", "OrbitChart", "InitialConditionChart"]
+__all__ = ["StateLayout"]
 
 #: Index of the north, east and down position of the fuselage origin in p [m].
 P_X, P_Y, P_Z = 0, 1, 2

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["Limit", "LIMITS", "check", "violation", "markdown_table"]
+__all__ = ["LIMITS"]
 
 
 def _fmt(x: float) -> str:

@@ -54,8 +54,7 @@ import numpy as np
 
 from .rotations import quat_to_matrix
 
-__all__ = ["METRICS", "ORBIT_METRICS", "HOLD_METRICS", "TRIM_METRICS", "flight_metrics", "hold_metrics",
-           "airspeed", "extremum"]
+__all__ = ["flight_metrics"]
 
 #: Window metrics: name -> unit (definitions in the module documentation).
 METRICS = {

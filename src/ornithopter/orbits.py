@@ -78,7 +78,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-__all__ = ["OrbitResult", "FloquetResult", "periodic_orbit", "monodromy", "floquet", "floquet_multipliers"]
+__all__ = ["OrbitResult", "periodic_orbit", "monodromy"]
 
 _EPS = float(np.finfo(float).eps)
 

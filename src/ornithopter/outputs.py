@@ -17,7 +17,7 @@ from pathlib import Path
 from ._files import atomic_write_text
 from .results import prepare_output, result_set, to_json
 
-__all__ = ["save_flight", "FIGURES"]
+__all__ = ["save_flight"]
 
 #: The figures of a flight, by file stem.
 FIGURES = ("flight_path", "longitudinal", "lateral", "joints")

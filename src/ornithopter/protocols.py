@@ -76,7 +76,7 @@ import numpy as np
 from numba import types
 
 __all__ = ["FORCE_SIGNATURE", "LAW_SIGNATURE", "REFERENCE_SIGNATURE", "CompiledKernel", "Dynamics", "ForceModel",
-           "ControlLaw", "Reference", "compiled_kernel_of"]
+           "ControlLaw", "Reference"]
 
 _f8 = types.float64
 _A1 = types.float64[::1]

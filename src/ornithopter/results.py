@@ -62,8 +62,7 @@ import numpy as np
 from ._files import atomic_write_text
 from .errors import InputError
 
-__all__ = ["MANIFEST", "prepare_output", "prepare_output_file", "result_set", "check_results", "check_inputs",
-           "ResultStatus", "SetStatus", "jsonable", "to_json", "record_file", "discarding_empty_outputs"]
+__all__ = ["check_results"]
 
 #: Name of the manifest written last into every result folder.
 MANIFEST = "manifest.json"

@@ -26,17 +26,7 @@ import warnings
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = [
-    "skew",
-    "quat_to_matrix",
-    "quat_multiply",
-    "quat_rate_matrix",
-    "quat_from_euler",
-    "euler_from_quat",
-    "euler_from_matrix",
-    "matrix_to_quat",
-    "axis_angle_matrix",
-]
+__all__ = ["quat_to_matrix", "quat_from_euler", "euler_from_quat", "matrix_to_quat"]
 
 #: SciPy's name of the 3-2-1 (yaw, pitch, roll) sequence: intrinsic z, y', x''.
 _EULER_321 = "ZYX"

@@ -73,8 +73,7 @@ from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
 from .rotations import euler_from_quat, quat_to_matrix
 from .sim import level_flight_state, simulate_many
 
-__all__ = ["TrimResult", "TrimError", "trim", "cycle_average_trim", "floquet_multipliers", "orbit_state",
-           "start_parameters", "floquet_state_names", "FlightFlow", "PeriodicShooting", "FLOQUET_STATES", "FLOQUET_STEP"]
+__all__ = ["TrimResult", "TrimError", "trim", "floquet_multipliers"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = BASE_STATE_NAMES

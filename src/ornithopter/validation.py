@@ -42,10 +42,7 @@ from pydantic_core import PydanticCustomError
 from .errors import InputError, unknown_key_rule
 from .limits import LIMITS
 
-__all__ = ["rule", "number", "positive", "non_negative", "string", "flag", "choice", "Number", "Positive",
-           "NonNegative", "Text", "Flag", "StrictTable", "GENERIC_RULES", "first_error", "input_error", "key_path", "value_at",
-           "bounded", "Bounded", "bounded_rule", "vector_of", "matrix3_of", "Vector", "Matrix3", "checked", "RuleBroken",
-           "read_text", "parse_toml", "read_toml", "BOM"]
+__all__: list[str] = []
 
 
 def rule(text: str, **context) -> PydanticCustomError:

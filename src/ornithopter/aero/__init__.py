@@ -59,13 +59,9 @@ from .geometry import StripGeometry, strip_geometry
 from .quasi_steady import QuasiSteady, QuasiSteadyParams
 from .wagner import Wagner, WagnerParams
 
-__all__ = [
-    "AeroModel", "AeroResult", "ForceModel", "SurfaceLoads",
-    "QuasiSteady", "QuasiSteadyParams", "Wagner", "WagnerParams", "DeLaurier", "DeLaurierParams",
-    "Environment", "isa_density", "StripGeometry", "strip_geometry",
-    "theodorsen", "wagner_jones_transfer", "MODELS", "make_model",
-    "wind_tunnel", "TunnelResult",
-]
+__all__ = ["AeroModel", "AeroResult", "ForceModel", "SurfaceLoads", "QuasiSteady", "QuasiSteadyParams", "Wagner",
+           "WagnerParams", "DeLaurier", "DeLaurierParams", "Environment", "isa_density", "make_model",
+           "wind_tunnel", "TunnelResult"]
 
 #: Model classes by name.
 MODELS = {"quasi_steady": QuasiSteady, "wagner": Wagner, "delaurier": DeLaurier}

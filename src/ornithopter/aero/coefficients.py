@@ -30,17 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = [
-    "lift_slope",
-    "separation_blend",
-    "quasi_steady_coefficients",
-    "turbulent_friction_coefficient",
-    "theodorsen",
-    "wagner_jones_transfer",
-    "jones_modified_theodorsen",
-    "jones_coefficients",
-    "WAGNER_JONES",
-]
+__all__: list[str] = []
 
 TWO_PI = 2.0 * math.pi
 

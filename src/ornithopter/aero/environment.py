@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Environment", "isa_density", "SEA_LEVEL_DENSITY"]
+__all__ = ["Environment", "isa_density"]
 
 #: ISA sea-level density [kg/m^3].
 SEA_LEVEL_DENSITY = 1.225

@@ -49,8 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["Gust", "Turbulence", "WindField", "one_minus_cosine", "turbulence", "low_altitude_turbulence",
-           "dryden_spectrum", "von_karman_spectrum", "field_wind"]
+__all__ = ["WindField"]
 
 _FT = 0.3048
 

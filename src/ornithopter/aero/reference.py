@@ -13,7 +13,7 @@ import numpy as np
 from ..kinematics import body_jacobians, body_poses, point_jacobian
 from .coefficients import delaurier_section, qs_section, wagner_section
 
-__all__ = ["reference_loads"]
+__all__: list[str] = []
 
 _SECTIONS = (qs_section.py_func, wagner_section.py_func, delaurier_section.py_func)
 

@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from ..errors import InputError
 
-__all__ = ["TunnelResult", "wind_tunnel", "PAPER_TAIL_PITCH"]
+__all__ = ["TunnelResult", "wind_tunnel"]
 
 #: The paper's trim tail pitch θ13 [rad] (trailing edge up 20°).
 PAPER_TAIL_PITCH = -0.3491

@@ -14,7 +14,7 @@ import sys
 
 from ..errors import InputError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep", "verify",

@@ -7,6 +7,9 @@ import argparse
 from .._files import atomic_path, atomic_write_text
 from ._common import add_output_argument, add_vehicle_argument, bounded, limited, vehicle_from_args
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 #: Model names offered by ``--model`` (the keys of :data:`ornithopter.aero.MODELS`; kept here so that
 #: building the parser does not import the compiled kernels).

@@ -8,6 +8,9 @@ from pathlib import Path
 from ..errors import InputError
 from ._common import add_vehicle_argument, vehicle_from_args
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 #: what an output suffix says about the format (.xml is MuJoCo's usual suffix, and also allowed for URDF)
 _SUFFIX_FORMAT = {".urdf": "urdf", ".mjcf": "mjcf", ".xml": "mjcf"}
 

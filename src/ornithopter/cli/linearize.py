@@ -10,6 +10,9 @@ import numpy as np
 from .._files import atomic_path, atomic_write_text
 from ._common import bounded
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 def register(sub) -> None:
     p = sub.add_parser(

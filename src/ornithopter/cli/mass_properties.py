@@ -7,6 +7,9 @@ import argparse
 from .._files import atomic_write_text
 from ._common import add_output_argument, add_vehicle_argument, bounded, vehicle_from_args
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 DEFAULT_OUTPUT = "out/mass_properties"
 
 

@@ -8,6 +8,9 @@ from pathlib import Path
 
 from ._common import limited
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 def register(sub) -> None:
     p = sub.add_parser(

@@ -9,6 +9,9 @@ from pathlib import Path
 from ..errors import InputError
 from ._common import bounded
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 def register(sub) -> None:
     p = sub.add_parser(

@@ -7,6 +7,9 @@ from pathlib import Path
 
 from ..vehicle import Vehicle, load_vehicle
 
+#: This module's face is its command (``ornithopter --help``); it exports no Python API.
+__all__: list[str] = []
+
 
 def register(sub) -> None:
     p = sub.add_parser("validate", help="check a vehicle file and print a summary of its tree",

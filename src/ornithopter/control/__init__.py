@@ -4,15 +4,5 @@ from .laws import CONTROLLERS, ComputedTorque, PartialFeedbackLinearization, Pre
 from .references import JointReference, flapping_reference
 from .adaptive import AdaptiveJointControl, FixedEstimateLaw, slotine_li_regressor
 
-__all__ = [
-    "AdaptiveJointControl",
-    "FixedEstimateLaw",
-    "slotine_li_regressor",
-    "CONTROLLERS",
-    "ComputedTorque",
-    "PartialFeedbackLinearization",
-    "PrescribedMotion",
-    "make_controller",
-    "JointReference",
-    "flapping_reference",
-]
+__all__ = ["AdaptiveJointControl", "ComputedTorque", "PartialFeedbackLinearization", "PrescribedMotion",
+           "make_controller", "JointReference", "flapping_reference"]

@@ -69,8 +69,7 @@ from ..dynamics.regressor import inertia_map, inertial_parameters, inertial_regr
 from ..kinematics import body_jacobians
 from ..rotations import skew
 
-__all__ = ["slotine_li_regressor", "parameter_mass_matrix", "scaled_estimate", "AdaptiveJointControl",
-           "AdaptiveLaw", "AdaptiveLoop", "FixedEstimateLaw"]
+__all__ = ["scaled_estimate", "AdaptiveJointControl"]
 
 
 def _check_state(model, p, v):

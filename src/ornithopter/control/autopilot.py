@@ -42,8 +42,7 @@ from ..layout import P_ETA, P_THETA, P_Z, V_THETA, X_PITCH, X_ROLL, X_THETA, Fli
 from ..protocols import LAW_SIGNATURE, CompiledKernel
 from .kernels import partial_feedback_linearization
 
-__all__ = ["INPUT_KINDS", "Autopilot", "Commands", "periodic_lqr", "discrete_lqr", "flight_state_names",
-           "flight_state"]
+__all__ = ["Autopilot"]
 
 #: Input kinds understood by the kernel.
 INPUT_KINDS = {"joint": 0, "amplitude": 1, "bias": 2, "frequency": 3}

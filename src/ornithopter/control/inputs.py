@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-__all__ = ["INPUTS", "DEFAULT_AUTOPILOT_INPUTS"]
+__all__: list[str] = []
 
 #: Input names, their kind and (for joint commands) the joint they command; ``joint:<name>`` names any held joint.
 INPUTS = {

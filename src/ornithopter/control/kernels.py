@@ -13,7 +13,7 @@ from numba import njit
 from ..dynamics.recursive import cholesky_solve
 from ..protocols import LAW_SIGNATURE, REFERENCE_SIGNATURE
 
-__all__ = ["sinusoid_reference", "computed_torque", "partial_feedback_linearization", "prescribed_motion"]
+__all__: list[str] = []
 
 
 @njit(REFERENCE_SIGNATURE, cache=True)

@@ -35,7 +35,7 @@ import numpy as np
 from ..protocols import CompiledKernel
 from . import kernels as _law_kernels
 
-__all__ = ["ComputedTorque", "PartialFeedbackLinearization", "PrescribedMotion", "CONTROLLERS", "make_controller"]
+__all__ = ["ComputedTorque", "PartialFeedbackLinearization", "PrescribedMotion", "make_controller"]
 
 
 def _gain_array(name, value, n: int | None = None) -> np.ndarray:

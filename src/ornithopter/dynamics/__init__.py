@@ -10,14 +10,4 @@ from .kinematic_equation import integrate_position, kinematic_inverse, kinematic
 from .model import ENGINES, Model
 from .recursive import RecursiveEngine, spatial_inertia
 
-__all__ = [
-    "Model",
-    "ENGINES",
-    "RecursiveEngine",
-    "spatial_inertia",
-    "kinematic_matrix",
-    "kinematic_inverse",
-    "position_derivative",
-    "integrate_position",
-    "normalize",
-]
+__all__ = ["Model"]

@@ -42,18 +42,7 @@ from ..kinematics import tree_arrays
 from ..vehicle import Vehicle
 from .symbolic import SymbolicEquations, TreeStructure, derive_structure, parameter_vector, tree_structure
 
-__all__ = [
-    "GENERATOR_VERSION",
-    "STATS",
-    "SymbolicEngine",
-    "GeneratedModel",
-    "derive_equations",
-    "cache_key",
-    "default_cache_dir",
-    "generate_source",
-    "load_equations",
-    "load_generated",
-]
+__all__ = ["derive_equations"]
 
 #: Bumped whenever the generated code or the derivation changes meaning.
 GENERATOR_VERSION = "3"

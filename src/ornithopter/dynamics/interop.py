@@ -28,14 +28,7 @@ from ..kinematics import tree_arrays
 from ..rotations import quat_to_matrix
 from ..vehicle.description import Vehicle
 
-__all__ = [
-    "depth_first",
-    "is_depth_first",
-    "to_pinocchio",
-    "to_pinocchio_configuration",
-    "from_pinocchio_configuration",
-    "to_mujoco_state",
-]
+__all__ = ["to_pinocchio", "to_pinocchio_configuration"]
 
 
 def is_depth_first(vehicle: Vehicle) -> bool:

@@ -25,8 +25,7 @@ from numba import njit
 from ..rotations import quat_multiply, quat_rate_matrix, quat_to_matrix, skew
 from .recursive import quat_rotation
 
-__all__ = ["kinematic_matrix", "kinematic_inverse", "position_derivative", "integrate_position", "normalize",
-           "position_derivative_stabilized", "position_derivative_into"]
+__all__: list[str] = []
 
 
 def kinematic_matrix(p) -> np.ndarray:

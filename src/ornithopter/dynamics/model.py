@@ -28,7 +28,7 @@ from . import kinematic_equation as _km
 from ._layout import updated_tree
 from .algorithms import Data
 
-__all__ = ["Model", "ENGINES"]
+__all__ = ["Model"]
 
 #: Names accepted by ``Model(..., engine=...)``.
 ENGINES = ("numeric", "symbolic")

@@ -73,10 +73,7 @@ from ._layout import (G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_RE
                       forward_kinematics, motion_transforms, pack_tree, repack_tree, workspace)
 from ._spatial import cholesky_solve, quat_rotation, quat_to_matrix, spatial_inertia
 
-__all__ = ["RecursiveEngine", "PackedTree", "pack_tree", "repack_tree", "spatial_inertia", "workspace",
-           "forward_kinematics", "motion_transforms", "quat_rotation", "quat_to_matrix", "cholesky_solve", "crba_ws",
-           "rnea_ws", "aba_ws", "aba_workspace", "NWORK", "NGEOM", "G_R0", "G_ORIGIN", "G_AXIS", "W_ROT", "W_REL",
-           "W_POS", "W_VEL", "W_OMEGA"]
+__all__: list[str] = []
 
 
 class RecursiveEngine:

@@ -51,16 +51,7 @@ from ..kinematics import body_jacobians, body_poses, tree_arrays
 from ..rotations import axis_angle_matrix
 from ..vehicle.description import Vehicle
 
-__all__ = [
-    "PARAMETER_NAMES",
-    "inertial_parameters",
-    "inertial_regressor",
-    "inertial_regressor_batch",
-    "regressor_blocks",
-    "inertia_map",
-    "parameter_labels",
-    "body_inertia_from_parameters",
-]
+__all__ = ["inertial_parameters", "inertial_regressor"]
 
 #: Names of the ten parameters of one body, in the order of π_b.
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")

@@ -54,13 +54,7 @@ import sympy as sp
 
 from ..kinematics import TreeArrays, tree_arrays
 
-__all__ = [
-    "TreeStructure",
-    "SymbolicEquations",
-    "tree_structure",
-    "parameter_vector",
-    "derive_structure",
-]
+__all__ = ["SymbolicEquations"]
 
 _AXES = ("x", "y", "z")
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .._files import atomic_path
 
-__all__ = ["save_figure", "plot", "PLOT_KINDS"]
+__all__ = ["save_figure", "plot"]
 
 #: Kinds of :func:`plot`.
 PLOT_KINDS = ("longitudinal", "lateral", "joints", "path")

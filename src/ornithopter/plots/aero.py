@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_stroke_loads", "plot_spanwise_lift"]
+__all__: list[str] = []
 
 
 def _figure(nrows=1, ncols=1, **kw):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_multipliers"]
+__all__: list[str] = []
 
 
 def plot_multipliers(sets: dict, *, title: str = "Floquet multipliers"):

@@ -7,7 +7,7 @@ import numpy as np
 from ..kinematics import body_poses
 from ..layout import POSITION, V_P, V_Q, V_R, V_U, V_V, V_W
 
-__all__ = ["plot_flight_path", "plot_longitudinal", "plot_lateral", "plot_joints", "vehicle_outline"]
+__all__: list[str] = []
 
 
 def _figure(*args, **kwargs):

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["plot_identification", "plot_comparison"]
+__all__ = ["plot_identification", "plot_metrics_fit"]
 
 
 def _figure(*args, **kwargs):

@@ -7,7 +7,7 @@ from matplotlib.figure import Figure
 
 from ..mass_properties import StrokeMassProperties
 
-__all__ = ["mass_properties_figure"]
+__all__: list[str] = []
 
 
 def mass_properties_figure(sweep: StrokeMassProperties) -> Figure:

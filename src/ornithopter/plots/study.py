@@ -17,7 +17,7 @@ from ..studies import load_results
 from ..studies.report import DEFAULT_METRICS, sensitivity, success_rate
 from . import save_figure
 
-__all__ = ["save_report"]
+__all__: list[str] = []
 
 
 def save_report(folder, *, metrics=None) -> list[Path]:

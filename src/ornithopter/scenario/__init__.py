@@ -29,5 +29,4 @@ from .schema import ScenarioDocument, validate_document
 from .setup import FlightSetup
 
 __all__ = ["Scenario", "FlightSetup", "load_scenario", "loads_scenario", "scenario_from_dict", "default_scenario",
-           "packaged_scenarios", "DEFAULT_SCENARIO_FILE", "SCENARIO_FOLDER", "PRESETS", "TRIM_PARAMETERS",
-           "TrimParameter", "trim_parameter", "ScenarioDocument", "validate_document"]
+           "packaged_scenarios", "TRIM_PARAMETERS", "TrimParameter", "ScenarioDocument"]

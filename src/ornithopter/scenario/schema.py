@@ -41,8 +41,7 @@ from ..validation import (Bounded, Flag, Number, RuleBroken, StrictTable, Text, 
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
-__all__ = ["ScenarioDocument", "validate_document", "PAPER_TAIL", "PAPER_AERO_PARAMS", "AERO_MODELS", "LAWS",
-           "METHODS", "SEA_LEVEL_DENSITY"]
+__all__ = ["ScenarioDocument"]
 
 AERO_MODELS = ("quasi_steady", "wagner", "delaurier", "none")
 LAWS = ("computed_torque", "partial_feedback_linearization", "prescribed")

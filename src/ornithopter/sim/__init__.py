@@ -5,6 +5,6 @@ from ..protocols import (FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE, Co
 from .result import SimResult
 from .simulator import BACKENDS, Envelope, Simulator, level_flight_state, simulate, simulate_many
 
-__all__ = ["BACKENDS", "Envelope", "SimResult", "Simulator", "level_flight_state", "simulate", "simulate_many",
+__all__ = ["Envelope", "SimResult", "Simulator", "level_flight_state", "simulate", "simulate_many",
            "CompiledKernel", "ControlLaw", "Dynamics", "ForceModel", "Reference", "FORCE_SIGNATURE",
            "LAW_SIGNATURE", "REFERENCE_SIGNATURE"]

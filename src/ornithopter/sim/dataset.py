@@ -48,8 +48,7 @@ from .._files import atomic_path
 from ..results import to_json
 from ..rotations import quat_to_matrix
 
-__all__ = ["result_to_dataset", "surface_load_history", "write_netcdf", "read_netcdf", "CONVENTIONS_NOTE",
-           "TIME_UNITS"]
+__all__ = ["result_to_dataset", "write_netcdf", "read_netcdf"]
 
 #: Units of the ``time`` coordinate: CF time, seconds from a nominal reference instant standing for t = 0.
 TIME_UNITS = "seconds since 1970-01-01 00:00:00"

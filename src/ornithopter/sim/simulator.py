@@ -46,7 +46,7 @@ from ..protocols import compiled_kernel_of
 from . import _kernels as _fused
 from .result import SimResult
 
-__all__ = ["Envelope", "Simulator", "simulate", "simulate_many", "BACKENDS"]
+__all__ = ["Envelope", "Simulator", "simulate", "simulate_many", "level_flight_state"]
 
 _METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF": BDF}
 #: Integration backends accepted by :meth:`Simulator.run`.

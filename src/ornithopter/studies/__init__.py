@@ -24,7 +24,4 @@ from .runner import (LOCAL_CLUSTER_CONFIG, RESULT_SET, RETRIED_STATUSES, STATUSE
 from .schema import StudyDocument, validate_study
 from .study import STUDY_FOLDER, Study, case_seed, load_study, loads_study, packaged_studies, study_from_dict
 
-__all__ = ["Study", "load_study", "loads_study", "study_from_dict", "packaged_studies", "case_seed", "run_study",
-           "run_case", "load_results", "table_columns", "metric_names", "ResultStore", "STATUSES",
-           "RETRIED_STATUSES", "Parameter", "parse_parameter", "apply_values", "CONDITIONS", "StudyDocument",
-           "validate_study", "STUDY_FOLDER", "LOCAL_CLUSTER_CONFIG", "RESULT_SET"]
+__all__ = ["Study", "load_study", "loads_study", "packaged_studies", "run_study", "load_results", "StudyDocument"]

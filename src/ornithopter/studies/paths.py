@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from ..errors import InputError
 from ..scenario.parameters import CONDITIONS, MODES, resolve, with_values
 
-__all__ = ["Parameter", "parse_parameter", "apply_values", "CONDITIONS", "MODES"]
+__all__: list[str] = []
 
 
 @dataclass(frozen=True)

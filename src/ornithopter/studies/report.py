@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-__all__ = ["sensitivity", "success_rate", "DEFAULT_METRICS"]
+__all__ = ["sensitivity"]
 
 #: Metrics drawn when none are asked for (those present in the table).
 DEFAULT_METRICS = ("trim.wing.incidence", "trim.wing.twist_gain", "trim.pitch", "floquet_modulus_max",

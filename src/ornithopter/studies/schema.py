@@ -55,7 +55,7 @@ from ..validation import Flag, Number, Positive, StrictTable, Text, bounded, bou
 from ..validation import choice as _choice
 from ..validation import rule as _rule
 
-__all__ = ["StudyDocument", "validate_study", "DESIGNS", "DISTRIBUTIONS", "ANALYSES", "GRID_DESIGNS"]
+__all__ = ["StudyDocument"]
 
 #: Designs: how cases are made from the parameters.
 DESIGNS = ("full_factorial", "one_at_a_time", "monte_carlo")

@@ -16,4 +16,4 @@ The inertial-parameter regressor is :mod:`ornithopter.dynamics.regressor`.
 
 from .log import FlightLog, log_columns, noise_estimate, read_log
 
-__all__ = ["FlightLog", "read_log", "log_columns", "noise_estimate"]
+__all__ = ["FlightLog", "read_log"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["PHYSICAL_BOUNDS", "default_bounds", "resolve_bounds", "at_bound", "parse_bounds"]
+__all__: list[str] = []
 
 #: Default (lower, upper) bounds by parameter name (trim vocabulary), in the parameter's unit.
 PHYSICAL_BOUNDS = {

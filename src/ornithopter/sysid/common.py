@@ -22,8 +22,7 @@ from ..errors import InputError
 from ..rotations import quat_from_euler
 from ..scenario import parameters as registry
 
-__all__ = ["Identification", "base_parameters", "coloured_covariance", "fit_quality", "log_state",
-           "check_free", "correlation_from_covariance", "identifiability"]
+__all__ = ["Identification"]
 
 
 def identifiability(names, estimate, std, correlation, *, at_bound=None, max_relative_std: float = 0.5,

@@ -11,6 +11,8 @@ A reference file is TOML with one table per metric of ``summary.json``::
 The packaged ``slow_hawk_flight_test`` reference holds the published
 flight-test measurements of the modified Slow Hawk in trimmed level flight.
 
+Examples
+--------
 >>> ref = load_reference("slow_hawk_flight_test")
 >>> ref["pitch_amplitude_rad"]["value"]
 0.1571

@@ -5,20 +5,5 @@ from ..errors import InputError
 from .io import dumps_vehicle, load_vehicle, loads_vehicle, save_vehicle, vehicle_from_dict, vehicle_to_dict
 from .presets import DEFAULT_VEHICLE_FILE, slow_hawk
 
-__all__ = [
-    "Body",
-    "LiftingSurface",
-    "RevoluteJoint",
-    "Station",
-    "Stroke",
-    "Vehicle",
-    "InputError",
-    "load_vehicle",
-    "loads_vehicle",
-    "save_vehicle",
-    "dumps_vehicle",
-    "vehicle_from_dict",
-    "vehicle_to_dict",
-    "slow_hawk",
-    "DEFAULT_VEHICLE_FILE",
-]
+__all__ = ["Body", "LiftingSurface", "RevoluteJoint", "Station", "Stroke", "Vehicle", "load_vehicle",
+           "loads_vehicle", "save_vehicle", "dumps_vehicle", "vehicle_from_dict", "vehicle_to_dict", "slow_hawk"]

@@ -36,15 +36,7 @@ import numpy as np
 from ..errors import InputError
 from ..validation import bounded, checked, matrix3_of, vector_of
 
-__all__ = [
-    "RevoluteJoint",
-    "Body",
-    "Station",
-    "LiftingSurface",
-    "Stroke",
-    "Vehicle",
-    "mass_matrix_at",
-]
+__all__ = ["RevoluteJoint", "Body", "Station", "LiftingSurface", "Stroke", "Vehicle"]
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]

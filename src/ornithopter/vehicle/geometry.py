@@ -36,7 +36,7 @@ import numpy as np
 
 from .description import LiftingSurface
 
-__all__ = ["equivalent_ellipsoid", "surface_outline", "surface_mesh"]
+__all__: list[str] = []
 
 _MIN_AXIS_FRACTION = 0.02
 

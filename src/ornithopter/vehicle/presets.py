@@ -9,7 +9,7 @@ from pathlib import Path
 from .description import Vehicle
 from .io import loads_vehicle
 
-__all__ = ["slow_hawk", "DEFAULT_VEHICLE_FILE"]
+__all__ = ["slow_hawk"]
 
 #: Path of the packaged default vehicle description (the modified Slow Hawk).
 DEFAULT_VEHICLE_FILE = Path(str(resources.files("ornithopter.vehicle") / "data" / "slow_hawk.toml"))

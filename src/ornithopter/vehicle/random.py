@@ -7,7 +7,7 @@ import numpy as np
 from ..rotations import axis_angle_matrix
 from .description import Body, RevoluteJoint, Vehicle
 
-__all__ = ["random_vehicle", "random_inertia"]
+__all__ = ["random_vehicle"]
 
 
 def random_inertia(rng: np.random.Generator, mass: float, size: float = 0.2) -> tuple:

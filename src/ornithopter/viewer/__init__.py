@@ -25,24 +25,7 @@ from .html import THREE_VERSION, render_page, three_js_source, write_page
 from .scene import DEFAULT_MAX_FRAMES, scene_data, vehicle_from_dataset
 from .sources import flight_dataset, open_run
 
-__all__ = [
-    "flight_dataset",
-    "flight_html",
-    "save_html",
-    "save_video",
-    "open_run",
-    "scene_data",
-    "vehicle_from_dataset",
-    "NED_TO_SCENE",
-    "ned_to_scene",
-    "rotation_to_scene",
-    "scene_quaternion",
-    "threejs_quaternion",
-    "render_page",
-    "three_js_source",
-    "THREE_VERSION",
-    "DEFAULT_MAX_FRAMES",
-]
+__all__ = ["flight_html", "save_html", "save_video", "open_run"]
 
 
 def flight_html(source, vehicle=None, *, forces=None, wind_i=None, title: str | None = None,

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..rotations import matrix_to_quat
 
-__all__ = ["NED_TO_SCENE", "ned_to_scene", "rotation_to_scene", "scene_quaternion", "threejs_quaternion"]
+__all__ = ["ned_to_scene", "threejs_quaternion"]
 
 #: (3, 3) ndarray: rotation taking K_I (NED) components to scene components (x north, y up, z east).
 NED_TO_SCENE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .._files import atomic_write_text
 
-__all__ = ["render_page", "three_js_source", "THREE_VERSION"]
+__all__: list[str] = []
 
 
 @lru_cache(maxsize=1)

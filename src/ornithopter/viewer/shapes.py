@@ -20,7 +20,7 @@ from ..vehicle.description import LiftingSurface, Vehicle
 from ..vehicle.geometry import equivalent_ellipsoid, surface_mesh
 from .frames import threejs_quaternion
 
-__all__ = ["vehicle_shapes"]
+__all__: list[str] = []
 
 
 def vehicle_shapes(vehicle: Vehicle) -> list[dict]:

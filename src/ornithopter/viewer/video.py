@@ -21,7 +21,7 @@ from ..errors import InputError
 from ..kinematics import body_poses, tree_arrays
 from .shapes import vehicle_shapes
 
-__all__ = ["save_video", "render_frames", "NED_TO_PLOT", "VIDEO_SUFFIXES"]
+__all__ = ["save_video"]
 
 #: (3, 3) ndarray: NED components to the plot's (north, west, up) components.
 NED_TO_PLOT = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
