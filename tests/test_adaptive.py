@@ -71,7 +71,7 @@ def test_scaled_estimate_and_bad_input(model, paper_setup):
 def adaptive_flight(paper_setup, paper_trim):
     """Three flaps of the trimmed paper case, wing inertia 50 % wrong, wings 5 mrad off the reference."""
     ctl = AdaptiveJointControl(paper_setup.model, paper_setup.reference, scaled_estimate(paper_setup.vehicle))
-    sim = Simulator(paper_setup.model, ctl.reference, ctl.law, forces=ctl.loop(paper_setup.aero))
+    sim = Simulator(paper_setup.model, ctl.reference, ctl.law, forces=paper_setup.aero)
     y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
     y0[7:9] += OFFSET
     res = sim.run(y0, (0.0, DURATION), rtol=1e-7, atol=1e-9, output_dt=2e-3)
@@ -88,7 +88,7 @@ def _flap_rms(t, e, k):
 def test_law_inside_simulator_is_consistent(adaptive_flight):
     """The simulator's acceleration is the loop's, and τ_j = Y_j(v̇_b) â − Q_j − K s at the simulator's v̇_b."""
     ctl, sim, res, _ = adaptive_flight
-    y = sim.pack(res.p[40], res.v[40], res.xf[40])
+    y = sim.pack(res.p[40], res.v[40], res.xf[40], res.xc[40])
     ev = sim.evaluate(float(res.t[40]), y)
     a_hat = ctl.estimates(res)[40]
     out = ctl.solve(float(res.t[40]), ev["p"], ev["v"], a_hat, ev["Q"])
@@ -99,14 +99,46 @@ def test_law_inside_simulator_is_consistent(adaptive_flight):
     assert np.all(ev["tau"][:6] == 0.0)
 
 
-def test_unwrapped_force_model_is_refused(paper_setup, paper_trim):
+def test_estimates_are_the_law_states(paper_scenario, paper_trim):
+    """â is the law's own slice x_c of y, after the lag states; the simulator's rates there are the update law."""
+    setup = paper_scenario.replace(aero_model="wagner").setup(paper_trim.parameters)
+    ctl = AdaptiveJointControl(setup.model, setup.reference, scaled_estimate(setup.vehicle))
+    sim = Simulator(setup.model, ctl.reference, ctl.law, forces=setup.aero)
+    lay = sim.layout
+    assert sim.nf == setup.aero.n_states > 0 and sim.n_law == ctl.n_adapted == 40
+    assert lay.law == slice(lay.force.stop, lay.force.stop + 40) and lay.work.start == lay.law.stop
+    assert not sim.compiled and "states of its own" in sim.why_not_compiled
+    y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
+    np.testing.assert_array_equal(y0[lay.law], ctl.initial_estimate[ctl.adapted])
+    y0[lay.theta.start] += OFFSET  # off the reference: the estimates move
+    t = 0.01
+    ev = sim.evaluate(t, y0)
+    Q_aero, xf_dot = setup.aero.generalized_force(t, ev["p"], ev["v"], y0[lay.force])
+    a_hat = ctl.initial_estimate.copy()
+    a_hat[ctl.adapted] = y0[lay.law]
+    out = ctl.solve(t, ev["p"], ev["v"], a_hat, Q_aero)
+    np.testing.assert_allclose(ev["ydot"][lay.force], xf_dot, rtol=1e-12, atol=1e-12)
+    scale = np.abs(out["a_hat_dot"]).max()
+    assert scale > 0
+    np.testing.assert_allclose(ev["ydot"][lay.law], out["a_hat_dot"], rtol=1e-8, atol=1e-10 * scale)
+    np.testing.assert_allclose(ev["tau"], out["tau"], rtol=1e-9, atol=1e-12)
+    res = sim.run(y0, (0.0, 2e-3), output_dt=1e-3, rtol=1e-7, atol=1e-9)
+    assert res.xc.shape == (res.t.size, 40) and res.xf.shape == (res.t.size, sim.nf)
+    np.testing.assert_array_equal(ctl.estimates(res)[:, ctl.adapted], res.xc)
+    assert np.abs(res.xc[-1] - res.xc[0]).max() > 0
+
+
+def test_estimates_refuse_a_run_without_the_law_states(paper_setup):
     ctl = AdaptiveJointControl(paper_setup.model, paper_setup.reference)
-    sim = Simulator(paper_setup.model, paper_setup.reference, ctl.law, forces=[ctl.loop(), paper_setup.aero])
-    with pytest.raises(RuntimeError, match="wrapped"):
-        sim.evaluate(0.0, sim.initial_state(paper_trim.p0, paper_trim.v0))
-    with pytest.raises(RuntimeError, match="loop"):
-        AdaptiveJointControl(paper_setup.model, paper_setup.reference).law.torque(
-            0.0, paper_trim.p0, paper_trim.v0, np.zeros((3, 4)), np.eye(10), np.zeros(10))
+
+    class Run:
+        xc = np.zeros((3, 0))
+
+    with pytest.raises(ValueError, match="control-law states"):
+        ctl.estimates(Run())
+    with pytest.raises(ValueError, match="shape"):
+        ctl.law.torque_and_rates(0.0, np.zeros(11), np.zeros(10), np.zeros((3, 4)), np.eye(10), np.zeros(10),
+                                 np.zeros(3))
 
 
 @pytest.mark.slow

@@ -88,20 +88,22 @@ def _old_set_ic(p, v, ic, names):
 
 
 # ------------------------------------------------------------------ the full state
-@pytest.mark.parametrize("n, nf", [(4, 0), (4, 6), (0, 0), (1, 3), (7, 2)])
-def test_layout_slices_match_the_simulator_packing(n, nf):
-    lay = L.StateLayout(n, n_force=nf)
-    assert (lay.nq, lay.nv, lay.n_states) == (7 + n, 6 + n, 13 + 2 * n + nf + 2)
-    rng = np.random.default_rng(n + 10 * nf)
+@pytest.mark.parametrize("n, nf, nl", [(4, 0, 0), (4, 6, 0), (0, 0, 0), (1, 3, 0), (7, 2, 0), (4, 0, 40), (2, 3, 5)])
+def test_layout_slices_match_the_simulator_packing(n, nf, nl):
+    lay = L.StateLayout(n, n_force=nf, n_law=nl)
+    assert (lay.nq, lay.nv, lay.n_states) == (7 + n, 6 + n, 13 + 2 * n + nf + nl + 2)
+    rng = np.random.default_rng(n + 10 * nf + 100 * nl)
     p, v, xf = _random_state(rng, n, nf)
+    xc = rng.normal(size=nl)
     work = rng.normal(size=2)
-    y = lay.pack(p, v, xf, work)
-    # Simulator.pack / unpack: y = [p, v, x_f, W_joint, W_ext]
-    np.testing.assert_array_equal(y, np.concatenate([p, v, xf, work]))
-    ps, vs, xs, ws = lay.split(y)
+    y = lay.pack(p, v, xf, work, xc=xc)
+    # Simulator.pack / unpack: y = [p, v, x_f, x_c, W_joint, W_ext]
+    np.testing.assert_array_equal(y, np.concatenate([p, v, xf, xc, work]))
+    ps, vs, xs, cs, ws = lay.split(y)
     np.testing.assert_array_equal(ps, p)
     np.testing.assert_array_equal(vs, v)
     np.testing.assert_array_equal(xs, xf)
+    np.testing.assert_array_equal(cs, xc)
     np.testing.assert_array_equal(ws, work)
     assert y[lay.work_joint] == work[0] and y[lay.work_external] == work[1]
     np.testing.assert_array_equal(p[lay.r], p[:3])
@@ -127,6 +129,8 @@ def test_layout_refuses_a_wrong_state_and_bad_counts():
         lay.split(np.zeros(22))
     with pytest.raises(InputError, match="n_force"):
         L.StateLayout(4, n_force=-1)
+    with pytest.raises(InputError, match="n_law"):
+        L.StateLayout(4, n_law=1.5)
     with pytest.raises(InputError, match="n_joints"):
         L.StateLayout(-2)
 
@@ -265,3 +269,4 @@ def test_layout_charts_carry_its_joint_names_and_lag_count():
     assert lay.floquet_chart(joints=False).size == 8
     assert L.StateLayout(2).joint_names == ("joint_0", "joint_1")
     assert L.StateLayout(2) == L.StateLayout(("joint_0", "joint_1")) != L.StateLayout(2, n_force=1)
+    assert L.StateLayout(2, n_force=1) != L.StateLayout(2, n_law=1)

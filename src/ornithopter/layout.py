@@ -10,11 +10,13 @@ attitude quaternion (scalar first), θ [rad] the joint angles, v_b = (u, v, w)
 [m/s] and ω_b = (p, q, r) [rad/s] the fuselage velocity and angular velocity
 in the body frame K_0 and θ̇ [rad/s] the joint rates. The simulator integrates
 
-    y = [p (nq), v (nv), x_f (n_force), W_joint, W_ext]    (n_states = nq + nv + n_force + n_work)
+    y = [p (nq), v (nv), x_f (n_force), x_c (n_law), W_joint, W_ext]
+                                        (n_states = nq + nv + n_force + n_law + n_work)
 
 with x_f the force models' states (aerodynamic lag states, stacked in the
-order of the force models) and the work integrals [J] of the joints and of the
-external forces. :class:`StateLayout` names these slices; code indexes with
+order of the force models), x_c the control law's own states (the adaptive
+law's parameter estimates; none for the other laws) and the work integrals [J]
+of the joints and of the external forces. :class:`StateLayout` names these slices; code indexes with
 them (``p[layout.eta]``, ``P[:, layout.theta]``, ``y[..., layout.v]``), never
 with bare numbers.
 
@@ -134,15 +136,17 @@ class StateLayout:
         from a count they are ``joint_0, ...``).
     n_force : int
         Number of force-model (lag) states in y.
+    n_law : int
+        Number of the control law's states in y (after the force-model states).
     n_work : int
         Number of work integrals at the end of y (the simulator keeps two: joints, external).
 
     Attributes
     ----------
-    n, n_force, n_work : int
+    n, n_force, n_law, n_work : int
     joint_names : tuple of str
     nq, nv, n_states : int
-        Lengths of p (7 + n), v (6 + n) and y (nq + nv + n_force + n_work).
+        Lengths of p (7 + n), v (6 + n) and y (nq + nv + n_force + n_law + n_work).
     r, eta, theta : slice
         In p: position [m] (3), quaternion (4, scalar first), joint angles [rad] (n).
     base_q : slice
@@ -151,8 +155,8 @@ class StateLayout:
         In v: body velocity [m/s] (3), body angular velocity [rad/s] (3), joint rates [rad/s] (n).
     twist : slice
         In v: v_b and ω_b (6).
-    p, v, force, work : slice
-        In y: coordinates, velocities, force-model states, work integrals [J].
+    p, v, force, law, work : slice
+        In y: coordinates, velocities, force-model states, control-law states, work integrals [J].
     work_joint, work_external : int
         In y: the joints' and the external forces' work (the last two slots).
 
@@ -163,21 +167,25 @@ class StateLayout:
     (11, 10, 25)
     >>> lay.eta, lay.theta_dot, lay.force
     (slice(3, 7, None), slice(6, 10, None), slice(21, 23, None))
+    >>> StateLayout(4, n_force=2, n_law=40).law
+    slice(23, 63, None)
     """
 
-    __slots__ = ("n", "n_force", "n_work", "joint_names", "nq", "nv", "n_states", "r", "eta", "theta", "base_q",
-                 "v_b", "w_b", "theta_dot", "twist", "p", "v", "force", "work", "work_joint", "work_external")
+    __slots__ = ("n", "n_force", "n_law", "n_work", "joint_names", "nq", "nv", "n_states", "r", "eta", "theta",
+                 "base_q", "v_b", "w_b", "theta_dot", "twist", "p", "v", "force", "law", "work", "work_joint",
+                 "work_external")
 
-    def __init__(self, joints, n_force: int = 0, n_work: int = 2):
+    def __init__(self, joints, n_force: int = 0, n_work: int = 2, *, n_law: int = 0):
         names = _joint_names(joints)
         n = len(names)
         self.n = n
         self.n_force = _count("n_force", n_force)
+        self.n_law = _count("n_law", n_law)
         self.n_work = _count("n_work", n_work)
         self.joint_names = names
         self.nq = P_THETA + n
         self.nv = V_THETA + n
-        self.n_states = self.nq + self.nv + self.n_force + self.n_work
+        self.n_states = self.nq + self.nv + self.n_force + self.n_law + self.n_work
         self.r = slice(P_X, P_Z + 1)
         self.eta = slice(P_ETA, P_ETA + 4)
         self.theta = slice(P_THETA, P_THETA + n)
@@ -190,23 +198,26 @@ class StateLayout:
         self.p = slice(0, self.nq)
         self.v = slice(self.nq, o)
         self.force = slice(o, o + self.n_force)
-        self.work = slice(o + self.n_force, self.n_states)
+        self.law = slice(self.force.stop, self.force.stop + self.n_law)
+        self.work = slice(self.law.stop, self.n_states)
         self.work_joint = self.n_states - 2 if self.n_work >= 2 else None
         self.work_external = self.n_states - 1 if self.n_work >= 1 else None
 
     def __repr__(self):
-        return f"StateLayout({self.n} joints, n_force={self.n_force}, n_work={self.n_work})"
+        return f"StateLayout({self.n} joints, n_force={self.n_force}, n_law={self.n_law}, n_work={self.n_work})"
+
+    def _key(self):
+        return self.joint_names, self.n_force, self.n_law, self.n_work
 
     def __eq__(self, other):
-        return (isinstance(other, StateLayout) and (self.joint_names, self.n_force, self.n_work)
-                == (other.joint_names, other.n_force, other.n_work))
+        return isinstance(other, StateLayout) and self._key() == other._key()
 
     def __hash__(self):
-        return hash((self.joint_names, self.n_force, self.n_work))
+        return hash(self._key())
 
     # ------------------------------------------------------------ y
     def split(self, y):
-        """Views of y: (p, v, x_f, work).
+        """Views of y: (p, v, x_f, x_c, work).
 
         Parameters
         ----------
@@ -218,23 +229,27 @@ class StateLayout:
         p : (..., nq) ndarray
         v : (..., nv) ndarray
         xf : (..., n_force) ndarray
+        xc : (..., n_law) ndarray
         work : (..., n_work) ndarray [J]
         """
         y = np.asarray(y)
         if y.shape[-1] != self.n_states:
             raise InputError("y", f"shape {y.shape}", f"the last axis must have {self.n_states} states")
-        return y[..., self.p], y[..., self.v], y[..., self.force], y[..., self.work]
+        return y[..., self.p], y[..., self.v], y[..., self.force], y[..., self.law], y[..., self.work]
 
-    def pack(self, p, v, xf=None, work=None) -> np.ndarray:
-        """(n_states,) ndarray: y from p (nq,), v (nv,), force-model states (n_force,) and work [J] (n_work,).
+    def pack(self, p, v, xf=None, work=None, *, xc=None) -> np.ndarray:
+        """(n_states,) ndarray: y from p (nq,), v (nv,), force-model states (n_force,), work [J] (n_work,)
+        and control-law states ``xc`` (n_law,).
 
-        Missing force-model states and work integrals are zero.
+        Missing states and work integrals are zero.
         """
         y = np.zeros(self.n_states)
         y[self.p] = p
         y[self.v] = v
         if xf is not None:
             y[self.force] = xf
+        if xc is not None:
+            y[self.law] = xc
         if work is not None:
             y[self.work] = work
         return y

@@ -12,7 +12,13 @@ Protocols
     (Q, xdot)``; optionally ``compiled_kernel() -> CompiledKernel | None``.
 :class:`ControlLaw`
     ``prescribed`` (joints imposed on the reference) and ``torque(t, p, v, ref,
-    M, h) -> tau``; optionally ``compiled_kernel(n) -> CompiledKernel``.
+    M, h) -> tau``; optionally ``compiled_kernel(n) -> CompiledKernel``. A law
+    with states of its own (an adaptive law's estimates) declares ``n_states``
+    > 0, ``initial_state(t, p, v)`` and ``torque_and_rates(t, p, v, ref, M, h,
+    x) -> (tau, xdot)`` (:class:`StatefulControlLaw`), as a force model does;
+    the simulator integrates them in their own slice ``x_c`` of the state
+    (:class:`ornithopter.layout.StateLayout`), through the Python protocol (the
+    compiled law signature carries no states).
 :class:`Reference`
     ``n``, ``__call__(t) -> (θ_d, θ̇_d, θ̈_d)``, ``period()``; optionally
     ``compiled_kernel() -> CompiledKernel | None``.
@@ -76,7 +82,7 @@ import numpy as np
 from numba import types
 
 __all__ = ["FORCE_SIGNATURE", "LAW_SIGNATURE", "REFERENCE_SIGNATURE", "CompiledKernel", "Dynamics", "ForceModel",
-           "ControlLaw", "Reference"]
+           "ControlLaw", "StatefulControlLaw", "Reference"]
 
 _f8 = types.float64
 _A1 = types.float64[::1]
@@ -165,6 +171,47 @@ class ControlLaw(Protocol):
 
     def torque(self, t: float, p, v, ref, M, h) -> np.ndarray:
         """(nv,) ndarray: τ from the state, the reference rows ``ref`` (3, n), M and h = C v + E − Q."""
+
+
+@runtime_checkable
+class StatefulControlLaw(Protocol):
+    """A joint control law with ``n_states`` > 0 states of its own (the adaptive law's parameter estimates).
+
+    Mirrors :class:`ForceModel`: the states ``x`` are integrated with the
+    flight in the slice ``x_c`` of y (after the force-model states), started
+    at ``initial_state``; ``torque_and_rates`` is the right-hand-side call in
+    place of ``torque`` and returns the torque with the states' rates. Such a
+    law runs through the Python protocol only.
+    """
+
+    prescribed: bool
+
+    @property
+    def n_states(self) -> int:
+        """int: number of states of the law."""
+
+    def initial_state(self, t: float, p, v) -> np.ndarray:
+        """(n_states,) ndarray: states at the start of a run."""
+
+    def torque_and_rates(self, t: float, p, v, ref, M, h, x) -> tuple[np.ndarray, np.ndarray]:
+        """(tau (nv,), xdot (n_states,)): τ (base rows zero) as :meth:`ControlLaw.torque`, and the state rates."""
+
+
+def law_state_count(law) -> int:
+    """int: the control law's own states (``law.n_states``; 0 for a law without the attribute).
+
+    Raises
+    ------
+    TypeError
+        A law with states but without ``initial_state`` and ``torque_and_rates``.
+    """
+    k = getattr(law, "n_states", 0)
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+        raise TypeError(f"{type(law).__name__}.n_states must be an integer >= 0, got {k!r}")
+    if k and not (callable(getattr(law, "initial_state", None)) and callable(getattr(law, "torque_and_rates", None))):
+        raise TypeError(f"{type(law).__name__} has {k} states but no initial_state() and torque_and_rates() "
+                        "(ornithopter.protocols.StatefulControlLaw)")
+    return int(k)
 
 
 @runtime_checkable

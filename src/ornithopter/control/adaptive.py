@@ -23,7 +23,7 @@ measured (an IMU on the fuselage) and the external joint moments Q_j (the
 aerodynamic hinge moments) are known; in simulation the measurement is the
 base acceleration consistent with the applied torque (the algebraic loop
 τ_j(v̇_b), v̇_b(τ_j) is solved exactly from the plant's base rows) and the
-external forces are those of the force models the loop wraps. The joint
+external forces are those of the simulator's force models. The joint
 rows of the canonical form then read M_jj ṡ + C_jj s = Y_j ã − K s with
 ã = â − π, and since (Ṁ − 2C)_jj is a principal block of a skew matrix it
 is skew, so
@@ -35,15 +35,17 @@ rows (the fuselage's do not), so those are adapted: by default every body
 but the root (the two wings and both tail links, 40 parameters for the
 Slow Hawk).
 
-**States.** The estimates â are integrated with the flight as the states of
-a force model (:meth:`AdaptiveJointControl.loop`) that wraps the flight's
-external force models (the aerodynamics): in each evaluation of the
-right-hand side it evaluates them, solves the control and returns their
-generalized force together with the state rates [their own, â̇]. The
-control law (:attr:`AdaptiveJointControl.law`, the public
-:class:`~ornithopter.protocols.ControlLaw` protocol) returns the torque the
-loop computed for the same state, checking that the simulator's bias
-``h`` equals the loop's (every external force model must be wrapped).
+**States.** The estimates â are the control law's own states
+(:attr:`AdaptiveJointControl.law`, a
+:class:`~ornithopter.protocols.StatefulControlLaw`): the simulator
+integrates them in their slice ``x_c`` of the flight state (after the force
+models' states, :class:`ornithopter.layout.StateLayout`), and in each
+evaluation of the right-hand side the law returns the torque and â̇ from the
+state, M and h = C v + E − Q. The external joint moments Q_j are recovered
+from h with the model's C v + E, so the flight's force models (the
+aerodynamics) are the simulator's own:
+``Simulator(model, ctl.reference, ctl.law, forces=aero)``. The law runs
+through the Python protocol (it has no compiled kernel).
 
 Examples
 --------
@@ -61,15 +63,19 @@ True
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 
 from ..dynamics.regressor import inertia_map, inertial_parameters, inertial_regressor, regressor_blocks
 from ..kinematics import body_jacobians
+from ..layout import ETA, THETA, THETA_DOT, TWIST
 from ..rotations import skew
 
 __all__ = ["scaled_estimate", "AdaptiveJointControl"]
+
+#: Joint rows (and columns) of v-space quantities: θ̇, the joint rows of M, h, τ, Q, Y.
+_J = THETA_DOT
+#: Base rows of v-space quantities (v_b, ω_b).
+_B = TWIST
 
 
 def _check_state(model, p, v):
@@ -154,7 +160,7 @@ def parameter_mass_matrix(model, p, pi) -> np.ndarray:
     pi = np.asarray(pi, dtype=float)
     if pi.shape != (10 * t.nb,):
         raise ValueError(f"pi must have shape ({10 * t.nb},), got {pi.shape}")
-    return _mass_matrix_from(body_jacobians(t, np.asarray(p, dtype=float)[7:]), pi)
+    return _mass_matrix_from(body_jacobians(t, np.asarray(p, dtype=float)[THETA]), pi)
 
 
 def scaled_estimate(vehicle, bodies=("right_wing", "left_wing"), factor: float = 1.5) -> np.ndarray:
@@ -186,10 +192,11 @@ def scaled_estimate(vehicle, bodies=("right_wing", "left_wing"), factor: float =
 
 
 class AdaptiveLaw:
-    """The control-law face of :class:`AdaptiveJointControl` (``prescribed`` False, ``torque``).
+    """The control law of :class:`AdaptiveJointControl`: the estimates â as its own states, â̇ the update law.
 
-    Returns the torque that the control's :class:`AdaptiveLoop` computed for
-    the same (t, p, v) in the same right-hand-side evaluation.
+    A :class:`~ornithopter.protocols.StatefulControlLaw` (``prescribed``
+    False): ``n_states`` adapted parameters, started at the control's initial
+    estimate; ``torque_and_rates`` returns τ and â̇ = −Γ Y_jᵀ s.
     """
 
     prescribed = False
@@ -197,78 +204,45 @@ class AdaptiveLaw:
     def __init__(self, control: "AdaptiveJointControl"):
         self._control = control
 
-    def torque(self, t, p, v, ref, M, h) -> np.ndarray:
-        """Applied generalized force τ (nv,), base rows zero [N, N m].
+    @property
+    def n_states(self) -> int:
+        """int: the adapted parameters (:attr:`AdaptiveJointControl.n_adapted`)."""
+        return self._control.n_adapted
+
+    def initial_state(self, t, p, v) -> np.ndarray:
+        """(n_states,) ndarray: the initial estimates of the adapted parameters."""
+        ctl = self._control
+        return ctl.initial_estimate[ctl.adapted].copy()
+
+    def torque_and_rates(self, t, p, v, ref, M, h, x):
+        """Applied generalized force τ (nv,), base rows zero [N, N m], and the estimates' rate â̇ (n_states,).
 
         Parameters
         ----------
         t : float [s]
         p : (nq,) ndarray, v : (nv,) ndarray
+            The state as the simulator uses it (normalised quaternion).
         ref : (3, n) array_like
             Rows θ_d, θ̇_d, θ̈_d (the control's own reference is used; they must agree).
         M : (nv, nv) ndarray
+            The plant's mass matrix (the emulated base-acceleration measurement).
         h : (nv,) ndarray
-            C v + E − Q as the simulator computed it.
+            C v + E − Q as the simulator computed it (Q: the flight's external forces).
+        x : (n_states,) ndarray
+            The adapted entries of â.
         """
-        last = getattr(self._control._cell, "last", None)
-        p = np.asarray(p, dtype=float)
-        v = np.asarray(v, dtype=float)
-        if last is None or last[0] != float(t) or not (np.array_equal(last[1], p) and np.array_equal(last[2], v)):
-            raise RuntimeError("the adaptive law has no estimate for this state: pass the control's loop() as the "
-                               "simulator's only force model (it wraps the external force models)")
-        tau, h_loop = last[3], last[4]
-        if not np.allclose(h_loop, h, rtol=1e-9, atol=1e-12 * (1.0 + np.abs(h).max())):
-            raise RuntimeError("the simulator's external forces differ from the adaptive loop's: every external "
-                               "force model must be wrapped by AdaptiveJointControl.loop()")
-        return tau.copy()
-
-
-class AdaptiveLoop:
-    """The force-model face of :class:`AdaptiveJointControl`: the estimates â as states, â̇ the update law.
-
-    Wraps the flight's external force models: ``n_states`` is theirs plus
-    the number of adapted parameters, the generalized force is theirs.
-    """
-
-    def __init__(self, control: "AdaptiveJointControl", forces=()):
-        self._control = control
-        self.forces = tuple(forces)
-        self._slices = []
-        o = 0
-        for f in self.forces:
-            k = int(f.n_states)
-            self._slices.append((o, k))
-            o += k
-        self._n_ext = o
-
-    @property
-    def n_states(self) -> int:
-        """int: states of the wrapped force models, then the adapted parameters."""
-        return self._n_ext + self._control.n_adapted
-
-    def initial_state(self, t, p, v) -> np.ndarray:
-        """(n_states,) ndarray: the wrapped models' initial states, then the initial estimates."""
-        parts = [np.asarray(f.initial_state(t, p, v), dtype=float).reshape(-1) for f in self.forces]
-        return np.concatenate(parts + [self._control.initial_estimate[self._control.adapted]])
-
-    def generalized_force(self, t, p, v, x=None):
-        """(Q (nv,), xdot (n_states,)): the wrapped models' force; their rates and â̇ = −Γ Y_jᵀ s."""
         ctl = self._control
-        x = self.initial_state(t, p, v) if x is None else np.asarray(x, dtype=float)
         p = np.asarray(p, dtype=float)
         v = np.asarray(v, dtype=float)
-        Q = np.zeros(ctl.model.nv)
-        xdot = np.zeros(self.n_states)
-        for f, (o, k) in zip(self.forces, self._slices):
-            Qf, xd = f.generalized_force(t, p, v, np.ascontiguousarray(x[o:o + k]))
-            Q += Qf
-            xdot[o:o + k] = xd
+        h = np.asarray(h, dtype=float)
+        x = np.asarray(x, dtype=float)
+        if x.shape != (ctl.n_adapted,):
+            raise ValueError(f"x must have shape ({ctl.n_adapted},), got {x.shape}")
         a_hat = ctl.initial_estimate.copy()
-        a_hat[ctl.adapted] = x[self._n_ext:]
-        out = ctl.solve(t, p, v, a_hat, Q)
-        xdot[self._n_ext:] = out["a_hat_dot"]
-        ctl._cell.last = (float(t), p.copy(), v.copy(), out["tau"], out["h"])
-        return Q, xdot
+        a_hat[ctl.adapted] = x
+        Q_j = (np.asarray(ctl.model.nonlinear_effects(p, v), dtype=float) - h)[_J]
+        out = ctl._solve(t, p, v, a_hat, np.asarray(M, dtype=float), h, Q_j)
+        return out["tau"], out["a_hat_dot"]
 
 
 class AdaptiveJointControl:
@@ -301,13 +275,13 @@ class AdaptiveJointControl:
     Notes
     -----
     The simulator that flies the control is the caller's: it takes the law
-    and the loop wrapping the flight's external force models,
-    ``Simulator(model, ctl.reference, ctl.law, forces=ctl.loop(aero))``.
+    (which carries â as its states) and the flight's force models,
+    ``Simulator(model, ctl.reference, ctl.law, forces=aero)``.
 
     Attributes
     ----------
     law : AdaptiveLaw
-        The control law to give the simulator.
+        The control law to give the simulator (its states are the adapted estimates).
     adapted : (n_adapted,) ndarray of int
         Indices of the adapted entries of π.
     gamma : (n_adapted,) ndarray
@@ -334,9 +308,11 @@ class AdaptiveJointControl:
         self.lam = self._per_joint("lam", lam, n)
         if k is None:
             th0 = np.asarray(reference(0.0)[0], dtype=float)
-            p0 = np.r_[np.zeros(3), 1.0, 0.0, 0.0, 0.0, th0]
+            p0 = np.zeros(model.nq)
+            p0[ETA] = 1.0, 0.0, 0.0, 0.0
+            p0[THETA] = th0
             Mhat = parameter_mass_matrix(model, p0, est)
-            k = 2.0 * self.lam * np.diag(Mhat)[6:]
+            k = 2.0 * self.lam * np.diag(Mhat)[_J]
         self.k = self._per_joint("k", k, n)
         if np.ndim(gamma) == 0:
             g = float(gamma)
@@ -348,7 +324,6 @@ class AdaptiveJointControl:
             if self.gamma.shape != (self.adapted.size,) or not np.all(self.gamma > 0):
                 raise ValueError(f"gamma must be a positive number or {self.adapted.size} positive numbers")
         self.law = AdaptiveLaw(self)
-        self._cell = threading.local()
 
     @staticmethod
     def _per_joint(name, value, n):
@@ -376,18 +351,10 @@ class AdaptiveJointControl:
         """int: number of adapted parameters."""
         return int(self.adapted.size)
 
-    def loop(self, forces=None) -> AdaptiveLoop:
-        """The force model carrying â, wrapping the flight's external force models (None, one, or a list)."""
-        if forces is None:
-            forces = ()
-        elif not isinstance(forces, (list, tuple)):
-            forces = (forces,)
-        return AdaptiveLoop(self, forces)
-
     # ------------------------------------------------------------------ the law
     def _errors(self, t, p, v):
         th_d, thd_d, thdd_d = (np.asarray(r, dtype=float) for r in self.reference(t))
-        th, thd = p[7:], v[6:]
+        th, thd = p[THETA], v[THETA_DOT]
         e = th - th_d
         thd_r = thd_d - self.lam * e
         thdd_r = thdd_d - self.lam * (thd - thd_d)
@@ -414,24 +381,30 @@ class AdaptiveJointControl:
         plant's C v + E − Q, ``s``, ``e`` (n,), ``a_hat_dot`` (n_adapted,).
         """
         model = self.model
-        e, s, thd_r, thdd_r = self._errors(t, p, v)
+        Q = np.asarray(Q, dtype=float)
         M = model.mass_matrix(p)
         h = np.asarray(model.nonlinear_effects(p, v), dtype=float) - Q
-        v_r = np.r_[v[:6], thd_r]
+        return self._solve(t, p, v, a_hat, M, h, Q[_J])
+
+    def _solve(self, t, p, v, a_hat, M, h, Q_j) -> dict:
+        """:meth:`solve` with the plant's M, h = C v + E − Q and the joint rows Q_j of Q given."""
+        model = self.model
+        e, s, thd_r, thdd_r = self._errors(t, p, v)
+        v_r = np.r_[v[_B], thd_r]
         J, A0 = _regressor_parts(model, p, v, v_r, np.r_[np.zeros(6), thdd_r])
         nb = J.shape[0]
-        Y0j = np.concatenate([J[b, :, 6:].T @ A0[b] for b in range(nb)], axis=1)
-        b_j = Y0j @ a_hat - Q[6:] - self.k * s
+        Y0j = np.concatenate([J[b, :, _J].T @ A0[b] for b in range(nb)], axis=1)
+        b_j = Y0j @ a_hat - Q_j - self.k * s
         Mhat = _mass_matrix_from(J, a_hat)
         # algebraic loop: M v̇ = τ − h with τ_j = M̂_jb v̇_b + b_j (the base acceleration is measured)
-        Aloop = M.copy()
-        Aloop[6:, :6] -= Mhat[6:, :6]
+        Aloop = np.array(M, dtype=float)
+        Aloop[_J, _B] -= Mhat[_J, _B]
         rhs = -h
-        rhs[6:] += b_j
+        rhs[_J] += b_j
         vdot = np.linalg.solve(Aloop, rhs)
         tau = np.zeros(model.nv)
-        tau[6:] = Mhat[6:, :6] @ vdot[:6] + b_j
-        Yj = Y0j + self._acceleration_part(J, np.r_[vdot[:6], np.zeros(model.n)])
+        tau[_J] = Mhat[_J, _B] @ vdot[_B] + b_j
+        Yj = Y0j + self._acceleration_part(J, np.r_[vdot[_B], np.zeros(model.n)])
         a_dot = -self.gamma * (Yj[:, self.adapted].T @ s)
         return {"tau": tau, "vdot": vdot, "h": h, "s": s, "e": e, "a_hat_dot": a_dot, "Y_j": Yj}
 
@@ -447,15 +420,18 @@ class AdaptiveJointControl:
             B[:3, 1:4] = skew(alpha)
             B[3:, 1:4] = -skew(al)
             B[3:, 4:] = inertia_map(alpha)
-            blocks.append(J[b, :, 6:].T @ B)
+            blocks.append(J[b, :, _J].T @ B)
         return np.concatenate(blocks, axis=1)
 
     # ------------------------------------------------------------------ analysis
     def estimates(self, result) -> np.ndarray:
-        """(N, 10 nb) ndarray: π̂ along a run flown with :attr:`law` and :meth:`loop` (last states of ``xf``)."""
-        xf = np.asarray(result.xf, dtype=float)
-        out = np.tile(self.initial_estimate, (xf.shape[0], 1))
-        out[:, self.adapted] = xf[:, xf.shape[1] - self.n_adapted:]
+        """(N, 10 nb) ndarray: π̂ along a run flown with :attr:`law` (its control-law states ``result.xc``)."""
+        xc = np.asarray(result.xc, dtype=float)
+        if xc.ndim != 2 or xc.shape[1] != self.n_adapted:
+            raise ValueError(f"the run's control-law states have shape {xc.shape}, not (N, {self.n_adapted}): "
+                             "was it flown with this control's law?")
+        out = np.tile(self.initial_estimate, (xc.shape[0], 1))
+        out[:, self.adapted] = xc
         return out
 
     def lyapunov(self, t, p, v, a_hat) -> float:
@@ -463,7 +439,7 @@ class AdaptiveJointControl:
         p = np.asarray(p, dtype=float)
         v = np.asarray(v, dtype=float)
         _, s, _, _ = self._errors(t, p, v)
-        Mjj = self.model.mass_matrix(p)[6:, 6:]
+        Mjj = self.model.mass_matrix(p)[_J, _J]
         at = (np.asarray(a_hat, dtype=float) - self.truth)[self.adapted]
         return 0.5 * s @ Mjj @ s + 0.5 * at @ (at / self.gamma)
 
@@ -480,7 +456,7 @@ class AdaptiveJointControl:
         Parameters
         ----------
         result : SimResult
-            A run flown with :attr:`law` and :meth:`loop` (recorded, ``record=True``).
+            A run flown with :attr:`law` (recorded, ``record=True``).
 
         Returns
         -------
@@ -501,22 +477,22 @@ class AdaptiveJointControl:
             t, p, v, vd = t_all[i], P[i], Vv[i], VD[i]
             e, s, thd_r, thdd_r = self._errors(t, p, v)
             M = model.mass_matrix(p)
-            Mjj = M[6:, 6:]
+            Mjj = M[_J, _J]
             pp, pm = p.copy(), p.copy()
-            pp[7:] += step * v[6:]
-            pm[7:] -= step * v[6:]
-            Mdot = (model.mass_matrix(pp)[6:, 6:] - model.mass_matrix(pm)[6:, 6:]) / (2.0 * step)
-            sdot = vd[6:] - thdd_r
-            Yj = slotine_li_regressor(model, p, v, np.r_[v[:6], thd_r], np.r_[vd[:6], thdd_r])[6:]
+            pp[THETA] += step * v[THETA_DOT]
+            pm[THETA] -= step * v[THETA_DOT]
+            Mdot = (model.mass_matrix(pp)[_J, _J] - model.mass_matrix(pm)[_J, _J]) / (2.0 * step)
+            sdot = vd[THETA_DOT] - thdd_r
+            Yj = slotine_li_regressor(model, p, v, np.r_[v[_B], thd_r], np.r_[vd[_B], thdd_r])[_J]
             a_dot = -self.gamma * (Yj[:, self.adapted].T @ s)
             at = (A[i] - self.truth)[self.adapted]
             out["e"][i], out["s"][i] = e, s
             out["V"][i] = 0.5 * s @ Mjj @ s + 0.5 * at @ (at / self.gamma)
             out["Vdot"][i] = s @ Mjj @ sdot + 0.5 * s @ Mdot @ s + at @ (a_dot / self.gamma)
             out["Vdot_law"][i] = -s @ (self.k * s)
-        tau = np.asarray(result.tau, dtype=float)[:, 6:]
+        tau = np.asarray(result.tau, dtype=float)[:, _J]
         out["tau"] = tau
-        out["joint_power"] = np.einsum("ij,ij->i", tau, Vv[:, 6:])
+        out["joint_power"] = np.einsum("ij,ij->i", tau, Vv[:, _J])
         return out
 
 

@@ -1,11 +1,13 @@
 """The fused compiled right-hand side of a flight and the compiled DOP853 integrator that drives it.
 
-:func:`flight_rhs` evaluates ẏ for y = [p, v, x_f, W_joint, W_ext] from a context
-tuple (:data:`CONTEXT`) holding the packed tree, the preallocated workspace, and
-the kernels and packed parameters of the joint reference, the control law and
-up to :data:`FORCE_SLOTS` force models, passed as first-class function values
-of the signatures in :mod:`ornithopter.protocols` (so one compiled, cached
-right-hand side serves any combination of kernels). One kinematics pass per
+:func:`flight_rhs` evaluates ẏ for y = [p, v, x_f, W_joint, W_ext] from the flight's
+context (:class:`~ornithopter.sim._context.FlightContext`, built by
+:func:`~ornithopter.sim._context.flight_context` and read here by field name)
+holding the packed tree, the preallocated workspace, and the kernels and
+packed parameters of the joint reference, the control law and up to
+:data:`FORCE_SLOTS` force models, passed as first-class function values of the
+signatures in :mod:`ornithopter.protocols` (so one compiled, cached right-hand
+side serves any combination of kernels). One kinematics pass per
 evaluation fills the workspace that CRBA, RNEA and the force kernels read.
 
 :func:`integrate` is the Dormand–Prince 8(5,3) method (coefficients in
@@ -25,30 +27,25 @@ from numba import njit, types
 
 from ..dynamics.kinematic_equation import position_derivative_into
 from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, quat_rotation, rnea_ws
-from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
+from ..layout import P_ETA, P_THETA, P_Z, V_THETA, V_U, V_V, V_W
+from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
+from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-#: Force models fused into one right-hand side.
-FORCE_SLOTS = 3
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "no_force", "CONTEXT", "FORCE_SLOTS",
+           "STATUS_NAMES",
+           "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
+           "ENV_MAX_ROLL"]
 
 _A1 = types.float64[::1]
 _A2 = types.float64[:, ::1]
-_A3 = types.float64[:, :, ::1]
-_I1 = types.int64[::1]
-_FORCE = types.FunctionType(FORCE_SIGNATURE)
-_LAW = types.FunctionType(LAW_SIGNATURE)
-_REF = types.FunctionType(REFERENCE_SIGNATURE)
 
-#: Layout of the context tuple: ints, reals, tree (3), reference (2), law (2), forces (2 per slot), workspace.
-CONTEXT = types.Tuple([
-    _I1, _A1,                      # ints [nq, nv, nf, nb, prescribed, off_0, n_0, off_1, n_1, off_2, n_2], reals [g, λ]
-    _I1, _A2, _A3,                 # parent, geom, inertia
-    _REF, _A1, _LAW, _A1,          # reference kernel and params, law kernel and params
-    _FORCE, _A1, _FORCE, _A1, _FORCE, _A1,
-    _A2, _A2, _A2, _A2,            # W (nb, 27), Ic (nb, 13), M, Ms
-    _A2, _A2, _A1, _A1, _A1, _A2,  # Acc, F, h, tau, Q, ref
-    _A1, _A1, _A1, _A1,            # p, v, zero (nv), b (nv)
-])
+#: Slots of the integrator state ``st`` (8,) of :func:`integrate`: time [s], step size [s], evaluations,
+#: next output sample, samples written, status code, accepted steps, started (0 before the first call).
+ST_T, ST_H, ST_NFEV, ST_NEXT, ST_WRITTEN, ST_STATUS, ST_STEPS, ST_STARTED = range(8)
+#: Slots of the envelope ``env`` (5,) of :func:`integrate`: enabled (1.0) or not (0.0), min altitude [m],
+#: max speed [m/s], max |pitch| [rad], max |roll| [rad].
+ENV_ON, ENV_MIN_ALTITUDE, ENV_MAX_SPEED, ENV_MAX_PITCH, ENV_MAX_ROLL = range(5)
 
 #: Status codes of :func:`integrate`.
 RUNNING, COMPLETED, NON_FINITE, FAILED, GROUND, SPEED, PITCH, ROLL = range(8)
@@ -64,42 +61,55 @@ def no_force(t, p, v, x, params, W, Q, xdot):
 
 @njit(types.void(types.float64, _A1, _A1, CONTEXT), cache=True)
 def flight_rhs(t, y, dy, ctx):
-    """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``."""
-    (ints, reals, parent, geom, inertia, ref_k, ref_p, law_k, law_p, f0, p0, f1, p1, f2, p2,
-     W, Ic, M, Ms, Acc, F, h, tau, Q, ref, pn, vn, zero, b) = ctx
-    nq = ints[0]
-    nv = ints[1]
-    nf = ints[2]
-    n = nq - 7
+    """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``; ``ctx`` the tuple of a :class:`FlightContext`."""
+    c = FlightContext(*ctx)
+    nq = c.nq
+    nv = c.nv
+    nf = c.nf
+    n = nq - P_THETA
+    pn = c.p
+    vn = c.v
+    ref = c.ref
+    Q = c.Q
+    h = c.h
+    tau = c.tau
+    b = c.b
+    M = c.M
+    Ms = c.Ms
+    W = c.W
     for k in range(nq):
         pn[k] = y[k]
     for k in range(nv):
         vn[k] = y[nq + k]
-    position_derivative_into(pn, vn, reals[1], dy[:nq])
-    nrm = math.sqrt(pn[3] * pn[3] + pn[4] * pn[4] + pn[5] * pn[5] + pn[6] * pn[6])
-    for k in range(3, 7):
+    position_derivative_into(pn, vn, c.quaternion_gain, dy[:nq])
+    nrm = math.sqrt(pn[P_ETA] * pn[P_ETA] + pn[P_ETA + 1] * pn[P_ETA + 1] + pn[P_ETA + 2] * pn[P_ETA + 2]
+                    + pn[P_ETA + 3] * pn[P_ETA + 3])
+    for k in range(P_ETA, P_ETA + 4):
         pn[k] /= nrm
-    ref_k(t, ref_p, ref)
-    if ints[4] != 0:  # prescribed motion: joints on the reference
+    c.ref_kernel(t, c.ref_params, ref)
+    if c.prescribed:  # prescribed motion: joints on the reference
         for k in range(n):
-            pn[7 + k] = ref[0, k]
-            vn[6 + k] = ref[1, k]
-            dy[7 + k] = ref[1, k]
-    forward_kinematics(parent, geom, pn[7:], vn, W)
-    crba_ws(parent, geom, inertia, W, M, Ic)
-    rnea_ws(parent, geom, inertia, W, pn, vn, zero, reals[0], h, Acc, F)
+            pn[P_THETA + k] = ref[0, k]
+            vn[V_THETA + k] = ref[1, k]
+            dy[P_THETA + k] = ref[1, k]
+    forward_kinematics(c.parent, c.geom, pn[P_THETA:], vn, W)
+    crba_ws(c.parent, c.geom, c.inertia, W, M, c.Ic)
+    rnea_ws(c.parent, c.geom, c.inertia, W, pn, vn, c.zero, c.gravity, h, c.Acc, c.F)
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
-    o = ints[5]
-    f0(t, pn, vn, y[x0 + o:x0 + o + ints[6]], p0, W, Q, dy[x0 + o:x0 + o + ints[6]])
-    o = ints[7]
-    f1(t, pn, vn, y[x0 + o:x0 + o + ints[8]], p1, W, Q, dy[x0 + o:x0 + o + ints[8]])
-    o = ints[9]
-    f2(t, pn, vn, y[x0 + o:x0 + o + ints[10]], p2, W, Q, dy[x0 + o:x0 + o + ints[10]])
+    o = x0 + c.force_offset_0
+    e = o + c.force_size_0
+    c.force_kernel_0(t, pn, vn, y[o:e], c.force_params_0, W, Q, dy[o:e])
+    o = x0 + c.force_offset_1
+    e = o + c.force_size_1
+    c.force_kernel_1(t, pn, vn, y[o:e], c.force_params_1, W, Q, dy[o:e])
+    o = x0 + c.force_offset_2
+    e = o + c.force_size_2
+    c.force_kernel_2(t, pn, vn, y[o:e], c.force_params_2, W, Q, dy[o:e])
     for i in range(nv):
         h[i] -= Q[i]
-    law_k(t, pn, vn, ref, law_p, M, h, tau)
+    c.law_kernel(t, pn, vn, ref, c.law_params, M, h, tau)
     for i in range(nv):
         b[i] = tau[i] - h[i]
         for j in range(nv):
@@ -111,7 +121,7 @@ def flight_rhs(t, y, dy, ctx):
         dy[nq + i] = b[i]
         we += Q[i] * vn[i]
     for k in range(n):
-        wj += tau[6 + k] * vn[6 + k]
+        wj += tau[V_THETA + k] * vn[V_THETA + k]
     dy[nq + nv + nf] = wj
     dy[nq + nv + nf + 1] = we
 
@@ -156,12 +166,12 @@ def _finite(x):
 @njit(cache=True)
 def _event_values(env, y, nq, out):
     """Envelope functions (positive inside): altitude, speed, pitch, roll."""
-    out[0] = -y[2] - env[1]
-    out[1] = env[2] - math.sqrt(y[nq] ** 2 + y[nq + 1] ** 2 + y[nq + 2] ** 2)
-    w, x, yy, z = y[3], y[4], y[5], y[6]
+    out[0] = -y[P_Z] - env[ENV_MIN_ALTITUDE]
+    out[1] = env[ENV_MAX_SPEED] - math.sqrt(y[nq + V_U] ** 2 + y[nq + V_V] ** 2 + y[nq + V_W] ** 2)
+    w, x, yy, z = y[P_ETA], y[P_ETA + 1], y[P_ETA + 2], y[P_ETA + 3]
     s = 2.0 * (x * z - w * yy) / (w * w + x * x + yy * yy + z * z)
-    out[2] = env[3] - abs(math.asin(min(1.0, max(-1.0, s))))
-    out[3] = env[4] - abs(math.atan2(2.0 * (yy * z + w * x), w * w - x * x - yy * yy + z * z))
+    out[2] = env[ENV_MAX_PITCH] - abs(math.asin(min(1.0, max(-1.0, s))))
+    out[3] = env[ENV_MAX_ROLL] - abs(math.atan2(2.0 * (yy * z + w * x), w * w - x * x - yy * yy + z * z))
 
 
 @njit(cache=True)
@@ -233,19 +243,19 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         (16, ny), (7, ny), (ny,) ×3, (4,) ×2.
     """
     ny = y.size
-    nq = ctx[0][0]
-    t = st[0]
-    h_abs = st[1]
-    nfev = int(st[2])
-    k_next = int(st[3])
-    n_out = int(st[4])
-    status = int(st[5])
+    nq = FlightContext(*ctx).nq
+    t = st[ST_T]
+    h_abs = st[ST_H]
+    nfev = int(st[ST_NFEV])
+    k_next = int(st[ST_NEXT])
+    n_out = int(st[ST_WRITTEN])
+    status = int(st[ST_STATUS])
     n_grid = t_grid.size
-    use_env = env[0] != 0.0
-    if st[7] == 0.0:  # first call: derivative, initial step, first sample and events at the start
+    use_env = env[ENV_ON] != 0.0
+    if st[ST_STARTED] == 0.0:  # first call: derivative, initial step, first sample and events at the start
         flight_rhs(t, y, f, ctx)
         nfev += 1
-        st[7] = 1.0
+        st[ST_STARTED] = 1.0
         if not _finite(f):
             status = NON_FINITE
         else:
@@ -410,13 +420,13 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             break
         if t == t_bound:
             status = COMPLETED
-    st[0] = t
-    st[1] = h_abs
-    st[2] = nfev
-    st[3] = k_next
-    st[4] = n_out
-    st[5] = status
-    st[6] += steps
+    st[ST_T] = t
+    st[ST_H] = h_abs
+    st[ST_NFEV] = nfev
+    st[ST_NEXT] = k_next
+    st[ST_WRITTEN] = n_out
+    st[ST_STATUS] = status
+    st[ST_STEPS] += steps
 
 
 @njit(types.void(types.float64, _A1, _A1, CONTEXT, types.int64), cache=True)
@@ -430,27 +440,32 @@ _BOUND = {}
 
 
 def bind_rhs(ctx):
-    """A compiled ``rhs(t, y, dy, *arrays)`` with the context's kernels fixed, and the arrays to pass it.
+    """A compiled ``rhs(t, y, dy, *data)`` with the context's kernels fixed, and the data fields to pass it.
 
     Calling :func:`flight_rhs` from Python with the context tuple costs hundreds
     of microseconds (typing the tuple and unboxing its function values); the
-    bound function takes only the context's arrays, so a call from Python costs
-    about a microsecond over the evaluation. One bound function is compiled per
-    combination of kernels and kept for the process.
+    bound function takes only the context's data fields (its arrays and
+    numbers), so a call from Python costs about a microsecond over the
+    evaluation. One bound function is compiled per combination of kernels and
+    kept for the process.
+
+    Parameters
+    ----------
+    ctx : tuple
+        A :class:`FlightContext` as a plain tuple (``tuple(flight_context(...))``).
     """
-    fn_idx = tuple(i for i, x in enumerate(ctx) if not isinstance(x, np.ndarray))
-    arrays = tuple(x for x in ctx if isinstance(x, np.ndarray))
-    key = tuple(ctx[i] for i in fn_idx)
+    named = FlightContext(*ctx)
+    key = tuple(getattr(named, name) for name in KERNEL_FIELDS)
+    data = tuple(getattr(named, name) for name, _ in FIELDS if name not in KERNEL_FIELDS)
     bound = _BOUND.get(key)
     if bound is None:
-        arr_idx = [i for i in range(len(ctx)) if i not in fn_idx]
-        names = ", ".join(f"a{i}" for i in arr_idx)
-        members = ", ".join(f"k{i}" if i in fn_idx else f"a{i}" for i in range(len(ctx)))
-        src = f"def bound_rhs(t, y, dy, {names}):\n    flight_rhs(t, y, dy, ({members},))\n"
-        namespace = {"flight_rhs": flight_rhs, **{f"k{i}": ctx[i] for i in fn_idx}}
+        args = ", ".join(name for name, _ in FIELDS if name not in KERNEL_FIELDS)
+        members = ", ".join(f"k_{name}" if name in KERNEL_FIELDS else name for name, _ in FIELDS)
+        src = f"def bound_rhs(t, y, dy, {args}):\n    flight_rhs(t, y, dy, ({members},))\n"
+        namespace = {"flight_rhs": flight_rhs, **{f"k_{name}": getattr(named, name) for name in KERNEL_FIELDS}}
         exec(src, namespace)  # the kernels become compile-time constants of the bound function
         bound = _BOUND[key] = njit(namespace["bound_rhs"])
-    return bound, arrays
+    return bound, data
 
 
 @njit(types.void(_A1, _A2, CONTEXT, types.boolean, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1], _A1, _A1),
@@ -462,35 +477,39 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     (``VDOT``, ``TAU``, ``Q`` are left alone). ``KE`` = ½ vᵀ M v and ``PE`` =
     −m g z_com [J].
     """
-    (ints, reals, parent, geom, inertia, ref_k, ref_p, law_k, law_p, f0, p0, f1, p1, f2, p2,
-     W, Ic, M, Ms, Acc, F, h, tau, q, ref, pn, vn, zero, b) = ctx
-    nq = ints[0]
-    nv = ints[1]
-    n = nq - 7
-    g = reals[0]
+    c = FlightContext(*ctx)
+    nq = c.nq
+    nv = c.nv
+    n = nq - P_THETA
+    g = c.gravity
+    pn = c.p
+    vn = c.v
+    ref = c.ref
+    M = c.M
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
         if full:
             flight_rhs(T[k], Y[k], dy, ctx)
             for i in range(nv):
                 VDOT[k, i] = dy[nq + i]
-                TAU[k, i] = tau[i]
-                Q[k, i] = q[i]
+                TAU[k, i] = c.tau[i]
+                Q[k, i] = c.Q[i]
         else:
             for i in range(nq):
                 pn[i] = Y[k, i]
             for i in range(nv):
                 vn[i] = Y[k, nq + i]
-            nrm = math.sqrt(pn[3] * pn[3] + pn[4] * pn[4] + pn[5] * pn[5] + pn[6] * pn[6])
-            for i in range(3, 7):
+            nrm = math.sqrt(pn[P_ETA] * pn[P_ETA] + pn[P_ETA + 1] * pn[P_ETA + 1] + pn[P_ETA + 2] * pn[P_ETA + 2]
+                            + pn[P_ETA + 3] * pn[P_ETA + 3])
+            for i in range(P_ETA, P_ETA + 4):
                 pn[i] /= nrm
-            ref_k(T[k], ref_p, ref)
-            if ints[4] != 0:
+            c.ref_kernel(T[k], c.ref_params, ref)
+            if c.prescribed:
                 for j in range(n):
-                    pn[7 + j] = ref[0, j]
-                    vn[6 + j] = ref[1, j]
-            forward_kinematics(parent, geom, pn[7:], vn, W)
-            crba_ws(parent, geom, inertia, W, M, Ic)
+                    pn[P_THETA + j] = ref[0, j]
+                    vn[V_THETA + j] = ref[1, j]
+            forward_kinematics(c.parent, c.geom, pn[P_THETA:], vn, c.W)
+            crba_ws(c.parent, c.geom, c.inertia, c.W, M, c.Ic)
         for i in range(nv):
             V[k, i] = vn[i]
         for i in range(nq):
@@ -507,5 +526,5 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
         KE[k] = 0.5 * ke
         m = M[0, 0]
         rot = quat_rotation(pn)
-        z_com = pn[2] + (rot[6] * M[5, 1] + rot[7] * M[3, 2] + rot[8] * M[4, 0]) / m
+        z_com = pn[P_Z] + (rot[6] * M[5, 1] + rot[7] * M[3, 2] + rot[8] * M[4, 0]) / m
         PE[k] = -m * g * z_com

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_path, atomic_write_text
-from ..layout import ETA, P_ETA, P_Z, POSITION, THETA, THETA_DOT, V_B, V_P, V_THETA, W_B, StateLayout
+from ..layout import ETA, P_ETA, P_Z, POSITION, THETA, THETA_DOT, V_B, V_P, V_THETA, W_B
 from ..rotations import euler_from_quat
 
 __all__ = ["SimResult"]
@@ -28,6 +28,8 @@ class SimResult:
         Velocities [v (m/s, K_0), ω (rad/s, K_0), θ̇ (rad/s)].
     xf : (N, nf) ndarray
         Force-model (aerodynamic) states.
+    xc : (N, n_law) ndarray
+        The control law's own states (the adaptive law's estimates; none for most laws).
     work_joint : (N,) ndarray [J]
         Work done by the joint torques since the start.
     work_external : (N,) ndarray [J]
@@ -57,6 +59,7 @@ class SimResult:
     p: np.ndarray
     v: np.ndarray
     xf: np.ndarray
+    xc: np.ndarray
     work_joint: np.ndarray
     work_external: np.ndarray
     vdot: np.ndarray
@@ -76,14 +79,14 @@ class SimResult:
     @classmethod
     def from_states(cls, sim, t, Y, *, status, reason, wall_time, record=True, nfev=0) -> "SimResult":
         """Build a result from integrated states ``Y`` (N, n_states) of simulator ``sim``."""
-        lay = StateLayout(sim.n, n_force=sim.nf)
+        lay = sim.layout
         rec = sim.record(t, Y, full=record)
         XF = Y[:, lay.force].copy()
         P, V, vdot, tau, Q = rec["p"], rec["v"], rec["vdot"], rec["tau"], rec["Q"]
         th_ref, thd_ref = rec["ref"][:, 0].copy(), rec["ref"][:, 1].copy()
         T, Vp = rec["kinetic_energy"], rec["potential_energy"]
         model = sim.model
-        return cls(t=t, p=P, v=V, xf=XF, work_joint=Y[:, lay.work_joint].copy(), work_external=Y[:, lay.work_external].copy(),
+        return cls(t=t, p=P, v=V, xf=XF, xc=Y[:, lay.law].copy(), work_joint=Y[:, lay.work_joint].copy(), work_external=Y[:, lay.work_external].copy(),
                    vdot=vdot, tau=tau, Q=Q, theta_ref=th_ref, theta_dot_ref=thd_ref,
                    joint_names=tuple(model.vehicle.joint_names), status=status, reason=reason,
                    wall_time=float(wall_time), nfev=int(nfev), kinetic_energy=T, potential_energy=Vp)

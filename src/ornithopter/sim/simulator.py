@@ -1,11 +1,13 @@
 """Flight simulation: mechanical state, force-model states and controller as one ODE.
 
-The integrated state is ``y = [p (nq), v (nv), x_f (force-model states), W_joint, W_ext]``:
+The integrated state is ``y = [p (nq), v (nv), x_f (force-model states), x_c (control-law states),
+W_joint, W_ext]`` (:class:`ornithopter.layout.StateLayout`, :attr:`Simulator.layout`):
 positions and velocities in the layout of docs/conventions.md, the states of the force
-model (aerodynamic lag states, for instance), and two work integrals — the
-work done by the joint torques and by the external (aerodynamic) forces —
-carried as quadratures so that the power balance can be checked to integrator
-accuracy.
+models (aerodynamic lag states, for instance), the control law's own states
+(the adaptive law's parameter estimates; most laws have none), and two work
+integrals — the work done by the joint torques and by the external
+(aerodynamic) forces — carried as quadratures so that the power balance can be
+checked to integrator accuracy.
 
 Integration uses the adaptive Dormand–Prince 8(5,3) method over the whole span
 (one solver, never restarted), with its dense output sampled on a uniform output
@@ -41,9 +43,10 @@ import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau, solve_ivp
 
 from ..dynamics.kinematic_equation import position_derivative_stabilized
-from ..dynamics.recursive import NWORK
-from ..protocols import compiled_kernel_of
+from ..layout import ETA, P_ETA, P_Z, THETA, THETA_DOT, V_Q, V_THETA, V_U, V_V, V_W, StateLayout
+from ..protocols import compiled_kernel_of, law_state_count
 from . import _kernels as _fused
+from ._context import FORCE_SLOTS, flight_context
 from .result import SimResult
 
 __all__ = ["Envelope", "Simulator", "simulate", "simulate_many", "level_flight_state"]
@@ -127,18 +130,28 @@ class Simulator:
         Joint trajectories θ_d(t), e.g. :class:`~ornithopter.control.JointReference`.
     controller : ControlLaw
         Joint control law (see :mod:`ornithopter.control.laws`, or your own
-        object with ``prescribed`` and ``torque``).
+        object with ``prescribed`` and ``torque``); a law with states of its own
+        (``n_states`` > 0, :class:`~ornithopter.protocols.ControlLaw`) has them
+        integrated in ``x_c``.
     forces : ForceModel or sequence of ForceModel, optional
         External force models (aerodynamics, user forces); their states are
         stacked in order in ``x_f`` and their generalized forces summed.
     quaternion_gain : float [1/s]
         Constraint-stabilisation gain λ for the quaternion.
 
+    Attributes
+    ----------
+    layout : StateLayout
+        The layout of y: ``n_force`` = :attr:`nf` force-model states, ``n_law`` control-law states.
+    nq, nv, n, nf, n_law : int
+        Lengths of p and v, joints, force-model states, control-law states.
+
     Notes
     -----
     When the model has a packed tree (numeric engine), the reference, the
     law and every force model offer compiled kernels and there are at most
-    three force models, the right-hand side is one compiled function
+    three force models (and the law has no states of its own: the compiled
+    law signature carries none), the right-hand side is one compiled function
     (:attr:`compiled` is True); otherwise it is evaluated from Python
     through the protocols of :mod:`ornithopter.protocols`, and
     :attr:`why_not_compiled` says why.
@@ -166,6 +179,10 @@ class Simulator:
             self._force_slices.append((o, k))
             o += k
         self.nf = o
+        self.n_law = law_state_count(controller)
+        vehicle = getattr(model, "vehicle", None)
+        joints = tuple(vehicle.joint_names) if vehicle is not None else model.n
+        self.layout = StateLayout(joints, n_force=self.nf, n_law=self.n_law)
         self.prescribed = bool(getattr(controller, "prescribed", False))
         self._kernels, self.why_not_compiled = self._collect_kernels()
         self._rhs = None
@@ -177,6 +194,9 @@ class Simulator:
         ref = compiled_kernel_of(self.reference)
         if ref is None:
             return None, "the joint reference has no compiled kernel (Python trajectory functions)"
+        if self.n_law:
+            return None, (f"the control law {type(self.controller).__name__} has states of its own "
+                          "(the compiled law signature carries none)")
         law = compiled_kernel_of(self.controller, self.n)
         if law is None:
             return None, f"the control law {type(self.controller).__name__} has no compiled kernel"
@@ -186,8 +206,8 @@ class Simulator:
             if ck is None:
                 return None, f"the force model {type(f).__name__} has no compiled kernel"
             forces.append(ck)
-        if len(forces) > _fused.FORCE_SLOTS:
-            return None, f"more than {_fused.FORCE_SLOTS} force models"
+        if len(forces) > FORCE_SLOTS:
+            return None, f"more than {FORCE_SLOTS} force models"
         return (packed, ref, law, forces), None
 
     @property
@@ -202,31 +222,37 @@ class Simulator:
     # ------------------------------------------------------------ state tools
     @property
     def n_states(self) -> int:
-        """int: length of the integrated state y."""
-        return self.nq + self.nv + self.nf + 2
+        """int: length of the integrated state y (:attr:`layout`)."""
+        return self.layout.n_states
 
-    def pack(self, p, v, xf=None) -> np.ndarray:
-        """Integrated state y from (p, v, force-model states); work integrals start at zero."""
-        xf = np.zeros(self.nf) if xf is None else np.asarray(xf, dtype=float)
-        return np.concatenate([np.asarray(p, float), np.asarray(v, float), xf, [0.0, 0.0]])
+    def pack(self, p, v, xf=None, xc=None) -> np.ndarray:
+        """Integrated state y (n_states,) from p (nq,), v (nv,), force-model states ``xf`` (nf,) and
+        control-law states ``xc`` (n_law,); missing states and the work integrals start at zero."""
+        return self.layout.pack(np.asarray(p, float), np.asarray(v, float),
+                                None if xf is None else np.asarray(xf, dtype=float),
+                                xc=None if xc is None else np.asarray(xc, dtype=float))
 
     def unpack(self, y):
-        """Split y into (p, v, x_f, W_joint, W_ext)."""
-        nq, nv, nf = self.nq, self.nv, self.nf
-        return y[:nq], y[nq:nq + nv], y[nq + nv:nq + nv + nf], y[-2], y[-1]
+        """Split y into (p, v, x_f, x_c, W_joint, W_ext) (views of y; the works are floats for one state)."""
+        p, v, xf, xc, _ = self.layout.split(y)
+        lay = self.layout
+        return p, v, xf, xc, y[..., lay.work_joint], y[..., lay.work_external]
 
-    def initial_state(self, p0, v0, t0: float = 0.0, xf0=None) -> np.ndarray:
-        """Integrated state at t0: joints put on the reference for prescribed motion, force states initialised."""
+    def initial_state(self, p0, v0, t0: float = 0.0, xf0=None, xc0=None) -> np.ndarray:
+        """Integrated state at t0: joints put on the reference for prescribed motion, force-model and
+        control-law states initialised (their ``initial_state``) unless given."""
         p0 = np.array(p0, dtype=float)
         v0 = np.array(v0, dtype=float)
         if self.prescribed:
             th, thd, _ = self.reference(t0)
-            p0[7:] = th
-            v0[6:] = thd
+            p0[THETA] = th
+            v0[THETA_DOT] = thd
         if xf0 is None and self.force_models:
             xf0 = np.concatenate([np.asarray(f.initial_state(t0, p0, v0), dtype=float).reshape(-1)
                                   for f in self.force_models])
-        return self.pack(p0, v0, xf0)
+        if xc0 is None and self.n_law:
+            xc0 = np.asarray(self.controller.initial_state(t0, p0, v0), dtype=float).reshape(-1)
+        return self.pack(p0, v0, xf0, xc0)
 
     # ------------------------------------------------------------ dynamics
     def evaluate(self, t: float, y) -> dict:
@@ -237,34 +263,42 @@ class Simulator:
         dict with ``ydot`` (n_states,), ``vdot`` (nv,), ``tau`` (nv,) applied
         generalized force (base rows zero), ``Q`` (nv,) external generalized
         force, ``p`` and ``v`` (as used: normalised quaternion, prescribed
-        joints substituted) and ``ref`` (θ_d, θ̇_d, θ̈_d).
+        joints substituted), ``xf``, ``xc`` (the force-model and control-law
+        states) and ``ref`` (θ_d, θ̇_d, θ̈_d).
         """
         y = np.asarray(y, dtype=float)
-        nq, nv = self.nq, self.nv
-        p = y[:nq].copy()
-        v = y[nq:nq + nv].copy()
-        xf = y[nq + nv:nq + nv + self.nf]
+        lay = self.layout
+        p = y[lay.p].copy()
+        v = y[lay.v].copy()
+        xf = y[lay.force]
+        xc = y[lay.law]
         pdot = position_derivative_stabilized(p, v, self.quaternion_gain)
-        p[3:7] /= np.sqrt(p[3:7] @ p[3:7])
+        p[ETA] /= np.sqrt(p[ETA] @ p[ETA])
         ref = self._reference_rows(t)
         if self.prescribed:
-            p[7:] = ref[0]
-            v[6:] = ref[1]
-            pdot[7:] = ref[1]
+            p[THETA] = ref[0]
+            v[THETA_DOT] = ref[1]
+            pdot[THETA] = ref[1]
         model = self.model
         M = model.mass_matrix(p)
         h = np.array(model.nonlinear_effects(p, v), dtype=float)
-        Q = np.zeros(nv)
+        Q = np.zeros(self.nv)
         xfdot = np.zeros(self.nf)
         for f, (o, k) in zip(self.force_models, self._force_slices):
             Qf, xd = f.generalized_force(t, p, v, np.ascontiguousarray(xf[o:o + k]))
             Q += Qf
             xfdot[o:o + k] = xd
         h -= Q
-        tau = np.asarray(self.controller.torque(t, p, v, ref, M, h), dtype=float)
+        if self.n_law:
+            tau, xcdot = self.controller.torque_and_rates(t, p, v, ref, M, h, np.ascontiguousarray(xc))
+            tau = np.asarray(tau, dtype=float)
+            xcdot = np.asarray(xcdot, dtype=float).reshape(-1)
+        else:
+            tau = np.asarray(self.controller.torque(t, p, v, ref, M, h), dtype=float)
+            xcdot = np.zeros(0)
         vdot = np.linalg.solve(M, tau - h)
-        ydot = np.concatenate([pdot, vdot, xfdot, [tau[6:] @ v[6:], Q @ v]])
-        return {"ydot": ydot, "vdot": vdot, "tau": tau, "Q": Q, "p": p, "v": v, "xf": xf,
+        ydot = np.concatenate([pdot, vdot, xfdot, xcdot, [tau[V_THETA:] @ v[V_THETA:], Q @ v]])
+        return {"ydot": ydot, "vdot": vdot, "tau": tau, "Q": Q, "p": p, "v": v, "xf": xf, "xc": xc,
                 "ref": (ref[0], ref[1], ref[2])}
 
     def record(self, t, Y, *, full: bool = True) -> dict:
@@ -306,40 +340,25 @@ class Simulator:
                     out[key][k] = ev[key]
                 out["ref"][k] = ev["ref"]
             else:
-                p = Y[k, :self.nq].copy()
-                p[3:7] /= np.linalg.norm(p[3:7])
-                v = Y[k, self.nq:self.nq + self.nv].copy()
+                p = Y[k, self.layout.p].copy()
+                p[ETA] /= np.linalg.norm(p[ETA])
+                v = Y[k, self.layout.v].copy()
                 ref = self._reference_rows(t[k])
                 if self.prescribed:
-                    p[7:], v[6:] = ref[0], ref[1]
+                    p[THETA], v[THETA_DOT] = ref[0], ref[1]
                 out["p"][k], out["v"][k], out["ref"][k] = p, v, ref
             out["kinetic_energy"][k] = model.kinetic_energy(out["p"][k], out["v"][k])
             out["potential_energy"][k] = model.potential_energy(out["p"][k])
         return out
 
-    def _context(self):
-        """The compiled right-hand side's context tuple: packed tree, kernels, fresh workspace."""
+    def _context(self) -> tuple:
+        """The compiled right-hand side's context (:func:`~ornithopter.sim._context.flight_context`, fresh
+        workspace) as the plain tuple the compiled functions take."""
         packed, ref, law, forces = self._kernels
-        nq, nv, n = self.nq, self.nv, self.n
-        nb = packed.parent.shape[0]
-        ints = [nq, nv, self.nf, nb, int(self.prescribed)]
-        slots = []
-        for s in range(_fused.FORCE_SLOTS):
-            if s < len(forces):
-                o, k = self._force_slices[s]
-                ints += [o, k]
-                slots += [forces[s].kernel, forces[s].params.copy()]
-            else:
-                ints += [0, 0]
-                slots += [_fused.no_force, np.zeros(1)]
-        work = (np.zeros((nb, NWORK)), np.zeros((nb, 13)),
-                np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nb, 6)), np.zeros((nb, 6)), np.zeros(nv),
-                np.zeros(nv), np.zeros(nv), np.zeros((3, n)), np.zeros(nq), np.zeros(nv), np.zeros(nv),
-                np.zeros(nv))
-        reals = np.array([float(self.model.gravity), self.quaternion_gain])
-        # writable copies: the kernels' signatures take plain (not read-only) arrays
-        return (np.array(ints, dtype=np.int64), reals, packed.parent.copy(), packed.geom.copy(),
-                packed.inertia.copy(), ref.kernel, ref.params.copy(), law.kernel, law.params.copy(), *slots, *work)
+        return tuple(flight_context(self.layout, packed, gravity=float(self.model.gravity),
+                                    quaternion_gain=self.quaternion_gain, prescribed=self.prescribed, reference=ref,
+                                    law=law, forces=forces, force_slices=self._force_slices,
+                                    no_force=_fused.no_force))
 
     def rhs(self, t: float, y) -> np.ndarray:
         """Right-hand side ẏ = f(t, y) of the integrated state.
@@ -479,28 +498,37 @@ class Simulator:
         Yout = np.empty((n_grid + 2, ny))
         Tout = np.empty(n_grid + 2)
         Tout[0], Yout[0] = t0, y0
-        env = np.zeros(5) if envelope is None else np.array(
-            [1.0, envelope.min_altitude, envelope.max_speed, envelope.max_pitch, envelope.max_roll])
+        env = np.zeros(5)
+        if envelope is not None:
+            env[_fused.ENV_ON] = 1.0
+            env[_fused.ENV_MIN_ALTITUDE] = envelope.min_altitude
+            env[_fused.ENV_MAX_SPEED] = envelope.max_speed
+            env[_fused.ENV_MAX_PITCH] = envelope.max_pitch
+            env[_fused.ENV_MAX_ROLL] = envelope.max_roll
         wall0 = _time.perf_counter()
         outside = self._outside_at_start(envelope, t0, y0)
         if outside is not None:
             return Tout[:1].copy(), Yout[:1].copy(), *outside, _time.perf_counter() - wall0, 0
         y = y0.copy()
         f = np.empty(ny)
-        st = np.array([t0, 0.0, 0.0, 1.0, 1.0, _fused.RUNNING, 0.0, 0.0])
+        st = np.zeros(8)  # integrator state (slots _fused.ST_*): one sample (t0) written, the next is the grid's second
+        st[_fused.ST_T] = t0
+        st[_fused.ST_NEXT] = 1.0
+        st[_fused.ST_WRITTEN] = 1.0
+        st[_fused.ST_STATUS] = _fused.RUNNING
         scratch = (np.zeros((16, ny)), np.zeros((7, ny)), np.zeros(ny), np.zeros(ny), np.zeros(ny), np.zeros(4),
                    np.zeros(4))
         chunk = _CHUNK_STEPS if bar is not None else 1 << 62
         t_last = t0
-        while st[5] == _fused.RUNNING:
+        while st[_fused.ST_STATUS] == _fused.RUNNING:
             _fused.integrate(ctx, tf, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, chunk, *scratch)
             if bar is not None:
-                bar.update(st[0] - t_last)
-                t_last = st[0]
+                bar.update(st[_fused.ST_T] - t_last)
+                t_last = st[_fused.ST_T]
         wall = _time.perf_counter() - wall0
-        code = int(st[5])
-        k = int(st[4])
-        t_now = st[0]
+        code = int(st[_fused.ST_STATUS])
+        k = int(st[_fused.ST_WRITTEN])
+        t_now = st[_fused.ST_T]
         name = _fused.STATUS_NAMES[code]
         if code == _fused.COMPLETED:
             if Tout[k - 1] < tf:
@@ -513,7 +541,7 @@ class Simulator:
             reason = f"integrator failed at t = {t_now:.6g} s: required step size is less than spacing between numbers."
         else:
             reason = f"{name.replace('_', ' ')} at t = {Tout[k - 1]:.6g} s"
-        return Tout[:k].copy(), Yout[:k].copy(), name, reason, wall, int(st[2])
+        return Tout[:k].copy(), Yout[:k].copy(), name, reason, wall, int(st[_fused.ST_NFEV])
 
     def _outside_at_start(self, envelope, t0, y0):
         events = self._events(envelope, None)
@@ -572,20 +600,21 @@ class Simulator:
         if envelope is not None:
             env = envelope
             nq = self.nq
+            iu, iv, iw = nq + V_U, nq + V_V, nq + V_W
 
             def altitude(t, y):
-                return -y[2] - env.min_altitude
+                return -y[P_Z] - env.min_altitude
 
             def speed(t, y):
-                return env.max_speed - math.sqrt(y[nq] ** 2 + y[nq + 1] ** 2 + y[nq + 2] ** 2)
+                return env.max_speed - math.sqrt(y[iu] ** 2 + y[iv] ** 2 + y[iw] ** 2)
 
             def pitch(t, y):
-                w, x, yy, z = y[3], y[4], y[5], y[6]
+                w, x, yy, z = y[P_ETA], y[P_ETA + 1], y[P_ETA + 2], y[P_ETA + 3]
                 s = 2.0 * (x * z - w * yy) / (w * w + x * x + yy * yy + z * z)
                 return env.max_pitch - abs(math.asin(min(1.0, max(-1.0, s))))
 
             def roll(t, y):
-                w, x, yy, z = y[3], y[4], y[5], y[6]
+                w, x, yy, z = y[P_ETA], y[P_ETA + 1], y[P_ETA + 2], y[P_ETA + 3]
                 return env.max_roll - abs(math.atan2(2.0 * (yy * z + w * x), w * w - x * x - yy * yy + z * z))
 
             events += [("ground_contact", altitude), ("left_envelope_speed", speed),
@@ -669,15 +698,15 @@ def level_flight_state(model, *, airspeed: float, pitch: float = 0.0, altitude: 
     """
     p = np.zeros(model.nq)
     v = np.zeros(model.nv)
-    p[2] = -altitude
+    p[P_Z] = -altitude
     # the pitch-only quaternion qy(Θ) of rotations.quat_from_euler(0, Θ, 0), written out: the trim
     # builds its states here once per residual, and it is exact
-    p[3:7] = math.cos(0.5 * pitch), 0.0, math.sin(0.5 * pitch), 0.0
+    p[ETA] = math.cos(0.5 * pitch), 0.0, math.sin(0.5 * pitch), 0.0
     if theta is not None:
-        p[7:] = theta
-    v[0] = airspeed
-    v[2] = heave
-    v[4] = pitch_rate
+        p[THETA] = theta
+    v[V_U] = airspeed
+    v[V_W] = heave
+    v[V_Q] = pitch_rate
     if theta_dot is not None:
-        v[6:] = theta_dot
+        v[THETA_DOT] = theta_dot
     return p, v

@@ -1,0 +1,142 @@
+"""The context of the fused compiled right-hand side: one named structure, built by one function.
+
+:class:`FlightContext` names everything the compiled right-hand side of a
+flight reads besides (t, y): the sizes and switches, the packed tree, the
+kernels and packed parameters of the joint reference, the control law and up
+to :data:`FORCE_SLOTS` force models (with each model's slice of the
+force-model states), and the preallocated workspace. :func:`flight_context`
+is the only place that fills it, field by field, and the compiled functions
+(:mod:`ornithopter.sim._kernels`) read it field by field
+(``c = FlightContext(*ctx)``, then ``c.nq``, ``c.law_kernel``, ...).
+
+The compiled functions take the context as the plain tuple of these fields
+in the order of :data:`FIELDS` (``tuple(flight_context(...))``), typed
+:data:`CONTEXT`: Numba converts the kernels (``@njit`` dispatchers) to
+first-class function values inside an anonymous tuple, not inside a named
+one. Both the order and the types come from the one table :data:`FIELDS`,
+so nothing is kept in step by hand.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import types
+
+from ..dynamics.recursive import NWORK
+from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
+
+__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "FlightContext", "KERNEL_FIELDS", "flight_context"]
+
+#: Force models fused into one right-hand side.
+FORCE_SLOTS = 3
+
+_I8 = types.int64
+_F8 = types.float64
+_B1 = types.boolean
+_I1 = types.int64[::1]
+_A1 = types.float64[::1]
+_A2 = types.float64[:, ::1]
+_A3 = types.float64[:, :, ::1]
+_FORCE = types.FunctionType(FORCE_SIGNATURE)
+_LAW = types.FunctionType(LAW_SIGNATURE)
+_REF = types.FunctionType(REFERENCE_SIGNATURE)
+
+
+def _force_fields():
+    out = []
+    for s in range(FORCE_SLOTS):
+        out += [(f"force_kernel_{s}", _FORCE), (f"force_params_{s}", _A1),
+                (f"force_offset_{s}", _I8), (f"force_size_{s}", _I8)]
+    return tuple(out)
+
+
+#: (name, Numba type) of every field of the context, in the order of the tuple the compiled functions take.
+#: Sizes: nq = 7 + n, nv = 6 + n, nf force-model states, nb bodies; ``force_offset_s`` is the first
+#: state of slot s within x_f and ``force_size_s`` its number of states (an empty slot holds
+#: :func:`~ornithopter.sim._kernels.no_force` with zero states).
+FIELDS = (
+    ("nq", _I8), ("nv", _I8), ("nf", _I8), ("nb", _I8),
+    ("prescribed", _B1),                    # joints held on the reference
+    ("gravity", _F8),                       # g [m/s²]
+    ("quaternion_gain", _F8),               # λ [1/s] of the constraint stabilisation
+    ("parent", _I1), ("geom", _A2), ("inertia", _A3),   # packed tree
+    ("ref_kernel", _REF), ("ref_params", _A1),
+    ("law_kernel", _LAW), ("law_params", _A1),
+    *_force_fields(),
+    # workspace
+    ("W", _A2),                             # (nb, NWORK) kinematics
+    ("Ic", _A2),                            # (nb, 13) composite inertias
+    ("M", _A2), ("Ms", _A2),                # (nv, nv) mass matrix and its factorised copy
+    ("Acc", _A2), ("F", _A2),               # (nb, 6) body accelerations and forces of RNEA
+    ("h", _A1), ("tau", _A1), ("Q", _A1),   # (nv,) bias, applied and external generalized force
+    ("ref", _A2),                           # (3, n) θ_d, θ̇_d, θ̈_d
+    ("p", _A1), ("v", _A1),                 # (nq,), (nv,) the state as used
+    ("zero", _A1), ("b", _A1),              # (nv,) zero acceleration, right-hand side of M v̇ = b
+)
+
+#: The named structure of the context (a ``namedtuple`` of the names of :data:`FIELDS`).
+FlightContext = namedtuple("FlightContext", [name for name, _ in FIELDS])
+FlightContext.__doc__ = "Fields of the compiled right-hand side's context (module documentation, :data:`FIELDS`)."
+
+#: Numba type of the context tuple the compiled functions take.
+CONTEXT = types.Tuple([typ for _, typ in FIELDS])
+
+#: Fields holding kernels (compile-time constants of a bound right-hand side).
+KERNEL_FIELDS = tuple(name for name, typ in FIELDS if isinstance(typ, types.FunctionType))
+
+
+def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, prescribed: bool, reference, law,
+                   forces, force_slices, no_force) -> FlightContext:
+    """The context of one flight's compiled right-hand side, with a fresh workspace.
+
+    Parameters
+    ----------
+    layout : StateLayout
+        The layout of the flight's state y (:class:`ornithopter.layout.StateLayout`: nq, nv, n, n_force).
+    packed : PackedTree
+        The model's packed tree (parent, geom, inertia).
+    gravity : float [m/s²]
+    quaternion_gain : float [1/s]
+    prescribed : bool
+        The joints are held on the reference.
+    reference, law : CompiledKernel
+        The joint reference's and the control law's kernels with their parameters.
+    forces : sequence of CompiledKernel
+        At most :data:`FORCE_SLOTS` force models' kernels.
+    force_slices : sequence of (int, int)
+        Each force model's (first state within x_f, number of states).
+    no_force : numba dispatcher
+        The kernel of an empty force slot.
+
+    Returns
+    -------
+    FlightContext
+        Pass ``tuple(context)`` to the compiled functions. Arrays are writable copies
+        (the kernels' signatures take plain, not read-only, arrays).
+    """
+    if len(forces) > FORCE_SLOTS:
+        raise ValueError(f"at most {FORCE_SLOTS} force models fit one compiled right-hand side, got {len(forces)}")
+    parent = packed.parent.copy()
+    nb = parent.shape[0]
+    nq, nv, n = layout.nq, layout.nv, layout.n
+    slots = {}
+    for s in range(FORCE_SLOTS):
+        if s < len(forces):
+            o, k = force_slices[s]
+            slots.update({f"force_kernel_{s}": forces[s].kernel, f"force_params_{s}": forces[s].params.copy(),
+                          f"force_offset_{s}": int(o), f"force_size_{s}": int(k)})
+        else:
+            slots.update({f"force_kernel_{s}": no_force, f"force_params_{s}": np.zeros(1),
+                          f"force_offset_{s}": 0, f"force_size_{s}": 0})
+    return FlightContext(
+        nq=nq, nv=nv, nf=layout.n_force, nb=nb, prescribed=bool(prescribed), gravity=float(gravity),
+        quaternion_gain=float(quaternion_gain),
+        parent=parent, geom=packed.geom.copy(), inertia=packed.inertia.copy(),
+        ref_kernel=reference.kernel, ref_params=reference.params.copy(),
+        law_kernel=law.kernel, law_params=law.params.copy(),
+        **slots,
+        W=np.zeros((nb, NWORK)), Ic=np.zeros((nb, 13)), M=np.zeros((nv, nv)), Ms=np.zeros((nv, nv)),
+        Acc=np.zeros((nb, 6)), F=np.zeros((nb, 6)), h=np.zeros(nv), tau=np.zeros(nv), Q=np.zeros(nv),
+        ref=np.zeros((3, n)), p=np.zeros(nq), v=np.zeros(nv), zero=np.zeros(nv), b=np.zeros(nv))
