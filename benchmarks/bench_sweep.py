@@ -4,6 +4,7 @@
     python benchmarks/bench_sweep.py --cases 1000 --serial-cases 100  # the whole study, a serial sample
     python benchmarks/bench_sweep.py --cases 1000 --serial-cases 1000 # the whole study both ways (~25 min)
     python benchmarks/bench_sweep.py --cases 60 --dask-defaults       # also a cluster with Dask's defaults
+    python benchmarks/bench_sweep.py --cases 6 --serial-only --warm-up --pieces 3   # a case's cost and its parts
 
 The same cases (trim with Floquet multipliers + 5 s flight each) run in one
 command: serially in this process (``run_study(serial=True)``, one thread,
@@ -24,6 +25,16 @@ parallel run more than the serial one).
 With ``--serial-cases K`` below ``--cases``, only the first K cases run
 serially, and the serial time of all the cases is estimated by scaling with
 the cases' relative costs (their wall times on the workers).
+
+``--serial-only`` skips the cluster (a case's own cost, serially);
+``--warm-up`` runs the first case once, untimed, before (its compiled kernels
+loaded, so the timed cases are warm); ``--pieces K`` also times, in the same
+warm process, the parts of a case: K cold trims of the study's scenario (a new
+trim each time, no Floquet multipliers; wall time and one-period flights) and
+the trim's setup for a new parameter value (``FlightFlow.setup``: model,
+aerodynamics, reference, law and simulator for new ``wing.incidence`` and
+``wing.twist_gain`` values). The source tree imported is printed first, so
+that two trees can be timed side by side with ``PYTHONPATH``.
 """
 
 from __future__ import annotations
@@ -40,7 +51,8 @@ from datetime import date
 
 import numpy as np
 
-from ornithopter.studies import load_study, run_study
+import ornithopter
+from ornithopter.studies import load_study, run_case, run_study
 
 TIMING = ("wall_time_s", "simulation_wall_time_s", "real_time_factor", "case_wall_time_s")
 
@@ -74,12 +86,54 @@ def _dask_defaults(study, folder, workers):
         return run_study(study, folder, client=client)
 
 
+def _pieces(study, k: int) -> None:
+    """Time k cold trims of the study's scenario and the trim's setup for a new parameter value."""
+    from ornithopter.trim import FlightFlow, trim
+
+    sc = study.scenario
+    walls, cpus, flows = [], [], []
+    for _ in range(k):
+        t0, c0 = time.perf_counter(), time.process_time()
+        tr = trim(sc, floquet=False, workers=1)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        flows.append(tr.n_evaluations)
+    print(f"  cold trim of {sc.name} (no Floquet): median wall {np.median(walls):.3f} s, CPU {np.median(cpus):.3f} s "
+          f"(walls {', '.join(f'{w:.3f}' for w in walls)}), {flows[0]} one-period flights; "
+          f"parameters {', '.join(f'{k} = {v!r}' for k, v in tr.parameters.items())}", flush=True)
+    free = tuple(sc.trim_free)
+    start = {name: float(sc.trim_initial.get(name, 0.0)) for name in free}
+    flow = FlightFlow(sc, workers=1)
+    flow.setup(start)
+    n = 200
+    t0, c0 = time.perf_counter(), time.process_time()
+    for i in range(1, n + 1):
+        flow.setup({name: value + 1e-6 * i for name, value in start.items()})
+    print(f"  trim setup for a new parameter value (FlightFlow.setup): wall {(time.perf_counter() - t0) / n * 1e3:.3f} ms, "
+          f"CPU {(time.process_time() - c0) / n * 1e3:.3f} ms (mean of {n})", flush=True)
+
+
+def _serial_only(sample, k: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        table, wall, cpu = _timed(f"serial, one process ({k} cases)", lambda: run_study(sample, f"{tmp}/serial",
+                                                                                        serial=True))
+    cost = table["case_wall_time_s"].to_numpy()
+    ev = table["trim.n_evaluations"].to_numpy(dtype=float) if "trim.n_evaluations" in table else np.full(k, np.nan)
+    print(f"mean case: {wall / k:.3f} s wall, {cpu / k:.3f} s CPU; case wall times: median {np.median(cost):.3f} s, "
+          f"{', '.join(f'{c:.3f}' for c in cost)}; trim flights per case: mean {np.nanmean(ev):.1f}")
+    print(f"completed {int((table['status'] == 'completed').sum())}/{k}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=60, help="first N cases of paper_monte_carlo (1000: all)")
     ap.add_argument("--serial-cases", type=int, default=None, help="first K cases run serially (default: N)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--dask-defaults", action="store_true", help="also run on a cluster with Dask's defaults")
+    ap.add_argument("--serial-only", action="store_true", help="only the serial run (no cluster)")
+    ap.add_argument("--warm-up", action="store_true", help="run the first case once, untimed, before")
+    ap.add_argument("--pieces", type=int, default=0, metavar="K",
+                    help="also time K cold trims and the trim's setup for a new parameter value")
     args = ap.parse_args()
     full = load_study("paper_monte_carlo")
     n = min(args.cases, full.n_cases)
@@ -87,7 +141,17 @@ def main() -> None:
     study = dataclasses.replace(full, values=full.values[:n], seeds=full.seeds[:n])
     sample = dataclasses.replace(full, values=full.values[:k], seeds=full.seeds[:k])
     print(f"{date.today()} {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs): {n} cases of "
-          f"paper_monte_carlo, {args.workers} workers, {k} serial", flush=True)
+          f"paper_monte_carlo, {args.workers} workers, {k} serial; ornithopter {ornithopter.__version__} from "
+          f"{os.path.dirname(ornithopter.__file__)}", flush=True)
+    if args.warm_up:
+        t0 = time.perf_counter()
+        run_case(full, 0)
+        print(f"  warm-up: first case {time.perf_counter() - t0:.1f} s (untimed)", flush=True)
+    if args.pieces:
+        _pieces(full, args.pieces)
+    if args.serial_only:
+        _serial_only(sample, k)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         serial, t_serial, c_serial = _timed(f"serial, one process ({k} cases)",
                                             lambda: run_study(sample, f"{tmp}/serial", serial=True))
