@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .layout import P_THETA, V_THETA
 from .metrics import HOLD_METRICS, METRICS, flight_metrics, hold_metrics
 from .results import jsonable
 from .scenario import FlightSetup, Scenario, default_scenario
@@ -180,8 +181,8 @@ def estimate_output(scenario: Scenario) -> dict:
     grid = math.floor(scenario.duration / dt + 1e-9) + 1           # t0 + k dt, as the simulator samples it
     samples = grid + (1 if (grid - 1) * dt < scenario.duration * (1 - 1e-12) else 0)   # and the final instant
     nj = scenario.vehicle.n_joints
-    nv = 6 + nj
-    columns = 1 + (7 + nj) + nv + 3 * nv + 3 + 8   # t, p, v, tau/Q/v-dot, Euler angles, energies and flight
+    nv = V_THETA + nj
+    columns = 1 + (P_THETA + nj) + nv + 3 * nv + 3 + 8   # t, p, v, tau/Q/v-dot, Euler angles, energies and flight
     return {"samples": samples, "columns": columns,
             "memory_bytes": samples * columns * BYTES_PER_VALUE_IN_MEMORY,
             "disk_bytes": samples * columns * BYTES_PER_VALUE_ON_DISK}

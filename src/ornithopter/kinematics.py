@@ -28,6 +28,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .layout import ETA, POSITION, THETA
 from .rotations import axis_angle_matrix, quat_to_matrix, skew
 from .vehicle.description import Vehicle
 
@@ -120,7 +121,7 @@ def split_state(p, n: int | None = None):
     p : (7 + n,) array_like
     """
     p = np.asarray(p, dtype=float)
-    return p[:3], p[3:7], p[7:]
+    return p[POSITION], p[ETA], p[THETA]
 
 
 def relative_poses(model, theta) -> tuple[np.ndarray, np.ndarray]:
@@ -229,7 +230,7 @@ def body_velocities(model, p, v) -> tuple[np.ndarray, np.ndarray]:
     v_b : (nb, 3) ndarray [m/s]
     w_b : (nb, 3) ndarray [rad/s]
     """
-    J = body_jacobians(model, np.asarray(p, dtype=float)[7:])
+    J = body_jacobians(model, np.asarray(p, dtype=float)[THETA])
     V = J @ np.asarray(v, dtype=float)
     return V[:, :3], V[:, 3:]
 
@@ -262,4 +263,4 @@ def point_jacobian(model, theta, body: int, point) -> np.ndarray:
 
 def point_velocity(model, p, v, body: int, point) -> np.ndarray:
     """(3,) ndarray [m/s]: inertial velocity of a body-fixed point, in the body frame."""
-    return point_jacobian(model, np.asarray(p, dtype=float)[7:], body, point) @ np.asarray(v, dtype=float)
+    return point_jacobian(model, np.asarray(p, dtype=float)[THETA], body, point) @ np.asarray(v, dtype=float)

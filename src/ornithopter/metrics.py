@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .layout import ETA, V_B, V_P, V_Q, V_R, V_V, V_W
 from .rotations import quat_to_matrix
 
 __all__ = ["flight_metrics"]
@@ -126,10 +127,10 @@ def _absmax(y, periodic):
 
 def airspeed(result, wind_i=(0.0, 0.0, 0.0)) -> np.ndarray:
     """(n,) ndarray [m/s]: |v − Rᵀ w_i| at every sample, the airspeed in a steady wind ``wind_i`` (inertial, m/s)."""
-    v = np.asarray(result.v)[:, :3]
+    v = np.asarray(result.v)[:, V_B]
     wind = np.asarray(wind_i, dtype=float)
     if np.any(wind):
-        R = quat_to_matrix(np.asarray(result.p)[:, 3:7])
+        R = quat_to_matrix(np.asarray(result.p)[:, ETA])
         v = v - np.einsum("kji,j->ki", R, wind)
     return np.linalg.norm(v, axis=1)
 
@@ -173,13 +174,13 @@ def flight_metrics(result, window=None, *, periodic: bool = False, wind_i=(0.0, 
     if "altitude_amplitude_m" in want:
         out["altitude_amplitude_m"] = _amplitude(h, periodic)
     if "heave_velocity_amplitude_m_s" in want:
-        out["heave_velocity_amplitude_m_s"] = _amplitude(v[:, 2], periodic)
+        out["heave_velocity_amplitude_m_s"] = _amplitude(v[:, V_W], periodic)
     if "heave_acceleration_max_m_s2" in want:
         out["heave_acceleration_max_m_s2"] = _absmax(np.asarray(result.acceleration_body)[m, 2], periodic)
     if "pitch_amplitude_rad" in want:
         out["pitch_amplitude_rad"] = _amplitude(eul[:, 1], periodic)
     if "pitch_rate_max_rad_s" in want:
-        out["pitch_rate_max_rad_s"] = _absmax(v[:, 4], periodic)
+        out["pitch_rate_max_rad_s"] = _absmax(v[:, V_Q], periodic)
     if "mean_airspeed_m_s" in want:
         speed = airspeed(result, wind_i)[m]
         out["mean_airspeed_m_s"] = _mean(speed, t)
@@ -193,7 +194,7 @@ def flight_metrics(result, window=None, *, periodic: bool = False, wind_i=(0.0, 
         err = np.abs(np.asarray(result.rate_tracking_error)[m][:, stroke]) if stroke else np.zeros((1, 1))
         out["wing_rate_tracking_error_max_rad_s"] = float(err.max())
     if "lateral_state_max" in want:
-        lateral = np.concatenate([np.abs(v[:, 1]), np.abs(v[:, 3]), np.abs(v[:, 5]), np.abs(eul[:, 2]),
+        lateral = np.concatenate([np.abs(v[:, V_V]), np.abs(v[:, V_P]), np.abs(v[:, V_R]), np.abs(eul[:, 2]),
                                   np.abs(eul[:, 0])])
         out["lateral_state_max"] = float(lateral.max())
     if "mean_pitch_rad" in want:

@@ -62,12 +62,13 @@ A compiled linear spring-damper on every joint, usable as a force model:
 
 >>> import numpy as np
 >>> from numba import njit
+>>> from ornithopter.layout import P_THETA, V_THETA
 >>> from ornithopter.protocols import FORCE_SIGNATURE, CompiledKernel
 >>> @njit(FORCE_SIGNATURE, cache=False)
 ... def joint_spring(t, p, v, x, params, W, Q, xdot):
-...     n = p.size - 7
+...     n = p.size - P_THETA
 ...     for k in range(n):
-...         Q[6 + k] -= params[0] * p[7 + k] + params[1] * v[6 + k]
+...         Q[V_THETA + k] -= params[0] * p[P_THETA + k] + params[1] * v[V_THETA + k]
 >>> kernel = CompiledKernel(joint_spring, np.array([0.5, 0.01]))
 >>> kernel.params.tolist()
 [0.5, 0.01]

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..layout import ETA
 from ..limits import LIMITS
 from ..validation import read_text
 from ._common import add_vehicle_argument, vehicle_from_args
@@ -101,13 +102,13 @@ def read_state(path: str, n: int) -> tuple[np.ndarray, np.ndarray]:
     v = _vector(doc, "v", [(3, "velocity", "body velocity"), (3, "angular_rate", "body angular velocity"),
                            (n, "angular_rate", "joint rate")], path,
                 "body velocity (3), body angular velocity (3), joint rates")
-    eta = p[3:7]
+    eta = p[ETA]
     big = float(np.abs(eta).max())
     scaled = eta / big if big > 0 else eta
     nrm = big * float(np.linalg.norm(scaled))
     if not nrm >= 1e-12:
         raise InputError("p[3:7]", eta.tolist(), "the quaternion must have non-zero length", file=path)
-    p[3:7] = scaled / np.linalg.norm(scaled)
+    p[ETA] = scaled / np.linalg.norm(scaled)
     return p, v
 
 

@@ -95,11 +95,11 @@ def identified_toml(scenario, ident) -> str:
     for name, value in zip(ident.names, ident.estimate):
         value = float(value)
         if name.startswith("aero."):
-            doc.setdefault("aero", {}).setdefault("params", {})[name[5:]] = value
+            doc.setdefault("aero", {}).setdefault("params", {})[name.removeprefix("aero.")] = value
         elif name.startswith("joint."):
-            doc.setdefault("joints", {})[name[6:]] = value
+            doc.setdefault("joints", {})[name.removeprefix("joint.")] = value
         elif name.startswith("stroke."):
-            doc.setdefault("stroke", {})[name[7:]] = value
+            doc.setdefault("stroke", {})[name.removeprefix("stroke.")] = value
         elif name in scenario.trim_free:
             doc.setdefault("trim", {}).setdefault("initial", {})[name] = value
             notes.append(f"# {name} = {value:.10g} identified; `simulate` re-trims it (it is a [trim] free parameter)")

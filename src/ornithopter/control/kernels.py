@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics.recursive import cholesky_solve
+from ..layout import P_THETA, V_THETA
 from ..protocols import LAW_SIGNATURE, REFERENCE_SIGNATURE
 
 __all__: list[str] = []
@@ -34,56 +35,56 @@ def sinusoid_reference(t, params, out):
 @njit(cache=True)
 def _commanded(v, p, ref, params, k, n):
     """θ̈_d + K_D (θ̇_d − θ̇) + K_P (θ_d − θ) of joint k; ``params`` = [kp (n), kd (n)]."""
-    return ref[2, k] + params[n + k] * (ref[1, k] - v[6 + k]) + params[k] * (ref[0, k] - p[7 + k])
+    return ref[2, k] + params[n + k] * (ref[1, k] - v[V_THETA + k]) + params[k] * (ref[0, k] - p[P_THETA + k])
 
 
 @njit(LAW_SIGNATURE, cache=True)
 def computed_torque(t, p, v, ref, params, M, h, tau):
     """The paper's eq (13), computed-torque reading: τ_j = M_jj a + h_j, base rows zero."""
     nv = h.size
-    n = nv - 6
+    n = nv - V_THETA
     a = np.empty(n)
     for k in range(n):
         a[k] = _commanded(v, p, ref, params, k, n)
-    for i in range(6):
+    for i in range(V_THETA):
         tau[i] = 0.0
     for i in range(n):
-        s = h[6 + i]
+        s = h[V_THETA + i]
         for k in range(n):
-            s += M[6 + i, 6 + k] * a[k]
-        tau[6 + i] = s
+            s += M[V_THETA + i, V_THETA + k] * a[k]
+        tau[V_THETA + i] = s
 
 
 @njit(cache=True)
 def _collocated(M, h, a, tau):
     """τ with base rows zero that makes the joints accelerate by ``a`` exactly (Spong's collocated PFL)."""
     nv = h.size
-    n = nv - 6
-    Mbb = np.empty((6, 6))
-    ab = np.empty(6)
-    for i in range(6):
+    n = nv - V_THETA
+    Mbb = np.empty((V_THETA, V_THETA))
+    ab = np.empty(V_THETA)
+    for i in range(V_THETA):
         s = h[i]
         for k in range(n):
-            s += M[i, 6 + k] * a[k]
+            s += M[i, V_THETA + k] * a[k]
         ab[i] = -s
-        for j in range(6):
+        for j in range(V_THETA):
             Mbb[i, j] = M[i, j]
-    cholesky_solve(Mbb, ab, 6)
-    for i in range(6):
+    cholesky_solve(Mbb, ab, V_THETA)
+    for i in range(V_THETA):
         tau[i] = 0.0
     for i in range(n):
-        s = h[6 + i]
-        for k in range(6):
-            s += M[6 + i, k] * ab[k]
+        s = h[V_THETA + i]
+        for k in range(V_THETA):
+            s += M[V_THETA + i, k] * ab[k]
         for k in range(n):
-            s += M[6 + i, 6 + k] * a[k]
-        tau[6 + i] = s
+            s += M[V_THETA + i, V_THETA + k] * a[k]
+        tau[V_THETA + i] = s
 
 
 @njit(LAW_SIGNATURE, cache=True)
 def partial_feedback_linearization(t, p, v, ref, params, M, h, tau):
     """Collocated partial feedback linearization with a ← θ̈_d + K_D ė + K_P e."""
-    n = h.size - 6
+    n = h.size - V_THETA
     a = np.empty(n)
     for k in range(n):
         a[k] = _commanded(v, p, ref, params, k, n)
@@ -93,7 +94,7 @@ def partial_feedback_linearization(t, p, v, ref, params, M, h, tau):
 @njit(LAW_SIGNATURE, cache=True)
 def prescribed_motion(t, p, v, ref, params, M, h, tau):
     """Inverse dynamics of the prescribed joint acceleration θ̈_d (joints on the reference)."""
-    n = h.size - 6
+    n = h.size - V_THETA
     a = np.empty(n)
     for k in range(n):
         a[k] = ref[2, k]

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_path
+from ..layout import THETA_DOT, V_B, W_B
 from ..results import to_json
 from ..rotations import quat_to_matrix
 
@@ -194,17 +195,17 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
                         standard_name="platform_speed_wrt_air"),
         "joint_angle": var(("time", "joint"), result.theta, "rad", "joint angle"),
         "joint_rate": var(("time", "joint"), result.theta_dot, "rad s-1", "joint angular rate"),
-        "joint_acceleration": var(("time", "joint"), result.vdot[:, 6:], "rad s-2", "joint angular acceleration"),
+        "joint_acceleration": var(("time", "joint"), result.vdot[:, THETA_DOT], "rad s-2", "joint angular acceleration"),
         "joint_angle_reference": var(("time", "joint"), result.theta_ref, "rad", "commanded joint angle"),
         "joint_rate_reference": var(("time", "joint"), result.theta_dot_ref, "rad s-1", "commanded joint rate"),
         "joint_torque": var(("time", "joint"), result.joint_torques, "N m", "applied joint torque"),
         "joint_power": var(("time", "joint"), result.joint_power, "W",
                            "mechanical power delivered by the joint actuator (torque times rate)"),
-        "external_force_body": var(("time", "axis"), result.Q[:, :3], "N",
+        "external_force_body": var(("time", "axis"), result.Q[:, V_B], "N",
                                    "resultant external (aerodynamic) force, in K_0"),
-        "external_moment_body": var(("time", "axis"), result.Q[:, 3:6], "N m",
+        "external_moment_body": var(("time", "axis"), result.Q[:, W_B], "N m",
                                     "resultant external (aerodynamic) moment about the K_0 origin, in K_0"),
-        "external_joint_torque": var(("time", "joint"), result.Q[:, 6:], "N m",
+        "external_joint_torque": var(("time", "joint"), result.Q[:, THETA_DOT], "N m",
                                      "generalized external (aerodynamic) force on each joint"),
         "kinetic_energy": var(("time",), result.kinetic_energy, "J", "kinetic energy of the vehicle"),
         "potential_energy": var(("time",), result.potential_energy, "J", "gravitational potential energy"),

@@ -20,6 +20,7 @@ import pandas as pd
 from .._files import atomic_path, atomic_write_text
 from ..errors import InputError
 from ..flight import fly, jsonable
+from ..layout import V_Q, V_U, V_W
 from ..results import check_results, prepare_output, result_set
 from ..trim import TrimError, floquet_state_names, trim
 from .study import Study, load_study, metric_names
@@ -134,8 +135,8 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         row.update(status=status, reason=reason)
         if tr is not None:
             row.update({f"trim.{k}": float(v) for k, v in tr.parameters.items()})
-            row.update({"trim.pitch": float(tr.pitch), "trim.u": float(tr.v0[0]), "trim.w": float(tr.v0[2]),
-                        "trim.q": float(tr.v0[4]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations})
+            row.update({"trim.pitch": float(tr.pitch), "trim.u": float(tr.v0[V_U]), "trim.w": float(tr.v0[V_W]),
+                        "trim.q": float(tr.v0[V_Q]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations})
         _metrics(study, row, summary)
     except TrimError as exc:
         row.update(status="no_trim", reason=str(exc))

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..layout import ETA, P_THETA, P_X, P_Y, P_Z, V_THETA
 from ..rotations import quat_from_euler
 from ..scenario import parameters as registry
 
@@ -270,19 +271,19 @@ def log_state(log, k: int, model, reference, *, airspeed: float = 5.0):
     names = model.vehicle.joint_names
     p = np.zeros(model.nq)
     v = np.zeros(model.nv)
-    p[0] = val("x_m", 0.0)
-    p[1] = val("y_m", 0.0)
-    p[2] = val("z_m", -val("altitude_m", 0.0))
+    p[P_X] = val("x_m", 0.0)
+    p[P_Y] = val("y_m", 0.0)
+    p[P_Z] = val("z_m", -val("altitude_m", 0.0))
     if all(f"eta{i}" in log for i in range(4)):
         eta = np.array([val(f"eta{i}", 0.0) for i in range(4)])
         if eta @ eta < 1e-12:
             eta = np.array([1.0, 0, 0, 0])
     else:
         eta = quat_from_euler(val("yaw_rad", 0.0), val("pitch_rad", 0.0), val("roll_rad", 0.0))
-    p[3:7] = eta / np.linalg.norm(eta)
+    p[ETA] = eta / np.linalg.norm(eta)
     for j, name in enumerate(names):
-        p[7 + j] = val(f"{name}_rad", float(th_ref[j]))
-        v[6 + j] = val(f"{name}_rate_rad_s", float(thd_ref[j]))
+        p[P_THETA + j] = val(f"{name}_rad", float(th_ref[j]))
+        v[V_THETA + j] = val(f"{name}_rate_rad_s", float(thd_ref[j]))
     for i, name in enumerate(("u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s")):
         v[i] = val(name, airspeed if name == "u_m_s" else 0.0)
     return p, v

@@ -34,6 +34,7 @@ from typing import Iterable
 import numpy as np
 
 from ..errors import InputError
+from ..layout import BASE_STATE_NAMES, TWIST, V_THETA
 from ..validation import bounded, checked, matrix3_of, vector_of
 
 __all__ = ["RevoluteJoint", "Body", "Station", "LiftingSurface", "Stroke", "Vehicle"]
@@ -564,13 +565,13 @@ def mass_matrix_at(bodies: tuple[Body, ...], theta) -> np.ndarray:
     """
     n = len(bodies) - 1
     index = {b.name: i for i, b in enumerate(bodies)}
-    nv = 6 + n
+    nv = V_THETA + n
     jac = []
     M = np.zeros((nv, nv))
     for i, b in enumerate(bodies):
         if b.parent is None:
             J = np.zeros((6, nv))
-            J[:, :6] = np.eye(6)
+            J[:, TWIST] = np.eye(V_THETA)
         else:
             jt = b.joint
             R = rpy_matrix(jt.rpy) @ _rodrigues(jt.unit_axis, float(theta[i - 1]))
@@ -616,7 +617,7 @@ def _mass_matrix_problem(bodies: tuple[Body, ...]) -> str | None:
         eig, vec = np.linalg.eigh(0.5 * (Ms + Ms.T))
         low = float(eig[0])
         if not low > MASS_MATRIX_MIN_SCALED_EIGENVALUE:
-            names = ["u", "v", "w", "p", "q", "r"] + [b.joint.name for b in bodies[1:]]
+            names = list(BASE_STATE_NAMES[:V_THETA]) + [b.joint.name for b in bodies[1:]]
             mode = [nm for nm, x in zip(names, vec[:, 0]) if abs(x) > 0.3]
             return (f"the mass matrix is not safely positive definite {where} (smallest eigenvalue of the "
                     f"unit-diagonal matrix {low:.3g}, needs > {MASS_MATRIX_MIN_SCALED_EIGENVALUE:g}; nearly "
