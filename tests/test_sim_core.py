@@ -353,6 +353,79 @@ def test_user_python_controller_flies_the_paper_case(paper_setup, paper_trim):
     assert np.abs(res.p[:, 7 + wing] - res.theta_ref[:, wing]).max() < 1e-6
 
 
+class IntegratingPFL:
+    """PFL with two states of its own: x_c = [∫(θ_1 − θ_d,1) dt, t], rates [θ_1 − θ_d,1, 1] (a stateful law)."""
+
+    prescribed = False
+    n_states = 2
+
+    def __init__(self):
+        self.inner = PartialFeedbackLinearization()
+
+    def initial_state(self, t, p, v):
+        return np.array([0.0, t])
+
+    def torque_and_rates(self, t, p, v, ref, M, h, x):
+        tau = self.inner.torque(t, p, v, ref, M, h)
+        return tau, np.array([p[7] - ref[0][0], 1.0])
+
+
+def test_a_law_with_states_integrates_them_in_their_own_slice(paper_scenario, paper_trim):
+    """The law's states x_c follow the lag states in y, start at its initial_state and are integrated with it."""
+    from ornithopter.protocols import StatefulControlLaw
+
+    st = paper_scenario.replace(aero_model="wagner").setup(paper_trim.parameters)
+    law = IntegratingPFL()
+    sim = Simulator(st.model, st.reference, law, forces=st.aero)
+    ref = Simulator(st.model, st.reference, PartialFeedbackLinearization(), forces=st.aero)
+    lay = sim.layout
+    assert isinstance(law, StatefulControlLaw) and sim.n_law == 2 and sim.nf == st.aero.n_states > 0
+    assert lay.law == slice(lay.force.stop, lay.force.stop + 2) and sim.n_states == ref.n_states + 2
+    assert not sim.compiled and "states of its own" in sim.why_not_compiled
+    y0 = sim.initial_state(paper_trim.p0, paper_trim.v0, 0.1)
+    np.testing.assert_array_equal(y0[lay.law], [0.0, 0.1])
+    y0[7] += 1e-3  # the first joint off its reference: the integral moves
+    p, v, xf, xc, wj, we = sim.unpack(y0)
+    np.testing.assert_array_equal(sim.pack(p, v, xf, xc), y0)
+    r0 = ref.pack(p, v, xf)
+    ev, ev0 = sim.evaluate(0.1, y0), ref.evaluate(0.1, r0)
+    np.testing.assert_array_equal(ev["ydot"][lay.law], [1e-3 + paper_trim.p0[7] - st.reference(0.1)[0][0], 1.0])
+    np.testing.assert_array_equal(np.delete(ev["ydot"], np.r_[lay.law]), ev0["ydot"])  # the rest is the law's
+    res = sim.run(y0, (0.1, 0.2), output_dt=5e-4, rtol=1e-9, atol=1e-11)
+    assert res.completed and res.xc.shape == (res.t.size, 2) and res.xf.shape[1] == sim.nf
+    np.testing.assert_allclose(res.xc[:, 1], res.t, rtol=0, atol=1e-12)
+    err = res.p[:, 7] - res.theta_ref[:, 0]
+    np.testing.assert_allclose(res.xc[-1, 0], np.trapezoid(err, res.t), rtol=1e-4, atol=1e-8)
+
+
+def test_a_law_with_states_must_offer_their_protocol(paper_setup):
+    class NoRates:
+        prescribed = False
+        n_states = 3
+
+        def torque(self, t, p, v, ref, M, h):
+            return np.zeros(v.size)
+
+    with pytest.raises(TypeError, match="torque_and_rates"):
+        Simulator(paper_setup.model, paper_setup.reference, NoRates())
+    NoRates.n_states = -1
+    with pytest.raises(TypeError, match="n_states"):
+        Simulator(paper_setup.model, paper_setup.reference, NoRates())
+
+
+def test_compiled_context_is_filled_by_name(paper_sim):
+    """The context the simulator hands the kernels reads back by field name: sizes, slots and workspace shapes."""
+    from ornithopter.sim._context import FIELDS, FlightContext
+
+    c = FlightContext(*paper_sim._context())
+    assert len(c) == len(FIELDS)
+    assert (c.nq, c.nv, c.nf, c.prescribed) == (paper_sim.nq, paper_sim.nv, paper_sim.nf, paper_sim.prescribed)
+    assert c.gravity == paper_sim.model.gravity and c.quaternion_gain == paper_sim.quaternion_gain
+    assert (c.force_offset_0, c.force_size_0) == paper_sim._force_slices[0] and c.force_size_1 == c.force_size_2 == 0
+    assert c.M.shape == (paper_sim.nv, paper_sim.nv) and c.ref.shape == (3, paper_sim.n)
+    assert c.p.shape == (paper_sim.nq,) and c.W.shape[0] == c.nb == paper_sim.n + 1
+
+
 def test_more_force_models_than_slots_fall_back_to_python(paper_setup):
     st = paper_setup
     par = _push_params(st.model)
