@@ -59,57 +59,77 @@ def no_force(t, p, v, x, params, W, Q, xdot):
     return
 
 
-@njit(types.void(types.float64, _A1, _A1, CONTEXT), cache=True)
-def flight_rhs(t, y, dy, ctx):
-    """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``; ``ctx`` the tuple of a :class:`FlightContext`."""
-    c = FlightContext(*ctx)
+@njit(cache=True)
+def _rhs(t, y, dy, c):
+    """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python."""
+    # every field read once into a local, in one block (so the reference counts of the arrays pair up and vanish)
     nq = c.nq
     nv = c.nv
     nf = c.nf
-    n = nq - P_THETA
-    pn = c.p
-    vn = c.v
-    ref = c.ref
-    Q = c.Q
-    h = c.h
-    tau = c.tau
-    b = c.b
+    prescribed = c.prescribed
+    gravity = c.gravity
+    quaternion_gain = c.quaternion_gain
+    parent = c.parent
+    geom = c.geom
+    inertia = c.inertia
+    ref_kernel = c.ref_kernel
+    ref_params = c.ref_params
+    law_kernel = c.law_kernel
+    law_params = c.law_params
+    force_kernel_0 = c.force_kernel_0
+    force_params_0 = c.force_params_0
+    force_kernel_1 = c.force_kernel_1
+    force_params_1 = c.force_params_1
+    force_kernel_2 = c.force_kernel_2
+    force_params_2 = c.force_params_2
+    W = c.W
+    Ic = c.Ic
     M = c.M
     Ms = c.Ms
-    W = c.W
+    Acc = c.Acc
+    F = c.F
+    h = c.h
+    tau = c.tau
+    Q = c.Q
+    ref = c.ref
+    pn = c.p
+    vn = c.v
+    zero = c.zero
+    b = c.b
+    n = nq - P_THETA
     for k in range(nq):
         pn[k] = y[k]
     for k in range(nv):
         vn[k] = y[nq + k]
-    position_derivative_into(pn, vn, c.quaternion_gain, dy[:nq])
+    position_derivative_into(pn, vn, quaternion_gain, dy[:nq])
     nrm = math.sqrt(pn[P_ETA] * pn[P_ETA] + pn[P_ETA + 1] * pn[P_ETA + 1] + pn[P_ETA + 2] * pn[P_ETA + 2]
                     + pn[P_ETA + 3] * pn[P_ETA + 3])
     for k in range(P_ETA, P_ETA + 4):
         pn[k] /= nrm
-    c.ref_kernel(t, c.ref_params, ref)
-    if c.prescribed:  # prescribed motion: joints on the reference
+    ref_kernel(t, ref_params, ref)
+    if prescribed:  # prescribed motion: joints on the reference
         for k in range(n):
             pn[P_THETA + k] = ref[0, k]
             vn[V_THETA + k] = ref[1, k]
             dy[P_THETA + k] = ref[1, k]
-    forward_kinematics(c.parent, c.geom, pn[P_THETA:], vn, W)
-    crba_ws(c.parent, c.geom, c.inertia, W, M, c.Ic)
-    rnea_ws(c.parent, c.geom, c.inertia, W, pn, vn, c.zero, c.gravity, h, c.Acc, c.F)
+    forward_kinematics(parent, geom, pn[P_THETA:], vn, W)
+    crba_ws(parent, geom, inertia, W, M, Ic)
+    rnea_ws(parent, geom, inertia, W, pn, vn, zero, gravity, h, Acc, F)
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
     o = x0 + c.force_offset_0
     e = o + c.force_size_0
-    c.force_kernel_0(t, pn, vn, y[o:e], c.force_params_0, W, Q, dy[o:e])
+    force_kernel_0(t, pn, vn, y[o:e], force_params_0, W, Q, dy[o:e])
     o = x0 + c.force_offset_1
     e = o + c.force_size_1
-    c.force_kernel_1(t, pn, vn, y[o:e], c.force_params_1, W, Q, dy[o:e])
+    force_kernel_1(t, pn, vn, y[o:e], force_params_1, W, Q, dy[o:e])
     o = x0 + c.force_offset_2
     e = o + c.force_size_2
-    c.force_kernel_2(t, pn, vn, y[o:e], c.force_params_2, W, Q, dy[o:e])
+    force_kernel_2(t, pn, vn, y[o:e], force_params_2, W, Q, dy[o:e])
     for i in range(nv):
         h[i] -= Q[i]
-    c.law_kernel(t, pn, vn, ref, c.law_params, M, h, tau)
+    law_kernel(t, pn, vn, ref, law_params, M, h, tau)
     for i in range(nv):
         b[i] = tau[i] - h[i]
         for j in range(nv):
@@ -124,6 +144,12 @@ def flight_rhs(t, y, dy, ctx):
         wj += tau[V_THETA + k] * vn[V_THETA + k]
     dy[nq + nv + nf] = wj
     dy[nq + nv + nf + 1] = we
+
+
+@njit(types.void(types.float64, _A1, _A1, CONTEXT), cache=True)
+def flight_rhs(t, y, dy, ctx):
+    """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``; ``ctx`` the tuple of a :class:`FlightContext`."""
+    _rhs(t, y, dy, FlightContext(*ctx))
 
 
 # ---------------------------------------------------------------------------
@@ -193,7 +219,7 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 
 
 @njit(cache=True)
-def _dense_output(ctx, K, Fd, y_old, y, f, t_old, h, tmp):
+def _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp):
     """Three extra stages and the 7th-order interpolant coefficients ``Fd`` of the last step."""
     ny = y.size
     for s in range(_NSX - _NS - 1):
@@ -203,7 +229,7 @@ def _dense_output(ctx, K, Fd, y_old, y, f, t_old, h, tmp):
             for j in range(row):
                 acc += K[j, i] * _A_EXTRA[s, j]
             tmp[i] = y_old[i] + acc * h
-        flight_rhs(t_old + _C_EXTRA[s] * h, tmp, K[row], ctx)
+        _rhs(t_old + _C_EXTRA[s] * h, tmp, K[row], c)
     for i in range(ny):
         dy = y[i] - y_old[i]
         Fd[0, i] = dy
@@ -243,7 +269,8 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         (16, ny), (7, ny), (ny,) ×3, (4,) ×2.
     """
     ny = y.size
-    nq = FlightContext(*ctx).nq
+    c = FlightContext(*ctx)
+    nq = c.nq
     t = st[ST_T]
     h_abs = st[ST_H]
     nfev = int(st[ST_NFEV])
@@ -253,7 +280,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
     n_grid = t_grid.size
     use_env = env[ENV_ON] != 0.0
     if st[ST_STARTED] == 0.0:  # first call: derivative, initial step, first sample and events at the start
-        flight_rhs(t, y, f, ctx)
+        _rhs(t, y, f, c)
         nfev += 1
         st[ST_STARTED] = 1.0
         if not _finite(f):
@@ -268,7 +295,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h0 = min(h0, interval)
             for i in range(ny):
                 y_new[i] = y[i] + h0 * f[i]
-            flight_rhs(t + h0, y_new, K[1], ctx)
+            _rhs(t + h0, y_new, K[1], c)
             nfev += 1
             for i in range(ny):
                 K[2, i] = K[1, i] - f[i]
@@ -311,14 +338,14 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                     for j in range(s):
                         acc += K[j, i] * _A[s, j]
                     tmp[i] = y[i] + acc * h
-                flight_rhs(t + _C[s] * h, tmp, K[s], ctx)
+                _rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
             for i in range(ny):
                 acc = 0.0
                 for j in range(_NS):
                     acc += K[j, i] * _B[j]
                 y_new[i] = y[i] + h * acc
-            flight_rhs(t + h, y_new, K[_NS], ctx)
+            _rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
                 status = NON_FINITE
@@ -372,7 +399,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                 bb = ev_now[e]
                 if (bb < 0.0 and a >= 0.0) or (bb == 0.0 and a > 0.0):
                     if not dense:
-                        _dense_output(ctx, K, Fd, y_old, y, f, t_old, h, tmp)
+                        _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp)
                         nfev += 3
                         dense = True
                     if bb == 0.0:
@@ -399,7 +426,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                 ev_prev[e] = ev_now[e]
         if k_next < n_grid and t_grid[k_next] <= t_end:
             if not dense:
-                _dense_output(ctx, K, Fd, y_old, y, f, t_old, h, tmp)
+                _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp)
                 nfev += 3
                 dense = True
             while k_next < n_grid and t_grid[k_next] <= t_end:
@@ -432,8 +459,9 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
 @njit(types.void(types.float64, _A1, _A1, CONTEXT, types.int64), cache=True)
 def repeat_rhs(t, y, dy, ctx, number):
     """Evaluate :func:`flight_rhs` ``number`` times (timing without call overhead)."""
+    c = FlightContext(*ctx)
     for _ in range(number):
-        flight_rhs(t, y, dy, ctx)
+        _rhs(t, y, dy, c)
 
 
 _BOUND = {}
@@ -489,7 +517,7 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
         if full:
-            flight_rhs(T[k], Y[k], dy, ctx)
+            _rhs(T[k], Y[k], dy, c)
             for i in range(nv):
                 VDOT[k, i] = dy[nq + i]
                 TAU[k, i] = c.tau[i]
