@@ -51,7 +51,7 @@ from .control.inputs import DEFAULT_AUTOPILOT_INPUTS, INPUTS
 from .control.autopilot import Autopilot, Commands, discrete_lqr, flight_state, flight_state_names, periodic_lqr
 from .errors import InputError
 from .scenario import parameters as registry
-from .layout import P_Z, THETA, THETA_DOT, TWIST, V_P, V_Q, V_R, V_THETA, X_PITCH, X_ROLL, FlightChart, StateLayout
+from .layout import P_Z, THETA, THETA_DOT, TWIST, V_P, V_Q, V_R, V_THETA, X_PITCH, X_ROLL, FlightChart
 from .orbits import FloquetResult, floquet
 from .sim import Simulator, simulate_many
 
@@ -166,7 +166,7 @@ class _Chart:
         self.n = n
         self.rhs = sim.rhs_function()
         self.chart = FlightChart(n)
-        self.layout = StateLayout(n, n_force=sim.nf)
+        self.layout = sim.layout
         c = self.chart
         self._theta, self._theta_dot, self._yaw, self._alt = c.theta, c.theta_dot, c.yaw, c.altitude
 
