@@ -13,9 +13,6 @@ from ..errors import InputError
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
 
-#: This module's face is its command (``ornithopter --help``); it exports no Python API.
-__all__: list[str] = []
-
 
 def register(sub) -> None:
     p = sub.add_parser(

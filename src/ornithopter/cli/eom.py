@@ -31,9 +31,6 @@ from ._common import add_vehicle_argument, vehicle_from_args
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
 
-#: This module's face is its command (``ornithopter --help``); it exports no Python API.
-__all__: list[str] = []
-
 
 def register(sub) -> None:
     p = sub.add_parser(
