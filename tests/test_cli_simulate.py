@@ -19,6 +19,7 @@ def paper_outputs(tmp_path_factory):
     return rc, out
 
 
+@pytest.mark.slow
 def test_writes_figures_trajectory_and_summary(paper_outputs):
     rc, out = paper_outputs
     assert rc == 0

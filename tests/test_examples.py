@@ -73,6 +73,7 @@ def test_paper_flight(tmp_path):
     assert number_after(out, "largest Floquet multiplier modulus:") > 0.0
 
 
+@pytest.mark.slow
 def test_own_kernels(tmp_path):
     out = run_example("own_kernels.py", cwd=tmp_path)
     assert "compiled law: right-hand side compiled = True" in out

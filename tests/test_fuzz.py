@@ -244,6 +244,7 @@ def _state_case(folder: Path, test: str, data: bytes, tau: bytes = TAU_BYTES) ->
 
 
 # ------------------------------------------------------------------ the tests
+@pytest.mark.slow
 @FUZZ
 @given(doc=structural(tomllib.loads(VEHICLE_BYTES.decode("utf-8"))))
 def test_structural_mutations_of_the_vehicle_file(folder, doc):

@@ -105,6 +105,7 @@ def _cf_failures(path):
     return messages(report["high_priorities"]), messages(report["medium_priorities"]), exceptions
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:The ioos_sos checker is deprecated:DeprecationWarning")
 def test_trajectory_netcdf_passes_the_cf_compliance_checker(flight, tmp_path):
     res, vehicle, aero = flight
@@ -133,6 +134,7 @@ def test_trajectory_netcdf_passes_the_cf_compliance_checker(flight, tmp_path):
     assert "check_coordinate_variables_strict_monotonicity" in exceptions_bad    # a string coordinate variable
 
 
+@pytest.mark.slow
 def test_simulate_writes_netcdf_and_view_and_animate_redraws_them(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "--duration", "0.5", "--no-floquet", "--output", str(out), "--quiet"]) == 0

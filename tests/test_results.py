@@ -193,6 +193,7 @@ def _staged(out: Path, name: str) -> bool:
     return any((d / name).exists() for d in out.glob(".staging-*"))
 
 
+@pytest.mark.slow
 def test_sigkill_while_overwriting_keeps_the_old_set_and_a_rerun_cleans_up(tmp_path):
     out = tmp_path / "run"
     args = ("simulate", "--duration", "0.3", "--no-floquet", "--quiet", "--output", str(out))
@@ -214,6 +215,7 @@ def test_sigkill_while_overwriting_keeps_the_old_set_and_a_rerun_cleans_up(tmp_p
     assert _strict((out / "summary.json").read_text())["status"] == "completed"
 
 
+@pytest.mark.slow
 def test_sigkill_of_a_first_run_leaves_nothing_that_looks_complete(tmp_path):
     out = tmp_path / "fresh"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1] / "src"))

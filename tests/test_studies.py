@@ -88,6 +88,7 @@ def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
 
 # ----------------------------------------------------------------- execution
 
+@pytest.mark.slow
 def test_serial_table_has_the_contract_columns(serial_table, study_file):
     t = serial_table
     assert list(t["case"]) == list(range(N_CASES))
@@ -259,6 +260,7 @@ def test_a_changed_or_unfinished_table_is_reported(study_file, tmp_path):
     assert json.loads((out / "study.json").read_text())["complete"] is False
 
 
+@pytest.mark.slow
 def test_cli_runs_a_study_and_draws_its_report(study_file, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["sweep", str(study_file), "--output", str(out), "--serial", "--quiet"]) == 0
@@ -277,6 +279,7 @@ def test_cli_runs_a_study_and_draws_its_report(study_file, tmp_path, capsys):
     assert f"--report = '{out / 'figures'}': is a file, not a folder" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_grid_study_report(tmp_path):
     (tmp_path / "quick.toml").write_text(SCENARIO)
     (tmp_path / "grid.toml").write_text('[study]\nname = "g"\nscenario = "quick.toml"\ndesign = "one_at_a_time"\n'
@@ -302,6 +305,7 @@ def test_small_packaged_study_is_the_start_of_the_big_one():
     assert big.analysis == "flight" and big.scenario.duration == 5.0
 
 
+@pytest.mark.slow
 def test_draws_follow_their_distributions():
     text = '[study]\nname = "d"\ndesign = "monte_carlo"\ncases = 4000\nseed = 11\n[run]\nanalysis = "trim"\n'
     for name, spec in [("bodies.fuselage.mass", 'distribution = "normal"\nmean = 1.0\nstd = 0.02'),

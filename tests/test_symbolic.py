@@ -131,6 +131,7 @@ def test_cache_key_follows_structure_not_numbers():
 
 
 # ---------------------------------------------------------------- mass matrix and energy
+@pytest.mark.slow
 def test_mass_matrix_spd_energy_and_invariance(engine):
     rng = np.random.default_rng(1)
     n = engine.tree.n
@@ -246,6 +247,7 @@ def test_single_rigid_body_numeric(cache):
 
 
 # ---------------------------------------------------------------- gravity
+@pytest.mark.slow
 def test_gravity_is_potential_gradient(engine):
     rng = np.random.default_rng(6)
     n = engine.tree.n
@@ -377,6 +379,7 @@ def test_cli_derive_rejects_bad_matrix_letters(hawk, cache, capsys):
     assert "--matrices" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_processes_racing_on_one_cache_both_succeed(tmp_path):
     """Two processes deriving the same new structure into one empty cache at once."""
     import subprocess

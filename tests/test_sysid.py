@@ -143,6 +143,7 @@ def test_equation_error_recovers_lift_scales(identification_scenario, clean_log)
     assert ident.to_dict()["parameters"]["aero.wing_lift_scale"]["initial"] == 1.0
 
 
+@pytest.mark.slow
 def test_periodic_fit_recovers_truth_within_bounds_over_seeds(identification_scenario, clean_log):
     z = []
     for seed in range(3):
@@ -155,6 +156,7 @@ def test_periodic_fit_recovers_truth_within_bounds_over_seeds(identification_sce
     assert all(v["r2"] > 0.98 for v in ident.fit.values())
 
 
+@pytest.mark.slow
 def test_output_error_multiple_shooting_and_agreement_with_equation_error(identification_scenario, clean_log):
     noisy = clean_log.select(CH).with_noise(SIG, seed=5)
     ident = output_error(identification_scenario, noisy, FREE, segments=2, max_relaxations=1)
@@ -177,6 +179,7 @@ def test_unidentifiable_parameters_are_reported(identification_scenario, clean_l
 
 
 # ----------------------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_identify_and_compare_cli(tmp_path, truth_run, identification_scenario, capsys):
     save_flight(truth_run, tmp_path / "run")
     sc_file = tmp_path / "sc.toml"
@@ -224,6 +227,7 @@ def test_output_error_converged_at_the_optimum_even_when_the_optimiser_runs_out(
     assert not far.converged and far.extra["decrement"] > 1.0
 
 
+@pytest.mark.slow
 def test_output_error_respects_bounds_and_reports_them(identification_scenario, clean_log):
     noisy = clean_log.select(CH).with_noise(SIG, seed=2)
     ident = output_error(identification_scenario, noisy, FREE, segments=1, max_relaxations=1, max_nfev=20,
@@ -262,6 +266,7 @@ def _coverage_band(n, claim=0.9545, alpha=1e-3):
     return int(binom.ppf(alpha / 2, n, claim)), int(binom.isf(alpha / 2, n, claim))
 
 
+@pytest.mark.slow
 def test_equation_error_bounds_cover_the_truth_as_often_as_they_claim(identification_scenario, clean_log):
     """30 noise seeds (noise on u, w, q, Θ): the ±2σ intervals cover the truth within the binomial band of 95.4 %."""
     sig = {"u_m_s": 0.02, "w_m_s": 0.02, "q_rad_s": 0.05, "pitch_rad": 0.005}
@@ -277,6 +282,7 @@ def test_equation_error_bounds_cover_the_truth_as_often_as_they_claim(identifica
     assert np.all((z.std(axis=0) > 0.3) & (z.std(axis=0) < 1.5)), z.std(axis=0)
 
 
+@pytest.mark.slow
 def test_output_error_bounds_cover_the_truth(identification_scenario, clean_log):
     """6 seeds × 2 parameters of output error: ±2σ coverage within the binomial band."""
     z = []

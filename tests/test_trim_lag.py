@@ -34,6 +34,7 @@ def _fly(sc, tr, y0, periods):
                    method=st.method, envelope=None)
 
 
+@pytest.mark.slow
 def test_one_period_returns_to_the_start_in_every_state(lag_trim):
     sc, tr = lag_trim
     st = sc.setup(tr.parameters)
