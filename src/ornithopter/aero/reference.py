@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import body_jacobians, body_poses, point_jacobian
+from ..layout import THETA
 from .coefficients import delaurier_section, qs_section, wagner_section
 
 __all__: list[str] = []
@@ -32,7 +33,7 @@ def reference_loads(model, t: float, p, v, x=None):
     x = np.zeros(model.n_states) if x is None else np.asarray(x, dtype=float)
     veh = model.vehicle
     s = model.strips
-    theta = p[7:]
+    theta = p[THETA]
     J = body_jacobians(veh, theta)
     R_ib, r_ib = body_poses(veh, p)
     section = _SECTIONS[model._kind]

@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 from tqdm import tqdm
 
 from ..errors import InputError
+from ..layout import P_ETA, P_THETA, P_X, THETA, V_THETA, V_U
 
 __all__ = ["TunnelResult", "wind_tunnel"]
 
@@ -180,17 +181,17 @@ def wind_tunnel(model, *, airspeed: float = 5.0, frequency: Optional[float] = No
     n = veh.n_joints
     idx = np.array([veh.joint_index(j) for j in stroke.joints], dtype=int)
     fixed = veh.joint_angles(**joint_angles)
-    nq, nv = 7 + n, 6 + n
+    nq, nv = P_THETA + n, V_THETA + n
 
     def state(t):
         p = np.zeros(nq)
-        p[0] = U * t
-        p[3] = 1.0
-        p[7:] = fixed
-        p[7 + idx] = stroke.bias + stroke.amplitude * math.sin(w * t)
+        p[P_X] = U * t
+        p[P_ETA] = 1.0
+        p[THETA] = fixed
+        p[P_THETA + idx] = stroke.bias + stroke.amplitude * math.sin(w * t)
         v = np.zeros(nv)
-        v[0] = U
-        v[6 + idx] = stroke.amplitude * w * math.cos(w * t)
+        v[V_U] = U
+        v[V_THETA + idx] = stroke.amplitude * w * math.cos(w * t)
         return p, v
 
     t_last = (cycles - 1) * T + np.arange(samples) * T / samples if model.n_states else \
@@ -238,7 +239,7 @@ def wind_tunnel(model, *, airspeed: float = 5.0, frequency: Optional[float] = No
             F[k] = res.total_force_0
             M[k] = res.total_moment_0 - np.cross(com0, F[k])
             L[k] = res.lift
-            TH[k] = p[7:]
+            TH[k] = p[THETA]
         bar.update(1)
     finally:
         bar.close()

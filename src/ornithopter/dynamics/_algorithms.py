@@ -18,7 +18,8 @@ preallocated outputs; the others allocate their own workspace:
   :mod:`ornithopter.dynamics.recursive`).
 
 Joint ``k`` moves body ``k + 1`` with motion subspace ``S = [0; z]`` (``z`` the
-unit axis in the child frame); ``v[0:6]`` is the root's spatial velocity in K_0.
+unit axis in the child frame); ``v[TWIST]`` is the root's spatial velocity in K_0, and the rate of
+the joint that moves body b is ``v[BODY_RATE + b]`` (:mod:`ornithopter.dynamics._layout`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._layout import G_AXIS, G_ORIGIN, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
+from ..layout import P_THETA
+from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
 from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
                        force_to_parent_add, inertia_to_parent, motion_to_child, mv6, quat_rotation, root_gravity)
 
@@ -52,7 +54,7 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
         for i in range(3):
             for j in range(3):
                 Ic[b, 4 + 3 * i + j] = I6[3 + i, 3 + j]
-    nv = nb + 5
+    nv = BODY_RATE + nb
     for i in range(nv):
         for j in range(nv):
             M[i, j] = 0.0
@@ -63,7 +65,7 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
         hy = Ic[b, 2]
         hz = Ic[b, 3]
         if b > 0:
-            col = 5 + b
+            col = BODY_RATE + b
             zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
             # F = Ic S = [z × h; Ī z]
             fx = zy * hz - zz * hy
@@ -87,8 +89,8 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
                 j = parent[j]
                 if j > 0:
                     val = nx * geom[j, G_AXIS] + ny * geom[j, G_AXIS + 1] + nz * geom[j, G_AXIS + 2]
-                    M[5 + j, col] = val
-                    M[col, 5 + j] = val
+                    M[BODY_RATE + j, col] = val
+                    M[col, BODY_RATE + j] = val
             M[0, col] = fx
             M[1, col] = fy
             M[2, col] = fz
@@ -167,8 +169,8 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
     for b in range(nb):
         if b > 0:
             pb = parent[b]
-            qd = v[5 + b]
-            qdd = a[5 + b]
+            qd = v[BODY_RATE + b]
+            qdd = a[BODY_RATE + b]
             zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
             motion_to_child(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], A[pb], A[b])  # X a_p
             # + S qdd + V_b × (S qd)
@@ -212,7 +214,7 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
         F[b, 4] = n1 + vz * k0 - vx * k2 + wz * j0 - wx * j2
         F[b, 5] = n2 + vx * k1 - vy * k0 + wx * j1 - wy * j0
     for b in range(nb - 1, 0, -1):
-        tau[5 + b] = F[b, 3] * geom[b, G_AXIS] + F[b, 4] * geom[b, G_AXIS + 1] + F[b, 5] * geom[b, G_AXIS + 2]
+        tau[BODY_RATE + b] = F[b, 3] * geom[b, G_AXIS] + F[b, 4] * geom[b, G_AXIS + 1] + F[b, 5] * geom[b, G_AXIS + 2]
         force_to_parent_add(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], F[b], F[parent[b]])
     for i in range(6):
         tau[i] = F[0, i]
@@ -250,7 +252,7 @@ def aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, V6, du, IA, S33, S6):
             for j in range(6):
                 IA[b, i, j] = inertia[b, i, j]
         if b > 0:
-            qd = v[5 + b]
+            qd = v[BODY_RATE + b]
             Sq[3] = geom[b, G_AXIS] * qd
             Sq[4] = geom[b, G_AXIS + 1] * qd
             Sq[5] = geom[b, G_AXIS + 2] * qd
@@ -262,7 +264,7 @@ def aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, V6, du, IA, S33, S6):
         for i in range(6):
             U[b, i] = IA[b, i, 3] * ax + IA[b, i, 4] * ay + IA[b, i, 5] * az
         d[b] = U[b, 3] * ax + U[b, 4] * ay + U[b, 5] * az
-        u[b] = tau[5 + b] - (pA[b, 3] * ax + pA[b, 4] * ay + pA[b, 5] * az)
+        u[b] = tau[BODY_RATE + b] - (pA[b, 3] * ax + pA[b, 4] * ay + pA[b, 5] * az)
         inv = 1.0 / d[b]
         for i in range(6):
             for j in range(6):
@@ -294,7 +296,7 @@ def aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, V6, du, IA, S33, S6):
         for i in range(6):
             s += U[b, i] * tmp[i]
         acc = (u[b] - s) / d[b]
-        qdd[5 + b] = acc
+        qdd[BODY_RATE + b] = acc
         for i in range(6):
             Acc[b, i] = tmp[i]
         Acc[b, 3] += ax * acc
@@ -313,8 +315,8 @@ def crba(parent, geom, inertia, theta):
     """Mass matrix M(θ), (nv, nv), by the composite-rigid-body algorithm."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, geom, theta, np.zeros(nb + 5), W)
-    M = np.empty((nb + 5, nb + 5))
+    forward_kinematics(parent, geom, theta, np.zeros(BODY_RATE + nb), W)
+    M = np.empty((BODY_RATE + nb, BODY_RATE + nb))
     crba_ws(parent, geom, inertia, W, M, np.empty((nb, 13)))
     return M
 
@@ -324,8 +326,8 @@ def rnea(parent, geom, inertia, p, v, a, g):
     """τ = M(θ) a + C(p, v) v + E(p), (nv,), by recursive Newton–Euler."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, geom, p[7:], v, W)
-    tau = np.empty(nb + 5)
+    forward_kinematics(parent, geom, p[P_THETA:], v, W)
+    tau = np.empty(BODY_RATE + nb)
     rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, np.empty((nb, 6)), np.empty((nb, 6)))
     return tau
 
@@ -335,8 +337,8 @@ def aba(parent, geom, inertia, p, v, tau, g):
     """v̇ solving M v̇ + C v + E = τ, (nv,), by the articulated-body algorithm."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, geom, p[7:], v, W)
-    qdd = np.empty(nb + 5)
+    forward_kinematics(parent, geom, p[P_THETA:], v, W)
+    qdd = np.empty(BODY_RATE + nb)
     aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, *aba_workspace(nb))
     return qdd
 
@@ -346,11 +348,11 @@ def aba_batch(parent, geom, inertia, P, Vs, TAU, g):
     """Forward dynamics of many states: row k of the result solves state k, (N, nv)."""
     nb = parent.shape[0]
     N = P.shape[0]
-    out = np.empty((N, nb + 5))
+    out = np.empty((N, BODY_RATE + nb))
     W = np.empty((nb, NWORK))
     work = aba_workspace(nb)
     for k in range(N):
-        forward_kinematics(parent, geom, P[k, 7:], Vs[k], W)
+        forward_kinematics(parent, geom, P[k, P_THETA:], Vs[k], W)
         aba_ws(parent, geom, inertia, W, P[k], Vs[k], TAU[k], g, out[k], *work)
     return out
 
@@ -359,9 +361,9 @@ def aba_batch(parent, geom, inertia, P, Vs, TAU, g):
 def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
     """v̇ by CRBA + RNEA + Cholesky (the alternative to :func:`aba`) on one kinematics pass, (nv,)."""
     nb = parent.shape[0]
-    nv = nb + 5
+    nv = BODY_RATE + nb
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, geom, p[7:], v, W)
+    forward_kinematics(parent, geom, p[P_THETA:], v, W)
     M = np.empty((nv, nv))
     crba_ws(parent, geom, inertia, W, M, np.empty((nb, 13)))
     b = np.empty(nv)
@@ -376,7 +378,7 @@ def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
 def coriolis(parent, geom, inertia, theta, v):
     """Coriolis matrix C(θ, v) of the paper's eq (12) factorization, (nv, nv)."""
     nb = parent.shape[0]
-    nv = nb + 5
+    nv = BODY_RATE + nb
     X = np.empty((nb, 6, 6))
     W = np.empty((nb, NWORK))
     forward_kinematics(parent, geom, theta, v, W)
@@ -401,7 +403,7 @@ def coriolis(parent, geom, inertia, theta, v):
         if b > 0:
             pb = parent[b]
             ax, ay, az = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
-            qd = v[5 + b]
+            qd = v[BODY_RATE + b]
             Sq[3] = ax * qd
             Sq[4] = ay * qd
             Sq[5] = az * qd
@@ -414,9 +416,9 @@ def coriolis(parent, geom, inertia, theta, v):
                         t += X[b, i, j] * Jd[pb, j, k]
                     J[b, i, k] = s
                     Jd[b, i, k] = t
-            J[b, 3, 5 + b] += ax
-            J[b, 4, 5 + b] += ay
-            J[b, 5, 5 + b] += az
+            J[b, 3, BODY_RATE + b] += ax
+            J[b, 4, BODY_RATE + b] += ay
+            J[b, 5, BODY_RATE + b] += az
             # Jd_b = X Jd_p - (S qd) x J_b
             for k in range(nv):
                 for i in range(6):

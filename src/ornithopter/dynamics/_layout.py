@@ -21,6 +21,11 @@ names as compile-time constants)::
         W_VEL    : W_VEL + 3      v_b, velocity of the body origin, body frame [m/s]
         W_OMEGA  : W_OMEGA + 3    ω_b, angular velocity, body frame [rad/s]
 
+    v, M, C, τ (the velocity coordinates, :mod:`ornithopter.layout`)
+        V_U : V_U + 3             velocity of the root origin, K_0 [m/s]
+        V_P : V_P + 3             angular velocity of the root, K_0 [rad/s]
+        BODY_RATE + b             rate of joint b − 1, the joint that moves body b ≥ 1 [rad/s]
+
 The root (body 0) has ``R0 = 1``, zero origin and zero axis. A compiled kernel
 caches the values of these constants with its machine code, so a change of
 the layout needs the Numba cache (``__pycache__/*.nbi``, ``*.nbc``) cleared.
@@ -36,9 +41,10 @@ import numpy as np
 from numba import njit
 
 from ..kinematics import TreeArrays
+from ..layout import V_P, V_THETA, V_U
 from ._spatial import spatial_inertia
 
-__all__ = ["G_R0", "G_ORIGIN", "G_AXIS", "NGEOM", "W_ROT", "W_REL", "W_POS", "W_VEL", "W_OMEGA", "NWORK",
+__all__ = ["G_R0", "G_ORIGIN", "G_AXIS", "NGEOM", "W_ROT", "W_REL", "W_POS", "W_VEL", "W_OMEGA", "NWORK", "BODY_RATE",
            "PackedTree", "pack_tree", "repack_tree", "updated_tree", "workspace", "forward_kinematics",
            "motion_transforms"]
 
@@ -63,6 +69,10 @@ W_VEL = 21
 W_OMEGA = 24
 #: Columns per body of ``W``.
 NWORK = 27
+
+#: ``v[BODY_RATE + b]`` is the rate of the joint that moves body b ≥ 1 (joint b − 1); the same offset
+#: gives its row and column in M, C and τ (nv = BODY_RATE + nb).
+BODY_RATE = V_THETA - 1
 
 
 class PackedTree(NamedTuple):
@@ -226,8 +236,8 @@ def forward_kinematics(parent, geom, theta, v, W):
             W[0, W_ROT + 3 * i + j] = 1.0 if i == j else 0.0
             W[0, W_REL + 3 * i + j] = 1.0 if i == j else 0.0
         W[0, W_POS + i] = 0.0
-        W[0, W_VEL + i] = v[i]
-        W[0, W_OMEGA + i] = v[3 + i]
+        W[0, W_VEL + i] = v[V_U + i]
+        W[0, W_OMEGA + i] = v[V_P + i]
     for b in range(1, nb):
         a = parent[b]
         kx = geom[b, G_AXIS]
@@ -271,7 +281,7 @@ def forward_kinematics(parent, geom, theta, v, W):
         va0 = W[a, W_VEL] + wa1 * oz - wa2 * oy
         va1 = W[a, W_VEL + 1] + wa2 * ox - wa0 * oz
         va2 = W[a, W_VEL + 2] + wa0 * oy - wa1 * ox
-        rate = v[6 + b - 1]
+        rate = v[BODY_RATE + b]
         for j in range(3):
             W[b, W_OMEGA + j] = W[b, W_REL + j] * wa0 + W[b, W_REL + 3 + j] * wa1 + W[b, W_REL + 6 + j] * wa2
             W[b, W_VEL + j] = W[b, W_REL + j] * va0 + W[b, W_REL + 3 + j] * va1 + W[b, W_REL + 6 + j] * va2

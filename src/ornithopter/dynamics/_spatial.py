@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..layout import P_ETA
+
 __all__ = ["spatial_inertia", "quat_rotation", "quat_to_matrix", "mv6", "cross_motion", "cross_force",
            "cross_motion_matrix", "cross_force_bar_matrix", "root_gravity", "motion_to_child",
            "force_to_parent_add", "rotate_block", "inertia_to_parent", "cholesky_solve"]
@@ -54,11 +56,11 @@ def spatial_inertia(mass: float, com, inertia) -> np.ndarray:
 
 @njit(cache=True, inline="always")
 def quat_rotation(p):
-    """Rotation K_0 → K_I of the quaternion ``p[3:7]`` (normalised here) as 9 scalars, row-major."""
-    w = p[3]
-    x = p[4]
-    y = p[5]
-    z = p[6]
+    """Rotation K_0 → K_I of the quaternion ``p[ETA]`` (normalised here) as 9 scalars, row-major."""
+    w = p[P_ETA]
+    x = p[P_ETA + 1]
+    y = p[P_ETA + 2]
+    z = p[P_ETA + 3]
     nrm = math.sqrt(w * w + x * x + y * y + z * z)
     w /= nrm
     x /= nrm
@@ -71,7 +73,7 @@ def quat_rotation(p):
 
 @njit(cache=True)
 def quat_to_matrix(p, R):
-    """Fill R (3, 3) with the rotation K_0 → K_I of the quaternion ``p[3:7]`` (:func:`quat_rotation`)."""
+    """Fill R (3, 3) with the rotation K_0 → K_I of the quaternion ``p[ETA]`` (:func:`quat_rotation`)."""
     r = quat_rotation(p)
     for i in range(3):
         for j in range(3):

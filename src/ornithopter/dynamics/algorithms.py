@@ -40,8 +40,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..layout import THETA
 from ._algorithms import aba_workspace, aba_ws, coriolis, crba_ws, rnea_ws
-from ._layout import NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, forward_kinematics
+from ._layout import BODY_RATE, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, forward_kinematics
 
 __all__ = ["Data", "compute_kinematics", "crba", "rnea", "aba", "coriolis_matrix"]
 
@@ -81,7 +82,7 @@ class Data:
         nb = int(nb)
         if nb < 1:
             raise InputError("nb", nb, "a tree has at least one body")
-        nv = nb + 5
+        nv = BODY_RATE + nb
         self.nb, self.nv = nb, nv
         self.work = np.zeros((nb, NWORK))
         self.M = np.zeros((nv, nv))
@@ -159,7 +160,7 @@ def compute_kinematics(model, data: Data, p, v=None) -> Data:
     data : Data
         ``model.create_data()``.
     p : (nq,) array_like
-        Positions (only the joint angles ``p[7:]`` are read).
+        Positions (only the joint angles ``p[THETA]`` are read).
     v : (nv,) array_like, optional
         Velocities (zero if omitted).
 
@@ -172,7 +173,7 @@ def compute_kinematics(model, data: Data, p, v=None) -> Data:
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
     v = data._zero if v is None else _vec("v", v, data.nv)
-    forward_kinematics(packed.parent, packed.geom, p[7:], v, data.work)
+    forward_kinematics(packed.parent, packed.geom, p[THETA], v, data.work)
     return data
 
 
@@ -192,7 +193,7 @@ def crba(model, data: Data, p) -> np.ndarray:
     """
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
-    forward_kinematics(packed.parent, packed.geom, p[7:], data._zero, data.work)
+    forward_kinematics(packed.parent, packed.geom, p[THETA], data._zero, data.work)
     crba_ws(packed.parent, packed.geom, packed.inertia, data.work, data.M, data._ic)
     return data.M
 
@@ -217,7 +218,7 @@ def rnea(model, data: Data, p, v, a) -> np.ndarray:
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
     v, a = _vec("v", v, data.nv), _vec("a", a, data.nv)
-    forward_kinematics(packed.parent, packed.geom, p[7:], v, data.work)
+    forward_kinematics(packed.parent, packed.geom, p[THETA], v, data.work)
     rnea_ws(packed.parent, packed.geom, packed.inertia, data.work, p, v, a, model.gravity, data.tau, data._acc,
             data._force)
     return data.tau
@@ -243,7 +244,7 @@ def aba(model, data: Data, p, v, tau) -> np.ndarray:
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
     v, tau = _vec("v", v, data.nv), _vec("tau", tau, data.nv)
-    forward_kinematics(packed.parent, packed.geom, p[7:], v, data.work)
+    forward_kinematics(packed.parent, packed.geom, p[THETA], v, data.work)
     aba_ws(packed.parent, packed.geom, packed.inertia, data.work, p, v, tau, model.gravity, data.vdot, *data._aba)
     return data.vdot
 
@@ -266,7 +267,7 @@ def coriolis_matrix(model, data: Data, p, v) -> np.ndarray:
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
     v = _vec("v", v, data.nv)
-    forward_kinematics(packed.parent, packed.geom, p[7:], v, data.work)
-    data.C[...] = coriolis(packed.parent, packed.geom, packed.inertia, p[7:], v)
+    forward_kinematics(packed.parent, packed.geom, p[THETA], v, data.work)
+    data.C[...] = coriolis(packed.parent, packed.geom, packed.inertia, p[THETA], v)
     return data.C
 

@@ -39,6 +39,7 @@ import sympy as sp
 
 from .._files import atomic_write_bytes, atomic_write_text
 from ..kinematics import tree_arrays
+from ..layout import P_ETA, P_THETA, V_THETA
 from ..vehicle import Vehicle
 from .symbolic import SymbolicEquations, TreeStructure, derive_structure, parameter_vector, tree_structure
 
@@ -168,12 +169,12 @@ def _prologue(eqs: SymbolicEquations, body: str, *, with_v: bool, with_eta: bool
     atom_lines.reverse()
     lines = [f"    {s.name} = par[{i}]" for i, s in enumerate(eqs.parameters) if s.name in names]
     if with_eta:
-        lines.append("    nrm = math.sqrt(p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6])")
-        lines += [f"    eta_{i} = p[{3 + i}] / nrm" for i in range(4) if f"eta_{i}" in names]
+        lines.append("    nrm = math.sqrt(" + " + ".join(f"p[{P_ETA + i}] * p[{P_ETA + i}]" for i in range(4)) + ")")
+        lines += [f"    eta_{i} = p[{P_ETA + i}] / nrm" for i in range(4) if f"eta_{i}" in names]
     for j in range(eqs.structure.n):
         for name, fn in ((f"S_{j + 1}", "sin"), (f"C_{j + 1}", "cos")):
             if name in names:
-                lines.append(f"    {name} = math.{fn}(p[{7 + j}])")
+                lines.append(f"    {name} = math.{fn}(p[{P_THETA + j}])")
     if with_v:
         lines += [f"    {s.name} = v[{i}]" for i, s in enumerate(eqs.v) if s.name in names]
     return lines + atom_lines
@@ -464,9 +465,9 @@ def load_generated(structure: TreeStructure, *, cache_dir=None, force: bool = Fa
 def _warm(mod, structure: TreeStructure) -> None:
     """Compile every kernel once (Numba then stores the machine code in the cache)."""
     n = structure.n
-    p = np.zeros(7 + n)
-    p[3] = 1.0
-    v = np.zeros(6 + n)
+    p = np.zeros(P_THETA + n)
+    p[P_ETA] = 1.0
+    v = np.zeros(V_THETA + n)
     par = np.zeros(mod.N_PARAMETERS)
     mod.mass_matrix(p, par)
     mod.coriolis_matrix(p, v, par)

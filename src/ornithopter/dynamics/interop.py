@@ -25,6 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..kinematics import tree_arrays
+from ..layout import ETA, POSITION, THETA, V_B
 from ..rotations import quat_to_matrix
 from ..vehicle.description import Vehicle
 
@@ -119,8 +120,8 @@ def to_pinocchio(vehicle: Vehicle, *, gravity: float = 9.80665):
 def to_pinocchio_configuration(p) -> np.ndarray:
     """(7 + n,) ndarray: Pinocchio ``q`` of our ``p`` (quaternion reordered to scalar last, normalised)."""
     p = np.asarray(p, dtype=float)
-    eta = p[3:7] / np.linalg.norm(p[3:7])
-    return np.concatenate([p[:3], eta[1:], eta[:1], p[7:]])
+    eta = p[ETA] / np.linalg.norm(p[ETA])
+    return np.concatenate([p[POSITION], eta[1:], eta[:1], p[THETA]])
 
 
 def from_pinocchio_configuration(q) -> np.ndarray:
@@ -144,5 +145,5 @@ def to_mujoco_state(p, v) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(p, dtype=float)
     v = np.asarray(v, dtype=float)
     qvel = v.copy()
-    qvel[:3] = quat_to_matrix(p[3:7]) @ v[:3]
+    qvel[V_B] = quat_to_matrix(p[ETA]) @ v[V_B]
     return p.copy(), qvel

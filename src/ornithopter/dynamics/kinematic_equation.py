@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..layout import (ETA, P_ETA, P_THETA, P_X, P_Y, P_Z, POSITION, THETA, THETA_DOT, V_B, V_P, V_Q, V_R,
+                      V_THETA, V_U, V_V, V_W, W_B)
 from ..rotations import quat_multiply, quat_rate_matrix, quat_to_matrix, skew
 from .recursive import quat_rotation
 
@@ -42,11 +44,11 @@ def kinematic_matrix(p) -> np.ndarray:
         ``blockdiag(R(η), ½ Q(η), 1_n)``.
     """
     p = np.asarray(p, dtype=float)
-    n = p.shape[0] - 7
-    J = np.zeros((7 + n, 6 + n))
-    J[:3, :3] = quat_to_matrix(p[3:7])
-    J[3:7, 3:6] = 0.5 * quat_rate_matrix(p[3:7])
-    J[7:, 6:] = np.eye(n)
+    n = p.shape[0] - P_THETA
+    J = np.zeros((P_THETA + n, V_THETA + n))
+    J[POSITION, V_B] = quat_to_matrix(p[ETA])
+    J[ETA, W_B] = 0.5 * quat_rate_matrix(p[ETA])
+    J[THETA, THETA_DOT] = np.eye(n)
     return J
 
 
@@ -59,12 +61,12 @@ def kinematic_inverse(p) -> np.ndarray:
         ``blockdiag(R(η)ᵀ, 2 Q(η)ᵀ / |η|², 1_n)``; ``J⁺ J = 1``.
     """
     p = np.asarray(p, dtype=float)
-    n = p.shape[0] - 7
-    eta = p[3:7]
-    Jp = np.zeros((6 + n, 7 + n))
-    Jp[:3, :3] = quat_to_matrix(eta).T
-    Jp[3:6, 3:7] = 2.0 * quat_rate_matrix(eta).T / float(eta @ eta)
-    Jp[6:, 7:] = np.eye(n)
+    n = p.shape[0] - P_THETA
+    eta = p[ETA]
+    Jp = np.zeros((V_THETA + n, P_THETA + n))
+    Jp[V_B, POSITION] = quat_to_matrix(eta).T
+    Jp[W_B, ETA] = 2.0 * quat_rate_matrix(eta).T / float(eta @ eta)
+    Jp[THETA_DOT, THETA] = np.eye(n)
     return Jp
 
 
@@ -88,20 +90,21 @@ def position_derivative_stabilized(p, v, gain):
 def position_derivative_into(p, v, gain, out):
     """:func:`position_derivative_stabilized` written into ``out`` (nq,)."""
     nq = p.size
-    w, x, y, z = p[3], p[4], p[5], p[6]
+    w, x, y, z = p[P_ETA], p[P_ETA + 1], p[P_ETA + 2], p[P_ETA + 3]
     n2 = w * w + x * x + y * y + z * z
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = quat_rotation(p)
-    out[0] = R00 * v[0] + R01 * v[1] + R02 * v[2]
-    out[1] = R10 * v[0] + R11 * v[1] + R12 * v[2]
-    out[2] = R20 * v[0] + R21 * v[1] + R22 * v[2]
-    p_, q_, r_ = v[3], v[4], v[5]
+    vu, vv, vw = v[V_U], v[V_V], v[V_W]
+    out[P_X] = R00 * vu + R01 * vv + R02 * vw
+    out[P_Y] = R10 * vu + R11 * vv + R12 * vw
+    out[P_Z] = R20 * vu + R21 * vv + R22 * vw
+    p_, q_, r_ = v[V_P], v[V_Q], v[V_R]
     c = gain * (n2 - 1.0)
-    out[3] = 0.5 * (-x * p_ - y * q_ - z * r_) - c * w
-    out[4] = 0.5 * (w * p_ - z * q_ + y * r_) - c * x
-    out[5] = 0.5 * (z * p_ + w * q_ - x * r_) - c * y
-    out[6] = 0.5 * (-y * p_ + x * q_ + w * r_) - c * z
-    for k in range(7, nq):
-        out[k] = v[k - 1]
+    out[P_ETA] = 0.5 * (-x * p_ - y * q_ - z * r_) - c * w
+    out[P_ETA + 1] = 0.5 * (w * p_ - z * q_ + y * r_) - c * x
+    out[P_ETA + 2] = 0.5 * (z * p_ + w * q_ - x * r_) - c * y
+    out[P_ETA + 3] = 0.5 * (-y * p_ + x * q_ + w * r_) - c * z
+    for k in range(P_THETA, nq):
+        out[k] = v[V_THETA + k - P_THETA]
 
 
 def normalize(p) -> np.ndarray:
@@ -116,10 +119,10 @@ def normalize(p) -> np.ndarray:
     (7 + n,) ndarray
     """
     q = np.array(p, dtype=float)
-    nrm = np.linalg.norm(q[3:7])
+    nrm = np.linalg.norm(q[ETA])
     if not nrm > 0.0:
-        raise ValueError(f"quaternion {q[3:7].tolist()} has zero length")
-    q[3:7] /= nrm
+        raise ValueError(f"quaternion {q[ETA].tolist()} has zero length")
+    q[ETA] /= nrm
     return q
 
 
@@ -142,8 +145,8 @@ def integrate_position(p, v, dt: float) -> np.ndarray:
     """
     p = np.asarray(p, dtype=float)
     v = np.asarray(v, dtype=float)
-    eta = p[3:7] / np.linalg.norm(p[3:7])
-    phi = v[3:6] * dt
+    eta = p[ETA] / np.linalg.norm(p[ETA])
+    phi = v[W_B] * dt
     a = float(np.linalg.norm(phi))
     K = skew(phi)
     if a < 1e-6:
@@ -153,8 +156,8 @@ def integrate_position(p, v, dt: float) -> np.ndarray:
         Vm = np.eye(3) + (1.0 - np.cos(a)) / a**2 * K + (a - np.sin(a)) / a**3 * (K @ K)
         dq = np.concatenate([[np.cos(a / 2)], np.sin(a / 2) / a * phi])
     out = np.empty_like(p)
-    out[:3] = p[:3] + quat_to_matrix(eta) @ (Vm @ (v[:3] * dt))
+    out[POSITION] = p[POSITION] + quat_to_matrix(eta) @ (Vm @ (v[V_B] * dt))
     q = quat_multiply(eta, dq)
-    out[3:7] = q / np.linalg.norm(q)
-    out[7:] = p[7:] + v[6:] * dt
+    out[ETA] = q / np.linalg.norm(q)
+    out[THETA] = p[THETA] + v[THETA_DOT] * dt
     return out

@@ -22,6 +22,7 @@ from scipy.linalg import cho_factor, cho_solve
 from .. import kinematics
 from ..errors import InputError
 from ..kinematics import TreeArrays, tree_arrays
+from ..layout import ETA, POSITION, THETA, TWIST
 from ..rotations import quat_to_matrix
 from ..vehicle.description import Vehicle
 from . import kinematic_equation as _km
@@ -371,7 +372,7 @@ class Model:
         M = self.engine.mass_matrix(p)
         m = M[0, 0]
         c0 = np.array([M[5, 1], M[3, 2], M[4, 0]]) / m  # M[3:6, 0:3] = m S(c)
-        return p[:3] + quat_to_matrix(p[3:7]) @ c0
+        return p[POSITION] + quat_to_matrix(p[ETA]) @ c0
 
     def potential_energy(self, p) -> float:
         """float [J]: V = −Σ m_b g·r_b = −m g z_com (NED: V = m g h, h the altitude)."""
@@ -385,10 +386,10 @@ class Model:
 
     def _momentum(self, p, v):
         p, v = self._p(p), self._v(v)
-        h0 = self.engine.mass_matrix(p)[:6] @ v  # [linear; angular about the root origin], K_0
-        R = quat_to_matrix(p[3:7])
+        h0 = self.engine.mass_matrix(p)[TWIST] @ v  # [linear; angular about the root origin], K_0
+        R = quat_to_matrix(p[ETA])
         P = R @ h0[:3]
-        return P, R @ h0[3:] + np.cross(p[:3], P)
+        return P, R @ h0[3:] + np.cross(p[POSITION], P)
 
     def linear_momentum(self, p, v) -> np.ndarray:
         """(3,) ndarray [kg m/s]: linear momentum of the vehicle in K_I."""
@@ -434,7 +435,7 @@ class Model:
         -------
         (3, nv) or (m, 3, nv) ndarray [-, m]
         """
-        return kinematics.point_jacobian(self.tree, self._p(p)[7:], self.body_index(body), point)
+        return kinematics.point_jacobian(self.tree, self._p(p)[THETA], self.body_index(body), point)
 
     def generalized_force(self, p, body, point, force, moment=None, *, frame: str = "body") -> np.ndarray:
         """Generalized force of forces (and moments) applied to a body: Q = Σ J_ptᵀ F + J_ωᵀ M.
@@ -463,7 +464,7 @@ class Model:
         b = self.body_index(body)
         if frame not in ("body", "inertial"):
             raise ValueError(f"frame must be 'body' or 'inertial', got {frame!r}")
-        Jb = kinematics.body_jacobians(self.tree, p[7:])[b]
+        Jb = kinematics.body_jacobians(self.tree, p[THETA])[b]
         pts = np.asarray(point, dtype=float)
         F = np.asarray(force, dtype=float)
         if F.shape != pts.shape or pts.shape[-1] != 3 or pts.ndim > 2:

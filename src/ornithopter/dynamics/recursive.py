@@ -67,9 +67,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import TreeArrays, tree_arrays
+from ..layout import THETA
 from ..vehicle.description import Vehicle
 from ._algorithms import aba, aba_batch, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve, crba_ws, rnea, rnea_ws
-from ._layout import (G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, PackedTree,
+from ._layout import (BODY_RATE, G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, PackedTree,
                       forward_kinematics, motion_transforms, pack_tree, repack_tree, workspace)
 from ._spatial import cholesky_solve, quat_rotation, quat_to_matrix, spatial_inertia
 
@@ -136,11 +137,11 @@ class RecursiveEngine:
 
     def mass_matrix(self, p) -> np.ndarray:
         """(nv, nv) ndarray [kg, kg m, kg m^2]: mass matrix M(θ) (CRBA)."""
-        return crba(*self._tree3, p[7:])
+        return crba(*self._tree3, p[THETA])
 
     def coriolis_matrix(self, p, v) -> np.ndarray:
         """(nv, nv) ndarray: Coriolis matrix C(p, v) with Ṁ − 2C skew-symmetric."""
-        return coriolis(*self._tree3, p[7:], v)
+        return coriolis(*self._tree3, p[THETA], v)
 
     def coriolis_vector(self, p, v) -> np.ndarray:
         """(nv,) ndarray [N, N m]: C(p, v) v (RNEA without gravity)."""

@@ -48,8 +48,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import body_jacobians, body_poses, tree_arrays
+from ..layout import ETA, THETA, THETA_DOT, V_B, W_B
 from ..rotations import axis_angle_matrix
 from ..vehicle.description import Vehicle
+from ._layout import BODY_RATE
 
 __all__ = ["inertial_parameters", "inertial_regressor"]
 
@@ -178,23 +180,23 @@ def regressor_blocks(model, p, v, v_r, a_r) -> tuple[np.ndarray, np.ndarray]:
         Per-body blocks; the regressor is ``[J_0ᵀ A_0, ..., J_nbᵀ A_nb]``.
     """
     t = model.tree
-    theta, thd = p[7:], v[6:]
+    theta, thd = p[THETA], v[THETA_DOT]
     J = body_jacobians(t, theta)
     pn = p.copy()
-    pn[3:7] /= np.linalg.norm(pn[3:7])
+    pn[ETA] /= np.linalg.norm(pn[ETA])
     R_ib, _ = body_poses(t, pn)
     V = J @ v
     Vr = J @ v_r
     lin = np.empty((t.nb, 3))
     ang = np.empty((t.nb, 3))
-    lin[0], ang[0] = a_r[:3], a_r[3:6]
+    lin[0], ang[0] = a_r[V_B], a_r[W_B]
     for b in range(1, t.nb):
         a = t.parent[b]
         R = t.R0[b] @ axis_angle_matrix(t.axis[b], theta[b - 1])  # child -> parent
         s = np.asarray(t.axis[b])
         sw = s * thd[b - 1]  # the actual joint rate moves the frames
         lin[b] = -np.cross(sw, Vr[b, :3]) + R.T @ (lin[a] + np.cross(ang[a], t.origin[b]))
-        ang[b] = np.cross(Vr[b, 3:], sw) + R.T @ ang[a] + s * a_r[6 + b - 1]
+        ang[b] = np.cross(Vr[b, 3:], sw) + R.T @ ang[a] + s * a_r[BODY_RATE + b]
     gz = np.array([0.0, 0.0, float(model.gravity)])
     A = np.zeros((t.nb, 6, 10))
     for b in range(t.nb):

@@ -53,6 +53,8 @@ import numpy as np
 import sympy as sp
 
 from ..kinematics import TreeArrays, tree_arrays
+from ..layout import ETA, P_THETA, POSITION, THETA, THETA_DOT, TWIST, V_B, V_THETA, W_B
+from ._layout import BODY_RATE
 
 __all__ = ["SymbolicEquations"]
 
@@ -222,16 +224,16 @@ def _hamel_base(n: int):
     theta = sp.Matrix(sp.symbols(f"theta_1:{n + 1}", real=True)) if n else sp.zeros(0, 1)
     p = sp.Matrix.vstack(r, eta, theta)
     R, Q = quaternion_matrices(eta)
-    nq, nv = 7 + n, 6 + n
+    nq, nv = P_THETA + n, V_THETA + n
     J = sp.zeros(nq, nv)
-    J[0:3, 0:3] = R
-    J[3:7, 3:6] = Q / 2
+    J[POSITION, V_B] = R
+    J[ETA, W_B] = Q / 2
     Jp = sp.zeros(nv, nq)
-    Jp[0:3, 0:3] = R.T
-    Jp[3:6, 3:7] = 2 * Q.T
+    Jp[V_B, POSITION] = R.T
+    Jp[W_B, ETA] = 2 * Q.T
     for j in range(n):
-        J[7 + j, 6 + j] = 1
-        Jp[6 + j, 7 + j] = 1
+        J[P_THETA + j, V_THETA + j] = 1
+        Jp[V_THETA + j, P_THETA + j] = 1
     dJp = [Jp.diff(p[j]) for j in range(nq)]  # dJp[j][k, i] = ∂J⁺_ki / ∂p_j
     Gammas = []
     for k in range(nv):
@@ -309,12 +311,12 @@ class SymbolicEquations:
     @property
     def theta(self) -> sp.Matrix:
         """sympy Matrix (n, 1): joint-angle symbols."""
-        return self.p[7:, 0]
+        return self.p[THETA, 0]
 
     @property
     def theta_dot(self) -> sp.Matrix:
         """sympy Matrix (n, 1): joint-rate symbols."""
-        return self.v[6:, 0]
+        return self.v[THETA_DOT, 0]
 
     @property
     def coriolis_vector(self) -> sp.Matrix:
@@ -380,16 +382,16 @@ class SymbolicEquations:
 def _latex_names(eqs: SymbolicEquations) -> dict:
     names = {}
     n = eqs.structure.n
-    for s in eqs.p[:3]:
+    for s in eqs.p[POSITION]:
         names[s] = f"r_{{{s.name[-1]}}}"
-    for i, s in enumerate(eqs.p[3:7]):
+    for i, s in enumerate(eqs.p[ETA]):
         names[s] = f"\\eta_{{{i}}}"
     for i in range(n):
-        names[eqs.p[7 + i]] = f"\\theta_{{{i + 1}}}"
-        names[eqs.v[6 + i]] = f"\\dot{{\\theta}}_{{{i + 1}}}"
-    for s, c in zip(eqs.v[:3], "xyz"):
+        names[eqs.p[P_THETA + i]] = f"\\theta_{{{i + 1}}}"
+        names[eqs.v[V_THETA + i]] = f"\\dot{{\\theta}}_{{{i + 1}}}"
+    for s, c in zip(eqs.v[V_B], "xyz"):
         names[s] = f"v_{{{c}}}"
-    for s, c in zip(eqs.v[3:6], "xyz"):
+    for s, c in zip(eqs.v[W_B], "xyz"):
         names[s] = f"\\omega_{{{c}}}"
     for s in eqs.parameters:
         head, _, tail = s.name.partition("_")
@@ -419,10 +421,10 @@ def derive_structure(structure: TreeStructure) -> SymbolicEquations:
     """
     t0 = time.perf_counter()
     nb, n = structure.nb, structure.n
-    nv = 6 + n
+    nv = V_THETA + n
     p, J, Jp, Gammas = _hamel_base(n)
-    eta = list(p[3:7])
-    theta = list(p[7:])
+    eta = list(p[ETA])
+    theta = list(p[THETA])
     v = sp.Matrix(
         list(sp.symbols("v_x v_y v_z omega_x omega_y omega_z", real=True))
         + list(sp.symbols(f"thetadot_1:{n + 1}", real=True))
@@ -541,24 +543,24 @@ def derive_structure(structure: TreeStructure) -> SymbolicEquations:
         return out
 
     # --- kinetic energy (7): T = ½ Σ_b V_bᵀ Φ_b V_b with V_b the body's twist at the root origin
-    vb = v[0:6, 0]
+    vb = v[TWIST, 0]
     T = 0
     for b in range(nb):
-        Vb = vb + sum((twist[a] * v[6 + a - 1] for a in ancestors(b)), sp.zeros(6, 1))
+        Vb = vb + sum((twist[a] * v[BODY_RATE + a] for a in ancestors(b)), sp.zeros(6, 1))
         T += (Vb.T * Phi[b] * Vb)[0, 0] / 2
 
     # --- M = ∂²T/∂v², assembled from composite inertias (exact Hessian of the quadratic form)
     M = sp.zeros(nv, nv)
-    M[0:6, 0:6] = comp[0]
+    M[TWIST, TWIST] = comp[0]
     for b in range(1, nb):
         col = comp[b] * twist[b]
-        M[0:6, 6 + b - 1] = col
-        M[6 + b - 1, 0:6] = col.T
+        M[TWIST, BODY_RATE + b] = col
+        M[BODY_RATE + b, TWIST] = col.T
         anc = ancestors(b)
         for a in anc:  # a is b or an ancestor of b: the composite of the deeper one (b) couples them
             val = (twist[a].T * comp[b] * twist[b])[0, 0]
-            M[6 + a - 1, 6 + b - 1] = val
-            M[6 + b - 1, 6 + a - 1] = val
+            M[BODY_RATE + a, BODY_RATE + b] = val
+            M[BODY_RATE + b, BODY_RATE + a] = val
     t_mass = time.perf_counter()
 
     # --- Boltzmann–Hamel (8)–(10) and the factorisation (12)
@@ -586,10 +588,10 @@ def derive_structure(structure: TreeStructure) -> SymbolicEquations:
     mt = sp.Symbol("m_total", positive=True)
     Rq, _ = quaternion_matrices(eta)
     ez = sp.Matrix([0, 0, 1])
-    r = p[0:3, 0]
+    r = p[POSITION, 0]
     Vgen = -g * (ez.T * (mt * r + Rq * Hs))[0, 0]
-    dV = sp.Matrix([[Vgen.diff(p[j]) for j in range(7)]])  # base part: H held fixed
-    Ebase = (J[0:7, 0:6].T * dV.T).applyfunc(lambda x: _collect(_reduce_unit(x, eta), [mt, *Hs]))
+    dV = sp.Matrix([[Vgen.diff(p[j]) for j in range(P_THETA)]])  # base part: H held fixed
+    Ebase = (J[:P_THETA, TWIST].T * dV.T).applyfunc(lambda x: _collect(_reduce_unit(x, eta), [mt, *Hs]))
     # first moment of the whole vehicle about the root origin, in K_0
     Hvec = sum((mass[b] * pos[b] + R[b] * first[b] for b in range(nb)), sp.zeros(3, 1))
     mtot = sum(mass)
