@@ -17,7 +17,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..dynamics.recursive import NWORK, forward_kinematics, quat_rotation, quat_to_matrix
+from ..dynamics.recursive import (BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL,
+                                  forward_kinematics, quat_rotation, quat_to_matrix)
+from ..layout import P_THETA, P_X, P_Y, P_Z, V_THETA, V_U
 from ..protocols import FORCE_SIGNATURE
 from .coefficients import delaurier_section, qs_section, wagner_section
 from .gusts import field_wind
@@ -32,6 +34,31 @@ DETAIL_COLUMNS = ("F_b_x", "F_b_y", "F_b_z", "M_b_x", "M_b_y", "M_b_z", "alpha",
                   "cl", "cd", "lift", "drag", "F_0_x", "F_0_y", "F_0_z", "M_0_x", "M_0_y", "M_0_z",
                   "r_0_x", "r_0_y", "r_0_z", "w34", "w2", "uc")
 N_DETAIL = len(DETAIL_COLUMNS)
+#: First column of each group in the detail array (:data:`DETAIL_COLUMNS`): strip force and moment in the
+#: body frame (3 each), angle of attack, airspeed, cl, cd, lift, drag, force and moment about the fuselage
+#: origin in K_0 (3 each), quarter-chord point in K_0 (3), the normal velocities at 3/4 and 1/2 chord and the
+#: chordwise velocity.
+(D_F_B, D_M_B, D_ALPHA, D_AIRSPEED, D_CL, D_CD, D_LIFT, D_DRAG, D_F_0, D_M_0, D_R_0, D_W34, D_W2,
+ D_UC) = (0, 3, 6, 7, 8, 9, 10, 11, 12, 15, 18, 21, 22, 23)
+
+#: Columns of the float strip table ``strip_f`` (:meth:`~ornithopter.aero.geometry.StripGeometry.packed`):
+#: quarter-chord point (3) [m], chordwise, spanwise and normal unit vectors (3 each), all body frame;
+#: chord and width [m]; twist coefficient [s]. ``N_STRIP_F`` columns.
+S_POINT, S_EC, S_ES, S_EN, S_CHORD, S_WIDTH, S_TWIST, N_STRIP_F = 0, 3, 6, 9, 12, 13, 14, 15
+#: Columns of the integer strip table ``strip_i``, counted from its end: the strip's body and the index in
+#: v of the rate that twists it (-1: none). From the end, so that the same index reads the (ns, 2) table
+#: and the packed (ns, N_STRIP) table of :func:`pack_data`, where these columns follow the float ones.
+S_BODY, S_RATE = -2, -1
+#: Columns per strip in :func:`pack_data`'s strip table.
+N_STRIP = N_STRIP_F + 2
+
+#: The header of :func:`pack_data`: body and strip counts, parameters per strip, model kind, air density
+#: [kg/m^3], constant wind in K_I (3) [m/s]; ``N_HEAD`` floats.
+H_NB, H_NS, H_NPAR, H_KIND, H_RHO, H_WIND, N_HEAD = 0, 1, 2, 3, 4, 5, 8
+
+#: Columns of the per-body scratch ``S`` of :func:`_core`: the wind in the body frame (3) [m/s], then the
+#: strip wrench at the body origin, force (3) [N] and moment (3) [N m], body frame; ``N_BODY_SUM`` columns.
+B_WIND, B_FORCE, B_MOMENT, N_BODY_SUM = 0, 3, 6, 9
 
 
 @njit(cache=True, error_model="numpy")
@@ -39,18 +66,20 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
     """(ns, 3) ndarray [m]: inertial positions of the strips' quarter-chord points."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, tree_f, p[7:], np.zeros(nb + 5), W)
+    forward_kinematics(parent, tree_f, p[P_THETA:], np.zeros(BODY_RATE + nb), W)
     Ri0 = np.empty((3, 3))
     quat_to_matrix(p, Ri0)
     ns = strip_f.shape[0]
     out = np.empty((ns, 3))
     for s in range(ns):
-        b = int(strip_i[s, -2])
+        b = int(strip_i[s, S_BODY])
         q = np.empty(3)
         for i in range(3):
-            q[i] = W[b, 18 + i] + W[b, 3 * i] * strip_f[s, 0] + W[b, 1 + 3 * i] * strip_f[s, 1] + W[b, 2 + 3 * i] * strip_f[s, 2]
+            q[i] = (W[b, W_POS + i] + W[b, W_ROT + 3 * i] * strip_f[s, S_POINT]
+                    + W[b, W_ROT + 1 + 3 * i] * strip_f[s, S_POINT + 1]
+                    + W[b, W_ROT + 2 + 3 * i] * strip_f[s, S_POINT + 2])
         for i in range(3):
-            out[s, i] = p[i] + Ri0[i, 0] * q[0] + Ri0[i, 1] * q[1] + Ri0[i, 2] * q[2]
+            out[s, i] = p[P_X + i] + Ri0[i, 0] * q[0] + Ri0[i, 1] * q[1] + Ri0[i, 2] * q[2]
     return out
 
 
@@ -59,7 +88,7 @@ def aero_kernel(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho,
     """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``."""
     nb = parent.shape[0]
     W = np.empty((nb, NWORK))
-    forward_kinematics(parent, tree_f, p[7:], v, W)
+    forward_kinematics(parent, tree_f, p[P_THETA:], v, W)
     nv = v.shape[0]
     out = np.zeros(nv + x.shape[0])
     _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, want, detail, out[:nv], out[nv:])
@@ -70,7 +99,9 @@ def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndar
     """Pack the constant inputs of :func:`fast_kernel` into one float array."""
     nb = tree_f.shape[0]
     ns = strip_f.shape[0]
-    head = np.array([nb, ns, par.shape[1], kind, rho, *np.ravel(wind)[:3]], dtype=float)
+    head = np.empty(N_HEAD)
+    head[H_NB], head[H_NS], head[H_NPAR], head[H_KIND], head[H_RHO] = nb, ns, par.shape[1], kind, rho
+    head[H_WIND:H_WIND + 3] = np.ravel(wind)[:3]
     strips = np.concatenate([strip_f, strip_i.astype(float)], axis=1)
     return np.ascontiguousarray(np.concatenate([head, tree_f.ravel(), parent.astype(float), strips.ravel(),
                                                 par.ravel()]))
@@ -89,7 +120,7 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
     par : (ns, P) ndarray
         Section parameter rows.
     p : (7 + n,) ndarray, v : (6 + n,) ndarray, x : (n_states,) ndarray
-    W : (nb, 27) ndarray
+    W : (nb, NWORK) ndarray
         Kinematics workspace of (p, v), filled by
         :func:`~ornithopter.dynamics.recursive.forward_kinematics`.
     wind : (1, 3) or (ns, 3) ndarray [m/s]
@@ -106,7 +137,7 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
     nb = parent.shape[0]
     ns = strip_f.shape[0]
     # per body: wind in K_b (3), wrench at the body origin (6)
-    S = np.zeros((nb, 9))
+    S = np.zeros((nb, N_BODY_SUM))
     xdot[:] = 0.0
     # body -> inertial rotation of the fuselage
     I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
@@ -120,24 +151,24 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
             has_wind = True
             for b in range(nb):
                 for j in range(3):
-                    S[b, j] = W[b, j] * w0 + W[b, 3 + j] * w1 + W[b, 6 + j] * w2_
+                    S[b, B_WIND + j] = W[b, W_ROT + j] * w0 + W[b, W_ROT + 3 + j] * w1 + W[b, W_ROT + 6 + j] * w2_
     for s in range(ns):
-        b = int(strip_i[s, -2])
-        jv = int(strip_i[s, -1])
-        c = strip_f[s, 12]
-        width = strip_f[s, 13]
+        b = int(strip_i[s, S_BODY])
+        jv = int(strip_i[s, S_RATE])
+        c = strip_f[s, S_CHORD]
+        width = strip_f[s, S_WIDTH]
         if c <= 0.0:
             continue
-        px = strip_f[s, 0]
-        py = strip_f[s, 1]
-        pz = strip_f[s, 2]
-        ec0 = strip_f[s, 3]
-        ec1 = strip_f[s, 4]
-        ec2 = strip_f[s, 5]
-        en0 = strip_f[s, 9]
-        en1 = strip_f[s, 10]
-        en2 = strip_f[s, 11]
-        kt = strip_f[s, 14]
+        px = strip_f[s, S_POINT]
+        py = strip_f[s, S_POINT + 1]
+        pz = strip_f[s, S_POINT + 2]
+        ec0 = strip_f[s, S_EC]
+        ec1 = strip_f[s, S_EC + 1]
+        ec2 = strip_f[s, S_EC + 2]
+        en0 = strip_f[s, S_EN]
+        en1 = strip_f[s, S_EN + 1]
+        en2 = strip_f[s, S_EN + 2]
+        kt = strip_f[s, S_TWIST]
         if jv >= 0 and kt != 0.0:
             d = kt * v[jv]
             cd_ = math.cos(d)
@@ -150,23 +181,23 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
             ay = 0.0
             az = 0.0
         elif nw == 1:
-            ax = S[b, 0]
-            ay = S[b, 1]
-            az = S[b, 2]
+            ax = S[b, B_WIND]
+            ay = S[b, B_WIND + 1]
+            az = S[b, B_WIND + 2]
         else:
             g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
             g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
             g2 = I02 * wind[s, 0] + I12 * wind[s, 1] + I22 * wind[s, 2]
-            ax = W[b, 0] * g0 + W[b, 3] * g1 + W[b, 6] * g2
-            ay = W[b, 1] * g0 + W[b, 4] * g1 + W[b, 7] * g2
-            az = W[b, 2] * g0 + W[b, 5] * g1 + W[b, 8] * g2
-        wx = W[b, 24]
-        wy = W[b, 25]
-        wz = W[b, 26]
+            ax = W[b, W_ROT] * g0 + W[b, W_ROT + 3] * g1 + W[b, W_ROT + 6] * g2
+            ay = W[b, W_ROT + 1] * g0 + W[b, W_ROT + 4] * g1 + W[b, W_ROT + 7] * g2
+            az = W[b, W_ROT + 2] * g0 + W[b, W_ROT + 5] * g1 + W[b, W_ROT + 8] * g2
+        wx = W[b, W_OMEGA]
+        wy = W[b, W_OMEGA + 1]
+        wz = W[b, W_OMEGA + 2]
         # relative air velocity at the quarter chord: u = wind - (v_b + w x rho)
-        ux = ax - (W[b, 21] + wy * pz - wz * py)
-        uy = ay - (W[b, 22] + wz * px - wx * pz)
-        uz = az - (W[b, 23] + wx * py - wy * px)
+        ux = ax - (W[b, W_VEL] + wy * pz - wz * py)
+        uy = ay - (W[b, W_VEL + 1] + wz * px - wx * pz)
+        uz = az - (W[b, W_VEL + 2] + wx * py - wy * px)
         uc = ux * ec0 + uy * ec1 + uz * ec2
         w14 = ux * en0 + uy * en1 + uz * en2
         # (w x e_c) . e_n: normal velocity gained per metre aft along the chord
@@ -189,23 +220,23 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
         Mx = width * m * mx
         My = width * m * my
         Mz = width * m * mz
-        S[b, 3] += Fx
-        S[b, 4] += Fy
-        S[b, 5] += Fz
-        S[b, 6] += py * Fz - pz * Fy + Mx
-        S[b, 7] += pz * Fx - px * Fz + My
-        S[b, 8] += px * Fy - py * Fx + Mz
+        S[b, B_FORCE] += Fx
+        S[b, B_FORCE + 1] += Fy
+        S[b, B_FORCE + 2] += Fz
+        S[b, B_MOMENT] += py * Fz - pz * Fy + Mx
+        S[b, B_MOMENT + 1] += pz * Fx - px * Fz + My
+        S[b, B_MOMENT + 2] += px * Fy - py * Fx + Mz
         if want:
             U2 = uc * uc + w14 * w14
             U = math.sqrt(U2)
-            detail[s, 0] = Fx
-            detail[s, 1] = Fy
-            detail[s, 2] = Fz
-            detail[s, 3] = Mx
-            detail[s, 4] = My
-            detail[s, 5] = Mz
-            detail[s, 6] = alpha
-            detail[s, 7] = U
+            detail[s, D_F_B] = Fx
+            detail[s, D_F_B + 1] = Fy
+            detail[s, D_F_B + 2] = Fz
+            detail[s, D_M_B] = Mx
+            detail[s, D_M_B + 1] = My
+            detail[s, D_M_B + 2] = Mz
+            detail[s, D_ALPHA] = alpha
+            detail[s, D_AIRSPEED] = U
             if U > 0.0:
                 lift = width * (-fc * w14 + fn * uc) / U
                 drag = width * (fc * uc + fn * w14) / U
@@ -213,52 +244,55 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
                 lift = 0.0
                 drag = 0.0
             qS = 0.5 * rho * U2 * c * width
-            detail[s, 8] = lift / qS if qS > 0.0 else 0.0
-            detail[s, 9] = drag / qS if qS > 0.0 else 0.0
-            detail[s, 10] = lift
-            detail[s, 11] = drag
+            detail[s, D_CL] = lift / qS if qS > 0.0 else 0.0
+            detail[s, D_CD] = drag / qS if qS > 0.0 else 0.0
+            detail[s, D_LIFT] = lift
+            detail[s, D_DRAG] = drag
             F0 = np.empty(3)
             M0 = np.empty(3)
             r0 = np.empty(3)
             for i in range(3):
-                F0[i] = W[b, 3 * i] * Fx + W[b, 1 + 3 * i] * Fy + W[b, 2 + 3 * i] * Fz
-                M0[i] = W[b, 3 * i] * Mx + W[b, 1 + 3 * i] * My + W[b, 2 + 3 * i] * Mz
-                r0[i] = W[b, 18 + i] + W[b, 3 * i] * px + W[b, 1 + 3 * i] * py + W[b, 2 + 3 * i] * pz
-            detail[s, 12] = F0[0]
-            detail[s, 13] = F0[1]
-            detail[s, 14] = F0[2]
-            detail[s, 15] = r0[1] * F0[2] - r0[2] * F0[1] + M0[0]
-            detail[s, 16] = r0[2] * F0[0] - r0[0] * F0[2] + M0[1]
-            detail[s, 17] = r0[0] * F0[1] - r0[1] * F0[0] + M0[2]
-            detail[s, 18] = r0[0]
-            detail[s, 19] = r0[1]
-            detail[s, 20] = r0[2]
-            detail[s, 21] = w34
-            detail[s, 22] = w2
-            detail[s, 23] = uc
+                F0[i] = W[b, W_ROT + 3 * i] * Fx + W[b, W_ROT + 1 + 3 * i] * Fy + W[b, W_ROT + 2 + 3 * i] * Fz
+                M0[i] = W[b, W_ROT + 3 * i] * Mx + W[b, W_ROT + 1 + 3 * i] * My + W[b, W_ROT + 2 + 3 * i] * Mz
+                r0[i] = (W[b, W_POS + i] + W[b, W_ROT + 3 * i] * px + W[b, W_ROT + 1 + 3 * i] * py
+                         + W[b, W_ROT + 2 + 3 * i] * pz)
+            detail[s, D_F_0] = F0[0]
+            detail[s, D_F_0 + 1] = F0[1]
+            detail[s, D_F_0 + 2] = F0[2]
+            detail[s, D_M_0] = r0[1] * F0[2] - r0[2] * F0[1] + M0[0]
+            detail[s, D_M_0 + 1] = r0[2] * F0[0] - r0[0] * F0[2] + M0[1]
+            detail[s, D_M_0 + 2] = r0[0] * F0[1] - r0[1] * F0[0] + M0[2]
+            detail[s, D_R_0] = r0[0]
+            detail[s, D_R_0 + 1] = r0[1]
+            detail[s, D_R_0 + 2] = r0[2]
+            detail[s, D_W34] = w34
+            detail[s, D_W2] = w2
+            detail[s, D_UC] = uc
     for b in range(nb - 1, 0, -1):
         a = int(parent[b])
-        kx = tree_f[b, 12]
-        ky = tree_f[b, 13]
-        kz = tree_f[b, 14]
-        Q[6 + b - 1] += kx * S[b, 6] + ky * S[b, 7] + kz * S[b, 8]
-        ox = tree_f[b, 9]
-        oy = tree_f[b, 10]
-        oz = tree_f[b, 11]
-        f0 = W[b, 9] * S[b, 3] + W[b, 10] * S[b, 4] + W[b, 11] * S[b, 5]
-        f1 = W[b, 12] * S[b, 3] + W[b, 13] * S[b, 4] + W[b, 14] * S[b, 5]
-        f2 = W[b, 15] * S[b, 3] + W[b, 16] * S[b, 4] + W[b, 17] * S[b, 5]
-        m0 = W[b, 9] * S[b, 6] + W[b, 10] * S[b, 7] + W[b, 11] * S[b, 8]
-        m1 = W[b, 12] * S[b, 6] + W[b, 13] * S[b, 7] + W[b, 14] * S[b, 8]
-        m2 = W[b, 15] * S[b, 6] + W[b, 16] * S[b, 7] + W[b, 17] * S[b, 8]
-        S[a, 3] += f0
-        S[a, 4] += f1
-        S[a, 5] += f2
-        S[a, 6] += m0 + oy * f2 - oz * f1
-        S[a, 7] += m1 + oz * f0 - ox * f2
-        S[a, 8] += m2 + ox * f1 - oy * f0
-    for i in range(6):
-        Q[i] += S[0, 3 + i]
+        kx = tree_f[b, G_AXIS]
+        ky = tree_f[b, G_AXIS + 1]
+        kz = tree_f[b, G_AXIS + 2]
+        Q[BODY_RATE + b] += kx * S[b, B_MOMENT] + ky * S[b, B_MOMENT + 1] + kz * S[b, B_MOMENT + 2]
+        ox = tree_f[b, G_ORIGIN]
+        oy = tree_f[b, G_ORIGIN + 1]
+        oz = tree_f[b, G_ORIGIN + 2]
+        fx, fy, fz = S[b, B_FORCE], S[b, B_FORCE + 1], S[b, B_FORCE + 2]
+        nx, ny, nz = S[b, B_MOMENT], S[b, B_MOMENT + 1], S[b, B_MOMENT + 2]
+        f0 = W[b, W_REL] * fx + W[b, W_REL + 1] * fy + W[b, W_REL + 2] * fz
+        f1 = W[b, W_REL + 3] * fx + W[b, W_REL + 4] * fy + W[b, W_REL + 5] * fz
+        f2 = W[b, W_REL + 6] * fx + W[b, W_REL + 7] * fy + W[b, W_REL + 8] * fz
+        m0 = W[b, W_REL] * nx + W[b, W_REL + 1] * ny + W[b, W_REL + 2] * nz
+        m1 = W[b, W_REL + 3] * nx + W[b, W_REL + 4] * ny + W[b, W_REL + 5] * nz
+        m2 = W[b, W_REL + 6] * nx + W[b, W_REL + 7] * ny + W[b, W_REL + 8] * nz
+        S[a, B_FORCE] += f0
+        S[a, B_FORCE + 1] += f1
+        S[a, B_FORCE + 2] += f2
+        S[a, B_MOMENT] += m0 + oy * f2 - oz * f1
+        S[a, B_MOMENT + 1] += m1 + oz * f0 - ox * f2
+        S[a, B_MOMENT + 2] += m2 + ox * f1 - oy * f0
+    for i in range(V_THETA):  # the root wrench [force; moment] pairs with v's twist [v_b; ω_b]
+        Q[V_U + i] += S[0, B_FORCE + i]
 
 
 #: :func:`_core` inlined into :func:`aero_force` (saves the call of a 14-argument function).
@@ -268,18 +302,18 @@ _core_inline = njit(error_model="numpy", inline="always")(_core.py_func)
 @njit(cache=True, error_model="numpy", inline="always")
 def _unpack(data):
     """Views of the constants packed by :func:`pack_data`, and the offset where they end."""
-    nb = int(data[0])
-    ns = int(data[1])
-    npar = int(data[2])
-    o = 8
-    tree_f = data[o:o + 15 * nb].reshape((nb, 15))
-    o += 15 * nb
+    nb = int(data[H_NB])
+    ns = int(data[H_NS])
+    npar = int(data[H_NPAR])
+    o = N_HEAD
+    tree_f = data[o:o + NGEOM * nb].reshape((nb, NGEOM))
+    o += NGEOM * nb
     parent_f = data[o:o + nb]
     o += nb
-    strip_f = data[o:o + 17 * ns].reshape((ns, 17))
-    o += 17 * ns
+    strip_f = data[o:o + N_STRIP * ns].reshape((ns, N_STRIP))
+    o += N_STRIP * ns
     par = data[o:o + npar * ns].reshape((ns, npar))
-    return int(data[3]), data[4], tree_f, parent_f, strip_f, par, o + npar * ns
+    return int(data[H_KIND]), data[H_RHO], tree_f, parent_f, strip_f, par, o + npar * ns
 
 
 @njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
@@ -287,7 +321,7 @@ def aero_force(t, p, v, x, data, W, Q, xdot):
     """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
     ``data`` (:func:`pack_data`), constant wind."""
     kind, rho, tree_f, parent_f, strip_f, par, _ = _unpack(data)
-    wind = data[5:8].reshape((1, 3))
+    wind = data[H_WIND:H_WIND + 3].reshape((1, 3))
     _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind, rho, False, par, Q, xdot)
 
 
@@ -305,16 +339,16 @@ def aero_force_field(t, p, v, x, data, W, Q, xdot):
     r = np.empty(3)
     w = np.empty(3)
     for s in range(ns):
-        b = int(strip_f[s, 15])
+        b = int(strip_f[s, S_BODY])
         for i in range(3):
-            q[i] = W[b, 18 + i] + W[b, 3 * i] * strip_f[s, 0] + W[b, 1 + 3 * i] * strip_f[s, 1] \
-                + W[b, 2 + 3 * i] * strip_f[s, 2]
-        r[0] = p[0] + I00 * q[0] + I01 * q[1] + I02 * q[2]
-        r[1] = p[1] + I10 * q[0] + I11 * q[1] + I12 * q[2]
-        r[2] = p[2] + I20 * q[0] + I21 * q[1] + I22 * q[2]
-        w[0] = data[5]
-        w[1] = data[6]
-        w[2] = data[7]
+            q[i] = W[b, W_POS + i] + W[b, W_ROT + 3 * i] * strip_f[s, S_POINT] \
+                + W[b, W_ROT + 1 + 3 * i] * strip_f[s, S_POINT + 1] + W[b, W_ROT + 2 + 3 * i] * strip_f[s, S_POINT + 2]
+        r[0] = p[P_X] + I00 * q[0] + I01 * q[1] + I02 * q[2]
+        r[1] = p[P_Y] + I10 * q[0] + I11 * q[1] + I12 * q[2]
+        r[2] = p[P_Z] + I20 * q[0] + I21 * q[1] + I22 * q[2]
+        w[0] = data[H_WIND]
+        w[1] = data[H_WIND + 1]
+        w[2] = data[H_WIND + 2]
         field_wind(fp, r, w)
         for i in range(3):
             wind[s, i] = w[i]

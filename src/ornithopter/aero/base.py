@@ -14,7 +14,8 @@ from ..errors import InputError
 from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree, repack_tree
 from ..protocols import CompiledKernel, ForceModel
-from ._kernel import N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions
+from ._kernel import (D_AIRSPEED, D_ALPHA, D_CD, D_CL, D_DRAG, D_F_0, D_F_B, D_LIFT, D_M_0, D_M_B, D_R_0,
+                      N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions)
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 
@@ -415,17 +416,17 @@ class AeroModel:
     def _result(self, t, Q, xdot, detail) -> AeroResult:
         d = detail
         s = self._strips
-        F0 = d[:, 12:15].copy()
-        M0 = d[:, 15:18].copy()
+        F0 = d[:, D_F_0:D_F_0 + 3].copy()
+        M0 = d[:, D_M_0:D_M_0 + 3].copy()
         surfaces = {}
         for name, sl in zip(s.surface_names, s.slices):
             surfaces[name] = SurfaceLoads(F0[sl].sum(axis=0), M0[sl].sum(axis=0),
-                                          float(d[sl, 10].sum()), float(d[sl, 11].sum()))
+                                          float(d[sl, D_LIFT].sum()), float(d[sl, D_DRAG].sum()))
         return AeroResult(
             t=float(t), Q=Q, xdot=xdot, strips=s,
-            force_b=d[:, 0:3].copy(), moment_b=d[:, 3:6].copy(), force_0=F0, moment_0=M0,
-            position_0=d[:, 18:21].copy(), alpha=d[:, 6].copy(), airspeed=d[:, 7].copy(),
-            cl=d[:, 8].copy(), cd=d[:, 9].copy(), lift=d[:, 10].copy(), drag=d[:, 11].copy(),
+            force_b=d[:, D_F_B:D_F_B + 3].copy(), moment_b=d[:, D_M_B:D_M_B + 3].copy(), force_0=F0, moment_0=M0,
+            position_0=d[:, D_R_0:D_R_0 + 3].copy(), alpha=d[:, D_ALPHA].copy(), airspeed=d[:, D_AIRSPEED].copy(),
+            cl=d[:, D_CL].copy(), cd=d[:, D_CD].copy(), lift=d[:, D_LIFT].copy(), drag=d[:, D_DRAG].copy(),
             surfaces=surfaces,
         )
 

@@ -42,7 +42,7 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ._kernel import KIND_DELAURIER
+from ._kernel import D_W2, D_W34, KIND_DELAURIER
 from .base import AeroModel, _check_number, _check_positive, _check_slope
 from .coefficients import jones_coefficients, lift_slope
 from .quasi_steady import _zero_lift_angles
@@ -155,6 +155,6 @@ class DeLaurier(AeroModel):
 
     def _steady_state(self, detail):
         x = np.empty(self.n_states)
-        x[0::2] = detail[:, 21]
-        x[1::2] = detail[:, 22]
+        x[0::2] = detail[:, D_W34]
+        x[1::2] = detail[:, D_W2]
         return x

@@ -121,9 +121,10 @@ class StripGeometry:
         Returns
         -------
         strip_f : (ns, 15) ndarray
-            ``[point(3), e_c(3), e_s(3), e_n(3), chord, width, twist_coefficient]``.
+            ``[point(3), e_c(3), e_s(3), e_n(3), chord, width, twist_coefficient]`` (the kernel's
+            column names ``S_POINT`` ... ``S_TWIST``, :mod:`ornithopter.aero._kernel`).
         strip_i : (ns, 2) int64 ndarray
-            ``[body, twist_index]``.
+            ``[body, twist_index]`` (``S_BODY``, ``S_RATE``).
         """
         f = np.column_stack([self.point, self.e_c, self.e_s, self.e_n, self.chord, self.width,
                              self.twist_coefficient])

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._kernel import KIND_WAGNER
+from ._kernel import D_W34, KIND_WAGNER
 from .base import AeroModel, _check_positive
 from .coefficients import WAGNER_JONES
 from .quasi_steady import QuasiSteadyParams, _zero_lift_angles, quasi_steady_rows
@@ -67,7 +67,7 @@ class Wagner(AeroModel):
         return rows
 
     def _steady_state(self, detail):
-        w34 = detail[:, 21]
+        w34 = detail[:, D_W34]
         x = np.empty(self.n_states)
         x[0::2] = self.params.a1 * w34
         x[1::2] = self.params.a2 * w34
