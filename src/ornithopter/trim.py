@@ -68,7 +68,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .errors import InputError
-from .layout import BASE_STATE_NAMES, ETA, P_THETA, FloquetChart, OrbitChart
+from .layout import BASE_STATE_NAMES, ETA, P_THETA, P_X, V_Q, V_U, V_W, FloquetChart, OrbitChart
 from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
 from .rotations import euler_from_quat, quat_to_matrix
 from .sim import level_flight_state, simulate_many
@@ -201,7 +201,7 @@ class TrimResult:
         fm = self.floquet_multipliers
         return {
             "parameters": dict(self.parameters),
-            "initial_state": {"u": float(self.v0[0]), "w": float(self.v0[2]), "q": float(self.v0[4]),
+            "initial_state": {"u": float(self.v0[V_U]), "w": float(self.v0[V_W]), "q": float(self.v0[V_Q]),
                               "pitch": self.pitch},
             "residual": self.residual,
             "airspeed_error": self.airspeed_error,
@@ -457,7 +457,7 @@ def cycle_average_trim(scenario, *, n_phase: int = 48, guess=None) -> dict:
         acc = np.zeros(st.model.nv)
         for t in ts:
             p, v = orbit_state(st, airspeed=V, pitch=x[0], t0=t)
-            p[0] = V * t
+            p[P_X] = V * t
             Q = np.zeros(st.model.nv)
             if st.aero is not None:
                 xa = st.aero.initial_state(t, p, v) if st.aero.n_states else None
