@@ -62,7 +62,9 @@ def no_force(t, p, v, x, params, W, Q, xdot):
 @njit(cache=True)
 def _rhs(t, y, dy, c):
     """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python."""
-    # every field read once into a local, in one block (so the reference counts of the arrays pair up and vanish)
+    # Every field is read once into a local here, in the first block, and ``c`` is not used after it: a context
+    # still live in later blocks keeps a reference to each of its arrays for the whole call (one more
+    # increment and decrement per array per evaluation, about 3 % of the evaluation).
     nq = c.nq
     nv = c.nv
     nf = c.nf
@@ -82,6 +84,12 @@ def _rhs(t, y, dy, c):
     force_params_1 = c.force_params_1
     force_kernel_2 = c.force_kernel_2
     force_params_2 = c.force_params_2
+    force_offset_0 = c.force_offset_0
+    force_size_0 = c.force_size_0
+    force_offset_1 = c.force_offset_1
+    force_size_1 = c.force_size_1
+    force_offset_2 = c.force_offset_2
+    force_size_2 = c.force_size_2
     W = c.W
     Ic = c.Ic
     M = c.M
@@ -118,14 +126,14 @@ def _rhs(t, y, dy, c):
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
-    o = x0 + c.force_offset_0
-    e = o + c.force_size_0
+    o = x0 + force_offset_0
+    e = o + force_size_0
     force_kernel_0(t, pn, vn, y[o:e], force_params_0, W, Q, dy[o:e])
-    o = x0 + c.force_offset_1
-    e = o + c.force_size_1
+    o = x0 + force_offset_1
+    e = o + force_size_1
     force_kernel_1(t, pn, vn, y[o:e], force_params_1, W, Q, dy[o:e])
-    o = x0 + c.force_offset_2
-    e = o + c.force_size_2
+    o = x0 + force_offset_2
+    e = o + force_size_2
     force_kernel_2(t, pn, vn, y[o:e], force_params_2, W, Q, dy[o:e])
     for i in range(nv):
         h[i] -= Q[i]
