@@ -14,20 +14,26 @@ in the order of :data:`FIELDS` (``tuple(flight_context(...))``), typed
 :data:`CONTEXT`: Numba converts the kernels (``@njit`` dispatchers) to
 first-class function values inside an anonymous tuple, not inside a named
 one. Both the order and the types come from the one table :data:`FIELDS`,
-so nothing is kept in step by hand.
+so nothing is kept in step by hand. Its last field, ``layout``, is an empty
+array whose structured dtype (:data:`LAYOUT_DTYPE`) names the other fields in
+order: Numba's on-disk cache is keyed by argument types and by the file of each
+compiled function, so it is through this field's type that a change of the
+table (a reordering of fields of equal types included) reaches the cache and
+recompiles rather than reusing code compiled for the previous order.
 """
 
 from __future__ import annotations
 
 from collections import namedtuple
 
+import numba
 import numpy as np
 from numba import types
 
 from ..dynamics.recursive import NWORK
 from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
 
-__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "FlightContext", "KERNEL_FIELDS", "flight_context"]
+__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "FlightContext", "KERNEL_FIELDS", "LAYOUT_DTYPE", "flight_context"]
 
 #: Force models fused into one right-hand side.
 FORCE_SLOTS = 3
@@ -52,11 +58,12 @@ def _force_fields():
     return tuple(out)
 
 
-#: (name, Numba type) of every field of the context, in the order of the tuple the compiled functions take.
+#: (name, Numba type) of the data fields of the context, in the order of the tuple the compiled functions take
+#: (:data:`FIELDS` adds the layout stamp).
 #: Sizes: nq = 7 + n, nv = 6 + n, nf force-model states, nb bodies; ``force_offset_s`` is the first
 #: state of slot s within x_f and ``force_size_s`` its number of states (an empty slot holds
 #: :func:`~ornithopter.sim._kernels.no_force` with zero states).
-FIELDS = (
+_DATA_FIELDS = (
     ("nq", _I8), ("nv", _I8), ("nf", _I8), ("nb", _I8),
     ("prescribed", _B1),                    # joints held on the reference
     ("gravity", _F8),                       # g [m/s²]
@@ -75,6 +82,14 @@ FIELDS = (
     ("p", _A1), ("v", _A1),                 # (nq,), (nv,) the state as used
     ("zero", _A1), ("b", _A1),              # (nv,) zero acceleration, right-hand side of M v̇ = b
 )
+
+#: The layout stamp: an empty array whose structured dtype names the fields before it, in order.
+#: Numba keys its on-disk cache by the argument types and by the file defining each function, not
+#: by this table; through the stamp's type the context's type names the layout, so a reordering of
+#: fields of equal types cannot reuse compiled code of the previous order.
+LAYOUT_DTYPE = np.dtype([(name, np.uint8) for name, _ in _DATA_FIELDS])
+
+FIELDS = (*_DATA_FIELDS, ("layout", numba.typeof(np.zeros(0, LAYOUT_DTYPE))))
 
 #: The named structure of the context (a ``namedtuple`` of the names of :data:`FIELDS`).
 FlightContext = namedtuple("FlightContext", [name for name, _ in FIELDS])
@@ -139,4 +154,5 @@ def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, pr
         **slots,
         W=np.zeros((nb, NWORK)), Ic=np.zeros((nb, 13)), M=np.zeros((nv, nv)), Ms=np.zeros((nv, nv)),
         Acc=np.zeros((nb, 6)), F=np.zeros((nb, 6)), h=np.zeros(nv), tau=np.zeros(nv), Q=np.zeros(nv),
-        ref=np.zeros((3, n)), p=np.zeros(nq), v=np.zeros(nv), zero=np.zeros(nv), b=np.zeros(nv))
+        ref=np.zeros((3, n)), p=np.zeros(nq), v=np.zeros(nv), zero=np.zeros(nv), b=np.zeros(nv),
+        layout=np.zeros(0, LAYOUT_DTYPE))
