@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from numba import njit
@@ -424,6 +425,16 @@ def test_compiled_context_is_filled_by_name(paper_sim):
     assert (c.force_offset_0, c.force_size_0) == paper_sim._force_slices[0] and c.force_size_1 == c.force_size_2 == 0
     assert c.M.shape == (paper_sim.nv, paper_sim.nv) and c.ref.shape == (3, paper_sim.n)
     assert c.p.shape == (paper_sim.nq,) and c.W.shape[0] == c.nb == paper_sim.n + 1
+
+
+def test_the_context_type_names_its_fields_so_a_reordered_table_recompiles():
+    """Numba's cache keys on types: the context's last field carries the field names in its dtype."""
+    from ornithopter.sim._context import FIELDS, LAYOUT_DTYPE
+
+    names = [name for name, _ in FIELDS]
+    assert names[-1] == "layout" and list(LAYOUT_DTYPE.names) == names[:-1]
+    swapped = np.dtype([(n, np.uint8) for n in (names[1], names[0], *names[2:-1])])
+    assert numba.typeof(np.zeros(0, swapped)) != FIELDS[-1][1]  # another order is another type
 
 
 def test_more_force_models_than_slots_fall_back_to_python(paper_setup):
