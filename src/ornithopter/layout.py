@@ -363,8 +363,66 @@ class FlightChart:
         return p, v
 
 
+class _JointLagChart:
+    """What the Floquet and orbit charts share: ``n_base`` body coordinates, then the joint angles and
+    rates (when ``joints``), then the lag states (``n_lag``); subclasses name the body coordinates."""
+
+    n_base: int = 0
+    base_names: tuple = ()
+
+    def _init(self, joint_names, joints: bool, n_lag: int) -> None:
+        object.__setattr__(self, "joint_names", _joint_names(joint_names))
+        object.__setattr__(self, "joints", bool(joints))
+        object.__setattr__(self, "n_lag", _count("n_lag", n_lag))
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def n_body(self) -> int:
+        """int: coordinates before the lag states (``n_base``, or ``n_base`` + 2n with the joints)."""
+        return self.n_base + (2 * self.n if self.joints else 0)
+
+    @property
+    def size(self) -> int:
+        return self.n_body + self.n_lag
+
+    @property
+    def names(self) -> tuple:
+        j = joint_state_names(self.joint_names) if self.joints else ()
+        return self.base_names + j + lag_state_names(self.n_lag)
+
+    @property
+    def theta(self) -> slice:
+        return slice(self.n_base, self.n_base + (self.n if self.joints else 0))
+
+    @property
+    def theta_dot(self) -> slice:
+        return slice(self.theta.stop, self.n_body)
+
+    @property
+    def lag(self) -> slice:
+        return slice(self.n_body, self.size)
+
+    def _joints_and_lag_into(self, x, p, v, xf) -> np.ndarray:
+        if self.joints:
+            x[self.theta] = p[THETA]
+            x[self.theta_dot] = v[THETA_DOT]
+        if self.n_lag:
+            x[self.lag] = xf
+        return x
+
+    def _joints_and_lag_from(self, x, p, v):
+        """(p, v, xf) with the joints of x written into p, v (when they are coordinates) and the lag states of x."""
+        if self.joints:
+            p[THETA] = x[self.theta]
+            v[THETA_DOT] = x[self.theta_dot]
+        return p, v, (np.asarray(x[self.lag]) if self.n_lag else None)
+
+
 @dataclass(frozen=True)
-class FloquetChart:
+class FloquetChart(_JointLagChart):
     """x = [u, v, w, p, q, r, Φ, Θ, (θ, θ̇), (lag states)]: the states of the trim's monodromy matrix.
 
     The flight chart without the neutral heading and altitude; the joint
@@ -395,40 +453,11 @@ class FloquetChart:
     joints: bool = True
     n_lag: int = 0
 
+    n_base = X_THETA
+    base_names = BASE_STATE_NAMES
+
     def __init__(self, joint_names, *, joints: bool = True, n_lag: int = 0):
-        object.__setattr__(self, "joint_names", _joint_names(joint_names))
-        object.__setattr__(self, "joints", bool(joints))
-        object.__setattr__(self, "n_lag", _count("n_lag", n_lag))
-
-    @property
-    def n(self) -> int:
-        return len(self.joint_names)
-
-    @property
-    def n_body(self) -> int:
-        """int: states before the lag states (8, or 8 + 2n with the joints)."""
-        return X_THETA + (2 * self.n if self.joints else 0)
-
-    @property
-    def size(self) -> int:
-        return self.n_body + self.n_lag
-
-    @property
-    def names(self) -> tuple:
-        j = joint_state_names(self.joint_names) if self.joints else ()
-        return BASE_STATE_NAMES + j + lag_state_names(self.n_lag)
-
-    @property
-    def theta(self) -> slice:
-        return slice(X_THETA, X_THETA + (self.n if self.joints else 0))
-
-    @property
-    def theta_dot(self) -> slice:
-        return slice(self.theta.stop, self.n_body)
-
-    @property
-    def lag(self) -> slice:
-        return slice(self.n_body, self.size)
+        self._init(joint_names, joints, n_lag)
 
     def from_full(self, p, v, xf=None) -> np.ndarray:
         """(size,) ndarray: x of p (nq,), v (nv,) and, with lag states, the force-model states xf (n_lag,)."""
@@ -437,12 +466,7 @@ class FloquetChart:
         x[:V_THETA] = v[TWIST]
         x[X_ROLL] = e[2]
         x[X_PITCH] = e[1]
-        if self.joints:
-            x[self.theta] = p[THETA]
-            x[self.theta_dot] = v[THETA_DOT]
-        if self.n_lag:
-            x[self.lag] = xf
-        return x
+        return self._joints_and_lag_into(x, p, v, xf)
 
     def to_full(self, x, p_ref, v_ref):
         """The full state of x: heading and position from the reference (p_ref (nq,), v_ref (nv,)).
@@ -459,14 +483,11 @@ class FloquetChart:
         v = np.array(v_ref, dtype=float)
         v[TWIST] = x[:V_THETA]
         p[ETA] = quat_from_euler(euler_from_quat(p[ETA])[0], x[X_PITCH], x[X_ROLL])
-        if self.joints:
-            p[THETA] = x[self.theta]
-            v[THETA_DOT] = x[self.theta_dot]
-        return p, v, (np.asarray(x[self.lag]) if self.n_lag else None)
+        return self._joints_and_lag_from(x, p, v)
 
 
 @dataclass(frozen=True)
-class OrbitChart:
+class OrbitChart(_JointLagChart):
     """x = [u, w, q, Θ, (θ, θ̇), (lag states)]: the periodic trim's unknown initial state.
 
     The symmetric, longitudinal part of the orbit's state — body-axis u, w
@@ -502,40 +523,11 @@ class OrbitChart:
     n_lag: int = 0
 
     u, w, q, pitch = 0, 1, 2, 3
+    n_base = 4
+    base_names = ("u", "w", "q", "pitch")
 
     def __init__(self, joint_names, *, joints: bool = False, n_lag: int = 0):
-        object.__setattr__(self, "joint_names", _joint_names(joint_names))
-        object.__setattr__(self, "joints", bool(joints))
-        object.__setattr__(self, "n_lag", _count("n_lag", n_lag))
-
-    @property
-    def n(self) -> int:
-        return len(self.joint_names)
-
-    @property
-    def n_body(self) -> int:
-        return 4 + (2 * self.n if self.joints else 0)
-
-    @property
-    def size(self) -> int:
-        return self.n_body + self.n_lag
-
-    @property
-    def names(self) -> tuple:
-        j = joint_state_names(self.joint_names) if self.joints else ()
-        return ("u", "w", "q", "pitch") + j + lag_state_names(self.n_lag)
-
-    @property
-    def theta(self) -> slice:
-        return slice(4, 4 + (self.n if self.joints else 0))
-
-    @property
-    def theta_dot(self) -> slice:
-        return slice(self.theta.stop, self.n_body)
-
-    @property
-    def lag(self) -> slice:
-        return slice(self.n_body, self.size)
+        self._init(joint_names, joints, n_lag)
 
     def from_full(self, p, v, xf=None) -> np.ndarray:
         """(size,) ndarray: x of p (nq,), v (nv,) and, with lag states, the force-model states xf (n_lag,)."""
@@ -544,12 +536,7 @@ class OrbitChart:
         x[self.w] = v[V_W]
         x[self.q] = v[V_Q]
         x[self.pitch] = _pitch(p)
-        if self.joints:
-            x[self.theta] = p[THETA]
-            x[self.theta_dot] = v[THETA_DOT]
-        if self.n_lag:
-            x[self.lag] = xf
-        return x
+        return self._joints_and_lag_into(x, p, v, xf)
 
     def to_full(self, x, p_ref, v_ref):
         """The full state of x, the other coordinates from the reference (p_ref (nq,), v_ref (nv,)).
@@ -566,10 +553,7 @@ class OrbitChart:
         v[V_U], v[V_W], v[V_Q] = x[self.u], x[self.w], x[self.q]
         yaw, _, roll = euler_from_quat(p[ETA])
         p[ETA] = quat_from_euler(yaw, x[self.pitch], roll)
-        if self.joints:
-            p[THETA] = x[self.theta]
-            v[THETA_DOT] = x[self.theta_dot]
-        return p, v, (np.asarray(x[self.lag]) if self.n_lag else None)
+        return self._joints_and_lag_from(x, p, v)
 
 
 @dataclass(frozen=True)
