@@ -68,9 +68,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .errors import InputError
+from .metrics import airspeed
 from .layout import BASE_STATE_NAMES, ETA, P_THETA, P_X, V_Q, V_U, V_W, FloquetChart, OrbitChart
 from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
-from .rotations import euler_from_quat, quat_to_matrix
+from .rotations import euler_from_quat
 from .sim import level_flight_state, simulate_many
 
 __all__ = ["TrimResult", "TrimError", "trim", "floquet_multipliers"]
@@ -333,10 +334,7 @@ class FlightFlow:
 
 def _airspeed_mean(res, wind_i) -> float:
     """Mean airspeed [m/s] over the samples of a one-period run (its last sample, the period's end, left out)."""
-    v = res.v[:-1, :3]
-    if np.any(wind_i):
-        v = v - np.einsum("kji,j->ki", quat_to_matrix(res.p[:-1, ETA]), wind_i)
-    return float(np.mean(np.linalg.norm(v, axis=1)))
+    return float(np.mean(airspeed(res, wind_i)[:-1]))
 
 
 class PeriodicShooting:
