@@ -437,12 +437,6 @@ def get(scenario, name: str) -> float:
     return resolve(scenario, name).value
 
 
-def start_value(scenario, name: str) -> float:
-    """The trim's starting value of a trim parameter when ``[trim].initial`` gives none (the registry's)."""
-    entry = trim_parameter(name)
-    return float(entry.start(scenario, _suffix(entry, name)))
-
-
 def with_values(scenario, values: Mapping[str, float], *, mode: str | Mapping[str, str] = "set",
                 key: str = "name", source: str | None = None):
     """The scenario with named parameters at new values.
