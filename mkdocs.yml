@@ -73,6 +73,7 @@ nav:
   - Scenarios: scenarios.md
   - Flight: flight.md
   - Simulation core: simulation.md
+  - Sensors: sensors.md
   - Flight control and stability: control.md
   - Sweeps and Monte Carlo: sweeps.md
   - System identification: identification.md

@@ -158,6 +158,16 @@ LIMITS: dict[str, Limit] = {
     "wind_speed": Limit(0.0, 1e3, "m/s", "turbulence reference wind", "beyond any flapping flight"),
     "parameter": Limit(-1e9, 1e9, "-", "value without a fixed unit (trim parameter start, aerodynamic "
                        "parameter)", "rules out overflow; each parameter's own rule applies after"),
+    # sensors ([sensors] of a scenario)
+    "sample_rate": Limit(0.0, 1e6, "Hz", "sensor sample rate or filter cutoff", "MEMS IMUs sample up to tens of kHz",
+                         low_open=True),
+    "latency": Limit(0.0, 10.0, "s", "sensor latency", "a telemetry link adds at most seconds"),
+    "noise_density": Limit(0.0, 1e3, "SI/sqrt(Hz)", "sensor white-noise density (m/s^2 or rad/s per root Hz)",
+                           "consumer MEMS parts about 1e-3; 1e3 is no sensor"),
+    "sensor_noise": Limit(0.0, 1e3, "m or rad", "motion-capture noise standard deviation", "a few mm at worst"),
+    "sensor_bias": Limit(-1e4, 1e4, "m/s^2 or rad/s", "sensor bias", "beyond any sensor's range"),
+    "scale_factor": Limit(-1.0, 10.0, "-", "sensor scale-factor error (0.01 reads 1 % high)",
+                          "-1 would read zero", low_open=True),
     # state and force files (eom)
     "position": Limit(-1e7, 1e7, "m", "inertial position", "10 000 km, beyond any flight"),
     "quaternion": Limit(-1e6, 1e6, "-", "attitude quaternion component",

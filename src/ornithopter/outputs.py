@@ -8,6 +8,7 @@ never write figures or pages themselves.
     from ornithopter.flight import fly
     from ornithopter.outputs import save_flight
     paths = save_flight(fly(), "out")       # trajectory.*, summary.json, figures, flight.html, manifest.json
+                                            # (and sensors.csv for a scenario with [sensors])
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def save_flight(run, folder, *, figures: bool = True) -> dict[str, Path]:
     Returns
     -------
     dict of str to Path
-        The files written, by kind (``trajectory``, ``summary``, ``netcdf``, figures, ``view``).
+        The files written, by kind (``trajectory``, ``summary``, ``netcdf``, figures, ``view``, and
+        ``sensors`` — ``sensors.csv``, the readings of the scenario's ``[sensors]`` — when it has any).
 
     Raises
     ------
@@ -54,12 +56,34 @@ def save_flight(run, folder, *, figures: bool = True) -> dict[str, Path]:
     return {k: folder / Path(p).relative_to(stage) for k, p in staged.items()}
 
 
+def _sensor_table(run) -> dict:
+    """The readings of a flight's ``[sensors]`` (:meth:`ornithopter.sensors.Sensors.measure`), seeded by the scenario."""
+    from .sensors import Sensors
+
+    return Sensors.from_dict(run.scenario.sensors).measure(run.result, gravity=run.setup.model.gravity)
+
+
+def _write_sensors(run, path: Path) -> Path:
+    import io
+
+    import numpy as np
+
+    cols = _sensor_table(run)
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="",
+               fmt="%.10g")
+    atomic_write_text(path, buf.getvalue())
+    return path
+
+
 def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
     from .sim.dataset import write_netcdf
 
     paths = dict(run.result.save(folder))
     dataset = run.to_xarray()
     paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
+    if run.scenario.sensors is not None:
+        paths["sensors"] = _write_sensors(run, folder / "sensors.csv")
     spath = folder / "summary.json"
     atomic_write_text(spath, to_json(run.summary(), indent=2) + "\n")
     paths["summary"] = spath

@@ -47,6 +47,7 @@ _KEYS = {
     "output_dt": ("integration", "output_dt"),
     "envelope": ("envelope", None),
     "autopilot": ("autopilot", None), "gust": ("gust", None), "turbulence": ("turbulence", None),
+    "sensors": ("sensors", None),
 }
 
 
@@ -106,6 +107,9 @@ class Scenario:
     envelope : mapping, optional
         [envelope] max_speed (30 m/s), max_pitch (85°), max_roll (90°),
         min_altitude (0 m), added to the defaults.
+    sensors : mapping, optional
+        [sensors]: ``seed`` and the ``imu`` and ``mocap`` tables
+        (:mod:`ornithopter.sensors`, docs/sensors.md); none by default.
     vehicle_source : str, optional
         How the vehicle is named in outputs (default: the preset name, the
         file, or the vehicle's name).
@@ -168,6 +172,7 @@ class Scenario:
     autopilot: Mapping[str, Any] | None = None
     gust: Mapping[str, Any] | None = None
     turbulence: Mapping[str, Any] | None = None
+    sensors: Mapping[str, Any] | None = None
     vehicle_source: str | None = None
     source: str | None = None
     base_dir: Any = None
@@ -230,7 +235,7 @@ class Scenario:
     def aero_parameters(self):
         """The aerodynamic model's parameter object (None without aerodynamics)."""
         params_type = _params_type(self.aero_model)
-        return None if params_type is None else params_type(**self.aero_params)
+        return None if params_type is None else params_type(**_with_inflow_speed(self.aero_params, self.airspeed))
 
     def to_dict(self) -> dict:
         """A JSON-friendly summary of the scenario (for summary files)."""
@@ -249,6 +254,8 @@ class Scenario:
         d["autopilot"] = dict(self.autopilot)
         d["gust"] = dict(self.gust)
         d["turbulence"] = dict(self.turbulence)
+        if self.sensors is not None:
+            d["sensors"] = _plain(self.sensors)
         d["source"] = self.source
         return d
 
@@ -311,6 +318,13 @@ class Scenario:
         from .setup import FlightSetup
 
         return FlightSetup.build(self, dict(parameters or {}))
+
+
+def _with_inflow_speed(params: dict, airspeed: float) -> dict:
+    """The aerodynamic parameters with an inflow's flight speed defaulting to the scenario's airspeed."""
+    if params.get("inflow_factor", 0.0) > 0.0 and params.get("inflow_airspeed") is None:
+        return {**params, "inflow_airspeed": float(airspeed)}
+    return params
 
 
 def _params_type(model: str):
@@ -410,7 +424,7 @@ def _resolve(given: dict) -> dict:
         params = {k: v for k, v in schema.PAPER_AERO_PARAMS.items() if k in allowed}
         params.update(ae.params)
         try:
-            params_type(**params)
+            params_type(**_with_inflow_speed(params, fl.airspeed))
         except InputError as exc:
             raise exc.with_key(exc.key) from None
         except (TypeError, ValueError) as exc:
@@ -436,7 +450,8 @@ def _resolve(given: dict) -> dict:
         _check_trim_name(f"trim.initial.{k}", k, vehicle, params_type)
     # starting values: the given ones, the registry's for the other free parameters
     known = SimpleNamespace(amplitude=out["amplitude"], bias=out["bias"], hold=hold,
-                            aero_parameters=None if params_type is None else params_type(**out["aero_params"]))
+                            aero_parameters=None if params_type is None else params_type(
+                                **_with_inflow_speed(out["aero_params"], fl.airspeed)))
     initial = {}
     for name in tr.free:
         entry = trim_parameter(name)
@@ -464,9 +479,20 @@ def _resolve(given: dict) -> dict:
     gu["velocity"] = list(gu["velocity"])
     out["gust"] = gu
     out["turbulence"] = doc.turbulence.model_dump()
+    out["sensors"] = None if doc.sensors is None else _sensor_table(doc.sensors)
     if fl.altitude <= en.min_altitude:
         raise InputError("flight.altitude", fl.altitude, f"must be above envelope.min_altitude ({en.min_altitude} m)")
     out["source"] = given.get("source", "<scenario>")
+    return out
+
+
+def _sensor_table(table) -> dict:
+    """The ``[sensors]`` table as plain values (tuples as lists), the unset sensors left out."""
+    d = table.model_dump(exclude_none=False)
+    out = {"seed": d["seed"]}
+    for k in ("imu", "mocap"):
+        if d[k] is not None:
+            out[k] = _plain(d[k])
     return out
 
 

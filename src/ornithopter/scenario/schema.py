@@ -270,6 +270,68 @@ class TurbulenceTable(_Table):
     wind_6m: WindSpeed = Field(1.0, description="mean wind at 6 m (20 ft) setting the intensity: sigma_w = 0.1 W6 [m/s]")
 
 
+def _vector_in(limit):
+    def check(value):
+        try:
+            return vector_of(value, limit)
+        except RuleBroken:
+            raise _rule(f"must be a list of 3 finite numbers; each {LIMITS[limit].rule}") from None
+
+    return BeforeValidator(check)
+
+
+def _filter_order(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 1 <= value <= 8:
+        raise _rule("must be an integer in [1, 8]")
+    return int(value)
+
+
+MountPosition = Annotated[tuple[float, float, float], _vector_in("length")]
+MountAngles = Annotated[tuple[float, float, float], _vector_in("angle")]
+SensorBias = Annotated[tuple[float, float, float], _vector_in("sensor_bias")]
+ScaleFactor = Annotated[tuple[float, float, float], _vector_in("scale_factor")]
+SampleRate = Bounded("sample_rate", "positive")
+Latency = Bounded("latency", "non-negative")
+NoiseDensity = Bounded("noise_density", "non-negative")
+SensorNoise = Bounded("sensor_noise", "non-negative")
+
+
+class ImuTable(_Table):
+    """``[sensors.imu]``: an accelerometer and gyro on one mount (docs/sensors.md)."""
+
+    position: MountPosition = Field((0.0, 0.0, 0.0), description="mount point in the fuselage frame from its origin [m]")
+    orientation: MountAngles = Field((0.0, 0.0, 0.0), description="roll, pitch, yaw of the sensor axes in the "
+                                                                  "fuselage frame [rad]")
+    rate: SampleRate = Field(500.0, description="sample rate [Hz]")
+    latency: Latency = Field(0.0, description="delay of a sample [s]")
+    filter_cutoff: SampleRate | None = Field(None, description="anti-alias Butterworth cutoff [Hz] (none: no filter)")
+    filter_order: Annotated[int, BeforeValidator(_filter_order)] = Field(2, description="its order")
+    accel_noise_density: NoiseDensity = Field(0.0, description="accelerometer white noise [m/s^2/sqrt(Hz)]")
+    accel_bias: SensorBias = Field((0.0, 0.0, 0.0), description="accelerometer bias [m/s^2]")
+    accel_scale: ScaleFactor = Field((0.0, 0.0, 0.0), description="accelerometer scale-factor error [-]")
+    gyro_noise_density: NoiseDensity = Field(0.0, description="gyro white noise [rad/s/sqrt(Hz)]")
+    gyro_bias: SensorBias = Field((0.0, 0.0, 0.0), description="gyro bias [rad/s]")
+    gyro_scale: ScaleFactor = Field((0.0, 0.0, 0.0), description="gyro scale-factor error [-]")
+
+
+class MocapTable(_Table):
+    """``[sensors.mocap]``: motion capture of a rigid marker set (docs/sensors.md)."""
+
+    marker: MountPosition = Field((0.0, 0.0, 0.0), description="marker origin in the fuselage frame [m]")
+    rate: SampleRate = Field(100.0, description="sample rate [Hz]")
+    latency: Latency = Field(0.0, description="delay of a sample [s]")
+    position_noise: SensorNoise = Field(0.0, description="standard deviation per axis [m]")
+    attitude_noise: SensorNoise = Field(0.0, description="standard deviation per Euler angle [rad]")
+
+
+class SensorsTable(_Table):
+    """``[sensors]``: the sensors whose readings ``simulate`` writes to sensors.csv (docs/sensors.md)."""
+
+    seed: Seed = Field(0, description="seed of the sensor noise")
+    imu: ImuTable | None = Field(None, description="the IMU (none unless given)")
+    mocap: MocapTable | None = Field(None, description="the motion-capture system (none unless given)")
+
+
 class ScenarioDocument(_Table):
     """A whole scenario document: the tables of a scenario file, each optional but ``[scenario]``."""
 
@@ -286,6 +348,7 @@ class ScenarioDocument(_Table):
     autopilot: AutopilotTable = AutopilotTable()
     gust: GustTable = GustTable()
     turbulence: TurbulenceTable = TurbulenceTable()
+    sensors: SensorsTable | None = None
 
 
 def validate_document(doc: Any) -> ScenarioDocument:
