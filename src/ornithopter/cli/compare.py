@@ -19,8 +19,10 @@ def register(sub) -> None:
         "compare", help="compare a run's summary metrics with reference metrics (flight-test data)",
         description="Set the metrics of RUN_DIR/summary.json (written by `ornithopter simulate`) side by side with "
                     "reference metrics (a TOML file of value, unit and source per metric; default: the packaged "
-                    "Slow Hawk flight test, Grauer & Hubbard 2009 sec. V). Prints the table, writes "
-                    "comparison.json and comparison.png.")
+                    "Slow Hawk flight test, Grauer & Hubbard 2009 sec. V). When the run has sensors.csv (a scenario "
+                    "with [sensors]), each metric is also computed the way a flight test measures it, from the "
+                    "sensor channels over the same window (docs/identification.md), side by side with the "
+                    "state-based summary. Prints the table, writes comparison.json and comparison.png.")
     p.add_argument("run_dir", metavar="RUN_DIR", help="folder of a run (holds summary.json)")
     p.add_argument("--reference", metavar="FILE", default="slow_hawk_flight_test",
                    help="reference TOML file or packaged name (default: slow_hawk_flight_test)")
@@ -37,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
         raise InputError("RUN_DIR", str(run_dir), "has no summary.json (run `ornithopter simulate --output DIR`)")
-    source = check_inputs(run_dir, ["summary.json"])
+    has_sensors = (run_dir / "sensors.csv").is_file()
+    source = check_inputs(run_dir, ["summary.json"] + (["sensors.csv"] if has_sensors else []))
     if source is None and not args.quiet:
         print(f"ornithopter compare: note: {run_dir} has no {MANIFEST}; its files may not come from one "
               "complete run", file=sys.stderr)
@@ -47,9 +50,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError.rule_only("", f"not valid JSON ({exc})", file=str(summary_path)) from None
     metrics = summary.get("metrics", summary) if isinstance(summary, dict) else {}
     reference = load_reference(args.reference)
-    rows = compare_metrics(metrics, reference)
+    sensors = _sensor_side(run_dir, summary) if has_sensors else None
+    rows = compare_metrics(metrics, reference, None if sensors is None else sensors["metrics"])
     out = prepare_output(args.output if args.output else run_dir)
     doc = {"run": str(run_dir), "reference": str(args.reference), "metrics": rows}
+    if sensors is not None:
+        doc["sensors"] = {k: v for k, v in sensors.items() if k != "metrics"}
     same = out.resolve() == run_dir.resolve()
     depends = {"set": source.name, "run_id": source.run_id} if source is not None and same else None
     with result_set(out, "compare", depends_on=depends,
@@ -66,3 +72,27 @@ def run(args: argparse.Namespace) -> int:
         print(format_table(rows))
         print(f"wrote {out / 'comparison.json'}")
     return 0
+
+
+def _sensor_side(run_dir: Path, summary: dict) -> dict:
+    """The metrics of RUN_DIR/sensors.csv over the summary's window, and how they were obtained."""
+    import numpy as np
+    import pandas as pd
+
+    from ..sysid.compare import SENSOR_DEFINITIONS, sensor_metrics
+
+    path = run_dir / "sensors.csv"
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:  # pandas raises several types for malformed CSV
+        raise InputError.rule_only("", f"not a readable CSV file ({exc})", file=str(path)) from None
+    if "t_s" not in df:
+        raise InputError.rule_only("t_s", "a sensor table needs a time column named t_s", file=str(path))
+    table = {c: df[c].to_numpy(dtype=float) for c in df.columns}
+    setup = ((summary.get("scenario") or {}).get("sensors") or {}) if isinstance(summary, dict) else {}
+    mocap_rate = (setup.get("mocap") or {}).get("rate")
+    window = summary.get("window_s") if isinstance(summary, dict) else None
+    values = sensor_metrics(table, window, mocap_rate=mocap_rate)
+    return {"metrics": values, "file": str(path), "window_s": window, "setup": setup,
+            "definitions": {k: SENSOR_DEFINITIONS[k] for k in values},
+            "samples": int(np.count_nonzero(np.isfinite(table["t_s"])))}
