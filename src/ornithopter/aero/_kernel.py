@@ -8,6 +8,11 @@ strip wrenches are summed per body at the body origin and carried up the tree
 (``f_a += R_ab f_b``, ``m_a += R_ab m_b + o_b × R_ab f_b``), the joint torque of
 body b being ``z_b · m_b``. That is ``Q = Σ J_pointᵀ F + J_ωᵀ M`` without
 forming a Jacobian.
+
+The section functions of :mod:`ornithopter.aero.coefficients` are inlined here and
+:mod:`ornithopter.aero.parasite` calls :func:`aero_force`: Numba's disk cache does not
+follow a change in another file, so a change of those needs the ``__pycache__``
+cache files of this module (and of ``parasite``) cleared or this file touched.
 """
 
 from __future__ import annotations

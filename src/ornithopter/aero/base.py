@@ -11,6 +11,7 @@ import numpy as np
 from ..kinematics import TreeArrays, tree_arrays
 from ..vehicle.description import Vehicle
 from ..errors import InputError
+from ..layout import V_P, V_U
 from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree, repack_tree
 from ..protocols import CompiledKernel, ForceModel
@@ -18,6 +19,7 @@ from ._kernel import (D_AIRSPEED, D_ALPHA, D_CD, D_CL, D_DRAG, D_F_0, D_F_B, D_L
                       N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions)
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
+from .parasite import parasite_drag_force, parasite_params, with_parasite_drag
 
 __all__ = ["ForceModel", "AeroModel", "AeroResult", "SurfaceLoads"]
 
@@ -74,6 +76,9 @@ class AeroResult:
     lift, drag : (ns,) ndarray [N]
         Strip force components ⟂ (toward the normal side) and ∥ to the local flow.
     surfaces : dict of str to SurfaceLoads
+    parasite_force_0, parasite_moment_0 : (3,) ndarray [N, N m]
+        The fuselage parasite drag (:mod:`ornithopter.aero.parasite`) in K_0 and its moment about the
+        K_0 origin (zeros without a vehicle ``parasite_drag``).
     """
 
     t: float
@@ -92,16 +97,18 @@ class AeroResult:
     lift: np.ndarray
     drag: np.ndarray
     surfaces: dict
+    parasite_force_0: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    parasite_moment_0: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
     @property
     def total_force_0(self) -> np.ndarray:
-        """(3,) ndarray [N]: resultant force in K_0 (equals ``Q[:3]``)."""
-        return self.force_0.sum(axis=0)
+        """(3,) ndarray [N]: resultant force in K_0, strips and parasite drag (equals ``Q[:3]``)."""
+        return self.force_0.sum(axis=0) + self.parasite_force_0
 
     @property
     def total_moment_0(self) -> np.ndarray:
         """(3,) ndarray [N m]: resultant moment about the K_0 origin (equals ``Q[3:6]``)."""
-        return self.moment_0.sum(axis=0)
+        return self.moment_0.sum(axis=0) + self.parasite_moment_0
 
     def to_pandas(self):
         """Per-strip table (pandas DataFrame), one row per strip."""
@@ -187,6 +194,9 @@ class AeroModel:
         self._nv = self._tree.nv
         self._data = pack_data(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
                                self._rho, self._wind)
+        drag = getattr(vehicle, "parasite_drag", None)
+        self._pd = None if drag is None or drag.drag_area == 0.0 else parasite_params(drag, self._rho,
+                                                                                       environment.wind_i)
 
     def _variant(self, *, vehicle=None, params=None, environment=None) -> "AeroModel":
         """A copy with some parts replaced, reusing the strips, tree and packed arrays that do not change."""
@@ -366,6 +376,8 @@ class AeroModel:
         out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
                           p, v, x, self._wind_array(t, p), self._rho, False, _DUMMY_DETAIL)
         nv = self._nv
+        if self._pd is not None:
+            parasite_drag_force(p, v, self._pd, out[:nv])
         return out[:nv], out[nv:]
 
     def compiled_kernel(self) -> CompiledKernel | None:
@@ -379,14 +391,17 @@ class AeroModel:
             the environment has a gust function (evaluated from Python). With a
             frozen wind field (``Environment.field``) the kernel is
             :func:`ornithopter.aero._kernel.aero_force_field` with the field's
-            parameters appended.
+            parameters appended. With a vehicle ``parasite_drag``, the kernel of
+            :func:`ornithopter.aero.parasite.with_parasite_drag` adds the fuselage drag.
         """
         if self._gust is not None:
             return None
         field = self._environment.field
-        if field is not None:
-            return CompiledKernel(aero_force_field, np.concatenate([self._data, field.packed]))
-        return CompiledKernel(aero_force, self._data)
+        kernel, data = (aero_force, self._data) if field is None else (
+            aero_force_field, np.concatenate([self._data, field.packed]))
+        if self._pd is not None:
+            kernel, data = with_parasite_drag(kernel, data, self._pd)
+        return CompiledKernel(kernel, data)
 
     def evaluate(self, t: float, p, v, x=None) -> AeroResult:
         """All per-strip and per-surface loads at one instant (the inspection path).
@@ -398,7 +413,12 @@ class AeroModel:
         wind = self._wind_array(t, p)
         out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
                           p, v, x, wind, self._rho, True, detail)
-        return self._result(t, out[:self._nv], out[self._nv:], detail)
+        pf = pm = None
+        if self._pd is not None:
+            before = out[:self._nv].copy()
+            parasite_drag_force(p, v, self._pd, out[:self._nv])
+            pf, pm = out[V_U:V_U + 3] - before[V_U:V_U + 3], out[V_P:V_P + 3] - before[V_P:V_P + 3]
+        return self._result(t, out[:self._nv], out[self._nv:], detail, pf, pm)
 
     def initial_state(self, t: float, p, v) -> np.ndarray:
         """Model states in equilibrium with the current flow (steady lag states).
@@ -413,7 +433,7 @@ class AeroModel:
                     p, v, np.zeros(self.n_states), self._wind_array(t, p), self._rho, True, detail)
         return self._steady_state(detail)
 
-    def _result(self, t, Q, xdot, detail) -> AeroResult:
+    def _result(self, t, Q, xdot, detail, parasite_force=None, parasite_moment=None) -> AeroResult:
         d = detail
         s = self._strips
         F0 = d[:, D_F_0:D_F_0 + 3].copy()
@@ -428,6 +448,8 @@ class AeroModel:
             position_0=d[:, D_R_0:D_R_0 + 3].copy(), alpha=d[:, D_ALPHA].copy(), airspeed=d[:, D_AIRSPEED].copy(),
             cl=d[:, D_CL].copy(), cd=d[:, D_CD].copy(), lift=d[:, D_LIFT].copy(), drag=d[:, D_DRAG].copy(),
             surfaces=surfaces,
+            parasite_force_0=np.zeros(3) if parasite_force is None else np.asarray(parasite_force, dtype=float),
+            parasite_moment_0=np.zeros(3) if parasite_moment is None else np.asarray(parasite_moment, dtype=float),
         )
 
 

@@ -108,9 +108,11 @@ def quasi_steady_coefficients(alpha, par):
     Parameters
     ----------
     alpha : float [rad]
-    par : (15,) ndarray
-        ``[a, α0, C_D0, k, α_stall, blend_rate, C_D90, C_m0, cp, drag_scale, -, -, -, -, K]`` with
-        K = e^(blend_rate α_stall) (columns 10–13 are used by the Wagner model).
+    par : (16,) ndarray
+        ``[a, α0, C_D0, k, α_stall, blend_rate, C_D90, C_m0, cp, drag_scale, -, -, -, -, K, K_v]`` with
+        K = e^(blend_rate α_stall) (columns 10–13 are used by the Wagner model). With K_v > 0 the
+        attached branch is Polhamus' (1966) potential plus vortex lift,
+        C_L,att = a sin ε cos² ε + K_v |sin ε| sin ε cos ε with ε = α − α0 (→ a ε at small ε).
 
     Returns
     -------
@@ -126,6 +128,10 @@ def _qs_coefficients_sc(alpha, sa, ca, par):
     a = par[0]
     sig = _blend(alpha, par[5], par[14])
     cl_att = a * (alpha - par[1])
+    if par[15] > 0.0:  # Polhamus vortex lift (K_v = par[15]); K_p = a
+        se = math.sin(alpha - par[1])
+        ce = math.cos(alpha - par[1])
+        cl_att = a * se * ce * ce + par[15] * abs(se) * se * ce
     cd_att = par[2] + par[3] * cl_att * cl_att
     cl_fp = par[6] * sa * ca
     cd_fp = par[2] * ca * ca + par[6] * sa * sa

@@ -12,6 +12,18 @@ circle α ∈ (−π, π]:
 σ(α) is the smooth separation blend (:func:`~ornithopter.aero.coefficients.separation_blend`),
 a = s_L · slope(AR) with slope 2π, Helmbold's or Jones' finite-aspect-ratio
 slope, and s_L, s_D the trim scale factors of the strip's group (wing or tail).
+
+Options beyond the paper's model (all off by default, docs/aerodynamics.md):
+
+- per surface group: the tail's own lift slope and stall angle
+  (``tail_lift_slope``, ``tail_stall_angle``; a low-aspect-ratio tail);
+- Polhamus vortex lift (``vortex_lift`` = K_v > 0): the attached branch becomes
+  C_L = a sin ε cos² ε + K_v |sin ε| sin ε cos ε, ε = α − α0 (K_p = a);
+- a uniform induced inflow (``inflow_factor`` = k > 0): momentum theory over the
+  stroke disk S_d = π b²/4 gives the downwash w_i = k W / (2 ρ S_d U) at the
+  flight speed U (``inflow_airspeed``); the wing strips' angle of attack is
+  reduced by ε = w_i / U (an added zero-lift angle), the tail's by
+  ``tail_downwash_ratio`` · ε (2: the far wake of an elliptic load).
 Lift is ⟂ to the local flow toward the strip normal, drag ∥ to it:
 dF = ½ ρ U² c Δy (C_L ê_L + C_D ê_D), at the quarter chord.
 """
@@ -20,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Union
+from typing import Optional, Union
 
 import numpy as np
 
@@ -29,6 +41,9 @@ from .base import AeroModel, _check_number, _check_positive, _check_slope
 from .coefficients import lift_slope
 
 __all__ = ["QuasiSteadyParams", "QuasiSteady"]
+
+#: Standard gravity [m/s^2] of the inflow's weight.
+STANDARD_GRAVITY = 9.80665
 
 
 @dataclass(frozen=True)
@@ -58,6 +73,18 @@ class QuasiSteadyParams:
         Multipliers of the lift slope of the wing and tail groups.
     wing_drag_scale, tail_drag_scale : float
         Multipliers of C_D of the wing and tail groups.
+    tail_lift_slope : {"helmbold", "thin_airfoil", "jones"}, float or None
+        Lift slope of the tail group (None: ``lift_slope``), from the tail's own aspect ratio.
+    tail_stall_angle : float or None [rad]
+        Stall angle of the tail group (None: ``stall_angle``).
+    vortex_lift : float
+        Polhamus vortex-lift constant K_v (0: off; about π for aspect ratio 1).
+    inflow_factor : float
+        Induced-power factor k of the uniform inflow (0: off; 1.1–1.2 usual).
+    inflow_airspeed : float or None [m/s]
+        Flight speed U of the inflow (a scenario sets its airspeed; needed when ``inflow_factor > 0``).
+    tail_downwash_ratio : float
+        Downwash angle at the tail over the wing's inflow angle (default 2).
     """
 
     lift_slope: Union[str, float] = "helmbold"
@@ -72,6 +99,12 @@ class QuasiSteadyParams:
     tail_lift_scale: float = 1.0
     wing_drag_scale: float = 1.0
     tail_drag_scale: float = 1.0
+    tail_lift_slope: Union[str, float, None] = None
+    tail_stall_angle: Optional[float] = None
+    vortex_lift: float = 0.0
+    inflow_factor: float = 0.0
+    inflow_airspeed: Optional[float] = None
+    tail_downwash_ratio: float = 2.0
 
     def __post_init__(self):
         k = "aero.params"
@@ -88,33 +121,104 @@ class QuasiSteadyParams:
         _check_positive(f"{k}.cd90", self.cd90, allow_zero=True)
         _check_number(f"{k}.cm0", self.cm0)
         _check_number(f"{k}.post_stall_cp", self.post_stall_cp)
-        for name in ("wing_lift_scale", "tail_lift_scale", "wing_drag_scale", "tail_drag_scale"):
+        for name in ("wing_lift_scale", "tail_lift_scale", "wing_drag_scale", "tail_drag_scale", "vortex_lift",
+                     "inflow_factor", "tail_downwash_ratio"):
             _check_positive(f"{k}.{name}", getattr(self, name), allow_zero=True)
+        if self.tail_lift_slope is not None:
+            _check_slope(f"{k}.tail_lift_slope", self.tail_lift_slope)
+        if self.tail_stall_angle is not None:
+            _check_positive(f"{k}.tail_stall_angle", self.tail_stall_angle)
+        if self.inflow_airspeed is not None:
+            _check_positive(f"{k}.inflow_airspeed", self.inflow_airspeed)
+        elif self.inflow_factor > 0.0:
+            from ..errors import InputError
+            raise InputError(f"{k}.inflow_airspeed", None, "an inflow (inflow_factor > 0) needs the flight speed "
+                             "inflow_airspeed [m/s] (a scenario sets it to its airspeed)")
+
+
+def surface_slope_and_stall(params, group: str, aspect_ratio: float) -> tuple[float, float]:
+    """Lift slope [1/rad] (before the group's scale) and stall angle [rad] of a surface group's strips."""
+    slope, stall = params.lift_slope, params.stall_angle
+    if group != "wing":
+        if getattr(params, "tail_lift_slope", None) is not None:
+            slope = params.tail_lift_slope
+        if getattr(params, "tail_stall_angle", None) is not None:
+            stall = params.tail_stall_angle
+    return lift_slope(slope, aspect_ratio), float(stall)
 
 
 def quasi_steady_rows(strips, params) -> np.ndarray:
-    """Section parameter rows (ns, 15) of the quasi-steady coefficients (columns 10–13 left zero)."""
-    rows = np.zeros((strips.n, 15))
+    """Section parameter rows (ns, 16) of the quasi-steady coefficients (columns 10–13 left zero)."""
+    rows = np.zeros((strips.n, 16))
     for si, sl in enumerate(strips.slices):
         AR = float(strips.aspect_ratio[si])
-        wing = strips.surface_groups[si] == "wing"
+        group = strips.surface_groups[si]
+        wing = group == "wing"
         ls = params.wing_lift_scale if wing else params.tail_lift_scale
         ds = params.wing_drag_scale if wing else params.tail_drag_scale
-        rows[sl, 0] = ls * lift_slope(params.lift_slope, AR)
+        slope, stall = surface_slope_and_stall(params, group, AR)
+        rows[sl, 0] = ls * slope
         rows[sl, 2] = params.cd0
         rows[sl, 3] = 1.0 / (math.pi * params.oswald * AR)
-        rows[sl, 4] = params.stall_angle
+        rows[sl, 4] = stall
         rows[sl, 5] = params.blend_rate
         rows[sl, 6] = params.cd90
         rows[sl, 7] = params.cm0
         rows[sl, 8] = params.post_stall_cp
         rows[sl, 9] = ds
-        rows[sl, 14] = math.exp(params.blend_rate * params.stall_angle)
+        rows[sl, 14] = math.exp(params.blend_rate * stall)
+        rows[sl, 15] = params.vortex_lift
     return rows
+
+
+def inflow_angle(vehicle, strips, density: float, factor: float, airspeed: float) -> float:
+    """Uniform momentum-theory inflow angle ε = w_i / U [rad] of the wings.
+
+    w_i = k W / (2 ρ S_d U) with W = m g the weight, S_d = π b² / 4 the disk of the
+    wing span b (the spanwise extent of the wing strips), k the induced-power factor.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    strips : StripGeometry
+    density : float [kg/m^3]
+    factor : float
+        k (0 gives 0).
+    airspeed : float [m/s]
+    """
+    if factor <= 0.0:
+        return 0.0
+    span = wing_span(strips)
+    disk = math.pi * span * span / 4.0
+    w_i = factor * vehicle.total_mass * STANDARD_GRAVITY / (2.0 * density * disk * airspeed)
+    return w_i / airspeed
+
+
+def wing_span(strips) -> float:
+    """Tip-to-tip span of the wing group [m]: twice the largest spanwise extent of a wing surface's strips."""
+    span = 0.0
+    for si in range(len(strips.slices)):
+        if strips.surface_groups[si] == "wing":
+            span = max(span, 2.0 * float(strips.span[si]))
+    return span
 
 
 def _zero_lift_angles(vehicle, strips) -> np.ndarray:
     return np.array([vehicle.surfaces[i].zero_lift_angle for i in strips.surface], dtype=float)
+
+
+def _inflow_offsets(model) -> np.ndarray:
+    """(ns,) added zero-lift angle of the inflow [rad]: ε on the wings, ``tail_downwash_ratio`` ε elsewhere."""
+    P = model.params
+    s = model.strips
+    eps = inflow_angle(model.vehicle, s, model.environment.density, P.inflow_factor,
+                       P.inflow_airspeed or 1.0)
+    out = np.zeros(s.n)
+    if eps == 0.0:
+        return out
+    for si, sl in enumerate(s.slices):
+        out[sl] = eps if s.surface_groups[si] == "wing" else P.tail_downwash_ratio * eps
+    return out
 
 
 class QuasiSteady(AeroModel):
@@ -132,5 +236,5 @@ class QuasiSteady(AeroModel):
 
     def _parameter_rows(self):
         rows = quasi_steady_rows(self.strips, self.params)
-        rows[:, 1] = _zero_lift_angles(self.vehicle, self.strips)
+        rows[:, 1] = _zero_lift_angles(self.vehicle, self.strips) + _inflow_offsets(self)
         return rows

@@ -25,7 +25,7 @@ import numpy as np
 from ._kernel import D_W34, KIND_WAGNER
 from .base import AeroModel, _check_positive
 from .coefficients import WAGNER_JONES
-from .quasi_steady import QuasiSteadyParams, _zero_lift_angles, quasi_steady_rows
+from .quasi_steady import QuasiSteadyParams, _inflow_offsets, _zero_lift_angles, quasi_steady_rows
 
 __all__ = ["WagnerParams", "Wagner"]
 
@@ -61,7 +61,7 @@ class Wagner(AeroModel):
 
     def _parameter_rows(self):
         rows = quasi_steady_rows(self.strips, self.params)
-        rows[:, 1] = _zero_lift_angles(self.vehicle, self.strips)
+        rows[:, 1] = _zero_lift_angles(self.vehicle, self.strips) + _inflow_offsets(self)
         P = self.params
         rows[:, 10:14] = (P.a1, P.b1, P.a2, P.b2)
         return rows

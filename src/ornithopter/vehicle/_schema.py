@@ -31,7 +31,7 @@ from pydantic import BeforeValidator, Field, ValidationError, model_validator
 from ..errors import InputError
 from ..validation import Bounded, Matrix3, StrictTable, Text, Vector, first_error, input_error
 from ..validation import rule as _rule
-from .description import Body, LiftingSurface, RevoluteJoint, Station, Stroke, Vehicle
+from .description import Body, LiftingSurface, ParasiteDrag, RevoluteJoint, Station, Stroke, Vehicle
 
 __all__ = ["VehicleDocument", "validate_vehicle_document", "vehicle_from_dict", "vehicle_to_dict"]
 
@@ -46,6 +46,7 @@ Position = Vector("length")
 Direction = Vector("direction")
 Angles = Vector("angle")
 Inertia = Matrix3("inertia")
+NonNegative = Bounded("parameter", "non-negative")
 
 
 def _list(value):
@@ -137,6 +138,14 @@ class StrokeTable(_Table):
     frequency: Frequency = Field(1.0, description="nominal flapping frequency [Hz]")
 
 
+class ParasiteDragTable(_Table):
+    """``[parasite_drag]``: the fuselage's parasite drag, ½ ρ |u|² S_f C_D,f along the relative air velocity."""
+
+    frontal_area: NonNegative = Field(description="frontal (reference) area S_f [m^2] (required)")
+    drag_coefficient: NonNegative = Field(description="drag coefficient C_D,f on that area [-] (required)")
+    point: Position = Field((0.0, 0.0, 0.0), description="where the drag acts, root body frame [m]")
+
+
 class VehicleDocument(_Table):
     """A whole vehicle document: ``[vehicle]``, ``[bodies.*]``, optional ``[surfaces.*]`` and ``[stroke]``."""
 
@@ -144,6 +153,7 @@ class VehicleDocument(_Table):
     bodies: Annotated[dict[str, BodyTable], _tables("body", non_empty=True)]
     surfaces: Annotated[dict[str, SurfaceTable], _tables("surface", non_empty=False)] = Field(default_factory=dict)
     stroke: StrokeTable | None = None
+    parasite_drag: ParasiteDragTable | None = None
 
 
 def _plain(value):
@@ -211,8 +221,12 @@ def vehicle_from_dict(doc: Mapping[str, Any]) -> Vehicle:
     if d.stroke is not None:
         st = d.stroke
         stroke = Stroke(joints=st.joints, amplitude=st.amplitude, bias=st.bias, frequency=st.frequency)
+    drag = None
+    if d.parasite_drag is not None:
+        pd = d.parasite_drag
+        drag = ParasiteDrag(frontal_area=pd.frontal_area, drag_coefficient=pd.drag_coefficient, point=pd.point)
     return Vehicle(name=d.vehicle.name, description=d.vehicle.description, bodies=tuple(bodies),
-                   surfaces=tuple(surfaces), stroke=stroke)
+                   surfaces=tuple(surfaces), stroke=stroke, parasite_drag=drag)
 
 
 def vehicle_to_dict(vehicle: Vehicle) -> dict[str, Any]:
@@ -245,4 +259,8 @@ def vehicle_to_dict(vehicle: Vehicle) -> dict[str, Any]:
     if vehicle.stroke is not None:
         s = vehicle.stroke
         doc["stroke"] = {"joints": list(s.joints), "amplitude": s.amplitude, "bias": s.bias, "frequency": s.frequency}
+    if vehicle.parasite_drag is not None:
+        pd = vehicle.parasite_drag
+        doc["parasite_drag"] = {"frontal_area": pd.frontal_area, "drag_coefficient": pd.drag_coefficient,
+                                "point": list(pd.point)}
     return doc

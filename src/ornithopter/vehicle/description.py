@@ -37,7 +37,7 @@ from ..errors import InputError
 from ..layout import BASE_STATE_NAMES, TWIST, V_THETA
 from ..validation import bounded, checked, matrix3_of, vector_of
 
-__all__ = ["RevoluteJoint", "Body", "Station", "LiftingSurface", "Stroke", "Vehicle"]
+__all__ = ["RevoluteJoint", "Body", "Station", "LiftingSurface", "Stroke", "ParasiteDrag", "Vehicle"]
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -379,6 +379,39 @@ class Stroke:
 
 
 @dataclass(frozen=True)
+class ParasiteDrag:
+    """Parasite drag of the root body (fuselage): D = ½ ρ |u|² S_f C_D,f along the relative air velocity u.
+
+    Attributes
+    ----------
+    frontal_area : float [m^2]
+        Reference (frontal) area S_f, >= 0.
+    drag_coefficient : float [-]
+        Drag coefficient C_D,f on that area, >= 0.
+    point : (3,) tuple [m]
+        Where the drag acts, in the root body's frame (its moment about the origin follows).
+    """
+
+    frontal_area: float
+    drag_coefficient: float
+    point: Vec3 = (0.0, 0.0, 0.0)
+    _key: str = field(default="parasite_drag", repr=False, compare=False)
+
+    def __post_init__(self):
+        k = self._key
+        object.__setattr__(self, "frontal_area", _finite_number(f"{k}.frontal_area", self.frontal_area, "parameter",
+                                                                sign="non-negative"))
+        object.__setattr__(self, "drag_coefficient", _finite_number(
+            f"{k}.drag_coefficient", self.drag_coefficient, "parameter", sign="non-negative"))
+        object.__setattr__(self, "point", _finite_vector(f"{k}.point", self.point))
+
+    @property
+    def drag_area(self) -> float:
+        """float [m^2]: S_f C_D,f."""
+        return self.frontal_area * self.drag_coefficient
+
+
+@dataclass(frozen=True)
 class Vehicle:
     """A floating-base tree of rigid bodies on revolute joints.
 
@@ -396,6 +429,8 @@ class Vehicle:
         Default flapping stroke.
     description : str
         Free text.
+    parasite_drag : ParasiteDrag or None
+        Fuselage parasite drag (None: none modelled).
     """
 
     name: str
@@ -403,6 +438,7 @@ class Vehicle:
     surfaces: tuple[LiftingSurface, ...] = ()
     stroke: Stroke | None = None
     description: str = ""
+    parasite_drag: ParasiteDrag | None = None
 
     def __post_init__(self):
         _name("vehicle.name", self.name)
@@ -465,6 +501,8 @@ class Vehicle:
             for i, j in enumerate(self.stroke.joints):
                 if j not in jnames:
                     raise InputError(f"stroke.joints[{i}]", j, f"joint does not exist (joints are {self.joint_names})")
+        if self.parasite_drag is not None and not isinstance(self.parasite_drag, ParasiteDrag):
+            raise InputError("parasite_drag", self.parasite_drag, "must be a ParasiteDrag")
         problem = _mass_matrix_problem(bodies)
         if problem is not None:
             raise InputError("bodies", list(self.body_names), problem)
