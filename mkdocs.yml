@@ -70,6 +70,7 @@ nav:
   - Mass properties: mass-properties.md
   - Dynamics: dynamics.md
   - Aerodynamics: aerodynamics.md
+  - Fidelity and plausibility: fidelity.md
   - Scenarios: scenarios.md
   - Flight: flight.md
   - Simulation core: simulation.md

@@ -38,11 +38,13 @@ import math
 import os
 import time as _time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from .layout import P_THETA, V_THETA
 from .metrics import HOLD_METRICS, METRICS, flight_metrics, hold_metrics
+from .plausibility import diagnose
 from .results import jsonable
 from .scenario import FlightSetup, Scenario, default_scenario
 from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
@@ -51,7 +53,7 @@ __all__ = ["FlightRun", "fly", "prepare", "simulate_flight"]
 
 #: Keys every summary holds (see docs/flight.md and :mod:`ornithopter.metrics` for their definitions).
 SUMMARY_KEYS = (*METRICS, *HOLD_METRICS, "trim_residual", "floquet_multipliers", "floquet_moduli", "wall_time_s",
-                "simulation_wall_time_s", "real_time_factor")
+                "simulation_wall_time_s", "real_time_factor", "plausibility")
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +82,11 @@ class FlightRun:
     def window(self, cycles: int = 2) -> np.ndarray:
         """Boolean mask of the output samples in the last ``cycles`` full flap periods."""
         return self.result.cycle_window(self.scenario.period, cycles)
+
+    @cached_property
+    def plausibility(self) -> dict:
+        """The flight's plausibility diagnostics over the summary's window (:func:`ornithopter.plausibility.diagnose`)."""
+        return diagnose(self)
 
     def summary(self) -> dict:
         """Named metrics of the flight (over the last two flap cycles) plus what was flown.
@@ -111,6 +118,7 @@ class FlightRun:
             "duration_s": float(res.t[-1] - res.t[0]),
             "output_dt_s": float(res.t[1] - res.t[0]) if res.t.size > 1 else None,
             "window_s": [float(tw[0]), float(tw[-1])] if tw.size else None,
+            "plausibility": self.plausibility,
             "trim": None if tr is None else tr.to_dict(),
             "scenario": sc.to_dict(),
             "vehicle": {"name": vehicle.name, "source": sc.vehicle_source,

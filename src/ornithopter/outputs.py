@@ -90,6 +90,7 @@ def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
     if figures:
         from .plots import save_figure
         from .plots.flight import plot_flight_path, plot_joints, plot_lateral, plot_longitudinal
+        from .plots.plausibility import plot_plausibility
         from .viewer import save_html
 
         figs = {
@@ -97,6 +98,7 @@ def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
             "longitudinal": plot_longitudinal(run.result),
             "lateral": plot_lateral(run.result),
             "joints": plot_joints(run.result),
+            "plausibility": plot_plausibility(run.plausibility),
         }
         for name, fig in figs.items():
             p = folder / f"{name}.png"

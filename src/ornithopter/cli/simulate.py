@@ -40,6 +40,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..flight import check_resources, fly
     from ..outputs import save_flight
+    from ..plausibility import warning_lines
     from ..results import prepare_output
     from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError
@@ -60,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     paths = save_flight(flight, out, figures=not args.no_figures)
     s = flight.summary()
+    for line in warning_lines(s["plausibility"]):
+        print(line, file=sys.stderr)
     if not args.quiet:
         tr = flight.trim
         if tr is not None:
