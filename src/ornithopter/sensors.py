@@ -255,18 +255,32 @@ def _uniform(t):
     return n
 
 
+#: The filter runs on the output grid refined by this factor, the input a cubic spline through the output
+#: samples (its error falls as the fourth power of the step, where a linear input's falls as the square).
+FILTER_UPSAMPLING = 4
+
+
 def _lowpass(t, y, order, cutoff):
-    """Continuous Butterworth low-pass of the columns of y (N, c), from steady state at the first sample."""
+    """Continuous Butterworth low-pass of the columns of y (N, c), from steady state at the first sample.
+
+    Returns the refined grid and the filtered signal on it.
+    """
+    from scipy.interpolate import CubicSpline
     from scipy.signal import StateSpace, butter, lsim, tf2ss
 
+    if t.size >= 4:
+        tf = np.linspace(t[0], t[-1], (t.size - 1) * FILTER_UPSAMPLING + 1)
+        yf = CubicSpline(t, y, axis=0)(tf)
+    else:
+        tf, yf = t, y
     A, B, C, D = tf2ss(*butter(int(order), 2 * np.pi * float(cutoff), analog=True))
     sys = StateSpace(A, B, C, D)
-    out = np.empty_like(y)
+    out = np.empty_like(yf)
     x_unit = -np.linalg.solve(A, B[:, 0])  # steady state for a unit input
-    for j in range(y.shape[1]):
-        _, yj, _ = lsim(sys, y[:, j], t - t[0], X0=x_unit * y[0, j])
+    for j in range(yf.shape[1]):
+        _, yj, _ = lsim(sys, yf[:, j], tf - tf[0], X0=x_unit * yf[0, j])
         out[:, j] = yj
-    return out
+    return tf, out
 
 
 def _delayed(t, y, ts):
@@ -386,10 +400,11 @@ class Sensors:
             f = specific_force(sub, imu.position, gravity=gravity) @ C.T
             w = np.asarray(sub.v)[:, W_B] @ C.T
             y = np.column_stack([f, w])
+            tf = t
             if imu.filter_cutoff is not None:
-                y = _lowpass(t, y, imu.filter_order, imu.filter_cutoff)
+                tf, y = _lowpass(t, y, imu.filter_order, imu.filter_cutoff)
             ts = _sample_instants(t[0], t[-1], imu.rate)
-            s = _delayed(t, y, ts - imu.latency)
+            s = _delayed(tf, y, ts - imu.latency)
             scale = np.r_[imu.accel_scale, imu.gyro_scale]
             bias = np.r_[imu.accel_bias, imu.gyro_bias]
             s = s * (1.0 + scale) + bias

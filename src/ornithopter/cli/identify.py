@@ -20,7 +20,9 @@ def register(sub) -> None:
     p = sub.add_parser(
         "identify", help="estimate scenario parameters from a flight log (equation error, output error, periodic)",
         description="Fit the free parameters (trim vocabulary: aero.*, wing.incidence, wing.twist_gain, stroke.*, "
-                    "joint.*) of a scenario's model to a flight log whose columns are those of trajectory.csv. "
+                    "joint.*) of a scenario's model to a flight log whose columns are those of trajectory.csv, "
+                    "or the sensor channels of sensors.csv (imu_*, mocap_*; output_error fits them through the "
+                    "scenario's [sensors], the measurement model: docs/sensors.md). "
                     "Starting values come from the scenario (its trimmed flight). Writes identification.json, "
                     "identified_scenario.toml and figures. --method metrics fits the re-trimmed orbit's summary metrics to "
                     "reference metrics (--reference, e.g. the Slow Hawk flight test) instead of a log. "
@@ -39,7 +41,7 @@ def register(sub) -> None:
                         "metrics (fit the re-trimmed orbit's summary metrics to --reference)")
     p.add_argument("--channels", metavar="NAME[,NAME...]", default=None,
                    help="log channels fitted by output_error/periodic (default: u, w, q, pitch, altitude, "
-                        "ax, az where logged)")
+                        "ax, az where logged; else imu_acc_x, imu_acc_z, imu_gyro_q, mocap_pitch, mocap_z)")
     p.add_argument("--noise", metavar="CHANNEL=SIGMA[,...]", default=None,
                    help="known noise standard deviations per channel (default: estimated)")
     p.add_argument("--bounds", metavar="NAME=LO:HI[,...]", default=None,

@@ -17,7 +17,8 @@ def register(sub) -> None:
         "simulate", help="trim and simulate a flight scenario (default: the paper's trimmed level flight)",
         description="Trim the periodic flapping flight of a scenario by shooting, simulate it, and write the "
                     "flight path and state-history figures, the 3-D browser view (flight.html), the trajectory (CSV + NPZ + "
-                    "netCDF trajectory.nc) and summary.json. With no "
+                    "netCDF trajectory.nc) and summary.json, and sensors.csv when the scenario has [sensors] "
+                    "(docs/sensors.md). With no "
                     "arguments: the paper's case (built-in Slow Hawk, quasi-steady aerodynamics, 4.7 Hz, "
                     "5 m/s, tail -0.3491 rad). Exit status: 0 completed, 1 no trim found, 2 bad input, "
                     "3 the run stopped early (ground contact, envelope, non-finite state).")

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..layout import ETA, P_THETA, P_X, P_Y, P_Z, V_THETA
-from ..rotations import quat_from_euler
+from ..layout import ETA, P_THETA, P_X, P_Y, P_Z, V_B, V_THETA
+from ..rotations import quat_from_euler, quat_to_matrix
 from ..scenario import parameters as registry
 
 __all__ = ["Identification"]
@@ -242,9 +242,14 @@ def log_state(log, k: int, model, reference, *, airspeed: float = 5.0):
     Position from ``x_m, y_m, z_m`` (or ``altitude_m``), attitude from
     ``eta0..3`` (else the Euler angles), body velocities and rates from
     ``u_m_s … r_rad_s``, joints from their angle and rate channels (else the
-    joint reference at that time). A missing channel or sample is 0, except u
-    (``airspeed``). Values are local quadratic fits over ±3 samples, which
-    smooths measurement noise.
+    joint reference at that time). A log of sensor channels (``sensors.csv``)
+    stands in where the state channels are missing: the motion capture's
+    position and Euler angles, the gyro's rates, and body velocities from the
+    motion-capture position's derivative rotated into the body axes (the
+    marker offset and the IMU's mount rotation are neglected: these are the
+    starting values of estimated initial states). A missing channel or sample
+    is 0, except u (``airspeed``). Values are local quadratic fits over ±3
+    samples, which smooths measurement noise.
 
     Returns
     -------
@@ -253,8 +258,14 @@ def log_state(log, k: int, model, reference, *, airspeed: float = 5.0):
     """
     t = log.t
 
-    def val(name, default):
+    stand_in = {"x_m": "mocap_x_m", "y_m": "mocap_y_m", "z_m": "mocap_z_m", "yaw_rad": "mocap_yaw_rad",
+                "pitch_rad": "mocap_pitch_rad", "roll_rad": "mocap_roll_rad", "p_rad_s": "imu_gyro_p_rad_s",
+                "q_rad_s": "imu_gyro_q_rad_s", "r_rad_s": "imu_gyro_r_rad_s"}
+
+    def val(name, default, deriv=0):
         if name not in log:
+            if name in stand_in and stand_in[name] in log:
+                return val(stand_in[name], default, deriv)
             return default
         lo, hi = max(0, k - 3), min(t.size, k + 4)
         y = log[name][lo:hi]
@@ -262,8 +273,8 @@ def log_state(log, k: int, model, reference, *, airspeed: float = 5.0):
         ok = np.isfinite(y)
         if ok.sum() >= 4:
             c = np.polyfit(tt[ok], y[ok], 2)
-            return float(np.polyval(c, 0.0))
-        if ok.any():
+            return float(c[1]) if deriv else float(np.polyval(c, 0.0))
+        if ok.any() and not deriv:
             return float(np.mean(y[ok]))
         return default
 
@@ -286,6 +297,10 @@ def log_state(log, k: int, model, reference, *, airspeed: float = 5.0):
         v[V_THETA + j] = val(f"{name}_rate_rad_s", float(thd_ref[j]))
     for i, name in enumerate(("u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s")):
         v[i] = val(name, airspeed if name == "u_m_s" else 0.0)
+    if not any(c in log for c in ("u_m_s", "v_m_s", "w_m_s")) and all(
+            f"mocap_{a}_m" in log for a in "xyz"):
+        rdot = np.array([val(f"mocap_{a}_m", 0.0, deriv=1) for a in "xyz"])
+        v[V_B] = quat_to_matrix(p[ETA]).T @ rdot
     return p, v
 
 

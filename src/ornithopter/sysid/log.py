@@ -6,7 +6,10 @@ any subset of the trajectory columns (:func:`log_columns`): ``x_m``, ``z_m``,
 ``u_m_s``, ``v_m_s``, ``w_m_s``, ``p_rad_s``, ``q_rad_s``, ``r_rad_s``,
 ``ax_b_m_s2``…, per joint ``<joint>_rad``, ``<joint>_rate_rad_s``,
 ``<joint>_torque_Nm`` …, ``Q_X``…, ``force_state_<i>``. A simulated flight is
-therefore a valid log. Missing samples are empty cells or ``nan``. Sampling must
+therefore a valid log. So are the sensor channels of ``sensors.csv``
+(``imu_acc_x_m_s2`` … ``imu_gyro_r_rad_s``, ``mocap_x_m`` … ``mocap_yaw_rad``,
+:mod:`ornithopter.sensors`): fitted by output error, their measurement model is
+the scenario's ``[sensors]``. Missing samples are empty cells or ``nan``. Sampling must
 be uniform (a relative jitter up to 1e-3 of the step is accepted; missing
 samples are NaN rows, not gaps in time). A last row closer to the one before
 than the step (a simulation's final instant, off its output grid) is dropped.
@@ -302,6 +305,15 @@ class FlightLog:
 
 
 def _check_name(name, known, by_base, joint_like, n_force_states) -> str | None:
+    from ..sensors import SENSOR_CHANNELS
+
+    if name in SENSOR_CHANNELS:
+        return None
+    base, suffix = _split_units(name)
+    sensor_base = {_split_units(k)[0]: k for k in SENSOR_CHANNELS}
+    if base in sensor_base:
+        return (f"wrong units suffix {suffix or '(none)'!r}: this sensor channel is logged as "
+                f"{sensor_base[base]!r} (SI units)")
     if known is not None:
         if name in known:
             return None

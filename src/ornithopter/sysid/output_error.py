@@ -23,6 +23,19 @@ the sensitivities along the orbit (the initial state eliminated by the implicit
 function theorem). Cumulative channels (position, altitude, yaw) are compared
 with their linear trend and mean removed.
 
+**Sensor channels.** A log of ``sensors.csv`` channels (``imu_acc_z_m_s2``,
+``imu_gyro_q_rad_s``, ``mocap_pitch_rad`` …) is fitted through the scenario's
+``[sensors]``: the model's prediction of a channel is
+:meth:`ornithopter.sensors.Sensors.measure` of the simulated segment without
+noise (mount, filter, latency, sampling and hold, bias and scale included), so
+the fit compares like with like. The segments are then flown on an output grid
+finer than the log's by the factor nearest ``log step / [integration] output_dt``
+(the sensor model's truth grid), and the first samples of each segment are left
+out of the IMU channels' residuals — those within the latency plus five time
+constants of the filter (5 √2 / (2π f_c) for a Butterworth's slowest pole), where
+the model's filter, started at its steady state, has not yet forgotten the start.
+Multiple shooting only: the periodic mode refuses sensor channels.
+
 Cramér–Rao bounds: :func:`.common.coloured_covariance`.
 """
 
@@ -44,6 +57,9 @@ __all__ = ["output_error"]
 
 #: Channels fitted by default (those of them the log has).
 DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_b_m_s2", "az_b_m_s2")
+
+#: Sensor channels fitted by default when the log has none of :data:`DEFAULT_CHANNELS` (those it has).
+DEFAULT_SENSOR_CHANNELS = ("imu_acc_x_m_s2", "imu_acc_z_m_s2", "imu_gyro_q_rad_s", "mocap_pitch_rad", "mocap_z_m")
 
 #: Channels that accumulate (compared without trend and mean in the periodic mode).
 CUMULATIVE = ("x_m", "y_m", "z_m", "altitude_m", "yaw_rad", "work_joint_J", "work_external_J")
@@ -90,7 +106,7 @@ def gauss_newton_decrement(G_blocks, e_blocks, *, free=None) -> float:
 
 def _channels(log, channels):
     if channels is None:
-        channels = [c for c in DEFAULT_CHANNELS if c in log]
+        channels = [c for c in DEFAULT_CHANNELS if c in log] or [c for c in DEFAULT_SENSOR_CHANNELS if c in log]
         if not channels:
             raise InputError("columns", log.names, f"none of the default output-error channels {list(DEFAULT_CHANNELS)}"
                              " is in the log; name channels explicitly", file=log.source)
@@ -147,15 +163,61 @@ class _Flights:
         return out
 
 
-def _outputs(res, channels, n, detrend=False):
+class _SensorModel:
+    """The measurement model of sensor channels: the scenario's [sensors] without noise."""
+
+    def __init__(self, scenario, channels, log):
+        from ..sensors import IMU_CHANNELS, MOCAP_CHANNELS, SENSOR_CHANNELS, Sensors
+
+        self.channels = [c for c in channels if c in SENSOR_CHANNELS]
+        self.sensors = None
+        self.fine = 1
+        self.settle = 0
+        if not self.channels:
+            return
+        if scenario.sensors is None:
+            raise InputError.rule_only("sensors", f"the log's sensor channels ({', '.join(self.channels)}) need "
+                                       "the [sensors] table that produced them in the scenario (their "
+                                       "measurement model; docs/sensors.md)", file=scenario.file)
+        self.sensors = Sensors.from_dict(scenario.sensors)
+        for group, sensor, table in ((IMU_CHANNELS, self.sensors.imu, "imu"),
+                                     (MOCAP_CHANNELS, self.sensors.mocap, "mocap")):
+            used = [c for c in self.channels if c in group]
+            if used and sensor is None:
+                raise InputError.rule_only(f"sensors.{table}", f"the log's channel {used[0]} needs a "
+                                           f"[sensors.{table}] table in the scenario", file=scenario.file)
+        self.fine = max(1, int(round(log.dt / scenario.output_dt)))
+        imu = self.sensors.imu
+        if imu is not None and any(c in IMU_CHANNELS for c in self.channels):
+            settle = imu.latency + (5 * math.sqrt(2) / (2 * math.pi * imu.filter_cutoff) if imu.filter_cutoff else 0.0)
+            self.settle = int(math.ceil(settle / log.dt - 1e-9))
+        self.imu_channels = [c for c in self.channels if c in IMU_CHANNELS]
+
+    def mask_start(self, Z, channels):
+        """Z (n, c) with the IMU channels' first samples (the filter's start) set to NaN: left out of the fit."""
+        if self.settle:
+            Z = Z.copy()
+            for j, c in enumerate(channels):
+                if c in self.imu_channels:
+                    Z[:self.settle, j] = np.nan
+        return Z
+
+    def outputs(self, res, m, gravity):
+        times = np.asarray(res.t)[::self.fine][:m]
+        return self.sensors.measure(res, gravity=gravity, noise=False, times=times)
+
+
+def _outputs(res, channels, n, detrend=False, sensor_model=None, gravity=None):
     """(n, c) model outputs on the first n output samples (NaN past a stop, all NaN without a flight)."""
     out = np.full((n, len(channels)), np.nan)
     if res is None:
         return out
     cols = res.columns()
-    m = min(n, res.t.size)
+    fine = 1 if sensor_model is None else sensor_model.fine
+    m = min(n, (res.t.size - 1) // fine + 1)
+    readings = sensor_model.outputs(res, m, gravity) if sensor_model is not None and sensor_model.channels else {}
     for j, c in enumerate(channels):
-        y = np.asarray(cols[c][:m], dtype=float)
+        y = np.asarray(readings[c] if c in readings else cols[c][::fine][:m], dtype=float)
         out[:m, j] = y
     if detrend:
         tt = res.t[:m] - res.t[0]
@@ -234,6 +296,7 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     """
     free = check_free(scenario, free)
     channels = _channels(log, channels)
+    sensor_model = _SensorModel(scenario, channels, log)
     T = scenario.period
     seg_len = segment_periods * T
     dt = log.dt
@@ -256,7 +319,9 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     seg_idx = [(s * n_per, s * n_per + n_per) for s in range(n_seg)]
     base_states = [log_state(log, i0, st0.model, st0.reference, airspeed=scenario.airspeed) for i0, _ in seg_idx]
     ic0 = np.concatenate([ic_chart.from_full(p, v) for p, v in base_states])
-    Z = [np.column_stack([log[c][i0:i1 + 1] for c in channels]) for i0, i1 in seg_idx]
+    Z = [sensor_model.mask_start(np.column_stack([log[c][i0:i1 + 1] for c in channels]), channels)
+         for i0, i1 in seg_idx]
+    gravity = float(st0.model.gravity)
     npar, nic = len(free), len(ic_names)
     x0 = np.concatenate([theta0, ic0])
     sigma = _sigma(log, channels)
@@ -269,14 +334,14 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
                 p, v = ic_chart.to_full(x[npar + s * nic:npar + (s + 1) * nic], *base_states[s])
                 i0, i1 = seg_idx[s]
                 jobs.append((th, p, v, float(log.t[i0]), float(log.t[i1])))
-        res = flights.run(jobs, dt)
+        res = flights.run(jobs, dt / sensor_model.fine)
         if progress is not None:
             progress(len(jobs))
         out, k = [], 0
         for segs in segs_list:
             d = {}
             for s in segs:
-                d[s] = _outputs(res[k], channels, n_per + 1)
+                d[s] = _outputs(res[k], channels, n_per + 1, sensor_model=sensor_model, gravity=gravity)
                 k += 1
             out.append(d)
         return out
@@ -326,7 +391,7 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
         rows = []
         for s in range(n_seg):
             Js = np.zeros((G[s].shape[0] * G[s].shape[1], x.size))
-            g = G[s].reshape(-1, npar + nic)
+            g = np.where(np.isfinite(Z[s])[:, :, None], G[s], 0.0).reshape(-1, npar + nic)  # left-out samples
             Js[:, :npar] = -g[:, :npar]
             Js[:, npar + s * nic:npar + (s + 1) * nic] = -g[:, npar:]
             rows.append(Js)
@@ -502,6 +567,12 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
     """
     free = check_free(scenario, free)
     channels = _channels(log, channels)
+    from ..sensors import SENSOR_CHANNELS
+
+    sensor_channels = [c for c in channels if c in SENSOR_CHANNELS]
+    if sensor_channels:
+        raise InputError.rule_only(sensor_channels[0], "the periodic mode fits phase-averaged states; fit sensor "
+                                   "channels by output error (method output_error)", file=log.source)
     T = scenario.period
     vehicle = scenario.vehicle
     if phase_channel == "auto":
