@@ -106,3 +106,20 @@ def test_output_error_on_noisy_sensor_logs_recovers_the_truth_within_its_bounds_
     z = np.array(z)
     assert np.all(np.abs(z) < 3.5), z
     assert 0.2 < np.sqrt(np.mean(z ** 2)) < 2.0, z      # neither optimistic nor far too cautious bounds
+
+
+def test_identify_cli_refuses_sensor_channels_it_cannot_model(tmp_path, capsys):
+    from ornithopter.cli import main
+
+    path = tmp_path / "sensors.csv"
+    rows = "\n".join(f"{0.005 * k:.3f},{-9.8 + 0.1 * k},{0.01 * k}" for k in range(200))
+    path.write_text("t_s,imu_acc_z_m_s2,imu_gyro_q_rad_s\n" + rows + "\n")
+    out = tmp_path / "o"
+    for extra, words in (([], ("[sensors]", "paper_level_flight.toml")),
+                         (["--scenario", "paper_flight_test", "--method", "periodic"], ("output_error",))):
+        code = main(["identify", "--log", str(path), "--free", "aero.wing_lift_scale", "--output", str(out),
+                     "--quiet", *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        assert all(w in err for w in words), err
+    assert not out.exists()

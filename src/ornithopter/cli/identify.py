@@ -146,7 +146,11 @@ def run(args: argparse.Namespace) -> int:
         log.require(min_duration=args.segment_periods * sc.period, what="output error")
     elif args.method == "periodic":
         log.require(min_duration=sc.period, what="the periodic fit (one flap period)")
-    elif args.method == "equation_error" and nf:
+    if args.method in ("output_error", "periodic"):
+        from ..sysid.output_error import check_channels
+
+        check_channels(sc, log, channels, periodic=args.method == "periodic")
+    if args.method == "equation_error" and nf:
         raise InputError("aero.model", sc.aero_model, "equation error needs a force model without lag states "
                          "(quasi_steady); use --method output_error or periodic",
                          file=sc.file)

@@ -163,6 +163,40 @@ class _Flights:
         return out
 
 
+def check_channels(scenario, log, channels=None, *, periodic: bool = False) -> list[str]:
+    """The channels a log-based fit will use, checked against the log and the scenario, before any work.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    log : FlightLog
+    channels : sequence of str, optional
+        Default: those of :data:`DEFAULT_CHANNELS` the log has, else those of
+        :data:`DEFAULT_SENSOR_CHANNELS`.
+    periodic : bool
+        For the periodic mode, which fits no sensor channels.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    InputError
+        A channel the log lacks; sensor channels without the scenario's ``[sensors]`` (or its
+        ``imu``/``mocap`` table) to model them; sensor channels in the periodic mode.
+    """
+    from ..sensors import SENSOR_CHANNELS
+
+    channels = _channels(log, channels)
+    sensor_channels = [c for c in channels if c in SENSOR_CHANNELS]
+    if periodic and sensor_channels:
+        raise InputError.rule_only(sensor_channels[0], "the periodic mode fits phase-averaged states; fit sensor "
+                                   "channels by output error (method output_error)", file=log.source)
+    _SensorModel(scenario, channels, log)
+    return channels
+
+
 class _SensorModel:
     """The measurement model of sensor channels: the scenario's [sensors] without noise."""
 
@@ -566,13 +600,7 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
         ``extra`` holds the orbit's initial state, the cycles averaged and the offset.
     """
     free = check_free(scenario, free)
-    channels = _channels(log, channels)
-    from ..sensors import SENSOR_CHANNELS
-
-    sensor_channels = [c for c in channels if c in SENSOR_CHANNELS]
-    if sensor_channels:
-        raise InputError.rule_only(sensor_channels[0], "the periodic mode fits phase-averaged states; fit sensor "
-                                   "channels by output error (method output_error)", file=log.source)
+    channels = check_channels(scenario, log, channels, periodic=True)
     T = scenario.period
     vehicle = scenario.vehicle
     if phase_channel == "auto":
