@@ -226,3 +226,22 @@ def test_paper_case_reproduces_its_summary():
         assert s[k] == pytest.approx(ref, rel=1e-6), k
     for k, ref in PAPER_TRIM.items():
         assert run.trim.parameters[k] == pytest.approx(ref, rel=1e-7, abs=1e-9), k
+
+
+def test_delaurier_has_the_tail_and_inflow_options(vehicle):
+    from ornithopter.aero import DeLaurier
+
+    plain = DeLaurier(vehicle)
+    opts = DeLaurier(vehicle, params=DeLaurier.params_type(tail_lift_slope="helmbold", tail_stall_angle=0.7,
+                                                           inflow_factor=1.15, inflow_airspeed=5.0))
+    s = opts.strips
+    tail = s.slices[s.surface_names.index("tail")]
+    wing = s.slices[0]
+    r0, r1 = plain.parameter_rows, opts.parameter_rows
+    assert np.all(r1[tail, 0] == pytest.approx(lift_slope("helmbold", 1.0)))
+    assert np.all(r1[wing, 0] == r0[wing, 0])                           # the wings keep Jones' slope
+    assert np.all(r1[tail, 4] == 0.7) and np.all(r1[wing, 4] == r0[wing, 4])
+    assert np.all(r1[tail, 13] == pytest.approx(math.exp(50 * 0.7)))
+    eps = inflow_angle(vehicle, s, RHO, 1.15, 5.0)
+    np.testing.assert_allclose(r1[wing, 1] - r0[wing, 1], eps, rtol=1e-12)
+    np.testing.assert_allclose(r1[tail, 1] - r0[tail, 1], 2 * eps, rtol=1e-12)

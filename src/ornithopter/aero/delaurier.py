@@ -44,8 +44,8 @@ import numpy as np
 
 from ._kernel import D_W2, D_W34, KIND_DELAURIER
 from .base import AeroModel, _check_number, _check_positive, _check_slope
-from .coefficients import jones_coefficients, lift_slope
-from .quasi_steady import _zero_lift_angles
+from .coefficients import jones_coefficients
+from .quasi_steady import _check_options, _inflow_offsets, _zero_lift_angles, surface_slope_and_stall
 
 __all__ = ["DeLaurierParams", "DeLaurier"]
 
@@ -81,6 +81,9 @@ class DeLaurierParams:
         Multipliers of the slope per group.
     wing_drag_scale, tail_drag_scale : float
         Multipliers of the friction drag per group.
+    tail_lift_slope, tail_stall_angle, inflow_factor, inflow_airspeed, tail_downwash_ratio
+        The tail group's own slope and stall angle and the uniform inflow, as in
+        :class:`~ornithopter.aero.QuasiSteadyParams` (off by default).
     """
 
     lift_slope: Union[str, float] = "jones"
@@ -98,6 +101,11 @@ class DeLaurierParams:
     tail_lift_scale: float = 1.0
     wing_drag_scale: float = 1.0
     tail_drag_scale: float = 1.0
+    tail_lift_slope: Union[str, float, None] = None
+    tail_stall_angle: Optional[float] = None
+    inflow_factor: float = 0.0
+    inflow_airspeed: Optional[float] = None
+    tail_downwash_ratio: float = 2.0
 
     def __post_init__(self):
         k = "aero.params"
@@ -117,8 +125,10 @@ class DeLaurierParams:
             _check_positive(f"{k}.jones_c1", self.jones_c1, allow_zero=True)
         if self.jones_c2 is not None:
             _check_positive(f"{k}.jones_c2", self.jones_c2)
-        for name in ("wing_lift_scale", "tail_lift_scale", "wing_drag_scale", "tail_drag_scale"):
+        for name in ("wing_lift_scale", "tail_lift_scale", "wing_drag_scale", "tail_drag_scale", "inflow_factor",
+                     "tail_downwash_ratio"):
             _check_positive(f"{k}.{name}", getattr(self, name), allow_zero=True)
+        _check_options(k, self)
 
 
 class DeLaurier(AeroModel):
@@ -133,24 +143,26 @@ class DeLaurier(AeroModel):
         s = self.strips
         P = self.params
         rows = np.zeros((s.n, 14))
-        rows[:, 1] = _zero_lift_angles(self.vehicle, s)
+        rows[:, 1] = _zero_lift_angles(self.vehicle, s) + _inflow_offsets(self)
+        rows[:, 4] = P.stall_angle
         for si, sl in enumerate(s.slices):
             AR = float(s.aspect_ratio[si])
             wing = s.surface_groups[si] == "wing"
             c1, c2 = jones_coefficients(AR)
-            rows[sl, 0] = (P.wing_lift_scale if wing else P.tail_lift_scale) * lift_slope(P.lift_slope, AR)
+            slope, rows[sl, 4] = surface_slope_and_stall(P, s.surface_groups[si], AR)
+            rows[sl, 0] = (P.wing_lift_scale if wing else P.tail_lift_scale) * slope
             rows[sl, 9] = P.wing_drag_scale if wing else P.tail_drag_scale
             rows[sl, 10] = c1 if P.jones_c1 is None else P.jones_c1
             rows[sl, 11] = c2 if P.jones_c2 is None else P.jones_c2
         rows[:, 2] = P.suction_efficiency
         rows[:, 3] = -1.0 if P.friction_cd is None else P.friction_cd
-        rows[:, 4] = P.stall_angle
         rows[:, 5] = P.blend_rate
         rows[:, 6] = P.crossflow_cd
         rows[:, 7] = P.cm0
         rows[:, 8] = P.kinematic_viscosity
         rows[:, 12] = P.added_mass_time_constant
-        rows[:, 13] = math.exp(P.blend_rate * P.stall_angle)
+        for sl in s.slices:
+            rows[sl, 13] = math.exp(P.blend_rate * float(rows[sl.start, 4]))
         return rows
 
     def _steady_state(self, detail):

@@ -124,16 +124,21 @@ class QuasiSteadyParams:
         for name in ("wing_lift_scale", "tail_lift_scale", "wing_drag_scale", "tail_drag_scale", "vortex_lift",
                      "inflow_factor", "tail_downwash_ratio"):
             _check_positive(f"{k}.{name}", getattr(self, name), allow_zero=True)
-        if self.tail_lift_slope is not None:
-            _check_slope(f"{k}.tail_lift_slope", self.tail_lift_slope)
-        if self.tail_stall_angle is not None:
-            _check_positive(f"{k}.tail_stall_angle", self.tail_stall_angle)
-        if self.inflow_airspeed is not None:
-            _check_positive(f"{k}.inflow_airspeed", self.inflow_airspeed)
-        elif self.inflow_factor > 0.0:
-            from ..errors import InputError
-            raise InputError(f"{k}.inflow_airspeed", None, "an inflow (inflow_factor > 0) needs the flight speed "
-                             "inflow_airspeed [m/s] (a scenario sets it to its airspeed)")
+        _check_options(k, self)
+
+
+def _check_options(k, params) -> None:
+    """Check the per-group slope and stall and the inflow options of a parameter object (key prefix ``k``)."""
+    if params.tail_lift_slope is not None:
+        _check_slope(f"{k}.tail_lift_slope", params.tail_lift_slope)
+    if params.tail_stall_angle is not None:
+        _check_positive(f"{k}.tail_stall_angle", params.tail_stall_angle)
+    if params.inflow_airspeed is not None:
+        _check_positive(f"{k}.inflow_airspeed", params.inflow_airspeed)
+    elif params.inflow_factor > 0.0:
+        from ..errors import InputError
+        raise InputError(f"{k}.inflow_airspeed", None, "an inflow (inflow_factor > 0) needs the flight speed "
+                         "inflow_airspeed [m/s] (a scenario sets it to its airspeed)")
 
 
 def surface_slope_and_stall(params, group: str, aspect_ratio: float) -> tuple[float, float]:
