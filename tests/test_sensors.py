@@ -91,6 +91,14 @@ def test_a_vehicle_in_free_fall_reads_zero():
         assert np.abs(table[c]).max() < 1e-5 * g
 
 
+def test_an_imu_needs_the_recorded_accelerations():
+    flight = _result(np.linspace(0, 0.1, 11))
+    flight.vdot[:] = np.nan                                      # a run with record=False
+    with pytest.raises(ValueError, match="record=True"):
+        Sensors(imu=IMU(rate=100.0)).measure(flight)
+    assert "mocap_x_m" in Sensors(mocap=MotionCapture()).measure(flight)   # motion capture needs no accelerations
+
+
 def _fit_sine(t, y, f):
     """Gain and phase of y ≈ a sin(2πft) + b cos(2πft) + c against sin(2πft)."""
     X = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])

@@ -36,9 +36,10 @@ them in ``SimResult.vdot``; nothing is differentiated numerically.
    mount's roll, pitch and yaw (3-2-1, sensor axes relative to K_0);
 2. the anti-alias filter: a continuous-time Butterworth low-pass of order n and
    cutoff f_c, H(s) = 1/B_n(s/ω_c) (:func:`scipy.signal.butter` with
-   ``analog=True``), run over the flight's output grid
-   (:func:`scipy.signal.lsim`, input linear between samples) from its steady state
-   at the first sample;
+   ``analog=True``), run over the flight's output grid refined
+   :data:`FILTER_UPSAMPLING` times, its input a cubic spline through the output
+   samples (linear between the refined points, where the first-order-hold
+   discretisation of the filter is exact), from its steady state at the first sample;
 3. the latency τ: the sample taken at t reads the filtered signal at t − τ
    (cubic interpolation between output samples; held at its first value before
    the flight starts), a delay e^{−sτ};
@@ -263,23 +264,27 @@ FILTER_UPSAMPLING = 4
 def _lowpass(t, y, order, cutoff):
     """Continuous Butterworth low-pass of the columns of y (N, c), from steady state at the first sample.
 
+    The input is a cubic spline through the samples, evaluated on a grid refined
+    :data:`FILTER_UPSAMPLING` times and taken linear between its points; on that uniform grid
+    the continuous filter is exactly its first-order-hold discretisation
+    (:func:`scipy.signal.cont2discrete`, ``method="foh"``), run by :func:`scipy.signal.lfilter`.
     Returns the refined grid and the filtered signal on it.
     """
     from scipy.interpolate import CubicSpline
-    from scipy.signal import StateSpace, butter, lsim, tf2ss
+    from scipy.signal import butter, cont2discrete, lfilter, lfilter_zi
 
     if t.size >= 4:
         tf = np.linspace(t[0], t[-1], (t.size - 1) * FILTER_UPSAMPLING + 1)
         yf = CubicSpline(t, y, axis=0)(tf)
     else:
         tf, yf = t, y
-    A, B, C, D = tf2ss(*butter(int(order), 2 * np.pi * float(cutoff), analog=True))
-    sys = StateSpace(A, B, C, D)
-    out = np.empty_like(yf)
-    x_unit = -np.linalg.solve(A, B[:, 0])  # steady state for a unit input
-    for j in range(yf.shape[1]):
-        _, yj, _ = lsim(sys, yf[:, j], tf - tf[0], X0=x_unit * yf[0, j])
-        out[:, j] = yj
+    if tf.size < 2:
+        return tf, yf.copy()
+    b, a = butter(int(order), 2 * np.pi * float(cutoff), analog=True)
+    num, den, _ = cont2discrete((b, a), float(tf[1] - tf[0]), method="foh")
+    num = np.atleast_2d(num)[0]
+    zi = lfilter_zi(num, den)[:, None] * yf[0][None, :]  # steady state at the first sample
+    out, _ = lfilter(num, den, yf, axis=0, zi=zi)
     return tf, out
 
 
@@ -395,6 +400,9 @@ class Sensors:
         rng = np.random.default_rng(int(self.seed))
         sub = _Rows(result, n)
         if self.imu is not None:
+            if not np.all(np.isfinite(np.asarray(sub.vdot)[:, :6])):
+                raise ValueError("the flight's accelerations were not recorded (NaN in vdot): an IMU needs a "
+                                 "run with record=True")
             imu = self.imu
             C = imu.mount_matrix
             f = specific_force(sub, imu.position, gravity=gravity) @ C.T

@@ -51,6 +51,10 @@ def run(args: argparse.Namespace) -> int:
     metrics = summary.get("metrics", summary) if isinstance(summary, dict) else {}
     reference = load_reference(args.reference)
     sensors = _sensor_side(run_dir, summary) if has_sensors else None
+    if sensors is None and not args.quiet:
+        print(f"ornithopter compare: note: {run_dir} has no sensors.csv: the metrics are the model's state-based "
+              "ones; a scenario with [sensors] (e.g. paper_flight_test) adds them as a flight test measures them",
+              file=sys.stderr)
     rows = compare_metrics(metrics, reference, None if sensors is None else sensors["metrics"])
     out = prepare_output(args.output if args.output else run_dir)
     doc = {"run": str(run_dir), "reference": str(args.reference), "metrics": rows}
