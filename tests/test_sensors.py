@@ -200,7 +200,9 @@ def test_the_sensors_table_of_a_scenario():
                      ("[sensors.imu]\nposition = [0.0, 0.0]\n", "sensors.imu.position"),
                      ("[sensors.imu]\nlatency = -0.1\n", "sensors.imu.latency"),
                      ("[sensors.mocap]\nnoise = 0.1\n", "sensors.mocap.noise"),
-                     ("[sensors]\nseed = -1\n", "sensors.seed")):
+                     ("[sensors]\nseed = -1\n", "sensors.seed"),
+                     ("[sensors]\nseed = 2\n", "sensors"),
+                     ("[sensors.imu]\nrate = 1e6\n", "sensors.imu.rate")):
         with pytest.raises(InputError) as info:
             loads_scenario('[scenario]\nname = "s"\n' + bad, file="s.toml")
         assert info.value.key == key and "s.toml" in str(info.value)

@@ -159,8 +159,8 @@ LIMITS: dict[str, Limit] = {
     "parameter": Limit(-1e9, 1e9, "-", "value without a fixed unit (trim parameter start, aerodynamic "
                        "parameter)", "rules out overflow; each parameter's own rule applies after"),
     # sensors ([sensors] of a scenario)
-    "sample_rate": Limit(0.0, 1e6, "Hz", "sensor sample rate or filter cutoff", "MEMS IMUs sample up to tens of kHz",
-                         low_open=True),
+    "sample_rate": Limit(0.0, 1e5, "Hz", "sensor sample rate or filter cutoff",
+                         "MEMS IMUs sample up to about 32 kHz", low_open=True),
     "latency": Limit(0.0, 10.0, "s", "sensor latency", "a telemetry link adds at most seconds"),
     "noise_density": Limit(0.0, 1e3, "SI/sqrt(Hz)", "sensor white-noise density (m/s^2 or rad/s per root Hz)",
                            "consumer MEMS parts about 1e-3; 1e3 is no sensor"),

@@ -479,6 +479,9 @@ def _resolve(given: dict) -> dict:
     gu["velocity"] = list(gu["velocity"])
     out["gust"] = gu
     out["turbulence"] = doc.turbulence.model_dump()
+    if doc.sensors is not None and doc.sensors.imu is None and doc.sensors.mocap is None:
+        raise InputError("sensors", _plain(given.get("sensors")), "no sensor: give a [sensors.imu] or "
+                         "[sensors.mocap] table (or leave [sensors] out)")
     out["sensors"] = None if doc.sensors is None else _sensor_table(doc.sensors)
     if fl.altitude <= en.min_altitude:
         raise InputError("flight.altitude", fl.altitude, f"must be above envelope.min_altitude ({en.min_altitude} m)")
