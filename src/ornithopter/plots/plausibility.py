@@ -67,5 +67,5 @@ def plot_plausibility(diagnostics: dict):
         ax3.plot([i - 0.3, i + 0.3], [-s["cl_max_attainable"]] * 2, color="tab:red", lw=1)
     ax3.set_xticks(range(len(surf)), list(surf))
     ax3.set_ylabel("C_L (range; dot: mean on the flight speed)")
-    ax3.set_title("lift coefficients vs attainable maximum")
+    ax3.set_title("C_L vs attainable maximum")
     return fig
