@@ -197,7 +197,7 @@ def diagnose(run, *, cycles: int = 2) -> dict:
             "stalled_fraction": _mean(stalled[:, s], t),
             "lift_mean_n": _mean(lift_t[:, s], t),
             "reduced_frequency": {"root": math.pi * f * float(c[0]) / U, "tip": math.pi * f * float(c[-1]) / U,
-                                  "mean": math.pi * f * (S / float(strips.span[s])) / U},
+                                  "mean": math.pi * f * (S / float(strips.span[s])) / U} if U > 0 else None,
         }
     # power: joints, and the estimates
     tau_dot = np.sum(res.tau[idx][:, V_THETA:] * res.v[idx][:, THETA_DOT], axis=1)
@@ -231,7 +231,8 @@ def diagnose(run, *, cycles: int = 2) -> dict:
     tail_cl = [max(abs(v["cl_min"]), abs(v["cl_max"])) for v in surfaces.values() if v["group"] != "wing"]
     wing_area = [(v["stalled_fraction"], v["area_m2"]) for v in surfaces.values() if v["group"] == "wing"]
     tail_area = [(v["stalled_fraction"], v["area_m2"]) for v in surfaces.values() if v["group"] != "wing"]
-    wing_k = [v["reduced_frequency"]["mean"] for v in surfaces.values() if v["group"] == "wing"]
+    wing_k = [v["reduced_frequency"]["mean"] for v in surfaces.values()
+              if v["group"] == "wing" and v["reduced_frequency"] is not None]
     values = {
         "wing_cl": max(wing_cl) if wing_cl else None,
         "tail_cl": max(tail_cl) if tail_cl else None,
