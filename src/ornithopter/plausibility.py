@@ -79,7 +79,8 @@ CHECKS = {c.name: c for c in (
           "at k > 0.1 raises it transiently to 1.5-2 (McCroskey 1981)"),
     Check("tail_cl", -1.2, 1.2, "largest |C_L(t)| of the tail (local dynamic pressure)",
           "an aspect-ratio-1 flat plate reaches C_L,max 1.1-1.2 near 40 deg at Re 1e5 (Torres & Mueller 2004); "
-          "the held tail sees no dynamic-stall overshoot"),
+          "the check holds the tail to its static maximum: a trim that relies on the tail's dynamic overshoot "
+          "(it pitches and plunges with the fuselage at k = 0.5-0.6) is not a robust trim"),
     Check("wing_stall", 0.0, 0.15, "stalled fraction of the wings' area-time (|alpha| beyond the model's stall angle)",
           "beyond it the strip model flies on its flat-plate branch, which represents separated flapping flow "
           "crudely; a design with more than 15 % of its area-time stalled is not what the model describes"),
