@@ -1,12 +1,13 @@
-"""The package's one input-error type: bad vehicle, scenario and command-line input."""
+"""The package's error types: bad vehicle, scenario and command-line input, and a full disk while writing results."""
 
 from __future__ import annotations
 
 import difflib
+import errno
 import math
 from collections.abc import Iterable
 
-__all__ = ["InputError"]
+__all__ = ["DiskFullError", "InputError"]
 
 
 def _show(value: object) -> str:
@@ -158,3 +159,69 @@ def unknown_key_rule(key: str, allowed: Iterable[str]) -> str:
     close = difflib.get_close_matches(str(key), allowed, n=1)
     hint = f"did you mean {close[0]!r}? " if close else ""
     return f"unknown key ({hint}allowed keys: {', '.join(allowed)})"
+
+
+#: The error numbers of a full device or an exhausted disk quota.
+_DISK_FULL = frozenset(e for e in (getattr(errno, "ENOSPC", None), getattr(errno, "EDQUOT", None)) if e is not None)
+
+
+class DiskFullError(OSError):
+    """The disk (or the disk quota) filled up while results were written; one line says where and what is left.
+
+    Raised by the result-set writer (:func:`ornithopter.results.result_set`) in
+    place of the ``OSError`` (``ENOSPC``, ``EDQUOT``) of the write that failed;
+    the command line prints it as one line and exits 1. It is an ``OSError``
+    with the original ``errno``.
+
+    Parameters
+    ----------
+    code : int
+        ``errno.ENOSPC`` or ``errno.EDQUOT``.
+    file : str
+        The file being written (its final name, not the staging one), or the folder.
+    state : str
+        What is left, in words (e.g. ``"the previous results in out are as they were"``).
+
+    Examples
+    --------
+    >>> import errno
+    >>> print(DiskFullError(errno.ENOSPC, "out/flight.html", "the previous results in out are as they were"))
+    out/flight.html: no space left on device (ENOSPC) while writing; the previous results in out are as they were; free some space and rerun
+    """
+
+    def __init__(self, code: int, file: str, state: str):
+        super().__init__(code, "no space left on device" if code == errno.ENOSPC else "disk quota exceeded", file)
+        self.state = state
+
+    def __str__(self) -> str:
+        return _one_line(f"{self.filename}: {self.strerror} ({errno.errorcode.get(self.errno, self.errno)}) while "
+                         f"writing; {self.state}; free some space and rerun")
+
+    def __reduce__(self):
+        return (type(self), (self.errno, self.filename, self.state))
+
+    @staticmethod
+    def cause(exc: BaseException) -> OSError | None:
+        """The ``OSError`` of a full disk in ``exc`` or its chain of causes and contexts, or None.
+
+        Examples
+        --------
+        >>> import errno
+        >>> try:
+        ...     try:
+        ...         raise OSError(errno.ENOSPC, "No space left on device", "x.png")
+        ...     except OSError as inner:
+        ...         raise RuntimeError("the figure could not be saved") from inner
+        ... except RuntimeError as outer:
+        ...     DiskFullError.cause(outer).filename
+        'x.png'
+        >>> DiskFullError.cause(ValueError("no")) is None
+        True
+        """
+        seen = set()
+        while exc is not None and id(exc) not in seen:
+            seen.add(id(exc))
+            if isinstance(exc, OSError) and exc.errno in _DISK_FULL:
+                return exc
+            exc = exc.__cause__ or exc.__context__
+        return None

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .layout import P_THETA, V_THETA
-from .metrics import HOLD_METRICS, METRICS, flight_metrics, hold_metrics
+from .metrics import DEPARTURE_METRICS, HOLD_METRICS, METRICS, flight_metrics, hold_metrics, orbit_departure
 from .results import jsonable
 from .scenario import FlightSetup, Scenario, default_scenario
 from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
@@ -50,7 +50,7 @@ from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters,
 __all__ = ["FlightRun", "fly", "prepare", "simulate_flight"]
 
 #: Keys every summary holds (see docs/flight.md and :mod:`ornithopter.metrics` for their definitions).
-SUMMARY_KEYS = (*METRICS, *HOLD_METRICS, "trim_residual", "floquet_multipliers", "floquet_moduli", "wall_time_s",
+SUMMARY_KEYS = (*METRICS, *HOLD_METRICS, *DEPARTURE_METRICS, "trim_residual", "floquet_multipliers", "floquet_moduli", "wall_time_s",
                 "simulation_wall_time_s", "real_time_factor")
 
 
@@ -100,6 +100,7 @@ class FlightRun:
             **flight_metrics(res, m, wind_i=sc.wind, stroke_joints=stroke),
             **hold_metrics(res, altitude=sc.altitude, airspeed_command=sc.airspeed, period=sc.period,
                            wind_i=sc.wind, commands=commands),
+            **self.orbit_departure(),
             "trim_residual": None if tr is None else float(tr.residual),
             "floquet_multipliers": None if fm is None else [[float(z.real), float(z.imag)] for z in fm],
             "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm],
@@ -116,6 +117,34 @@ class FlightRun:
             "vehicle": {"name": vehicle.name, "source": sc.vehicle_source,
                         "total_mass_kg": vehicle.total_mass, "joints": list(vehicle.joint_names)},
         }
+
+    def orbit_departure(self) -> dict:
+        """When the flight left its trimmed orbit (:func:`ornithopter.metrics.orbit_departure`), or None.
+
+        The orbit is one period flown in calm air from the trim under the scenario's law;
+        with autopilot command steps only the flight before the first step counts. Without
+        a trim there is no orbit: both keys are None.
+
+        Returns
+        -------
+        dict
+            ``orbit_departure_time_s`` [s] or None, ``orbit_distance_max`` (scaled units) or None.
+        """
+        cached = self.__dict__.get("_departure")
+        if cached is None:
+            cached = self.__dict__["_departure"] = self._orbit_departure()
+        return dict(cached)
+
+    def _orbit_departure(self) -> dict:
+        sc = self.scenario
+        if self.trim is None or self.result.t.size == 0:
+            return dict.fromkeys(DEPARTURE_METRICS)
+        sim = self.setup.simulator()
+        orbit = sim.run(self.trim.initial_state(sim), (0.0, sc.period), output_dt=output_spacing(sc), rtol=sc.rtol,
+                        atol=sc.atol, method=self.setup.method, record=False)
+        steps = [s["time"] for s in sc.autopilot.get("steps", ())] if self.autopilot is not None else []
+        return orbit_departure(self.result, orbit, period=sc.period, airspeed=sc.airspeed,
+                               until=min(steps) if steps else None)
 
     def to_xarray(self):
         """The trajectory as an :class:`xarray.Dataset` with the vehicle, scenario and per-surface loads.

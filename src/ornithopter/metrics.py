@@ -40,6 +40,20 @@ name                                   definition
 ``joint_mean_power_W``                 per joint, mean of τ θ̇ [W]
 =====================================  ============================================================
 
+Departure from the trimmed orbit (:func:`orbit_departure`, ``summary.json``
+``orbit_departure_time_s`` and ``orbit_distance_max``): at every sample the
+distance of the flight's state from the trimmed periodic orbit at the same
+phase t mod T,
+
+    d(t) = max( |Δu|/V, |Δv|/V, |Δw|/V,  |Δp|/ω, |Δq|/ω, |Δr|/ω,  |ΔΦ|, |ΔΘ| )
+
+(body velocities over the trim airspeed V, floored at 1 m/s; body rates over the
+flapping frequency ω = 2π/T; roll and pitch in radians). Heading and position
+are left out: the dynamics do not depend on them, so the orbit flown on another
+heading, or lower, is the same orbit. The flight *left its orbit* at the first
+sample where d exceeds :data:`ORBIT_DEPARTURE_THRESHOLD` = 0.2 (a fifth of the
+airspeed, 11.5° of roll or pitch); a flight that never does gives ``null``.
+
 :data:`ORBIT_METRICS` are the five a flight test reports (Grauer & Hubbard
 2009, §V), matched by the metrics fit. :data:`HOLD_METRICS` (deviations from
 the commands after the first 2 s) come from :func:`hold_metrics`.
@@ -52,10 +66,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .layout import ETA, V_B, V_P, V_Q, V_R, V_V, V_W
+from .layout import ETA, V_B, V_P, V_Q, V_R, V_V, V_W, W_B
 from .rotations import quat_to_matrix
 
-__all__ = ["flight_metrics"]
+__all__ = ["flight_metrics", "orbit_departure"]
 
 #: Window metrics: name -> unit (definitions in the module documentation).
 METRICS = {
@@ -69,6 +83,12 @@ METRICS = {
 #: The trimmed-flight metrics a flight test reports, matched by the metrics fit.
 ORBIT_METRICS = ("altitude_amplitude_m", "heave_velocity_amplitude_m_s", "heave_acceleration_max_m_s2",
                  "pitch_amplitude_rad", "pitch_rate_max_rad_s")
+
+#: Distance from the trimmed orbit (scaled units, :func:`orbit_departure`) beyond which a flight has left it.
+ORBIT_DEPARTURE_THRESHOLD = 0.2
+
+#: Keys of :func:`orbit_departure`.
+DEPARTURE_METRICS = ("orbit_departure_time_s", "orbit_distance_max")
 
 #: Command-holding metrics (:func:`hold_metrics`).
 HOLD_METRICS = ("altitude_deviation_max_m", "airspeed_deviation_max_m_s", "roll_max_rad",
@@ -256,3 +276,77 @@ def hold_metrics(result, *, altitude: float, airspeed_command: float, period: fl
         "roll_max_rad": float(np.max(np.abs(eul[m, 2]))),
         "heading_deviation_max_rad": float(np.max(np.abs(dpsi[m]))),
     }
+
+
+def _orbit_coordinates(result, airspeed: float, period: float) -> np.ndarray:
+    """(N, 8) scaled [u, v, w, p, q, r, Φ, Θ] of a result (see :func:`orbit_departure`)."""
+    v = np.asarray(result.v)
+    eul = np.asarray(result.euler)
+    return np.column_stack([v[:, V_B] / max(abs(float(airspeed)), 1.0), v[:, W_B] * (period / (2.0 * np.pi)),
+                            eul[:, 2], eul[:, 1]])
+
+
+def orbit_departure(result, orbit, *, period: float, airspeed: float, until: float | None = None,
+                    threshold: float = ORBIT_DEPARTURE_THRESHOLD) -> dict:
+    """When a flight left its trimmed periodic orbit, and how far from it it went.
+
+    The distance d(t) from the orbit at the same phase is defined in the module
+    documentation (scaled body velocities, body rates, roll and pitch; heading and
+    position left out).
+
+    Parameters
+    ----------
+    result : SimResult
+        The flight, started on the orbit at t = 0 (phase t mod ``period``).
+    orbit : SimResult
+        One period of the orbit in calm air, samples over [0, ``period``] (the flight's
+        output grid divides the period, so its samples fall on the orbit's).
+    period : float [s]
+        Flap period T.
+    airspeed : float [m/s]
+        Trim airspeed V, the velocity scale.
+    until : float [s], optional
+        Only samples up to this time count (a flight commanded off the orbit from then on).
+    threshold : float
+        Distance (scaled units) beyond which the flight has left the orbit.
+
+    Returns
+    -------
+    dict
+        ``orbit_departure_time_s`` (float [s] or None: the first sample beyond ``threshold``)
+        and ``orbit_distance_max`` (float: the largest d(t) over the samples counted).
+
+    Examples
+    --------
+    A flight that is the orbit itself never leaves it:
+
+    >>> from types import SimpleNamespace
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> v = np.zeros((t.size, 6)); v[:, 0] = 5.0 + 0.1 * np.sin(2 * np.pi * t)
+    >>> orbit = SimpleNamespace(t=t, v=v, euler=np.zeros((t.size, 3)))
+    >>> orbit_departure(orbit, orbit, period=1.0, airspeed=5.0)
+    {'orbit_departure_time_s': None, 'orbit_distance_max': 0.0}
+    >>> fast = SimpleNamespace(t=t, v=v + [[1.5, 0, 0, 0, 0, 0]], euler=np.zeros((t.size, 3)))
+    >>> out = orbit_departure(fast, orbit, period=1.0, airspeed=5.0)   # 1.5 m/s off at 5 m/s: 0.3 > 0.2
+    >>> out["orbit_departure_time_s"], round(out["orbit_distance_max"], 12)
+    (0.0, 0.3)
+    """
+    t = np.asarray(result.t, dtype=float)
+    keep = np.ones(t.size, dtype=bool) if until is None else t <= until
+    if not np.any(keep):
+        return {"orbit_departure_time_s": None, "orbit_distance_max": None}
+    t = t[keep]
+    x = _orbit_coordinates(result, airspeed, period)[keep]
+    t_ref = np.asarray(orbit.t, dtype=float)
+    x_ref = _orbit_coordinates(orbit, airspeed, period)
+    one = t_ref < t_ref[0] + period * (1.0 - 1e-9)        # one period, its repeated end left out
+    phase = np.mod(t - t_ref[0], period)
+    ref = np.column_stack([np.interp(phase, t_ref[one] - t_ref[0], x_ref[one, k], period=period)
+                           for k in range(x.shape[1])])
+    dx = x - ref
+    dx[:, 6] = (dx[:, 6] + np.pi) % (2.0 * np.pi) - np.pi   # roll difference wrapped
+    d = np.max(np.abs(dx), axis=1)
+    d = np.where(np.isfinite(d), d, np.inf)
+    out = np.flatnonzero(d > threshold)
+    return {"orbit_departure_time_s": float(t[out[0]]) if out.size else None,
+            "orbit_distance_max": float(np.max(d)) if np.all(np.isfinite(d)) else None}

@@ -60,7 +60,7 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 
 from ._files import atomic_write_text
-from .errors import InputError
+from .errors import DiskFullError, InputError
 
 __all__ = ["check_results"]
 
@@ -275,18 +275,55 @@ def result_set(folder: str | os.PathLike, name: str, *, depends_on: Mapping[str,
     Path
         The staging folder: write the set's files there (subfolders allowed).
         Nothing reaches ``folder`` unless the block ends without an exception.
+
+    Raises
+    ------
+    DiskFullError
+        The disk (or quota) filled up while the set was staged (the folder's
+        results as they were) or committed (the folder marked incomplete), in
+        place of the ``OSError`` of the write that failed.
     """
     folder = Path(folder)
     run_id = uuid.uuid4().hex
     stage = folder / f"{_STAGING}{run_id}"
-    stage.mkdir()
-    atomic_write_text(stage / _OWNER, json.dumps({"pid": os.getpid(), "host": os.uname().nodename}))
     try:
-        yield stage
+        try:
+            stage.mkdir()
+            atomic_write_text(stage / _OWNER, json.dumps({"pid": os.getpid(), "host": os.uname().nodename}))
+            yield stage
+        except Exception as exc:
+            full = DiskFullError.cause(exc)
+            if full is None:
+                raise
+            raise DiskFullError(full.errno, _final_name(full.filename, stage, folder),
+                                f"nothing of this run was kept and the results already in {folder} are as they "
+                                "were") from exc
         (stage / _OWNER).unlink()
-        _commit(folder, stage, name, run_id, depends_on, inputs)
+        try:
+            _commit(folder, stage, name, run_id, depends_on, inputs)
+        except OSError as exc:
+            full = DiskFullError.cause(exc)
+            if full is None:
+                raise
+            raise DiskFullError(full.errno, str(folder / MANIFEST),
+                                f"{folder} is marked incomplete (no {MANIFEST}); rerun to replace it") from exc
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _final_name(filename, stage: Path, folder: Path) -> str:
+    """The name a staged file (or an atomic write's temporary of it) will have in ``folder``."""
+    if not filename:
+        return str(folder)
+    path = Path(os.fsdecode(filename))
+    try:
+        rel = path.relative_to(stage)
+    except ValueError:
+        return str(path)
+    if _TEMPORARY.match(rel.name):   # .<stem>.<8 random>.tmp<suffix> -> <stem><suffix>
+        stem, _, tail = rel.name[1:].rpartition(".tmp")
+        rel = rel.with_name(stem.rsplit(".", 1)[0] + tail)
+    return str(folder / rel) if rel.parts else str(folder)
 
 
 def _commit(folder: Path, stage: Path, name: str, run_id: str, depends_on, inputs) -> None:

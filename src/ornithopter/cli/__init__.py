@@ -12,7 +12,7 @@ import importlib
 import os
 import sys
 
-from ..errors import InputError
+from ..errors import DiskFullError, InputError
 
 __all__ = ["main"]
 
@@ -43,7 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 success, 1 failure, 2 bad input, 3 run stopped early).
 
     Never raises for bad input: a bad flag, file or value gives one line on
-    stderr and 2 (``--help`` and ``--version`` print and give 0).
+    stderr and 2 (``--help`` and ``--version`` print and give 0). A disk (or
+    quota) that fills up while results are written gives one line naming the
+    file and what is left of the folder, and 1 (:class:`~ornithopter.errors.DiskFullError`).
     """
     from ..results import discarding_empty_outputs
 
@@ -58,6 +60,15 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"ornithopter {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Exception as exc:   # a full disk (or quota) while writing: one line, exit 1; anything else propagates
+        full = exc if isinstance(exc, DiskFullError) else DiskFullError.cause(exc)
+        if full is None:
+            raise
+        if not isinstance(full, DiskFullError):   # a single file, written atomically: it is as it was
+            full = DiskFullError(full.errno, os.fsdecode(full.filename) if full.filename else "the output",
+                                 "the file being written is as it was")
+        print(f"ornithopter {args.command}: error: {full}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"ornithopter {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import DiskFullError, InputError
 from ._common import bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
@@ -54,11 +54,9 @@ def run(args: argparse.Namespace) -> int:
         if Path(args.video).suffix.lower() not in VIDEO_SUFFIXES:
             raise InputError("--video", args.video, f"the file name must end in {' or '.join(VIDEO_SUFFIXES)}")
         if Path(args.video).suffix.lower() == ".mp4":
-            try:
-                import imageio_ffmpeg  # noqa: F401
-            except ImportError:
-                raise InputError("--video", args.video, 'MP4 needs imageio-ffmpeg: pip install "ornithopter[video]" '
-                                 "(or write a .gif)") from None
+            from ._extras import require_extra
+
+            require_extra("video", ("imageio_ffmpeg",), "--video", args.video, "MP4 (or write a .gif)")
     out = Path(args.output) if args.output else (run_dir if run_dir.is_dir() else run_dir.parent) / "flight.html"
     source = None
     if run_dir.is_dir() and (run_dir / "trajectory.nc").is_file():
@@ -78,7 +76,15 @@ def run(args: argparse.Namespace) -> int:
         viewer.save_html(out, ds, vehicle, **opts)
         written.append(str(out))
         if source is not None and out.parent.resolve() == run_dir.resolve():
-            record_file(run_dir, out.name, source.name)   # the run folder stays verifiable
+            try:
+                record_file(run_dir, out.name, source.name)   # the run folder stays verifiable
+            except OSError as exc:
+                full = DiskFullError.cause(exc)
+                if full is None:
+                    raise
+                raise DiskFullError(full.errno, str(run_dir / "manifest.json"),
+                                    f"{out} is new but its manifest entry is the old one (`ornithopter verify` "
+                                    "reports it changed); rerun animate") from exc
     if args.video is not None:
         viewer.save_video(args.video, ds, vehicle, fps=args.fps, speed=args.speed, duration=args.duration,
                           forces=not args.no_forces)

@@ -30,6 +30,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..metrics import METRICS
     from ..results import MANIFEST, check_inputs, prepare_output, result_set, to_json
     from ..sysid.compare import compare_metrics, format_table, load_reference
 
@@ -38,15 +39,20 @@ def run(args: argparse.Namespace) -> int:
     if not summary_path.is_file():
         raise InputError("RUN_DIR", str(run_dir), "has no summary.json (run `ornithopter simulate --output DIR`)")
     source = check_inputs(run_dir, ["summary.json"])
-    if source is None and not args.quiet:
-        print(f"ornithopter compare: note: {run_dir} has no {MANIFEST}; its files may not come from one "
-              "complete run", file=sys.stderr)
     try:
         summary = json.loads(summary_path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise InputError.rule_only("", f"not valid JSON ({exc})", file=str(summary_path)) from None
-    metrics = summary.get("metrics", summary) if isinstance(summary, dict) else {}
+    metrics = summary.get("metrics", summary) if isinstance(summary, dict) else None
+    if not isinstance(metrics, dict) or not any(k in metrics for k in METRICS):
+        kind = type(summary).__name__ if not isinstance(summary, dict) else "an object without flight metrics"
+        raise InputError("", summary if not isinstance(summary, dict) else sorted(summary)[:8],
+                         f"must be the JSON object of metrics `ornithopter simulate` writes (e.g. "
+                         f"mean_airspeed_m_s), not {kind}", file=str(summary_path))
     reference = load_reference(args.reference)
+    if source is None and not args.quiet:
+        print(f"ornithopter compare: note: {run_dir} has no {MANIFEST}; its files may not come from one "
+              "complete run", file=sys.stderr)
     rows = compare_metrics(metrics, reference)
     out = prepare_output(args.output if args.output else run_dir)
     doc = {"run": str(run_dir), "reference": str(args.reference), "metrics": rows}

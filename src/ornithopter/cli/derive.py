@@ -42,6 +42,11 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..results import prepare_output_file
 
+    which = args.matrices.upper()
+    if not which or set(which) - set("MCE"):
+        raise InputError("--matrices", args.matrices, "must be letters among M, C and E (e.g. MCE or M)")
+    if args.output and not args.latex:
+        raise InputError("--output", args.output, "is the file for the LaTeX: give --latex with it")
     vehicle = vehicle_from_args(args)
     if args.latex and args.output:
         prepare_output_file(args.output, "--output")
@@ -73,9 +78,6 @@ def run(args: argparse.Namespace) -> int:
                   f"{st.get('ops_before_cse', 0):>9} {'-' if after is None else after:>14} "
                   f"{st.get('subexpressions', '-'):>9}")
     if args.latex:
-        which = args.matrices.upper()
-        if not which or set(which) - set("MCE"):
-            raise InputError("--matrices", args.matrices, "must be letters among M, C and E")
         eqs = load_equations(structure, cache_dir=args.cache_dir)
         text = eqs.latex(which=which)
         if args.output:

@@ -51,7 +51,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("control.law", sc.law, "linearize needs partial_feedback_linearization", file=sc.file)
     if sc.aero_model in ("wagner", "delaurier"):
         raise InputError("aero.model", sc.aero_model, "linearize needs aerodynamics without lag states "
-                         "(quasi_steady or none)")
+                         "(quasi_steady)", file=sc.file)
+    if sc.aero_model == "none":
+        raise InputError("aero.model", sc.aero_model, "linearize needs aerodynamics (quasi_steady): without them "
+                         "no trimmed flight exists to linearize about", file=sc.file)
+    if not sc.autopilot["inputs"]:
+        raise InputError("autopilot.inputs", list(sc.autopilot["inputs"]), "linearize designs the autopilot on "
+                         "these inputs: give at least one (e.g. tail_pitch, tail_roll, stroke_amplitude)",
+                         file=sc.file)
     folder = prepare_output(args.output)
     try:
         tr = trim(sc, floquet=False)

@@ -39,6 +39,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..flight import check_resources, fly
+    from ..metrics import ORBIT_DEPARTURE_THRESHOLD
     from ..outputs import save_flight
     from ..results import prepare_output
     from ..scenario import default_scenario, load_scenario
@@ -60,6 +61,11 @@ def run(args: argparse.Namespace) -> int:
         return 1
     paths = save_flight(flight, out, figures=not args.no_figures)
     s = flight.summary()
+    if s["orbit_departure_time_s"] is not None:
+        print(f"ornithopter simulate: warning: the flight left its trimmed orbit at t = "
+              f"{s['orbit_departure_time_s']:.3f} s (distance from the orbit {s['orbit_distance_max']:.3g} at most, "
+              f"beyond {ORBIT_DEPARTURE_THRESHOLD:g}; summary.json orbit_departure_time_s, docs/flight.md)",
+              file=sys.stderr)
     if not args.quiet:
         tr = flight.trim
         if tr is not None:

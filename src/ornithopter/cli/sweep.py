@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ._common import bounded
+from ._extras import EXTRAS, require_extra
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -54,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
 
         from ..plots.study import save_report
 
+        if (Path(args.report) / "results.parquet").is_file():
+            require_extra("sweep", ("pyarrow",), "--report", args.report, "reading results.parquet")
+
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", UserWarning)
             paths = save_report(Path(args.report), metrics=args.metric)
@@ -73,6 +77,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--chunk-size", args.chunk_size, "must be a positive integer")
     if args.serial and (args.scheduler or args.workers):
         raise InputError("--serial", True, "runs in this process: give no --scheduler or --workers with it")
+    require_extra("sweep", ("pyarrow",) if args.serial else EXTRAS["sweep"], "STUDY", args.study,
+                  "the results table results.parquet" if args.serial
+                  else "running the cases on Dask and the results table results.parquet")
     from ..studies import load_study, run_study
 
     study = load_study(Path(args.study))
