@@ -89,8 +89,8 @@ def _refused(doc, key_start, *words):
 
 
 @pytest.mark.parametrize("edit, key, words", [
-    (lambda d: d["bodies"]["fuselage"].__setitem__("mass", 1e308), "bodies.fuselage.mass", ["(0, 1e4] kg"]),
-    (lambda d: d["bodies"]["fuselage"].__setitem__("mass", HUGE), "bodies.fuselage.mass", ["(0, 1e4] kg"]),
+    (lambda d: d["bodies"]["fuselage"].__setitem__("mass", 1e308), "bodies.fuselage.mass", ["[1e-12, 1e4] kg"]),
+    (lambda d: d["bodies"]["fuselage"].__setitem__("mass", HUGE), "bodies.fuselage.mass", ["[1e-12, 1e4] kg"]),
     (lambda d: d["bodies"]["right_wing"]["inertia"][2].__setitem__(2, 1e308), "bodies.right_wing.inertia[2][2]",
      ["[-1e6, 1e6] kg m^2"]),
     (lambda d: d["bodies"]["right_wing"].__setitem__("com", [0.0, HUGE, 0.0]), "bodies.right_wing.com[1]",

@@ -11,13 +11,13 @@ finite numbers. Integers are compared exactly before they are converted, so
 ``10**400`` breaks the rule instead of overflowing.
 
 >>> LIMITS["mass"].rule
-'must be a number in (0, 1e4] kg'
+'must be a number in [1e-12, 1e4] kg'
 >>> check("mass", 0.34, "bodies.fuselage.mass")
 0.34
 >>> check("mass", 10**400, "bodies.fuselage.mass")
 Traceback (most recent call last):
 ...
-ornithopter.errors.InputError: bodies.fuselage.mass = 1.000e400 (an integer of 401 digits): must be a number in (0, 1e4] kg
+ornithopter.errors.InputError: bodies.fuselage.mass = 1.000e400 (an integer of 401 digits): must be a number in [1e-12, 1e4] kg
 >>> check("strips", 20, "aero.strips")
 20
 """
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["LIMITS"]
+__all__ = ["LIMITS", "check_size"]
 
 
 def _fmt(x: float) -> str:
@@ -64,6 +64,8 @@ class Limit:
         Whether ``low`` (``high``) itself is excluded.
     integer : bool
         Whether the value must be an integer.
+    fix : str
+        What to do when a size limit is passed (said in the refusal).
     """
 
     low: float
@@ -74,6 +76,7 @@ class Limit:
     low_open: bool = False
     high_open: bool = False
     integer: bool = False
+    fix: str = ""
 
     @property
     def interval(self) -> str:
@@ -116,12 +119,16 @@ _PI = math.pi
 #: Every input range, by name. Bounds are inclusive unless the interval says otherwise.
 LIMITS: dict[str, Limit] = {
     # vehicle files
-    "mass": Limit(0.0, 1e4, "kg", "body mass", "an insect wing (micrograms) to a ten-tonne machine", low_open=True),
+    "mass": Limit(1e-12, 1e4, "kg", "body mass", "a nanogram (below the wing of the smallest flying insect; a "
+                  "fruit fly's wing weighs about 2e-9 kg) to a ten-tonne machine"),
     "length": Limit(-1e3, 1e3, "m", "position in a body frame (centre of mass, joint origin, station)",
                     "a kilometre either way of the body's origin"),
     "chord": Limit(0.0, 1e3, "m", "section chord", "zero at a pointed tip, at most a kilometre"),
     "inertia": Limit(-1e6, 1e6, "kg m^2", "inertia tensor entry",
                      "a 10 t body of 10 m has about 1e5 kg m^2"),
+    "principal_moment": Limit(1e-24, 3e6, "kg m^2", "principal moment of inertia of a body",
+                              "a nanogram at a micrometre radius of gyration has 1e-24 kg m^2; a thin insect "
+                              "wing's smallest moment is about 1e-16 kg m^2"),
     "angle": Limit(-1e3, 1e3, "rad", "angle (joint rpy, incidence, zero-lift angle, stroke bias and phase, "
                    "held joints, pitch guess, heading step)", "about 160 turns: any angle written in radians"),
     "stroke_amplitude": Limit(0.0, _PI, "rad", "stroke amplitude",
@@ -153,8 +160,11 @@ LIMITS: dict[str, Limit] = {
                     "memory and time grow linearly with strips; 5000 resolves any wing", integer=True),
     "iterations": Limit(1, 10000, "-", "iteration limit", "trim stages converge in tens", integer=True),
     "seed": Limit(0, 2 ** 63 - 1, "-", "random seed", "a signed 64-bit integer", integer=True),
-    "cases": Limit(1, 10 ** 7, "-", "study cases or grid points", "the design table of 1e7 cases still fits "
-                   "in memory", integer=True),
+    "cases": Limit(1, 10 ** 6, "-", "cases of a study (monte_carlo cases; grid points, counted from the design "
+                   "before it is laid out)", "a million flights of seconds each is weeks of CPU time; the cases "
+                   "are laid out in under a minute", integer=True,
+                   fix="use fewer cases or fewer grid values (a monte_carlo design covers many parameters with "
+                       "fewer cases than a grid)"),
     "wind_speed": Limit(0.0, 1e3, "m/s", "turbulence reference wind", "beyond any flapping flight"),
     "parameter": Limit(-1e9, 1e9, "-", "value without a fixed unit (trim parameter start, aerodynamic "
                        "parameter)", "rules out overflow; each parameter's own rule applies after"),
@@ -164,6 +174,42 @@ LIMITS: dict[str, Limit] = {
                         "normalised after scaling by the largest component"),
     "angular_rate": Limit(-1e4, 1e4, "rad/s", "angular velocity or joint rate", "1600 turns a second"),
     "force": Limit(-1e9, 1e9, "N or N m", "generalised force", "rules out overflow"),
+    # sizes: checked before the work (or the memory) they would cost
+    "bodies": Limit(1, 256, "-", "bodies per vehicle", "a vehicle has a handful (the Slow Hawk 5); a bird with "
+                    "articulated feathers or wings cut into tens of flexible segments stays near 100; the state has "
+                    "13 + 2 n entries and the mass matrix n^2, so beyond 256 every step is slow", integer=True,
+                    fix="merge rigidly connected bodies into one"),
+    "tree_depth": Limit(0, 64, "-", "joints between the root and the deepest body",
+                        "a flexible spar cut into segments is a few tens of links deep", integer=True,
+                        fix="merge rigidly connected bodies, or attach long chains nearer the root"),
+    "vehicle_file_bytes": Limit(0, 4 * 2 ** 20, "bytes", "size of a vehicle file (TOML, MJCF, URDF)",
+                                "a body takes about 1 KiB of MJCF or URDF: 256 bodies take well under 1 MiB",
+                                integer=True,
+                                fix="a vehicle file this large is not a vehicle description; check the path"),
+    "scenario_file_bytes": Limit(0, 2 ** 20, "bytes", "size of a scenario file",
+                                 "the packaged scenarios take about 2 KiB", integer=True,
+                                 fix="a scenario file this large is not a scenario; check the path"),
+    "study_file_bytes": Limit(0, 2 ** 20, "bytes", "size of a study file",
+                              "a study with grids of thousands of values takes tens of KiB", integer=True,
+                              fix="give long grids as start, stop and num instead of values"),
+    "input_file_bytes": Limit(0, 16 * 2 ** 20, "bytes", "size of another input file (state, force, "
+                              "reference metrics)", "these hold tens of numbers", integer=True,
+                              fix="check the path"),
+    "log_file_bytes": Limit(0, 2 ** 30, "bytes", "size of a flight log (CSV)",
+                            "an hour at 200 Hz with 60 channels takes about 500 MiB", integer=True,
+                            fix="cut the log to the flight segment to identify (or decimate it)"),
+    "log_rows": Limit(2, 2_000_000, "-", "samples (rows) of a flight log",
+                      "an hour at 500 Hz; the fits use seconds to minutes", integer=True,
+                      fix="cut the log to the flight segment to identify (or decimate it)"),
+    "log_cells": Limit(2, 50_000_000, "-", "rows times columns of a flight log",
+                       "400 MB as 64-bit floats, read in bounded memory", integer=True,
+                       fix="keep only the channels the fit uses, or cut the log"),
+    "log_step": Limit(1e-6, 10.0, "s", "sampling step of a flight log (t_s)",
+                      "a MHz logger to 0.1 Hz; a larger step is most likely time in ms"),
+    "log_duration": Limit(0.0, 1e5, "s", "duration of a flight log", "more than a day of flight", low_open=True),
+    "log_samples_per_period": Limit(8, 1e12, "-", "samples per flap period of a flight log",
+                                    "fewer than 8 samples per stroke cannot resolve the flapping (Nyquist needs "
+                                    "more than 2; the fits need its shape)"),
 }
 
 
@@ -175,6 +221,37 @@ def violation(name: str, value) -> str | None:
 def check(name: str, value, key: str):
     """``value`` checked against limit ``name`` and converted; raises :class:`InputError` naming ``key``."""
     return LIMITS[name].convert(value, key)
+
+
+def check_size(name: str, value: int, key: str, *, what: str | None = None, file: str | None = None) -> int:
+    """Refuse a size above limit ``name`` (before the work it would cost), naming the limit and the fix.
+
+    Parameters
+    ----------
+    name : str
+        A size limit of :data:`LIMITS` (``bodies``, ``log_rows``, ...).
+    value : int
+        The size found.
+    key : str
+        The key path (or column) named in the message.
+    what : str, optional
+        The unit of the count in words (default: the limit's ``what``).
+    file : str, optional
+        The file named in the message.
+
+    >>> check_size("bodies", 300, "bodies")
+    Traceback (most recent call last):
+    ...
+    ornithopter.errors.InputError: bodies = 300: more than 256 bodies per vehicle (limit 'bodies', docs/inputs.md); merge rigidly connected bodies into one
+    """
+    lim = LIMITS[name]
+    if lim.low <= value <= lim.high:
+        return value
+    side = f"more than {_fmt(lim.high)}" if value > lim.high else f"fewer than {_fmt(lim.low)}"
+    rule = f"{side} {what or lim.what} (limit {name!r}, docs/inputs.md)"
+    if lim.fix:
+        rule += f"; {lim.fix}"
+    raise InputError(key, value, rule, file=file)
 
 
 def markdown_table() -> str:

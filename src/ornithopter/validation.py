@@ -111,7 +111,7 @@ def bounded_rule(value, limit: str, sign: str | None = None, label: str | None =
     >>> bounded_rule(-0.04, "mass", "positive", label="mass")
     'mass must be positive'
     >>> bounded_rule(2e4, "mass", "positive")
-    'must be a number in (0, 1e4] kg'
+    'must be a number in [1e-12, 1e4] kg'
     >>> bounded_rule(0.34, "mass", "positive") is None
     True
     """
@@ -420,6 +420,15 @@ def _walk(model: type[BaseModel], loc) -> type[BaseModel]:
 BOM = "\ufeff"
 
 
+#: The size limit of each kind of input file (:data:`ornithopter.limits.LIMITS`), checked before it is read.
+_FILE_SIZE_LIMITS = {"vehicle file": "vehicle_file_bytes", "scenario file": "scenario_file_bytes",
+                     "study file": "study_file_bytes"}
+
+
+def _mib(n: float) -> str:
+    return f"{n / 2 ** 20:g} MiB"
+
+
 def read_text(path: str | os.PathLike, what: str) -> str:
     """The text of an input file: UTF-8, with a leading byte-order mark dropped.
 
@@ -433,10 +442,22 @@ def read_text(path: str | os.PathLike, what: str) -> str:
     Raises
     ------
     InputError
-        Naming the file, when it cannot be read or is not UTF-8 text (with
-        the offset of the first bad byte).
+        Naming the file, when it is larger than its size limit (checked
+        before it is read: ``vehicle_file_bytes``, ``scenario_file_bytes``,
+        ``study_file_bytes``, else ``input_file_bytes`` of
+        :data:`ornithopter.limits.LIMITS`), cannot be read or is not UTF-8
+        text (with the offset of the first bad byte).
     """
     path = Path(path)
+    limit = _FILE_SIZE_LIMITS.get(what, "input_file_bytes")
+    try:
+        size = path.stat().st_size
+    except OSError:
+        size = 0  # the read below names the problem
+    if path.is_file() and size > LIMITS[limit].high:
+        high = int(LIMITS[limit].high)
+        raise InputError("size", size, f"a {what} is at most {_mib(high)} ({high} bytes; limit {limit!r}, "
+                         f"docs/inputs.md): {LIMITS[limit].fix}", file=str(path))
     try:
         data = path.read_bytes()
     except OSError as exc:

@@ -14,7 +14,7 @@ __all__: list[str] = []
 def register(sub) -> None:
     p = sub.add_parser("validate", help="check a vehicle file and print a summary of its tree",
                        description="Check a vehicle description (TOML) and print its bodies, joints and masses.")
-    p.add_argument("file", metavar="FILE", help="vehicle description (TOML)")
+    p.add_argument("file", metavar="FILE", help="vehicle description (TOML, MJCF or URDF)")
     p.set_defaults(func=run)
 
 
@@ -27,7 +27,9 @@ def summary(vehicle: Vehicle) -> str:
     for b in vehicle.bodies:
         children.setdefault(b.parent, []).append(b)
 
-    def walk(body, depth):
+    stack = [(vehicle.root, 1)]  # depth first, children in order (an explicit stack: no recursion)
+    while stack:
+        body, depth = stack.pop()
         share = 100.0 * body.mass / total
         if body.joint is None:
             how = "floating base"
@@ -35,10 +37,7 @@ def summary(vehicle: Vehicle) -> str:
             ax = ", ".join(f"{a:g}" for a in body.joint.unit_axis)
             how = f"joint {body.joint.name} about [{ax}]"
         lines.append(f"{'  ' * depth}- {body.name}: {body.mass:.6g} kg ({share:.1f} %), {how}")
-        for c in children.get(body.name, []):
-            walk(c, depth + 1)
-
-    walk(vehicle.root, 1)
+        stack.extend((c, depth + 1) for c in reversed(children.get(body.name, [])))
     if vehicle.surfaces:
         lines.append("lifting surfaces: " + ", ".join(f"{s.name} (on {s.body})" for s in vehicle.surfaces))
     if vehicle.stroke is not None:

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..layout import BASE_STATE_NAMES, TWIST, V_THETA
+from ..limits import LIMITS, check_size
 from ..validation import bounded, checked, matrix3_of, vector_of
 
 __all__ = ["RevoluteJoint", "Body", "Station", "LiftingSurface", "Stroke", "Vehicle"]
@@ -102,6 +103,10 @@ def _check_inertia(key: str, inertia: Mat3) -> None:
             "principal moments violate the triangle inequality "
             f"(largest {c:.6g} > sum of the other two {a + b:.6g})",
         )
+    floor = LIMITS["principal_moment"]
+    if eig[0] < floor.low:
+        raise InputError(key, inertia, f"principal moments must be at least {floor.low:g} kg m^2 (the floor of "
+                         f"limit 'principal_moment'; principal moments {eig.tolist()})")
 
 
 def _name(key: str, value) -> str:
@@ -413,6 +418,7 @@ class Vehicle:
         object.__setattr__(self, "surfaces", tuple(self.surfaces))
         if not bodies:
             raise InputError("bodies", [], "a vehicle needs at least one body")
+        check_size("bodies", len(bodies), "bodies", what="bodies per vehicle")
         for i, b in enumerate(bodies):
             if not isinstance(b, Body):
                 raise InputError(f"bodies[{i}]", b, "must be a Body")
@@ -430,20 +436,28 @@ class Vehicle:
                 raise InputError(f"bodies.{b.name}.parent", b.parent,
                                  f"parent does not exist (bodies are {sorted(by_name)})")
         for b in bodies:  # cycles: walking up from any body must reach the root
-            seen = [b.name]
+            seen = {b.name: None}
             cur = b
             while cur.parent is not None:
                 cur = by_name[cur.parent]
                 if cur.name in seen:
                     raise InputError(f"bodies.{b.name}.parent", b.parent,
-                                     "the parent links form a cycle: " + " -> ".join(seen + [cur.name]))
-                seen.append(cur.name)
+                                     "the parent links form a cycle: " + " -> ".join([*seen, cur.name]))
+                seen[cur.name] = None
         if bodies[0].parent is not None:
             raise InputError(f"bodies.{bodies[0].name}", bodies[0].name, "the root body must be listed first")
         for b in bodies[1:]:
             if names[b.parent] > names[b.name]:
                 raise InputError(f"bodies.{b.name}.parent", b.parent,
                                  "a body must be listed after its parent (the list order is the joint order)")
+        depth = {bodies[0].name: 0}
+        for b in bodies[1:]:  # parents come first: one pass gives every depth
+            depth[b.name] = depth[b.parent] + 1
+            if depth[b.name] > LIMITS["tree_depth"].high:
+                lim = LIMITS["tree_depth"]
+                raise InputError(f"bodies.{b.name}.parent", b.parent,
+                                 f"the body is {depth[b.name]} joints below the root: more than {int(lim.high)} "
+                                 f"(limit 'tree_depth', docs/inputs.md); {lim.fix}")
         jnames: set[str] = set()
         for b in bodies[1:]:
             if b.joint.name in jnames:
@@ -566,12 +580,15 @@ def mass_matrix_at(bodies: tuple[Body, ...], theta) -> np.ndarray:
     n = len(bodies) - 1
     index = {b.name: i for i, b in enumerate(bodies)}
     nv = V_THETA + n
-    jac = []
+    # Body b's Jacobian is zero outside the base twist and its ancestors' joint columns: each is kept as
+    # (columns, 6 x len(columns) block), so the cost is the sum over bodies of (6 + depth)^2, not n nv^2.
+    cols: list[np.ndarray] = []
+    jac: list[np.ndarray] = []
     M = np.zeros((nv, nv))
     for i, b in enumerate(bodies):
         if b.parent is None:
-            J = np.zeros((6, nv))
-            J[:, TWIST] = np.eye(V_THETA)
+            c_b = np.arange(V_THETA)
+            J = np.eye(V_THETA)
         else:
             jt = b.joint
             R = rpy_matrix(jt.rpy) @ _rodrigues(jt.unit_axis, float(theta[i - 1]))
@@ -579,8 +596,12 @@ def mass_matrix_at(bodies: tuple[Body, ...], theta) -> np.ndarray:
             X[:3, :3] = R.T
             X[:3, 3:] = -R.T @ _skew(jt.origin)
             X[3:, 3:] = R.T
-            J = X @ jac[index[b.parent]]
-            J[3:, 5 + i] += jt.unit_axis
+            p = index[b.parent]
+            own = np.zeros((6, 1))
+            own[3:, 0] = jt.unit_axis
+            c_b = np.append(cols[p], V_THETA + i - 1)
+            J = np.hstack([X @ jac[p], own])
+        cols.append(c_b)
         jac.append(J)
         c = np.array(b.com)
         cx = _skew(c)
@@ -589,7 +610,7 @@ def mass_matrix_at(bodies: tuple[Body, ...], theta) -> np.ndarray:
         inertia[:3, 3:] = -b.mass * cx
         inertia[3:, :3] = b.mass * cx
         inertia[3:, 3:] = np.array(b.inertia) - b.mass * cx @ cx
-        M += J.T @ inertia @ J
+        M[np.ix_(c_b, c_b)] += J.T @ inertia @ J
     return M
 
 
@@ -614,7 +635,13 @@ def _mass_matrix_problem(bodies: tuple[Body, ...]) -> str | None:
         Ms = M / d[:, None] / d[None, :]
         if np.abs(Ms - Ms.T).max() > 1e-9:
             return f"the mass matrix is not symmetric {where}"
-        eig, vec = np.linalg.eigh(0.5 * (Ms + Ms.T))
+        Ms = 0.5 * (Ms + Ms.T)
+        try:  # Cholesky of Ms - eps I succeeds exactly when the smallest eigenvalue is above eps: the fast path
+            np.linalg.cholesky(Ms - MASS_MATRIX_MIN_SCALED_EIGENVALUE * np.eye(len(Ms)))
+            continue
+        except np.linalg.LinAlgError:
+            pass
+        eig, vec = np.linalg.eigh(Ms)
         low = float(eig[0])
         if not low > MASS_MATRIX_MIN_SCALED_EIGENVALUE:
             names = list(BASE_STATE_NAMES[:V_THETA]) + [b.joint.name for b in bodies[1:]]

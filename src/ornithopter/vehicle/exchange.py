@@ -55,7 +55,8 @@ from defusedxml import DefusedXmlException
 from defusedxml.ElementTree import fromstring as _safe_fromstring
 
 from .._files import atomic_write_text
-from ..errors import InputError
+from ..errors import InputError, unknown_key_rule
+from ..limits import LIMITS
 from ..validation import read_text
 from .description import Body, RevoluteJoint, Vehicle, rpy_matrix
 from .geometry import equivalent_ellipsoid, surface_mesh, surface_outline
@@ -68,6 +69,15 @@ EXPORT_FORMATS = ("mjcf", "urdf")
 
 _META_NAME = "ornithopter_vehicle"
 _META_FORMAT = 1
+#: The keys of the metadata, their JSON types and the rule a wrong type breaks.
+_META_TYPES = {
+    "format": ((int,), f"must be {_META_FORMAT}"),
+    "name": ((str,), "must be a string (the vehicle name)"),
+    "description": ((str,), "must be a string"),
+    "body_order": ((list,), "must be a list of body names"),
+    "surfaces": ((dict,), "must be a table of surface tables"),
+    "stroke": ((dict, type(None)), "must be a stroke table or null"),
+}
 _G = 9.80665
 _SURFACE_THICKNESS = 0.002  # m, of the URDF panel boxes
 
@@ -311,9 +321,20 @@ class _Reader:
             meta = json.loads(text)
         except json.JSONDecodeError as exc:
             raise self.error(where, text[:60], f"is not valid JSON ({exc})") from None
-        if not isinstance(meta, dict) or meta.get("format") != _META_FORMAT:
+        if not isinstance(meta, dict) or meta.get("format") != _META_FORMAT or isinstance(meta.get("format"), bool):
             raise self.error(where, meta.get("format") if isinstance(meta, dict) else meta,
                              f"unknown ornithopter metadata format (this version reads format {_META_FORMAT})")
+        for key, value in meta.items():
+            if key not in _META_TYPES:
+                raise self.error(f"{where}: {key}", value, unknown_key_rule(key, dict.fromkeys(_META_TYPES)))
+            types, rule = _META_TYPES[key]
+            if not isinstance(value, types) or isinstance(value, bool) and bool not in types:
+                raise self.error(f"{where}: {key}", value, rule)
+        order = meta.get("body_order")
+        if order is not None:
+            bad = next((i for i, n in enumerate(order) if not isinstance(n, str)), None)
+            if bad is not None:
+                raise self.error(f"{where}: body_order[{bad}]", order[bad], "must be a body name (a string)")
         return meta
 
 
@@ -344,6 +365,22 @@ def _assemble(reader: _Reader, name: str, bodies: list[Body], meta: dict | None)
         except InputError as exc:
             raise exc.with_key(f"{_META_NAME}: {exc.key}", file=reader.file) from None
     return vehicle
+
+
+def _check_tree_size(reader: _Reader, element: str, count: int) -> None:
+    """Refuse more bodies than the ``bodies`` limit, before any is read."""
+    lim = LIMITS["bodies"]
+    if count > lim.high:
+        raise reader.error(element, count, f"more than {int(lim.high)} bodies (limit 'bodies', docs/inputs.md); "
+                           f"{lim.fix}")
+
+
+def _check_depth(reader: _Reader, where: str, depth: int) -> None:
+    """Refuse a body deeper below the root than the ``tree_depth`` limit."""
+    lim = LIMITS["tree_depth"]
+    if depth > lim.high:
+        raise reader.error(where, depth, f"the body is {depth} joints below the root: more than {int(lim.high)} "
+                           f"(limit 'tree_depth', docs/inputs.md); {lim.fix}")
 
 
 def _make_body(reader: _Reader, where: str, name: str, mass: float, com, inertia, parent=None, joint=None) -> Body:
@@ -515,9 +552,11 @@ def loads_mjcf(text: str, *, file: str = "<mjcf>") -> Vehicle:
         for t in c.findall("text"):
             if t.get("name") == _META_NAME:
                 meta = rd.meta(t.get("data"), f'<text name="{_META_NAME}">')
+    _check_tree_size(rd, "<body>", sum(1 for _ in root.iter("body")))
     bodies: list[Body] = []
 
-    def walk(el: ET.Element, parent: str | None, parent_shift: np.ndarray):
+    def visit(el: ET.Element, parent: str | None, parent_shift: np.ndarray) -> np.ndarray:
+        """Read one body; returns the shift of its children's frames."""
         name = el.get("name")
         if not name:
             raise rd.error("<body>", InputError._NO_VALUE, "every body needs a name")
@@ -568,10 +607,15 @@ def loads_mjcf(text: str, *, file: str = "<mjcf>") -> Vehicle:
             joint = _make_joint(rd, jwhere, jname, axis, origin, rpy)
             bodies.append(_make_body(rd, where, name, mass, com - jpos, J, parent=parent, joint=joint))
             shift = jpos
-        for child in el.findall("body"):
-            walk(child, name, shift)
+        return shift
 
-    walk(tops[0], None, np.zeros(3))
+    # depth first, parents before children, in file order (an explicit stack: no recursion)
+    stack: list[tuple[ET.Element, str | None, np.ndarray, int]] = [(tops[0], None, np.zeros(3), 0)]
+    while stack:
+        el, parent, parent_shift, depth = stack.pop()
+        _check_depth(rd, f'<body name="{el.get("name", "")}">', depth)
+        shift = visit(el, parent, parent_shift)
+        stack.extend((c, el.get("name"), shift, depth + 1) for c in reversed(el.findall("body")))
     return _assemble(rd, root.get("model", "mjcf_vehicle"), bodies, meta)
 
 
@@ -589,6 +633,7 @@ def loads_urdf(text: str, *, file: str = "<urdf>") -> Vehicle:
     if root.tag != "robot":
         raise InputError("", root.tag, "a URDF file's root element must be <robot>", file=file)
     rd = _Reader(file)
+    _check_tree_size(rd, "<link>", len(root.findall("link")))
     links = {}
     for el in root.findall("link"):
         name = el.get("name")
@@ -653,12 +698,12 @@ def loads_urdf(text: str, *, file: str = "<urdf>") -> Vehicle:
     bodies: list[Body] = []
     order: list[str] = []
 
-    def walk(name: str):
+    stack = [(base, 0)]  # depth first from the base (an explicit stack: no recursion)
+    while stack:
+        name, depth = stack.pop()
+        _check_depth(rd, f'<link name="{name}">', depth)
         order.append(name)
-        for j in children.get(name, []):
-            walk(j.find("child").get("link"))
-
-    walk(base)
+        stack.extend((j.find("child").get("link"), depth + 1) for j in reversed(children.get(name, [])))
     # the file's link order when it lists every parent before its children, else depth first
     file_order = [n for n in links if n in set(order)]
     pos = {n: i for i, n in enumerate(file_order)}

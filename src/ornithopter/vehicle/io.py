@@ -50,6 +50,7 @@ import tomli_w
 
 from .._files import atomic_write_text
 from ..errors import InputError
+from ..limits import check_size
 from ..validation import parse_toml, read_text
 from ._schema import vehicle_from_dict, vehicle_to_dict
 from .description import Vehicle
@@ -69,6 +70,9 @@ def loads_vehicle(text: str, *, file: str = "<string>") -> Vehicle:
         Name used in error messages.
     """
     doc = parse_toml(text, file)
+    bodies = doc.get("bodies")
+    if isinstance(bodies, dict):  # the size, before any body is checked
+        check_size("bodies", len(bodies), "bodies", what="bodies per vehicle", file=file)
     try:
         return vehicle_from_dict(doc)
     except InputError as exc:
