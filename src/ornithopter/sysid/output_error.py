@@ -401,7 +401,8 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
                "at_bound": dict(zip(free, on_bound)), "decrement": decrement})
 
 
-def phase_average(log, period: float, *, channels=None, bins: int | None = None, phase_channel: str | None = None):
+def phase_average(log, period: float, *, channels=None, bins: int | None = None, phase_channel: str | None = None,
+                  stroke_phase: float = 0.0):
     """Ensemble average of a log over its complete flap periods.
 
     Parameters
@@ -414,60 +415,82 @@ def phase_average(log, period: float, *, channels=None, bins: int | None = None,
         Samples per averaged cycle (default: period / log step, rounded).
     phase_channel : str, optional
         A wing-angle channel (e.g. ``theta11_rad``) to align on: the time offset
-        of the log against the model's stroke is found from its first Fourier
-        coefficient at 1/period (the model's stroke is a sine of phase 0 at t = 0).
-        Default: the log's time is the model's.
+        of the log against the model's stroke b + A sin(ω t + φ) is found by a
+        least-squares fit of c + a cos ωt + b sin ωt to the channel (exact for a
+        sinusoidal stroke over any length of log, whole strokes or not), in
+        (−T/2, T/2]. Default: the log's time is the model's.
+    stroke_phase : float [rad]
+        The model's stroke phase φ at t = 0 (the scenario's ``stroke.phase``).
 
     Returns
     -------
     t : (bins + 1,) ndarray [s]
         Phase times 0 … T (the last sample repeats the first, closing the cycle).
     mean : dict of str to (bins + 1,) ndarray
+        The log interpolated (linearly) at model times k T + t over its complete cycles k, averaged.
     sem : dict of str to (bins + 1,) ndarray
         Standard error of each bin's mean.
     cycles : int
         Complete cycles averaged.
     offset : float [s]
         Model time = log time − offset.
+
+    Examples
+    --------
+    A log of a sinusoidal stroke 0.3 periods late, 4.7 periods long, is aligned exactly:
+
+    >>> from ornithopter.sysid import FlightLog
+    >>> t = np.arange(0.0, 4.7, 0.01)
+    >>> log = FlightLog.from_columns({"t_s": t, "theta11_rad": 0.6 * np.sin(2 * np.pi * (t - 0.3))})
+    >>> tt, mean, sem, cycles, offset = phase_average(log, 1.0, phase_channel="theta11_rad")
+    >>> round(offset, 9), cycles, round(float(np.max(np.abs(mean["theta11_rad"] - 0.6 * np.sin(2 * np.pi * tt)))), 3)
+    (0.3, 4, 0.0)
     """
     channels = list(log.names if channels is None else channels)
     dt = log.dt
     if bins is None:
         bins = int(round(period / dt))
     offset = 0.0
+    w = 2 * np.pi / period
     if phase_channel is not None:
         y = log[phase_channel]
         ok = np.isfinite(y)
-        w = 2 * np.pi / period
-        c = np.sum((y[ok] - y[ok].mean()) * np.exp(-1j * w * log.t[ok]))
-        # y ≈ A sin(w (t − offset)) = A cos(w (t − offset) − π/2): its coefficient has phase −(w offset + π/2)
-        offset = float(((-np.angle(c) - np.pi / 2) / w) % period)
+        basis = np.column_stack([np.ones(ok.sum()), np.cos(w * log.t[ok]), np.sin(w * log.t[ok])])
+        _, ca, cb = np.linalg.lstsq(basis, y[ok], rcond=None)[0]
+        # y ≈ c + R sin(ω t + φ_log) with R sin φ_log = ca, R cos φ_log = cb; the model's is sin(ω (t − offset) + φ)
+        phi_log = math.atan2(ca, cb)
+        offset = float((stroke_phase - phi_log) / w)
+        offset = offset - period * math.floor(offset / period + 0.5)   # in [−T/2, T/2)
     tm = log.t - offset
-    k0 = math.ceil((tm[0] - 1e-9 * period) / period)
-    k1 = math.floor((tm[-1] + 1e-9 * period) / period)
+    tol = 0.5 * dt   # a cycle may start up to half a sample before the first logged instant
+    k0 = math.ceil((tm[0] - tol) / period)
+    k1 = math.floor((tm[-1] + tol) / period)
     cycles = k1 - k0
     if cycles < 1:
         raise InputError("t_s", f"{tm[-1] - tm[0]:.6g} s", f"too short for phase averaging (needs at least one "
                          f"complete flap period of {period:.6g} s)", file=log.source)
-    sel = (tm >= k0 * period - 1e-9 * period) & (tm < k1 * period - 1e-9 * period)
-    phase = (tm[sel] - k0 * period) % period
-    b = np.minimum((np.round(phase / period * bins)).astype(int), bins) % bins
-    mean, sem = {}, {}
     tt = np.arange(bins + 1) * period / bins
+    # model times of the averaged samples, cycle by cycle, clipped into the log (the half-sample tolerance)
+    target = np.clip(((k0 + np.arange(cycles))[:, None] * period + tt[None, :-1]).ravel(), tm[0], tm[-1])
+    i = np.clip(np.searchsorted(tm, target, side="right") - 1, 0, tm.size - 2)
+    frac = np.clip((target - tm[i]) / (tm[i + 1] - tm[i]), 0.0, 1.0)
+    mean, sem = {}, {}
     for ch in channels:
-        y = np.asarray(log[ch][sel], dtype=float)
+        y = np.asarray(log[ch], dtype=float)
         if ch in CUMULATIVE:
             ok = np.isfinite(y)
             if ok.sum() > 1:
-                cf = np.polyfit(tm[sel][ok], y[ok], 1)
-                y = y - np.polyval(cf, tm[sel])
-        m = np.full(bins, np.nan)
-        s = np.full(bins, np.nan)
-        for i in range(bins):
-            yi = y[(b == i) & np.isfinite(y)]
-            if yi.size:
-                m[i] = yi.mean()
-                s[i] = yi.std(ddof=1) / np.sqrt(yi.size) if yi.size > 1 else np.nan
+                cf = np.polyfit(tm[ok], y[ok], 1)
+                y = y - np.polyval(cf, tm)
+        y0, y1 = y[i], y[i + 1]
+        yi = np.where(frac == 0.0, y0, np.where(frac == 1.0, y1, (1.0 - frac) * y0 + frac * y1))
+        yi = yi.reshape(cycles, bins)
+        n = np.sum(np.isfinite(yi), axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = np.where(n > 0, np.nansum(yi, axis=0) / np.maximum(n, 1), np.nan)
+            dev = np.where(np.isfinite(yi), yi - m, 0.0)
+            sd = np.sqrt(np.sum(dev**2, axis=0) / np.maximum(n - 1, 1))
+            s = np.where(n > 1, sd / np.sqrt(np.maximum(n, 1)), np.nan)
         if ch in CUMULATIVE:
             m = m - np.nanmean(m)
         mean[ch] = np.r_[m, m[:1]]
@@ -508,7 +531,8 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
         phase_channel = None
         if vehicle.stroke is not None and f"{vehicle.stroke.joints[0]}_rad" in log:
             phase_channel = f"{vehicle.stroke.joints[0]}_rad"
-    tt, mean, sem, cycles, offset = phase_average(log, T, channels=channels, phase_channel=phase_channel)
+    tt, mean, sem, cycles, offset = phase_average(log, T, channels=channels, phase_channel=phase_channel,
+                                                  stroke_phase=scenario.phase)
     # the orbit's initial state starts from the scenario's trim
     from ..trim import trim
 
