@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_path"]
+
+#: Error numbers of a full device or an exhausted quota.
+_DISK_FULL = frozenset(e for e in (getattr(errno, "ENOSPC", None), getattr(errno, "EDQUOT", None)) if e is not None)
 
 
 @contextlib.contextmanager
@@ -30,6 +34,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp_path
         os.replace(tmp_path, path)
+    except OSError as exc:
+        if exc.errno in _DISK_FULL and (exc.filename is None or Path(os.fsdecode(exc.filename)) == tmp_path):
+            # a full disk names the file being written, not its temporary
+            raise OSError(exc.errno, exc.strerror or os.strerror(exc.errno), str(path)) from exc
+        raise
     finally:
         if tmp_path.exists():
             tmp_path.unlink()

@@ -300,7 +300,8 @@ def orbit_departure(result, orbit, *, period: float, airspeed: float, until: flo
         The flight, started on the orbit at t = 0 (phase t mod ``period``).
     orbit : SimResult
         One period of the orbit in calm air, samples over [0, ``period``] (the flight's
-        output grid divides the period, so its samples fall on the orbit's).
+        output grid divides the period, so its samples fall on the orbit's; others, such
+        as a final off-grid instant, are read from the periodic cubic spline through them).
     period : float [s]
         Flap period T.
     airspeed : float [m/s]
@@ -339,10 +340,12 @@ def orbit_departure(result, orbit, *, period: float, airspeed: float, until: flo
     x = _orbit_coordinates(result, airspeed, period)[keep]
     t_ref = np.asarray(orbit.t, dtype=float)
     x_ref = _orbit_coordinates(orbit, airspeed, period)
+    from scipy.interpolate import CubicSpline
+
     one = t_ref < t_ref[0] + period * (1.0 - 1e-9)        # one period, its repeated end left out
-    phase = np.mod(t - t_ref[0], period)
-    ref = np.column_stack([np.interp(phase, t_ref[one] - t_ref[0], x_ref[one, k], period=period)
-                           for k in range(x.shape[1])])
+    closed = np.vstack([x_ref[one], x_ref[one][:1]])      # ... and closed exactly, for the periodic spline
+    spline = CubicSpline(np.r_[t_ref[one] - t_ref[0], period], closed, bc_type="periodic")
+    ref = spline(np.mod(t - t_ref[0], period))            # the orbit at the flight's phases (off-grid ones too)
     dx = x - ref
     dx[:, 6] = (dx[:, 6] + np.pi) % (2.0 * np.pi) - np.pi   # roll difference wrapped
     d = np.max(np.abs(dx), axis=1)

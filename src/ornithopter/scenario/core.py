@@ -457,9 +457,6 @@ def _resolve(given: dict) -> dict:
     for i, name in enumerate(ap["inputs"]):
         if name not in INPUTS and not name.startswith("joint:"):
             raise InputError(f"autopilot.inputs[{i}]", name, f"unknown input (use one of {', '.join(INPUTS)})")
-    if len(set(ap["inputs"])) < len(ap["inputs"]):
-        dup = next(n for i, n in enumerate(ap["inputs"]) if n in ap["inputs"][:i])
-        raise InputError("autopilot.inputs", ap["inputs"], f"names {dup!r} twice; list each input once")
     if ap["enabled"] and not ap["inputs"]:
         raise InputError("autopilot.inputs", ap["inputs"], "the enabled autopilot needs at least one input (e.g. "
                          "tail_pitch, tail_roll, stroke_amplitude)")
