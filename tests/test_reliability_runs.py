@@ -342,3 +342,12 @@ def test_the_documented_periodic_example_converges_on_its_noise_free_log(tmp_pat
     assert est["aero.tail_lift_scale"] == pytest.approx(0.8, abs=1e-4)
     assert est["wing.incidence"] == pytest.approx(trimmed["wing.incidence"], abs=1e-5)
     assert est["wing.twist_gain"] == pytest.approx(trimmed["wing.twist_gain"], abs=1e-6)
+
+
+def test_run_study_from_python_names_the_extra_before_making_its_folder(tmp_path, monkeypatch):
+    from ornithopter.studies import run_study
+
+    _block(monkeypatch, "pyarrow")
+    with pytest.raises(ImportError, match=r"`sweep` extra \(pyarrow not installed\).*ornithopter\[sweep\]"):
+        run_study("paper_monte_carlo_small", tmp_path / "study", serial=True)
+    assert not (tmp_path / "study").exists()

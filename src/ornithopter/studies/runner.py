@@ -413,9 +413,13 @@ def run_study(study, output=None, *, client=None, scheduler: str | None = None, 
     InputError
         Before any case runs: ``output`` is a file, passes through a file,
         cannot be created or written, or holds another study's results.
+    ImportError
+        Before any case runs and before ``output`` is made: the ``sweep`` extra is
+        missing (pyarrow for ``output``, dask and distributed unless ``serial``).
     """
     if not isinstance(study, Study):
         study = load_study(study)
+    _require_extra(("pyarrow",) * (output is not None) + ("dask", "distributed") * (not serial))
     if client is not None and scheduler is not None:
         raise ValueError("give client or scheduler, not both")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
@@ -466,6 +470,21 @@ def run_study(study, output=None, *, client=None, scheduler: str | None = None, 
     say(f"ran {len(todo)} cases in {time.perf_counter() - t0:.1f} s; {int((table['status'] == 'completed').sum())} "
         f"of {len(table)} completed" + (f"; {lost} lost to dying workers (run again to retry them)" if lost else ""))
     return table
+
+
+def _require_extra(modules) -> None:
+    """Raise, before any work, the ImportError naming the ``sweep`` extra when one of ``modules`` is missing."""
+    import importlib
+
+    missing = []
+    for name in dict.fromkeys(modules):
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    if missing:
+        raise ImportError(f"run_study needs the `sweep` extra ({', '.join(missing)} not installed): "
+                          "pip install 'ornithopter[sweep]'")
 
 
 def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) -> None:
