@@ -123,6 +123,23 @@ def test_result_set_turns_a_full_disk_into_one_line_and_keeps_the_previous_set(t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["manifest.json", "summary.json"]
 
 
+def test_a_writer_that_hides_the_error_number_on_a_full_disk_is_still_one_line(tmp_path, monkeypatch):
+    """netCDF (HDF5) reports ENOSPC as a RuntimeError without errno: a full disk is then read from the free space."""
+    import ornithopter.results as results
+
+    with result_set(tmp_path, "simulate") as stage:
+        (stage / "summary.json").write_text("{}")
+    monkeypatch.setattr(results.shutil, "disk_usage", lambda p: SimpleNamespace(total=1 << 30, used=1 << 30, free=4096))
+    with pytest.raises(DiskFullError, match="no space left on device"):
+        with result_set(tmp_path, "simulate"):
+            raise RuntimeError("NetCDF: HDF error")
+    monkeypatch.undo()
+    with pytest.raises(RuntimeError, match="HDF error"):      # with space left, the writer's error is the error
+        with result_set(tmp_path, "simulate"):
+            raise RuntimeError("NetCDF: HDF error")
+    assert check_results(tmp_path).complete
+
+
 def test_a_full_disk_while_sealing_says_the_folder_is_marked_incomplete(tmp_path, monkeypatch):
     import ornithopter.results as results
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import errno
 import hashlib
 import json
 import math
@@ -292,7 +293,7 @@ def result_set(folder: str | os.PathLike, name: str, *, depends_on: Mapping[str,
             atomic_write_text(stage / _OWNER, json.dumps({"pid": os.getpid(), "host": os.uname().nodename}))
             yield stage
         except Exception as exc:
-            full = DiskFullError.cause(exc)
+            full = _disk_full(exc, folder)
             if full is None:
                 raise
             raise DiskFullError(full.errno, _final_name(full.filename, stage, folder),
@@ -302,13 +303,30 @@ def result_set(folder: str | os.PathLike, name: str, *, depends_on: Mapping[str,
         try:
             _commit(folder, stage, name, run_id, depends_on, inputs)
         except OSError as exc:
-            full = DiskFullError.cause(exc)
+            full = _disk_full(exc, folder)
             if full is None:
                 raise
             raise DiskFullError(full.errno, str(folder / MANIFEST),
                                 f"{folder} is marked incomplete (no {MANIFEST}); rerun to replace it") from exc
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+#: Free bytes below which a failed write is put down to a full disk, whatever the writer raised (netCDF's
+#: HDF5 reports ENOSPC as "NetCDF: HDF error", without the error number).
+NEARLY_FULL_BYTES = 1 << 20
+
+
+def _disk_full(exc: BaseException, folder: Path) -> OSError | None:
+    """The ``OSError`` of a full disk behind ``exc``, or one made up when the folder's disk is (nearly) full."""
+    full = DiskFullError.cause(exc)
+    if full is not None or isinstance(exc, (KeyboardInterrupt, MemoryError)):
+        return full
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return None
+    return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), None) if free < NEARLY_FULL_BYTES else None
 
 
 def _final_name(filename, stage: Path, folder: Path) -> str:

@@ -41,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
     source = check_inputs(run_dir, ["summary.json"])
     try:
         summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError.rule_only("", f"not valid JSON ({exc})", file=str(summary_path)) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError.rule_only("", f"not valid UTF-8 JSON ({exc})", file=str(summary_path)) from None
     metrics = summary.get("metrics", summary) if isinstance(summary, dict) else None
     if not isinstance(metrics, dict) or not any(k in metrics for k in METRICS):
         kind = type(summary).__name__ if not isinstance(summary, dict) else "an object without flight metrics"
