@@ -366,13 +366,16 @@ def test_trim_vocabulary_and_conditions_apply_to_the_scenario():
 
 
 def test_an_impossible_case_is_an_invalid_row():
+    # inside its physical range (a moment of inertia of 1 kg m^2), but the tail's principal moments then break the
+    # triangle inequality: a rule of the whole tensor, found when the case is built (a negative mass is refused
+    # when the study is loaded: tests/test_reliability_inputs.py)
     text = ('[study]\nname = "neg"\ndesign = "one_at_a_time"\n[run]\nanalysis = "trim"\nfloquet = false\n'
-            '[[parameters]]\nname = "bodies.tail_pitch.mass"\nvalues = [-0.01]\n')
+            '[[parameters]]\nname = "bodies.tail_pitch.inertia[0][0]"\nvalues = [1.0]\n')
     s = loads_study(text)
     from ornithopter.studies import run_case
 
     row, _ = run_case(s, 1)
-    assert row["status"] == "invalid" and "mass" in row["reason"]
+    assert row["status"] == "invalid" and "triangle inequality" in row["reason"]
 
 
 # ----------------------------------------------------------------- bad input

@@ -207,6 +207,15 @@ LIMITS: dict[str, Limit] = {
     "log_step": Limit(1e-6, 10.0, "s", "sampling step of a flight log (t_s)",
                       "a MHz logger to 0.1 Hz; a larger step is most likely time in ms"),
     "log_duration": Limit(0.0, 1e5, "s", "duration of a flight log", "more than a day of flight", low_open=True),
+    "log_pitch": Limit(-_PI / 2, _PI / 2, "rad", "pitch angle of a flight log (pitch_rad)",
+                       "an Euler pitch angle; a larger value is most likely in degrees"),
+    "log_angle": Limit(-2 * _PI, 2 * _PI, "rad", "roll angle and joint angles of a flight log (roll_rad, "
+                       "<joint>_rad)", "within a turn either way; a larger value is most likely in degrees"),
+    "log_quaternion": Limit(-1.0 - 1e-6, 1.0 + 1e-6, "-", "attitude quaternion components of a flight log "
+                            "(eta0..eta3)", "a unit quaternion, rounded"),
+    "acceleration": Limit(-1e4, 1e4, "m/s^2", "acceleration channel of a flight log (_m_s2)", "about 1000 g"),
+    "log_value": Limit(-1e12, 1e12, "-", "other channel of a flight log (power, energy, lag states)",
+                       "rules out overflow in the fits' sums of squares"),
     "log_samples_per_period": Limit(8, 1e12, "-", "samples per flap period of a flight log",
                                     "fewer than 8 samples per stroke cannot resolve the flapping (Nyquist needs "
                                     "more than 2; the fits need its shape)"),

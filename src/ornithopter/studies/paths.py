@@ -28,9 +28,11 @@ ornithopter.errors.InputError: name = 'bodies.fuselage.masss': unknown body fiel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..errors import InputError
+from ..limits import LIMITS
 from ..scenario.parameters import CONDITIONS, MODES, resolve, with_values
 
 __all__: list[str] = []
@@ -80,6 +82,72 @@ def parse_parameter(name: str, mode: str, scenario, *, key: str = "name") -> Par
                          f"{list(scenario.trim_free)}; free others in its [trim].free)")
     p.check_mode(mode, key)
     return Parameter(name=name, mode=mode, kind=p.kind, nominal=1.0 if mode == "scale" else p.value)
+
+
+#: The limit (:data:`ornithopter.limits.LIMITS`) bounding each vehicle field a study may vary.
+_FIELD_LIMITS = {"mass": "mass", "com": "length", "inertia": "inertia", "origin": "length", "rpy": "angle",
+                 "chord": "chord", "incidence": "angle", "position": "length", "twist_gain": "twist_gain",
+                 "zero_lift_angle": "angle"}
+#: The limit bounding each named trim parameter and flight condition (``joint.*``: ``angle``; ``aero.*``:
+#: ``parameter``).
+_NAME_LIMITS = {"flight.airspeed": "airspeed", "flight.climb_rate": "velocity", "flight.altitude": "altitude",
+                "stroke.frequency": "frequency", "stroke.phase": "angle", "stroke.amplitude": "stroke_amplitude",
+                "stroke.bias": "angle", "wing.incidence": "angle", "wing.twist_gain": "twist_gain"}
+
+
+def physical_range(scenario, name: str, mode: str) -> tuple[float, float, str]:
+    """The values a study may give a parameter: its field's range in :data:`~ornithopter.limits.LIMITS`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The study's base scenario.
+    name : str
+        A parameter name (module documentation).
+    mode : {"set", "scale"}
+        ``scale``: the range of the factor, such that every value the name covers stays in its
+        field's range (a diagonal inertia entry or a whole inertia tensor also needs a positive factor).
+
+    Returns
+    -------
+    low, high : float
+        The range (in the field's units for ``set``, as factors for ``scale``).
+    limit : str
+        The name of the limit.
+
+    Examples
+    --------
+    >>> from ornithopter.scenario import default_scenario
+    >>> physical_range(default_scenario(), "stroke.amplitude", "set")
+    (0.0, 3.141592653589793, 'stroke_amplitude')
+    >>> low, high, limit = physical_range(default_scenario(), "bodies.fuselage.mass", "scale")
+    >>> f"{low:.3g} {high:.3g} {limit}"
+    '2.95e-12 2.95e+04 mass'
+    """
+    p = resolve(scenario, name)
+    positive = False
+    if p.kind == "vehicle":
+        field, index = p.steps[-3], p.steps[-2]
+        limit = _FIELD_LIMITS[field]
+        positive = field == "inertia" and (not index or (len(index) == 2 and index[0] == index[1]))
+    elif name.startswith("joint."):
+        limit = "angle"
+    elif name.startswith("aero."):
+        limit = "parameter"
+    else:
+        limit = _NAME_LIMITS[name]
+    lim = LIMITS[limit]
+    low, high = float(lim.low), float(lim.high)
+    if mode == "set":
+        return (max(low, 0.0) if positive else low), high, limit
+    f_low, f_high = -math.inf, math.inf
+    for v in p.values:
+        if v != 0.0:
+            a, b = sorted((low / v, high / v))
+            f_low, f_high = max(f_low, a), min(f_high, b)
+    if positive:
+        f_low = max(f_low, 0.0)
+    return f_low, f_high, limit
 
 
 def apply_values(scenario, parameters, values):

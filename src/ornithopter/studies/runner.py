@@ -25,7 +25,7 @@ from ..results import check_results, prepare_output, result_set
 from ..trim import TrimError, floquet_state_names, trim
 from .study import Study, load_study, metric_names
 
-__all__ = ["run_study", "load_results"]
+__all__ = ["run_study", "load_results", "failure_counts"]
 
 #: Statuses a case row may hold: the simulator's (``completed``, ``envelope``, ``ground``, ...) plus these.
 STATUSES = {"completed": "the case ran to its end", "no_trim": "no trim within tolerance (reason: best residual)",
@@ -467,9 +467,47 @@ def run_study(study, output=None, *, client=None, scheduler: str | None = None, 
         complete = store.write_table(table, study.n_cases)
     table.attrs["complete"] = complete
     lost = int((table["status"] == "lost").sum())
+    failures = failure_counts(table)
+    table.attrs["failures"] = failures
     say(f"ran {len(todo)} cases in {time.perf_counter() - t0:.1f} s; {int((table['status'] == 'completed').sum())} "
-        f"of {len(table)} completed" + (f"; {lost} lost to dying workers (run again to retry them)" if lost else ""))
+        f"of {len(table)} completed" + (f"; {lost} lost to dying workers (run again to retry them)" if lost else "")
+        + (f"; not completed: {failure_summary(table)}" if failures else ""))
     return table
+
+
+def failure_counts(table: pd.DataFrame) -> dict[str, int]:
+    """The cases that did not complete, counted by status (``invalid``, ``no_trim``, ``error``, ``ground``, ...).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A results table (:func:`run_study`, :func:`load_results`).
+
+    Returns
+    -------
+    dict of str to int
+        Status -> number of cases, most frequent first; empty when every case completed.
+    """
+    if "status" not in table or table.empty:
+        return {}
+    counts = table.loc[table["status"] != "completed", "status"].value_counts()
+    return {str(k): int(v) for k, v in counts.items()}
+
+
+def failure_summary(table: pd.DataFrame) -> str:
+    """One line counting the cases that did not complete, by status, with the first reason of each.
+
+    E.g. ``invalid 2 (case 0: bodies.fuselage.mass = inf: must be finite ...)``; empty when every case
+    completed.
+    """
+    parts = []
+    for status, n in failure_counts(table).items():
+        first = table[table["status"] == status].iloc[0]
+        reason = " ".join(str(first.get("reason", "")).split())
+        if len(reason) > 160:
+            reason = reason[:157] + "..."
+        parts.append(f"{status} {n} (case {int(first['case'])}: {reason})")
+    return "; ".join(parts)
 
 
 def _require_extra(modules) -> None:

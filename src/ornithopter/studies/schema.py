@@ -44,6 +44,7 @@ ornithopter.errors.InputError: parameters[0].std: required key is missing: a nor
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Annotated, Any
 
@@ -182,6 +183,39 @@ def validate_study(doc: Any) -> StudyDocument:
     return out
 
 
+def grid_size(d: StudyDocument) -> int:
+    """The number of cases a grid design makes, counted from the design before it is laid out.
+
+    ``full_factorial``: the product of the grid sizes (an exact integer, however large);
+    ``one_at_a_time``: the nominal case and each grid value, ``1 + sum(sizes)`` (a grid value equal
+    to the nominal one makes no case of its own, so the design may make up to one case per
+    parameter fewer). 0 for a ``monte_carlo`` design.
+    """
+    sizes = [len(p.values) if p.values is not None else p.num for p in d.parameters]
+    if d.study.design == "full_factorial":
+        return math.prod(sizes)
+    if d.study.design == "one_at_a_time":
+        return 1 + sum(sizes)
+    return 0
+
+
+def _check_size(d: StudyDocument) -> None:
+    """Refuse a design of more cases than the ``cases`` limit, before any case is laid out."""
+    if d.study.design not in GRID_DESIGNS:
+        return
+    n = grid_size(d)
+    slack = len(d.parameters) if d.study.design == "one_at_a_time" else 0  # nominal values among the grids
+    lim = LIMITS["cases"]
+    if n - slack > lim.high:
+        sizes = [len(p.values) if p.values is not None else p.num for p in d.parameters]
+        total = str(n) if n < 10 ** 16 else f"{n:.3e}"
+        count = (f"{' x '.join(map(str, sizes[:8]))}{' x ...' if len(sizes) > 8 else ''} = {total}"
+                 if d.study.design == "full_factorial" else f"about {total}")
+        raise InputError("study.design", d.study.design,
+                         f"the grids make {count} cases: more than {int(lim.high)} "
+                         f"(limit 'cases', docs/inputs.md); {lim.fix}")
+
+
 def _check_combinations(d: StudyDocument, doc: dict) -> None:
     st = d.study
     grid = st.design in GRID_DESIGNS
@@ -238,3 +272,4 @@ def _check_combinations(d: StudyDocument, doc: dict) -> None:
                 raise InputError(f"{key}.high", p.high, f"must be above low ({p.low})")
             if p.distribution == "truncated_normal" and not p.low < p.mean < p.high:
                 raise InputError(f"{key}.mean", p.mean, f"must lie between low ({p.low}) and high ({p.high})")
+    _check_size(d)

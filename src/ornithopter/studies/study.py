@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -18,7 +18,7 @@ from ..metrics import HOLD_METRICS, METRICS, TRIM_METRICS
 from ..validation import parse_toml, read_text
 from ..scenario import load_scenario, packaged_scenarios
 from . import schema
-from .paths import Parameter, parse_parameter
+from .paths import Parameter, parse_parameter, physical_range
 
 __all__ = ["Study", "load_study", "loads_study", "packaged_studies"]
 
@@ -154,35 +154,86 @@ class Study:
                 "scenario": self.scenario.name, "source": self.source, "fingerprint": self.fingerprint()}
 
 
-def _lay_out(doc: schema.StudyDocument, params: list[Parameter]) -> tuple[np.ndarray, np.ndarray]:
+#: A distribution may put at most this probability outside its parameter's physical range (docs/sweeps.md).
+OUTSIDE_PROBABILITY = 1e-6
+#: Studies of at least this many cases show a progress bar (on a terminal) while their cases are laid out.
+_PROGRESS_FROM = 200_000
+
+
+def _check_ranges(d: schema.StudyDocument, params: list[Parameter], scenario) -> None:
+    """Refuse grid values and distributions that leave their parameter's physical range, before any case."""
+    for i, (p, par) in enumerate(zip(d.parameters, params)):
+        key = f"parameters[{i}]"
+        low, high, limit = physical_range(scenario, p.name, p.mode)
+        what = (f"the physical range of {p.name} ({'scale factors ' if p.mode == 'scale' else ''}"
+                f"[{low:.6g}, {high:.6g}], from limit {limit!r})")
+        if d.study.design in schema.GRID_DESIGNS:
+            given = ("values", p.values) if p.values is not None else None
+            for k, v in ([given] if given else [("start", p.start), ("stop", p.stop)]):
+                vals = v if isinstance(v, tuple) else (v,)
+                bad = next((x for x in vals if not low <= x <= high), None)
+                if bad is not None:
+                    raise InputError(f"{key}.{k}", bad if k != "values" else list(vals),
+                                     f"{bad:g} is outside {what}")
+            continue
+        dist = _distribution(p)
+        with np.errstate(all="ignore"):
+            outside = float(dist.cdf(low) + dist.sf(high))
+        if outside <= OUTSIDE_PROBABILITY:
+            continue
+        centre = {"uniform": "low", "truncated_normal": "low", "normal": "mean", "lognormal": "median"}[p.distribution]
+        spread = {"uniform": "high", "truncated_normal": "high", "normal": "std", "lognormal": "sigma"}[p.distribution]
+        c = getattr(p, centre)
+        k = centre if not low <= c <= high else spread
+        prob = "an undefined probability" if not math.isfinite(outside) else f"probability {outside:.3g}"
+        raise InputError(f"{key}.{k}", getattr(p, k),
+                         f"the {p.distribution.replace('_', ' ')} distribution puts {prob} outside {what}; at most "
+                         f"{OUTSIDE_PROBABILITY:g} is allowed (narrow it, or use a truncated_normal inside the range)")
+
+
+def _lay_out(doc: schema.StudyDocument, params: list[Parameter], *, progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """The cases' values (n_cases, n_parameters) and seeds; ``progress(n)`` is called as cases are laid out."""
     st = doc.study
     if st.design == "monte_carlo":
         dists = [_distribution(p) for p in doc.parameters]
-        seeds = np.array([case_seed(st.seed, k) for k in range(st.cases)], dtype=np.uint64)
-        values = np.empty((st.cases, len(dists)))
-        for k, s in enumerate(seeds):
-            u = np.random.default_rng(int(s)).random(len(dists))
-            values[k] = [d.ppf(x) for d, x in zip(dists, u)]
+        seeds = np.empty(st.cases, dtype=np.uint64)
+        u = np.empty((st.cases, len(dists)))
+        step = 10_000
+        for k0 in range(0, st.cases, step):  # per case: its own seed and generator (values independent of order)
+            for k in range(k0, min(k0 + step, st.cases)):
+                seeds[k] = case_seed(st.seed, k)
+                u[k] = np.random.default_rng(int(seeds[k])).random(len(dists))
+            if progress is not None:
+                progress(min(step, st.cases - k0))
+        values = np.column_stack([d.ppf(u[:, j]) for j, d in enumerate(dists)]) if dists else u
         return values, seeds
     grids = [np.array(p.values) if p.values is not None else np.linspace(p.start, p.stop, p.num)
              for p in doc.parameters]
-    if st.design == "full_factorial":
-        values = np.array(list(itertools.product(*grids)), dtype=float)
+    if st.design == "full_factorial":  # the order of itertools.product: the last parameter varies fastest
+        values = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, len(grids))
     else:  # one at a time: the nominal case, then each parameter alone over its grid
         nominal = np.array([p.nominal for p in params])
-        rows = [nominal]
+        blocks = [nominal[None, :]]
         for j, g in enumerate(grids):
-            for x in g:
-                if x != nominal[j]:
-                    row = nominal.copy()
-                    row[j] = x
-                    rows.append(row)
-        values = np.array(rows)
+            g = g[g != nominal[j]]
+            block = np.repeat(nominal[None, :], len(g), axis=0)
+            block[:, j] = g
+            blocks.append(block)
+        values = np.concatenate(blocks)
+    if progress is not None:
+        progress(len(values))
     return values, np.zeros(len(values), dtype=np.uint64)
 
 
-def study_from_dict(doc: dict, *, base_dir=None, source: str = "<study>", text: str = "") -> Study:
-    """Build a :class:`Study` from a parsed TOML document (strict; errors name the key path)."""
+def study_from_dict(doc: dict, *, base_dir=None, source: str = "<study>", text: str = "", progress=None) -> Study:
+    """Build a :class:`Study` from a parsed TOML document (strict; errors name the key path).
+
+    Before the cases are laid out, the design's size is checked against the ``cases`` limit
+    (:func:`ornithopter.studies.schema.grid_size`) and every grid value and distribution against its
+    parameter's physical range (:func:`ornithopter.studies.paths.physical_range`; a distribution may put
+    at most :data:`OUTSIDE_PROBABILITY` outside it). ``progress(n)``, if given, is called as cases are
+    laid out; without it, a study of 200 000 cases or more shows a progress bar on a terminal.
+    """
     d = schema.validate_study(doc)
     sc_name = d.study.scenario
     path = Path(sc_name)
@@ -205,7 +256,23 @@ def study_from_dict(doc: dict, *, base_dir=None, source: str = "<study>", text: 
     for i, name in enumerate(d.run.outputs):
         if name not in known:
             raise InputError(f"run.outputs[{i}]", name, f"unknown metric (metrics: {', '.join(known)})")
-    values, seeds = _lay_out(d, params)
+    _check_ranges(d, params, scenario)
+    n_cases = d.study.cases if d.study.design == "monte_carlo" else schema.grid_size(d)
+    bar = None
+    if progress is None and n_cases >= _PROGRESS_FROM:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_cases, unit=" cases", desc="laying out the cases", leave=False, disable=None)
+        progress = bar.update
+    try:
+        values, seeds = _lay_out(d, params, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=0))
+    if bad.size:
+        j = int(bad[0])
+        raise InputError(f"parameters[{j}]", d.parameters[j].name, "its distribution draws values that are not finite")
     return Study(name=d.study.name, description=d.study.description, design=d.study.design, scenario=scenario,
                  parameters=tuple(params), analysis=d.run.analysis, floquet=d.run.floquet,
                  trajectories=d.run.trajectories, outputs=d.run.outputs, seed=d.study.seed, values=values,

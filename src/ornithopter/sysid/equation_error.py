@@ -29,6 +29,7 @@ from ..errors import InputError
 from ..layout import ETA, P_THETA, TWIST, V_THETA
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
                      fit_quality)
+from .log import check_log_information
 
 __all__ = ["equation_error"]
 
@@ -163,6 +164,7 @@ def equation_error(scenario, log, free, *, window: float | None = None, trim_res
         the same rows on the valid samples.
     """
     free = check_free(scenario, free)
+    check_log_information(log, scenario, free, method="equation_error")
     src = scenario.file
     if scenario.aero_model == "none":
         raise InputError("aero.model", "none", "equation error fits the aerodynamic force: the scenario has none",

@@ -20,6 +20,7 @@ needs (:meth:`FlightLog.require`).
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..limits import LIMITS, check_size
 
-__all__ = ["FlightLog", "read_log"]
+__all__ = ["FlightLog", "read_log", "check_log_information"]
 
 #: Unit suffixes of the trajectory columns, longest first (``_m_s2`` before ``_m_s`` before ``_m``).
 UNIT_SUFFIXES = ("_rad_s", "_m_s2", "_m_s", "_rad", "_Nm", "_m", "_W", "_J", "_s", "_deg", "_deg_s", "_ft",
@@ -194,7 +196,16 @@ class FlightLog:
             k = int(np.argmax(dts <= 0)) + 1
             raise _err(source, "t_s", float(t[k]), f"time must be strictly increasing (row {k + 1} is not "
                              "after the one before)")
+        check_size("log_rows", int(t.size), "t_s", what="samples (rows) of a flight log", file=source)
         dt = float(np.median(dts))
+        step = LIMITS["log_step"]
+        if step.violation(dt) is not None:
+            raise _err(source, "t_s", f"step {dt:.6g} s", f"the sampling step {step.rule} (limit 'log_step'); time "
+                       "must be in seconds (a log in milliseconds has steps 1000 times too large)")
+        span = LIMITS["log_duration"]
+        if span.violation(float(t[-1] - t[0])) is not None:
+            raise _err(source, "t_s", f"duration {float(t[-1] - t[0]):.6g} s", f"the duration {span.rule} "
+                       "(limit 'log_duration'); time must be in seconds")
         keep = t.size
         if t.size > 2 and dts[-1] < dt * (1 - 1e-3):
             keep = t.size - 1  # a simulation's final instant, off the output grid: dropped
@@ -229,6 +240,7 @@ class FlightLog:
             if not np.any(np.isfinite(y)):
                 raise _err(source, name, "all NaN", "a channel needs at least one finite sample "
                                  "(drop the column if it was not measured)")
+            _check_range(source, name, y)
             chans[name] = y
         if not chans:
             raise _err(source, "columns", list(columns), "a flight log needs at least one channel besides t_s")
@@ -301,6 +313,166 @@ class FlightLog:
         return path
 
 
+#: Channels fitted by default by output error and the periodic fit (those of them the log has).
+DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_b_m_s2", "az_b_m_s2")
+
+#: Channels that must vary in an equation-error fit (the lateral ones may be constant in a symmetric flight).
+_EQUATION_ERROR_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s")
+
+
+def check_log_information(log: "FlightLog", scenario, free, *, method: str = "output_error", channels=None,
+                          segment_periods: float = 2.0) -> None:
+    """Check, before any fit, that a log can inform it: time in seconds, channels that vary, enough residuals.
+
+    Cheap (no flight is simulated); the fits call it first and ``ornithopter identify`` calls it
+    before it writes anything.
+
+    Parameters
+    ----------
+    log : FlightLog
+    scenario : Scenario
+        The model (its flapping frequency and period).
+    free : sequence of str
+        The parameters to estimate.
+    method : {"output_error", "periodic", "equation_error"}
+    channels : sequence of str, optional
+        The fitted channels (default: those of :data:`DEFAULT_CHANNELS` the log has; equation
+        error: ``u``, ``w``, ``q``).
+    segment_periods : float
+        Output-error segment length in flap periods.
+
+    Raises
+    ------
+    InputError
+        Naming the log file, the channel and the rule: a sampling step that does not resolve the
+        flapping (fewer than ``log_samples_per_period`` samples per period: most often time in
+        milliseconds), a fitted channel without variation (all samples equal, e.g. all zero), a
+        pitch and pitch rate that disagree by the factor of degrees, or fewer informative residuals
+        (finite samples of the fitted channels) than unknowns.
+    """
+    src = log.source
+    period = float(scenario.period)
+    dt = log.dt
+    per = period / dt
+    lim = LIMITS["log_samples_per_period"]
+    if per < lim.low:
+        raise _err(src, "t_s", f"step {dt:.6g} s",
+                   f"{per:.3g} samples per flap period ({period:.6g} s at {scenario.frequency:g} Hz): at least "
+                   f"{int(lim.low)} are needed to resolve the flapping (limit 'log_samples_per_period'); t_s must be "
+                   "in seconds (a log in milliseconds has steps 1000 times too large), or log faster")
+    if method == "equation_error":
+        fit = [c for c in _EQUATION_ERROR_CHANNELS if c in log]
+    elif channels is not None:
+        fit = [c for c in channels if c in log]
+    else:
+        fit = [c for c in DEFAULT_CHANNELS if c in log]
+    for c in fit:
+        y = log[c]
+        ok = np.isfinite(y)
+        lo, hi = float(np.min(y[ok])), float(np.max(y[ok]))
+        if ok.sum() < 2 or hi - lo <= 1e-12 * max(1.0, abs(lo), abs(hi)):
+            raise _err(src, c, f"all {int(ok.sum())} samples {lo:g}", "a fitted channel must vary: a constant "
+                       "channel carries no information about the parameters (drop the column if it was not "
+                       "measured, or leave it out of --channels)")
+    _check_rate_units(log)
+    n_free = len(list(free))
+    if method == "output_error":
+        n_per = int(round(segment_periods * period / dt))
+        n_seg = (len(log) - 1) // max(n_per, 1)
+        if n_seg < 1:
+            return  # too short: FlightLog.require names the length needed
+        n_ic = 4 + bool({"altitude_m", "z_m"} & set(fit))
+        unknowns = n_free + n_seg * n_ic
+        what = f"{n_free} parameters and {n_ic} initial states in each of {n_seg} segments"
+        end = n_seg * n_per + 1
+        residuals = sum(int(np.isfinite(log[c][:end]).sum()) for c in fit)
+    elif method == "periodic":
+        bins = int(round(period / dt)) + 1
+        unknowns = n_free + 4
+        what = f"{n_free} parameters and the orbit's 4 initial states"
+        residuals = 4 + bins * sum(1 for c in fit if np.isfinite(log[c]).sum() >= 2)
+    else:
+        unknowns = max(n_free, 1)
+        what = f"{n_free} parameters"
+        valid = np.ones(len(log), dtype=bool)
+        for c in fit:
+            valid &= np.isfinite(log[c])
+        residuals = int(valid.sum())
+    if residuals < unknowns:
+        raise _err(src, ", ".join(fit) or "columns", f"{residuals} informative residuals",
+                   f"{method.replace('_', ' ')} needs at least as many as its {unknowns} unknowns ({what}): log "
+                   "longer, fit more channels (--channels) or free fewer parameters")
+
+
+def _check_rate_units(log: "FlightLog") -> None:
+    """Refuse a pitch and pitch rate whose kinematics disagree by the factor of degrees (180/pi)."""
+    if not {"pitch_rad", "q_rad_s"} <= set(log.channels):
+        return
+    theta, q = log["pitch_rad"], log["q_rad_s"]
+    phi = log["roll_rad"] if "roll_rad" in log else np.zeros_like(theta)
+    r = log["r_rad_s"] if "r_rad_s" in log else np.zeros_like(theta)
+    with np.errstate(all="ignore"):
+        rate = q * np.cos(phi) - r * np.sin(phi)    # Euler kinematics: dθ/dt = q cos φ − r sin φ
+        dtheta = np.gradient(theta, log.t)
+    ok = np.isfinite(rate) & np.isfinite(dtheta)
+    if ok.sum() < 8:
+        return
+    a, b = dtheta[ok], rate[ok]
+    if not (np.ptp(a) > 0 and np.ptp(b) > 0):
+        return
+    corr = float(np.corrcoef(a, b)[0, 1])
+    k = float(a @ b / (b @ b))
+    if corr < 0.9:
+        return  # too noisy to tell
+    deg = 180.0 / math.pi
+    if abs(k / deg - 1.0) < 0.2:
+        raise _err(log.source, "pitch_rad", f"{k:.3g} times the rate of q_rad_s",
+                   "the pitch changes 57.3 times faster than q says: pitch_rad is in degrees (log angles in radians)")
+    if abs(k * deg - 1.0) < 0.2:
+        raise _err(log.source, "q_rad_s", f"{1 / k:.3g} times the rate of pitch_rad",
+                   "q is 57.3 times the pitch rate: q_rad_s is in degrees per second (log rates in rad/s)")
+
+
+def _channel_limit(name: str) -> str:
+    """The limit of :data:`ornithopter.limits.LIMITS` bounding the values of log channel ``name``.
+
+    >>> _channel_limit("pitch_rad"), _channel_limit("q_rad_s"), _channel_limit("theta11_rad"), _channel_limit("u_m_s")
+    ('log_pitch', 'angular_rate', 'log_angle', 'velocity')
+    """
+    if name == "pitch_rad":
+        return "log_pitch"
+    if name == "yaw_rad":
+        return "angle"  # a heading may be unwrapped over many turns
+    if re.fullmatch(r"eta[0-3]", name):
+        return "log_quaternion"
+    if name.startswith("Q_") or name.endswith("_Nm"):
+        return "force"
+    for suffix, limit in (("_rad_s", "angular_rate"), ("_rad", "log_angle"), ("_m_s2", "acceleration"),
+                          ("_m_s", "velocity"), ("_m", "position")):
+        if name.endswith(suffix):
+            return limit
+    return "log_value"
+
+
+def _check_range(source: str, name: str, y: np.ndarray) -> None:
+    """Refuse a channel with a non-finite sample or one outside its physical range (naming the row)."""
+    limit_name = _channel_limit(name)
+    limit = LIMITS[limit_name]
+    ok = np.isnan(y)
+    with np.errstate(invalid="ignore"):
+        ok |= (y >= limit.low) & (y <= limit.high)
+    if ok.all():
+        return
+    k = int(np.flatnonzero(~ok)[0])
+    hint = ""
+    if limit.unit == "rad" and math.isfinite(y[k]):
+        hint = "; a value this large is most likely in degrees: log angles in radians"
+    elif limit.unit == "rad/s" and math.isfinite(y[k]):
+        hint = "; log angular rates in rad/s"
+    rule = LIMITS[_channel_limit(name)].rule if math.isfinite(y[k]) else "must be finite (no inf)"
+    raise _err(source, name, float(y[k]), f"{rule} (limit {limit_name!r}; row {k + 2} of the file){hint}")
+
+
 def _check_name(name, known, by_base, joint_like, n_force_states) -> str | None:
     if known is not None:
         if name in known:
@@ -353,22 +525,65 @@ def read_log(path, *, vehicle=None, n_force_states: int | None = None, noise: di
     src = str(path)
     if not path.is_file():
         raise _err(src, "file", None, "no such flight log")
+    names, rows = _log_size(path)
     try:
-        df = pd.read_csv(path, skipinitialspace=True)
+        reader = pd.read_csv(path, skipinitialspace=True, chunksize=_CHUNK_ROWS)
+        cols: dict[str, np.ndarray] = {}
+        n = 0
+        for chunk in reader:
+            if not cols:
+                chunk.columns = [str(c).strip() for c in chunk.columns]
+                dup = [c for c in chunk.columns if re.search(r"\.\d+$", c) and c.rsplit(".", 1)[0] in chunk.columns]
+                if dup:
+                    raise _err(src, dup[0].rsplit(".", 1)[0], None, "a column appears more than once")
+                cols = {c: np.empty(rows) for c in chunk.columns}
+            chunk.columns = list(cols)
+            for c in cols:
+                col = pd.to_numeric(chunk[c], errors="coerce")
+                bad = col.isna() & chunk[c].notna()
+                if bad.any():
+                    k = n + int(np.flatnonzero(bad.to_numpy())[0])
+                    raise _err(src, c, chunk[c].iloc[k - n], f"not a number (row {k + 2}); leave a missing sample "
+                               "empty")
+                cols[c][n:n + len(chunk)] = col.to_numpy(dtype=float)
+            n += len(chunk)
+    except InputError:
+        raise
     except Exception as exc:  # pandas raises several types for malformed CSV
         raise _err(src, "file", None, f"not a readable CSV file ({exc})") from None
-    df.columns = [str(c).strip() for c in df.columns]
-    dup = [c for c in df.columns if re.search(r"\.\d+$", c) and c.rsplit(".", 1)[0] in df.columns]
-    if dup:
-        raise _err(src, dup[0].rsplit(".", 1)[0], None, "a column appears more than once")
-    cols = {}
-    for c in df.columns:
-        col = pd.to_numeric(df[c], errors="coerce")
-        bad = col.isna() & df[c].notna()
-        if bad.any():
-            k = int(np.flatnonzero(bad.to_numpy())[0])
-            raise _err(src, c, df[c].iloc[k], f"not a number (row {k + 2}); leave a missing sample empty")
-        cols[c] = col.to_numpy(dtype=float)
+    if not cols:  # a header and no sample
+        cols = {c: np.empty(0) for c in names}
+    cols = {c: v[:n] for c, v in cols.items()}
     joint_names = None if vehicle is None else vehicle.joint_names
     return FlightLog.from_columns(cols, source=src, noise=noise, joint_names=joint_names,
                                   n_force_states=n_force_states)
+
+
+#: Rows parsed at a time: a log is read in bounded memory (its numbers, plus one chunk of text).
+_CHUNK_ROWS = 100_000
+
+
+def _log_size(path: Path) -> tuple[list[str], int]:
+    """The header's column names and the number of data rows (an upper bound), checked against the limits.
+
+    Read in blocks of 1 MiB, before the file is parsed: ``log_file_bytes``, ``log_rows`` and
+    ``log_cells`` of :data:`ornithopter.limits.LIMITS`.
+    """
+    src = str(path)
+    size = path.stat().st_size
+    high = int(LIMITS["log_file_bytes"].high)
+    if size > high:
+        raise _err(src, "size", size, f"a flight log is at most {high // 2 ** 20} MiB ({high} bytes; limit "
+                   f"'log_file_bytes', docs/inputs.md): {LIMITS['log_file_bytes'].fix}")
+    with open(path, "rb") as fh:
+        header = fh.readline(1 << 20)
+        lines, last = 0, b"\n"
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            lines += block.count(b"\n")
+            last = block[-1:]
+    rows = lines + (last != b"\n")
+    names = [c.strip() for c in header.decode("utf-8", "replace").strip().split(",")]
+    check_size("log_rows", rows, "rows", what="samples (rows) of a flight log", file=src)
+    check_size("log_cells", rows * len(names), "rows x columns", what="numbers (rows x columns) in a flight log",
+               file=src)
+    return names, rows

@@ -39,11 +39,10 @@ from ..sim import simulate_many
 from .bounds import at_bound, resolve_bounds
 from .common import (Identification, base_parameters, check_free, coloured_covariance, correlation_from_covariance,
                      fit_quality, log_state)
+from .log import DEFAULT_CHANNELS, check_log_information  # channels fitted by default
 
 __all__ = ["output_error"]
 
-#: Channels fitted by default (those of them the log has).
-DEFAULT_CHANNELS = ("u_m_s", "w_m_s", "q_rad_s", "pitch_rad", "altitude_m", "ax_b_m_s2", "az_b_m_s2")
 
 #: Channels that accumulate (compared without trend and mean in the periodic mode).
 CUMULATIVE = ("x_m", "y_m", "z_m", "altitude_m", "yaw_rad", "work_joint_J", "work_external_J")
@@ -234,6 +233,8 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     """
     free = check_free(scenario, free)
     channels = _channels(log, channels)
+    check_log_information(log, scenario, free, method="output_error", channels=channels,
+                          segment_periods=segment_periods)
     T = scenario.period
     seg_len = segment_periods * T
     dt = log.dt
@@ -525,6 +526,7 @@ def periodic_fit(scenario, log, free, *, channels=None, trim_result=None, start:
     """
     free = check_free(scenario, free)
     channels = _channels(log, channels)
+    check_log_information(log, scenario, free, method="periodic", channels=channels)
     T = scenario.period
     vehicle = scenario.vehicle
     if phase_channel == "auto":
