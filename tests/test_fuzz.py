@@ -1,4 +1,4 @@
-"""Fuzzed loaders: mutated vehicle, scenario and state files give a valid result or an InputError, nothing else.
+"""Fuzzed loaders: mutated vehicle, scenario, state, study, log and MJCF/URDF files give a result or an InputError.
 
 Each test mutates a real input file, structurally (keys deleted or added, values
 replaced by huge, tiny, negative, non-finite, ``10**400``, string, list or table
@@ -8,6 +8,11 @@ added), loads it, and asserts that
 
 - only :class:`~ornithopter.errors.InputError` escapes the loader, its message
   one line that names the file;
+- an accepted study has at most ``LIMITS["cases"]`` cases, every value finite and
+  inside its parameter's physical range; an accepted flight log holds finite
+  channels inside their ranges and its information check
+  (:func:`~ornithopter.sysid.log.check_log_information`) refuses or accepts it
+  cleanly for every method; type-confused MJCF/URDF metadata is refused cleanly;
 - an accepted vehicle builds a :class:`~ornithopter.dynamics.Model` whose mass
   matrix is finite, symmetric and positive definite at zero and at random joint
   angles; an accepted scenario builds its flight setup; an accepted state gives
@@ -330,6 +335,198 @@ def test_mutations_of_a_urdf_vehicle(folder, data):
     _xml_vehicle_case(folder, "urdf", data, ".urdf")
 
 
+# ------------------------------------------------------------------ studies, flight logs, MJCF/URDF metadata
+from ornithopter.limits import LIMITS  # noqa: E402
+from ornithopter.scenario import default_scenario  # noqa: E402
+from ornithopter.studies import load_study  # noqa: E402
+from ornithopter.studies.paths import physical_range  # noqa: E402
+from ornithopter.studies.study import STUDY_FOLDER  # noqa: E402
+from ornithopter.sysid import read_log  # noqa: E402
+from ornithopter.sysid.log import check_log_information  # noqa: E402
+
+MC_STUDY_BYTES = (STUDY_FOLDER / "paper_monte_carlo_small.toml").read_bytes()
+GRID_STUDY_BYTES = b"""[study]
+name = "grid"
+design = "full_factorial"
+[run]
+analysis = "trim"
+[[parameters]]
+name = "flight.airspeed"
+start = 4.5
+stop = 5.5
+num = 3
+[[parameters]]
+name = "bodies.fuselage.mass"
+mode = "scale"
+values = [0.95, 1.0, 1.05]
+[[parameters]]
+name = "stroke.amplitude"
+values = [0.55, 0.6]
+"""
+SCENARIO = default_scenario()
+
+
+def _log_bytes() -> bytes:
+    """A synthetic flapping-flight log (500 samples at 500 Hz; pitch and q kinematically consistent)."""
+    t = np.arange(500) * 0.002
+    w = 2 * np.pi * SCENARIO.frequency
+    pitch = 0.1 + 0.05 * np.sin(w * t)
+    cols = {"t_s": t, "u_m_s": 5.0 + 0.2 * np.cos(w * t), "w_m_s": 0.3 * np.sin(w * t + 0.4),
+            "q_rad_s": 0.05 * w * np.cos(w * t), "pitch_rad": pitch, "altitude_m": 50.0 + 0.01 * np.sin(w * t),
+            "theta11_rad": 0.3 + 0.6 * np.sin(w * t), "theta12_rad": 0.3 + 0.6 * np.sin(w * t)}
+    lines = [",".join(cols)] + [",".join(f"{cols[c][k]:.10g}" for c in cols) for k in range(t.size)]
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+LOG_BYTES = _log_bytes()
+
+
+def _log_table(data: bytes) -> list[list[str]]:
+    return [line.split(",") for line in data.decode("utf-8").splitlines()]
+
+
+CELLS = ["1e308", "-1e308", "1e400", "nan", "inf", "-inf", "", "0", "-0", "1" + "0" * 400, "1e-320", "x", "57.3",
+         "1000", "1e300", "0.001", '"1"', "1,2", "\x00"]
+
+
+@st.composite
+def log_mutations(draw, data: bytes):
+    """1 to 3 mutations of a CSV log: cells replaced, columns renamed, dropped or made constant, time rescaled."""
+    table = _log_table(data)
+    for _ in range(draw(st.integers(1, 3))):
+        op = draw(st.sampled_from(["cell", "cell", "column", "rename", "drop", "constant", "time", "rows"]))
+        ncol = len(table[0])
+        j = draw(st.integers(0, ncol - 1)) if ncol else 0
+        if op == "cell" and len(table) > 1:
+            i = draw(st.integers(1, len(table) - 1))
+            if j < len(table[i]):
+                table[i][j] = draw(st.one_of(st.sampled_from(CELLS), st.floats().map(repr)))
+        elif op == "column" and ncol:
+            factor = draw(st.sampled_from([1e3, 180 / np.pi, 1e-3, -1.0, 0.0, 1e300]))
+            for row in table[1:]:
+                if j < len(row):
+                    try:
+                        row[j] = repr(float(row[j]) * factor)
+                    except ValueError:
+                        pass
+        elif op == "rename" and ncol:
+            table[0][j] = draw(st.sampled_from(["t_ms", "pitch_deg", "q_rad_s", "t_s", "x", "eta0", "u_m_s",
+                                                "force_state_0", "theta99_rad", ""]))
+        elif op == "drop" and ncol:
+            for row in table:
+                if j < len(row):
+                    del row[j]
+        elif op == "constant" and ncol:
+            value = draw(st.sampled_from(["0", "1", "nan", ""]))
+            for row in table[1:]:
+                if j < len(row):
+                    row[j] = value
+        elif op == "time":
+            factor = draw(st.sampled_from([1e3, 1e-3, 1e300, 1e-300, -1.0, 10.0]))
+            for row in table[1:]:
+                try:
+                    row[0] = repr(float(row[0]) * factor)
+                except (ValueError, IndexError):
+                    pass
+        elif op == "rows" and len(table) > 2:
+            keep = draw(st.integers(1, len(table) - 1))
+            table = table[:keep]
+    return ("\n".join(",".join(r) for r in table) + "\n").encode("utf-8")
+
+
+def _study_case(folder: Path, test: str, data: bytes | None) -> None:
+    if data is None:
+        return
+    path = folder / "study.toml"
+    path.write_bytes(data)
+    study = _outcome(test, load_study, path)
+    if study is None:
+        return
+    assert 1 <= study.n_cases <= LIMITS["cases"].high
+    assert np.isfinite(study.values).all(), "non-finite case values from an accepted study"
+    for j, p in enumerate(study.parameters):  # every laid-out value is inside its parameter's physical range
+        low, high, _ = physical_range(study.scenario, p.name, p.mode)
+        assert (study.values[:, j] >= low).all() and (study.values[:, j] <= high).all(), p.name
+
+
+def _log_case(folder: Path, test: str, data: bytes) -> None:
+    path = folder / "log.csv"
+    path.write_bytes(data)
+    log = _outcome(test, lambda p: read_log(p, vehicle=SCENARIO.vehicle, n_force_states=0), path)
+    if log is None:
+        return
+    for name, y in log.channels.items():  # an accepted log holds finite numbers in range (NaN: missing)
+        assert not np.isinf(y).any() and (np.abs(y[np.isfinite(y)]) <= 1e12).all(), name
+    assert LIMITS["log_step"].violation(log.dt) is None
+    for method in ("output_error", "periodic", "equation_error"):
+        try:
+            check_log_information(log, SCENARIO, ["aero.wing_lift_scale"], method=method)
+        except InputError as exc:
+            assert str(path) in str(exc) and "\n" not in str(exc), str(exc)
+        except Exception as exc:
+            OUTCOMES[test]["escaped"] += 1
+            raise AssertionError(f"{type(exc).__name__} escaped the log check: {exc}") from exc
+
+
+def _meta_of(text: str, fmt: str) -> dict:
+    if fmt == "mjcf":
+        return json.loads(re.search(r'data="([^"]*)"', text).group(1).replace("&quot;", '"').replace("&amp;", "&")
+                          .replace("&lt;", "<").replace("&gt;", ">"))
+    return json.loads(re.search(r"<ornithopter_vehicle[^>]*>(.*)</ornithopter_vehicle>", text, re.S).group(1)
+                      .replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&"))
+
+
+def _with_meta(text: str, fmt: str, meta) -> bytes | None:
+    from xml.sax.saxutils import escape, quoteattr
+
+    try:
+        body = json.dumps(meta)
+    except (TypeError, ValueError):
+        return None
+    if fmt == "mjcf":
+        out = re.sub(r'data="[^"]*"', lambda m: "data=" + quoteattr(body), text, count=1)
+    else:
+        out = re.sub(r"(<ornithopter_vehicle[^>]*>).*(</ornithopter_vehicle>)",
+                     lambda m: m.group(1) + escape(body) + m.group(2), text, count=1, flags=re.S)
+    return out.encode("utf-8")
+
+
+MJCF_TEXT, URDF_TEXT = MJCF_BYTES.decode("utf-8"), URDF_BYTES.decode("utf-8")
+
+
+@pytest.mark.slow
+@FUZZ
+@given(data=st.one_of(structural(tomllib.loads(MC_STUDY_BYTES.decode("utf-8"))),
+                      structural(tomllib.loads(GRID_STUDY_BYTES.decode("utf-8")))).map(_dump_toml))
+def test_structural_mutations_of_the_study_file(folder, data):
+    _study_case(folder, "study structural", data)
+
+
+@pytest.mark.slow
+@FUZZ
+@given(data=st.one_of(textual(MC_STUDY_BYTES), textual(GRID_STUDY_BYTES)))
+def test_textual_mutations_of_the_study_file(folder, data):
+    _study_case(folder, "study textual", data)
+
+
+@pytest.mark.slow
+@FUZZ
+@given(data=st.one_of(log_mutations(LOG_BYTES), textual(LOG_BYTES)))
+def test_mutations_of_a_flight_log(folder, data):
+    _log_case(folder, "log", data)
+
+
+@pytest.mark.slow
+@FUZZ
+@given(fmt=st.sampled_from(["mjcf", "urdf"]), data=st.data())
+def test_type_confused_metadata_of_mjcf_and_urdf(folder, fmt, data):
+    text = MJCF_TEXT if fmt == "mjcf" else URDF_TEXT
+    meta = data.draw(structural(_meta_of(text, fmt)))
+    mutated = _with_meta(text, fmt, meta)
+    if mutated is not None:
+        _xml_vehicle_case(folder, "metadata", mutated, ".xml" if fmt == "mjcf" else ".urdf")
+
+
 def test_the_mutations_reach_both_outcomes():
     """The fuzzing is not vacuous: the unmutated files load, and a plain mutation is refused."""
     assert slow_hawk() == load_vehicle(DEFAULT_VEHICLE_FILE)
@@ -340,6 +537,19 @@ def test_the_mutations_reach_both_outcomes():
         from ornithopter.vehicle import vehicle_from_dict
 
         vehicle_from_dict(doc)
+    assert load_study(STUDY_FOLDER / "paper_monte_carlo_small.toml").n_cases == 24
+    log_path = Path(os.environ.get("TMPDIR", "/tmp")) / f"fuzz_log_{os.getpid()}.csv"
+    log_path.write_bytes(LOG_BYTES)
+    try:
+        log = read_log(log_path, vehicle=SCENARIO.vehicle)
+        for method in ("output_error", "periodic", "equation_error"):
+            check_log_information(log, SCENARIO, ["aero.wing_lift_scale"], method=method)
+    finally:
+        log_path.unlink()
+    assert _meta_of(MJCF_TEXT, "mjcf") == _meta_of(URDF_TEXT, "urdf")
+    from ornithopter.vehicle.exchange import loads_mjcf
+
+    assert loads_mjcf(_with_meta(MJCF_TEXT, "mjcf", _meta_of(MJCF_TEXT, "mjcf")).decode("utf-8")) == slow_hawk()
 
 
 def pytest_sessionfinish_report() -> None:  # called by the session fixture below

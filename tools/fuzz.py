@@ -1,4 +1,7 @@
-"""The release fuzz run: many mutations of the vehicle, scenario, state and torque files (tests/test_fuzz.py).
+"""The release fuzz run: many mutations of every input reader (tests/test_fuzz.py).
+
+The readers: vehicle files (TOML, MJCF, URDF, and the metadata they embed),
+scenario files, ``eom`` state and torque files, study files and flight logs.
 
 Usage::
 

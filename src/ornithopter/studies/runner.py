@@ -25,7 +25,7 @@ from ..results import check_results, prepare_output, result_set
 from ..trim import TrimError, floquet_state_names, trim
 from .study import Study, load_study, metric_names
 
-__all__ = ["run_study", "load_results", "failure_counts"]
+__all__ = ["run_study", "load_results", "failure_counts", "failure_summary"]
 
 #: Statuses a case row may hold: the simulator's (``completed``, ``envelope``, ``ground``, ...) plus these.
 STATUSES = {"completed": "the case ran to its end", "no_trim": "no trim within tolerance (reason: best residual)",

@@ -307,6 +307,8 @@ def load_study(path) -> Study:
     try:
         text = read_text(path, "study file")
     except InputError as exc:
+        if exc.has_value:  # too large: the size, the limit and the fix say it all
+            raise
         raise InputError.rule_only("", f"{exc.rule}; packaged studies: {packaged_studies()}",
                          file=str(path)) from None
     return loads_study(text, file=str(path), base_dir=path.parent)
