@@ -368,3 +368,19 @@ def test_run_study_from_python_names_the_extra_before_making_its_folder(tmp_path
     with pytest.raises(ImportError, match=r"`sweep` extra \(pyarrow not installed\).*ornithopter\[sweep\]"):
         run_study("paper_monte_carlo_small", tmp_path / "study", serial=True)
     assert not (tmp_path / "study").exists()
+
+
+@pytest.mark.slow
+def test_a_study_whose_cases_all_fail_exits_1_counting_them(tmp_path, capsys):
+    """Every case meets the ground in its first stroke: the table is written, the command says 0 completed, exit 1."""
+    (tmp_path / "low.toml").write_text('[scenario]\nname = "low"\nduration = 0.3\n\n[flight]\naltitude = 0.501\n\n'
+                                       '[envelope]\nmin_altitude = 0.5\n\n[aero]\nstrips = 6\n')
+    (tmp_path / "low_grid.toml").write_text(
+        '[study]\nname = "low_grid"\nscenario = "low.toml"\ndesign = "full_factorial"\n\n[run]\nanalysis = "flight"\n'
+        'floquet = false\n\n[[parameters]]\nname = "aero.wing_lift_scale"\nmode = "scale"\nvalues = [0.98, 1.02]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(tmp_path / "low_grid.toml"), "--output", str(out), "--serial", "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"ornithopter sweep: error: {tmp_path / 'low_grid.toml'}: 0 of 2 cases "
+                                               "completed (")
+    assert (out / "results.csv").exists()

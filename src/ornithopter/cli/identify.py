@@ -139,7 +139,11 @@ def run(args: argparse.Namespace) -> int:
     nf = int(getattr(aero, "n_states", 0) or 0) if aero is not None else 0
     log = read_log(Path(args.log), vehicle=sc.vehicle, n_force_states=nf, noise=noise)
     channels = None if args.channels is None else [c.strip() for c in args.channels.split(",") if c.strip()]
-    # length checks before any work
+    from ..sysid.log import check_log_information
+
+    # information and units, then length, before any work
+    check_log_information(log, sc, free, method=args.method, channels=channels,
+                          segment_periods=args.segment_periods)
     if args.method == "output_error":
         log.require(min_duration=args.segment_periods * sc.period, what="output error")
     elif args.method == "periodic":

@@ -24,8 +24,9 @@ def register(sub) -> None:
                     "this machine's cores. With --report DIR, draw the figures of a finished study instead. "
                     "DIR is checked before any work; DIR/study.json says whether the results are complete "
                     "(key complete) and DIR/manifest.json lists the tables with their hashes. "
-                    "Exit status: 0 every case ran (failed cases are rows with their status), 1 some cases were "
-                    "lost to dying workers (rerun to retry them), 2 bad input.")
+                    "Exit status: 0 every case ran and at least one completed (failed cases are rows with their "
+                    "status), 1 no case completed (one line counts them by status) or some cases were lost to "
+                    "dying workers (rerun to retry them), 2 bad input.")
     p.add_argument("study", metavar="STUDY", nargs="?", default=None,
                    help="study TOML file or packaged study name (docs/sweeps.md)")
     p.add_argument("--output", metavar="DIR", default=None, help="results folder (required to run a study)")
@@ -92,4 +93,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{len(table)} cases: " + ", ".join(f"{v} {k}" for k, v in counts.items())
               + f"; table {Path(args.output) / 'results.parquet'} (and results.csv), "
               + ("complete" if complete else "NOT complete: rerun the same command to retry the lost cases"))
+    if len(table) and not (table["status"] == "completed").any():
+        from ..studies.runner import failure_summary
+
+        print(f"ornithopter sweep: error: {args.study}: 0 of {len(table)} cases completed ({failure_summary(table)}); "
+              f"the rows are in {Path(args.output) / 'results.csv'}", file=sys.stderr)
+        return 1
     return 0 if complete else 1
