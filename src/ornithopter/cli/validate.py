@@ -13,7 +13,9 @@ __all__: list[str] = []
 
 def register(sub) -> None:
     p = sub.add_parser("validate", help="check a vehicle file and print a summary of its tree",
-                       description="Check a vehicle description (TOML) and print its bodies, joints and masses.")
+                       description="Check a vehicle description (TOML, MJCF or URDF) and print its bodies, "
+                                   "joints and masses. Exit status: 0 valid, 2 bad input (one line naming the "
+                                   "file, the key, the value and the rule).")
     p.add_argument("file", metavar="FILE", help="vehicle description (TOML, MJCF or URDF)")
     p.set_defaults(func=run)
 
