@@ -369,8 +369,8 @@ def check_log_information(log: "FlightLog", scenario, free, *, method: str = "ou
     for c in fit:
         y = log[c]
         ok = np.isfinite(y)
-        lo, hi = float(np.min(y[ok])), float(np.max(y[ok]))
-        if ok.sum() < 2 or hi - lo <= 1e-12 * max(1.0, abs(lo), abs(hi)):
+        lo, hi = (float(np.min(y[ok])), float(np.max(y[ok]))) if ok.any() else (math.nan, math.nan)
+        if ok.sum() < 2 or not hi - lo > 1e-12 * max(1.0, abs(lo), abs(hi)):
             raise _err(src, c, f"all {int(ok.sum())} samples {lo:g}", "a fitted channel must vary: a constant "
                        "channel carries no information about the parameters (drop the column if it was not "
                        "measured, or leave it out of --channels)")
@@ -576,7 +576,11 @@ def _log_size(path: Path) -> tuple[list[str], int]:
         raise _err(src, "size", size, f"a flight log is at most {high // 2 ** 20} MiB ({high} bytes; limit "
                    f"'log_file_bytes', docs/inputs.md): {LIMITS['log_file_bytes'].fix}")
     with open(path, "rb") as fh:
-        header = fh.readline(1 << 20)
+        header = piece = fh.readline(1 << 20)
+        n_cols = piece.count(b",") + 1
+        while piece and not piece.endswith(b"\n"):  # a header longer than a block: its commas counted on
+            piece = fh.readline(1 << 20)
+            n_cols += piece.count(b",")
         lines, last = 0, b"\n"
         for block in iter(lambda: fh.read(1 << 20), b""):
             lines += block.count(b"\n")
@@ -584,6 +588,6 @@ def _log_size(path: Path) -> tuple[list[str], int]:
     rows = lines + (last != b"\n")
     names = [c.strip() for c in header.decode("utf-8", "replace").strip().split(",")]
     check_size("log_rows", rows, "rows", what="samples (rows) of a flight log", file=src)
-    check_size("log_cells", rows * len(names), "rows x columns", what="numbers (rows x columns) in a flight log",
+    check_size("log_cells", rows * n_cols, "rows x columns", what="numbers (rows x columns) in a flight log",
                file=src)
     return names, rows
