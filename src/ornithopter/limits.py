@@ -248,6 +248,13 @@ def check_size(name: str, value: int, key: str, *, what: str | None = None, file
     file : str, optional
         The file named in the message.
 
+    Returns
+    -------
+    int
+        ``value``, when it is within the limit.
+
+    Examples
+    --------
     >>> check_size("bodies", 300, "bodies")
     Traceback (most recent call last):
     ...
