@@ -69,7 +69,7 @@ def _timed(fn):
 
 def bench_trees(folder: Path, sizes) -> dict:
     out = {}
-    depth_limit = int(LIMITS["tree_depth"].high)
+    depth_limit = int(LIMITS["tree_depth"].high) if "tree_depth" in LIMITS else 64  # (older trees: no limit)
     for shape in ("star", "chain"):
         for fmt in ("toml", "mjcf", "urdf"):
             rows = []
