@@ -238,6 +238,10 @@ def _values(n, start):
      + PAR.format(name="flight.airspeed", spec="start = 4.0\nstop = 6.0\nnum = 1000000")
      + PAR.format(name="stroke.frequency", spec="start = 4.0\nstop = 5.0\nnum = 1000000"),
      ["one_at_a_time", "about 2000001 cases", "limit 'cases'"]),
+    (STUDY.format(design="one_at_a_time", extra="")   # counted exactly once laid out: the nominal case and 2 x 500000
+     + PAR.format(name="flight.airspeed", spec="start = 4.0\nstop = 6.0\nnum = 500000")
+     + PAR.format(name="stroke.frequency", spec="start = 4.0\nstop = 5.0\nnum = 500000"),
+     ["one_at_a_time", "the grids make 1000001 cases", "limit 'cases'"]),
     (STUDY.format(design="monte_carlo", extra="cases = 2")
      + PAR.format(name="bodies.fuselage.mass", spec='distribution = "lognormal"\nmedian = 0.3\nsigma = 1e9'),
      ["parameters[0].sigma = 1000000000.0", "outside the physical range of bodies.fuselage.mass", "1e-06"]),

@@ -14,6 +14,7 @@ import pandas as pd
 from scipy import stats
 
 from ..errors import InputError
+from ..limits import LIMITS
 from ..metrics import HOLD_METRICS, METRICS, TRIM_METRICS
 from ..validation import parse_toml, read_text
 from ..scenario import load_scenario, packaged_scenarios
@@ -162,7 +163,7 @@ _PROGRESS_FROM = 200_000
 
 def _check_ranges(d: schema.StudyDocument, params: list[Parameter], scenario) -> None:
     """Refuse grid values and distributions that leave their parameter's physical range, before any case."""
-    for i, (p, par) in enumerate(zip(d.parameters, params)):
+    for i, p in enumerate(d.parameters):
         key = f"parameters[{i}]"
         low, high, limit = physical_range(scenario, p.name, p.mode)
         what = (f"the physical range of {p.name} ({'scale factors ' if p.mode == 'scale' else ''}"
@@ -269,6 +270,10 @@ def study_from_dict(doc: dict, *, base_dir=None, source: str = "<study>", text: 
     finally:
         if bar is not None:
             bar.close()
+    if len(values) > LIMITS["cases"].high:  # one_at_a_time, counted exactly (grid values equal to the nominal dropped)
+        lim = LIMITS["cases"]
+        raise InputError("study.design", d.study.design, f"the grids make {len(values)} cases: more than "
+                         f"{int(lim.high)} (limit 'cases', docs/inputs.md); {lim.fix}")
     bad = np.flatnonzero(~np.isfinite(values).all(axis=0))
     if bad.size:
         j = int(bad[0])
