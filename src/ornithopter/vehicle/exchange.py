@@ -39,6 +39,11 @@ default classes - is rejected with an :class:`~ornithopter.errors.InputError`
 naming the file and the element. An MJCF ``hinge`` away from its body's origin
 is handled by moving the child frame onto the joint. MJCF angles follow
 ``<compiler angle=... eulerseq=...>`` (MuJoCo's default unit is the degree).
+The ``<body>`` (``<link>``) elements are counted against the ``bodies`` limit of
+:data:`ornithopter.limits.LIMITS` before any is read, the tree is walked with an
+explicit stack (no recursion) and refused deeper than ``tree_depth``, and the
+embedded metadata's keys and JSON types are checked (``body_order`` a list of
+names, ``surfaces`` a table, ...) before it is used.
 """
 
 from __future__ import annotations
