@@ -12,10 +12,19 @@ samples are NaN rows, not gaps in time). A last row closer to the one before
 than the step (a simulation's final instant, off its output grid) is dropped.
 
 Checks (each raises :class:`~ornithopter.errors.InputError` naming the file, the
-column and the rule): an unknown column; a known quantity with another units
-suffix (``pitch_deg``); no ``t_s`` column; time not strictly increasing or not
-uniformly sampled; a channel with no finite sample; a log shorter than the fit
-needs (:meth:`FlightLog.require`).
+column and the rule): a file, a number of rows or of numbers above the limits
+``log_file_bytes``, ``log_rows``, ``log_cells`` of :data:`ornithopter.limits.LIMITS`
+(counted before the file is parsed; it is then parsed in chunks into arrays of
+that size); an unknown column; a known quantity with another units suffix
+(``pitch_deg``); no ``t_s`` column; time not strictly increasing or not
+uniformly sampled, its step or duration out of range (``log_step``,
+``log_duration``); a channel with no finite sample, or a sample outside the
+physical range of its kind (``pitch_rad`` within ±π/2, rates, speeds, ...; an
+angle in degrees is caught so); a log shorter than the fit needs
+(:meth:`FlightLog.require`). Before a fit, :func:`check_log_information` checks
+that the log can inform it (the flapping resolved, fitted channels that vary,
+pitch and q in the same units, at least as many informative residuals as
+unknowns). docs/inputs.md lists the ranges.
 """
 
 from __future__ import annotations
