@@ -225,7 +225,10 @@ def _values(n, start):
 @pytest.mark.parametrize("text, words", [
     (STUDY.format(design="monte_carlo", extra="cases = 10000000")
      + PAR.format(name="flight.airspeed", spec='distribution = "uniform"\nlow = 4.0\nhigh = 6.0'),
-     ["study.cases = 10000000", "[1, 1e6]"]),
+     ["study.cases = 10000000", "more than 1000000 cases (limit 'cases'", "use fewer cases"]),
+    (STUDY.format(design="full_factorial", extra="")
+     + PAR.format(name="flight.airspeed", spec="start = 4.0\nstop = 6.0\nnum = 10000000"),
+     ["parameters[0].num = 10000000", "limit 'cases'"]),
     (STUDY.format(design="full_factorial", extra="")
      + PAR.format(name="flight.airspeed", spec="start = 4.0\nstop = 6.0\nnum = 4000")
      + PAR.format(name="stroke.frequency", spec="start = 4.0\nstop = 5.0\nnum = 4000"),

@@ -72,6 +72,9 @@ def _int(minimum, limit="cases"):
     def check(value):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
             raise _rule(f"must be an integer >= {minimum}")
+        lim = LIMITS[limit]
+        if limit == "cases" and value > lim.high:  # a size: the limit and what to do instead
+            raise _rule(f"more than {int(lim.high)} cases (limit 'cases', docs/inputs.md); {lim.fix}")
         return bounded(value, limit)
 
     return BeforeValidator(check)
