@@ -40,6 +40,7 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..flight import check_resources, fly
+    from ..metrics import ORBIT_DEPARTURE_THRESHOLD
     from ..outputs import save_flight
     from ..plausibility import warning_lines
     from ..results import prepare_output
@@ -64,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
     s = flight.summary()
     for line in warning_lines(s["plausibility"]):
         print(line, file=sys.stderr)
+    if s["orbit_departure_time_s"] is not None:
+        print(f"ornithopter simulate: warning: the flight left its trimmed orbit at t = "
+              f"{s['orbit_departure_time_s']:.3f} s (distance from the orbit {s['orbit_distance_max']:.3g} at most, "
+              f"beyond {ORBIT_DEPARTURE_THRESHOLD:g}; summary.json orbit_departure_time_s, docs/flight.md)",
+              file=sys.stderr)
     if not args.quiet:
         tr = flight.trim
         if tr is not None:
