@@ -32,7 +32,7 @@ from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
 from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "no_force", "CONTEXT", "FORCE_SLOTS",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "entry_point", "no_force", "CONTEXT", "FORCE_SLOTS",
            "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
            "ENV_MAX_ROLL"]
@@ -473,6 +473,32 @@ def repeat_rhs(t, y, dy, ctx, number):
 
 
 _BOUND = {}
+_ENTRY = {}
+
+
+def entry_point(dispatcher):
+    """The compiled function of a dispatcher with one explicit signature, callable without Numba's dispatch.
+
+    Numba's dispatcher types every argument on each call to choose an overload;
+    typing the context tuple (about 45 fields, function values among them)
+    costs 0.5–1.7 ms a call, as much as a short flight's integration. The
+    functions of this module that take the context have exactly one explicit
+    signature, so the overload is known: its entry point unboxes the arguments
+    by that signature directly. The caller passes exactly the declared types
+    (C-contiguous float64 arrays, the context tuple of
+    :func:`~ornithopter.sim._context.flight_context`).
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        :func:`integrate` or :func:`record_outputs`.
+    """
+    ep = _ENTRY.get(dispatcher)
+    if ep is None:
+        sigs = dispatcher.signatures
+        ep = dispatcher if len(sigs) != 1 else dispatcher.overloads[sigs[0]].entry_point
+        _ENTRY[dispatcher] = ep
+    return ep
 
 
 def bind_rhs(ctx):
