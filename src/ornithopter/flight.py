@@ -328,7 +328,8 @@ def simulate_flight(setup: FlightSetup, trim_result: TrimResult | None = None, *
 
 
 def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_trim: bool | None = None,
-        floquet: bool = True, progress: bool = False, workers: int | None = None) -> FlightRun:
+        floquet: bool | str = True, progress: bool = False, workers: int | None = None,
+        trim_start: TrimResult | None = None) -> FlightRun:
     """Prepare, trim (if the scenario asks) and simulate a scenario; the paper's case by default.
 
     Parameters
@@ -340,12 +341,14 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     do_trim : bool, optional
         Override ``scenario.trim_enabled``. Without trim the run starts from
         the cycle-averaged trim (body held fixed), which is only a guess.
-    floquet : bool
-        Compute the Floquet multipliers of the trimmed orbit.
+    floquet : bool or "blocks"
+        Compute the Floquet multipliers of the trimmed orbit (``trim``'s ``floquet``).
     progress : bool
         Progress bars while trimming and integrating.
     workers : int, optional
         Threads for the trim's parallel flights (default: the machine's cores).
+    trim_start : TrimResult, optional
+        Trim by continuation from this orbit of a nearby scenario (``trim(..., start=trim_start)``).
 
     Returns
     -------
@@ -364,7 +367,7 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     use_trim = sc.trim_enabled if do_trim is None else bool(do_trim)
     tr = start = None
     if use_trim:
-        tr = trim(sc, floquet=floquet, progress=progress, workers=workers)
+        tr = trim(sc, floquet=floquet, progress=progress, workers=workers, start=trim_start)
         setup = prepare(sc, tr.parameters)
     else:
         guess = cycle_average_trim(sc) if sc.trim_free else {"pitch": sc.pitch}

@@ -70,11 +70,11 @@ from scipy.optimize import least_squares
 from .errors import InputError
 from .metrics import airspeed
 from .layout import BASE_STATE_NAMES, ETA, P_THETA, P_X, V_Q, V_U, V_W, FloquetChart, OrbitChart
-from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
+from .orbits import FloquetResult, OrbitResult, floquet, monodromy, periodic_orbit
 from .rotations import euler_from_quat
 from .sim import level_flight_state, simulate_many
 
-__all__ = ["TrimResult", "TrimError", "trim", "floquet_multipliers"]
+__all__ = ["TrimResult", "TrimError", "trim", "floquet_multipliers", "continuation_start"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = BASE_STATE_NAMES
@@ -502,6 +502,162 @@ def _solve(shoot, x0, params, free, tol, max_iter, J=None):
     return periodic_orbit(shoot, x0, jacobian="broyden", max_iter=max_iter, **common)
 
 
+#: Steps of the continuation's Newton–Broyden iteration (:func:`_continue`) before it gives up.
+CONTINUATION_ITERATIONS = 20
+
+
+def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS):
+    """Newton's method from a nearby orbit's Jacobian ``J``, updated by Broyden's rank-one rule: one flow a step.
+
+    Every step is the full Newton step of the current Jacobian, which Broyden's
+    ("good") update corrects by the residual change it measured; no Jacobian is
+    formed by finite differences. A nearby orbit's Jacobian is accurate to the
+    size of the change of scenario (a few per cent for a Monte Carlo case), so
+    the iteration converges superlinearly from the first step. It stops when
+    the residual's max-norm is at most ``tol``, when a flight fails or the
+    residual grows tenfold (the start was not near enough), or after
+    ``max_iter`` steps.
+
+    Parameters
+    ----------
+    shoot : PeriodicShooting
+    x0 : (n,) ndarray
+        Starting unknowns in the shooting chart.
+    params : dict
+        Scenario trim parameters; the ``free`` ones are unknowns too.
+    free : list of str
+    J : (n + k, n + k) ndarray
+        Jacobian of the residuals (periodicity, then the two means) in the
+        unknowns (state, then the free parameters).
+    tol : float
+
+    Returns
+    -------
+    OrbitResult
+        ``converged`` says whether ``tol`` was met; ``jacobian`` is the last
+        Broyden Jacobian; the best point reached otherwise.
+    """
+    n = np.size(x0)
+    params = dict(params)
+
+    def residual(z):
+        point = dict(params, **dict(zip(free, z[n:])))
+        try:
+            out = shoot.batch([(z[:n], point)])[0]
+        except (InputError, RuntimeError, ValueError) as exc:  # pragma: no cover - batch returns exceptions
+            out = exc
+        if isinstance(out, Exception):
+            return None, None
+        xT, res = out
+        r = np.concatenate([xT - z[:n], shoot.extra(z[:n], xT, point, res)])
+        return (r, res) if np.all(np.isfinite(r)) else (None, None)
+
+    z = np.concatenate([np.asarray(x0, dtype=float), [float(params[k]) for k in free]])
+    J = np.array(J, dtype=float)
+    r, aux = residual(z)
+    evaluations, iterations = 1, 0
+    norm = np.inf if r is None else float(np.abs(r).max())
+    while r is not None and norm > tol and iterations < max_iter:
+        try:
+            dz = -np.linalg.solve(J, r)
+        except np.linalg.LinAlgError:
+            break
+        r1, aux1 = residual(z + dz)
+        evaluations += 1
+        iterations += 1
+        if r1 is None or not float(np.abs(r1).max()) < 10.0 * norm:
+            break
+        J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
+        z, r, aux = z + dz, r1, aux1
+        norm = float(np.abs(r).max())
+    converged = norm <= tol
+    return OrbitResult(x0=z[:n].copy(), params=dict(params, **dict(zip(free, z[n:]))), converged=converged,
+                       residual=norm, residuals=np.empty(0) if r is None else r, n_evaluations=evaluations,
+                       n_iterations=iterations,
+                       message=f"{'converged' if converged else 'not converged'}: max|residual| = {norm:.3e} "
+                               f"(tol {tol:.1e}) after {iterations} Newton-Broyden steps from a nearby Jacobian",
+                       jacobian=J, aux=aux, xT=None if r is None else z[:n] + r[:n])
+
+
+#: Central-difference step of :func:`continuation_start`'s Jacobian, relative to max(1, |z|): the flights'
+#: rtol 1e-9 over this step leaves 1e-5 of integration noise in the columns, the truncation error is 1e-10.
+CONTINUATION_STEP = 1e-4
+
+
+def continuation_start(scenario, result: TrimResult, *, workers: int | None = None) -> TrimResult:
+    """A trimmed orbit ready to start continuations: its final Jacobian replaced by a central-difference one.
+
+    The Jacobian a trim ends with is a secant (Broyden) or chord approximation
+    made along the way; a continuation (``trim(..., start=...)``) that starts
+    from an accurate Jacobian at the orbit itself needs a few Newton–Broyden
+    steps of one flight each. This Jacobian is that of the orbit with the
+    joints on their reference (stage 1: u, w, q, Θ and the free parameters;
+    the scenario's law changes nothing for laws with exact tracking), by
+    central differences of step :data:`CONTINUATION_STEP` (12 one-period
+    flights, in parallel on ``workers`` threads).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario ``result`` trims.
+    result : TrimResult
+        Without lag states (a quasi-steady force model); an orbit with lag
+        states is returned as it is (its continuation starts from its own final
+        Jacobian).
+    workers : int, optional
+
+    Returns
+    -------
+    TrimResult
+        ``result`` with ``jacobian`` (6, 6): rows the periodicity of u, w, q, Θ
+        then the mean airspeed and climb-rate errors, columns u, w, q, Θ then
+        the free parameters.
+    """
+    import dataclasses
+
+    if result.xf0 is not None:
+        return result
+    sc1 = scenario.replace(law="prescribed", kp=None, kd=None, autopilot={**scenario.autopilot, "enabled": False},
+                           method="DOP853" if scenario.method == "auto" else scenario.method)
+    base = PeriodicShooting(FlightFlow(sc1, workers=workers), joints=False)
+    free = list(scenario.trim_free)
+    z0 = np.array([result.v0[V_U], result.v0[V_W], result.v0[V_Q], result.pitch]
+                  + [float(result.parameters[k]) for k in free])
+    points = []
+    for j in range(z0.size):
+        h = CONTINUATION_STEP * max(1.0, abs(z0[j]))
+        for sign in (1.0, -1.0):
+            z = z0.copy()
+            z[j] += sign * h
+            points.append((z[:4], dict(result.parameters, **dict(zip(free, z[4:])))))
+    outputs = base.batch(points)
+    J = np.empty((6, z0.size))
+    for j in range(z0.size):
+        h = CONTINUATION_STEP * max(1.0, abs(z0[j]))
+        r = []
+        for (x, point), out in zip(points[2 * j:2 * j + 2], outputs[2 * j:2 * j + 2]):
+            if isinstance(out, Exception):
+                return result
+            xT, res = out
+            r.append(np.concatenate([xT - x, base.extra(x, xT, point, res)]))
+        J[:, j] = (r[0] - r[1]) / (2.0 * h)
+    return dataclasses.replace(result, jacobian=J)
+
+
+def _stage1_jacobian(start, n2: int):
+    """The stage-1 block (u, w, q, Θ and the free parameters) of an orbit's final Jacobian, or None."""
+    J = getattr(start, "jacobian", None)
+    if J is None:
+        return None
+    J = np.asarray(J, dtype=float)
+    if J.shape == (6, 6):
+        return J.copy()
+    if J.shape == (n2 + 6, n2 + 6):
+        rows = np.r_[0:4, 4 + n2:6 + n2]
+        return J[np.ix_(rows, rows)].copy()
+    return None
+
+
 def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
     """(orbit, shooting problem, stage-1 Jacobian) of the final stage, through stage 1.
 
@@ -526,9 +682,18 @@ def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
                            f"with the {scenario.law} law and periodic lag states")
         return orbit, shoot, None
     st0, _ = flow1.setup(params0)
-    _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
-    orbit1 = _solve(base, [v_ref[0], v_ref[2], 0.0, guess["pitch"]], params0, free, 0.1 * tol,
-                    scenario.trim_max_iterations)
+    orbit1 = None
+    J_start = None if start is None else _stage1_jacobian(start, 2 * st0.model.n)
+    if J_start is not None and start.xf0 is None:
+        # continuation without lag states: stage 1 from the orbit's own state, parameters and Jacobian
+        x1 = [start.v0[V_U], start.v0[V_W], start.v0[V_Q], start.pitch]
+        orbit1 = _continue(base, x1, params0, free, J_start, 0.1 * tol)
+        if not orbit1.converged:  # not near enough: the usual stage 1 from where it got
+            orbit1 = _solve(base, orbit1.x0, orbit1.params, free, 0.1 * tol, scenario.trim_max_iterations)
+    if orbit1 is None:
+        _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
+        orbit1 = _solve(base, [v_ref[0], v_ref[2], 0.0, guess["pitch"]], params0, free, 0.1 * tol,
+                        scenario.trim_max_iterations)
     if not orbit1.residual <= tol:
         _raise_no_trim(scenario, orbit1.x0, orbit1.params, orbit1.residual, "with the joints on their reference")
     J1 = orbit1.jacobian
@@ -580,8 +745,12 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         Its ``trim_free`` names the two free parameters; ``airspeed`` and
         ``climb_rate`` are the requested mean values; ``trim_tolerance`` the
         required residual.
-    floquet : bool
-        Also compute the Floquet multipliers of the trimmed orbit.
+    floquet : bool or "blocks"
+        Also compute the Floquet multipliers of the trimmed orbit. ``"blocks"``: the same multipliers
+        from 20 perturbed flights instead of 32 where the law's joint errors evolve on their own
+        (partial feedback linearization, no lag states; otherwise the full matrix): the monodromy's
+        body columns and each joint's own 2 × 2 block; ``TrimResult.monodromy`` then has its
+        joint-to-body block NaN (not formed) and the joint modes' eigenvectors lack their body parts.
     progress : bool
         Show a progress bar.
     guess : dict, optional
@@ -657,7 +826,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     n_per = orbit.residuals.size - 2
     fq = phi = None
     if floquet:
-        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0)
+        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=floquet == "blocks")
         n_eval += n_floquet
     names = scenario.vehicle.joint_names
     V = scenario.airspeed
@@ -698,8 +867,12 @@ def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:
     return _floquet_chart(law, joint_names, n_lag).names
 
 
-def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None):
-    """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0])."""
+def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None, blocks: bool = False):
+    """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0]).
+
+    ``blocks``: by :func:`_block_monodromy` where its condition holds (joint states, no lag states, the
+    body columns leave the joints alone), else the full matrix.
+    """
     p0 = np.asarray(p0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
     chart = _floquet_chart(flow.scenario.law, p0.size - P_THETA, 0 if xf0 is None else np.size(xf0))
@@ -723,8 +896,75 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP,
         return batch([(dx, _params)])[0]
 
     before = flow.n_evaluations
+    if blocks and chart.joints and chart.n and xf0 is None:
+        out = _block_monodromy(batch, chart, step)
+        if out is not None:
+            phi, known = out
+            return floquet(known, period=flow.period), phi, flow.n_evaluations - before
     phi = monodromy(flow_map, np.zeros(x0.size), step=step, scheme="central", batch=batch)
     return floquet(phi, period=flow.period), phi, flow.n_evaluations - before
+
+
+#: Largest joint-row response to a body-state perturbation, relative to the largest entry of the body columns,
+#: for which :func:`_block_monodromy` takes the joints' error dynamics to be independent of the body.
+JOINT_DECOUPLING = 1e-6
+
+
+def _block_monodromy(batch, chart: FloquetChart, step: float):
+    """The monodromy's blocks when the joints' tracking errors evolve on their own: 2 (8 + 2) flows, not 2 (8 + 2n).
+
+    Under a law whose joint accelerations follow each joint's own tracking
+    error (partial feedback linearization: θ̈ = θ̈_d + K_D ė + K_P e, joint by
+    joint), a perturbation of the body states leaves the joints on their
+    reference: Φ is block upper-triangular, [[Φ_bb, Φ_bj], [0, Φ_jj]], with
+    Φ_jj block-diagonal in 2 × 2 blocks (θ_k, θ̇_k), so its eigenvalues are
+    those of Φ_bb and of each joint's block. The 8 body columns come from
+    central differences as in the full matrix (their joint rows must be zero:
+    :data:`JOINT_DECOUPLING`, checked, else None and the caller forms the full
+    matrix); every joint's block from two more central differences that
+    perturb all joint angles, then all joint rates, at once.
+
+    Returns
+    -------
+    phi : (m, m) ndarray
+        The monodromy matrix with its joint-to-body block Φ_bj NaN (not formed).
+    known : (m, m) ndarray
+        The same with Φ_bj zero: its eigenvalues are the multipliers; the
+        eigenvectors of the joint modes lack their body components.
+    None when the body columns move the joints.
+    """
+    m, nb = chart.size, chart.n_base
+    th, thd = chart.theta, chart.theta_dot
+    dirs = []
+    for i in range(nb):
+        d = np.zeros(m)
+        d[i] = 1.0
+        dirs.append(d)
+    for sl in (th, thd):
+        d = np.zeros(m)
+        d[sl] = 1.0
+        dirs.append(d)
+    points = [(sign * step * d, None) for d in dirs for sign in (1.0, -1.0)]
+    finals = batch(points)
+    for out in finals:
+        if isinstance(out, Exception):
+            raise out
+        if not np.all(np.isfinite(out)):
+            raise ValueError("a perturbed flight of the monodromy returned non-finite states")
+    cols = [(finals[2 * k] - finals[2 * k + 1]) / (2.0 * step) for k in range(len(dirs))]
+    body = np.column_stack(cols[:nb])
+    if np.abs(body[nb:]).max() > JOINT_DECOUPLING * max(1.0, np.abs(body[:nb]).max()):
+        return None
+    angle, rate = cols[nb], cols[nb + 1]
+    known = np.zeros((m, m))
+    known[:, :nb] = body
+    for k in range(chart.n):
+        a, r = th.start + k, thd.start + k
+        known[a, a], known[r, a] = angle[a], angle[r]
+        known[a, r], known[r, r] = rate[a], rate[r]
+    phi = known.copy()
+    phi[:nb, nb:] = np.nan
+    return phi, known
 
 
 def floquet_multipliers(scenario, parameters: dict, p0, v0, *, step: float = FLOQUET_STEP,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import logging
 import math
@@ -22,7 +23,7 @@ from ..errors import InputError
 from ..flight import fly, jsonable
 from ..layout import V_Q, V_U, V_W
 from ..results import check_results, prepare_output, result_set
-from ..trim import TrimError, floquet_state_names, trim
+from ..trim import TrimError, continuation_start, floquet_state_names, trim
 from .study import Study, load_study, metric_names
 
 __all__ = ["run_study", "load_results"]
@@ -66,7 +67,8 @@ def table_columns(study: Study) -> list[str]:
 
     ``case``, ``seed``, the varied parameters, ``status``, ``reason``, the trim
     (``trim.<free parameter>``, ``trim.pitch``, ``trim.u``, ``trim.w``, ``trim.q``,
-    ``trim.stable``, ``trim.n_evaluations``), the kept summary metrics under their
+    ``trim.stable``, ``trim.n_evaluations``, ``trim.cold_start``: trimmed from a cold start, not by
+    continuation from the nominal orbit), the kept summary metrics under their
     ``summary.json`` names (a per-joint metric as ``name.joint``, the Floquet
     moduli as ``floquet_moduli[k]``, by decreasing modulus), ``floquet_modulus_max`` and
     ``case_wall_time_s``.
@@ -77,7 +79,7 @@ def table_columns(study: Study) -> list[str]:
     cols = ["case", "seed", *study.parameter_names, "status", "reason"]
     if sc.trim_enabled:
         cols += [f"trim.{n}" for n in sc.trim_free] + ["trim.pitch", "trim.u", "trim.w", "trim.q", "trim.stable",
-                                                      "trim.n_evaluations"]
+                                                      "trim.n_evaluations", "trim.cold_start"]
     for m in study.outputs or metric_names(sc, study.analysis):
         if m == "floquet_moduli":
             if study.floquet and sc.trim_enabled:
@@ -89,6 +91,38 @@ def table_columns(study: Study) -> list[str]:
             cols.append(m)
     _COLUMNS[study] = cols + ["case_wall_time_s"]
     return list(_COLUMNS[study])
+
+
+#: Nominal orbits of the studies this process ran cases of (continuation starts), by scenario.
+_NOMINAL: dict = {}
+_NOMINAL_KEYS: "weakref.WeakKeyDictionary[Study, str]" = weakref.WeakKeyDictionary()
+
+
+def _nominal_orbit(study: Study, *, threads: int = 1):
+    """The trimmed orbit of the study's nominal scenario, ready for continuation; None when it does not trim.
+
+    Every case trims by continuation from this orbit (its state, parameters and
+    an accurate Jacobian, :func:`~ornithopter.trim.continuation_start`) instead
+    of from a cold guess. It is computed once per process and study scenario,
+    and only from the nominal scenario, never from another case: a case's row
+    does not depend on which cases ran before it in the same process.
+    """
+    key = _NOMINAL_KEYS.get(study)
+    if key is None:
+        sc = study.scenario
+        text = json.dumps({"scenario": {k: v for k, v in sc.to_dict().items() if k != "source"},
+                           "vehicle": repr(sc.vehicle)}, sort_keys=True, default=str)
+        key = _NOMINAL_KEYS[study] = hashlib.sha256(text.encode()).hexdigest()
+    if key not in _NOMINAL:
+        try:
+            nominal = trim(study.scenario, floquet=False, workers=threads)
+            nominal = continuation_start(study.scenario, nominal, workers=threads)
+        except (TrimError, InputError):
+            nominal = None
+        if len(_NOMINAL) >= 4:
+            _NOMINAL.pop(next(iter(_NOMINAL)))
+        _NOMINAL[key] = nominal
+    return _NOMINAL[key]
 
 
 def run_case(study: Study, case: int, *, threads: int = 1):
@@ -119,15 +153,18 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         row.update(status="invalid", reason=str(exc))
         return _finish(study, row, None, wall0), None
     try:
+        # Floquet multipliers by blocks where the law allows (the same multipliers, fewer flights)
+        floquet = "blocks" if study.floquet else False
+        start = _nominal_orbit(study, threads=threads) if sc.trim_enabled else None
         if study.analysis == "trim" and sc.trim_enabled:
             t0 = time.perf_counter()
-            tr = trim(sc, floquet=study.floquet, workers=threads)
+            tr = trim(sc, floquet=floquet, workers=threads, start=start)
             fm = tr.floquet_multipliers
             summary = {"trim_residual": float(tr.residual), "wall_time_s": time.perf_counter() - t0,
                        "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm]}
             status, reason = "completed", "trimmed"
         else:  # the flight fly() flies: gusts, turbulence and the autopilot of the scenario included
-            run = fly(sc, floquet=study.floquet, workers=threads)
+            run = fly(sc, floquet=floquet, workers=threads, trim_start=start)
             tr = run.trim
             summary = run.summary()
             status, reason = run.result.status, run.result.reason
@@ -136,7 +173,8 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         if tr is not None:
             row.update({f"trim.{k}": float(v) for k, v in tr.parameters.items()})
             row.update({"trim.pitch": float(tr.pitch), "trim.u": float(tr.v0[V_U]), "trim.w": float(tr.v0[V_W]),
-                        "trim.q": float(tr.v0[V_Q]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations})
+                        "trim.q": float(tr.v0[V_Q]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations,
+                        "trim.cold_start": not tr.continued})
         _metrics(study, row, summary)
     except TrimError as exc:
         row.update(status="no_trim", reason=str(exc))
@@ -293,7 +331,7 @@ def _table(study: Study, rows: dict[int, dict]) -> pd.DataFrame:
     for c in cols:
         if c in ("status", "reason"):
             df[c] = df[c].astype("string")
-        elif c == "trim.stable":
+        elif c in ("trim.stable", "trim.cold_start"):
             df[c] = df[c].astype("boolean")
         elif c in ("case", "seed"):
             df[c] = df[c].astype("uint64" if c == "seed" else "int64")

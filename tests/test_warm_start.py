@@ -1,0 +1,114 @@
+"""Monte Carlo cases trimmed by continuation from the nominal orbit, and the Floquet multipliers by blocks."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ornithopter.studies import load_study, run_case
+from ornithopter.trim import _block_monodromy, continuation_start, floquet_multipliers, trim
+from ornithopter.layout import FloquetChart
+
+
+@pytest.fixture(scope="module")
+def study():
+    return load_study("paper_monte_carlo")
+
+
+@pytest.fixture(scope="module")
+def nominal(study):
+    sc = study.scenario
+    return continuation_start(sc, trim(sc, floquet=False, workers=2), workers=2)
+
+
+@pytest.fixture(scope="module")
+def case_trims(study, nominal):
+    """Case 1 (fuselage mass +1.5 %, inertia +3.4 %, right wing inertia +2.4 %, wing lift +1.1 %, drag -4.7 %):
+    by continuation from the nominal orbit (Floquet multipliers by blocks) and from a cold start (full matrix)."""
+    sc = study.case_scenario(1)
+    warm = trim(sc, floquet="blocks", start=nominal, fallback=False, workers=2)
+    cold = trim(sc, floquet=True, workers=2)
+    return sc, warm, cold
+
+
+def test_continuation_start_gives_the_shooting_jacobian_at_the_orbit(study, nominal):
+    J = nominal.jacobian
+    assert J.shape == (6, 6) and np.all(np.isfinite(J))
+    # periodicity rows: ∂(x(T) − x(0))/∂x0 = Φ_long − I, whose eigenvalues + 1 are the longitudinal multipliers
+    # of the orbit (the cold trim's full monodromy of the same orbit, in its u, w, q, Θ rows and columns)
+    sc = study.scenario
+    mult, phi = floquet_multipliers(sc, nominal.parameters, nominal.p0, nominal.v0, workers=2)
+    lon = [0, 2, 4, 7]  # u, w, q, pitch in the monodromy's chart
+    np.testing.assert_allclose(J[:4, :4] + np.eye(4), phi[np.ix_(lon, lon)], atol=2e-4)
+
+
+def test_warm_started_case_is_the_cold_trimmed_orbit(case_trims):
+    sc, warm, cold = case_trims
+    assert warm.continued and not cold.continued
+    assert warm.residual < sc.trim_tolerance and cold.residual < sc.trim_tolerance
+    for name in sc.trim_free:  # the same orbit to the trim's tolerance (residual 1e-8, condition number ~1e4)
+        assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-6)
+    np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-6)
+    np.testing.assert_allclose(warm.p0, cold.p0, atol=1e-6)
+    assert warm.n_evaluations < cold.n_evaluations
+
+
+def test_block_floquet_multipliers_equal_the_full_finite_difference_ones(case_trims):
+    sc, warm, cold = case_trims
+    names = cold.floquet_states
+    assert warm.floquet_states == names
+    nb = 8
+    # the premise: perturbed body states leave the joints on their reference (partial feedback linearization)
+    assert np.abs(cold.monodromy[nb:, :nb]).max() < 1e-8
+    # the blocks formed are the full matrix's entries (the same central differences)
+    known = ~np.isnan(warm.monodromy)
+    assert np.isnan(warm.monodromy[:nb, nb:]).all() and known[:, :nb].all()
+    np.testing.assert_allclose(warm.monodromy[known], cold.monodromy[known], atol=1e-6)
+    # and the multipliers agree; the joints' double multipliers (a 2 x 2 Jordan-like block per joint) are
+    # sensitive to the full matrix's 1e-10 noise in its zero entries: 1e-5
+    a = np.sort_complex(warm.floquet_multipliers)
+    b = np.sort_complex(cold.floquet_multipliers)
+    np.testing.assert_allclose(np.sort(np.abs(a)), np.sort(np.abs(b)), atol=5e-5)
+    assert warm.stable == cold.stable
+    np.testing.assert_allclose(np.abs(warm.floquet_multipliers[:6]), np.abs(cold.floquet_multipliers[:6]),
+                               rtol=1e-6)
+
+
+def test_block_monodromy_declines_when_the_joints_see_the_body():
+    chart = FloquetChart(2, joints=True)
+    m = chart.size
+    rng = np.random.default_rng(1)
+    for coupled in (False, True):
+        phi = rng.normal(size=(m, m)) * 0.3
+        phi[8:, :8] = 0.0
+        th, thd = chart.theta, chart.theta_dot
+        for a in range(chart.n):  # each joint's own 2 x 2 block, nothing between joints
+            for b in range(chart.n):
+                if a != b:
+                    for i in (th.start + a, thd.start + a):
+                        for j in (th.start + b, thd.start + b):
+                            phi[i, j] = 0.0
+        if coupled:
+            phi[8, 0] = 0.1
+
+        def batch(points, _phi=phi):
+            return [_phi @ dx for dx, _ in points]
+
+        out = _block_monodromy(batch, chart, 1e-3)
+        if coupled:
+            assert out is None
+        else:
+            full, known = out
+            np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(known)),
+                                       np.sort_complex(np.linalg.eigvals(phi)), atol=1e-10)
+            assert np.isnan(full[:8, 8:]).all()
+
+
+def test_a_study_case_records_its_continuation(study):
+    small = dataclasses.replace(study, values=study.values[:2], seeds=study.seeds[:2], analysis="trim")
+    row, _ = run_case(small, 1)
+    assert row["status"] == "completed"
+    assert row["trim.cold_start"] is False
+    assert row["trim.n_evaluations"] < 40  # a cold trim and the full monodromy take about 57
