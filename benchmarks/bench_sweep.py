@@ -5,6 +5,8 @@
     python benchmarks/bench_sweep.py --cases 1000 --serial-cases 1000 # the whole study both ways (~25 min)
     python benchmarks/bench_sweep.py --cases 60 --dask-defaults       # also a cluster with Dask's defaults
     python benchmarks/bench_sweep.py --cases 6 --serial-only --warm-up --pieces 3   # a case's cost and its parts
+    python benchmarks/bench_sweep.py --study paper_monte_carlo_small --cases 24 --serial-cases 0 --json out.json
+                                                                      # the 24-case study on the cluster only
 
 The same cases (trim with Floquet multipliers + 5 s flight each) run in one
 command: serially in this process (``run_study(serial=True)``, one thread,
@@ -35,6 +37,16 @@ the trim's setup for a new parameter value (``FlightFlow.setup``: model,
 aerodynamics, reference, law and simulator for new ``wing.incidence`` and
 ``wing.twist_gain`` values). The source tree imported is printed first, so
 that two trees can be timed side by side with ``PYTHONPATH``.
+
+``--serial-cases 0`` runs the cluster only. ``--breakdown K`` (default 6)
+times, after the runs, the trim and the Floquet multipliers of the first K
+cases apart, each as a study case computes them in the tree imported (this
+tree: continuation from the nominal orbit, multipliers by blocks; the
+previous release: a cold trim, the full monodromy). ``--json FILE`` writes
+``cases``, ``workers``, ``wall_s``, ``per_case_s``, ``trim_s_mean``,
+``floquet_s_mean`` and ``cold_trims`` (cases trimmed from a cold start: every
+trimmed case in a tree without continuation), with the load average, the
+serial figures when run, and the tree's path.
 """
 
 from __future__ import annotations
@@ -122,6 +134,59 @@ def _serial_only(sample, k: int) -> None:
     print(f"mean case: {wall / k:.3f} s wall, {cpu / k:.3f} s CPU; case wall times: median {np.median(cost):.3f} s, "
           f"{', '.join(f'{c:.3f}' for c in cost)}; trim flights per case: mean {np.nanmean(ev):.1f}")
     print(f"completed {int((table['status'] == 'completed').sum())}/{k}")
+    return table, wall
+
+
+def _breakdown(study, k: int) -> dict:
+    """Mean trim and Floquet seconds of the first k cases, each the way a study case computes them.
+
+    This tree's way where it has one (continuation from the nominal orbit, multipliers by blocks), else
+    the previous release's (cold trim, full monodromy); the nominal orbit is computed before, untimed.
+    """
+    import ornithopter.trim as trim_module
+    from ornithopter.trim import trim
+
+    warm = hasattr(trim_module, "continuation_start")
+    extra, floquet = {}, True
+    if warm:
+        from ornithopter.studies.runner import _nominal_orbit
+
+        extra, floquet = {"start": _nominal_orbit(study)}, "blocks"
+    trims, floquets, cold = [], [], 0
+    for case in range(k):
+        sc = study.case_scenario(case)
+        try:
+            t0 = time.perf_counter()
+            tr = trim(sc, floquet=False, workers=1, **extra)
+            t1 = time.perf_counter()
+            trim(sc, floquet=floquet, workers=1, **extra)
+            t2 = time.perf_counter()
+        except Exception as exc:  # a case without trim: left out of the means
+            print(f"  case {case}: {type(exc).__name__}: {exc}", flush=True)
+            continue
+        trims.append(t1 - t0)
+        floquets.append(max(0.0, (t2 - t1) - (t1 - t0)))
+        cold += not getattr(tr, "continued", False)
+    out = {"breakdown_cases": len(trims), "trim_s_mean": float(np.mean(trims)),
+           "floquet_s_mean": float(np.mean(floquets)), "breakdown_cold_trims": cold}
+    print(f"  breakdown of {len(trims)} cases: trim {out['trim_s_mean']:.3f} s, Floquet {out['floquet_s_mean']:.3f} s "
+          f"(trim with Floquet minus trim without), {cold} cold trims", flush=True)
+    return out
+
+
+def _cold_trims(table) -> int:
+    """Cases trimmed from a cold start: the column where the tree has it, else every trimmed case."""
+    if "trim.cold_start" in table:
+        return int(table["trim.cold_start"].fillna(False).astype(bool).sum())
+    return int(table["trim.n_evaluations"].notna().sum())
+
+
+def _write_json(path, record: dict) -> None:
+    import json
+
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(record, fh, indent=2)
+        fh.write("\n")
 
 
 def main() -> None:
@@ -134,14 +199,20 @@ def main() -> None:
     ap.add_argument("--warm-up", action="store_true", help="run the first case once, untimed, before")
     ap.add_argument("--pieces", type=int, default=0, metavar="K",
                     help="also time K cold trims and the trim's setup for a new parameter value")
+    ap.add_argument("--study", default="paper_monte_carlo", help="packaged study (paper_monte_carlo_small: 24 cases)")
+    ap.add_argument("--breakdown", type=int, default=6, metavar="K",
+                    help="time the trim and the Floquet multipliers of the first K cases apart (JSON trim_s_mean, "
+                         "floquet_s_mean)")
+    ap.add_argument("--json", metavar="FILE", help="write cases, workers, wall_s, per_case_s, trim_s_mean, "
+                                                   "floquet_s_mean, cold_trims (and more) to FILE")
     args = ap.parse_args()
-    full = load_study("paper_monte_carlo")
+    full = load_study(args.study)
     n = min(args.cases, full.n_cases)
     k = n if args.serial_cases is None else min(args.serial_cases, n)
     study = dataclasses.replace(full, values=full.values[:n], seeds=full.seeds[:n])
     sample = dataclasses.replace(full, values=full.values[:k], seeds=full.seeds[:k])
     print(f"{date.today()} {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs): {n} cases of "
-          f"paper_monte_carlo, {args.workers} workers, {k} serial; ornithopter {ornithopter.__version__} from "
+          f"{full.name}, {args.workers} workers, {k} serial; ornithopter {ornithopter.__version__} from "
           f"{os.path.dirname(ornithopter.__file__)}", flush=True)
     if args.warm_up:
         t0 = time.perf_counter()
@@ -149,9 +220,31 @@ def main() -> None:
         print(f"  warm-up: first case {time.perf_counter() - t0:.1f} s (untimed)", flush=True)
     if args.pieces:
         _pieces(full, args.pieces)
+    record = {"date": str(date.today()), "machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs)",
+              "tree": os.path.dirname(ornithopter.__file__), "study": full.name, "cases": n,
+              "workers": 1 if args.serial_only else args.workers, "load_before": _load()}
     if args.serial_only:
-        _serial_only(sample, k)
-        return
+        table, wall = _serial_only(sample, k)
+        record.update(cases=k, wall_s=wall, per_case_s=wall / k, cold_trims=_cold_trims(table))
+    else:
+        record.update(_both(args, study, sample, n, k))
+    if args.breakdown:
+        record.update(_breakdown(full, min(args.breakdown, full.n_cases)))
+    record["load_after"] = _load()
+    if args.json:
+        _write_json(args.json, record)
+
+
+def _both(args, study, sample, n: int, k: int) -> dict:
+    if k == 0:  # --serial-cases 0: the cluster only
+        with tempfile.TemporaryDirectory() as tmp:
+            dask, t_dask, c_dask = _timed("local Dask cluster (run_study)",
+                                          lambda: run_study(study, f"{tmp}/dask", workers=args.workers))
+        done = int((dask["status"] == "completed").sum())
+        print(f"local Dask cluster:  {t_dask:8.1f} s  {n / t_dask:6.3f} flights/s; mean case on a worker "
+              f"{np.mean(dask['case_wall_time_s']):.3f} s; completed {done}/{n}")
+        return {"wall_s": t_dask, "per_case_s": t_dask / n, "cpu_s": c_dask, "completed": done,
+                "case_wall_s_mean": float(np.mean(dask["case_wall_time_s"])), "cold_trims": _cold_trims(dask)}
     with tempfile.TemporaryDirectory() as tmp:
         serial, t_serial, c_serial = _timed(f"serial, one process ({k} cases)",
                                             lambda: run_study(sample, f"{tmp}/serial", serial=True))
@@ -179,6 +272,10 @@ def main() -> None:
               f"CPU-bound ratio {cores * c_ser_all / c_def:.2f}x")
     print(f"completed {int((dask['status'] == 'completed').sum())}/{n}; serial and Dask tables identical "
           f"(first {k} cases, timing columns aside): {same}")
+    return {"wall_s": t_dask, "per_case_s": t_dask / n, "case_wall_s_mean": float(np.mean(cost)),
+            "serial_wall_s": t_ser_all, "serial_cases": k,
+            "serial_per_case_s": t_serial / k, "cpu_s": c_dask, "completed": int((dask["status"] == "completed").sum()),
+            "tables_identical": bool(same), "cold_trims": _cold_trims(dask)}
 
 
 if __name__ == "__main__":
