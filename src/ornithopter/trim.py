@@ -62,6 +62,7 @@ from __future__ import annotations
 import math
 import time as _time
 from collections import OrderedDict
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -511,12 +512,13 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
 
     Every step is the full Newton step of the current Jacobian, which Broyden's
     ("good") update corrects by the residual change it measured; no Jacobian is
-    formed by finite differences. A nearby orbit's Jacobian is accurate to the
-    size of the change of scenario (a few per cent for a Monte Carlo case), so
-    the iteration converges superlinearly from the first step. It stops when
-    the residual's max-norm is at most ``tol``, when a flight fails or the
-    residual grows tenfold (the start was not near enough), or after
-    ``max_iter`` steps.
+    formed by finite differences. Broyden's method converges superlinearly
+    once near the orbit; from a nearby scenario's orbit the first steps gain
+    less where the residual is strongly nonlinear in the parameters (the
+    paper's Monte Carlo cases, a few per cent from the nominal one, take 8–33
+    steps). It stops when the residual's max-norm is at most ``tol``, when a
+    flight fails or the residual grows tenfold (the start was not near
+    enough), or after ``max_iter`` steps.
 
     Parameters
     ----------
@@ -534,8 +536,8 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     Returns
     -------
     OrbitResult
-        ``converged`` says whether ``tol`` was met; ``jacobian`` is the last
-        Broyden Jacobian; the best point reached otherwise.
+        ``converged`` says whether ``tol`` was met; ``x0`` and ``params`` are the
+        last point reached, ``jacobian`` the last Broyden Jacobian.
     """
     n = np.size(x0)
     params = dict(params)
@@ -613,8 +615,6 @@ def continuation_start(scenario, result: TrimResult, *, workers: int | None = No
         then the mean airspeed and climb-rate errors, columns u, w, q, Θ then
         the free parameters.
     """
-    import dataclasses
-
     if result.xf0 is not None:
         return result
     sc1 = scenario.replace(law="prescribed", kp=None, kd=None, autopilot={**scenario.autopilot, "enabled": False},

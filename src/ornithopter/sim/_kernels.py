@@ -32,8 +32,8 @@ from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
 from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "entry_point", "no_force", "CONTEXT", "FORCE_SLOTS",
-           "STATUS_NAMES",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "entry_point", "no_force", "CONTEXT",
+           "FORCE_SLOTS", "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
            "ENV_MAX_ROLL"]
 

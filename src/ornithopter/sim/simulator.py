@@ -329,8 +329,9 @@ class Simulator:
         out["kinetic_energy"] = np.empty(N)
         out["potential_energy"] = np.empty(N)
         if self._kernels is not None:
-            _fused.entry_point(_fused.record_outputs)(t, Y, self._context(), bool(full), out["vdot"], out["tau"], out["Q"], out["p"],
-                                  out["v"], out["ref"], out["kinetic_energy"], out["potential_energy"])
+            record = _fused.entry_point(_fused.record_outputs)
+            record(t, Y, self._context(), bool(full), out["vdot"], out["tau"], out["Q"], out["p"], out["v"], out["ref"],
+                   out["kinetic_energy"], out["potential_energy"])
             return out
         model = self.model
         for k in range(N):
@@ -522,7 +523,8 @@ class Simulator:
         t_last = t0
         integrate = _fused.entry_point(_fused.integrate)
         while st[_fused.ST_STATUS] == _fused.RUNNING:
-            integrate(ctx, tf, y, f, st, float(rtol), float(atol), float(max_step), t_grid, Yout, Tout, env, chunk, *scratch)
+            integrate(ctx, tf, y, f, st, float(rtol), float(atol), float(max_step), t_grid, Yout, Tout, env, chunk,
+                      *scratch)
             if bar is not None:
                 bar.update(st[_fused.ST_T] - t_last)
                 t_last = st[_fused.ST_T]
