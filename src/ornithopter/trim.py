@@ -747,7 +747,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         required residual.
     floquet : bool or "blocks"
         Also compute the Floquet multipliers of the trimmed orbit. ``"blocks"``: the same multipliers
-        from 20 perturbed flights instead of 32 where the law's joint errors evolve on their own
+        from 2 (8 + 2) perturbed flights instead of 2 (8 + 2n) for n joints (20 instead of 32 for the
+        Slow Hawk) where the law's joint errors evolve on their own
         (partial feedback linearization, no lag states; otherwise the full matrix): the monodromy's
         body columns and each joint's own 2 × 2 block; ``TrimResult.monodromy`` then has its
         joint-to-body block NaN (not formed) and the joint modes' eigenvectors lack their body parts.
