@@ -268,7 +268,9 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         ``[t, h_abs, nfev, k_next, n_written, status, steps, started]``.
     rtol, atol, max_step : float
     t_grid : (N,) ndarray
-        Output instants; samples go to ``Tout``/``Yout`` rows ``n_written...``.
+        Output instants; samples go to ``Tout``/``Yout`` rows ``n_written...``. Empty: a sample at the
+        end of every accepted step instead (no dense output but for events), so ``Yout`` needs
+        ``max_steps + 2`` rows beyond those written.
     Yout : (N + 2, ny) ndarray, Tout : (N + 2,) ndarray, out
     env : (5,) ndarray
         ``[enabled, min_altitude, max_speed, max_pitch, max_roll]``.
@@ -432,6 +434,11 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                         hit = e
             for e in range(4):
                 ev_prev[e] = ev_now[e]
+        if n_grid == 0 and hit < 0:  # no output grid: a sample at every step's end, no dense output
+            Tout[n_out] = t
+            for i in range(ny):
+                Yout[n_out, i] = y[i]
+            n_out += 1
         if k_next < n_grid and t_grid[k_next] <= t_end:
             if not dense:
                 _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp)

@@ -56,6 +56,8 @@ _METHODS = {"DOP853": DOP853, "RK45": RK45, "LSODA": LSODA, "Radau": Radau, "BDF
 BACKENDS = ("compiled", "scipy")
 #: Accepted steps per call of the compiled integrator between progress-bar updates.
 _CHUNK_STEPS = 256
+#: Output rows first allocated for a run sampled at the integrator's steps (``output_dt=None``; doubled as needed).
+_STEP_ROWS = 1024
 
 
 @dataclass(frozen=True)
@@ -417,7 +419,7 @@ class Simulator:
         return (_time.perf_counter() - t0) / int(number)
 
     # ------------------------------------------------------------ integration
-    def run(self, y0, t_span, *, output_dt: float = 1e-3, rtol: float = 1e-9, atol: float = 1e-10,
+    def run(self, y0, t_span, *, output_dt: float | None = 1e-3, rtol: float = 1e-9, atol: float = 1e-10,
             max_step: float | None = None, method: str = "DOP853", envelope: Envelope | None = Envelope(),
             progress: bool = False, record: bool = True, stop: Callable[[float, np.ndarray], float] | None = None,
             backend: str | None = None) -> SimResult:
@@ -428,9 +430,12 @@ class Simulator:
         y0 : (n_states,) array_like
             Initial integrated state (see :meth:`initial_state`).
         t_span : (float, float) [s]
-        output_dt : float [s]
+        output_dt : float [s] or None
             Spacing of the output grid ``t0 + k output_dt`` (dense output is sampled there); the
-            final instant is always a sample, also when it is off the grid.
+            final instant is always a sample, also when it is off the grid. None: a sample at the
+            start and at the end of every step the integrator takes, and no dense output (3 of
+            DOP853's 15 evaluations a step saved where every step holds a grid instant; the same
+            steps and final state as with a grid).
         rtol, atol : float
             Integrator tolerances.
         max_step : float [s], optional
@@ -474,8 +479,11 @@ class Simulator:
             per = self.reference.period()
             max_step = 0.05 * per if per else 0.01
         y0 = np.array(y0, dtype=float)
-        n_out = int(np.floor((tf - t0) / output_dt + 1e-9)) + 1
-        t_grid = t0 + output_dt * np.arange(n_out)
+        if output_dt is None:  # at the integrator's own steps
+            t_grid = np.empty(0)
+        else:
+            n_out = int(np.floor((tf - t0) / output_dt + 1e-9)) + 1
+            t_grid = t0 + output_dt * np.arange(n_out)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -496,8 +504,9 @@ class Simulator:
         ny = y0.size
         ctx = self._context()
         n_grid = t_grid.size
-        Yout = np.empty((n_grid + 2, ny))
-        Tout = np.empty(n_grid + 2)
+        rows = n_grid if n_grid else _STEP_ROWS
+        Yout = np.empty((rows + 2, ny))
+        Tout = np.empty(rows + 2)
         Tout[0], Yout[0] = t0, y0
         env = np.zeros(5)
         if envelope is not None:
@@ -523,6 +532,12 @@ class Simulator:
         t_last = t0
         integrate = _fused.entry_point(_fused.integrate)
         while st[_fused.ST_STATUS] == _fused.RUNNING:
+            if not n_grid:  # a row a step: room for the chunk's steps, an event's row and the final one
+                k = int(st[_fused.ST_WRITTEN])
+                if Tout.size - k < 64:
+                    Yout = np.concatenate([Yout, np.empty((Tout.size, ny))])
+                    Tout = np.concatenate([Tout, np.empty(Tout.size)])
+                chunk = min(_CHUNK_STEPS if bar is not None else 1 << 62, Tout.size - k - 2)
             integrate(ctx, tf, y, f, st, float(rtol), float(atol), float(max_step), t_grid, Yout, Tout, env, chunk,
                       *scratch)
             if bar is not None:
@@ -572,9 +587,12 @@ class Simulator:
             return out
 
         events = [_terminal_event(name, g) for name, g in self._events(envelope, stop)]
-        t_eval = t_grid[t_grid <= tf]
-        if t_eval[-1] < tf:  # the final instant, when it is off the output grid
-            t_eval = np.append(t_eval, tf)
+        if t_grid.size:
+            t_eval = t_grid[t_grid <= tf]
+            if t_eval[-1] < tf:  # the final instant, when it is off the output grid
+                t_eval = np.append(t_eval, tf)
+        else:  # at the solver's own steps
+            t_eval = None
         try:
             sol = solve_ivp(fun, (t0, tf), y0, method=_guarded_solver(_METHODS[method], bar), t_eval=t_eval,
                             events=events or None, rtol=rtol, atol=atol, max_step=max_step)
