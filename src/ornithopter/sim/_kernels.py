@@ -32,8 +32,8 @@ from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
 from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "no_force", "CONTEXT", "FORCE_SLOTS",
-           "STATUS_NAMES",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "entry_point", "no_force", "CONTEXT",
+           "FORCE_SLOTS", "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
            "ENV_MAX_ROLL"]
 
@@ -268,7 +268,9 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         ``[t, h_abs, nfev, k_next, n_written, status, steps, started]``.
     rtol, atol, max_step : float
     t_grid : (N,) ndarray
-        Output instants; samples go to ``Tout``/``Yout`` rows ``n_written...``.
+        Output instants; samples go to ``Tout``/``Yout`` rows ``n_written...``. Empty: a sample at the
+        end of every accepted step instead (no dense output but for events), so ``Yout`` needs
+        ``max_steps + 2`` rows beyond those written.
     Yout : (N + 2, ny) ndarray, Tout : (N + 2,) ndarray, out
     env : (5,) ndarray
         ``[enabled, min_altitude, max_speed, max_pitch, max_roll]``.
@@ -432,6 +434,11 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                         hit = e
             for e in range(4):
                 ev_prev[e] = ev_now[e]
+        if n_grid == 0 and hit < 0:  # no output grid: a sample at every step's end, no dense output
+            Tout[n_out] = t
+            for i in range(ny):
+                Yout[n_out, i] = y[i]
+            n_out += 1
         if k_next < n_grid and t_grid[k_next] <= t_end:
             if not dense:
                 _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp)
@@ -473,6 +480,32 @@ def repeat_rhs(t, y, dy, ctx, number):
 
 
 _BOUND = {}
+_ENTRY = {}
+
+
+def entry_point(dispatcher):
+    """The compiled function of a dispatcher with one explicit signature, callable without Numba's dispatch.
+
+    Numba's dispatcher types every argument on each call to choose an overload;
+    typing the context tuple (about 45 fields, function values among them)
+    costs 0.5–1.7 ms a call, as much as a short flight's integration. The
+    functions of this module that take the context have exactly one explicit
+    signature, so the overload is known: its entry point unboxes the arguments
+    by that signature directly. The caller passes exactly the declared types
+    (C-contiguous float64 arrays, the context tuple of
+    :func:`~ornithopter.sim._context.flight_context`).
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        :func:`integrate` or :func:`record_outputs`.
+    """
+    ep = _ENTRY.get(dispatcher)
+    if ep is None:
+        sigs = dispatcher.signatures
+        ep = dispatcher if len(sigs) != 1 else dispatcher.overloads[sigs[0]].entry_point
+        _ENTRY[dispatcher] = ep
+    return ep
 
 
 def bind_rhs(ctx):
