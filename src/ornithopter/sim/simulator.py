@@ -415,6 +415,21 @@ class Simulator:
         _fused.repeat_rhs(float(t), y, dy, ctx, int(number))
         return (_time.perf_counter() - t0) / int(number)
 
+    def stepper(self, y0, t0: float = 0.0, *, rtol: float = 1e-9, atol: float = 1e-10, max_step: float | None = None,
+                envelope: Envelope | None = Envelope()):
+        """A compiled integration from ``y0`` at ``t0`` that advances in pieces (:class:`~ornithopter.sim.stepper.Stepper`).
+
+        Options as :meth:`run` (``max_step`` default the same); needs :attr:`compiled`.
+        """
+        if self._kernels is None:
+            raise ValueError(f"no compiled right-hand side: {self.why_not_compiled}")
+        from .stepper import Stepper
+
+        if max_step is None:
+            per = self.reference.period()
+            max_step = 0.05 * per if per else 0.01
+        return Stepper(self, self._context(), y0, t0, rtol=rtol, atol=atol, max_step=max_step, envelope=envelope)
+
     # ------------------------------------------------------------ integration
     def run(self, y0, t_span, *, output_dt: float = 1e-3, rtol: float = 1e-9, atol: float = 1e-10,
             max_step: float | None = None, method: str = "DOP853", envelope: Envelope | None = Envelope(),

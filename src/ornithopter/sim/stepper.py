@@ -1,0 +1,205 @@
+"""A compiled flight that advances in pieces: the integrator's state resumes between them.
+
+:class:`Stepper` drives the fused compiled right-hand side of a :class:`~ornithopter.sim.Simulator`
+with the compiled DOP853 integrator, from one instant to the next (a control step of a
+learning environment, a sample-and-hold autopilot). Between two calls of :meth:`Stepper.advance`
+the integrator keeps its step size and its state; the caller may change the packed
+parameters the compiled kernels read (the joint reference's, the control law's, a force
+model's: :meth:`Stepper.parameters`) and then calls :meth:`Stepper.refresh`, which
+re-evaluates the derivative at the current instant, so the next step starts from the new
+right-hand side. No Python runs per integrator step.
+
+The pieces of a run equal one run of :meth:`Simulator.run <ornithopter.sim.Simulator.run>`
+over the same span only up to the integrator's tolerance: each piece ends exactly at its
+end instant, which the one run need not step on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from numba import njit
+
+from . import _kernels as _fused
+from ._context import FIELDS, KERNEL_FIELDS, FlightContext
+
+__all__ = ["Stepper"]
+
+#: Status names of :attr:`Stepper.status`.
+STATUS_NAMES = _fused.STATUS_NAMES
+
+
+_BOUND = {}
+
+
+def _bound_integrate(named):
+    """The compiled integrator with the context's kernels fixed (compile-time constants), and its data fields.
+
+    Calling :func:`~ornithopter.sim._kernels.integrate` from Python with the context tuple
+    costs about a millisecond (typing the tuple and unboxing its function values); the bound
+    function takes only the data fields, so a short piece costs a few microseconds over
+    its integration. One bound function is compiled per combination of kernels and kept
+    for the process; it releases the GIL, so steppers of several flights advance in
+    parallel threads.
+    """
+    key = tuple(getattr(named, name) for name in KERNEL_FIELDS)
+    data = tuple(getattr(named, name) for name, _ in FIELDS if name not in KERNEL_FIELDS)
+    bound = _BOUND.get(key)
+    if bound is None:
+        args = ", ".join(name for name, _ in FIELDS if name not in KERNEL_FIELDS)
+        members = ", ".join(f"k_{name}" if name in KERNEL_FIELDS else name for name, _ in FIELDS)
+        src = (f"def bound_integrate(t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, "
+               f"K, Fd, y_old, y_new, tmp, ev_prev, ev_now, {args}):\n"
+               f"    integrate(({members},), t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, "
+               f"max_steps, K, Fd, y_old, y_new, tmp, ev_prev, ev_now)\n")
+        namespace = {"integrate": _fused.integrate, **{f"k_{name}": getattr(named, name) for name in KERNEL_FIELDS}}
+        exec(src, namespace)  # the kernels become compile-time constants of the bound function
+        bound = _BOUND[key] = njit(nogil=True)(namespace["bound_integrate"])
+    return bound, data
+
+
+class Stepper:
+    """A resumable compiled integration of one simulator (module documentation).
+
+    Built by :meth:`Simulator.stepper <ornithopter.sim.Simulator.stepper>`.
+
+    Parameters
+    ----------
+    simulator : Simulator
+        With :attr:`~ornithopter.sim.Simulator.compiled` true.
+    context : tuple
+        Its compiled context (a fresh workspace of its own), as the compiled functions take it.
+    y0 : (n_states,) array_like
+        Initial integrated state.
+    t0 : float [s]
+    rtol, atol : float
+        Integrator tolerances.
+    max_step : float [s]
+    envelope : Envelope or None
+        Stop conditions (None: only a non-finite state stops).
+
+    Attributes
+    ----------
+    status : str
+        ``"running"`` while the flight may go on, else the reason it stopped
+        (``"ground_contact"``, ``"left_envelope_speed"``, ``"left_envelope_pitch"``,
+        ``"left_envelope_roll"``, ``"non_finite"``, ``"failed"``).
+    """
+
+    def __init__(self, simulator, context, y0, t0: float, *, rtol: float, atol: float, max_step: float,
+                 envelope=None):
+        self.simulator = simulator
+        self._tuple = tuple(context)
+        self._ctx = FlightContext(*self._tuple)
+        self._integrate, self._data = _bound_integrate(self._ctx)
+        self._rhs, self._rhs_data = _fused.bind_rhs(self._tuple)
+        self.rtol, self.atol, self.max_step = float(rtol), float(atol), float(max_step)
+        env = np.zeros(5)
+        if envelope is not None:
+            env[_fused.ENV_ON] = 1.0
+            env[_fused.ENV_MIN_ALTITUDE] = envelope.min_altitude
+            env[_fused.ENV_MAX_SPEED] = envelope.max_speed
+            env[_fused.ENV_MAX_PITCH] = envelope.max_pitch
+            env[_fused.ENV_MAX_ROLL] = envelope.max_roll
+        self._env = env
+        ny = simulator.n_states
+        self._f = np.empty(ny)
+        self._scratch = (np.zeros((16, ny)), np.zeros((7, ny)), np.zeros(ny), np.zeros(ny), np.zeros(ny),
+                         np.zeros(4), np.zeros(4))
+        self._grid = np.zeros(0)
+        self._Yout = np.empty((2, ny))
+        self._Tout = np.empty(2)
+        self.reset(y0, t0)
+
+    def reset(self, y0, t0: float = 0.0) -> None:
+        """Start again from ``y0`` at ``t0`` (the integrator chooses its first step afresh)."""
+        self._y = np.array(y0, dtype=float)
+        if self._y.shape != (self.simulator.n_states,):
+            raise ValueError(f"y0 must have {self.simulator.n_states} entries, got shape {self._y.shape}")
+        st = np.zeros(8)
+        st[_fused.ST_T] = float(t0)
+        st[_fused.ST_STATUS] = _fused.RUNNING
+        self._st = st
+
+    @property
+    def t(self) -> float:
+        """float [s]: the current instant."""
+        return float(self._st[_fused.ST_T])
+
+    @property
+    def y(self) -> np.ndarray:
+        """(n_states,) ndarray: the current integrated state (a read-only view)."""
+        v = self._y.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def status(self) -> str:
+        code = int(self._st[_fused.ST_STATUS])
+        return "running" if code in (_fused.RUNNING, _fused.COMPLETED) else STATUS_NAMES[code]
+
+    @property
+    def nfev(self) -> int:
+        """int: right-hand side evaluations so far (since the last :meth:`reset`)."""
+        return int(self._st[_fused.ST_NFEV])
+
+    def parameters(self, part: str, index: int = 0) -> np.ndarray:
+        """The packed parameters a compiled kernel reads, writable in place between steps.
+
+        Parameters
+        ----------
+        part : {"reference", "law", "force"}
+            The joint reference's, the control law's or a force model's parameters
+            (their ``compiled_kernel().params`` as packed when the simulator was built).
+        index : int
+            Which force model (in the simulator's order), for ``part="force"``.
+
+        Returns
+        -------
+        (k,) ndarray
+            The context's own array: writing to it changes the right-hand side
+            from the next :meth:`advance` on (call :meth:`refresh` after writing).
+        """
+        if part == "reference":
+            return self._ctx.ref_params
+        if part == "law":
+            return self._ctx.law_params
+        if part == "force":
+            if not 0 <= index < len(self.simulator.force_models):
+                raise ValueError(f"force model index {index} out of range 0..{len(self.simulator.force_models) - 1}")
+            return getattr(self._ctx, f"force_params_{index}")
+        raise ValueError(f"part must be 'reference', 'law' or 'force', got {part!r}")
+
+    def refresh(self) -> None:
+        """Re-evaluate the derivative at the current instant (after a change of :meth:`parameters`)."""
+        if self._st[_fused.ST_STARTED] != 0.0:
+            self._rhs(self.t, self._y, self._f, *self._rhs_data)
+            self._st[_fused.ST_NFEV] += 1
+
+    def advance(self, t_end: float) -> str:
+        """Integrate to ``t_end`` (or until the flight stops) and return :attr:`status`.
+
+        Parameters
+        ----------
+        t_end : float [s]
+            Later than :attr:`t`.
+        """
+        st = self._st
+        if self.status != "running":
+            return self.status
+        t_end = float(t_end)
+        if t_end <= st[_fused.ST_T]:
+            raise ValueError(f"t_end = {t_end} must be later than the current instant {st[_fused.ST_T]}")
+        st[_fused.ST_STATUS] = _fused.RUNNING
+        st[_fused.ST_NEXT] = 0.0
+        st[_fused.ST_WRITTEN] = 0.0
+        self._Tout[:] = -np.inf
+        self._integrate(t_end, self._y, self._f, st, self.rtol, self.atol, self.max_step, self._grid, self._Yout,
+                        self._Tout, self._env, 1 << 62, *self._scratch, *self._data)
+        code = int(st[_fused.ST_STATUS])
+        if code >= _fused.GROUND and int(st[_fused.ST_WRITTEN]) > 0:
+            # stopped at an envelope event: the state at the event instant
+            k = int(st[_fused.ST_WRITTEN]) - 1
+            self._y[:] = self._Yout[k]
+            st[_fused.ST_T] = self._Tout[k]
+        return self.status
