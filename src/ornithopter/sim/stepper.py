@@ -176,13 +176,16 @@ class Stepper:
             self._rhs(self.t, self._y, self._f, *self._rhs_data)
             self._st[_fused.ST_NFEV] += 1
 
-    def advance(self, t_end: float) -> str:
+    def advance(self, t_end: float, samples=None) -> str:
         """Integrate to ``t_end`` (or until the flight stops) and return :attr:`status`.
 
         Parameters
         ----------
         t_end : float [s]
             Later than :attr:`t`.
+        samples : (m,) array_like [s], optional
+            Increasing instants in (t, t_end] at which to sample the dense output
+            (:attr:`samples` holds them afterwards).
         """
         st = self._st
         if self.status != "running":
@@ -190,16 +193,27 @@ class Stepper:
         t_end = float(t_end)
         if t_end <= st[_fused.ST_T]:
             raise ValueError(f"t_end = {t_end} must be later than the current instant {st[_fused.ST_T]}")
+        grid = self._grid if samples is None else np.ascontiguousarray(samples, dtype=float)
+        if grid.size + 2 > self._Tout.size:
+            self._Tout = np.empty(grid.size + 2)
+            self._Yout = np.empty((grid.size + 2, self._y.size))
         st[_fused.ST_STATUS] = _fused.RUNNING
         st[_fused.ST_NEXT] = 0.0
         st[_fused.ST_WRITTEN] = 0.0
         self._Tout[:] = -np.inf
-        self._integrate(t_end, self._y, self._f, st, self.rtol, self.atol, self.max_step, self._grid, self._Yout,
+        self._integrate(t_end, self._y, self._f, st, self.rtol, self.atol, self.max_step, grid, self._Yout,
                         self._Tout, self._env, 1 << 62, *self._scratch, *self._data)
         code = int(st[_fused.ST_STATUS])
-        if code >= _fused.GROUND and int(st[_fused.ST_WRITTEN]) > 0:
-            # stopped at an envelope event: the state at the event instant
-            k = int(st[_fused.ST_WRITTEN]) - 1
-            self._y[:] = self._Yout[k]
-            st[_fused.ST_T] = self._Tout[k]
+        k = int(st[_fused.ST_WRITTEN])
+        if code >= _fused.GROUND and k > 0:
+            # stopped at an envelope event: the state at the event instant (the last sample)
+            self._y[:] = self._Yout[k - 1]
+            st[_fused.ST_T] = self._Tout[k - 1]
+        self._n_samples = k
         return self.status
+
+    @property
+    def samples(self) -> tuple:
+        """(T (m,), Y (m, n_states)): the samples of the last :meth:`advance` (copies), the stop instant included."""
+        k = getattr(self, "_n_samples", 0)
+        return self._Tout[:k].copy(), self._Yout[:k].copy()

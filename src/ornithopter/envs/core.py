@@ -1,0 +1,432 @@
+"""The ornithopter flight environment (Gymnasium): a trimmed flapping flight to hold, steer and recover.
+
+One class, :class:`OrnithopterEnv`, flies every task (``task=``); the registered ids of
+:mod:`ornithopter.envs` are its tasks with their defaults. docs/learning.md tables the
+observations, actions, rewards and terminations.
+
+**Physics.** The environment trims its scenario once (:func:`ornithopter.trim.trim`, shared by
+every environment of the same scenario in the process), flies the scenario's model and
+aerodynamics with the compiled simulator from the trimmed orbit, and advances the flight
+by one control period per :meth:`~OrnithopterEnv.step` with a resumable compiled
+integration (:class:`ornithopter.sim.stepper.Stepper`: DOP853, rtol 1e-6, atol 1e-8 by
+default; no Python per integrator step). Gusts and Dryden turbulence are the
+compiled wind field of :mod:`ornithopter.aero.gusts`, drawn anew for each episode from
+the episode's seed.
+
+**Actions** (``action_mode="commands"``, the default): four numbers in [−1, 1], offsets from
+the trim held over the control period — tail pitch, tail roll, stroke amplitude and stroke
+frequency, scaled by :data:`ACTION_SCALE` — applied to the joint reference that the
+scenario's joint law (partial feedback linearization) tracks; a frequency change keeps the
+stroke phase continuous. ``action_mode="torque"``: one number per joint in [−1, 1], the
+joint torques scaled by 1.5 × the largest torque of the trimmed period (the joint law is then
+replaced by these torques; the wings flap only if the policy flaps them).
+
+**Observations** (float32): ``[u, v, w, p, q, r, Φ, Θ, Ψ − Ψ_c, h − h_c, θ (n), θ̇ (n), sin φ,
+cos φ, u − ū]`` — body-axis velocity [m/s] and rates [rad/s], roll and pitch [rad], the heading
+and altitude errors from the task's commands [rad, m], the joint angles and rates, the stroke
+phase φ (0 at mid-stroke moving up) and the airspeed error from the trim's mean body u.
+Sensor channels (IMU, motion capture, with noise and latency) are not modelled yet.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from numba import njit
+
+from ..layout import ETA, P_Z, V_Q, V_THETA, V_U, V_W
+from ..protocols import LAW_SIGNATURE, CompiledKernel
+from ._flight import flight_observation, trimmed_flight
+
+__all__ = ["OrnithopterEnv", "TASKS", "ACTION_SCALE"]
+
+#: Tasks and their defaults: episode length [s], Dryden turbulence (wind at 6 m [m/s], 0: none),
+#: and what is commanded.
+TASKS = {
+    "level_flight": {"episode_time": 10.0, "wind_6m": 0.0},
+    "altitude_hold": {"episode_time": 15.0, "wind_6m": 0.5},
+    "heading_hold": {"episode_time": 15.0, "wind_6m": 0.5},
+    "gust_rejection": {"episode_time": 10.0, "wind_6m": 0.0},
+    "waypoints": {"episode_time": 20.0, "wind_6m": 0.25},
+}
+
+#: Scale of the command actions: an action of 1 is this offset from the trim
+#: (tail pitch [rad], tail roll [rad], stroke amplitude [rad], stroke frequency [Hz]).
+ACTION_SCALE = np.array([0.35, 0.35, 0.15, 0.5])
+#: Names of the command actions.
+ACTION_NAMES = ("tail_pitch", "tail_roll", "stroke_amplitude", "stroke_frequency")
+
+#: An episode ends (terminated) when |h − h_c| or |Ψ − Ψ_c| exceed these [m, rad].
+MAX_ALTITUDE_ERROR = 5.0
+MAX_HEADING_ERROR = math.radians(60.0)
+
+#: Reward weights and error scales: r = 1 − Σ w min(1, (e / scale)²) (+ the waypoint bonus).
+REWARD_TERMS = {"altitude": (0.4, 1.0), "heading": (0.3, math.radians(17.0)), "airspeed": (0.2, 1.0),
+                "action": (0.1, 1.0)}
+#: Bonus for passing a waypoint, times exp(−(miss / 2 m)²).
+WAYPOINT_BONUS = 5.0
+
+
+@njit(LAW_SIGNATURE, cache=True)
+def _joint_torque_law(t, p, v, ref, params, M, h, tau):
+    """τ: zero base rows, the joint rows from ``params`` (n) [N·m]."""
+    n = h.size - V_THETA
+    for i in range(V_THETA):
+        tau[i] = 0.0
+    for k in range(n):
+        tau[V_THETA + k] = params[k]
+
+
+class _JointTorques:
+    """A control law that applies given joint torques (its packed parameters), base rows zero."""
+
+    prescribed = False
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def torque(self, t, p, v, ref, M, h):
+        return np.zeros(np.asarray(h).size)
+
+    def compiled_kernel(self, n: int) -> CompiledKernel:
+        return CompiledKernel(_joint_torque_law, np.zeros(n))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _ramp(t: float, start: float, rate: float, total: float) -> float:
+    """0 before ``start``, then rising at ``rate`` up to ``total`` (signed)."""
+    if t <= start or total == 0.0:
+        return 0.0
+    return math.copysign(min(abs(total), rate * (t - start)), total)
+
+
+class OrnithopterEnv(gym.Env):
+    """A flapping-wing flight task as a Gymnasium environment (module documentation).
+
+    Parameters
+    ----------
+    task : str
+        One of :data:`TASKS`.
+    scenario : Scenario or path-like, optional
+        The vehicle and flight condition (default: the paper's trimmed level flight,
+        :func:`~ornithopter.scenario.default_scenario`); any vehicle file works through its scenario.
+    control_rate : float [Hz]
+        Actions per second (held over each period).
+    episode_time : float [s], optional
+        Truncation time (default: the task's).
+    action_mode : {"commands", "torque"}
+    wind_6m : float [m/s], optional
+        Dryden turbulence intensity (MIL-F-8785C low altitude, wind at 6 m); default the task's.
+    rtol, atol : float
+        Integrator tolerances.
+    record : bool
+        Keep each step's flight samples (four per control period) for :meth:`episode_result`.
+    render_mode : None
+        No rendering (a recorded episode is viewed with ``ornithopter evaluate``'s ``flight.html``).
+
+    Attributes
+    ----------
+    flight : TrimmedFlight
+        The trimmed orbit the environment flies about (shared).
+    dt : float [s]
+        Control period.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 50}
+
+    def __init__(self, task: str = "level_flight", *, scenario=None, control_rate: float = 50.0,
+                 episode_time: float | None = None, action_mode: str = "commands", wind_6m: float | None = None,
+                 rtol: float = 1e-6, atol: float = 1e-8, record: bool = False, render_mode=None):
+        from ..errors import InputError
+
+        if task not in TASKS:
+            raise InputError("task", task, f"unknown task (choose from {sorted(TASKS)})")
+        if action_mode not in ("commands", "torque"):
+            raise InputError("action_mode", action_mode, "must be 'commands' or 'torque'")
+        if not control_rate > 0:
+            raise InputError("control_rate", control_rate, "must be positive")
+        if render_mode is not None:
+            raise InputError("render_mode", render_mode, "this environment does not render (use None)")
+        self.render_mode = None
+        if scenario is None:
+            from ..scenario import default_scenario
+
+            scenario = default_scenario()
+        elif not hasattr(scenario, "to_dict"):
+            from pathlib import Path
+
+            from ..scenario import load_scenario
+
+            scenario = load_scenario(Path(scenario))
+        self.task = task
+        defaults = TASKS[task]
+        self.episode_time = float(defaults["episode_time"] if episode_time is None else episode_time)
+        self.wind_6m = float(defaults["wind_6m"] if wind_6m is None else wind_6m)
+        self.dt = 1.0 / float(control_rate)
+        self.max_steps = int(round(self.episode_time / self.dt))
+        self.action_mode = action_mode
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.record = bool(record)
+        self.flight = fl = trimmed_flight(scenario)
+        setup = fl.setup
+        self.scenario = setup.scenario
+        self.n = n = setup.model.n
+        self.nq = setup.model.nq
+        self._omega0 = 2.0 * math.pi * float(self.scenario.frequency)
+        self._phase0 = float(self.scenario.phase)
+        if action_mode == "commands":
+            self.action_space = spaces.Box(-1.0, 1.0, (len(ACTION_SCALE),), dtype=np.float32)
+            self._law = setup.controller
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+            self._law = _JointTorques(n)
+        self.n_obs = 13 + 2 * n
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.n_obs,), dtype=np.float32)
+        self._calm_sim = None
+        self._stepper = None
+        self._x = np.zeros(10 + 2 * n)
+        self._episode = None
+
+    # ------------------------------------------------------------------ episode set-up
+    def _simulator(self, field):
+        from ..sim import Simulator
+
+        setup = self.flight.setup
+        aero = setup.aero
+        if field is not None and aero is not None:
+            from ..aero import Environment
+
+            env = aero.environment
+            aero = aero.with_environment(Environment(density=env.density, wind_i=env.wind_i, field=field))
+        elif self._calm_sim is not None:
+            return self._calm_sim
+        sim = Simulator(setup.model, setup.reference, self._law, forces=aero)
+        if field is None:
+            self._calm_sim = sim
+        return sim
+
+    def _draw_episode(self, rng):
+        """The episode's disturbances and commands, drawn from ``rng`` in a fixed order."""
+        from ..aero.gusts import WindField, low_altitude_turbulence, one_minus_cosine, turbulence
+
+        sc = self.scenario
+        ep = {"altitude_command": 0.0, "heading_command": 0.0, "waypoints": None, "gust": None}
+        perturb = rng.uniform(-1.0, 1.0, 5) * np.array([0.2, 0.1, 0.05, 0.02, 0.02])  # du, dw, dq, dpitch, droll
+        ep["perturbation"] = perturb
+        gusts = ()
+        if self.task == "altitude_hold":
+            ep["altitude_command"] = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5))
+        elif self.task == "heading_hold":
+            ep["heading_command"] = float(rng.choice([-1.0, 1.0]) * math.radians(rng.uniform(10.0, 30.0)))
+        elif self.task == "gust_rejection":
+            start = float(rng.uniform(2.0, 4.0))
+            duration = float(rng.uniform(0.3, 1.0))
+            up = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5))
+            side = float(rng.uniform(-0.5, 0.5))
+            ep["gust"] = {"start_time": start, "duration": duration, "velocity": [0.0, side, up]}
+            gusts = (one_minus_cosine(start_time=start, duration=duration, velocity=(0.0, side, up),
+                                      airspeed=sc.airspeed),)
+        elif self.task == "waypoints":
+            k = np.arange(1, 5)
+            north = 25.0 * k
+            east = rng.uniform(-3.0, 3.0, 4)
+            alt = rng.uniform(-1.0, 1.0, 4)
+            ep["waypoints"] = np.column_stack([north, east, alt])
+        tb = None
+        seed = int(rng.integers(0, 2 ** 31 - 1))
+        if self.wind_6m > 0.0:
+            sigma, length = low_altitude_turbulence(sc.altitude, self.wind_6m)
+            tb = turbulence(sigma=sigma, length=length, seed=seed, model="dryden",
+                            extent=2.0 * sc.airspeed * self.episode_time + 100.0)
+        ep["turbulence_seed"] = seed if tb is not None else None
+        field = None
+        if gusts or tb is not None:
+            field = WindField(gusts=gusts, turbulence=tb, origin=(0.0, 0.0, -sc.altitude), direction=(1.0, 0.0, 0.0))
+        return ep, field
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode on the trimmed orbit, slightly perturbed, in freshly drawn disturbances.
+
+        The same ``seed`` gives the same episode bit for bit (perturbation, commands, gust,
+        turbulence record).
+        """
+        super().reset(seed=seed)
+        ep, field = self._draw_episode(self.np_random)
+        sim = self._simulator(field)
+        fl = self.flight
+        y0 = np.array(fl.trim.initial_state(sim), dtype=float)
+        du, dw, dq, dpitch, droll = ep["perturbation"]
+        nq = self.nq
+        y0[nq + V_U] += du
+        y0[nq + V_W] += dw
+        y0[nq + V_Q] += dq
+        from ..rotations import euler_from_quat, quat_from_euler
+
+        yaw, pitch, roll = euler_from_quat(y0[ETA])
+        y0[ETA] = quat_from_euler(yaw, pitch + dpitch, roll + droll)
+        if self._stepper is None or self._stepper.simulator is not sim:
+            self._stepper = sim.stepper(y0, 0.0, rtol=self.rtol, atol=self.atol, envelope=self.flight.setup.envelope())
+        else:
+            self._stepper.reset(y0, 0.0)
+        st = self._stepper
+        self._ref = st.parameters("reference")
+        self._ref[:] = fl.reference_params
+        if self.action_mode == "torque":
+            self._torque = st.parameters("law")
+            self._torque[:] = 0.0
+        self._omega = self._omega0
+        self._phase_offset = self._phase0
+        self._h0 = -float(y0[P_Z])
+        self._steps = 0
+        self._wp_index = 0
+        ep["waypoint_misses"] = []
+        self._episode = ep
+        self._sim = sim
+        if self.record:
+            self._trace_t, self._trace_y = [0.0], [y0.copy()]
+        obs, _ = self._observe()
+        return obs, self._info(None)
+
+    # ------------------------------------------------------------------ commands and observations
+    def commands(self, t: float, north: float, east: float) -> tuple:
+        """(altitude command h_c [m], heading command Ψ_c [rad]) of the episode at time t and position."""
+        ep = self._episode
+        h_c = self._h0 + _ramp(t, 1.0, 0.25, ep["altitude_command"])
+        psi_c = _ramp(t, 1.0, math.radians(5.0), ep["heading_command"])
+        wps = ep["waypoints"]
+        if wps is not None:
+            k = min(self._wp_index, len(wps) - 1)
+            prev = np.array([0.0, 0.0, 0.0]) if k == 0 else wps[k - 1]
+            nxt = wps[k]
+            psi_c = math.atan2(nxt[1] - east, nxt[0] - north)
+            f = min(1.0, max(0.0, (north - prev[0]) / (nxt[0] - prev[0])))
+            h_c = self._h0 + prev[2] + f * (nxt[2] - prev[2])
+        return h_c, psi_c
+
+    def _observe(self):
+        y = self._stepper.y
+        x = self._x
+        flight_observation(y, self.nq, self.n, x)
+        t = self._stepper.t
+        h_c, psi_c = self.commands(t, float(y[0]), float(y[1]))
+        n = self.n
+        phase = self._omega * t + self._phase_offset
+        obs = np.empty(self.n_obs)
+        obs[0:8] = x[0:8]
+        e_psi = _wrap(x[8] - psi_c)
+        e_h = x[9] - h_c
+        obs[8] = e_psi
+        obs[9] = e_h
+        obs[10:10 + 2 * n] = x[10:10 + 2 * n]
+        obs[10 + 2 * n] = math.sin(phase)
+        obs[11 + 2 * n] = math.cos(phase)
+        obs[12 + 2 * n] = x[0] - self.flight.mean_airspeed
+        self._errors = (e_h, e_psi, x[0] - self.flight.mean_airspeed)
+        return obs.astype(np.float32), (e_h, e_psi)
+
+    def _info(self, reason):
+        e_h, e_psi, e_u = self._errors
+        return {"t": self._stepper.t, "altitude_error": float(e_h), "heading_error": float(e_psi),
+                "airspeed_error": float(e_u), "reason": reason}
+
+    @property
+    def stroke_phase(self) -> float:
+        """float [rad]: the stroke phase φ now (wrapped to [0, 2π))."""
+        return (self._omega * self._stepper.t + self._phase_offset) % (2.0 * math.pi)
+
+    # ------------------------------------------------------------------ step
+    def _apply(self, a):
+        t = self._stepper.t
+        n = self.n
+        ref = self._ref
+        base = self.flight.reference_params
+        fl = self.flight
+        if self.action_mode == "torque":
+            self._torque[:] = a * fl.torque_limits
+            return
+        d = a * ACTION_SCALE
+        stroke = fl.stroke
+        if fl.tail_pitch >= 0:
+            ref[2 * n + fl.tail_pitch] = base[2 * n + fl.tail_pitch] + d[0]
+        if fl.tail_roll >= 0:
+            ref[2 * n + fl.tail_roll] = base[2 * n + fl.tail_roll] + d[1]
+        ref[:n][stroke] = base[:n][stroke] + d[2]
+        omega = self._omega0 + 2.0 * math.pi * d[3]
+        # a new frequency keeps the stroke phase continuous at t: ω t + φ₀ is unchanged
+        self._phase_offset += (self._omega - omega) * t
+        self._omega = omega
+        ref[n:2 * n][stroke] = omega
+        ref[3 * n:][stroke] = self._phase_offset
+
+    def step(self, action):
+        """Hold ``action`` over one control period; returns (obs, reward, terminated, truncated, info)."""
+        if self._episode is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.clip(np.asarray(action, dtype=float).reshape(self.action_space.shape), -1.0, 1.0)
+        st = self._stepper
+        self._apply(a)
+        st.refresh()
+        t1 = (self._steps + 1) * self.dt
+        if self.record:
+            t0 = st.t
+            status = st.advance(t1, t0 + (t1 - t0) * np.arange(1, 5) / 4.0)
+            T, Y = st.samples
+            self._trace_t.extend(T.tolist())
+            self._trace_y.extend(Y)
+        else:
+            status = st.advance(t1)
+        self._steps += 1
+        obs, (e_h, e_psi) = self._observe()
+        y = st.y
+        e_u = self._errors[2]
+        terms = {"altitude": e_h, "heading": e_psi, "airspeed": e_u, "action": math.sqrt(float(np.mean(a * a)))}
+        reward = 1.0 - sum(w * min(1.0, (terms[k] / s) ** 2) for k, (w, s) in REWARD_TERMS.items())
+        wps = self._episode["waypoints"]
+        if wps is not None and self._wp_index < len(wps) and y[0] >= wps[self._wp_index][0]:
+            wp = wps[self._wp_index]
+            miss = math.hypot(y[1] - wp[1], (-y[P_Z] - self._h0) - wp[2])
+            self._episode["waypoint_misses"].append(miss)
+            reward += WAYPOINT_BONUS * math.exp(-(miss / 2.0) ** 2)
+            self._wp_index += 1
+        reason = None
+        terminated = False
+        if status != "running":
+            reason, terminated = status, True
+        elif not np.isfinite(obs).all():
+            reason, terminated = "non_finite", True
+        elif abs(e_h) > MAX_ALTITUDE_ERROR:
+            reason, terminated = "altitude_error", True
+        elif abs(e_psi) > MAX_HEADING_ERROR:
+            reason, terminated = "heading_error", True
+        if terminated:
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        truncated = not terminated and self._steps >= self.max_steps
+        if truncated:
+            reason = "time_limit"
+        return obs, float(reward), terminated, truncated, self._info(reason)
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def episode(self) -> dict:
+        """The current episode's draws: initial perturbation, commands, gust, turbulence seed, waypoints."""
+        return self._episode
+
+    def episode_result(self):
+        """The recorded episode as a :class:`~ornithopter.sim.SimResult` (needs ``record=True``)."""
+        if not self.record or self._episode is None:
+            raise RuntimeError("episode_result needs an environment made with record=True and reset()")
+        from ..sim import SimResult
+
+        t = np.array(self._trace_t)
+        Y = np.array(self._trace_y)
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        st = self._stepper
+        return SimResult.from_states(self._sim, t[keep], Y[keep], status="completed" if st.status == "running"
+                                     else st.status, reason=st.status, wall_time=0.0, record=False)
