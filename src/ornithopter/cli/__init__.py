@@ -18,7 +18,7 @@ __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep", "verify",
-                   "identify", "compare")
+                   "identify", "compare", "evaluate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -24,10 +24,11 @@ from __future__ import annotations
 import gymnasium as gym
 
 from .core import OrnithopterEnv
+from .evaluation import evaluate_policy
 from .policies import make_policy
 from .vector import OrnithopterVectorEnv
 
-__all__ = ["OrnithopterEnv", "OrnithopterVectorEnv", "make_policy", "ENV_IDS"]
+__all__ = ["OrnithopterEnv", "OrnithopterVectorEnv", "make_policy", "evaluate_policy", "ENV_IDS"]
 
 #: Registered environment ids and their tasks.
 ENV_IDS = {

@@ -5,8 +5,9 @@
   table K(s) and the orbit x*(s) interpolated at the observed stroke phase s, held over
   the control period;
 * ``"pid"`` — the same inputs from fixed gains: the cycle average of the LQR gains on the
-  rigid-body errors (proportional and rate terms, no phase schedule, no joint feedback)
-  plus integral action on the altitude and heading errors;
+  rigid-body errors and the tail joints' angles and rates (proportional and rate terms, no
+  phase schedule, no feedback of the flapping wings' joints), plus integral action on the
+  altitude and heading errors;
 * a policy file (``.npz``) — a multilayer perceptron run with NumPy alone (weights as plain
   arrays, observation normalisation, and, for a residual policy, the base policy whose
   action it corrects): what ``tools/train_policy.py`` exports from Stable-Baselines3.
@@ -27,7 +28,7 @@ from ..errors import InputError
 from ._flight import expert_design
 from .core import ACTION_SCALE
 
-__all__ = ["make_policy"]
+__all__ = ["make_policy", "POLICY_FORMAT"]
 
 #: Format tag of a policy file.
 POLICY_FORMAT = "ornithopter-mlp-1"
@@ -109,7 +110,7 @@ class LQRPolicy(_Expert):
 
 
 class PIDPolicy(_Expert):
-    """Fixed-gain PID on the rigid-body errors (module documentation).
+    """Fixed-gain PID on the rigid-body and tail errors (module documentation).
 
     Parameters
     ----------
@@ -118,12 +119,14 @@ class PIDPolicy(_Expert):
         The integral terms' gain is the proportional gain over this time.
     """
 
-    def __init__(self, env, *, integral_time: float = 4.0):
+    def __init__(self, env, *, integral_time: float = 2.0):
         super().__init__(env)
         Kbar = self.gains.mean(axis=0)
         n = self.n
         keep = np.ones(self.nx, bool)
-        keep[8:8 + 2 * n] = False                         # no joint feedback
+        stroke = self.env.flight.stroke
+        keep[8:8 + n][stroke] = False                     # no feedback of the flapping joints
+        keep[8 + n:8 + 2 * n][stroke] = False
         self.K = Kbar * keep
         self.Ki = np.zeros_like(self.K)
         self.Ki[:, -2:] = Kbar[:, -2:] / float(integral_time)
