@@ -48,11 +48,16 @@ def _bound_integrate(named):
     if bound is None:
         args = ", ".join(name for name, _ in FIELDS if name not in KERNEL_FIELDS)
         members = ", ".join(f"k_{name}" if name in KERNEL_FIELDS else name for name, _ in FIELDS)
-        src = (f"def bound_integrate(t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, "
-               f"K, Fd, y_old, y_new, tmp, ev_prev, ev_now, {args}):\n"
-               f"    integrate(({members},), t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, "
+        src = (f"def bound_integrate(refresh, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, "
+               f"max_steps, K, Fd, y_old, y_new, tmp, ev_prev, ev_now, {args}):\n"
+               f"    ctx = ({members},)\n"
+               f"    if refresh:\n"
+               f"        flight_rhs(st[{_fused.ST_T}], y, f, ctx)\n"
+               f"        st[{_fused.ST_NFEV}] += 1.0\n"
+               f"    integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, "
                f"max_steps, K, Fd, y_old, y_new, tmp, ev_prev, ev_now)\n")
-        namespace = {"integrate": _fused.integrate, **{f"k_{name}": getattr(named, name) for name in KERNEL_FIELDS}}
+        namespace = {"integrate": _fused.integrate, "flight_rhs": _fused.flight_rhs,
+                     **{f"k_{name}": getattr(named, name) for name in KERNEL_FIELDS}}
         exec(src, namespace)  # the kernels become compile-time constants of the bound function
         bound = _BOUND[key] = njit(nogil=True)(namespace["bound_integrate"])
     return bound, data
@@ -92,7 +97,7 @@ class Stepper:
         self._tuple = tuple(context)
         self._ctx = FlightContext(*self._tuple)
         self._integrate, self._data = _bound_integrate(self._ctx)
-        self._rhs, self._rhs_data = _fused.bind_rhs(self._tuple)
+        self._refresh = False
         self.rtol, self.atol, self.max_step = float(rtol), float(atol), float(max_step)
         env = np.zeros(5)
         if envelope is not None:
@@ -171,10 +176,12 @@ class Stepper:
         raise ValueError(f"part must be 'reference', 'law' or 'force', got {part!r}")
 
     def refresh(self) -> None:
-        """Re-evaluate the derivative at the current instant (after a change of :meth:`parameters`)."""
-        if self._st[_fused.ST_STARTED] != 0.0:
-            self._rhs(self.t, self._y, self._f, *self._rhs_data)
-            self._st[_fused.ST_NFEV] += 1
+        """Re-evaluate the derivative at the current instant (after a change of :meth:`parameters`).
+
+        The evaluation happens at the start of the next :meth:`advance`.
+        """
+        # done by the next advance, in compiled code, before its first step
+        self._refresh = self._st[_fused.ST_STARTED] != 0.0
 
     def advance(self, t_end: float, samples=None) -> str:
         """Integrate to ``t_end`` (or until the flight stops) and return :attr:`status`.
@@ -201,7 +208,8 @@ class Stepper:
         st[_fused.ST_NEXT] = 0.0
         st[_fused.ST_WRITTEN] = 0.0
         self._Tout[:] = -np.inf
-        self._integrate(t_end, self._y, self._f, st, self.rtol, self.atol, self.max_step, grid, self._Yout,
+        refresh, self._refresh = self._refresh, False
+        self._integrate(refresh, t_end, self._y, self._f, st, self.rtol, self.atol, self.max_step, grid, self._Yout,
                         self._Tout, self._env, 1 << 62, *self._scratch, *self._data)
         code = int(st[_fused.ST_STATUS])
         k = int(st[_fused.ST_WRITTEN])
