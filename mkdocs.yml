@@ -80,6 +80,7 @@ nav:
   - Exchange (MJCF, URDF, netCDF): exchange.md
   - Input ranges and checks: inputs.md
   - Result folders and exit codes: outputs.md
+  - Learning to fly (Gymnasium): learning.md
   - Tutorial: tutorial.md
   - API reference:
       - ornithopter: api/index.md
@@ -90,4 +91,5 @@ nav:
       - sim: api/sim.md
       - scenario, trim, flight: api/flight.md
       - viewer: api/viewer.md
+      - envs: api/envs.md
       - studies, identification, outputs: api/analysis.md

@@ -1,0 +1,128 @@
+"""Step rate of the learning environments, single and vectorised, beside one uninterrupted run of the same flight.
+
+    python benchmarks/bench_envs.py [--json] [--steps 2000] [--repeats 3]
+
+Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed flight):
+
+* ``single``: ``env.step`` per second with the trim held (zero action) and under the LQR expert
+  (policy time included), and the real-time factor (steps/s × control period);
+* ``one_run``: :meth:`ornithopter.sim.Simulator.run` over the same flight time with the env's
+  tolerances (the integration alone, no control steps) — the ratio says what stepping costs;
+* ``vector``: :class:`ornithopter.envs.OrnithopterVectorEnv` steps per second (all flights
+  together) with 1 thread and with one thread per core, and their ratio.
+
+Each figure is the best of ``--repeats`` (the machine may be shared: the best is the least
+disturbed); the JSON records the machine's load average at the start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+
+def _best(fn, repeats):
+    return max(fn() for _ in range(repeats))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON document")
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--num-envs", type=int, default=4)
+    args = ap.parse_args(argv)
+
+    import gymnasium as gym
+
+    from ornithopter.envs import OrnithopterVectorEnv, make_policy
+
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    env = gym.make("Ornithopter/LevelFlight-v0", episode_time=1e6)
+    base = env.unwrapped
+    zero = np.zeros(env.action_space.shape, np.float32)
+    lqr = make_policy("lqr", env)
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(zero)   # compile and warm up
+
+    def single(policy):
+        def run():
+            obs, _ = env.reset(seed=1)
+            t0 = time.perf_counter()
+            for _ in range(args.steps):
+                obs, *_ = env.step(policy(obs) if policy is not None else zero)
+            return args.steps / (time.perf_counter() - t0)
+        return run
+
+    hold = _best(single(None), args.repeats)
+    with_lqr = _best(single(lqr), args.repeats)
+
+    sim = base._sim
+    y0 = base.flight.trim.initial_state(sim)
+    span = args.steps * base.dt
+
+    def one_run():
+        t0 = time.perf_counter()
+        sim.run(y0, (0.0, span), output_dt=base.dt, rtol=base.rtol, atol=base.atol, record=False, envelope=None)
+        return args.steps / (time.perf_counter() - t0)
+
+    run_rate = _best(one_run, args.repeats)
+
+    cores = os.cpu_count() or 1
+    vec_rates = {}
+    for workers in sorted({1, cores}):
+        vec = OrnithopterVectorEnv(args.num_envs, "level_flight", episode_time=1e6, workers=workers)
+        vec.reset(seed=0)
+        a = np.zeros(vec.action_space.shape, np.float32)
+        for _ in range(10):
+            vec.step(a)
+        per = max(1, args.steps // args.num_envs)
+
+        def vrun():
+            t0 = time.perf_counter()
+            for _ in range(per):
+                vec.step(a)
+            return per * args.num_envs / (time.perf_counter() - t0)
+
+        vec_rates[workers] = _best(vrun, args.repeats)
+        vec.close()
+
+    doc = {
+        "benchmark": "envs",
+        "env_id": "Ornithopter/LevelFlight-v0",
+        "control_rate_hz": 1.0 / base.dt,
+        "rtol": base.rtol, "atol": base.atol,
+        "steps": args.steps, "repeats": args.repeats,
+        "single": {"steps_per_s_hold": hold, "steps_per_s_lqr": with_lqr,
+                   "real_time_factor_hold": hold * base.dt, "real_time_factor_lqr": with_lqr * base.dt},
+        "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": hold / run_rate},
+        "vector": {"num_envs": args.num_envs,
+                   "steps_per_s": {str(k): v for k, v in vec_rates.items()},
+                   "speedup_all_cores_over_one": vec_rates[max(vec_rates)] / vec_rates[1], "cores": cores},
+        "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                    "cores": cores, "load_average_at_start": load,
+                    "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())},
+    }
+    if args.json:
+        print(json.dumps(doc, indent=1))
+    else:
+        s, v = doc["single"], doc["vector"]
+        print(f"LevelFlight-v0 at {doc['control_rate_hz']:g} Hz: {s['steps_per_s_hold']:.0f} steps/s holding the trim "
+              f"({s['real_time_factor_hold']:.1f}x real time), {s['steps_per_s_lqr']:.0f} steps/s under the LQR expert")
+        print(f"one uninterrupted run of the same flight: {run_rate:.0f} steps/s equivalent "
+              f"(stepping/one run = {doc['one_run']['stepping_over_one_run']:.2f})")
+        print(f"vector env, {v['num_envs']} flights: " + ", ".join(f"{k} thread(s) {r:.0f} steps/s"
+                                                              for k, r in v["steps_per_s"].items())
+              + f"; speedup {v['speedup_all_cores_over_one']:.2f}x on {cores} cores")
+        print(f"load average at start: {load}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
