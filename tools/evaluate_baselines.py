@@ -45,9 +45,19 @@ def main(argv=None) -> int:
     ap.add_argument("--policies", nargs="+", default=["lqr", "pid", "learned"])
     ap.add_argument("--output", default="docs/data/baselines.json")
     ap.add_argument("--markdown", action="store_true", help="print the table of the output file and stop")
+    ap.add_argument("--merge", nargs="+", default=[], metavar="FILE",
+                    help="add the results of other output files (pieces run in parallel) and stop")
     args = ap.parse_args(argv)
     out = Path(args.output)
     doc = json.loads(out.read_text()) if out.exists() else {"results": {}}
+    if args.merge:
+        for other in args.merge:
+            piece = json.loads(Path(other).read_text())
+            doc["results"].update(piece["results"])
+            doc.setdefault("machine", piece.get("machine"))
+        out.write_text(json.dumps(doc, indent=1) + "\n")
+        print(table(doc))
+        return 0
     if args.markdown:
         print(table(doc))
         return 0
