@@ -146,9 +146,14 @@ def test_lqr_expert_holds_level_flight_and_the_open_loop_does_not():
 
 def test_shipped_learned_policy_runs_with_numpy_only():
     code = r"""
-import sys
-for mod in ("torch", "stable_baselines3"):
-    sys.modules[mod] = None          # any import of them fails
+import importlib.abc, sys
+
+class Block(importlib.abc.MetaPathFinder):   # any import of PyTorch or SB3 fails
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in ("torch", "stable_baselines3"):
+            raise ImportError(f"{name} is blocked")
+
+sys.meta_path.insert(0, Block())
 import numpy as np, gymnasium as gym
 import ornithopter.envs as envs
 from ornithopter.envs.evaluation import run_episode
@@ -158,6 +163,7 @@ lqr = envs.make_policy("lqr", env)
 recs = [run_episode(env, pol, s) for s in (0, 1)]
 obs, _ = env.reset(seed=0)
 diff = float(np.abs(pol(obs) - lqr(obs)).max())
+assert "torch" not in sys.modules and "stable_baselines3" not in sys.modules
 print(recs[0]["success"], recs[1]["success"], recs[0]["length"], diff, pol.base_name)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
@@ -228,10 +234,11 @@ def test_pid_baseline_flies_level_flight():
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "ornithopter", "evaluate", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "ornithopter.cli", "evaluate", *args], capture_output=True, text=True,
                           timeout=900)
 
 
+@pytest.mark.slow   # a command-line run in its own process: trim, compile, two episodes, figures, flight.html
 def test_evaluate_cli_writes_the_contract(tmp_path):
     out = tmp_path / "ev"
     r = _cli("--env", "Ornithopter/LevelFlight-v0", "--policy", "lqr", "--episodes", "2", "--seed", "5",
@@ -262,10 +269,11 @@ def test_evaluate_cli_writes_the_contract(tmp_path):
     (("--env", "Ornithopter/LevelFlight-v0", "--policy", "missing.npz", "--episodes", "1"), "--policy"),
     (("--env", "Ornithopter/LevelFlight-v0", "--policy", "lqr", "--episodes", "0"), "--episodes"),
 ])
-def test_evaluate_cli_refuses_bad_input_in_one_line_before_work(tmp_path, args, field):
+def test_evaluate_cli_refuses_bad_input_in_one_line_before_work(tmp_path, capsys, args, field):
+    from ornithopter.cli import main
+
     out = tmp_path / "never"
-    r = _cli(*args, "--output", str(out))
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
+    assert main(["evaluate", *args, "--output", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and field in lines[0]
     assert not out.exists()
