@@ -69,6 +69,8 @@ REWARD_TERMS = {"altitude": (0.4, 1.0), "heading": (0.3, math.radians(17.0)), "a
                 "action": (0.1, 1.0)}
 #: Bonus for passing a waypoint, times exp(−(miss / 2 m)²).
 WAYPOINT_BONUS = 5.0
+#: Look-ahead distance along the waypoint path [m]: the heading command points at the path this far ahead.
+WAYPOINT_LOOKAHEAD = 10.0
 
 
 @njit(LAW_SIGNATURE, cache=True)
@@ -302,12 +304,13 @@ class OrnithopterEnv(gym.Env):
         psi_c = _ramp(t, 1.0, math.radians(5.0), ep["heading_command"])
         wps = ep["waypoints"]
         if wps is not None:
-            k = min(self._wp_index, len(wps) - 1)
-            prev = np.array([0.0, 0.0, 0.0]) if k == 0 else wps[k - 1]
-            nxt = wps[k]
-            psi_c = math.atan2(nxt[1] - east, nxt[0] - north)
-            f = min(1.0, max(0.0, (north - prev[0]) / (nxt[0] - prev[0])))
-            h_c = self._h0 + prev[2] + f * (nxt[2] - prev[2])
+            # the path through the start and the waypoints, followed with a look-ahead: continuous commands
+            north_k = np.concatenate([[0.0], wps[:, 0]])
+            east_k = np.concatenate([[0.0], wps[:, 1]])
+            alt_k = np.concatenate([[0.0], wps[:, 2]])
+            ahead = float(np.interp(north + WAYPOINT_LOOKAHEAD, north_k, east_k))
+            psi_c = math.atan2(ahead - east, WAYPOINT_LOOKAHEAD)
+            h_c = self._h0 + float(np.interp(north, north_k, alt_k))
         return h_c, psi_c
 
     def _observe(self):
