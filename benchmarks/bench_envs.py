@@ -4,12 +4,13 @@
 
 Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed flight):
 
-* ``single``: ``env.step`` per second with the trim held (zero action) and under the LQR expert
-  (policy time included), and the real-time factor (steps/s × control period);
+* ``single``: ``env.step`` calls per second under the LQR expert (the policy's time excluded,
+  and included), and the real-time factor (steps/s × control period);
 * ``one_run``: :meth:`ornithopter.sim.Simulator.run` over the same flight time with the env's
   tolerances (the integration alone, no control steps) — the ratio says what stepping costs;
 * ``vector``: :class:`ornithopter.envs.OrnithopterVectorEnv` steps per second (all flights
-  together) with 1 thread and with one thread per core, and their ratio.
+  together, the LQR expert's actions, the policy's time excluded) with 1 thread and with one
+  thread per core, and their ratio.
 
 Each figure is the best of ``--repeats`` (the machine may be shared: the best is the least
 disturbed); the JSON records the machine's load average at the start.
@@ -51,17 +52,23 @@ def main(argv=None) -> int:
     for _ in range(20):
         env.step(zero)   # compile and warm up
 
-    def single(policy):
+    def single(policy, include_policy):
         def run():
             obs, _ = env.reset(seed=1)
-            t0 = time.perf_counter()
+            spent = 0.0
+            t_all = time.perf_counter()
             for _ in range(args.steps):
-                obs, *_ = env.step(policy(obs) if policy is not None else zero)
-            return args.steps / (time.perf_counter() - t0)
+                a = policy(obs) if policy is not None else zero
+                t0 = time.perf_counter()
+                obs, r, term, trunc, _ = env.step(a)
+                spent += time.perf_counter() - t0
+                if term or trunc:
+                    obs, _ = env.reset()
+            return args.steps / ((time.perf_counter() - t_all) if include_policy else spent)
         return run
 
-    hold = _best(single(None), args.repeats)
-    with_lqr = _best(single(lqr), args.repeats)
+    env_only = _best(single(lqr, False), args.repeats)
+    with_lqr = _best(single(lqr, True), args.repeats)
 
     sim = base._sim
     y0 = base.flight.trim.initial_state(sim)
@@ -78,17 +85,19 @@ def main(argv=None) -> int:
     vec_rates = {}
     for workers in sorted({1, cores}):
         vec = OrnithopterVectorEnv(args.num_envs, "level_flight", episode_time=1e6, workers=workers)
-        vec.reset(seed=0)
-        a = np.zeros(vec.action_space.shape, np.float32)
-        for _ in range(10):
-            vec.step(a)
+        experts = [make_policy("lqr", e) for e in vec.envs]
+        obs, _ = vec.reset(seed=0)
         per = max(1, args.steps // args.num_envs)
 
         def vrun():
-            t0 = time.perf_counter()
+            nonlocal obs
+            spent = 0.0
             for _ in range(per):
-                vec.step(a)
-            return per * args.num_envs / (time.perf_counter() - t0)
+                a = np.stack([p(o) for p, o in zip(experts, obs)])
+                t0 = time.perf_counter()
+                obs, *_ = vec.step(a)
+                spent += time.perf_counter() - t0
+            return per * args.num_envs / spent
 
         vec_rates[workers] = _best(vrun, args.repeats)
         vec.close()
@@ -99,9 +108,9 @@ def main(argv=None) -> int:
         "control_rate_hz": 1.0 / base.dt,
         "rtol": base.rtol, "atol": base.atol,
         "steps": args.steps, "repeats": args.repeats,
-        "single": {"steps_per_s_hold": hold, "steps_per_s_lqr": with_lqr,
-                   "real_time_factor_hold": hold * base.dt, "real_time_factor_lqr": with_lqr * base.dt},
-        "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": hold / run_rate},
+        "single": {"steps_per_s": env_only, "steps_per_s_with_lqr_policy": with_lqr,
+                   "real_time_factor": env_only * base.dt, "real_time_factor_with_lqr_policy": with_lqr * base.dt},
+        "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": env_only / run_rate},
         "vector": {"num_envs": args.num_envs,
                    "steps_per_s": {str(k): v for k, v in vec_rates.items()},
                    "speedup_all_cores_over_one": vec_rates[max(vec_rates)] / vec_rates[1], "cores": cores},
@@ -113,8 +122,9 @@ def main(argv=None) -> int:
         print(json.dumps(doc, indent=1))
     else:
         s, v = doc["single"], doc["vector"]
-        print(f"LevelFlight-v0 at {doc['control_rate_hz']:g} Hz: {s['steps_per_s_hold']:.0f} steps/s holding the trim "
-              f"({s['real_time_factor_hold']:.1f}x real time), {s['steps_per_s_lqr']:.0f} steps/s under the LQR expert")
+        print(f"LevelFlight-v0 at {doc['control_rate_hz']:g} Hz under the LQR expert: {s['steps_per_s']:.0f} env steps/s "
+              f"({s['real_time_factor']:.1f}x real time), {s['steps_per_s_with_lqr_policy']:.0f} steps/s with the "
+              "policy's time")
         print(f"one uninterrupted run of the same flight: {run_rate:.0f} steps/s equivalent "
               f"(stepping/one run = {doc['one_run']['stepping_over_one_run']:.2f})")
         print(f"vector env, {v['num_envs']} flights: " + ", ".join(f"{k} thread(s) {r:.0f} steps/s"
