@@ -140,7 +140,10 @@ def test_tree_walks_are_iterative():
 @pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["toml", "mjcf", "urdf"])
 def test_the_largest_allowed_tree_validates(tmp_path, capsys, fmt):
-    """256 bodies, a chain 64 deep among them: accepted in every format (benchmarks/bench_inputs.py times it and its growth with the body count)."""
+    """256 bodies, a chain 64 deep among them: accepted in every format.
+
+    benchmarks/bench_inputs.py times it, and its growth with the body count.
+    """
     v = loads_vehicle(tomli_w.dumps(tree_doc(MAX_BODIES, depth=MAX_DEPTH)))
     path = tmp_path / {"toml": "v.toml", "mjcf": "v.xml", "urdf": "v.urdf"}[fmt]
     path.write_text({"toml": lambda: tomli_w.dumps(tree_doc(MAX_BODIES, depth=MAX_DEPTH)),
