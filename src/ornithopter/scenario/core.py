@@ -43,6 +43,7 @@ _KEYS = {
     "law": ("control", "law"), "kp": ("control", "kp"), "kd": ("control", "kd"),
     "trim_enabled": ("trim", "enabled"), "trim_free": ("trim", "free"), "trim_initial": ("trim", "initial"),
     "trim_tolerance": ("trim", "tolerance"), "trim_max_iterations": ("trim", "max_iterations"),
+    "trim_select": ("trim", "select"), "trim_nearest": ("trim", "nearest"), "trim_starts": ("trim", "starts"),
     "method": ("integration", "method"), "rtol": ("integration", "rtol"), "atol": ("integration", "atol"),
     "output_dt": ("integration", "output_dt"),
     "envelope": ("envelope", None),
@@ -101,6 +102,12 @@ class Scenario:
         [trim] enabled (true), free (``["wing.incidence", "wing.twist_gain"]``),
         initial (given values, the registry's starting values for the other
         free parameters), tolerance (1e-8), max_iterations (40).
+    trim_select, trim_nearest, trim_starts : optional
+        [trim] select (``first``: the orbit reached from the cycle-averaged
+        guess; ``stable``, ``min_power``, ``nearest``: chosen among every orbit an
+        orbit search finds, docs/orbits.md), nearest (``u``, ``w``, ``q``,
+        ``pitch`` and free parameter values the ``nearest`` rule measures from),
+        starts (32, starting points of that search).
     method, rtol, atol, output_dt : optional
         [integration] method (``auto``), rtol (1e-9), atol (1e-10), output_dt (0.002 s).
     envelope : mapping, optional
@@ -160,6 +167,9 @@ class Scenario:
     trim_initial: Mapping[str, float] | None = None
     trim_tolerance: float | None = None
     trim_max_iterations: int | None = None
+    trim_select: str | None = None
+    trim_nearest: Mapping[str, float] | None = None
+    trim_starts: int | None = None
     method: str | None = None
     rtol: float | None = None
     atol: float | None = None
@@ -244,7 +254,8 @@ class Scenario:
         d["kp"] = list(kp) if isinstance(kp, tuple) else kp
         d["kd"] = list(kd) if isinstance(kd, tuple) else kd
         d["trim"] = {"enabled": self.trim_enabled, "free": list(self.trim_free), "initial": dict(self.trim_initial),
-                     "tolerance": self.trim_tolerance, "max_iterations": self.trim_max_iterations}
+                     "tolerance": self.trim_tolerance, "max_iterations": self.trim_max_iterations,
+                     "select": self.trim_select, "nearest": dict(self.trim_nearest), "starts": self.trim_starts}
         d["envelope"] = dict(self.envelope)
         d["autopilot"] = dict(self.autopilot)
         d["gust"] = dict(self.gust)
@@ -442,8 +453,16 @@ def _resolve(given: dict) -> dict:
         entry = trim_parameter(name)
         initial[name] = float(entry.start(known, name[len(entry.prefix):]))
     initial.update(tr.initial)
+    nearest_keys = (*schema.NEAREST_STATE_KEYS, *tr.free)
+    for k in tr.nearest:
+        if k not in nearest_keys:
+            raise InputError(f"trim.nearest.{k}", tr.nearest[k], f"unknown key (use {', '.join(nearest_keys)})")
+    if tr.select == "nearest" and not tr.nearest:
+        raise InputError("trim.nearest", {}, "select = 'nearest' needs values to measure from "
+                                             f"(some of {', '.join(nearest_keys)})")
     out.update(trim_enabled=tr.enabled, trim_free=tr.free, trim_initial=initial,
-               trim_tolerance=tr.tolerance, trim_max_iterations=tr.max_iterations)
+               trim_tolerance=tr.tolerance, trim_max_iterations=tr.max_iterations,
+               trim_select=tr.select, trim_nearest=dict(tr.nearest), trim_starts=tr.starts)
     # integration and envelope
     if it.output_dt > sc.duration:
         raise InputError("integration.output_dt", it.output_dt, f"must not exceed the duration ({sc.duration} s)")

@@ -45,6 +45,12 @@ __all__ = ["ScenarioDocument"]
 
 AERO_MODELS = ("quasi_steady", "wagner", "delaurier", "none")
 LAWS = ("computed_torque", "partial_feedback_linearization", "prescribed")
+#: Rules choosing which periodic orbit the trim returns (docs/orbits.md): the one the solver reaches from the
+#: cycle-averaged guess, or, after a search for every orbit, the first stable one, the one needing the least mean
+#: joint power, the one nearest ``[trim] nearest``.
+SELECT_RULES = ("first", "stable", "min_power", "nearest")
+#: Keys of ``[trim] nearest`` besides the free parameters: the orbit's initial body state.
+NEAREST_STATE_KEYS = ("u", "w", "q", "pitch")
 METHODS = ("auto", "DOP853", "LSODA", "Radau", "BDF", "RK45")
 
 #: Held joints of the paper's trim [rad]: tail pitch trailing edge up 20°, tail not rolled.
@@ -199,6 +205,13 @@ class TrimTable(_Table):
         default_factory=dict, description="starting values of trim parameters")
     tolerance: Tolerance = Field(1e-8, description="required max-norm of the trim residuals")
     max_iterations: Iterations = Field(40, description="iteration limit of each trim stage")
+    select: Annotated[str, _choice(SELECT_RULES, "trim selection rule")] = Field(
+        "first", description="which orbit the trim returns: first (from the cycle-averaged guess), stable, "
+                             "min_power or nearest (after a search for every orbit)")
+    nearest: Annotated[dict[str, Number], _table_of_numbers("name = value")] = Field(
+        default_factory=dict, description="initial values the nearest orbit is chosen by: u, w [m/s], q [rad/s], "
+                                          "pitch [rad] and free trim parameters")
+    starts: Iterations = Field(32, description="starting points of the orbit search (select other than first)")
 
 
 class IntegrationTable(_Table):
