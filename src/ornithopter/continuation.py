@@ -1,0 +1,1484 @@
+"""Every periodic orbit of a flow map: deflated multi-start search, pseudo-arclength continuation, bifurcations.
+
+The module works on the flow maps of :mod:`ornithopter.orbits`:
+``flow_map(x, params)`` returns the state after one period, shape (n,), or a
+tuple ``(xT, aux)``. The shooting problem is the one of
+:func:`ornithopter.orbits.periodic_orbit`: the unknowns are
+
+    z = (x_i for i in ``free``, p_k for k in ``free_params``),  shape (N,),
+
+and the scaled residuals are
+
+    r(z) = ((F(x, p) - x)_i for i in ``periodic``, e(x, F(x, p), p, aux)) / scale,  shape (m,).
+
+Search (:func:`find_orbits`)
+----------------------------
+Starts are drawn over the box ``lower <= z <= upper`` (a scrambled Sobol or a
+Latin-hypercube design of :mod:`scipy.stats.qmc`, seeded). From every start a
+damped Newton (Gauss-Newton when ``m > N``) iteration solves ``r(z) = 0``; the
+orbit it reaches counts one *hit*, and its *basin share* is hits / starts.
+Then, from the same start, Newton solves the *deflated* residual
+(Farrell, Birkisson & Funke, SIAM J. Sci. Comput. 37, 2015)
+
+    G(z) = M(z) r(z),   M(z) = prod_i (1 / ||u(z) - u(z_i)||^p + shift),
+
+with ``u = (z - lower) / (upper - lower)`` the unknowns in units of the box
+and ``z_i`` every orbit found so far, so the iteration cannot return to one of
+them; each new solution is polished on the undeflated residual and deflated
+in turn, until the deflated iteration from that start fails. The deflated
+Newton step is the undeflated one ``δ`` scaled by ``1 / (1 - ∇log M · δ)``.
+Two solutions are the same orbit when ``distance(z_a, z_b) <= dedup_tol``
+(default: the max-norm of ``u_a - u_b``).
+
+Continuation (:func:`continue_orbit`)
+-------------------------------------
+One parameter ``λ`` is added to the unknowns, ``y = (z, λ)``, and the branch
+``r(y) = 0`` is followed by Keller's pseudo-arclength method. The tangent
+``t`` is the unit null vector of ``A = [r_z r_λ]`` (N × (N + 1)), oriented by
+``tᵀ t_prev > 0``. From a point ``y_k`` the predictor is ``y_k + h t_k`` and the
+corrector solves ``r(y) = 0, t_kᵀ (y - y_pred) = 0`` by a chord iteration
+that starts from the Jacobian of ``y_k`` and is updated by Broyden's rank-one
+formula; a fresh finite-difference Jacobian is taken when the residual falls
+by less than half in an iteration. The step ``h`` grows after an easy
+correction and shrinks after a hard one, a failed one or a tangent that turns
+by more than ``max_turn``. The branch passes folds, since ``λ`` is an unknown.
+
+Floquet multipliers and bifurcations
+------------------------------------
+At every point the monodromy matrix ``Φ = ∂F/∂x`` on the ``periodic`` states
+is read from the shooting Jacobian (``Φ = scale · r_x + I`` when ``periodic``
+and ``free`` are the same states) or taken by finite differences
+(:func:`ornithopter.orbits.monodromy`) otherwise; its eigenvalues are the
+multipliers ``μ``, sorted by decreasing modulus, and an orbit is stable when
+every ``|μ| < 1``. Between consecutive points the test functions of
+Kuznetsov (Elements of Applied Bifurcation Theory, ch. 10) are watched:
+
+fold
+    ``t_λ``, the λ-component of the tangent, changes sign (a multiplier goes
+    through +1 and the branch turns back);
+period doubling
+    ``det(Φ + I)`` changes sign (a real multiplier through -1);
+Neimark-Sacker
+    ``prod (|μ|² - 1)`` over the complex pairs changes sign, with the same
+    number of complex pairs at both ends (a pair through the unit circle).
+
+Each sign change is located by the Illinois (regula falsi) iteration on the
+arclength between the two points, every trial point corrected onto the
+branch, until the bracket is below ``1e-8 (1 + ||y||)`` or the test function
+below ``tol``. :func:`switch_branch` starts the period-2 family at a period
+doubling: the flow map is composed with itself, the branch of ``F∘F`` has two
+tangents there, and the predictor follows the one orthogonal to the period-1
+tangent.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.stats import qmc
+
+from ornithopter.errors import InputError
+from ornithopter.orbits import monodromy
+
+__all__ = ["find_orbits", "continue_orbit", "switch_branch", "OrbitSearch", "FoundOrbit", "Branch",
+           "BranchPoint", "Bifurcation"]
+
+#: Point kinds of a branch.
+_KINDS = ("regular", "fold", "period_doubling", "neimark_sacker", "start", "end")
+
+#: Largest step of a search iteration, in units of the box (the max-norm of Δu).
+_MAX_MOVE = 0.25
+
+#: Largest step of a deflated search iteration, in units of the box.
+_MAX_MOVE_DEFLATED = 1.0
+
+#: A search iterate this far outside the box (in box units) is abandoned as diverging.
+_ESCAPE = 1.0
+
+#: Backtracking halvings tried before a search iteration is given up.
+_HALVINGS = 8
+
+#: Corrector iterations before a continuation step is declared failed.
+_CORRECTOR_ITER = 12
+
+
+# ----------------------------------------------------------------------------------------------------------
+# results
+# ----------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class FoundOrbit:
+    """One periodic orbit found by :func:`find_orbits`.
+
+    Attributes
+    ----------
+    x0 : ndarray, shape (n,)
+        Initial state of the orbit.
+    params : dict of str to float
+        All parameters, the free ones at their solved values.
+    z : ndarray, shape (N,)
+        The unknowns ``(x0[free], params[free_params])``.
+    residual : float
+        Max-norm of the scaled residuals at ``z``.
+    multipliers : ndarray of complex, shape (p,)
+        Floquet multipliers on the ``periodic`` states, by decreasing modulus
+        (NaN when the monodromy could not be computed).
+    stable : bool
+        True when every ``|multiplier| < 1``.
+    jacobian : ndarray, shape (m, N)
+        Forward-difference Jacobian of the scaled residuals at ``z``.
+    hits : int
+        Number of starts whose undeflated iteration reached this orbit.
+    basin_share : float
+        ``hits / n_starts``.
+    found_by : str
+        ``"start"`` (an undeflated iteration reached it) or ``"deflation"``.
+    aux : object
+        The flow map's auxiliary output at ``x0`` (None when it has none).
+    """
+
+    x0: np.ndarray
+    params: dict[str, float]
+    z: np.ndarray
+    residual: float
+    multipliers: np.ndarray
+    stable: bool
+    jacobian: np.ndarray
+    hits: int
+    basin_share: float
+    found_by: str
+    aux: Any = None
+
+
+@dataclass(frozen=True, eq=False)
+class OrbitSearch:
+    """Outcome of :func:`find_orbits`.
+
+    Attributes
+    ----------
+    orbits : list of FoundOrbit
+        The distinct orbits found inside the bounds, in the order found.
+    n_starts : int
+        Number of starts.
+    starts : ndarray, shape (n_starts, N)
+        The starting unknowns.
+    names : list of str
+        Labels of the unknowns: ``"x[i]"`` for a free state, the name of a
+        free parameter.
+    n_evaluations : int
+        Flow-map evaluations spent.
+    n_outside : int
+        Solutions found outside the bounds (deflated, not reported).
+    """
+
+    orbits: list[FoundOrbit]
+    n_starts: int
+    starts: np.ndarray
+    names: list[str]
+    n_evaluations: int
+    n_outside: int = 0
+
+    def __len__(self) -> int:
+        return len(self.orbits)
+
+    def to_pandas(self):
+        """One row per orbit.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns: the unknowns (:attr:`names`), ``residual``, ``stable``,
+            ``hits``, ``basin_share``, ``found_by``, ``max_abs_multiplier``
+            and ``multipliers`` (an array per row).
+        """
+        import pandas as pd
+
+        rows = []
+        for orbit in self.orbits:
+            row = dict(zip(self.names, (float(v) for v in orbit.z)))
+            row.update(residual=orbit.residual, stable=orbit.stable, hits=orbit.hits,
+                       basin_share=orbit.basin_share, found_by=orbit.found_by,
+                       max_abs_multiplier=_max_abs(orbit.multipliers), multipliers=orbit.multipliers)
+            rows.append(row)
+        columns = [*self.names, "residual", "stable", "hits", "basin_share", "found_by", "max_abs_multiplier",
+                   "multipliers"]
+        return pd.DataFrame(rows, columns=columns)
+
+    def plot(self, ax=None):
+        """Multipliers of every orbit on the unit circle, stable orbits filled.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(4.5, 4.5))
+        else:
+            fig = ax.figure
+        angle = np.linspace(0.0, 2.0 * np.pi, 361)
+        ax.plot(np.cos(angle), np.sin(angle), color="0.6", lw=0.8)
+        for k, orbit in enumerate(self.orbits):
+            mu = orbit.multipliers
+            ax.scatter(mu.real, mu.imag, s=30, label=f"orbit {k} ({'stable' if orbit.stable else 'unstable'})",
+                       facecolors=f"C{k % 10}" if orbit.stable else "none", edgecolors=f"C{k % 10}")
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re μ")
+        ax.set_ylabel("Im μ")
+        if self.orbits:
+            ax.legend(fontsize="small")
+        return fig
+
+
+@dataclass(frozen=True, eq=False)
+class BranchPoint:
+    """One point of a branch.
+
+    Attributes
+    ----------
+    parameter_value : float
+        The continuation parameter ``λ``.
+    x0 : ndarray, shape (n,)
+        Initial state of the orbit.
+    params : dict of str to float
+        All parameters (``λ`` and the free ones included).
+    z : ndarray, shape (N,)
+        The unknowns ``(x0[free], params[free_params])`` (``λ`` excluded).
+    multipliers : ndarray of complex, shape (p,)
+        Floquet multipliers, by decreasing modulus.
+    stable : bool
+        True when every ``|multiplier| < 1``.
+    kind : str
+        ``"start"``, ``"regular"``, ``"fold"``, ``"period_doubling"``,
+        ``"neimark_sacker"`` or ``"end"``.
+    residual : float
+        Max-norm of the scaled residuals.
+    tangent : ndarray, shape (N + 1,)
+        Unit tangent of the branch in ``(z, λ)``, oriented along the branch.
+    aux : object
+        The flow map's auxiliary output at ``x0``.
+    """
+
+    parameter_value: float
+    x0: np.ndarray
+    params: dict[str, float]
+    z: np.ndarray
+    multipliers: np.ndarray
+    stable: bool
+    kind: str
+    residual: float
+    tangent: np.ndarray
+    aux: Any = None
+
+
+@dataclass(frozen=True, eq=False)
+class Bifurcation:
+    """A special point located on a branch.
+
+    Attributes
+    ----------
+    kind : str
+        ``"fold"``, ``"period_doubling"`` or ``"neimark_sacker"``.
+    parameter_value : float
+        ``λ`` at the point.
+    multiplier : complex
+        The critical multiplier (closest to +1, to -1, or the complex one
+        closest to the unit circle with positive imaginary part).
+    index : int
+        Index of the point in :attr:`Branch.points`.
+    x0 : ndarray, shape (n,)
+        Initial state of the orbit there.
+    params : dict of str to float
+        All parameters there.
+    eigenvector : ndarray of complex, shape (p,)
+        Unit eigenvector of the monodromy matrix for ``multiplier``, on the
+        ``periodic`` states.
+    test_value : float
+        The test function at the located point (near zero).
+    """
+
+    kind: str
+    parameter_value: float
+    multiplier: complex
+    index: int
+    x0: np.ndarray
+    params: dict[str, float]
+    eigenvector: np.ndarray
+    test_value: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Branch:
+    """Outcome of :func:`continue_orbit` or :func:`switch_branch`.
+
+    Attributes
+    ----------
+    parameter : str
+        Name of the continuation parameter.
+    points : list of BranchPoint
+        The points in the order of the branch, located special points
+        included.
+    bifurcations : list of Bifurcation
+        The located special points, in the order of the branch.
+    stop_reason : str or None
+        Why the branch ended early; None when it left the range ``stop``.
+    names : list of str
+        Labels of the unknowns ``z``: ``"x[i]"`` for a free state, the name
+        of a free parameter.
+    period : int
+        1, or 2 for a branch of the flow map composed with itself.
+    n_evaluations : int
+        Flow-map evaluations spent (a period-2 flow counts two).
+    """
+
+    parameter: str
+    points: list[BranchPoint]
+    bifurcations: list[Bifurcation]
+    stop_reason: str | None
+    names: list[str]
+    period: int = 1
+    n_evaluations: int = 0
+    _setup: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def complete(self) -> bool:
+        """True when the branch reached an end of its range."""
+        return self.stop_reason is None
+
+    def to_pandas(self):
+        """One row per point.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns: the parameter's name, the unknowns (:attr:`names`),
+            ``stable``, ``kind``, ``residual``, ``max_abs_multiplier`` and
+            ``multipliers`` (an array per row).
+        """
+        import pandas as pd
+
+        rows = []
+        for point in self.points:
+            row = {self.parameter: point.parameter_value}
+            row.update(zip(self.names, (float(v) for v in point.z)))
+            row.update(stable=point.stable, kind=point.kind, residual=point.residual,
+                       max_abs_multiplier=_max_abs(point.multipliers), multipliers=point.multipliers)
+            rows.append(row)
+        columns = [self.parameter, *[n for n in self.names if n != self.parameter], "stable", "kind", "residual",
+                   "max_abs_multiplier", "multipliers"]
+        return pd.DataFrame(rows, columns=columns)
+
+    def plot(self, y=None, ax=None):
+        """Bifurcation diagram: ``λ`` against one column, stable solid, unstable dashed, special points marked.
+
+        Parameters
+        ----------
+        y : str or int, optional
+            A column of :meth:`to_pandas` or the index of an unknown
+            (default: the first unknown).
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw on (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        frame = self.to_pandas()
+        column = self.names[0 if y is None else y] if y is None or isinstance(y, (int, np.integer)) else y
+        if column not in frame.columns:
+            raise InputError("y", y, f"must be a column of the branch table: {list(frame.columns)[:-1]}")
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(6.0, 4.0))
+        else:
+            fig = ax.figure
+        lam = frame[self.parameter].to_numpy(float)
+        val = frame[column].to_numpy(float)
+        stable = frame["stable"].to_numpy(bool)
+        start = 0
+        for k in range(1, len(lam) + 1):
+            if k == len(lam) or stable[k] != stable[start]:
+                stop = min(k + 1, len(lam))
+                ax.plot(lam[start:stop], val[start:stop], color="C0", ls="-" if stable[start] else "--",
+                        lw=1.5 if stable[start] else 1.0)
+                start = k
+        markers = {"fold": ("s", "C3"), "period_doubling": ("D", "C2"), "neimark_sacker": ("o", "C1")}
+        for kind, (marker, color) in markers.items():
+            chosen = frame["kind"].to_numpy() == kind
+            if chosen.any():
+                ax.scatter(lam[chosen], val[chosen], marker=marker, color=color, zorder=3,
+                           label=kind.replace("_", " "))
+        ax.set_xlabel(self.parameter)
+        ax.set_ylabel(column)
+        if any(frame["kind"].isin(markers)):
+            ax.legend(fontsize="small")
+        return fig
+
+
+# ----------------------------------------------------------------------------------------------------------
+# the shooting system
+# ----------------------------------------------------------------------------------------------------------
+
+@dataclass
+class _Eval:
+    r: np.ndarray | None
+    xT: np.ndarray | None = None
+    aux: Any = None
+
+
+class _System:
+    """Scaled residuals ``r(y)`` of the unknowns ``y = z`` or ``y = (z, λ)``, with batch flows and FD Jacobians."""
+
+    def __init__(self, flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch,
+                 step, parameter=None, period=1):
+        self.flow_map, self.x_start, self.free_idx, self.periodic_idx = flow_map, x_start, free_idx, periodic_idx
+        self.params, self.free_names, self.extra, self.batch = params, free_names, extra, batch
+        self.step, self.parameter, self.period = step, parameter, period
+        self.scale_given = scale
+        self.scale = None
+        self.n_evaluations = 0
+        self.names = [f"x[{i}]" for i in free_idx] + list(free_names)
+
+    def point(self, y):
+        nf = self.free_idx.size
+        x = self.x_start.copy()
+        x[self.free_idx] = y[:nf]
+        params = dict(self.params)
+        params.update(zip(self.free_names, (float(v) for v in y[nf:nf + len(self.free_names)])))
+        if self.parameter is not None:
+            params[self.parameter] = float(y[-1])
+        return x, params
+
+    def _flows(self, points):
+        self.n_evaluations += len(points) * self.period
+        if self.batch is None or len(points) == 1:
+            out = []
+            for x, p in points:
+                try:
+                    out.append(self.flow_map(x.copy(), dict(p)))
+                except Exception as exc:  # a failed flow marks a failed trial point
+                    out.append(exc)
+            return out
+        out = list(self.batch([(x.copy(), dict(p)) for x, p in points]))
+        if len(out) != len(points):
+            raise ValueError(f"batch must return one output per point: {len(points)} points, {len(out)} outputs")
+        return out
+
+    def evaluate(self, ys) -> list[_Eval]:
+        points = [self.point(np.asarray(y, float)) for y in ys]
+        return [self._finish(x, p, out) for (x, p), out in zip(points, self._flows(points))]
+
+    def _finish(self, x, params, output) -> _Eval:
+        if isinstance(output, Exception):
+            return _Eval(None)
+        if isinstance(output, tuple):
+            xT, aux = output
+        else:
+            xT, aux = output, None
+        xT = np.asarray(xT, dtype=float)
+        if xT.shape != x.shape:
+            raise ValueError(f"flow_map returned a state of shape {xT.shape}, expected {x.shape}")
+        if not np.all(np.isfinite(xT)):
+            return _Eval(None)
+        raw = xT[self.periodic_idx] - x[self.periodic_idx]
+        if self.extra is not None:
+            try:
+                more = np.atleast_1d(np.asarray(self.extra(x.copy(), xT.copy(), dict(params), aux), dtype=float))
+            except Exception:  # a failed extra condition marks a failed trial point
+                return _Eval(None)
+            if not np.all(np.isfinite(more)):
+                return _Eval(None)
+            raw = np.concatenate([raw, more.ravel()])
+        if self.scale is None:
+            self.scale = _scale(self.scale_given, raw.size)
+        if raw.size != self.scale.size:
+            raise ValueError(f"the residual has {raw.size} entries here and {self.scale.size} elsewhere")
+        return _Eval(raw / self.scale, xT, aux)
+
+    def residual(self, y) -> _Eval:
+        return self.evaluate([y])[0]
+
+    def jacobian(self, y, r0):
+        """Forward-difference Jacobian of r at y (a backward difference where the forward flow fails)."""
+        h = self.step * np.maximum(1.0, np.abs(y))
+        plus = y + np.diag(h)
+        values = self.evaluate(list(plus))
+        J = np.empty((r0.size, y.size))
+        bad = [j for j, e in enumerate(values) if e.r is None]
+        back = dict(zip(bad, self.evaluate([y - h[j] * np.eye(y.size)[j] for j in bad]))) if bad else {}
+        for j in range(y.size):
+            if values[j].r is not None:
+                J[:, j] = (values[j].r - r0) / h[j]
+            elif back[j].r is not None:
+                J[:, j] = (r0 - back[j].r) / h[j]
+            else:
+                return None
+        return J
+
+    def phi(self, y, J):
+        """Monodromy matrix on the periodic states (None when it cannot be computed)."""
+        nf, npd = self.free_idx.size, self.periodic_idx.size
+        if set(self.free_idx.tolist()) == set(self.periodic_idx.tolist()):
+            where = {int(i): k for k, i in enumerate(self.free_idx)}
+            cols = [where[int(i)] for i in self.periodic_idx]
+            return self.scale[:npd, None] * J[:npd][:, cols] + np.eye(npd)
+        del nf
+        x, params = self.point(y)
+        try:
+            return monodromy(self.flow_map, x, params=params, indices=self.periodic_idx, step=max(self.step, 1e-7),
+                             scheme="forward", batch=self.batch)
+        except Exception:  # a monodromy that cannot be taken leaves NaN multipliers
+            return None
+
+
+def _eig(phi, p):
+    if phi is None:
+        return np.full(p, np.nan + 0j), np.full((p, p), np.nan + 0j)
+    values, vectors = np.linalg.eig(phi)
+    order = np.argsort(-np.abs(values), kind="stable")
+    return values[order].astype(complex), vectors[:, order].astype(complex)
+
+
+def _stable(mu) -> bool:
+    return bool(np.all(np.isfinite(mu)) and np.all(np.abs(mu) < 1.0))
+
+
+def _max_abs(mu) -> float:
+    return float(np.max(np.abs(mu))) if np.size(mu) else float("nan")
+
+
+def _norm(r) -> float:
+    return float(np.max(np.abs(r))) if r.size else 0.0
+
+
+# ----------------------------------------------------------------------------------------------------------
+# input checks
+# ----------------------------------------------------------------------------------------------------------
+
+def _scale(scale, m):
+    if scale is None:
+        return np.ones(m)
+    s = np.asarray(scale, dtype=float)
+    if s.ndim == 0:
+        s = np.full(m, float(s))
+    if s.shape != (m,) or not np.all(np.isfinite(s) & (s > 0)):
+        raise InputError("scale", scale, f"must be a positive number or {m} positive numbers (one per residual)")
+    return s
+
+
+def _setup(flow_map, x0, free, periodic, params, free_params, extra, batch, step, tol, max_iter):
+    if not callable(flow_map):
+        raise InputError("flow_map", flow_map, "must be callable")
+    try:
+        x = np.array(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("x0", x0, "must be a 1-D array of numbers") from None
+    if x.ndim != 1 or x.size == 0 or not np.all(np.isfinite(x)):
+        raise InputError("x0", x0, "must be a non-empty 1-D array of finite numbers")
+    free_idx = _indices(free, x.size, "free")
+    periodic_idx = _indices(periodic, x.size, "periodic")
+    if params is None:
+        params = {}
+    if not isinstance(params, Mapping):
+        raise InputError("params", params, "must be a mapping of names to numbers")
+    clean = {}
+    for name, value in params.items():
+        try:
+            clean[name] = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"params.{name}", value, "must be a number") from None
+        if not math.isfinite(clean[name]):
+            raise InputError(f"params.{name}", value, "must be finite")
+    names = [free_params] if isinstance(free_params, str) else list(free_params or ())
+    for name in names:
+        if name not in clean:
+            raise InputError("free_params", name, f"must be one of params: {sorted(clean)}")
+    if len(set(names)) != len(names):
+        raise InputError("free_params", names, "must not repeat a name")
+    if free_idx.size + len(names) == 0:
+        raise InputError("free", free, "there must be at least one unknown: free states or free_params")
+    if periodic_idx.size == 0 and extra is None:
+        raise InputError("periodic", periodic, "there must be at least one residual: periodic states or extra")
+    for what, value in (("extra", extra), ("batch", batch)):
+        if value is not None and not callable(value):
+            raise InputError(what, value, "must be callable")
+    for what, value in (("step", step), ("tol", tol)):
+        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
+            raise InputError(what, value, "must be a positive finite number")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise InputError("max_iter", max_iter, "must be a positive integer")
+    return x, free_idx, periodic_idx, clean, names
+
+
+def _indices(value, n, what):
+    if value is None:
+        return np.arange(n)
+    idx = np.asarray(value)
+    if idx.size == 0:
+        return np.empty(0, dtype=int)
+    if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
+        raise InputError(what, value, "must be a sequence of integer state indices")
+    if np.any((idx < 0) | (idx >= n)):
+        raise InputError(what, value, f"state indices must lie in 0..{n - 1}")
+    if np.unique(idx).size != idx.size:
+        raise InputError(what, value, "must not repeat an index")
+    return idx.astype(int)
+
+
+def _count(value, what, minimum=1):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise InputError(what, value, f"must be an integer >= {minimum}")
+    return int(value)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# the search
+# ----------------------------------------------------------------------------------------------------------
+
+def find_orbits(
+    flow_map: Callable[[np.ndarray, dict[str, float]], Any],
+    x0,
+    *,
+    lower,
+    upper,
+    free=None,
+    periodic=None,
+    params: Mapping[str, float] | None = None,
+    free_params: Sequence[str] | str = (),
+    extra: Callable[[np.ndarray, np.ndarray, dict[str, float], Any], Any] | None = None,
+    scale=None,
+    starts: int = 32,
+    design="sobol",
+    seed: int | None = 0,
+    deflation: bool = True,
+    power: float = 2.0,
+    shift: float = 1.0,
+    tol: float = 1e-10,
+    max_iter: int = 50,
+    step: float = 1e-7,
+    batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
+    distance: Callable[[np.ndarray, np.ndarray], float] | None = None,
+    dedup_tol: float = 1e-6,
+    progress: Callable[[int, int], Any] | None = None,
+) -> OrbitSearch:
+    """Search for every periodic orbit of a flow map: many starts plus deflation.
+
+    Parameters
+    ----------
+    flow_map : callable
+        ``flow_map(x, params)`` returning the state after one period, shape
+        (n,), or a tuple ``(xT, aux)``. One that raises or returns non-finite
+        values marks a failed trial point.
+    x0 : array_like, shape (n,)
+        A state: its entries not in ``free`` are held (phase conditions).
+    lower, upper : array_like, shape (N,)
+        Bounds of the unknowns ``z = (x0[free], params[free_params])``: the
+        box the starts are drawn from and the one a reported orbit lies in.
+        The iterations may leave it (up to one box width), and orbits found
+        outside are deflated but not reported.
+    free, periodic, params, free_params, extra, scale
+        As in :func:`ornithopter.orbits.periodic_orbit`.
+    starts : int, optional
+        Number of starts.
+    design : {"sobol", "lhs", "random"} or array_like, shape (starts, N), optional
+        How the starts are drawn over the box (scrambled Sobol sequence,
+        Latin hypercube, uniform), or the starting unknowns themselves.
+    seed : int or None, optional
+        Seed of the design.
+    deflation : bool, optional
+        After the undeflated iteration from a start, solve the deflated
+        residual from the same start until it fails (default True); False:
+        plain multi-start.
+    power, shift : float, optional
+        Deflation exponent ``p`` and shift ``σ``.
+    tol : float, optional
+        Convergence tolerance on the max-norm of the scaled residuals.
+    max_iter : int, optional
+        Newton iterations per solve.
+    step : float, optional
+        Relative finite-difference step, ``h_j = step * max(1, |z_j|)``.
+    batch : callable, optional
+        ``batch(points)`` with ``points`` a list of ``(x, params)``, returning
+        one flow-map output per point (an exception instance marks a failure);
+        the ``N`` stencil flows of a Jacobian go through one call.
+    distance : callable, optional
+        ``distance(z_a, z_b)``, shape (N,) each; default the max-norm of their
+        difference in box units.
+    dedup_tol : float, optional
+        Two solutions closer than this are one orbit.
+    progress : callable, optional
+        ``progress(done, n_starts)``, called after each start.
+
+    Returns
+    -------
+    OrbitSearch
+
+    Raises
+    ------
+    ornithopter.errors.InputError
+        On bad input (bounds with ``lower >= upper``, shapes, unknown
+        parameter names, a design of the wrong shape), before any flow.
+
+    Examples
+    --------
+    The fixed points of ``x ↦ x + (x - 1)(x - 2)(x - 3)``, from starts that
+    all lie next to 1:
+
+    >>> import numpy as np
+    >>> def flow(x, params):
+    ...     return x + (x - 1) * (x - 2) * (x - 3)
+    >>> search = find_orbits(flow, [0.0], lower=[0.0], upper=[4.0], design=np.full((4, 1), 0.9))
+    >>> sorted(round(float(o.z[0]), 9) for o in search.orbits)
+    [1.0, 2.0, 3.0]
+    >>> [o.hits for o in sorted(search.orbits, key=lambda o: o.z[0])]
+    [4, 0, 0]
+    """
+    x_start, free_idx, periodic_idx, params, free_names = _setup(
+        flow_map, x0, free, periodic, params, free_params, extra, batch, step, tol, max_iter)
+    n_unknowns = free_idx.size + len(free_names)
+    names = [f"x[{i}]" for i in free_idx] + list(free_names)
+    lo = _bound_array(lower, n_unknowns, "lower", names)
+    hi = _bound_array(upper, n_unknowns, "upper", names)
+    for j, name in enumerate(names):
+        if not lo[j] < hi[j]:
+            raise InputError(f"lower[{j}]", float(lo[j]),
+                             f"the lower bound of {name} must be below its upper bound {hi[j]}")
+    for what, value in (("power", power), ("dedup_tol", dedup_tol)):
+        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+            raise InputError(what, value, "must be a positive finite number")
+    if not (isinstance(shift, (int, float, np.floating)) and math.isfinite(shift) and shift >= 0):
+        raise InputError("shift", shift, "must be a finite number >= 0")
+    if distance is not None and not callable(distance):
+        raise InputError("distance", distance, "must be callable")
+    if progress is not None and not callable(progress):
+        raise InputError("progress", progress, "must be callable")
+    z_starts = _design(design, _count(starts, "starts"), seed, lo, hi)
+
+    width = hi - lo
+    system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step)
+    if distance is None:
+        def distance(a, b):
+            return float(np.max(np.abs((a - b) / width)))
+
+    roots: list[np.ndarray] = []       # every solution (inside or outside the box), deflated
+    found: list[dict] = []             # the solutions inside the box
+    n_outside = 0
+
+    def register(z, ev, J, how):
+        nonlocal n_outside
+        for k, root in enumerate(roots):
+            if distance(z, root) <= dedup_tol:
+                return k
+        roots.append(z.copy())
+        inside = bool(np.all(z >= lo - 1e-12 * np.maximum(1, np.abs(lo)))
+                      and np.all(z <= hi + 1e-12 * np.maximum(1, np.abs(hi))))
+        if inside:
+            found.append(dict(z=z.copy(), ev=ev, J=J, hits=0, how=how, root=len(roots) - 1))
+        else:
+            n_outside += 1
+        return len(roots) - 1
+
+    def solve(z0, deflate):
+        return _newton(system, z0, roots if deflate else [], lo, width, tol, max_iter, power, shift)
+
+    for k, z0 in enumerate(z_starts):
+        outcome = solve(z0, False)
+        if outcome is not None:
+            index = register(*outcome, "start")
+            for orbit in found:
+                if orbit["root"] == index:
+                    orbit["hits"] += 1
+        while deflation:
+            outcome = solve(z0, True)
+            if outcome is None:
+                break
+            before = len(roots)
+            register(*outcome, "deflation")
+            if len(roots) == before:  # the deflated iteration came back to a known orbit: nothing new here
+                break
+        if progress is not None:
+            progress(k + 1, len(z_starts))
+
+    orbits = []
+    for item in found:
+        z, ev = item["z"], item["ev"]
+        x, p = system.point(z)
+        mu, _ = _eig(system.phi(z, item["J"]), periodic_idx.size)
+        orbits.append(FoundOrbit(x0=x, params=p, z=z, residual=_norm(ev.r), multipliers=mu, stable=_stable(mu),
+                                 jacobian=item["J"], hits=item["hits"], basin_share=item["hits"] / len(z_starts),
+                                 found_by=item["how"], aux=ev.aux))
+    return OrbitSearch(orbits=orbits, n_starts=len(z_starts), starts=z_starts, names=names,
+                       n_evaluations=system.n_evaluations, n_outside=n_outside)
+
+
+def _bound_array(value, size, what, names):
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(what, value, "must be numbers") from None
+    if a.ndim == 0:
+        a = np.full(size, float(a))
+    if a.shape != (size,):
+        raise InputError(what, value, f"must have one entry per unknown ({size}: {', '.join(names)})")
+    if not np.all(np.isfinite(a)):
+        raise InputError(what, value, "must be finite")
+    return a
+
+
+def _design(design, n, seed, lo, hi):
+    d = lo.size
+    if isinstance(design, str):
+        if design == "sobol":
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # Sobol balance warning for a count that is not a power of 2
+                unit = qmc.Sobol(d, scramble=True, seed=seed).random(n)
+        elif design == "lhs":
+            unit = qmc.LatinHypercube(d, seed=seed).random(n)
+        elif design == "random":
+            unit = np.random.default_rng(seed).random((n, d))
+        else:
+            raise InputError("design", design, "must be 'sobol', 'lhs', 'random' or an array of starts")
+        return qmc.scale(unit, lo, hi)
+    try:
+        z = np.array(design, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("design", design, "must be 'sobol', 'lhs', 'random' or an array of starts") from None
+    if z.ndim != 2 or z.shape[1] != d or z.shape[0] == 0 or not np.all(np.isfinite(z)):
+        raise InputError("design", design, f"an array of starts must have shape (starts, {d}) and be finite")
+    return z
+
+
+def _deflation(u, roots_u, power, shift):
+    """log M(u) and its gradient in u."""
+    log_m, grad = 0.0, np.zeros_like(u)
+    for root in roots_u:
+        diff = u - root
+        dist = max(float(np.linalg.norm(diff)), 1e-300)
+        a = dist ** (-power)
+        log_m += math.log(a + shift)
+        grad += (-power * dist ** (-power - 2) * diff) / (a + shift)
+    return log_m, grad
+
+
+def _newton(system, z0, roots, lo, width, tol, max_iter, power, shift):
+    """Damped (deflated) Newton from z0: (z, evaluation, Jacobian at z) on success, else None."""
+    roots_u = [(root - lo) / width for root in roots]
+    deflated = bool(roots_u)
+    z = np.asarray(z0, float).copy()
+    ev = system.residual(z)
+    if ev.r is None:
+        return None
+    for _ in range(max_iter):
+        norm = _norm(ev.r)
+        if norm <= tol:
+            J = system.jacobian(z, ev.r)
+            return None if J is None else (z, ev, J)
+        if deflated and norm <= 1e-3:
+            deflated = False  # near a new solution: polish on the undeflated residual
+            roots_u = []
+        J = system.jacobian(z, ev.r)
+        if J is None:
+            return None
+        delta = np.linalg.lstsq(J, -ev.r, rcond=None)[0]
+        if not np.all(np.isfinite(delta)):
+            return None
+        if deflated:
+            u = (z - lo) / width
+            _, grad_u = _deflation(u, roots_u, power, shift)
+            denom = 1.0 - float((grad_u / width) @ delta)
+            if abs(denom) < 1e-12:
+                return None
+            delta = delta / denom
+        move = float(np.max(np.abs(delta / width)))
+        limit = _MAX_MOVE_DEFLATED if deflated else _MAX_MOVE
+        if move > limit:
+            delta *= limit / move
+        if deflated:
+            # full deflated Newton steps: the deflated merit has spurious minima a line search would stop in
+            for _ in range(_HALVINGS):
+                trial = z + delta
+                u_trial = (trial - lo) / width
+                if np.all(u_trial >= -_ESCAPE) and np.all(u_trial <= 1.0 + _ESCAPE):
+                    ev_trial = system.residual(trial)
+                    if ev_trial.r is not None:
+                        z, ev = trial, ev_trial
+                        break
+                delta *= 0.5
+            else:
+                return None
+            continue
+        merit = math.log(max(float(np.linalg.norm(ev.r)), 1e-300))
+        alpha = 1.0
+        for _ in range(_HALVINGS):
+            trial = z + alpha * delta
+            u_trial = (trial - lo) / width
+            if np.any(u_trial < -_ESCAPE) or np.any(u_trial > 1.0 + _ESCAPE):
+                alpha *= 0.5
+                continue
+            ev_trial = system.residual(trial)
+            if ev_trial.r is not None:
+                merit_trial = math.log(max(float(np.linalg.norm(ev_trial.r)), 1e-300))
+                if merit_trial < merit + math.log1p(-1e-4 * alpha):
+                    z, ev = trial, ev_trial
+                    break
+            alpha *= 0.5
+        else:
+            return None
+    return None
+
+
+# ----------------------------------------------------------------------------------------------------------
+# continuation
+# ----------------------------------------------------------------------------------------------------------
+
+def continue_orbit(
+    flow_map: Callable[[np.ndarray, dict[str, float]], Any],
+    x0,
+    parameter: str,
+    stop: tuple[float, float],
+    *,
+    params: Mapping[str, float],
+    free=None,
+    periodic=None,
+    free_params: Sequence[str] | str = (),
+    extra: Callable[[np.ndarray, np.ndarray, dict[str, float], Any], Any] | None = None,
+    scale=None,
+    step: float | None = None,
+    min_step: float | None = None,
+    max_step: float | None = None,
+    max_points: int = 200,
+    tol: float = 1e-10,
+    step_fd: float = 1e-7,
+    batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
+    direction: int = +1,
+    locate: bool = True,
+    max_turn: float = 0.5,
+    progress: Callable[[int, int], Any] | None = None,
+    callback: Callable[[BranchPoint], Any] | None = None,
+) -> Branch:
+    """Follow a family of periodic orbits in one parameter by pseudo-arclength continuation.
+
+    Parameters
+    ----------
+    flow_map : callable
+        ``flow_map(x, params)`` returning the state after one period, shape
+        (n,), or a tuple ``(xT, aux)``.
+    x0 : array_like, shape (n,)
+        Initial state of an orbit at ``params`` (it is corrected first, at
+        the given parameter value).
+    parameter : str
+        The continuation parameter ``λ``, a key of ``params`` not in
+        ``free_params``; its ``params`` value starts the branch.
+    stop : tuple (lo, hi)
+        The range of ``λ``: the branch ends when it leaves it, with a point
+        exactly at the end it crossed.
+    params : mapping of str to float
+        All parameters.
+    free, periodic, free_params, extra, scale
+        As in :func:`ornithopter.orbits.periodic_orbit`; the residuals must
+        be as many as the unknowns ``z`` (a square system).
+    step : float, optional
+        First arclength step in ``(z, λ)`` (default ``(hi - lo) / 50``).
+    min_step, max_step : float, optional
+        Smallest and largest step (default ``step / 1e4`` and ``4 * step``).
+    max_points : int, optional
+        Most regular points (special points come in addition).
+    tol : float, optional
+        Corrector tolerance on the max-norm of the scaled residuals.
+    step_fd : float, optional
+        Relative finite-difference step of the Jacobians.
+    batch : callable, optional
+        As in :func:`find_orbits`; the ``N + 1`` stencil flows of a Jacobian
+        go through one call.
+    direction : {+1, -1}, optional
+        Start towards increasing or decreasing ``λ``.
+    locate : bool, optional
+        Detect and locate folds, period doublings and Neimark-Sacker points.
+    max_turn : float, optional
+        Largest angle [rad] between consecutive tangents before a step is
+        retried shorter.
+    progress : callable, optional
+        ``progress(points, max_points)``, called after each point.
+    callback : callable, optional
+        ``callback(point)`` after each point; returning False stops the
+        branch.
+
+    Returns
+    -------
+    Branch
+        ``stop_reason`` says why a branch ended before leaving the range
+        (the start not converging, the step falling below ``min_step``,
+        ``max_points``, a callback).
+
+    Raises
+    ------
+    ornithopter.errors.InputError
+        On bad input: ``parameter`` not in ``params`` or in ``free_params``,
+        an empty range, a start outside it, a system that is not square.
+
+    Examples
+    --------
+    The fixed points of ``x ↦ x + x² - λ`` form the parabola ``x = ±√λ``,
+    with a fold at ``λ = 0``:
+
+    >>> def flow(x, params):
+    ...     return x + x**2 - params["lam"]
+    >>> branch = continue_orbit(flow, [-1.0], "lam", (-0.5, 1.0), params={"lam": 1.0}, direction=-1)
+    >>> [b.kind for b in branch.bifurcations]
+    ['fold']
+    >>> abs(branch.bifurcations[0].parameter_value) < 1e-8
+    True
+    >>> round(branch.points[-1].parameter_value, 12), round(float(branch.points[-1].x0[0]), 9)
+    (1.0, 1.0)
+    """
+    x_start, free_idx, periodic_idx, params, free_names = _setup(
+        flow_map, x0, free, periodic, params, free_params, extra, batch, step_fd, tol, 1)
+    lo, hi = _range(stop, params, parameter, free_names)
+    opts = _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi)
+    system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step_fd,
+                     parameter=parameter)
+    setup = dict(flow_map=flow_map, x0=x_start, parameter=parameter, stop=(lo, hi), params=params, free=free_idx,
+                 periodic=periodic_idx, free_params=free_names, extra=extra, scale=scale, batch=batch,
+                 step_fd=step_fd, tol=tol, locate=locate, **opts)
+
+    z0 = np.concatenate([x_start[free_idx], [params[k] for k in free_names]])
+    y0 = np.concatenate([z0, [params[parameter]]])
+    first = system.residual(y0)
+    if first.r is None:
+        return _failed_start(system, parameter, setup, "the flow map could not be evaluated at the start")
+    if first.r.size != z0.size:
+        raise InputError("periodic", periodic_idx.tolist(),
+                         f"continuation needs as many residuals as unknowns: {first.r.size} residuals "
+                         f"(periodic states and extra conditions), {z0.size} unknowns (free states and free_params)")
+    start = _correct_fixed(system, y0, first, tol)
+    if start is None:
+        return _failed_start(system, parameter, setup,
+                             f"the start did not converge at {parameter} = {y0[-1]:g} (max|residual| above {tol:g})")
+    y, ev, A = start
+    t = _null(A)
+    if t[-1] * direction < 0 or (t[-1] == 0 and t[0] < 0):
+        t = -t
+    return _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, period=1)
+
+
+def switch_branch(
+    branch: Branch,
+    bifurcation: Bifurcation,
+    flow_map: Callable[[np.ndarray, dict[str, float]], Any],
+    *,
+    amplitude: float | None = None,
+    stop: tuple[float, float] | None = None,
+    step: float | None = None,
+    max_points: int | None = None,
+    batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
+    locate: bool | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+    callback: Callable[[BranchPoint], Any] | None = None,
+) -> Branch:
+    """Continue the period-2 family that starts at a period doubling of a branch.
+
+    Parameters
+    ----------
+    branch : Branch
+        A branch from :func:`continue_orbit`.
+    bifurcation : Bifurcation
+        One of ``branch.bifurcations``, of kind ``"period_doubling"``.
+    flow_map : callable
+        The flow map of ``branch``; the new branch follows the fixed points of
+        ``flow_map`` composed with itself (``extra`` sees the state after two
+        periods and the ``aux`` of the second).
+    amplitude : float, optional
+        Length of the first step along the period-2 tangent (default the
+        first step of ``branch``).
+    stop, step, max_points, locate, progress, callback
+        As in :func:`continue_orbit` (default: those of ``branch``).
+    batch : callable, optional
+        ``batch`` of the one-period flow map (default that of ``branch``);
+        each batch of period-2 flows makes two calls.
+
+    Returns
+    -------
+    Branch
+        ``period == 2``; its points' ``x0`` start period-2 orbits, and their
+        multipliers are those of the composed map.
+
+    Raises
+    ------
+    ornithopter.errors.InputError
+        When ``bifurcation`` is not a period doubling of ``branch``.
+    """
+    if not isinstance(branch, Branch) or not branch._setup:
+        raise InputError("branch", branch, "must be a Branch returned by continue_orbit")
+    if not isinstance(bifurcation, Bifurcation) or bifurcation not in branch.bifurcations:
+        raise InputError("bifurcation", bifurcation, "must be one of branch.bifurcations")
+    if bifurcation.kind != "period_doubling":
+        raise InputError("bifurcation.kind", bifurcation.kind, "branch switching needs a 'period_doubling'")
+    if branch.period != 1:
+        raise InputError("branch.period", branch.period, "branch switching starts from a period-1 branch")
+    if not callable(flow_map):
+        raise InputError("flow_map", flow_map, "must be callable")
+    s = dict(branch._setup)
+    if stop is not None:
+        s["stop"] = _range(stop, s["params"], s["parameter"], s["free_params"])
+    lo, hi = s["stop"]
+    base_batch = batch if batch is not None else s["batch"]
+    opts = _options(step if step is not None else s["step"], s["min_step"], s["max_step"],
+                    max_points if max_points is not None else s["max_points"], s["direction"], s["max_turn"],
+                    progress, callback, lo, hi)
+    locate = s["locate"] if locate is None else locate
+
+    def twice(x, params):
+        first = flow_map(x, params)
+        x1 = first[0] if isinstance(first, tuple) else first
+        return flow_map(np.asarray(x1, float).copy(), params)
+
+    twice_batch = None
+    if base_batch is not None:
+        def twice_batch(points):
+            outs = list(base_batch(points))
+            again, where, result = [], [], list(outs)
+            for k, ((x, p), out) in enumerate(zip(points, outs)):
+                if not isinstance(out, Exception):
+                    x1 = out[0] if isinstance(out, tuple) else out
+                    again.append((np.asarray(x1, float).copy(), p))
+                    where.append(k)
+            for k, out in zip(where, base_batch(again) if again else []):
+                result[k] = out
+            return result
+
+    point = branch.points[bifurcation.index]
+    system = _System(twice, s["x0"], s["free"], s["periodic"], s["params"], s["free_params"], s["extra"],
+                     s["scale"], twice_batch, s["step_fd"], parameter=s["parameter"], period=2)
+    tol = s["tol"]
+    y_pd = np.concatenate([point.z, [point.parameter_value]])
+    ev = system.residual(y_pd)
+    setup = dict(s, flow_map=twice, batch=twice_batch, stop=(lo, hi), locate=locate, **opts)
+    if ev.r is None:
+        return _failed_start(system, s["parameter"], setup, "the period-2 flow failed at the period doubling", 2)
+    A = system.jacobian(y_pd, ev.r)
+    if A is None:
+        return _failed_start(system, s["parameter"], setup, "the period-2 Jacobian failed at the period doubling", 2)
+    # two tangents at the branch point: the period-1 one and the period-2 one orthogonal to it
+    _, _, vt = np.linalg.svd(A)
+    basis = vt[-2:].T
+    t1 = point.tangent / np.linalg.norm(point.tangent)
+    c = basis.T @ t1
+    w2 = basis @ np.array([-c[1], c[0]]) if np.linalg.norm(c) > 1e-12 else basis[:, 0]
+    w2 = w2 - (w2 @ t1) * t1
+    w2 /= np.linalg.norm(w2)
+    h = opts["step"] if amplitude is None else float(amplitude)
+    if not (math.isfinite(h) and h > 0):
+        raise InputError("amplitude", amplitude, "must be a positive finite number")
+    first = None
+    for _ in range(8):
+        pred = y_pd + h * w2
+        first = _corrector(system, pred, w2, A, tol)
+        if first is not None and np.linalg.norm(first[0] - y_pd) > 0.1 * h:
+            break
+        first = None
+        h *= 0.5
+    if first is None:
+        return _failed_start(system, s["parameter"], setup,
+                             "the corrector did not reach the period-2 branch from the period doubling", 2)
+    y, ev, A = first
+    t = _null(A)
+    if t @ w2 < 0:
+        t = -t
+    return _march(system, y, ev, A, t, s["parameter"], lo, hi, tol, locate, opts, setup, period=2)
+
+
+def _range(stop, params, parameter, free_names):
+    if not isinstance(parameter, str) or parameter not in params:
+        raise InputError("parameter", parameter, f"must be one of params: {sorted(params)}")
+    if parameter in free_names:
+        raise InputError("parameter", parameter, "must not be one of free_params")
+    try:
+        lo, hi = (float(v) for v in stop)
+    except (TypeError, ValueError):
+        raise InputError("stop", stop, "must be a pair (lo, hi) of numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise InputError("stop", stop, "must be a non-empty range lo < hi of finite numbers")
+    if not lo <= params[parameter] <= hi:
+        raise InputError(f"params.{parameter}", params[parameter], f"the start must lie in the range [{lo}, {hi}]")
+    return lo, hi
+
+
+def _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi):
+    step = (hi - lo) / 50.0 if step is None else step
+    for what, value in (("step", step), ("min_step", min_step), ("max_step", max_step), ("max_turn", max_turn)):
+        if value is not None and not (isinstance(value, (int, float, np.floating, np.integer))
+                                      and math.isfinite(value) and value > 0):
+            raise InputError(what, value, "must be a positive finite number")
+    min_step = step * 1e-4 if min_step is None else min_step
+    max_step = 4.0 * step if max_step is None else max_step
+    if not min_step <= step <= max_step:
+        raise InputError("step", step, f"must lie between min_step = {min_step} and max_step = {max_step}")
+    if direction not in (1, -1):
+        raise InputError("direction", direction, "must be +1 or -1")
+    for what, value in (("progress", progress), ("callback", callback)):
+        if value is not None and not callable(value):
+            raise InputError(what, value, "must be callable")
+    return dict(step=float(step), min_step=float(min_step), max_step=float(max_step),
+                max_points=_count(max_points, "max_points", 2), direction=int(direction), max_turn=float(max_turn),
+                progress=progress, callback=callback)
+
+
+def _failed_start(system, parameter, setup, reason, period=1):
+    return Branch(parameter=parameter, points=[], bifurcations=[], stop_reason=reason, names=system.names,
+                  period=period, n_evaluations=system.n_evaluations, _setup=setup)
+
+
+def _null(A):
+    """Unit null vector of an N × (N + 1) matrix."""
+    t = np.linalg.svd(A)[2][-1]
+    return t / np.linalg.norm(t)
+
+
+def _correct_fixed(system, y, ev, tol):
+    """Newton at fixed λ from y: (y, evaluation, Jacobian [r_z r_λ]) or None."""
+    e = np.zeros(y.size)
+    e[-1] = 1.0
+    if _norm(ev.r) <= tol:
+        A = system.jacobian(y, ev.r)
+        return None if A is None else (y, ev, A)
+    A = system.jacobian(y, ev.r)
+    if A is None:
+        return None
+    return _corrector(system, y, e, A, tol, ev=ev)
+
+
+def _corrector(system, pred, t, A, tol, ev=None):
+    """Chord/Broyden corrector on r(y) = 0, tᵀ(y - pred) = 0: (y, evaluation, fresh Jacobian at y) or None."""
+    y = pred.copy()
+    if ev is None:
+        ev = system.residual(y)
+    if ev.r is None:
+        return None
+    A = A.copy()
+    fresh = False
+    for _ in range(_CORRECTOR_ITER):
+        norm = _norm(ev.r)
+        if norm <= tol:
+            J = system.jacobian(y, ev.r)
+            return None if J is None else (y, ev, J)
+        F = np.concatenate([ev.r, [t @ (y - pred)]])
+        try:
+            d = np.linalg.solve(np.vstack([A, t]), -F)
+        except np.linalg.LinAlgError:
+            return None
+        y_new = y + d
+        ev_new = system.residual(y_new)
+        if ev_new.r is None:
+            return None
+        norm_new = _norm(ev_new.r)
+        if norm_new > 0.5 * norm:
+            if norm_new > 4.0 * norm and fresh:
+                return None
+            J = system.jacobian(y_new, ev_new.r)
+            if J is None:
+                return None
+            A, fresh = J, True
+        else:
+            A = A + np.outer(ev_new.r - ev.r - A @ d, d) / (d @ d)
+            fresh = False
+        y, ev = y_new, ev_new
+    return None
+
+
+def _tests(system, y, A, t):
+    """Test functions (fold, period doubling, Neimark-Sacker), multipliers, eigenvectors and complex-pair count."""
+    phi = system.phi(y, A[:, :-1])
+    p = system.periodic_idx.size
+    mu, vectors = _eig(phi, p)
+    if phi is None:
+        return dict(fold=t[-1], pd=np.nan, ns=np.nan, pairs=-1, mu=mu, vectors=vectors)
+    pd_value = float(np.real(np.prod(mu + 1.0)))
+    pairs = mu[mu.imag > 1e-9 * np.maximum(1.0, np.abs(mu))]
+    ns_value = float(np.prod(np.abs(pairs) ** 2 - 1.0)) if pairs.size else 1.0
+    return dict(fold=float(t[-1]), pd=pd_value, ns=ns_value, pairs=int(pairs.size), mu=mu, vectors=vectors)
+
+
+def _make_point(system, y, ev, t, info, kind):
+    x, params = system.point(y)
+    return BranchPoint(parameter_value=float(y[-1]), x0=x, params=params, z=y[:-1].copy(), multipliers=info["mu"],
+                       stable=_stable(info["mu"]), kind=kind, residual=_norm(ev.r), tangent=t.copy(), aux=ev.aux)
+
+
+def _critical(kind, info):
+    mu = info["mu"]
+    if kind == "fold":
+        k = int(np.argmin(np.abs(mu - 1.0)))
+    elif kind == "period_doubling":
+        k = int(np.argmin(np.abs(mu + 1.0)))
+    else:
+        candidates = np.where(mu.imag > 0)[0]
+        k = int(candidates[np.argmin(np.abs(np.abs(mu[candidates]) - 1.0))]) if candidates.size else 0
+    return complex(mu[k]), info["vectors"][:, k]
+
+
+def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, period):
+    info = _tests(system, y, A, t)
+    points = [_make_point(system, y, ev, t, info, "start")]
+    bifurcations: list[Bifurcation] = []
+    h, stop_reason = opts["step"], None
+    n_regular = 1
+    cos_turn = math.cos(opts["max_turn"])
+
+    def finish(reason):
+        if points[-1].kind not in ("start",) or len(points) > 1:
+            last = points[-1]
+            if last.kind == "regular":
+                points[-1] = BranchPoint(**{**last.__dict__, "kind": "end"})
+        return Branch(parameter=parameter, points=points, bifurcations=bifurcations, stop_reason=reason,
+                      names=system.names, period=period, n_evaluations=system.n_evaluations, _setup=setup)
+
+    if opts["callback"] is not None and opts["callback"](points[0]) is False:
+        return finish("stopped by the callback")
+    while True:
+        if n_regular >= opts["max_points"]:
+            stop_reason = f"max_points = {opts['max_points']} points reached at {parameter} = {y[-1]:.6g}"
+            break
+        step_ok = None
+        while h >= opts["min_step"]:
+            new = _corrector(system, y + h * t, t, A, tol)
+            if new is not None:
+                t_new = _null(new[2])
+                if t_new @ t < 0:
+                    t_new = -t_new
+                if t_new @ t >= cos_turn or h <= opts["min_step"] * 2:
+                    step_ok = (*new, t_new)
+                    break
+            h *= 0.5
+        if step_ok is None:
+            stop_reason = (f"the corrector failed down to the smallest step min_step = {opts['min_step']:.3g} "
+                           f"at {parameter} = {y[-1]:.6g}")
+            break
+        y_new, ev_new, A_new, t_new = step_ok
+        leaving = not lo <= y_new[-1] <= hi
+        if leaving:
+            edge = hi if y_new[-1] > hi else lo
+            end = _to_edge(system, y, y_new, A, edge, tol)
+            if end is not None:
+                y_new, ev_new, A_new = end
+                t_new = _null(A_new)
+                if t_new @ t < 0:
+                    t_new = -t_new
+        info_new = _tests(system, y_new, A_new, t_new)
+        if locate:
+            for kind, key in (("fold", "fold"), ("period_doubling", "pd"), ("neimark_sacker", "ns")):
+                a, b = info[key], info_new[key]
+                if not (np.isfinite(a) and np.isfinite(b)) or a * b >= 0 or a == 0:
+                    continue
+                if kind == "neimark_sacker" and (info["pairs"] != info_new["pairs"] or info["pairs"] <= 0):
+                    continue
+                found = _locate(system, y, t, A, float(np.dot(t, y_new - y)), key, a, b, tol)
+                if found is None:
+                    continue
+                yb, evb, Ab, tb, infob = found
+                points.append(_make_point(system, yb, evb, tb, infob, kind))
+                mult, vec = _critical(kind, infob)
+                xb, pb = system.point(yb)
+                bifurcations.append(Bifurcation(kind=kind, parameter_value=float(yb[-1]), multiplier=mult,
+                                                index=len(points) - 1, x0=xb, params=pb, eigenvector=vec,
+                                                test_value=float(infob[key])))
+        # keep special points in branch order (by arclength from y) when several were found in one step
+        _sort_tail(points, bifurcations, y, t)
+        kind = "end" if leaving else "regular"
+        points.append(_make_point(system, y_new, ev_new, t_new, info_new, kind))
+        n_regular += 1
+        if opts["progress"] is not None:
+            opts["progress"](n_regular, opts["max_points"])
+        if opts["callback"] is not None and opts["callback"](points[-1]) is False:
+            stop_reason = f"stopped by the callback at {parameter} = {y_new[-1]:.6g}"
+            break
+        if leaving:
+            break
+        # step control from how far the corrector had to move off the predictor
+        ratio = float(np.linalg.norm(y_new - (y + h * t))) / h
+        y, ev, A, t, info = y_new, ev_new, A_new, t_new, info_new
+        h = min(h * (1.5 if ratio < 1e-3 else 1.2 if ratio < 1e-2 else 0.7 if ratio > 0.1 else 1.0),
+                opts["max_step"])
+        h = max(h, opts["min_step"])
+    return finish(stop_reason)
+
+
+def _sort_tail(points, bifurcations, y, t):
+    """Order the special points appended after the last regular point by their arclength from it."""
+    k = len(points)
+    while k > 0 and points[k - 1].kind in ("fold", "period_doubling", "neimark_sacker"):
+        k -= 1
+    tail = points[k:]
+    if len(tail) < 2:
+        return
+    key = [float(np.dot(t, np.concatenate([p.z, [p.parameter_value]]) - y)) for p in tail]
+    order = np.argsort(key, kind="stable")
+    new_tail = [tail[i] for i in order]
+    old_index = {id(p): k + i for i, p in enumerate(tail)}
+    new_index = {id(p): k + i for i, p in enumerate(new_tail)}
+    points[k:] = new_tail
+    by_old = {old_index[id(p)]: new_index[id(p)] for p in tail}
+    for j, bif in enumerate(bifurcations):
+        if bif.index in by_old:
+            bifurcations[j] = Bifurcation(**{**bif.__dict__, "index": by_old[bif.index]})
+    bifurcations.sort(key=lambda b: b.index)
+
+
+def _to_edge(system, y, y_new, A, edge, tol):
+    """The branch point at λ = edge, between y (inside) and y_new (outside)."""
+    frac = (edge - y[-1]) / (y_new[-1] - y[-1])
+    guess = y + frac * (y_new - y)
+    guess[-1] = edge
+    e = np.zeros(y.size)
+    e[-1] = 1.0
+    return _corrector(system, guess, e, A, tol)
+
+
+def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
+    """Illinois iteration on the arclength s in (0, s_end) for a zero of the test function ``key``."""
+    s_a, s_b = 0.0, s_end
+    best = None
+    scale = 1.0 + float(np.linalg.norm(y))
+    side = 0
+    for _ in range(40):
+        s = s_b - f_b * (s_b - s_a) / (f_b - f_a)
+        if not (min(s_a, s_b) < s < max(s_a, s_b)):
+            s = 0.5 * (s_a + s_b)
+        new = _corrector(system, y + s * t, t, A, tol)
+        if new is None:
+            return best
+        yc, evc, Ac = new
+        tc = _null(Ac)
+        if tc @ t < 0:
+            tc = -tc
+        info = _tests(system, yc, Ac, tc)
+        f = info[key]
+        if not np.isfinite(f):
+            return best
+        if best is None or abs(f) < abs(best[4][key]):
+            best = (yc, evc, Ac, tc, info)
+        if f == 0 or abs(s_b - s_a) <= 1e-8 * scale:
+            break
+        if f * f_b < 0:
+            s_a, f_a = s_b, f_b
+            s_b, f_b = s, f
+            side = 0
+        else:
+            s_b, f_b = s, f
+            if side == -1:
+                f_a *= 0.5
+            side = -1
+        if abs(s_b - s_a) <= 1e-8 * scale:
+            break
+    return best
