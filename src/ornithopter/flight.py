@@ -11,7 +11,10 @@ Every flight of the product is assembled here, in one order:
 1. :func:`prepare` — the scenario's model, aerodynamics, reference and law
    (:class:`~ornithopter.scenario.FlightSetup`), with named parameter values applied
    through the one parameter path (:mod:`ornithopter.scenario.parameters`);
-2. :func:`~ornithopter.trim.trim` — the periodic orbit in calm air (lag states included);
+2. :func:`~ornithopter.trim.trim` — the periodic orbit in calm air (lag states included); with
+   ``[trim] select`` other than ``first``, the orbit that rule chooses among all an orbit search
+   finds (:func:`~ornithopter.families.trim_selected`; ``summary.json`` ``trim_select``,
+   ``trim_orbits_found``);
 3. :func:`simulate_flight` — the flight from the orbit, in the scenario's gusts and
    turbulence, under its law or (``[autopilot] enabled``) the periodic-LQR autopilot
    designed on that orbit (:func:`flight_controller` decides which, in one place);
@@ -45,6 +48,7 @@ from .layout import P_THETA, V_THETA
 from .metrics import HOLD_METRICS, METRICS, flight_metrics, hold_metrics
 from .results import jsonable
 from .scenario import FlightSetup, Scenario, default_scenario
+from .families import trim_selected
 from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
 
 __all__ = ["FlightRun", "fly", "prepare", "simulate_flight"]
@@ -101,6 +105,8 @@ class FlightRun:
             **hold_metrics(res, altitude=sc.altitude, airspeed_command=sc.airspeed, period=sc.period,
                            wind_i=sc.wind, commands=commands),
             "trim_residual": None if tr is None else float(tr.residual),
+            "trim_select": sc.trim_select if tr is None or tr.selection is None else tr.selection["rule"],
+            "trim_orbits_found": None if tr is None or tr.selection is None else tr.selection["orbits_found"],
             "floquet_multipliers": None if fm is None else [[float(z.real), float(z.imag)] for z in fm],
             "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm],
             "wall_time_s": float(self.wall_time),
@@ -364,7 +370,10 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     use_trim = sc.trim_enabled if do_trim is None else bool(do_trim)
     tr = start = None
     if use_trim:
-        tr = trim(sc, floquet=floquet, progress=progress, workers=workers)
+        # [trim] select: first (the default) is the trim from the cycle-averaged guess, the others choose
+        # among every orbit an orbit search finds
+        tr = (trim(sc, floquet=floquet, progress=progress, workers=workers) if sc.trim_select == "first" else
+              trim_selected(sc, floquet=floquet, progress=progress, workers=workers))
         setup = prepare(sc, tr.parameters)
     else:
         guess = cycle_average_trim(sc) if sc.trim_free else {"pitch": sc.pitch}

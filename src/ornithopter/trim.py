@@ -74,7 +74,7 @@ from .orbits import FloquetResult, floquet, monodromy, periodic_orbit
 from .rotations import euler_from_quat
 from .sim import level_flight_state, simulate_many
 
-__all__ = ["TrimResult", "TrimError", "trim", "floquet_multipliers"]
+__all__ = ["TrimResult", "TrimError", "trim", "floquet_multipliers", "select_orbit"]
 
 #: Names of the base states of the monodromy matrix (joint angles and rates follow for laws with tracking dynamics).
 FLOQUET_STATES = BASE_STATE_NAMES
@@ -139,6 +139,9 @@ class TrimResult:
         (``trim(..., start=this)``) uses it as its chord Jacobian.
     continued : bool
         The orbit was found by continuation from a given one (``start``), not from a cold start.
+    selection : dict or None
+        How the orbit was chosen: ``rule`` (``[trim] select``), ``orbits_found`` (orbits the search
+        found, None when no search was made) and ``index`` (the chosen one's rank by power).
     """
 
     parameters: dict
@@ -159,6 +162,7 @@ class TrimResult:
     xf0: np.ndarray | None = None
     jacobian: np.ndarray | None = None
     continued: bool = False
+    selection: dict | None = None
 
     def initial_state(self, sim) -> np.ndarray:
         """Integrated state of ``sim`` at t = 0 on the trimmed orbit, lag states included.
@@ -216,6 +220,7 @@ class TrimResult:
             "n_evaluations": self.n_evaluations,
             "wall_time_s": self.wall_time,
             "guess": self.guess,
+            "selection": None if self.selection is None else dict(self.selection),
             "lag_states": None if self.xf0 is None else {
                 "count": int(self.xf0.size), "rms": float(np.sqrt(np.mean(self.xf0 ** 2))),
                 "max_abs": float(np.abs(self.xf0).max()), "values": [float(x) for x in self.xf0]},
@@ -255,6 +260,17 @@ def start_parameters(scenario, guess: dict | None = None) -> dict:
     """Starting values of the free trim parameters: ``guess`` where it has them, else ``[trim].initial``."""
     guess = guess or {}
     return {name: float(guess.get(name, scenario.trim_initial[name])) for name in scenario.trim_free}
+
+
+def joints_on_reference(scenario):
+    """The scenario of the trim's stage 1: the joints imposed exactly on their reference (prescribed law).
+
+    No autopilot; the integration method ``auto`` becomes DOP853. With a law of exact tracking
+    (partial feedback linearization) and no aerodynamic lag states, this scenario's orbits are
+    the scenario's own.
+    """
+    return scenario.replace(law="prescribed", kp=None, kd=None, autopilot={**scenario.autopilot, "enabled": False},
+                            method="DOP853" if scenario.method == "auto" else scenario.method)
 
 
 class FlightFlow:
@@ -527,8 +543,8 @@ def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
         return orbit, shoot, None
     st0, _ = flow1.setup(params0)
     _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
-    orbit1 = _solve(base, [v_ref[0], v_ref[2], 0.0, guess["pitch"]], params0, free, 0.1 * tol,
-                    scenario.trim_max_iterations)
+    x1 = [guess.get("u", v_ref[V_U]), guess.get("w", v_ref[V_W]), guess.get("q", 0.0), guess["pitch"]]
+    orbit1 = _solve(base, x1, params0, free, 0.1 * tol, scenario.trim_max_iterations)
     if not orbit1.residual <= tol:
         _raise_no_trim(scenario, orbit1.x0, orbit1.params, orbit1.residual, "with the joints on their reference")
     J1 = orbit1.jacobian
@@ -585,8 +601,10 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     progress : bool
         Show a progress bar.
     guess : dict, optional
-        Starting guess (``pitch`` and parameter values); default: the
-        cycle-averaged trim.
+        Starting guess (``pitch`` [rad] and parameter values, and optionally the initial
+        body-axis ``u``, ``w`` [m/s] and pitch rate ``q`` [rad/s], default V cos Θ, V sin Θ
+        and 0); default: the cycle-averaged trim. A guess on a stage-1 orbit (e.g. one
+        found by :func:`ornithopter.families.find_trims`) is taken as it is.
     workers : int, optional
         Threads for the flights of a finite-difference stencil (default: the machine's cores).
     start : TrimResult, optional
@@ -626,8 +644,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     continued = False
     try:
         # stage 1: joints imposed exactly
-        sc1 = scenario.replace(law="prescribed", kp=None, kd=None, autopilot={**scenario.autopilot, "enabled": False},
-                               method="DOP853" if scenario.method == "auto" else scenario.method)
+        sc1 = joints_on_reference(scenario)
         flow1 = FlightFlow(sc1, workers=workers, on_flow=progressed)
         base = PeriodicShooting(flow1, joints=False)
         joints = scenario.law != "prescribed"
@@ -670,7 +687,69 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       floquet_states=_floquet_names(scenario.law, names, 0 if xf0 is None else xf0.size),
                       n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess or {}),
                       floquet=fq, xf0=None if xf0 is None else np.array(xf0), jacobian=orbit.jacobian,
-                      continued=continued)
+                      continued=continued, selection={"rule": "first", "orbits_found": None, "index": None})
+
+
+def select_orbit(candidates, rule: str, *, nearest=None, scale=None) -> int:
+    """The orbit a selection rule (``[trim] select``) chooses among several trims of one scenario.
+
+    Parameters
+    ----------
+    candidates : sequence of mapping
+        One per orbit, in the order the search found them, each with ``power`` (mean joint
+        power [W]), ``max_modulus`` (largest Floquet multiplier modulus, None when unknown)
+        and ``values`` (a mapping of ``u``, ``w`` [m/s], ``q`` [rad/s], ``pitch`` [rad] and
+        the free parameters to the orbit's values).
+    rule : {"first", "stable", "min_power", "nearest"}
+        ``first``: the first one; ``min_power``: the least power; ``stable``: the stable one
+        (every multiplier inside the unit circle) of least power, else the least unstable
+        one (smallest largest modulus); ``nearest``: the nearest to ``nearest``.
+    nearest : mapping of str to float, optional
+        For ``nearest``: values of some keys of ``values``.
+    scale : mapping of str to float, optional
+        For ``nearest``: the size each key's difference is divided by (default 1): the
+        distance is the Euclidean norm of the scaled differences.
+
+    Returns
+    -------
+    int
+        Index into ``candidates``.
+
+    Raises
+    ------
+    ValueError
+        No candidates, an unknown rule, or ``nearest`` without values.
+
+    Examples
+    --------
+    >>> orbits = [{"power": 2.0, "max_modulus": 1.6, "values": {"pitch": 0.1}},
+    ...           {"power": 3.0, "max_modulus": 0.9, "values": {"pitch": 0.5}},
+    ...           {"power": 1.0, "max_modulus": 1.2, "values": {"pitch": 0.3}}]
+    >>> [select_orbit(orbits, r, nearest={"pitch": 0.45}) for r in ("first", "stable", "min_power", "nearest")]
+    [0, 1, 2, 1]
+    """
+    cands = list(candidates)
+    if not cands:
+        raise ValueError("no orbits to select from")
+    if rule == "first":
+        return 0
+    power = np.array([float(c["power"]) for c in cands])
+    if rule == "min_power":
+        return int(np.argmin(power))
+    if rule == "stable":
+        mod = np.array([np.inf if c.get("max_modulus") is None else float(c["max_modulus"]) for c in cands])
+        stable = np.flatnonzero(mod < 1.0)
+        if stable.size:
+            return int(stable[np.argmin(power[stable])])
+        return int(np.argmin(mod))
+    if rule == "nearest":
+        if not nearest:
+            raise ValueError("the nearest rule needs values to measure from")
+        scale = scale or {}
+        dist = [math.sqrt(sum(((float(c["values"][k]) - float(v)) / float(scale.get(k, 1.0))) ** 2
+                              for k, v in nearest.items())) for c in cands]
+        return int(np.argmin(dist))
+    raise ValueError(f"unknown selection rule {rule!r} (choose from first, stable, min_power, nearest)")
 
 
 def _floquet_chart(law: str, joint_names, n_lag: int = 0) -> FloquetChart:

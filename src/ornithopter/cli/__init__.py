@@ -17,7 +17,7 @@ from ..errors import InputError
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep", "verify",
+COMMAND_MODULES = ("simulate", "trim", "orbits", "continue_", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep", "verify",
                    "identify", "compare")
 
 

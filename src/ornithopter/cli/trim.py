@@ -56,6 +56,7 @@ def report(result) -> str:
 def run(args: argparse.Namespace) -> int:
     from ..results import prepare_output, result_set, to_json
     from ..scenario import default_scenario, load_scenario
+    from ..families import trim_selected
     from ..trim import TrimError, trim
     from ..vehicle import load_vehicle
 
@@ -64,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
     folder = prepare_output(args.output)
     try:
-        result = trim(sc, floquet=not args.no_floquet, progress=not args.quiet)
+        # [trim] select other than first: the orbit that rule chooses among every orbit a search finds
+        result = (trim(sc, floquet=not args.no_floquet, progress=not args.quiet) if sc.trim_select == "first" else
+                  trim_selected(sc, floquet=not args.no_floquet, progress=not args.quiet))
     except TrimError as exc:
         print(f"ornithopter trim: {exc} (nothing written to {folder})", file=sys.stderr)
         return 1
