@@ -74,6 +74,7 @@ nav:
   - Flight: flight.md
   - Simulation core: simulation.md
   - Flight control and stability: control.md
+  - Orbit families: orbits.md
   - Sweeps and Monte Carlo: sweeps.md
   - System identification: identification.md
   - 3-D view and renders: viewer.md
