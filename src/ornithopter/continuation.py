@@ -14,21 +14,26 @@ and the scaled residuals are
 Search (:func:`find_orbits`)
 ----------------------------
 Starts are drawn over the box ``lower <= z <= upper`` (a scrambled Sobol or a
-Latin-hypercube design of :mod:`scipy.stats.qmc`, seeded). From every start a
-damped Newton (Gauss-Newton when ``m > N``) iteration solves ``r(z) = 0``; the
-orbit it reaches counts one *hit*, and its *basin share* is hits / starts.
-Then, from the same start, Newton solves the *deflated* residual
-(Farrell, Birkisson & Funke, SIAM J. Sci. Comput. 37, 2015)
+Latin-hypercube design of :mod:`scipy.stats.qmc`, seeded). From every start
+the residual is driven to zero inside the box by the trust-region reflective
+method of ``scipy.optimize.least_squares`` (a Gauss-Newton iteration with
+forward-difference Jacobians), then polished by Newton; the orbit it reaches
+counts one *hit*, and its *basin share* is hits / starts. Then, from the same
+start, the *deflated* residual (Farrell, Birkisson & Funke, SIAM J. Sci.
+Comput. 37, 2015)
 
     G(z) = M(z) r(z),   M(z) = prod_i (1 / ||u(z) - u(z_i)||^p + shift),
 
-with ``u = (z - lower) / (upper - lower)`` the unknowns in units of the box
-and ``z_i`` every orbit found so far, so the iteration cannot return to one of
-them; each new solution is polished on the undeflated residual and deflated
-in turn, until the deflated iteration from that start fails. The deflated
-Newton step is the undeflated one ``δ`` scaled by ``1 / (1 - ∇log M · δ)``.
-Two solutions are the same orbit when ``distance(z_a, z_b) <= dedup_tol``
-(default: the max-norm of ``u_a - u_b``).
+is solved, with ``u = (z - lower) / (upper - lower)`` the unknowns in units of
+the box and ``z_i`` every orbit found so far, so the iteration cannot return
+to one of them (its Jacobian is ``M (r_z + r ∇log Mᵀ)``). A deflated solve
+that ends with ``max|r| <= 1e-3`` is polished by Newton on the undeflated
+residual; a new solution is deflated in turn and the deflated solve repeated
+from the same start until it fails. Last, every solution seeds deflated solves
+from its ``neighbours`` (a step of 0.15 box widths along each axis, both
+ways), since a deflated iteration may stall in a local minimum of ``|G|``
+that a start elsewhere avoids. Two solutions are the same orbit when
+``distance(z_a, z_b) <= dedup_tol`` (default: the max-norm of ``u_a - u_b``).
 
 Continuation (:func:`continue_orbit`)
 -------------------------------------
@@ -67,8 +72,9 @@ arclength between the two points, every trial point corrected onto the
 branch, until the bracket is below ``1e-8 (1 + ||y||)`` or the test function
 below ``tol``. :func:`switch_branch` starts the period-2 family at a period
 doubling: the flow map is composed with itself, the branch of ``F∘F`` has two
-tangents there, and the predictor follows the one orthogonal to the period-1
-tangent.
+tangents there (a two-dimensional null space of its ``[r_z r_λ]``), and the
+predictor follows the one along which ``λ`` is stationary, the period-2
+family being a parabola in ``λ`` about the bifurcation.
 """
 
 from __future__ import annotations
@@ -80,6 +86,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.optimize import least_squares
 from scipy.stats import qmc
 
 from ornithopter.errors import InputError
@@ -91,17 +98,23 @@ __all__ = ["find_orbits", "continue_orbit", "switch_branch", "OrbitSearch", "Fou
 #: Point kinds of a branch.
 _KINDS = ("regular", "fold", "period_doubling", "neimark_sacker", "start", "end")
 
-#: Largest step of a search iteration, in units of the box (the max-norm of Δu).
+#: Largest step of a polishing Newton iteration, in units of the box (the max-norm of Δu).
 _MAX_MOVE = 0.25
 
-#: Largest step of a deflated search iteration, in units of the box.
-_MAX_MOVE_DEFLATED = 1.0
+#: A search iterate with this max|r| (scaled) is polished by Newton on the undeflated residual.
+_POLISH = 1e-3
 
-#: A search iterate this far outside the box (in box units) is abandoned as diverging.
+#: Distance (box units, max-norm) from a solution of the start of the deflated solve it seeds.
+_SEED_OFFSET = 0.15
+
+#: A polishing iterate may leave the box by this much (in box units).
 _ESCAPE = 1.0
 
 #: Backtracking halvings tried before a search iteration is given up.
 _HALVINGS = 8
+
+#: Angle [rad] between consecutive tangents the step control aims at.
+_TARGET_TURN = 0.1
 
 #: Corrector iterations before a continuation step is declared failed.
 _CORRECTOR_ITER = 12
@@ -510,10 +523,24 @@ class _System:
     def residual(self, y) -> _Eval:
         return self.evaluate([y])[0]
 
-    def jacobian(self, y, r0):
-        """Forward-difference Jacobian of r at y (a backward difference where the forward flow fails)."""
+    def jacobian(self, y, r0, central=False):
+        """Forward- (or central-) difference Jacobian of r at y; one-sided where a flow fails."""
         h = self.step * np.maximum(1.0, np.abs(y))
         plus = y + np.diag(h)
+        if central:
+            both = self.evaluate(list(plus) + list(y - np.diag(h)))
+            J = np.empty((r0.size, y.size))
+            for j in range(y.size):
+                a, b = both[j].r, both[y.size + j].r
+                if a is not None and b is not None:
+                    J[:, j] = (a - b) / (2.0 * h[j])
+                elif a is not None:
+                    J[:, j] = (a - r0) / h[j]
+                elif b is not None:
+                    J[:, j] = (r0 - b) / h[j]
+                else:
+                    return None
+            return J
         values = self.evaluate(list(plus))
         J = np.empty((r0.size, y.size))
         bad = [j for j, e in enumerate(values) if e.r is None]
@@ -669,6 +696,7 @@ def find_orbits(
     max_iter: int = 50,
     step: float = 1e-7,
     batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
+    neighbours: int | None = None,
     distance: Callable[[np.ndarray, np.ndarray], float] | None = None,
     dedup_tol: float = 1e-6,
     progress: Callable[[int, int], Any] | None = None,
@@ -699,8 +727,13 @@ def find_orbits(
         Seed of the design.
     deflation : bool, optional
         After the undeflated iteration from a start, solve the deflated
-        residual from the same start until it fails (default True); False:
-        plain multi-start.
+        residual from the same start until it fails, then from the
+        neighbours of every orbit found (default True); False: plain
+        multi-start.
+    neighbours : int, optional
+        Deflated solves started next to each orbit found, a step of 0.15 box
+        widths along one axis, both ways, axis after axis (default ``2 N``;
+        0: none).
     power, shift : float, optional
         Deflation exponent ``p`` and shift ``σ``.
     tol : float, optional
@@ -765,6 +798,7 @@ def find_orbits(
     if progress is not None and not callable(progress):
         raise InputError("progress", progress, "must be callable")
     z_starts = _design(design, _count(starts, "starts"), seed, lo, hi)
+    n_neighbours = 2 * n_unknowns if neighbours is None else _count(neighbours, "neighbours", 0)
 
     width = hi - lo
     system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step)
@@ -791,7 +825,7 @@ def find_orbits(
         return len(roots) - 1
 
     def solve(z0, deflate):
-        return _newton(system, z0, roots if deflate else [], lo, width, tol, max_iter, power, shift)
+        return _solve(system, z0, roots if deflate else [], lo, width, tol, max_iter, power, shift)
 
     for k, z0 in enumerate(z_starts):
         outcome = solve(z0, False)
@@ -810,6 +844,23 @@ def find_orbits(
                 break
         if progress is not None:
             progress(k + 1, len(z_starts))
+    # every solution seeds one more deflated solve, from a point next to it (the deflation pushes away from it)
+    seeded = 0
+    while deflation and seeded < len(roots):
+        root = roots[seeded]
+        seeded += 1
+        for j in range(n_neighbours):   # a step along each axis, both ways, in turn
+            start = root.copy()
+            axis = (j // 2) % n_unknowns
+            start[axis] += (1 if j % 2 == 0 else -1) * _SEED_OFFSET * width[axis] * (1 + j // (2 * n_unknowns))
+            while True:
+                outcome = solve(start, True)
+                if outcome is None:
+                    break
+                before = len(roots)
+                register(*outcome, "deflation")
+                if len(roots) == before:
+                    break
 
     orbits = []
     for item in found:
@@ -872,65 +923,81 @@ def _deflation(u, roots_u, power, shift):
     return log_m, grad
 
 
-def _newton(system, z0, roots, lo, width, tol, max_iter, power, shift):
-    """Damped (deflated) Newton from z0: (z, evaluation, Jacobian at z) on success, else None."""
+def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift):
+    """Solve r(z) = 0 from z0 inside the box, deflated by ``roots``; then polish undeflated.
+
+    The (deflated) residual is minimised by the trust-region reflective method of
+    ``scipy.optimize.least_squares`` within the box; a point it leaves with ``max|r| <= _POLISH`` is
+    polished by Newton on the undeflated residual. Returns (z, evaluation, Jacobian at z) or None.
+    """
     roots_u = [(root - lo) / width for root in roots]
-    deflated = bool(roots_u)
-    z = np.asarray(z0, float).copy()
-    ev = system.residual(z)
-    if ev.r is None:
+    first = system.residual(np.asarray(z0, float))
+    if first.r is None:
         return None
+    penalty = np.full(first.r.size, 1e6 * max(1.0, _norm(first.r)))
+    cache: dict[bytes, _Eval] = {z0.tobytes(): first}
+
+    def evaluate(z):
+        key = z.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = system.residual(z)
+        return cache[key]
+
+    def deflated(z):
+        ev = evaluate(z)
+        if ev.r is None:
+            return penalty
+        if not roots_u:
+            return ev.r
+        return math.exp(_deflation((z - lo) / width, roots_u, power, shift)[0]) * ev.r
+
+    def jacobian(z):
+        ev = evaluate(z)
+        if ev.r is None or _norm(ev.r) <= tol:
+            return np.zeros((penalty.size, z.size))  # met (or failed): ends the iteration
+        J = system.jacobian(z, ev.r)
+        if J is None:
+            return np.zeros((penalty.size, z.size))
+        if not roots_u:
+            return J
+        log_m, grad_u = _deflation((z - lo) / width, roots_u, power, shift)
+        m = math.exp(log_m)
+        return m * J + np.outer(m * ev.r, grad_u / width)
+
+    inner = 1e-9 * width
+    start = np.clip(np.asarray(z0, float), lo + inner, lo + width - inner)
+    solution = least_squares(deflated, start, jac=jacobian, bounds=(lo, lo + width), method="trf",
+                             x_scale="jac", max_nfev=max_iter, ftol=1e-8, xtol=1e-10, gtol=1e-15)
+    ev = system.residual(solution.x)
+    if ev.r is None or _norm(ev.r) > _POLISH:
+        return None
+    return _newton(system, solution.x, ev, lo, width, tol, max_iter)
+
+
+def _newton(system, z, ev, lo, width, tol, max_iter):
+    """Damped Newton (Gauss-Newton) polish of r(z) = 0: (z, evaluation, Jacobian at z) on success, else None."""
     for _ in range(max_iter):
         norm = _norm(ev.r)
-        if norm <= tol:
-            J = system.jacobian(z, ev.r)
-            return None if J is None else (z, ev, J)
-        if deflated and norm <= 1e-3:
-            deflated = False  # near a new solution: polish on the undeflated residual
-            roots_u = []
         J = system.jacobian(z, ev.r)
         if J is None:
             return None
+        if norm <= tol:
+            return z, ev, J
         delta = np.linalg.lstsq(J, -ev.r, rcond=None)[0]
         if not np.all(np.isfinite(delta)):
             return None
-        if deflated:
-            u = (z - lo) / width
-            _, grad_u = _deflation(u, roots_u, power, shift)
-            denom = 1.0 - float((grad_u / width) @ delta)
-            if abs(denom) < 1e-12:
-                return None
-            delta = delta / denom
         move = float(np.max(np.abs(delta / width)))
-        limit = _MAX_MOVE_DEFLATED if deflated else _MAX_MOVE
-        if move > limit:
-            delta *= limit / move
-        if deflated:
-            # full deflated Newton steps: the deflated merit has spurious minima a line search would stop in
-            for _ in range(_HALVINGS):
-                trial = z + delta
-                u_trial = (trial - lo) / width
-                if np.all(u_trial >= -_ESCAPE) and np.all(u_trial <= 1.0 + _ESCAPE):
-                    ev_trial = system.residual(trial)
-                    if ev_trial.r is not None:
-                        z, ev = trial, ev_trial
-                        break
-                delta *= 0.5
-            else:
-                return None
-            continue
-        merit = math.log(max(float(np.linalg.norm(ev.r)), 1e-300))
+        if move > _MAX_MOVE:
+            delta *= _MAX_MOVE / move
+        merit = float(np.linalg.norm(ev.r))
         alpha = 1.0
         for _ in range(_HALVINGS):
             trial = z + alpha * delta
             u_trial = (trial - lo) / width
-            if np.any(u_trial < -_ESCAPE) or np.any(u_trial > 1.0 + _ESCAPE):
-                alpha *= 0.5
-                continue
-            ev_trial = system.residual(trial)
-            if ev_trial.r is not None:
-                merit_trial = math.log(max(float(np.linalg.norm(ev_trial.r)), 1e-300))
-                if merit_trial < merit + math.log1p(-1e-4 * alpha):
+            if np.all(u_trial >= -_ESCAPE) and np.all(u_trial <= 1.0 + _ESCAPE):
+                ev_trial = system.residual(trial)
+                if ev_trial.r is not None and float(np.linalg.norm(ev_trial.r)) < (1.0 - 1e-4 * alpha) * merit:
                     z, ev = trial, ev_trial
                     break
             alpha *= 0.5
@@ -1131,7 +1198,7 @@ def switch_branch(
         raise InputError("flow_map", flow_map, "must be callable")
     s = dict(branch._setup)
     if stop is not None:
-        s["stop"] = _range(stop, s["params"], s["parameter"], s["free_params"])
+        s["stop"] = _range(stop, s["params"], s["parameter"], s["free_params"], start=bifurcation.parameter_value)
     lo, hi = s["stop"]
     base_batch = batch if batch is not None else s["batch"]
     opts = _options(step if step is not None else s["step"], s["min_step"], s["max_step"],
@@ -1170,23 +1237,39 @@ def switch_branch(
     A = system.jacobian(y_pd, ev.r)
     if A is None:
         return _failed_start(system, s["parameter"], setup, "the period-2 Jacobian failed at the period doubling", 2)
-    # two tangents at the branch point: the period-1 one and the period-2 one orthogonal to it
+    # two tangents at the branch point of F∘F: the period-1 one, and the period-2 one, along which λ is
+    # stationary (the period-2 orbits x and F(x) are the same orbit, so λ is even along that tangent)
     _, _, vt = np.linalg.svd(A)
     basis = vt[-2:].T
     t1 = point.tangent / np.linalg.norm(point.tangent)
-    c = basis.T @ t1
-    w2 = basis @ np.array([-c[1], c[0]]) if np.linalg.norm(c) > 1e-12 else basis[:, 0]
-    w2 = w2 - (w2 @ t1) * t1
+    lam = basis[-1]
+    if np.linalg.norm(lam) > 1e-6:
+        w2 = basis @ np.array([lam[1], -lam[0]])
+    else:  # a period doubling at a fold: take the null direction orthogonal to the period-1 tangent
+        c = basis.T @ t1
+        w2 = basis @ np.array([-c[1], c[0]])
     w2 /= np.linalg.norm(w2)
     h = opts["step"] if amplitude is None else float(amplitude)
     if not (math.isfinite(h) and h > 0):
         raise InputError("amplitude", amplitude, "must be a positive finite number")
+    single = _System(flow_map, s["x0"], s["free"], s["periodic"], s["params"], s["free_params"], None, None,
+                     base_batch, s["step_fd"], parameter=s["parameter"])
+    w_x = np.zeros(s["x0"].size)
+    w_x[s["free"]] = w2[:s["free"].size]
     first = None
-    for _ in range(8):
+    for _ in range(10):
+        # the period-1 branch crosses the predictor's hyperplane nearby: a solution counts when x and F(x)
+        # lie apart, as the two points of a period-2 orbit do (about 2 h |w_x| for a small h)
         pred = y_pd + h * w2
-        first = _corrector(system, pred, w2, A, tol)
-        if first is not None and np.linalg.norm(first[0] - y_pd) > 0.1 * h:
-            break
+        ev_pred = system.residual(pred)
+        J_pred = None if ev_pred.r is None else system.jacobian(pred, ev_pred.r)
+        first = None if J_pred is None else _corrector(system, pred, w2, J_pred, tol, ev=ev_pred)
+        if first is not None:
+            x_first, _ = system.point(first[0])
+            one = single.residual(first[0])
+            if one.xT is not None and (np.max(np.abs((one.xT - x_first)[s["periodic"]]))
+                                       >= 0.5 * h * np.max(np.abs(w_x[s["periodic"]]))):
+                break
         first = None
         h *= 0.5
     if first is None:
@@ -1199,7 +1282,7 @@ def switch_branch(
     return _march(system, y, ev, A, t, s["parameter"], lo, hi, tol, locate, opts, setup, period=2)
 
 
-def _range(stop, params, parameter, free_names):
+def _range(stop, params, parameter, free_names, start=None):
     if not isinstance(parameter, str) or parameter not in params:
         raise InputError("parameter", parameter, f"must be one of params: {sorted(params)}")
     if parameter in free_names:
@@ -1210,8 +1293,12 @@ def _range(stop, params, parameter, free_names):
         raise InputError("stop", stop, "must be a pair (lo, hi) of numbers") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise InputError("stop", stop, "must be a non-empty range lo < hi of finite numbers")
-    if not lo <= params[parameter] <= hi:
-        raise InputError(f"params.{parameter}", params[parameter], f"the start must lie in the range [{lo}, {hi}]")
+    if start is None:
+        if not lo <= params[parameter] <= hi:
+            raise InputError(f"params.{parameter}", params[parameter],
+                             f"the start must lie in the range [{lo}, {hi}]")
+    elif not lo <= start <= hi:
+        raise InputError("stop", stop, f"must contain the bifurcation's {parameter} = {start}")
     return lo, hi
 
 
@@ -1405,12 +1492,10 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
             break
         if leaving:
             break
-        # step control from how far the corrector had to move off the predictor
-        ratio = float(np.linalg.norm(y_new - (y + h * t))) / h
+        # step control from the turn of the tangent: aim at _TARGET_TURN per step
+        turn = math.acos(min(1.0, max(-1.0, float(t_new @ t))))
         y, ev, A, t, info = y_new, ev_new, A_new, t_new, info_new
-        h = min(h * (1.5 if ratio < 1e-3 else 1.2 if ratio < 1e-2 else 0.7 if ratio > 0.1 else 1.0),
-                opts["max_step"])
-        h = max(h, opts["min_step"])
+        h = min(max(h * min(2.0, max(0.5, _TARGET_TURN / max(turn, 1e-12))), opts["min_step"]), opts["max_step"])
     return finish(stop_reason)
 
 
@@ -1459,6 +1544,9 @@ def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
         if new is None:
             return best
         yc, evc, Ac = new
+        Ac = system.jacobian(yc, evc.r, central=True)  # the test functions to the accuracy of central differences
+        if Ac is None:
+            return best
         tc = _null(Ac)
         if tc @ t < 0:
             tc = -tc
