@@ -143,9 +143,13 @@ def _state_of(tr: TrimResult) -> np.ndarray:
 
 
 def _orbit_flights(cases, *, workers=None, samples: int = SAMPLES):
-    """One recorded period of each ``(scenario, parameters, p0, v0, xf0)``: SimResults (an exception where one fails)."""
+    """Recorded flights of each ``(scenario, parameters, p0, v0, xf0[, periods])`` over its periods (default one).
+
+    Returns SimResults (an exception instance where one fails), ``samples`` per period.
+    """
     jobs, index, out = [], [], []
-    for sc, params, p0, v0, xf0 in cases:
+    for sc, params, p0, v0, xf0, *rest in cases:
+        periods = int(rest[0]) if rest else 1
         try:
             st = sc.setup(params)
             sim = st.simulator()
@@ -155,7 +159,7 @@ def _orbit_flights(cases, *, workers=None, samples: int = SAMPLES):
             continue
         out.append(None)
         index.append(len(out) - 1)
-        jobs.append(((sim, y0, (0.0, sc.period), {"method": st.method, "envelope": st.envelope(),
+        jobs.append(((sim, y0, (0.0, periods * sc.period), {"method": st.method, "envelope": st.envelope(),
                                                     "output_dt": sc.period / samples, "rtol": sc.rtol,
                                                     "atol": sc.atol}), st))
     if jobs:
@@ -165,13 +169,13 @@ def _orbit_flights(cases, *, workers=None, samples: int = SAMPLES):
     return out
 
 
-def _metrics(sc, res, samples: int = SAMPLES) -> tuple[float, dict]:
-    """(mean joint power [W], the five orbit metrics) of one recorded period."""
+def _metrics(sc, res, samples: int = SAMPLES, periods: int = 1) -> tuple[float, dict]:
+    """(mean joint power [W], the five orbit metrics) of a recorded orbit of ``periods`` flap periods."""
     if isinstance(res, Exception):
         return float("nan"), {k: float("nan") for k in ORBIT_METRICS}
     vehicle = sc.vehicle
     stroke = [vehicle.joint_index(j) for j in (vehicle.stroke.joints if vehicle.stroke else ())]
-    window = np.arange(res.t.size) <= samples
+    window = np.arange(res.t.size) <= samples * periods
     m = flight_metrics(res, window, periodic=True, wind_i=sc.wind, stroke_joints=stroke,
                        names=(*ORBIT_METRICS, "joint_mean_power_W"))
     power = float(sum(m.pop("joint_mean_power_W").values()))
@@ -505,8 +509,9 @@ class TrimBranch:
     rows : list of dict
         One per point, in branch order (both directions joined at the start; a period-2 branch
         after): the parameter, the unknowns, the longitudinal multipliers, stability, mean joint
-        power [W], the five orbit metrics, the point type and the branch (0 the orbit's family,
-        1, 2, ... period-2 families switched onto).
+        power [W], the five orbit metrics (over the orbit's period: two flap periods on a period-2
+        family), the point type and the branch (0 the orbit's family, 1, 2, ... period-2 families
+        switched onto).
     bifurcations : list of dict
         ``type``, ``parameter_value``, ``multiplier`` [re, im], ``branch``, ``state``,
         ``parameters`` and ``floquet_multipliers`` (the full set at the point).
@@ -688,7 +693,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
             bar.update(1)
         done[0] += 1
 
-    branches, labels = [], []
+    branches, labels, switch_failed = [], [], []
     try:
         for direction in (-1, +1):
             edge = lo if direction < 0 else hi
@@ -706,8 +711,9 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
                         branches.append(switch_branch(b, bif, problem, stop=(lo, hi), max_points=max_points // 2,
                                                       batch=problem.batch, callback=lambda p: (tick(), True)[1]))
                         labels.append(len(set(labels)))
-                    except (InputError, RuntimeError, np.linalg.LinAlgError):
-                        continue
+                    except (InputError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+                        switch_failed.append(f"no period-2 branch from the period doubling at {parameter} = "
+                                             f"{bif.parameter_value:.6g}: {exc}")
     finally:
         if bar is not None:
             bar.close()
@@ -727,19 +733,20 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
             points += list(b.points)
             owners += [lab] * len(b.points)
     # power and metrics of every point from one recorded period each (the scenario's own law)
+    period_of = {lab: b.period for b, lab in zip(branches, labels)}
     cases, scen = [], []
-    for pt in points:
+    for pt, owner in zip(points, owners):
         sc = problem.scenario_at(pt.parameter_value)
         tp = problem.trim_params(pt.params)
         p0, v0 = problem.initial(pt.x0, pt.params)
-        cases.append((sc, tp, p0, v0, None))
+        cases.append((sc, tp, p0, v0, None, period_of.get(owner, 1)))
         scen.append(sc)
     flights = _orbit_flights(cases, workers=workers)
     n_eval += len(cases) + problem.n_evaluations
     names = (*STATE_NAMES, *free)
     rows = []
     for pt, owner, sc, res in zip(points, owners, scen, flights):
-        power, metrics = _metrics(sc, res)
+        power, metrics = _metrics(sc, res, periods=period_of.get(owner, 1))
         mu = np.asarray(pt.multipliers)
         row = {parameter: float(pt.parameter_value), **dict(zip(names, (float(v) for v in pt.z)))}
         for j, z in enumerate(mu):
@@ -771,7 +778,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     bifs.sort(key=lambda r: (r["branch"], r["parameter_value"]))
     reasons = [f"{'down' if k == 0 and len(period1) == 2 else 'up'}: {b.stop_reason}" if lab == 0 else
                f"period-2 branch {lab}: {b.stop_reason}" for k, (b, lab) in enumerate(zip(branches, labels))
-               if b.stop_reason is not None]
+               if b.stop_reason is not None] + switch_failed
     if floquet and start.floquet_multipliers is None:
         try:
             start = trim(scenario, guess={**dict(zip(STATE_NAMES, (float(v) for v in x0))),
