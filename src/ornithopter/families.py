@@ -49,7 +49,7 @@ from .layout import V_Q, V_U, V_W
 from .metrics import ORBIT_METRICS, flight_metrics
 from .scenario.parameters import resolve, with_values
 from .sim import simulate_many
-from .trim import (STEP, FlightFlow, PeriodicShooting, TrimError, TrimResult, floquet_multipliers, joints_on_reference,
+from .trim import (N_OUT, STEP, FlightFlow, PeriodicShooting, TrimError, TrimResult, floquet_multipliers, joints_on_reference,
                    select_orbit, start_parameters, trim)
 
 __all__ = ["find_trims", "continue_trim", "trim_selected", "TrimSearch", "TrimOrbit", "TrimBranch"]
@@ -112,25 +112,37 @@ class _Problem:
         return {k: float(params[k]) for k in self.free}
 
     def __call__(self, x, params):
-        return self.shooting(params)(x, self.trim_params(params))
+        out = self.batch([(x, params)])[0]
+        if isinstance(out, Exception):
+            raise out
+        return out
 
     def extra(self, x0, xT, params, aux):
         return self.shooting(params).extra(x0, xT, params, aux)
 
     def batch(self, points):
-        """Flights of many (x, params); one parallel batch per parameter value."""
+        """Flights of many (x, params), every parameter value in one parallel batch (as ``FlightFlow.run_many``)."""
         out: list = [None] * len(points)
-        groups: dict = {}
+        jobs, owners = [], []
         for k, (x, params) in enumerate(points):
             try:
                 shoot = self.shooting(params)
-            except InputError as exc:  # the parameter left its domain
+                tp = self.trim_params(params)
+                p0, v0 = shoot.initial(np.asarray(x, dtype=float), tp)
+                st, sim = shoot.flow.setup(tp)
+            except InputError as exc:  # the parameter or a trim parameter left its domain
                 out[k] = exc
                 continue
-            groups.setdefault(id(shoot), (shoot, []))[1].append((k, x, self.trim_params(params)))
-        for shoot, items in groups.values():
-            for (k, _, _), res in zip(items, shoot.batch([(x, p) for _, x, p in items])):
-                out[k] = res
+            sc = shoot.flow.scenario
+            jobs.append((sim, sim.initial_state(p0, v0, 0.0), (0.0, sc.period),
+                         {"method": st.method, "envelope": st.envelope(), "output_dt": sc.period / N_OUT,
+                          "rtol": sc.rtol, "atol": sc.atol}))
+            owners.append((k, shoot))
+        if jobs:
+            for (k, shoot), res in zip(owners, simulate_many(jobs, workers=self.workers, record=False)):
+                out[k] = ((shoot.state(res.p[-1], res.v[-1]), res) if res.completed else
+                          RuntimeError(f"the one-period flight stopped: {res.reason}"))
+            self._counted(len(jobs))
         return out
 
     def initial(self, x, params):
