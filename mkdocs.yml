@@ -75,6 +75,7 @@ nav:
   - Simulation core: simulation.md
   - Flight control and stability: control.md
   - Orbit families: orbits.md
+  - Orbit search and continuation: continuation.md
   - Sweeps and Monte Carlo: sweeps.md
   - System identification: identification.md
   - 3-D view and renders: viewer.md

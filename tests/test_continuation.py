@@ -156,12 +156,17 @@ def _amplitude(orbit):
     return float(np.hypot(orbit.x0[0], orbit.x0[1] / orbit.params["omega"]))
 
 
-def test_search_finds_the_three_coexisting_duffing_orbits(duffing_branch):
+@pytest.fixture(scope="module")
+def three_orbits():
+    return find_orbits(duffing, [0.0, 0.0], lower=LOWER_3, upper=UPPER_3, params={"F": DUFFING_F, "omega": OMEGA_3},
+                       starts=8, seed=1)
+
+
+def test_search_finds_the_three_coexisting_duffing_orbits(duffing_branch, three_orbits):
     folds = sorted(b.parameter_value for b in duffing_branch.bifurcations)
     omega = OMEGA_3
     assert folds[0] < omega < folds[1]
-    search = find_orbits(duffing, [0.0, 0.0], lower=LOWER_3, upper=UPPER_3, params={"F": DUFFING_F,
-                         "omega": omega}, starts=8, seed=1)
+    search = three_orbits
     assert len(search.orbits) == 3 and search.n_starts == 8
     orbits = sorted(search.orbits, key=_amplitude)
     assert [o.stable for o in orbits] == [True, False, True]
@@ -190,10 +195,9 @@ def _interp(points, k, omega):
     return (1 - w) * a.x0 + w * b.x0
 
 
-def test_deflation_finds_every_duffing_orbit_from_one_basin():
-    omega = OMEGA_3
-    kwargs = dict(lower=LOWER_3, upper=UPPER_3, params={"F": DUFFING_F, "omega": omega})
-    known = find_orbits(duffing, [0.0, 0.0], starts=8, seed=1, **kwargs).orbits
+def test_deflation_finds_every_duffing_orbit_from_one_basin(three_orbits):
+    kwargs = dict(lower=LOWER_3, upper=UPPER_3, params={"F": DUFFING_F, "omega": OMEGA_3})
+    known = three_orbits.orbits
     assert len(known) == 3
     rng = np.random.default_rng(3)
     for target in [max(known, key=_amplitude)]:   # starts in the basin of the large orbit

@@ -1424,10 +1424,8 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
     cos_turn = math.cos(opts["max_turn"])
 
     def finish(reason):
-        if points[-1].kind not in ("start",) or len(points) > 1:
-            last = points[-1]
-            if last.kind == "regular":
-                points[-1] = BranchPoint(**{**last.__dict__, "kind": "end"})
+        if points[-1].kind == "regular":
+            points[-1] = BranchPoint(**{**points[-1].__dict__, "kind": "end"})
         return Branch(parameter=parameter, points=points, bifurcations=bifurcations, stop_reason=reason,
                       names=system.names, period=period, n_evaluations=system.n_evaluations, _setup=setup)
 
