@@ -226,6 +226,10 @@ def test_deflation_finds_all_five_roots_of_a_polynomial_family():
         search = find_orbits(flow, [0.0], lower=[-5.0], upper=[5.0], params={"s": s}, design=design)
         found = np.sort([o.z[0] for o in search.orbits])
         np.testing.assert_allclose(found, s * roots, atol=1e-9)
+        # deflating only after a start that found something new: the first start, from which all are found
+        lean = find_orbits(flow, [0.0], lower=[-5.0], upper=[5.0], params={"s": s}, design=design, deflation="new")
+        np.testing.assert_allclose(np.sort([o.z[0] for o in lean.orbits]), s * roots, atol=1e-9)
+        assert lean.n_evaluations < search.n_evaluations
         # the fixed point x* of x + p(x) has the multiplier 1 + p'(x*)
         for orbit in search.orbits:
             slope = np.prod([orbit.z[0] - s * r for r in roots if abs(orbit.z[0] - s * r) > 1e-6])

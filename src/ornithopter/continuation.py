@@ -104,6 +104,9 @@ _MAX_MOVE = 0.25
 #: A search iterate with this max|r| (scaled) is polished by Newton on the undeflated residual.
 _POLISH = 1e-3
 
+#: A search solve gives up when |G| has not halved over this many accepted iterations.
+_STALL = 4
+
 #: Distance (box units, max-norm) from a solution of the start of the deflated solve it seeds.
 _SEED_OFFSET = 0.15
 
@@ -115,6 +118,9 @@ _HALVINGS = 8
 
 #: Angle [rad] between consecutive tangents the step control aims at.
 _TARGET_TURN = 0.1
+
+#: Most trial points of the location of one special point.
+_LOCATE_ITER = 16
 
 #: Corrector iterations before a continuation step is declared failed.
 _CORRECTOR_ITER = 12
@@ -689,7 +695,7 @@ def find_orbits(
     starts: int = 32,
     design="sobol",
     seed: int | None = 0,
-    deflation: bool = True,
+    deflation: bool | str = True,
     power: float = 2.0,
     shift: float = 1.0,
     tol: float = 1e-10,
@@ -725,11 +731,12 @@ def find_orbits(
         Latin hypercube, uniform), or the starting unknowns themselves.
     seed : int or None, optional
         Seed of the design.
-    deflation : bool, optional
+    deflation : bool or "new", optional
         After the undeflated iteration from a start, solve the deflated
         residual from the same start until it fails, then from the
-        neighbours of every orbit found (default True); False: plain
-        multi-start.
+        neighbours of every orbit found (default True); ``"new"``: the
+        deflated solves from a start only when its undeflated one failed or
+        found a new orbit; False: plain multi-start.
     neighbours : int, optional
         Deflated solves started next to each orbit found, a step of 0.15 box
         widths along one axis, both ways, axis after axis (default ``2 N``;
@@ -793,6 +800,8 @@ def find_orbits(
             raise InputError(what, value, "must be a positive finite number")
     if not (isinstance(shift, (int, float, np.floating)) and math.isfinite(shift) and shift >= 0):
         raise InputError("shift", shift, "must be a finite number >= 0")
+    if deflation not in (True, False, "new"):
+        raise InputError("deflation", deflation, "must be True, False or 'new'")
     if distance is not None and not callable(distance):
         raise InputError("distance", distance, "must be callable")
     if progress is not None and not callable(progress):
@@ -828,13 +837,15 @@ def find_orbits(
         return _solve(system, z0, roots if deflate else [], lo, width, tol, max_iter, power, shift)
 
     for k, z0 in enumerate(z_starts):
+        n_before = len(roots)
         outcome = solve(z0, False)
         if outcome is not None:
             index = register(*outcome, "start")
             for orbit in found:
                 if orbit["root"] == index:
                     orbit["hits"] += 1
-        while deflation:
+        fresh = outcome is None or len(roots) > n_before
+        while deflation is True or (deflation == "new" and fresh):
             outcome = solve(z0, True)
             if outcome is None:
                 break
@@ -846,7 +857,7 @@ def find_orbits(
             progress(k + 1, len(z_starts))
     # every solution seeds one more deflated solve, from a point next to it (the deflation pushes away from it)
     seeded = 0
-    while deflation and seeded < len(roots):
+    while deflation and seeded < len(roots):  # True or "new"
         root = roots[seeded]
         seeded += 1
         for j in range(n_neighbours):   # a step along each axis, both ways, in turn
@@ -952,10 +963,16 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift):
             return ev.r
         return math.exp(_deflation((z - lo) / width, roots_u, power, shift)[0]) * ev.r
 
+    merits: list[float] = []
+
     def jacobian(z):
         ev = evaluate(z)
         if ev.r is None or _norm(ev.r) <= tol:
             return np.zeros((penalty.size, z.size))  # met (or failed): ends the iteration
+        # called at each accepted iterate: give up when |G| has not halved over the last _STALL of them
+        merits.append(float(np.linalg.norm(deflated(z))))
+        if len(merits) > _STALL and merits[-1] > 0.5 * merits[-1 - _STALL]:
+            raise _Stalled
         J = system.jacobian(z, ev.r)
         if J is None:
             return np.zeros((penalty.size, z.size))
@@ -967,12 +984,19 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift):
 
     inner = 1e-9 * width
     start = np.clip(np.asarray(z0, float), lo + inner, lo + width - inner)
-    solution = least_squares(deflated, start, jac=jacobian, bounds=(lo, lo + width), method="trf",
-                             x_scale="jac", max_nfev=max_iter, ftol=1e-8, xtol=1e-10, gtol=1e-15)
+    try:
+        solution = least_squares(deflated, start, jac=jacobian, bounds=(lo, lo + width), method="trf",
+                                 x_scale="jac", max_nfev=max_iter, ftol=1e-8, xtol=1e-10, gtol=1e-15)
+    except _Stalled:
+        return None
     ev = system.residual(solution.x)
     if ev.r is None or _norm(ev.r) > _POLISH:
         return None
     return _newton(system, solution.x, ev, lo, width, tol, max_iter)
+
+
+class _Stalled(Exception):
+    """A search iteration that stopped making progress."""
 
 
 def _newton(system, z, ev, lo, width, tol, max_iter):
@@ -1534,7 +1558,7 @@ def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
     best = None
     scale = 1.0 + float(np.linalg.norm(y))
     side = 0
-    for _ in range(40):
+    for _ in range(_LOCATE_ITER):
         s = s_b - f_b * (s_b - s_a) / (f_b - f_a)
         if not (min(s_a, s_b) < s < max(s_a, s_b)):
             s = 0.5 * (s_a + s_b)
