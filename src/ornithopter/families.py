@@ -226,6 +226,9 @@ def default_bounds(scenario) -> dict:
 
 
 def _bounds(scenario, bounds) -> dict:
+    if len(scenario.trim_free) != 2:
+        raise InputError("trim.free", list(scenario.trim_free), "the orbit search needs exactly two free trim "
+                                                                "parameters (for the mean airspeed and climb rate)")
     names = (*STATE_NAMES, *scenario.trim_free)
     box = default_bounds(scenario)
     for key, pair in dict(bounds or {}).items():
@@ -613,6 +616,8 @@ def check_continuation(scenario, parameter: str, lo: float, hi: float):
         model continuation does not follow (``control.law``, ``aero.model``).
     """
     p = resolve(scenario, parameter, key="parameter")
+    if len(scenario.trim_free) != 2:
+        raise InputError("trim.free", list(scenario.trim_free), "continuation needs exactly two free trim parameters")
     if parameter in scenario.trim_free:
         raise InputError("parameter", parameter, "is a free trim parameter of the scenario (the trim solves for it); "
                                                  "continue in another one")
