@@ -338,7 +338,12 @@ def test_neimark_sacker_point_of_a_map_with_a_closed_form():
     assert abs(ns.parameter_value - math.sqrt(0.4)) < 1e-8         # ρ(μ) = 1
     assert abs(abs(ns.multiplier) - 1.0) < 1e-7
     assert abs(np.angle(ns.multiplier) - THETA) < 1e-7
-    for p in branch.points:
+    # the same point when the continuation works in scaled unknowns
+    scaled = continue_orbit(_ns_map, [0.0, 0.0], "mu", (0.0, 1.0), params={"mu": 0.0}, unit=[0.5, 0.25, 2.0])
+    assert [b.kind for b in scaled.bifurcations] == ["neimark_sacker"]
+    assert abs(scaled.bifurcations[0].parameter_value - math.sqrt(0.4)) < 1e-8
+    assert scaled.points[-1].parameter_value == 1.0
+    for p in branch.points + scaled.points:
         mu = p.parameter_value
         np.testing.assert_allclose(p.x0, [mu, mu * mu], atol=1e-10)
         np.testing.assert_allclose(np.abs(p.multipliers), 0.6 + mu * mu, rtol=1e-6)
@@ -448,6 +453,10 @@ def test_other_bad_search_input():
         find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], design="grid")
     with pytest.raises(InputError, match="design"):
         find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], design=np.zeros((3, 3)))
+    with pytest.raises(InputError, match="unit"):
+        continue_orbit(_never, [0.0, 0.0], "omega", (0.0, 2.0), params={"omega": 1.0}, unit=[1.0, 0.0, 1.0])
+    with pytest.raises(InputError, match="deflation"):
+        find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], deflation="always")
     with pytest.raises(InputError, match="starts"):
         find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], starts=0)
 

@@ -284,7 +284,8 @@ class BranchPoint:
     residual : float
         Max-norm of the scaled residuals.
     tangent : ndarray, shape (N + 1,)
-        Unit tangent of the branch in ``(z, λ)``, oriented along the branch.
+        Unit tangent of the branch in the scaled unknowns ``(z, λ) / unit``,
+        oriented along the branch.
     aux : object
         The flow map's auxiliary output at ``x0``.
     """
@@ -461,7 +462,7 @@ class _System:
     """Scaled residuals ``r(y)`` of the unknowns ``y = z`` or ``y = (z, λ)``, with batch flows and FD Jacobians."""
 
     def __init__(self, flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch,
-                 step, parameter=None, period=1):
+                 step, parameter=None, period=1, unit=None):
         self.flow_map, self.x_start, self.free_idx, self.periodic_idx = flow_map, x_start, free_idx, periodic_idx
         self.params, self.free_names, self.extra, self.batch = params, free_names, extra, batch
         self.step, self.parameter, self.period = step, parameter, period
@@ -469,8 +470,23 @@ class _System:
         self.scale = None
         self.n_evaluations = 0
         self.names = [f"x[{i}]" for i in free_idx] + list(free_names)
+        # the unknowns the iteration sees are y / unit (continuation in scaled units); 1 when not given
+        self.unit = None if unit is None else np.asarray(unit, dtype=float)
+
+    def raw(self, y):
+        """The unknowns in their own units."""
+        return y if self.unit is None else y * self.unit
+
+    def scaled(self, y):
+        """The unknowns in the units of the iteration."""
+        return y if self.unit is None else y / self.unit
+
+    def lam(self, y) -> float:
+        """The continuation parameter of the iteration's unknowns."""
+        return float(self.raw(y)[-1])
 
     def point(self, y):
+        y = self.raw(y)
         nf = self.free_idx.size
         x = self.x_start.copy()
         x[self.free_idx] = y[:nf]
@@ -562,12 +578,14 @@ class _System:
 
     def phi(self, y, J):
         """Monodromy matrix on the periodic states (None when it cannot be computed)."""
-        nf, npd = self.free_idx.size, self.periodic_idx.size
+        npd = self.periodic_idx.size
         if set(self.free_idx.tolist()) == set(self.periodic_idx.tolist()):
             where = {int(i): k for k, i in enumerate(self.free_idx)}
             cols = [where[int(i)] for i in self.periodic_idx]
-            return self.scale[:npd, None] * J[:npd][:, cols] + np.eye(npd)
-        del nf
+            J = J[:npd][:, cols]
+            if self.unit is not None:
+                J = J / self.unit[cols]
+            return self.scale[:npd, None] * J + np.eye(npd)
         x, params = self.point(y)
         try:
             return monodromy(self.flow_map, x, params=params, indices=self.periodic_idx, step=max(self.step, 1e-7),
@@ -1055,6 +1073,7 @@ def continue_orbit(
     batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
     direction: int = +1,
     locate: bool = True,
+    unit=None,
     max_turn: float = 0.5,
     progress: Callable[[int, int], Any] | None = None,
     callback: Callable[[BranchPoint], Any] | None = None,
@@ -1081,7 +1100,8 @@ def continue_orbit(
         As in :func:`ornithopter.orbits.periodic_orbit`; the residuals must
         be as many as the unknowns ``z`` (a square system).
     step : float, optional
-        First arclength step in ``(z, λ)`` (default ``(hi - lo) / 50``).
+        First arclength step in the scaled unknowns ``(z, λ) / unit``
+        (default ``(hi - lo) / 50`` in units of λ).
     min_step, max_step : float, optional
         Smallest and largest step (default ``step / 1e4`` and ``4 * step``).
     max_points : int, optional
@@ -1097,6 +1117,11 @@ def continue_orbit(
         Start towards increasing or decreasing ``λ``.
     locate : bool, optional
         Detect and locate folds, period doublings and Neimark-Sacker points.
+    unit : array_like, shape (N + 1,), optional
+        Typical size of each unknown ``z`` and of ``λ`` (last), positive: the
+        continuation works in ``(z, λ) / unit``, so arclength, tangents and
+        steps weigh the unknowns alike; the finite-difference steps apply to
+        the scaled unknowns too. Default 1.
     max_turn : float, optional
         Largest angle [rad] between consecutive tangents before a step is
         retried shorter.
@@ -1137,15 +1162,18 @@ def continue_orbit(
     x_start, free_idx, periodic_idx, params, free_names = _setup(
         flow_map, x0, free, periodic, params, free_params, extra, batch, step_fd, tol, 1)
     lo, hi = _range(stop, params, parameter, free_names)
+    units = _units(unit, free_idx.size + len(free_names) + 1)
+    if step is None:
+        step = (hi - lo) / 50.0 / (1.0 if units is None else units[-1])
     opts = _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi)
     system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step_fd,
-                     parameter=parameter)
+                     parameter=parameter, unit=units)
     setup = dict(flow_map=flow_map, x0=x_start, parameter=parameter, stop=(lo, hi), params=params, free=free_idx,
                  periodic=periodic_idx, free_params=free_names, extra=extra, scale=scale, batch=batch,
-                 step_fd=step_fd, tol=tol, locate=locate, **opts)
+                 step_fd=step_fd, tol=tol, locate=locate, unit=units, **opts)
 
     z0 = np.concatenate([x_start[free_idx], [params[k] for k in free_names]])
-    y0 = np.concatenate([z0, [params[parameter]]])
+    y0 = system.scaled(np.concatenate([z0, [params[parameter]]]))
     first = system.residual(y0)
     if first.r is None:
         return _failed_start(system, parameter, setup, "the flow map could not be evaluated at the start")
@@ -1156,7 +1184,8 @@ def continue_orbit(
     start = _correct_fixed(system, y0, first, tol)
     if start is None:
         return _failed_start(system, parameter, setup,
-                             f"the start did not converge at {parameter} = {y0[-1]:g} (max|residual| above {tol:g})")
+                             f"the start did not converge at {parameter} = {params[parameter]:g} "
+                             f"(max|residual| above {tol:g})")
     y, ev, A = start
     t = _null(A)
     if t[-1] * direction < 0 or (t[-1] == 0 and t[0] < 0):
@@ -1251,9 +1280,9 @@ def switch_branch(
 
     point = branch.points[bifurcation.index]
     system = _System(twice, s["x0"], s["free"], s["periodic"], s["params"], s["free_params"], s["extra"],
-                     s["scale"], twice_batch, s["step_fd"], parameter=s["parameter"], period=2)
+                     s["scale"], twice_batch, s["step_fd"], parameter=s["parameter"], period=2, unit=s["unit"])
     tol = s["tol"]
-    y_pd = np.concatenate([point.z, [point.parameter_value]])
+    y_pd = system.scaled(np.concatenate([point.z, [point.parameter_value]]))
     ev = system.residual(y_pd)
     setup = dict(s, flow_map=twice, batch=twice_batch, stop=(lo, hi), locate=locate, **opts)
     if ev.r is None:
@@ -1277,9 +1306,9 @@ def switch_branch(
     if not (math.isfinite(h) and h > 0):
         raise InputError("amplitude", amplitude, "must be a positive finite number")
     single = _System(flow_map, s["x0"], s["free"], s["periodic"], s["params"], s["free_params"], None, None,
-                     base_batch, s["step_fd"], parameter=s["parameter"])
+                     base_batch, s["step_fd"], parameter=s["parameter"], unit=s["unit"])
     w_x = np.zeros(s["x0"].size)
-    w_x[s["free"]] = w2[:s["free"].size]
+    w_x[s["free"]] = system.raw(w2)[:s["free"].size]
     first = None
     for _ in range(10):
         # the period-1 branch crosses the predictor's hyperplane nearby: a solution counts when x and F(x)
@@ -1324,6 +1353,18 @@ def _range(stop, params, parameter, free_names, start=None):
     elif not lo <= start <= hi:
         raise InputError("stop", stop, f"must contain the bifurcation's {parameter} = {start}")
     return lo, hi
+
+
+def _units(unit, size):
+    if unit is None:
+        return None
+    try:
+        u = np.asarray(unit, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("unit", unit, "must be numbers") from None
+    if u.shape != (size,) or not np.all(np.isfinite(u) & (u > 0)):
+        raise InputError("unit", unit, f"must be {size} positive numbers: one per unknown, then the parameter's")
+    return u
 
 
 def _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi):
@@ -1423,7 +1464,8 @@ def _tests(system, y, A, t):
 
 def _make_point(system, y, ev, t, info, kind):
     x, params = system.point(y)
-    return BranchPoint(parameter_value=float(y[-1]), x0=x, params=params, z=y[:-1].copy(), multipliers=info["mu"],
+    return BranchPoint(parameter_value=system.lam(y), x0=x, params=params, z=system.raw(y)[:-1].copy(),
+                       multipliers=info["mu"],
                        stable=_stable(info["mu"]), kind=kind, residual=_norm(ev.r), tangent=t.copy(), aux=ev.aux)
 
 
@@ -1457,7 +1499,7 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
         return finish("stopped by the callback")
     while True:
         if n_regular >= opts["max_points"]:
-            stop_reason = f"max_points = {opts['max_points']} points reached at {parameter} = {y[-1]:.6g}"
+            stop_reason = f"max_points = {opts['max_points']} points reached at {parameter} = {system.lam(y):.6g}"
             break
         step_ok = None
         while h >= opts["min_step"]:
@@ -1472,12 +1514,12 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
             h *= 0.5
         if step_ok is None:
             stop_reason = (f"the corrector failed down to the smallest step min_step = {opts['min_step']:.3g} "
-                           f"at {parameter} = {y[-1]:.6g}")
+                           f"at {parameter} = {system.lam(y):.6g}")
             break
         y_new, ev_new, A_new, t_new = step_ok
-        leaving = not lo <= y_new[-1] <= hi
+        leaving = not lo <= system.lam(y_new) <= hi
         if leaving:
-            edge = hi if y_new[-1] > hi else lo
+            edge = hi if system.lam(y_new) > hi else lo
             end = _to_edge(system, y, y_new, A, edge, tol)
             if end is not None:
                 y_new, ev_new, A_new = end
@@ -1499,18 +1541,18 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
                 points.append(_make_point(system, yb, evb, tb, infob, kind))
                 mult, vec = _critical(kind, infob)
                 xb, pb = system.point(yb)
-                bifurcations.append(Bifurcation(kind=kind, parameter_value=float(yb[-1]), multiplier=mult,
+                bifurcations.append(Bifurcation(kind=kind, parameter_value=system.lam(yb), multiplier=mult,
                                                 index=len(points) - 1, x0=xb, params=pb, eigenvector=vec,
                                                 test_value=float(infob[key])))
         # keep special points in branch order (by arclength from y) when several were found in one step
-        _sort_tail(points, bifurcations, y, t)
+        _sort_tail(points, bifurcations, system, y, t)
         kind = "end" if leaving else "regular"
         points.append(_make_point(system, y_new, ev_new, t_new, info_new, kind))
         n_regular += 1
         if opts["progress"] is not None:
             opts["progress"](n_regular, opts["max_points"])
         if opts["callback"] is not None and opts["callback"](points[-1]) is False:
-            stop_reason = f"stopped by the callback at {parameter} = {y_new[-1]:.6g}"
+            stop_reason = f"stopped by the callback at {parameter} = {system.lam(y_new):.6g}"
             break
         if leaving:
             break
@@ -1521,7 +1563,7 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
     return finish(stop_reason)
 
 
-def _sort_tail(points, bifurcations, y, t):
+def _sort_tail(points, bifurcations, system, y, t):
     """Order the special points appended after the last regular point by their arclength from it."""
     k = len(points)
     while k > 0 and points[k - 1].kind in ("fold", "period_doubling", "neimark_sacker"):
@@ -1529,7 +1571,7 @@ def _sort_tail(points, bifurcations, y, t):
     tail = points[k:]
     if len(tail) < 2:
         return
-    key = [float(np.dot(t, np.concatenate([p.z, [p.parameter_value]]) - y)) for p in tail]
+    key = [float(np.dot(t, system.scaled(np.concatenate([p.z, [p.parameter_value]])) - y)) for p in tail]
     order = np.argsort(key, kind="stable")
     new_tail = [tail[i] for i in order]
     old_index = {id(p): k + i for i, p in enumerate(tail)}
@@ -1544,9 +1586,9 @@ def _sort_tail(points, bifurcations, y, t):
 
 def _to_edge(system, y, y_new, A, edge, tol):
     """The branch point at λ = edge, between y (inside) and y_new (outside)."""
-    frac = (edge - y[-1]) / (y_new[-1] - y[-1])
+    frac = (edge - system.lam(y)) / (system.lam(y_new) - system.lam(y))
     guess = y + frac * (y_new - y)
-    guess[-1] = edge
+    guess[-1] = system.scaled(np.concatenate([np.zeros(y.size - 1), [edge]]))[-1]
     e = np.zeros(y.size)
     e[-1] = 1.0
     return _corrector(system, guess, e, A, tol)
