@@ -95,9 +95,6 @@ from ornithopter.orbits import monodromy
 __all__ = ["find_orbits", "continue_orbit", "switch_branch", "OrbitSearch", "FoundOrbit", "Branch",
            "BranchPoint", "Bifurcation"]
 
-#: Point kinds of a branch.
-_KINDS = ("regular", "fold", "period_doubling", "neimark_sacker", "start", "end")
-
 #: Largest step of a polishing Newton iteration, in units of the box (the max-norm of Δu).
 _MAX_MOVE = 0.25
 
@@ -818,8 +815,9 @@ def find_orbits(
             raise InputError(what, value, "must be a positive finite number")
     if not (isinstance(shift, (int, float, np.floating)) and math.isfinite(shift) and shift >= 0):
         raise InputError("shift", shift, "must be a finite number >= 0")
-    if deflation not in (True, False, "new"):
+    if isinstance(deflation, str) and deflation != "new" or not isinstance(deflation, (bool, np.bool_, str)):
         raise InputError("deflation", deflation, "must be True, False or 'new'")
+    deflation = deflation if deflation == "new" else bool(deflation)
     if distance is not None and not callable(distance):
         raise InputError("distance", distance, "must be callable")
     if progress is not None and not callable(progress):
