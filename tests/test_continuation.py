@@ -187,6 +187,12 @@ def test_search_finds_the_three_coexisting_duffing_orbits(duffing_branch, three_
     assert all(o.basin_share == o.hits / search.n_starts for o in orbits)
     frame = search.to_pandas()
     assert list(frame.columns[:2]) == ["x[0]", "x[1]"] and len(frame) == 3
+    # the leaner search (Broyden updates, deflation after a new orbit only) finds the same three
+    lean = find_orbits(duffing, [0.0, 0.0], lower=LOWER_3, upper=UPPER_3, params={"F": DUFFING_F, "omega": omega},
+                       starts=8, seed=1, jacobian="broyden", deflation="new")
+    assert len(lean.orbits) == 3
+    for orbit in orbits:
+        assert min(np.max(np.abs(orbit.z - o.z)) for o in lean.orbits) < 1e-7
 
 
 def _interp(points, k, omega):
@@ -455,6 +461,8 @@ def test_other_bad_search_input():
         find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], design=np.zeros((3, 3)))
     with pytest.raises(InputError, match="unit"):
         continue_orbit(_never, [0.0, 0.0], "omega", (0.0, 2.0), params={"omega": 1.0}, unit=[1.0, 0.0, 1.0])
+    with pytest.raises(InputError, match="jacobian"):
+        find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], jacobian="central")
     with pytest.raises(InputError, match="deflation"):
         find_orbits(_never, [0.0, 0.0], lower=[0, 0], upper=[1, 1], deflation="always")
     with pytest.raises(InputError, match="starts"):

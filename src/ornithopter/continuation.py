@@ -101,6 +101,9 @@ _MAX_MOVE = 0.25
 #: A search iterate with this max|r| (scaled) is polished by Newton on the undeflated residual.
 _POLISH = 1e-3
 
+#: Cap of log M, the deflation factor's logarithm (M = e^600 already divides out any root).
+_LOG_M_MAX = 600.0
+
 #: A search solve gives up when |G| has not halved over this many accepted iterations.
 _STALL = 4
 
@@ -716,6 +719,7 @@ def find_orbits(
     tol: float = 1e-10,
     max_iter: int = 50,
     step: float = 1e-7,
+    jacobian: str = "forward",
     batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
     neighbours: int | None = None,
     distance: Callable[[np.ndarray, np.ndarray], float] | None = None,
@@ -764,6 +768,10 @@ def find_orbits(
         Newton iterations per solve.
     step : float, optional
         Relative finite-difference step, ``h_j = step * max(1, |z_j|)``.
+    jacobian : {"forward", "broyden"}, optional
+        A forward-difference Jacobian (``N`` flows) at every accepted
+        iterate, or Broyden's rank-one update of the previous one (no flow)
+        where the residual fell by half or more since it.
     batch : callable, optional
         ``batch(points)`` with ``points`` a list of ``(x, params)``, returning
         one flow-map output per point (an exception instance marks a failure);
@@ -818,6 +826,8 @@ def find_orbits(
     if isinstance(deflation, str) and deflation != "new" or not isinstance(deflation, (bool, np.bool_, str)):
         raise InputError("deflation", deflation, "must be True, False or 'new'")
     deflation = deflation if deflation == "new" else bool(deflation)
+    if jacobian not in ("forward", "broyden"):
+        raise InputError("jacobian", jacobian, "must be 'forward' or 'broyden'")
     if distance is not None and not callable(distance):
         raise InputError("distance", distance, "must be callable")
     if progress is not None and not callable(progress):
@@ -850,7 +860,8 @@ def find_orbits(
         return len(roots) - 1
 
     def solve(z0, deflate):
-        return _solve(system, z0, roots if deflate else [], lo, width, tol, max_iter, power, shift)
+        return _solve(system, z0, roots if deflate else [], lo, width, tol, max_iter, power, shift,
+                      broyden=jacobian == "broyden")
 
     for k, z0 in enumerate(z_starts):
         n_before = len(roots)
@@ -939,23 +950,28 @@ def _design(design, n, seed, lo, hi):
 
 
 def _deflation(u, roots_u, power, shift):
-    """log M(u) and its gradient in u."""
+    """log M(u) (at most _LOG_M_MAX) and its gradient in u, in a form that cannot overflow.
+
+    ``log(d^-p + σ) = -p log d + log1p(σ d^p)`` and its gradient ``-p (u - u_i) / (d² (1 + σ d^p))``.
+    """
     log_m, grad = 0.0, np.zeros_like(u)
     for root in roots_u:
         diff = u - root
-        dist = max(float(np.linalg.norm(diff)), 1e-300)
-        a = dist ** (-power)
-        log_m += math.log(a + shift)
-        grad += (-power * dist ** (-power - 2) * diff) / (a + shift)
-    return log_m, grad
+        dist = max(float(np.linalg.norm(diff)), 1e-150)
+        dp = math.exp(min(power * math.log(dist), 700.0))
+        log_m += -power * math.log(dist) + math.log1p(shift * dp)
+        grad += -power * diff / (dist * dist * (1.0 + shift * dp))
+    return min(log_m, _LOG_M_MAX), grad
 
 
-def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift):
+def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift, broyden=False):
     """Solve r(z) = 0 from z0 inside the box, deflated by ``roots``; then polish undeflated.
 
     The (deflated) residual is minimised by the trust-region reflective method of
     ``scipy.optimize.least_squares`` within the box; a point it leaves with ``max|r| <= _POLISH`` is
     polished by Newton on the undeflated residual. Returns (z, evaluation, Jacobian at z) or None.
+    With ``broyden``, the Jacobian of an accepted iterate where |G| fell by half or more since the
+    previous one is the previous one's with Broyden's rank-one update (no flows).
     """
     roots_u = [(root - lo) / width for root in roots]
     first = system.residual(np.asarray(z0, float))
@@ -980,15 +996,29 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift):
         return math.exp(_deflation((z - lo) / width, roots_u, power, shift)[0]) * ev.r
 
     merits: list[float] = []
+    last: list = []
 
     def jacobian(z):
         ev = evaluate(z)
         if ev.r is None or _norm(ev.r) <= tol:
             return np.zeros((penalty.size, z.size))  # met (or failed): ends the iteration
         # called at each accepted iterate: give up when |G| has not halved over the last _STALL of them
-        merits.append(float(np.linalg.norm(deflated(z))))
+        g = deflated(z)
+        merits.append(float(np.linalg.norm(g)))
         if len(merits) > _STALL and merits[-1] > 0.5 * merits[-1 - _STALL]:
             raise _Stalled
+        if broyden and last and merits[-1] <= 0.5 * merits[-2]:
+            z_prev, g_prev, jg_prev = last
+            dz = z - z_prev
+            jg = jg_prev + np.outer(g - g_prev - jg_prev @ dz, dz) / (dz @ dz)
+            last[:] = [z.copy(), g.copy(), jg]
+            return jg
+        jg = fresh_jacobian(z, ev)
+        if broyden:
+            last[:] = [z.copy(), g.copy(), jg]
+        return jg
+
+    def fresh_jacobian(z, ev):
         J = system.jacobian(z, ev.r)
         if J is None:
             return np.zeros((penalty.size, z.size))
@@ -1005,7 +1035,7 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift):
                                  x_scale="jac", max_nfev=max_iter, ftol=1e-8, xtol=1e-10, gtol=1e-15)
     except _Stalled:
         return None
-    ev = system.residual(solution.x)
+    ev = evaluate(solution.x)
     if ev.r is None or _norm(ev.r) > _POLISH:
         return None
     return _newton(system, solution.x, ev, lo, width, tol, max_iter)
