@@ -72,7 +72,7 @@ def test_orbits_writes_the_sorted_orbit_list_and_figure(tmp_path, capsys):
 @pytest.mark.slow
 def test_continue_writes_the_branch_tables_and_diagram(tmp_path, capsys):
     out = tmp_path / "branch"
-    rc = main(["continue", "--parameter", "flight.airspeed", "--range", "4.95:5.05", "--max-points", "4",
+    rc = main(["continue", "--parameter", "flight.airspeed", "--range", "4.95:5.05", "--max-points", "10",
                "--output", str(out), "--quiet"])
     assert rc == 0, capsys.readouterr().err
     assert check_results(out).complete

@@ -63,6 +63,14 @@ SAMPLES = 128
 #: Newton iterations of each solve of the search (a start that has not converged by then is given up).
 SEARCH_ITERATIONS = 15
 
+#: Deflated solves of the search seeded next to each orbit found (besides those from a start that found a new
+#: orbit or failed).
+NEIGHBOURS = 2
+
+#: Typical sizes of the continuation's unknowns u, w [m/s], q [rad/s], Θ [rad] (the parameters': see
+#: :func:`_unit`): the arclength weighs them alike.
+STATE_UNIT = (1.0, 1.0, 1.0, 0.1)
+
 #: Point types of a branch table (the generic ones; ``start`` the orbit continued from).
 POINT_TYPES = ("start", "regular", "fold", "period_doubling", "neimark_sacker", "end")
 
@@ -456,7 +464,8 @@ def find_trims(scenario, *, starts: int | None = None, seed: int = 0, bounds=Non
     try:
         search = find_orbits(problem, x0, lower=lower, upper=upper, params=params, free_params=list(scenario.trim_free),
                              extra=problem.extra, starts=int(n_starts), seed=seed, tol=0.1 * scenario.trim_tolerance,
-                             max_iter=SEARCH_ITERATIONS, step=STEP, batch=problem.batch, progress=step)
+                             max_iter=SEARCH_ITERATIONS, step=STEP, batch=problem.batch, progress=step,
+                             jacobian="broyden", deflation="new", neighbours=NEIGHBOURS)
     finally:
         if bar is not None:
             bar.close()
@@ -605,6 +614,17 @@ def _draw_branch(ax, frame, parameter: str, y: str) -> None:
     ax.legend(fontsize="small")
 
 
+def _unit(scenario, lo: float, hi: float) -> np.ndarray:
+    """Typical sizes of (u, w, q, Θ, the free parameters, λ): an angle parameter 0.05 rad, another a third of its
+    starting value (0.1 when 0), λ a fifth of the range."""
+    from .scenario.parameters import trim_parameter
+
+    sizes = list(STATE_UNIT)
+    for name, start in start_parameters(scenario).items():
+        sizes.append(0.05 if trim_parameter(name).unit == "rad" else (abs(start) / 3.0 if start else 0.1))
+    return np.array([*sizes, (hi - lo) / 5.0])
+
+
 def check_continuation(scenario, parameter: str, lo: float, hi: float):
     """Check a continuation's input before any work: (Parameter, start value).
 
@@ -661,7 +681,9 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     progress : bool
         Progress bar (one step per point).
     step : float, optional
-        First arclength step in (u, w, q, Θ, parameters, λ) (default (hi − lo)/50).
+        First arclength step in (u, w, q, Θ, parameters, λ) divided by their typical sizes (1 m/s,
+        1 m/s, 1 rad/s, 0.1 rad, 0.05 rad for an angle parameter, a third of another's starting
+        value, a fifth of the range for λ); default 0.2, a fiftieth of the range in λ alone.
     max_points : int
         Most regular points each way.
     switch : bool
@@ -702,7 +724,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     x0 = _state_of(start)
     tol = 0.1 * scenario.trim_tolerance
     common = dict(params=params, free_params=free, extra=problem.extra, tol=tol, step_fd=STEP, batch=problem.batch,
-                  step=step, max_points=max_points)
+                  step=step, max_points=max_points, unit=_unit(scenario, lo, hi))
     done = [0]
 
     def tick(*_):
