@@ -17,7 +17,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from ornithopter.continuation import (Bifurcation, Branch, continue_orbit, find_orbits, switch_branch)
+from ornithopter.continuation import (Bifurcation, Branch, continue_bifurcation, continue_orbit, find_orbits,
+                                      switch_branch)
 from ornithopter.errors import InputError
 
 # ------------------------------------------------------------------------------------------------
@@ -354,6 +355,77 @@ def test_neimark_sacker_point_of_a_map_with_a_closed_form():
         np.testing.assert_allclose(p.x0, [mu, mu * mu], atol=1e-10)
         np.testing.assert_allclose(np.abs(p.multipliers), 0.6 + mu * mu, rtol=1e-6)
         assert p.stable == (0.6 + mu * mu < 1.0) or abs(0.6 + mu * mu - 1.0) < 1e-6
+
+
+# ------------------------------------------------------------------------------------------------
+# two-parameter continuation
+# ------------------------------------------------------------------------------------------------
+
+def _cusp(x, params):
+    """Fixed points a + b x - x³ = 0; folds on b = 3x², a = -2x³ (the cusp 4b³ = 27a²), doublings on b - 3x² = -4."""
+    return x + 0.5 * (params["a"] + params["b"] * x - x ** 3)
+
+
+@pytest.fixture(scope="module")
+def cusp_branch():
+    return continue_orbit(_cusp, [-1.2], "a", (-1.0, 1.0), params={"a": -1.0, "b": 1.0})
+
+
+def test_the_fold_curve_of_the_cusp_map(cusp_branch):
+    assert [b.kind for b in cusp_branch.bifurcations] == ["period_doubling", "fold", "fold", "period_doubling"]
+    fold = cusp_branch.bifurcations[1]
+    curve = continue_bifurcation(cusp_branch, fold, _cusp, "b", (-0.5, 1.0), direction=-1)
+    assert curve.complete and curve.names == ["x[0]", "a"] and curve.parameter == "b"
+    for p in curve.points:
+        x, a, b = p.z[0], p.z[1], p.parameter_value
+        assert abs(b - 3 * x * x) < 1e-8 and abs(a + 2 * x ** 3) < 1e-8
+        assert abs(p.multipliers[0] - 1.0) < 1e-6
+    # down to the cusp at b = 0, where the two folds meet, and back up along the other fold
+    assert 0.0 <= min(p.parameter_value for p in curve.points) < 1e-3
+    end = curve.points[-1]
+    assert end.parameter_value == 1.0 and abs(end.z[1] + 2 / (3 * math.sqrt(3))) < 1e-8
+    assert abs(end.z[1] + fold.parameter_value) < 1e-7   # the branch's other fold
+
+
+def test_the_period_doubling_curve_of_the_cusp_map(cusp_branch):
+    pd = cusp_branch.bifurcations[0]
+    curve = continue_bifurcation(cusp_branch, pd, _cusp, "b", (-0.5, 1.0), direction=-1)
+    assert curve.complete and curve.points[-1].parameter_value == -0.5
+    for p in curve.points:
+        x, a, b = p.z[0], p.z[1], p.parameter_value
+        assert abs(b - 3 * x * x + 4) < 1e-8 and abs(a + b * x - x ** 3) < 1e-10
+        assert abs(p.multipliers[0] + 1.0) < 1e-6
+
+
+@pytest.mark.slow
+def test_the_duffing_fold_curve_runs_through_its_cusp_to_the_other_fold(duffing_branch):
+    upper, lower = sorted((b for b in duffing_branch.bifurcations if b.kind == "fold"),
+                          key=lambda b: -b.parameter_value)
+    curve = continue_bifurcation(duffing_branch, upper, duffing, "F", (0.05, DUFFING_F), direction=-1, step=0.05)
+    assert curve.complete and curve.names == ["x[0]", "x[1]", "omega"]
+    cusp = min(p.parameter_value for p in curve.points)
+    assert 0.1 < cusp < 0.3            # the hysteresis closes at a cusp above F = 0.05
+    end = curve.points[-1]
+    assert end.parameter_value == DUFFING_F and abs(end.z[2] - lower.parameter_value) < 1e-6
+    c, k, beta = DUFFING["c"], DUFFING["k"], DUFFING["beta"]
+    for p in curve.points[::6]:        # every point a fold of the ODE: x(T) = x0 and det(Φ - I) = 0
+        xT, P = _variational(lambda X, V: -c * V - k * X - beta * X ** 3, lambda X: np.array(
+            [[0.0, 1.0], [-k - 3 * beta * X * X, -c]]), p.x0, p.params["omega"], p.params["F"])
+        assert np.max(np.abs(xT - p.x0)) < 1e-6 and abs(np.linalg.det(P - np.eye(2))) < 1e-4
+
+
+def test_two_parameter_continuation_refuses_bad_input(cusp_branch, helmholtz_branch):
+    fold = cusp_branch.bifurcations[1]
+    with pytest.raises(InputError, match="must differ"):
+        continue_bifurcation(cusp_branch, fold, _cusp, "a", (-1.0, 1.0))
+    with pytest.raises(InputError) as err:
+        continue_bifurcation(cusp_branch, fold, _cusp, "c", (-1.0, 1.0))
+    assert err.value.key == "parameter"
+    with pytest.raises(InputError) as err:
+        continue_bifurcation(cusp_branch, fold, _cusp, "b", (2.0, 3.0))
+    assert err.value.key == "params.b"
+    with pytest.raises(InputError, match="bifurcation"):
+        continue_bifurcation(cusp_branch, helmholtz_branch.bifurcations[0], _cusp, "b", (-1.0, 1.0))
 
 
 # ------------------------------------------------------------------------------------------------

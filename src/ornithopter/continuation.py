@@ -92,8 +92,8 @@ from scipy.stats import qmc
 from ornithopter.errors import InputError
 from ornithopter.orbits import monodromy
 
-__all__ = ["find_orbits", "continue_orbit", "switch_branch", "OrbitSearch", "FoundOrbit", "Branch",
-           "BranchPoint", "Bifurcation"]
+__all__ = ["find_orbits", "continue_orbit", "switch_branch", "continue_bifurcation", "OrbitSearch", "FoundOrbit",
+           "Branch", "BranchPoint", "Bifurcation"]
 
 #: Largest step of a polishing Newton iteration, in units of the box (the max-norm of Δu).
 _MAX_MOVE = 0.25
@@ -544,6 +544,9 @@ class _System:
 
     def residual(self, y) -> _Eval:
         return self.evaluate([y])[0]
+
+    def accept(self, y):
+        """A point of the branch was accepted at y (nothing to update here)."""
 
     def jacobian(self, y, r0, central=False):
         """Forward- (or central-) difference Jacobian of r at y; one-sided where a flow fails."""
@@ -1363,6 +1366,228 @@ def switch_branch(
     return _march(system, y, ev, A, t, s["parameter"], lo, hi, tol, locate, opts, setup, period=2)
 
 
+def continue_bifurcation(
+    branch: Branch,
+    bifurcation: Bifurcation,
+    flow_map: Callable[[np.ndarray, dict[str, float]], Any],
+    parameter: str,
+    stop: tuple[float, float],
+    *,
+    step: float | None = None,
+    min_step: float | None = None,
+    max_step: float | None = None,
+    max_points: int = 200,
+    tol: float | None = None,
+    step_inner: float = 1e-5,
+    direction: int = +1,
+    unit=None,
+    max_turn: float = 0.5,
+    progress: Callable[[int, int], Any] | None = None,
+    callback: Callable[[BranchPoint], Any] | None = None,
+) -> Branch:
+    """Follow a fold or a period doubling in a second parameter (a two-parameter continuation).
+
+    The unknowns are the branch's ``z`` and its parameter ``λ₁``, continued in
+    ``parameter`` (``λ₂``); the residuals are the orbit's and one test
+    function ``g`` of the minimally augmented system (Govaerts, *Numerical
+    Methods for Bifurcations of Dynamical Equilibria*, 2000): with ``B`` the
+    matrix that is singular at the bifurcation (``r_z`` at a fold, ``Φ + I``
+    at a period doubling) and ``b``, ``c`` its right and left singular
+    vectors at the start, ``g`` solves ``[[B, b], [cᵀ, 0]] [v; g] = [0; 1]``
+    and vanishes exactly where ``B`` is singular. ``B`` comes from central
+    differences (step ``step_inner``), so a residual costs ``2 N + 1``
+    flows.
+
+    Parameters
+    ----------
+    branch : Branch
+        A period-1 branch from :func:`continue_orbit`.
+    bifurcation : Bifurcation
+        One of ``branch.bifurcations``, a ``"fold"`` or a
+        ``"period_doubling"`` (the latter when the periodic and free states
+        are the same).
+    flow_map : callable
+        The flow map of ``branch``.
+    parameter : str
+        The second parameter, a key of the branch's ``params``, neither its
+        continuation parameter nor a free one; its value there starts the
+        curve.
+    stop : tuple (lo, hi)
+        The range of the second parameter.
+    step, min_step, max_step, max_points, direction, max_turn, progress, callback
+        As in :func:`continue_orbit` (``step`` default ``(hi - lo) / 50``).
+    tol : float, optional
+        Corrector tolerance (default that of ``branch``).
+    step_inner : float, optional
+        Relative step of the central differences of ``B``.
+    unit : array_like, shape (N + 2,), optional
+        Typical sizes of ``z``, ``λ₁`` and ``λ₂``.
+
+    Returns
+    -------
+    Branch
+        ``parameter`` is the second parameter; ``names`` are the branch's
+        unknowns then its parameter; the points' multipliers are those of
+        the orbits along the curve (one of them at +1 or -1). No special
+        points are located.
+
+    Raises
+    ------
+    ornithopter.errors.InputError
+        On a bifurcation of another kind or branch, an unknown or repeated
+        parameter, an empty range or one without the start.
+    """
+    if not isinstance(branch, Branch) or not branch._setup or branch.period != 1:
+        raise InputError("branch", branch, "must be a period-1 Branch returned by continue_orbit")
+    if not isinstance(bifurcation, Bifurcation) or bifurcation not in branch.bifurcations:
+        raise InputError("bifurcation", bifurcation, "must be one of branch.bifurcations")
+    if bifurcation.kind not in ("fold", "period_doubling"):
+        raise InputError("bifurcation.kind", bifurcation.kind, "two-parameter continuation follows a 'fold' or a "
+                                                              "'period_doubling'")
+    if not callable(flow_map):
+        raise InputError("flow_map", flow_map, "must be callable")
+    s = branch._setup
+    first = s["parameter"]
+    if parameter == first:
+        raise InputError("parameter", parameter, f"must differ from the branch's parameter {first!r}")
+    free_names = [*s["free_params"], first]
+    lo, hi = _range(stop, s["params"], parameter, free_names)
+    if bifurcation.kind == "period_doubling" and set(s["free"].tolist()) != set(s["periodic"].tolist()):
+        raise InputError("bifurcation.kind", bifurcation.kind, "a period doubling is followed when the periodic "
+                                                              "and free states are the same")
+    n = s["free"].size + len(free_names)
+    units = _units(unit, n + 1)
+    if step is None:
+        step = (hi - lo) / 50.0 / (1.0 if units is None else units[-1])
+    opts = _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi)
+    step_inner = _positive_number(step_inner, "step_inner")
+    tol = s["tol"] if tol is None else _positive_number(tol, "tol")
+    point = branch.points[bifurcation.index]
+    params = dict(point.params)
+    params[parameter] = s["params"][parameter]
+    system = _Augmented(bifurcation.kind, flow_map, s["x0"], s["free"], s["periodic"], params, free_names,
+                        s["extra"], s["scale"], s["batch"], s["step_fd"], step_inner, parameter=parameter, unit=units)
+    setup = dict(s, flow_map=flow_map, parameter=parameter, stop=(lo, hi), params=params, free_params=free_names,
+                 unit=units, tol=tol, locate=False, **opts)
+    y0 = system.scaled(np.concatenate([point.z, [point.parameter_value, params[parameter]]]))
+    if not system.border(y0):
+        return _failed_start(system, parameter, setup, "the bifurcation's matrix could not be evaluated")
+    ev = system.residual(y0)
+    if ev.r is None:
+        return _failed_start(system, parameter, setup, "the flow map could not be evaluated at the start")
+    start = _correct_fixed(system, y0, ev, tol)
+    if start is None:
+        return _failed_start(system, parameter, setup, f"the {bifurcation.kind} did not converge at {parameter} = "
+                                                       f"{params[parameter]:g}")
+    y, ev, A = start
+    t = _null(A)
+    if t[-1] * direction < 0 or (t[-1] == 0 and t[0] < 0):
+        t = -t
+    return _march(system, y, ev, A, t, parameter, lo, hi, tol, False, opts, setup, period=1)
+
+
+def _positive_number(value, what):
+    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
+        raise InputError(what, value, "must be a positive finite number")
+    return float(value)
+
+
+class _Augmented(_System):
+    """The orbit's residuals plus the bordered test function g of a fold (of r_z) or a period doubling (of Φ + I)."""
+
+    def __init__(self, kind, flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch,
+                 step, step_inner, parameter, unit):
+        super().__init__(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step,
+                         parameter=parameter, unit=unit)
+        self.kind, self.step_inner = kind, step_inner
+        self.n = free_idx.size + len(free_names) - 1          # the orbit's unknowns z
+        self.names = self.names[:]                            # z's names, then the first parameter
+        self.b = self.c = None
+        self.rz: dict[bytes, np.ndarray] = {}
+        self.matrices: dict[bytes, np.ndarray] = {}
+
+    def _matrix(self, y, r0, plus, minus):
+        """(B, r_z) at y from the orbit residuals there and at y ± h e_j (j < n); (None, None) on a failure."""
+        if r0 is None or any(e.r is None for e in plus + minus):
+            return None, None
+        h = self.step_inner * np.maximum(1.0, np.abs(y[:self.n]))
+        rz = np.column_stack([(p.r - m.r) / (2.0 * hj) for p, m, hj in zip(plus, minus, h)])
+        if self.kind == "fold":
+            return rz, rz
+        phi = _System.phi(self, y, rz)
+        return phi + np.eye(phi.shape[0]), rz
+
+    def _orbit(self, ys):
+        """Orbit residuals at each y and at its ± stencil in z, all flows through one batch call."""
+        stencil = []
+        for y in ys:
+            h = self.step_inner * np.maximum(1.0, np.abs(y[:self.n]))
+            stencil.append(np.asarray(y, float))
+            for j in range(self.n):
+                e = np.zeros(y.size)
+                e[j] = h[j]
+                stencil.extend([y + e, y - e])
+        evals = _System.evaluate(self, stencil)
+        out, k = [], 0
+        for y in ys:
+            base = evals[k]
+            plus = evals[k + 1:k + 1 + 2 * self.n:2]
+            minus = evals[k + 2:k + 2 + 2 * self.n:2]
+            k += 1 + 2 * self.n
+            out.append((base, *self._matrix(np.asarray(y, float), base.r, plus, minus)))
+        return out
+
+    def border(self, y, B=None) -> bool:
+        """Set the bordering vectors b, c to the singular vectors of B's smallest singular value at y."""
+        if B is None:
+            (_, B, _), = self._orbit([np.asarray(y, float)])
+        if B is None:
+            return False
+        u, _, vt = np.linalg.svd(B)
+        b, c = u[:, -1], vt[-1]
+        if self.b is not None:  # keep the sign of g along the curve
+            b, c = (b if b @ self.b >= 0 else -b), (c if c @ self.c >= 0 else -c)
+        self.b, self.c = b, c
+        return True
+
+    def accept(self, y):
+        """Re-border at each accepted point, so the bordered matrix stays well conditioned along the curve."""
+        B = self.matrices.get(np.asarray(y, float).tobytes())
+        if B is not None:
+            self.border(y, B)
+
+    def evaluate(self, ys) -> list[_Eval]:
+        out = []
+        ys = [np.asarray(y, float) for y in ys]
+        for y, (base, B, rz) in zip(ys, self._orbit(ys)):
+            if base.r is None or B is None:
+                out.append(_Eval(None))
+                continue
+            m = B.shape[0]
+            bordered = np.zeros((m + 1, m + 1))
+            bordered[:m, :m], bordered[:m, m], bordered[m, :m] = B, self.b, self.c
+            try:
+                g = np.linalg.solve(bordered, np.concatenate([np.zeros(m), [1.0]]))[-1]
+            except np.linalg.LinAlgError:
+                out.append(_Eval(None))
+                continue
+            if len(self.rz) > 256:
+                self.rz.clear()
+                self.matrices.clear()
+            self.rz[y.tobytes()] = rz
+            self.matrices[y.tobytes()] = B
+            out.append(_Eval(np.concatenate([base.r, [g]]), base.xT, base.aux))
+        return out
+
+    def phi(self, y, J):
+        """Monodromy matrix of the orbit at y, from the central differences of its residuals."""
+        rz = self.rz.get(np.asarray(y, float).tobytes())
+        if rz is None:
+            self.residual(y)
+            rz = self.rz.get(np.asarray(y, float).tobytes())
+        return None if rz is None else _System.phi(self, y, rz)
+
+
 def _range(stop, params, parameter, free_names, start=None):
     if not isinstance(parameter, str) or parameter not in params:
         raise InputError("parameter", parameter, f"must be one of params: {sorted(params)}")
@@ -1584,6 +1809,7 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
             break
         if leaving:
             break
+        system.accept(y_new)
         # step control from the turn of the tangent: aim at _TARGET_TURN per step
         turn = math.acos(min(1.0, max(-1.0, float(t_new @ t))))
         y, ev, A, t, info = y_new, ev_new, A_new, t_new, info_new
