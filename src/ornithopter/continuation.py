@@ -44,9 +44,12 @@ One parameter ``λ`` is added to the unknowns, ``y = (z, λ)``, and the branch
 corrector solves ``r(y) = 0, t_kᵀ (y - y_pred) = 0`` by a chord iteration
 that starts from the Jacobian of ``y_k`` and is updated by Broyden's rank-one
 formula; a fresh finite-difference Jacobian is taken when the residual falls
-by less than half in an iteration. The step ``h`` grows after an easy
-correction and shrinks after a hard one, a failed one or a tangent that turns
-by more than ``max_turn``. The branch passes folds, since ``λ`` is an unknown.
+by less than half in an iteration. The step ``h`` is scaled after each point
+by ``0.1 rad / turn`` of the tangent (between 1/2 and 2), and a step whose
+corrector fails or whose tangent turns by more than ``max_turn`` is retried
+at half length. The branch passes folds, since ``λ`` is an unknown. With
+``unit`` (typical sizes of ``z`` and ``λ``) all of this happens in
+``y / unit``.
 
 Floquet multipliers and bifurcations
 ------------------------------------
@@ -69,12 +72,20 @@ Neimark-Sacker
 
 Each sign change is located by the Illinois (regula falsi) iteration on the
 arclength between the two points, every trial point corrected onto the
-branch, until the bracket is below ``1e-8 (1 + ||y||)`` or the test function
-below ``tol``. :func:`switch_branch` starts the period-2 family at a period
+branch and its test functions taken from a central-difference Jacobian, until
+the bracket is below ``1e-8 (1 + ||y||)`` (at most 16 trial points).
+:func:`switch_branch` starts the period-2 family at a period
 doubling: the flow map is composed with itself, the branch of ``F∘F`` has two
 tangents there (a two-dimensional null space of its ``[r_z r_λ]``), and the
 predictor follows the one along which ``λ`` is stationary, the period-2
 family being a parabola in ``λ`` about the bifurcation.
+
+Two parameters (:func:`continue_bifurcation`)
+---------------------------------------------
+A fold or a period doubling is followed in a second parameter by the
+minimally augmented system: the orbit's residuals plus the bordered test
+function ``g`` of the matrix that is singular there (``r_z``, or ``Φ + I``),
+with the unknowns ``(z, λ₁)`` continued in ``λ₂``.
 """
 
 from __future__ import annotations
@@ -1664,8 +1675,11 @@ def _correct_fixed(system, y, ev, tol):
     return _corrector(system, y, e, A, tol, ev=ev)
 
 
-def _corrector(system, pred, t, A, tol, ev=None):
-    """Chord/Broyden corrector on r(y) = 0, tᵀ(y - pred) = 0: (y, evaluation, fresh Jacobian at y) or None."""
+def _corrector(system, pred, t, A, tol, ev=None, central=False):
+    """Chord/Broyden corrector on r(y) = 0, tᵀ(y - pred) = 0: (y, evaluation, fresh Jacobian at y) or None.
+
+    The Jacobian returned is a forward- (or, with ``central``, a central-) difference one at the solution.
+    """
     y = pred.copy()
     if ev is None:
         ev = system.residual(y)
@@ -1676,7 +1690,7 @@ def _corrector(system, pred, t, A, tol, ev=None):
     for _ in range(_CORRECTOR_ITER):
         norm = _norm(ev.r)
         if norm <= tol:
-            J = system.jacobian(y, ev.r)
+            J = system.jacobian(y, ev.r, central=central)
             return None if J is None else (y, ev, J)
         F = np.concatenate([ev.r, [t @ (y - pred)]])
         try:
@@ -1858,13 +1872,11 @@ def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
         s = s_b - f_b * (s_b - s_a) / (f_b - f_a)
         if not (min(s_a, s_b) < s < max(s_a, s_b)):
             s = 0.5 * (s_a + s_b)
-        new = _corrector(system, y + s * t, t, A, tol)
+        # the test functions to the accuracy of central differences
+        new = _corrector(system, y + s * t, t, A, tol, central=True)
         if new is None:
             return best
         yc, evc, Ac = new
-        Ac = system.jacobian(yc, evc.r, central=True)  # the test functions to the accuracy of central differences
-        if Ac is None:
-            return best
         tc = _null(Ac)
         if tc @ t < 0:
             tc = -tc
