@@ -358,6 +358,37 @@ def test_neimark_sacker_point_of_a_map_with_a_closed_form():
 
 
 # ------------------------------------------------------------------------------------------------
+# an autonomous orbit: the period free, a phase condition, the trivial multiplier
+# ------------------------------------------------------------------------------------------------
+
+def _hopf(x, params):
+    """Exact flow over T of the Hopf normal form z' = (α + i) z - |z|² z (r' = αr - r³, θ' = 1)."""
+    alpha, T = params["alpha"], params["T"]
+    r0, theta = math.hypot(x[0], x[1]), math.atan2(x[1], x[0])
+    growth = math.exp(2 * alpha * T)
+    r = r0 * math.sqrt(growth) / math.sqrt(1.0 + r0 * r0 * (growth - 1.0) / alpha)
+    return np.array([r * math.cos(theta + T), r * math.sin(theta + T)])
+
+
+def test_the_limit_cycles_of_the_hopf_normal_form():
+    # unknowns x0 and the period T; y0 = 0 is held as the phase condition
+    branch = continue_orbit(_hopf, [0.5, 0.0], "alpha", (0.2, 1.0), params={"alpha": 0.2, "T": 6.0}, free=[0],
+                            free_params=["T"], trivial=True)
+    assert branch.complete and branch.names == ["x[0]", "T"] and not branch.bifurcations
+    for p in branch.points:   # r = √α, T = 2π, multipliers 1 and exp(-2α T)
+        alpha = p.parameter_value
+        assert abs(p.x0[0] - math.sqrt(alpha)) < 1e-9 and p.x0[1] == 0.0
+        assert abs(p.params["T"] - 2 * math.pi) < 1e-9
+        mu = np.sort(np.abs(p.multipliers))
+        assert abs(mu[1] - 1.0) < 1e-6 and abs(mu[0] - math.exp(-4 * math.pi * alpha)) < 1e-6
+        assert p.stable
+    search = find_orbits(_hopf, [0.5, 0.0], lower=[0.1, 5.0], upper=[1.0, 7.0], free=[0], free_params=["T"],
+                         params={"alpha": 0.5, "T": 6.0}, starts=4, trivial=True)
+    assert len(search.orbits) == 1 and search.orbits[0].stable
+    assert abs(search.orbits[0].z[0] - math.sqrt(0.5)) < 1e-9
+
+
+# ------------------------------------------------------------------------------------------------
 # two-parameter continuation
 # ------------------------------------------------------------------------------------------------
 

@@ -483,6 +483,7 @@ class _System:
         self.names = [f"x[{i}]" for i in free_idx] + list(free_names)
         # the unknowns the iteration sees are y / unit (continuation in scaled units); 1 when not given
         self.unit = None if unit is None else np.asarray(unit, dtype=float)
+        self.trivial = False
 
     def raw(self, y):
         """The unknowns in their own units."""
@@ -616,7 +617,11 @@ def _eig(phi, p):
     return values[order].astype(complex), vectors[:, order].astype(complex)
 
 
-def _stable(mu) -> bool:
+def _stable(mu, trivial=False) -> bool:
+    """Every multiplier inside the unit circle (with ``trivial``, all but the one closest to +1)."""
+    mu = np.asarray(mu)
+    if trivial and mu.size:
+        mu = np.delete(mu, int(np.argmin(np.abs(mu - 1.0))))
     return bool(np.all(np.isfinite(mu)) and np.all(np.abs(mu) < 1.0))
 
 
@@ -736,6 +741,7 @@ def find_orbits(
     jacobian: str = "forward",
     batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
     neighbours: int | None = None,
+    trivial: bool = False,
     distance: Callable[[np.ndarray, np.ndarray], float] | None = None,
     dedup_tol: float = 1e-6,
     progress: Callable[[int, int], Any] | None = None,
@@ -774,6 +780,9 @@ def find_orbits(
         Deflated solves started next to each orbit found, a step of 0.15 box
         widths along one axis, both ways, axis after axis (default ``2 N``;
         0: none).
+    trivial : bool, optional
+        Leave the multiplier closest to +1 out of the stability test: the
+        trivial multiplier of an autonomous system's orbit.
     power, shift : float, optional
         Deflation exponent ``p`` and shift ``σ``.
     tol : float, optional
@@ -851,6 +860,7 @@ def find_orbits(
 
     width = hi - lo
     system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step)
+    trivial = bool(trivial)
     if distance is None:
         def distance(a, b):
             return float(np.max(np.abs((a - b) / width)))
@@ -919,7 +929,8 @@ def find_orbits(
         z, ev = item["z"], item["ev"]
         x, p = system.point(z)
         mu, _ = _eig(system.phi(z, item["J"]), periodic_idx.size)
-        orbits.append(FoundOrbit(x0=x, params=p, z=z, residual=_norm(ev.r), multipliers=mu, stable=_stable(mu),
+        orbits.append(FoundOrbit(x0=x, params=p, z=z, residual=_norm(ev.r), multipliers=mu,
+                                 stable=_stable(mu, trivial),
                                  jacobian=item["J"], hits=item["hits"], basin_share=item["hits"] / len(z_starts),
                                  found_by=item["how"], aux=ev.aux))
     return OrbitSearch(orbits=orbits, n_starts=len(z_starts), starts=z_starts, names=names,
@@ -1116,6 +1127,7 @@ def continue_orbit(
     direction: int = +1,
     locate: bool = True,
     unit=None,
+    trivial: bool = False,
     max_turn: float = 0.5,
     progress: Callable[[int, int], Any] | None = None,
     callback: Callable[[BranchPoint], Any] | None = None,
@@ -1164,6 +1176,10 @@ def continue_orbit(
         continuation works in ``(z, λ) / unit``, so arclength, tangents and
         steps weigh the unknowns alike; the finite-difference steps apply to
         the scaled unknowns too. Default 1.
+    trivial : bool, optional
+        Leave the multiplier closest to +1 out of the stability test (an
+        autonomous system's orbit, whose period is then a free parameter
+        and one state a phase condition).
     max_turn : float, optional
         Largest angle [rad] between consecutive tangents before a step is
         retried shorter.
@@ -1210,9 +1226,10 @@ def continue_orbit(
     opts = _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi)
     system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step_fd,
                      parameter=parameter, unit=units)
+    system.trivial = bool(trivial)
     setup = dict(flow_map=flow_map, x0=x_start, parameter=parameter, stop=(lo, hi), params=params, free=free_idx,
                  periodic=periodic_idx, free_params=free_names, extra=extra, scale=scale, batch=batch,
-                 step_fd=step_fd, tol=tol, locate=locate, unit=units, **opts)
+                 step_fd=step_fd, tol=tol, locate=locate, unit=units, trivial=bool(trivial), **opts)
 
     z0 = np.concatenate([x_start[free_idx], [params[k] for k in free_names]])
     y0 = system.scaled(np.concatenate([z0, [params[parameter]]]))
@@ -1323,6 +1340,7 @@ def switch_branch(
     point = branch.points[bifurcation.index]
     system = _System(twice, s["x0"], s["free"], s["periodic"], s["params"], s["free_params"], s["extra"],
                      s["scale"], twice_batch, s["step_fd"], parameter=s["parameter"], period=2, unit=s["unit"])
+    system.trivial = s["trivial"]
     tol = s["tol"]
     y_pd = system.scaled(np.concatenate([point.z, [point.parameter_value]]))
     ev = system.residual(y_pd)
@@ -1478,6 +1496,7 @@ def continue_bifurcation(
     params[parameter] = s["params"][parameter]
     system = _Augmented(bifurcation.kind, flow_map, s["x0"], s["free"], s["periodic"], params, free_names,
                         s["extra"], s["scale"], s["batch"], s["step_fd"], step_inner, parameter=parameter, unit=units)
+    system.trivial = s["trivial"]
     setup = dict(s, flow_map=flow_map, parameter=parameter, stop=(lo, hi), params=params, free_params=free_names,
                  unit=units, tol=tol, locate=False, **opts)
     y0 = system.scaled(np.concatenate([point.z, [point.parameter_value, params[parameter]]]))
@@ -1733,7 +1752,7 @@ def _make_point(system, y, ev, t, info, kind):
     x, params = system.point(y)
     return BranchPoint(parameter_value=system.lam(y), x0=x, params=params, z=system.raw(y)[:-1].copy(),
                        multipliers=info["mu"],
-                       stable=_stable(info["mu"]), kind=kind, residual=_norm(ev.r), tangent=t.copy(), aux=ev.aux)
+                       stable=_stable(info["mu"], system.trivial), kind=kind, residual=_norm(ev.r), tangent=t.copy(), aux=ev.aux)
 
 
 def _critical(kind, info):
