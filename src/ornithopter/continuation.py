@@ -73,7 +73,8 @@ Neimark-Sacker
 Each sign change is located by the Illinois (regula falsi) iteration on the
 arclength between the two points, every trial point corrected onto the
 branch and its test functions taken from a central-difference Jacobian, until
-the bracket is below ``1e-8 (1 + ||y||)`` (at most 16 trial points).
+the bracket is below ``1e-8 (1 + ||y||)`` (at most 16 trial points, and
+no more once |test function| has not halved in 3 of them: its noise floor).
 :func:`switch_branch` starts the period-2 family at a period
 doubling: the flow map is composed with itself, the branch of ``F∘F`` has two
 tangents there (a two-dimensional null space of its ``[r_z r_λ]``), and the
@@ -1887,6 +1888,7 @@ def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
     best = None
     scale = 1.0 + float(np.linalg.norm(y))
     side = 0
+    since = 0   # trial points since |f| last halved: at the noise floor of the test function after 3
     for _ in range(_LOCATE_ITER):
         s = s_b - f_b * (s_b - s_a) / (f_b - f_a)
         if not (min(s_a, s_b) < s < max(s_a, s_b)):
@@ -1903,9 +1905,10 @@ def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
         f = info[key]
         if not np.isfinite(f):
             return best
+        since = 0 if best is None or abs(f) <= 0.5 * abs(best[4][key]) else since + 1
         if best is None or abs(f) < abs(best[4][key]):
             best = (yc, evc, Ac, tc, info)
-        if f == 0 or abs(s_b - s_a) <= 1e-8 * scale:
+        if f == 0 or abs(s_b - s_a) <= 1e-8 * scale or since >= 3:
             break
         if f * f_b < 0:
             s_a, f_a = s_b, f_b
