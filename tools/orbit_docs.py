@@ -52,11 +52,14 @@ def bifurcation_table(doc: dict) -> str:
     """Markdown table of a branch's special points (bifurcations.json)."""
     if not doc["bifurcations"]:
         return "No special point along the branch."
-    lines = ["| type | airspeed [m/s] | critical multiplier | branch | wing.incidence [rad] | Θ [rad] |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| type | airspeed [m/s] | branch, leg | critical multiplier | wing.incidence [rad] | wing.twist_gain [s] | "
+             "Θ [rad] | largest full multipliers |", "|---|---|---|---|---|---|---|---|"]
     for b in doc["bifurcations"]:
-        lines.append(f"| {b['type'].replace('_', ' ')} | {b['parameter_value']:.4f} | {_mu(b['multiplier'])} | "
-                     f"{b['branch']} | {b['parameters']['wing.incidence']:.4f} | {b['state']['pitch']:.4f} |")
+        full = b["floquet_multipliers"]
+        full = "—" if full is None else ", ".join(_mu(z) for z in sorted(full, key=lambda z: -abs(complex(*z)))[:3])
+        lines.append(f"| {b['type'].replace('_', ' ')} | {b['parameter_value']:.4f} | {b['branch']}, {b['leg']} | "
+                     f"{_mu(b['multiplier'])} | {b['parameters']['wing.incidence']:.4f} | "
+                     f"{b['parameters']['wing.twist_gain']:.4f} | {b['state']['pitch']:.4f} | {full} |")
     return "\n".join(lines)
 
 

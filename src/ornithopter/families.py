@@ -534,10 +534,11 @@ class TrimBranch:
         One per point, in branch order (both directions joined at the start; a period-2 branch
         after): the parameter, the unknowns, the longitudinal multipliers, stability, mean joint
         power [W], the five orbit metrics (over the orbit's period: two flap periods on a period-2
-        family), the point type and the branch (0 the orbit's family, 1, 2, ... period-2 families
-        switched onto).
+        family), the point type, the branch (0 the orbit's family, 1, 2, ... period-2 families
+        switched onto) and the leg (``down``, ``up``: the run that left the start towards lower or
+        higher values, which may turn at a fold; ``period_2``).
     bifurcations : list of dict
-        ``type``, ``parameter_value``, ``multiplier`` [re, im], ``branch``, ``state``,
+        ``type``, ``parameter_value``, ``leg``, ``multiplier`` [re, im], ``branch``, ``state``,
         ``parameters`` and ``floquet_multipliers`` (the full set at the point).
     stop_reason : str or None
         Why a branch ended before its range's end; None when every one reached it.
@@ -732,7 +733,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
             bar.update(1)
         done[0] += 1
 
-    branches, labels, switch_failed = [], [], []
+    branches, labels, switch_failed, directions = [], [], [], []
     try:
         for direction in (-1, +1):
             edge = lo if direction < 0 else hi
@@ -741,6 +742,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
             branches.append(continue_orbit(problem, x0, parameter, (lo, hi), direction=direction,
                                            callback=lambda p: (tick(), True)[1], **common))
             labels.append(0)
+            directions.append(direction)
         if switch:
             for b in list(branches):
                 for bif in b.bifurcations:
@@ -757,9 +759,10 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
         if bar is not None:
             bar.close()
     # the branch table: the down-run reversed, then the up-run, then any period-2 family
-    points, owners = [], []
-    period1 = [b for b, lab in zip(branches, labels) if lab == 0]
-    for k, b in enumerate(period1):
+    legs = [("down" if d < 0 else "up") for d in directions] + ["period_2"] * (len(branches) - len(directions))
+    points, owners, leg_of = [], [], []
+    period1 = [(b, leg) for b, lab, leg in zip(branches, labels, legs) if lab == 0]
+    for k, (b, leg) in enumerate(period1):
         seq = list(b.points)
         if len(period1) == 2 and k == 0:
             seq = seq[::-1]
@@ -767,10 +770,12 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
             seq = seq[1:]  # the start, already in the down-run
         points += seq
         owners += [0] * len(seq)
+        leg_of += [leg] * len(seq)
     for b, lab in zip(branches, labels):
         if lab:
             points += list(b.points)
             owners += [lab] * len(b.points)
+            leg_of += ["period_2"] * len(b.points)
     # power and metrics of every point from one recorded period each (the scenario's own law)
     period_of = {lab: b.period for b, lab in zip(branches, labels)}
     cases, scen = [], []
@@ -784,7 +789,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     n_eval += len(cases) + problem.n_evaluations
     names = (*STATE_NAMES, *free)
     rows = []
-    for pt, owner, sc, res in zip(points, owners, scen, flights):
+    for pt, owner, leg, sc, res in zip(points, owners, leg_of, scen, flights):
         power, metrics = _metrics(sc, res, periods=period_of.get(owner, 1))
         mu = np.asarray(pt.multipliers)
         row = {parameter: float(pt.parameter_value), **dict(zip(names, (float(v) for v in pt.z)))}
@@ -792,13 +797,14 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
             row[f"mu{j}_re"], row[f"mu{j}_im"], row[f"mu{j}_abs"] = float(z.real), float(z.imag), float(abs(z))
         row.update(max_abs_multiplier=float(np.max(np.abs(mu))) if mu.size else float("nan"), stable=bool(pt.stable),
                    mean_joint_power_W=power, **metrics, residual=float(pt.residual),
-                   point_type="start" if (owner == 0 and pt.kind == "start") else pt.kind, branch=int(owner))
+                   point_type=("regular" if owner and pt.kind == "start" else pt.kind), branch=int(owner), leg=leg)
         rows.append(row)
     # the special points, with the full multipliers there
     bifs = []
-    for b, lab in zip(branches, labels):
+    for b, lab, leg in zip(branches, labels, legs):
         for bif in b.bifurcations:
             rec = {"type": bif.kind, "parameter": parameter, "parameter_value": float(bif.parameter_value),
+                   "leg": leg,
                    "multiplier": [float(np.real(bif.multiplier)), float(np.imag(bif.multiplier))],
                    "multiplier_modulus": float(abs(bif.multiplier)), "branch": int(lab),
                    "period": int(b.period),
@@ -814,7 +820,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
                 except (InputError, RuntimeError, ValueError):
                     pass
             bifs.append(rec)
-    bifs.sort(key=lambda r: (r["branch"], r["parameter_value"]))
+    bifs.sort(key=lambda r: (r["branch"], r["leg"] != "down", r["parameter_value"]))
     reasons = [f"{'down' if k == 0 and len(period1) == 2 else 'up'}: {b.stop_reason}" if lab == 0 else
                f"period-2 branch {lab}: {b.stop_reason}" for k, (b, lab) in enumerate(zip(branches, labels))
                if b.stop_reason is not None] + switch_failed
