@@ -97,3 +97,26 @@ def test_continue_exits_1_when_the_branch_stops_early(tmp_path, capsys):
     assert rc == 1 and "stopped early" in err, err
     doc = json.loads((out / "bifurcations.json").read_text())
     assert doc["complete"] is False and doc["stop_reason"]
+
+
+@pytest.mark.slow
+def test_trim_follows_the_scenario_select_rule_and_records_it(tmp_path, capsys):
+    scenario = tmp_path / "low_power.toml"
+    scenario.write_text('[scenario]\nname = "low_power"\n[trim]\nselect = "min_power"\nstarts = 2\n')
+    out = tmp_path / "trim"
+    rc = main(["trim", "--scenario", str(scenario), "--output", str(out), "--quiet"])
+    assert rc == 0, capsys.readouterr().err
+    doc = json.loads((out / "trim.json").read_text())
+    sel = doc["selection"]
+    assert sel["rule"] == "min_power" and sel["orbits_found"] >= 1 and sel["index"] == 0
+    assert doc["scenario"]["trim"]["select"] == "min_power"
+
+
+@pytest.mark.slow
+def test_the_flight_summary_records_the_rule():
+    from ornithopter.flight import fly
+    from ornithopter.scenario import default_scenario
+
+    s = fly(default_scenario(), duration=0.3, floquet=False).summary()
+    assert s["trim_select"] == "first" and s["trim_orbits_found"] is None
+    assert s["trim"]["selection"]["rule"] == "first"
