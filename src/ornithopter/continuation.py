@@ -27,7 +27,7 @@ Comput. 37, 2015)
 is solved, with ``u = (z - lower) / (upper - lower)`` the unknowns in units of
 the box and ``z_i`` every orbit found so far, so the iteration cannot return
 to one of them (its Jacobian is ``M (r_z + r ∇log Mᵀ)``). A deflated solve
-that ends with ``max|r| <= 1e-3`` is polished by Newton on the undeflated
+that ends with ``max|r| <= 1e-2`` is polished by Newton on the undeflated
 residual; a new solution is deflated in turn and the deflated solve repeated
 from the same start until it fails. Last, every solution seeds deflated solves
 from its ``neighbours`` (a step of 0.15 box widths along each axis, both
@@ -111,13 +111,13 @@ __all__ = ["find_orbits", "continue_orbit", "switch_branch", "continue_bifurcati
 _MAX_MOVE = 0.25
 
 #: A search iterate with this max|r| (scaled) is polished by Newton on the undeflated residual.
-_POLISH = 1e-3
+_POLISH = 1e-2
 
 #: Cap of log M, the deflation factor's logarithm (M = e^600 already divides out any root).
 _LOG_M_MAX = 600.0
 
 #: A search solve gives up when |G| has not halved over this many accepted iterations.
-_STALL = 4
+_STALL = 6
 
 #: Distance (box units, max-norm) from a solution of the start of the deflated solve it seeds.
 _SEED_OFFSET = 0.15
@@ -789,7 +789,7 @@ def find_orbits(
     tol : float, optional
         Convergence tolerance on the max-norm of the scaled residuals.
     max_iter : int, optional
-        Newton iterations per solve.
+        Iterations (Jacobians) per solve, and per polishing Newton.
     step : float, optional
         Relative finite-difference step, ``h_j = step * max(1, |z_j|)``.
     jacobian : {"forward", "broyden"}, optional
@@ -1023,15 +1023,19 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift, broyden=Fa
 
     merits: list[float] = []
     last: list = []
+    best: list = []   # [|G|, z] of the best accepted iterate
 
     def jacobian(z):
         ev = evaluate(z)
         if ev.r is None or _norm(ev.r) <= tol:
             return np.zeros((penalty.size, z.size))  # met (or failed): ends the iteration
-        # called at each accepted iterate: give up when |G| has not halved over the last _STALL of them
+        # called at each accepted iterate: give up after max_iter of them, or when |G| has not halved over the
+        # last _STALL
         g = deflated(z)
         merits.append(float(np.linalg.norm(g)))
-        if len(merits) > _STALL and merits[-1] > 0.5 * merits[-1 - _STALL]:
+        if not best or merits[-1] < best[0]:
+            best[:] = [merits[-1], z.copy()]
+        if len(merits) > max_iter or (len(merits) > _STALL and merits[-1] > 0.5 * merits[-1 - _STALL]):
             raise _Stalled
         if broyden and last and merits[-1] <= 0.5 * merits[-2]:
             z_prev, g_prev, jg_prev = last
@@ -1057,14 +1061,14 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift, broyden=Fa
     inner = 1e-9 * width
     start = np.clip(np.asarray(z0, float), lo + inner, lo + width - inner)
     try:
-        solution = least_squares(deflated, start, jac=jacobian, bounds=(lo, lo + width), method="trf",
-                                 x_scale="jac", max_nfev=max_iter, ftol=1e-8, xtol=1e-10, gtol=1e-15)
+        z_end = least_squares(deflated, start, jac=jacobian, bounds=(lo, lo + width), method="trf",
+                              x_scale="jac", max_nfev=4 * max_iter + 4, ftol=1e-8, xtol=1e-10, gtol=1e-15).x
     except _Stalled:
-        return None
-    ev = evaluate(solution.x)
+        z_end = best[1]
+    ev = evaluate(z_end)
     if ev.r is None or _norm(ev.r) > _POLISH:
         return None
-    return _newton(system, solution.x, ev, lo, width, tol, max_iter)
+    return _newton(system, z_end, ev, lo, width, tol, max_iter)
 
 
 class _Stalled(Exception):
