@@ -15,9 +15,10 @@ Search (:func:`find_orbits`)
 ----------------------------
 Starts are drawn over the box ``lower <= z <= upper`` (a scrambled Sobol or a
 Latin-hypercube design of :mod:`scipy.stats.qmc`, seeded). From every start
-the residual is driven to zero inside the box by the trust-region reflective
-method of ``scipy.optimize.least_squares`` (a Gauss-Newton iteration with
-forward-difference Jacobians), then polished by Newton; the orbit it reaches
+the residual is driven to zero by damped Newton (Gauss-Newton steps from
+forward-difference Jacobians, a backtracking line search) or, when that
+fails, inside the box by the trust-region reflective method of
+``scipy.optimize.least_squares``, then polished by Newton; the orbit it reaches
 counts one *hit*, and its *basin share* is hits / starts. Then, from the same
 start, the *deflated* residual (Farrell, Birkisson & Funke, SIAM J. Sci.
 Comput. 37, 2015)
@@ -993,7 +994,8 @@ def _deflation(u, roots_u, power, shift):
 def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift, broyden=False):
     """Solve r(z) = 0 from z0 inside the box, deflated by ``roots``; then polish undeflated.
 
-    The (deflated) residual is minimised by the trust-region reflective method of
+    An undeflated solve tries damped Newton first. The (deflated) residual is minimised by the trust-region
+    reflective method of
     ``scipy.optimize.least_squares`` within the box; a point it leaves with ``max|r| <= _POLISH`` is
     polished by Newton on the undeflated residual. Returns (z, evaluation, Jacobian at z) or None.
     With ``broyden``, the Jacobian of an accepted iterate where |G| fell by half or more since the
@@ -1003,6 +1005,12 @@ def _solve(system, z0, roots, lo, width, tol, max_iter, power, shift, broyden=Fa
     first = system.residual(np.asarray(z0, float))
     if first.r is None:
         return None
+    if not roots_u:
+        # an undeflated solve: damped Newton first (it may leave the box by a box width on its way), the
+        # trust region inside the box when that fails
+        newton = _newton(system, np.asarray(z0, float), first, lo, width, tol, max_iter)
+        if newton is not None:
+            return newton
     penalty = np.full(first.r.size, 1e6 * max(1.0, _norm(first.r)))
     cache: dict[bytes, _Eval] = {z0.tobytes(): first}
 
