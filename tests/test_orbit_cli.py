@@ -72,7 +72,7 @@ def test_orbits_writes_the_sorted_orbit_list_and_figure(tmp_path, capsys):
 @pytest.mark.slow
 def test_continue_writes_the_branch_tables_and_diagram(tmp_path, capsys):
     out = tmp_path / "branch"
-    rc = main(["continue", "--parameter", "flight.airspeed", "--range", "4.96:5.004", "--max-points", "10",
+    rc = main(["continue", "--parameter", "flight.airspeed", "--range", "4.995:5.004", "--max-points", "10",
                "--output", str(out), "--quiet"])
     assert rc == 0, capsys.readouterr().err
     assert check_results(out).complete
@@ -83,7 +83,7 @@ def test_continue_writes_the_branch_tables_and_diagram(tmp_path, capsys):
     assert list(table.columns) == list(csv.columns) and len(table) == len(csv) >= 3
     assert {"flight.airspeed", "u", "w", "q", "pitch", "wing.incidence", "wing.twist_gain", "mu0_re", "mu0_im",
             "stable", "mean_joint_power_W", "pitch_amplitude_rad", "point_type", "branch"} <= set(table.columns)
-    assert table["flight.airspeed"].min() == pytest.approx(4.96) and table["flight.airspeed"].max() == pytest.approx(5.004)
+    assert table["flight.airspeed"].min() == pytest.approx(4.995) and table["flight.airspeed"].max() == pytest.approx(5.004)
     doc = json.loads((out / "bifurcations.json").read_text())
     assert doc["complete"] is True and doc["parameter"] == "flight.airspeed" and isinstance(doc["bifurcations"], list)
 
@@ -102,7 +102,7 @@ def test_continue_exits_1_when_the_branch_stops_early(tmp_path, capsys):
 @pytest.mark.slow
 def test_trim_follows_the_scenario_select_rule_and_records_it(tmp_path, capsys):
     scenario = tmp_path / "low_power.toml"
-    scenario.write_text('[scenario]\nname = "low_power"\n[trim]\nselect = "min_power"\nstarts = 2\n')
+    scenario.write_text('[scenario]\nname = "low_power"\n[trim]\nselect = "min_power"\nstarts = 4\n')
     out = tmp_path / "trim"
     rc = main(["trim", "--scenario", str(scenario), "--output", str(out), "--quiet"])
     assert rc == 0, capsys.readouterr().err

@@ -61,11 +61,12 @@ STATE_NAMES = ("u", "w", "q", "pitch")
 SAMPLES = 128
 
 #: Newton iterations of each solve of the search (a start that has not converged by then is given up).
-SEARCH_ITERATIONS = 15
+SEARCH_ITERATIONS = 10
 
 #: Deflated solves of the search seeded next to each orbit found (besides those from a start that found a new
-#: orbit or failed).
-NEIGHBOURS = 2
+#: orbit or failed): none. On the paper scenario (32 starts) two per orbit and 15 iterations cost 4647 flights,
+#: none and 10 iterations 3639, both finding the same two orbits.
+NEIGHBOURS = 0
 
 #: Typical sizes of the continuation's unknowns u, w [m/s], q [rad/s], Θ [rad] (the parameters': see
 #: :func:`_unit`): the arclength weighs them alike.
