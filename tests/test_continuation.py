@@ -277,6 +277,10 @@ def test_helmholtz_period_doubling_and_its_period_two_branch(helmholtz_branch):
 
     period2 = switch_branch(branch, pd, helmholtz, stop=(0.07, 0.09), max_points=40)
     assert period2.period == 2 and period2.complete
+    first = period2.points[0]   # the family starts at the doubling, where its multiplier (-1)² = 1
+    assert first.kind == "start" and first.parameter_value == pd.parameter_value
+    assert np.min(np.abs(first.multipliers - 1.0)) < 1e-3   # a forward-difference Jacobian of F∘F
+    assert [p.kind for p in period2.points[1:]].count("start") == 0
     for point in period2.points[1:]:
         x1 = helmholtz(point.x0, point.params)
         x2 = helmholtz(x1, point.params)
@@ -302,7 +306,8 @@ def test_logistic_map_doubles_at_three_and_its_period_two_orbit_is_exact():
         assert abs(p.multipliers[0].real - (2 - p.parameter_value)) < 1e-5
     period2 = switch_branch(branch, pd, logistic, stop=(2.9, 3.6), max_points=100)
     assert period2.complete and period2.period == 2
-    for p in period2.points:
+    assert period2.points[0].kind == "start" and abs(period2.points[0].x0[0] - 2 / 3) < 1e-8
+    for p in period2.points[1:]:
         r = p.parameter_value
         assert r >= 3.0 - 1e-9
         pair = (r + 1 + np.array([-1.0, 1.0]) * math.sqrt(max((r - 3) * (r + 1), 0.0))) / (2 * r)

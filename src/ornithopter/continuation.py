@@ -1292,8 +1292,9 @@ def switch_branch(
         ``flow_map`` composed with itself (``extra`` sees the state after two
         periods and the ``aux`` of the second).
     amplitude : float, optional
-        Length of the first step along the period-2 tangent (default the
-        first step of ``branch``).
+        Length of the first step along the period-2 tangent (default a
+        quarter of the first step of ``branch``), halved until the corrector
+        lands on a period-2 orbit.
     stop, step, max_points, locate, progress, callback
         As in :func:`continue_orbit` (default: those of ``branch``).
     batch : callable, optional
@@ -1303,8 +1304,9 @@ def switch_branch(
     Returns
     -------
     Branch
-        ``period == 2``; its points' ``x0`` start period-2 orbits, and their
-        multipliers are those of the composed map.
+        ``period == 2``; its first point is the period doubling, the others'
+        ``x0`` start period-2 orbits, and the multipliers are those of the
+        composed map.
 
     Raises
     ------
@@ -1363,6 +1365,7 @@ def switch_branch(
     A = system.jacobian(y_pd, ev.r)
     if A is None:
         return _failed_start(system, s["parameter"], setup, "the period-2 Jacobian failed at the period doubling", 2)
+    ev_pd, A_pd = ev, A
     # two tangents at the branch point of F∘F: the period-1 one, and the period-2 one, along which λ is
     # stationary (the period-2 orbits x and F(x) are the same orbit, so λ is even along that tangent)
     _, _, vt = np.linalg.svd(A)
@@ -1375,7 +1378,7 @@ def switch_branch(
         c = basis.T @ t1
         w2 = basis @ np.array([-c[1], c[0]])
     w2 /= np.linalg.norm(w2)
-    h = opts["step"] if amplitude is None else float(amplitude)
+    h = opts["step"] / 4.0 if amplitude is None else float(amplitude)
     if not (math.isfinite(h) and h > 0):
         raise InputError("amplitude", amplitude, "must be a positive finite number")
     single = _System(flow_map, s["x0"], s["free"], s["periodic"], s["params"], s["free_params"], None, None,
@@ -1405,7 +1408,15 @@ def switch_branch(
     t = _null(A)
     if t @ w2 < 0:
         t = -t
-    return _march(system, y, ev, A, t, s["parameter"], lo, hi, tol, locate, opts, setup, period=2)
+    branch2 = _march(system, y, ev, A, t, s["parameter"], lo, hi, tol, locate, opts, setup, period=2)
+    # the family starts at the period doubling itself (there the period-2 orbit is the period-1 one)
+    start = _make_point(system, y_pd, ev_pd, w2, _tests(system, y_pd, A_pd, w2), "start")
+    rest = [BranchPoint(**{**p.__dict__, "kind": "regular"}) if k == 0 and p.kind == "start" else p
+            for k, p in enumerate(branch2.points)]
+    bifurcations = [Bifurcation(**{**b.__dict__, "index": b.index + 1}) for b in branch2.bifurcations]
+    return Branch(parameter=branch2.parameter, points=[start, *rest], bifurcations=bifurcations,
+                  stop_reason=branch2.stop_reason, names=branch2.names, period=2,
+                  n_evaluations=system.n_evaluations, _setup=setup)
 
 
 def continue_bifurcation(
