@@ -17,8 +17,8 @@ from ..errors import DiskFullError, InputError
 __all__ = ["main"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "trim", "linearize", "scenario", "validate", "mass_properties", "eom", "derive", "aero", "animate", "export", "sweep", "verify",
-                   "identify", "compare", "evaluate")
+COMMAND_MODULES = ("simulate", "trim", "orbits", "continue_", "linearize", "scenario", "validate", "mass_properties", "eom",
+                   "derive", "aero", "animate", "export", "sweep", "verify", "identify", "compare", "evaluate")
 
 
 def build_parser() -> argparse.ArgumentParser:
