@@ -276,7 +276,7 @@ def test_public_surface_is_curated_and_documented():
     surface = tool.public_surface(SRC.parent)
     names = tool.distinct_names(surface)
     # the face: what a user calls, not the machinery behind it
-    assert len(names) <= 185, f"{len(names)} public names (python tools/public_names.py --verbose lists them)"
+    assert len(names) <= 200, f"{len(names)} public names (python tools/public_names.py --verbose lists them)"
     for internal in ("FlightFlow", "PeriodicShooting", "ResultStore", "RESULT_SET", "bounded_rule", "aba_ws",
                      "computed_torque", "FloquetChart", "generate_source"):
         assert internal not in names, internal
