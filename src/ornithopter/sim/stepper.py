@@ -111,7 +111,7 @@ class Stepper:
         self._f = np.empty(ny)
         self._scratch = (np.zeros((16, ny)), np.zeros((7, ny)), np.zeros(ny), np.zeros(ny), np.zeros(ny),
                          np.zeros(4), np.zeros(4))
-        self._grid = np.zeros(0)
+        self._grid = np.zeros(1)
         self._Yout = np.empty((2, ny))
         self._Tout = np.empty(2)
         self.reset(y0, t0)
@@ -200,7 +200,12 @@ class Stepper:
         t_end = float(t_end)
         if t_end <= st[_fused.ST_T]:
             raise ValueError(f"t_end = {t_end} must be later than the current instant {st[_fused.ST_T]}")
-        grid = self._grid if samples is None else np.ascontiguousarray(samples, dtype=float)
+        if samples is None:
+            # one sample at t_end: an empty grid would make the integrator write a sample at every step's end
+            grid = self._grid
+            grid[0] = t_end
+        else:
+            grid = np.ascontiguousarray(samples, dtype=float)
         if grid.size + 2 > self._Tout.size:
             self._Tout = np.empty(grid.size + 2)
             self._Yout = np.empty((grid.size + 2, self._y.size))
@@ -217,7 +222,7 @@ class Stepper:
             # stopped at an envelope event: the state at the event instant (the last sample)
             self._y[:] = self._Yout[k - 1]
             st[_fused.ST_T] = self._Tout[k - 1]
-        self._n_samples = k
+        self._n_samples = k if samples is not None or code >= _fused.GROUND else 0
         return self.status
 
     @property
