@@ -66,6 +66,7 @@ sample. Columns carry their units in their names. See docs/sensors.md.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -261,6 +262,17 @@ def _uniform(t):
 FILTER_UPSAMPLING = 4
 
 
+@functools.lru_cache(maxsize=64)
+def _foh_filter(order, cutoff, dt):
+    """(num, den) of the Butterworth low-pass discretised with a first-order hold at step dt (kept: the
+    discretisation costs far more than filtering a short record, and a flight measured in pieces repeats it)."""
+    from scipy.signal import butter, cont2discrete
+
+    b, a = butter(order, 2 * np.pi * cutoff, analog=True)
+    num, den, _ = cont2discrete((b, a), dt, method="foh")
+    return np.atleast_2d(num)[0], np.asarray(den)
+
+
 def _lowpass(t, y, order, cutoff):
     """Continuous Butterworth low-pass of the columns of y (N, c), from steady state at the first sample.
 
@@ -271,7 +283,7 @@ def _lowpass(t, y, order, cutoff):
     Returns the refined grid and the filtered signal on it.
     """
     from scipy.interpolate import CubicSpline
-    from scipy.signal import butter, cont2discrete, lfilter, lfilter_zi
+    from scipy.signal import lfilter, lfilter_zi
 
     if t.size >= 4:
         tf = np.linspace(t[0], t[-1], (t.size - 1) * FILTER_UPSAMPLING + 1)
@@ -280,9 +292,7 @@ def _lowpass(t, y, order, cutoff):
         tf, yf = t, y
     if tf.size < 2:
         return tf, yf.copy()
-    b, a = butter(int(order), 2 * np.pi * float(cutoff), analog=True)
-    num, den, _ = cont2discrete((b, a), float(tf[1] - tf[0]), method="foh")
-    num = np.atleast_2d(num)[0]
+    num, den = _foh_filter(int(order), float(cutoff), float(tf[1] - tf[0]))
     zi = lfilter_zi(num, den)[:, None] * yf[0][None, :]  # steady state at the first sample
     out, _ = lfilter(num, den, yf, axis=0, zi=zi)
     return tf, out

@@ -25,7 +25,10 @@ replaced by these torques; the wings flap only if the policy flaps them).
 cos φ, u − ū]`` — body-axis velocity [m/s] and rates [rad/s], roll and pitch [rad], the heading
 and altitude errors from the task's commands [rad, m], the joint angles and rates, the stroke
 phase φ (0 at mid-stroke moving up) and the airspeed error from the trim's mean body u.
-Sensor channels (IMU, motion capture, with noise and latency) are not modelled yet.
+``observation="sensors"`` gives instead what the vehicle's sensors read (:mod:`ornithopter.sensors`:
+IMU and motion capture with their rate, latency, filter and noise; the scenario's ``[sensors]``
+table, or :data:`DEFAULT_SENSORS`), with the joint encoders and the stroke phase;
+``observation="state+sensors"`` appends those sensor channels to the state.
 """
 
 from __future__ import annotations
@@ -40,9 +43,27 @@ from numba import njit
 
 from ..layout import ETA, P_Z, V_Q, V_THETA, V_U, V_W
 from ..protocols import LAW_SIGNATURE, CompiledKernel
+from ..sensors import IMU, MotionCapture, Sensors
 from ._flight import flight_observation, trimmed_flight
 
-__all__ = ["OrnithopterEnv", "TASKS", "ACTION_SCALE"]
+__all__ = ["OrnithopterEnv", "TASKS", "ACTION_SCALE", "DEFAULT_SENSORS"]
+
+#: Observation options: the flight state, the sensors' readings, or both.
+OBSERVATIONS = ("state", "sensors", "state+sensors")
+
+#: The sensor suite of ``observation="sensors"`` when the scenario has no ``[sensors]`` table: the
+#: assumed flight-test suite of the packaged ``paper_flight_test`` scenario (an IMU at the fuselage
+#: origin, 200 Hz, 50 Hz second-order anti-alias filter; motion capture at 100 Hz) with latencies of
+#: 2 ms (IMU) and 10 ms (motion capture).
+DEFAULT_SENSORS = Sensors(
+    imu=IMU(rate=200.0, latency=0.002, filter_cutoff=50.0, filter_order=2, accel_noise_density=0.003,
+            gyro_noise_density=0.0009),
+    mocap=MotionCapture(rate=100.0, latency=0.01, position_noise=0.0005, attitude_noise=0.002))
+
+#: The sensors' filter runs over this much of the latest flight [s] (plus the latency) at each step:
+#: the transient of its start (from steady state) has decayed by then (below 1e-9 for the default 50 Hz
+#: filter, whose envelope decays at 222 /s).
+SENSOR_HISTORY = 0.1
 
 #: Tasks and their defaults: episode length [s], Dryden turbulence (wind at 6 m [m/s], 0: none),
 #: and what is commanded.
@@ -130,6 +151,9 @@ class OrnithopterEnv(gym.Env):
         Integrator tolerances.
     record : bool
         Keep each step's flight samples (four per control period) for :meth:`episode_result`.
+    observation : {"state", "sensors", "state+sensors"}
+        What a step observes: the flight state (module documentation), the sensors' readings, or the
+        state followed by the sensors' channels (docs/learning.md tables both).
     render_mode : None
         No rendering (a recorded episode is viewed with ``ornithopter evaluate``'s ``flight.html``).
 
@@ -145,13 +169,16 @@ class OrnithopterEnv(gym.Env):
 
     def __init__(self, task: str = "level_flight", *, scenario=None, control_rate: float = 50.0,
                  episode_time: float | None = None, action_mode: str = "commands", wind_6m: float | None = None,
-                 rtol: float = 1e-6, atol: float = 1e-8, record: bool = False, render_mode=None):
+                 rtol: float = 1e-6, atol: float = 1e-8, record: bool = False, observation: str = "state",
+                 render_mode=None):
         from ..errors import InputError
 
         if task not in TASKS:
             raise InputError("task", task, f"unknown task (choose from {sorted(TASKS)})")
         if action_mode not in ("commands", "torque"):
             raise InputError("action_mode", action_mode, "must be 'commands' or 'torque'")
+        if observation not in OBSERVATIONS:
+            raise InputError("observation", observation, f"must be one of {', '.join(OBSERVATIONS)}")
         if not control_rate > 0:
             raise InputError("control_rate", control_rate, "must be positive")
         if render_mode is not None:
@@ -189,7 +216,21 @@ class OrnithopterEnv(gym.Env):
         else:
             self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
             self._law = _JointTorques(n)
+        self.observation = observation
+        self.sensors = None
         self.n_obs = 13 + 2 * n
+        if observation != "state":
+            sensors = self.scenario.sensors
+            self.sensors = DEFAULT_SENSORS if sensors is None else Sensors.from_dict(sensors)
+            self._n_channels = len(self.sensors.channels)
+            self.n_obs = {"sensors": self._n_channels + 2 * n + 2,
+                          "state+sensors": 13 + 2 * n + self._n_channels}[observation]
+            # the flight's truth on a uniform grid anchored at t = 0, at least as fine as the scenario's output
+            # step and twice the fastest sensor's rate
+            finest = min(float(self.scenario.output_dt or 0.002), 0.5 / self.sensors.rate)
+            self._truth_per_step = max(1, math.ceil(self.dt / finest - 1e-9))
+            self._history_time = SENSOR_HISTORY + max(s.latency for s in (self.sensors.imu, self.sensors.mocap)
+                                                      if s is not None)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.n_obs,), dtype=np.float32)
         self._calm_sim = None
         self._stepper = None
@@ -293,6 +334,11 @@ class OrnithopterEnv(gym.Env):
         self._sim = sim
         if self.record:
             self._trace_t, self._trace_y = [0.0], [y0.copy()]
+        if self.sensors is not None:
+            # drawn after the episode's draws: the same seed flies the same episode in every observation mode
+            self._sensor_rng = np.random.default_rng(int(self.np_random.integers(0, 2 ** 63 - 1)))
+            self._history = None
+            self._record_truth(np.array([0.0]), y0[None, :])
         obs, _ = self._observe()
         return obs, self._info(None)
 
@@ -321,7 +367,7 @@ class OrnithopterEnv(gym.Env):
         h_c, psi_c = self.commands(t, float(y[0]), float(y[1]))
         n = self.n
         phase = self._omega * t + self._phase_offset
-        obs = np.empty(self.n_obs)
+        obs = np.empty(13 + 2 * n)
         obs[0:8] = x[0:8]
         e_psi = _wrap(x[8] - psi_c)
         e_h = x[9] - h_c
@@ -332,12 +378,59 @@ class OrnithopterEnv(gym.Env):
         obs[11 + 2 * n] = math.cos(phase)
         obs[12 + 2 * n] = x[0] - self.flight.mean_airspeed
         self._errors = (e_h, e_psi, x[0] - self.flight.mean_airspeed)
+        if self.sensors is not None:
+            reading = self._read_sensors(t, h_c, psi_c)
+            if self.observation == "sensors":
+                obs = np.concatenate([reading, obs[10:12 + 2 * n]])
+            else:
+                obs = np.concatenate([obs, reading])
         return obs.astype(np.float32), (e_h, e_psi)
+
+    # ------------------------------------------------------------------ sensors
+    def _record_truth(self, T, Y):
+        """Append the flight's samples (with the accelerations of the right-hand side) to the sensors' history."""
+        rec = self._sim.record(T, Y, full=True)
+        new = {"t": np.asarray(T, dtype=float), "p": rec["p"], "v": rec["v"], "vdot": rec["vdot"]}
+        h = self._history
+        if h is not None:
+            keep = h["t"] >= new["t"][-1] - self._history_time - 1e-12
+            new = {k: np.concatenate([h[k][keep], new[k]]) for k in new}
+        self._history = new
+
+    def _read_sensors(self, t1, h_c, psi_c):
+        """The sensors' readings of this step: table in ``_sensor_table``, the channels at ``t1`` returned.
+
+        The readings are those of :meth:`Sensors.measure` over the recent flight (its filter, latency,
+        sampling, scale, bias and hold), at the fastest sensor's instants in the step and at its end,
+        with noise drawn for this step from the episode's sensor generator.
+        """
+        from dataclasses import replace
+        from types import SimpleNamespace
+
+        t0 = t1 - self.dt if self._steps > 0 else t1
+        r = self.sensors.rate
+        k = np.arange(math.floor(t0 * r + 1e-6) + 1, math.floor(t1 * r + 1e-6) + 1)
+        times = k / r
+        if times.size == 0 or times[-1] < t1:
+            times = np.append(times, t1)
+        sensors = replace(self.sensors, seed=int(self._sensor_rng.integers(0, 2 ** 63 - 1)))
+        table = sensors.measure(SimpleNamespace(**self._history), gravity=self.flight.setup.model.gravity,
+                                times=times)
+        self._sensor_table = table
+        out = np.array([table[c][-1] for c in sensors.channels])
+        if sensors.mocap is not None:
+            j = 6 if sensors.imu is not None else 0  # mocap x, y, z, roll, pitch, yaw
+            out[j + 2] = -out[j + 2] - h_c
+            out[j + 5] = _wrap(out[j + 5] - psi_c)
+        return out
 
     def _info(self, reason):
         e_h, e_psi, e_u = self._errors
-        return {"t": self._stepper.t, "altitude_error": float(e_h), "heading_error": float(e_psi),
+        info = {"t": self._stepper.t, "altitude_error": float(e_h), "heading_error": float(e_psi),
                 "airspeed_error": float(e_u), "reason": reason}
+        if self.sensors is not None:
+            info["sensors"] = self._sensor_table
+        return info
 
     @property
     def stroke_phase(self) -> float:
@@ -377,7 +470,16 @@ class OrnithopterEnv(gym.Env):
         self._apply(a)
         st.refresh()
         t1 = (self._steps + 1) * self.dt
-        if self.record:
+        if self.sensors is not None:
+            m = self._truth_per_step
+            status = st.advance(t1, (self._steps * m + np.arange(1, m + 1)) * (self.dt / m))
+            T, Y = st.samples
+            if T.size:
+                self._record_truth(T, Y)
+            if self.record:
+                self._trace_t.extend(T.tolist())
+                self._trace_y.extend(Y)
+        elif self.record:
             t0 = st.t
             status = st.advance(t1, t0 + (t1 - t0) * np.arange(1, 5) / 4.0)
             T, Y = st.samples
