@@ -12,8 +12,13 @@ Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed f
   together, the LQR expert's actions, the policy's time excluded) with 1 thread and with one
   thread per core, and their ratio.
 
+* ``vector.stepper_only``: the same flights' compiled integrations alone (``Stepper.advance``
+  in a pool of threads, no environment Python): the ceiling of the threads' speedup on this
+  machine at this moment.
+
 Each figure is the best of ``--repeats`` (the machine may be shared: the best is the least
-disturbed); the JSON records the machine's load average at the start.
+disturbed); the vector figures also give the median and the minimum of the repeats, and the
+JSON records the machine's load average at the start and at the end.
 """
 
 from __future__ import annotations
@@ -29,6 +34,12 @@ import numpy as np
 
 def _best(fn, repeats):
     return max(fn() for _ in range(repeats))
+
+
+def _spread(fn, repeats):
+    """best, median and minimum of ``repeats`` runs of ``fn`` (rates: higher is better)."""
+    rates = [fn() for _ in range(repeats)]
+    return {"best": max(rates), "median": float(np.median(rates)), "min": min(rates), "all": rates}
 
 
 def main(argv=None) -> int:
@@ -82,7 +93,9 @@ def main(argv=None) -> int:
     run_rate = _best(one_run, args.repeats)
 
     cores = os.cpu_count() or 1
-    vec_rates = {}
+    vec_rates, vec_spread, stepper_spread = {}, {}, {}
+    from concurrent.futures import ThreadPoolExecutor
+
     for workers in sorted({1, cores}):
         vec = OrnithopterVectorEnv(args.num_envs, "level_flight", episode_time=1e6, workers=workers)
         experts = [make_policy("lqr", e) for e in vec.envs]
@@ -99,7 +112,31 @@ def main(argv=None) -> int:
                 spent += time.perf_counter() - t0
             return per * args.num_envs / spent
 
-        vec_rates[workers] = _best(vrun, args.repeats)
+        vec_spread[workers] = _spread(vrun, args.repeats)
+        vec_rates[workers] = vec_spread[workers]["best"]
+
+        # the compiled integrations alone, the flights split between the threads as the vector env splits them
+        steppers = [e._stepper for e in vec.envs]
+        slices = [steppers[k::workers] for k in range(workers)]
+        pool = ThreadPoolExecutor(workers) if workers > 1 else None
+
+        def advance(group, steps):
+            for st in group:
+                t = st.t
+                for k in range(1, steps + 1):
+                    st.advance(t + k * base.dt)
+
+        def srun():
+            t0 = time.perf_counter()
+            if pool is None:
+                advance(steppers, per)
+            else:
+                list(pool.map(lambda g: advance(g, per), slices))
+            return per * args.num_envs / (time.perf_counter() - t0)
+
+        stepper_spread[workers] = _spread(srun, args.repeats)
+        if pool is not None:
+            pool.shutdown()
         vec.close()
 
     doc = {
@@ -113,9 +150,17 @@ def main(argv=None) -> int:
         "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": env_only / run_rate},
         "vector": {"num_envs": args.num_envs,
                    "steps_per_s": {str(k): v for k, v in vec_rates.items()},
-                   "speedup_all_cores_over_one": vec_rates[max(vec_rates)] / vec_rates[1], "cores": cores},
+                   "speedup_all_cores_over_one": vec_rates[max(vec_rates)] / vec_rates[1], "cores": cores,
+                   "repeats": {str(k): v for k, v in vec_spread.items()},
+                   "speedup_median": vec_spread[max(vec_spread)]["median"] / vec_spread[1]["median"],
+                   "stepper_only": {"steps_per_s": {str(k): v for k, v in stepper_spread.items()},
+                                    "speedup_best": stepper_spread[max(stepper_spread)]["best"]
+                                    / stepper_spread[1]["best"],
+                                    "speedup_median": stepper_spread[max(stepper_spread)]["median"]
+                                    / stepper_spread[1]["median"]}},
         "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
                     "cores": cores, "load_average_at_start": load,
+                    "load_average_at_end": os.getloadavg() if hasattr(os, "getloadavg") else None,
                     "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())},
     }
     if args.json:
@@ -129,8 +174,13 @@ def main(argv=None) -> int:
               f"(stepping/one run = {doc['one_run']['stepping_over_one_run']:.2f})")
         print(f"vector env, {v['num_envs']} flights: " + ", ".join(f"{k} thread(s) {r:.0f} steps/s"
                                                               for k, r in v["steps_per_s"].items())
-              + f"; speedup {v['speedup_all_cores_over_one']:.2f}x on {cores} cores")
-        print(f"load average at start: {load}")
+              + f"; speedup {v['speedup_all_cores_over_one']:.2f}x (best), {v['speedup_median']:.2f}x (median) "
+              f"on {cores} cores")
+        so = v["stepper_only"]
+        print("compiled integrations alone: " + ", ".join(f"{k} thread(s) {r['best']:.0f} steps/s"
+                                                       for k, r in so["steps_per_s"].items())
+              + f"; speedup {so['speedup_best']:.2f}x (best), {so['speedup_median']:.2f}x (median)")
+        print(f"load average at start: {load}, at end: {doc['machine']['load_average_at_end']}")
     return 0
 
 

@@ -127,3 +127,17 @@ def test_vector_env_with_sensor_observations_matches_the_single_env():
         o1, *_ = single.step(np.zeros(4, np.float32))
     assert np.array_equal(obs[1], o1)
     vec.close()
+
+
+def test_the_outermost_compiled_call_of_a_step_releases_the_gil_and_writes_no_samples_unasked():
+    env = OrnithopterEnv("level_flight")
+    env.reset(seed=0)
+    st = env._stepper
+    # the one compiled call of a step (Stepper.advance → the bound integrator) is compiled nogil, so the
+    # vector environment's threads integrate their flights in parallel
+    assert st._integrate.targetoptions.get("nogil") is True
+    t = st.t
+    assert st.advance(t + 0.2) == "running"  # ten control periods: dozens of integrator steps
+    T, Y = st.samples
+    assert T.size == 0 and Y.shape == (0, st.y.size)
+    assert st.t == pytest.approx(t + 0.2, abs=1e-12)

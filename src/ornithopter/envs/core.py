@@ -119,6 +119,12 @@ class _JointTorques:
         return CompiledKernel(_joint_torque_law, np.zeros(n))
 
 
+def _penalty(term: str, squared: float) -> float:
+    """w min(1, e² / scale²) of a reward term (:data:`REWARD_TERMS`), given e²."""
+    w, scale = REWARD_TERMS[term]
+    return w * min(1.0, squared / (scale * scale))
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -232,6 +238,9 @@ class OrnithopterEnv(gym.Env):
             self._history_time = SENSOR_HISTORY + max(s.latency for s in (self.sensors.imu, self.sensors.mocap)
                                                       if s is not None)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.n_obs,), dtype=np.float32)
+        stroke = np.flatnonzero(fl.stroke)
+        self._ref_index = (2 * n + fl.tail_pitch if fl.tail_pitch >= 0 else -1,
+                           2 * n + fl.tail_roll if fl.tail_roll >= 0 else -1, stroke, n + stroke, 3 * n + stroke)
         self._calm_sim = None
         self._stepper = None
         self._x = np.zeros(10 + 2 * n)
@@ -439,27 +448,28 @@ class OrnithopterEnv(gym.Env):
 
     # ------------------------------------------------------------------ step
     def _apply(self, a):
-        t = self._stepper.t
-        n = self.n
-        ref = self._ref
-        base = self.flight.reference_params
         fl = self.flight
         if self.action_mode == "torque":
             self._torque[:] = a * fl.torque_limits
             return
+        t = self._stepper.t
+        ref = self._ref
+        base = fl.reference_params
         d = a * ACTION_SCALE
-        stroke = fl.stroke
-        if fl.tail_pitch >= 0:
-            ref[2 * n + fl.tail_pitch] = base[2 * n + fl.tail_pitch] + d[0]
-        if fl.tail_roll >= 0:
-            ref[2 * n + fl.tail_roll] = base[2 * n + fl.tail_roll] + d[1]
-        ref[:n][stroke] = base[:n][stroke] + d[2]
+        # packed [amp (n), ω (n), bias (n), phase (n)]: the tail joints' biases, the stroke joints' amplitude,
+        # frequency and phase (integer indices of the packed array, made once)
+        tp, tr, amp, freq, phase = self._ref_index
+        if tp >= 0:
+            ref[tp] = base[tp] + d[0]
+        if tr >= 0:
+            ref[tr] = base[tr] + d[1]
+        ref[amp] = base[amp] + d[2]
         omega = self._omega0 + 2.0 * math.pi * d[3]
         # a new frequency keeps the stroke phase continuous at t: ω t + φ₀ is unchanged
         self._phase_offset += (self._omega - omega) * t
         self._omega = omega
-        ref[n:2 * n][stroke] = omega
-        ref[3 * n:][stroke] = self._phase_offset
+        ref[freq] = omega
+        ref[phase] = self._phase_offset
 
     def step(self, action):
         """Hold ``action`` over one control period; returns (obs, reward, terminated, truncated, info)."""
@@ -491,8 +501,8 @@ class OrnithopterEnv(gym.Env):
         obs, (e_h, e_psi) = self._observe()
         y = st.y
         e_u = self._errors[2]
-        terms = {"altitude": e_h, "heading": e_psi, "airspeed": e_u, "action": math.sqrt(float(np.mean(a * a)))}
-        reward = 1.0 - sum(w * min(1.0, (terms[k] / s) ** 2) for k, (w, s) in REWARD_TERMS.items())
+        reward = 1.0 - _penalty("altitude", e_h * e_h) - _penalty("heading", e_psi * e_psi) \
+            - _penalty("airspeed", e_u * e_u) - _penalty("action", float(a @ a) / a.size)
         wps = self._episode["waypoints"]
         if wps is not None and self._wp_index < len(wps) and y[0] >= wps[self._wp_index][0]:
             wp = wps[self._wp_index]
