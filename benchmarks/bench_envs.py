@@ -12,6 +12,8 @@ Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed f
   together, the LQR expert's actions, the policy's time excluded) with 1 thread and with one
   thread per core, and their ratio.
 
+* ``gil_check``: the speed of a pure-Python counting thread while the main thread integrates,
+  over its speed alone (about the Python share of a step, ~0.1, if the compiled call held the GIL);
 * ``vector.stepper_only``: the same flights' compiled integrations alone (``Stepper.advance``
   in a pool of threads, no environment Python): the ceiling of the threads' speedup on this
   machine at this moment.
@@ -92,6 +94,37 @@ def main(argv=None) -> int:
 
     run_rate = _best(one_run, args.repeats)
 
+    # does the compiled call release the GIL? A pure-Python counter thread's speed while this thread
+    # integrates, over its speed alone: about the Python share of a step (~0.1) if the GIL were held
+    import threading
+
+    def counter_rate(work):
+        stop, out = threading.Event(), []
+
+        def count():
+            n = 0
+            while not stop.is_set():
+                n += 1
+            out.append(n)
+
+        th = threading.Thread(target=count)
+        th.start()
+        t0 = time.perf_counter()
+        if work:
+            st = base._stepper
+            t = st.t
+            for k in range(1, 201):
+                st.advance(t + k * base.dt)
+        else:
+            time.sleep(0.2)
+        elapsed = time.perf_counter() - t0
+        stop.set()
+        th.join()
+        return out[0] / elapsed
+
+    env.reset(seed=2)
+    gil = [counter_rate(True) / counter_rate(False) for _ in range(args.repeats)]
+
     cores = os.cpu_count() or 1
     vec_rates, vec_spread, stepper_spread = {}, {}, {}
     from concurrent.futures import ThreadPoolExecutor
@@ -147,6 +180,7 @@ def main(argv=None) -> int:
         "steps": args.steps, "repeats": args.repeats,
         "single": {"steps_per_s": env_only, "steps_per_s_with_lqr_policy": with_lqr,
                    "real_time_factor": env_only * base.dt, "real_time_factor_with_lqr_policy": with_lqr * base.dt},
+        "gil_check": {"python_thread_speed_while_integrating": gil, "median": float(np.median(gil))},
         "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": env_only / run_rate},
         "vector": {"num_envs": args.num_envs,
                    "steps_per_s": {str(k): v for k, v in vec_rates.items()},
@@ -180,6 +214,8 @@ def main(argv=None) -> int:
         print("compiled integrations alone: " + ", ".join(f"{k} thread(s) {r['best']:.0f} steps/s"
                                                        for k, r in so["steps_per_s"].items())
               + f"; speedup {so['speedup_best']:.2f}x (best), {so['speedup_median']:.2f}x (median)")
+        print(f"a Python thread's speed while another integrates, over its speed alone: "
+              f"{doc['gil_check']['median']:.2f} (median; ~0.1 if the GIL were held)")
         print(f"load average at start: {load}, at end: {doc['machine']['load_average_at_end']}")
     return 0
 
