@@ -111,7 +111,7 @@ class Stepper:
         self._f = np.empty(ny)
         self._scratch = (np.zeros((16, ny)), np.zeros((7, ny)), np.zeros(ny), np.zeros(ny), np.zeros(ny),
                          np.zeros(4), np.zeros(4))
-        self._grid = np.zeros(1)
+        self._grid = np.full(1, np.inf)
         self._Yout = np.empty((2, ny))
         self._Tout = np.empty(2)
         self.reset(y0, t0)
@@ -201,9 +201,9 @@ class Stepper:
         if t_end <= st[_fused.ST_T]:
             raise ValueError(f"t_end = {t_end} must be later than the current instant {st[_fused.ST_T]}")
         if samples is None:
-            # one sample at t_end: an empty grid would make the integrator write a sample at every step's end
+            # a grid of one instant never reached: no samples, no dense output (an empty grid would make the
+            # integrator write a sample at every step's end)
             grid = self._grid
-            grid[0] = t_end
         else:
             grid = np.ascontiguousarray(samples, dtype=float)
         if grid.size + 2 > self._Tout.size:
