@@ -25,7 +25,10 @@ replaced by these torques; the wings flap only if the policy flaps them).
 cos φ, u − ū]`` — body-axis velocity [m/s] and rates [rad/s], roll and pitch [rad], the heading
 and altitude errors from the task's commands [rad, m], the joint angles and rates, the stroke
 phase φ (0 at mid-stroke moving up) and the airspeed error from the trim's mean body u.
-Sensor channels (IMU, motion capture, with noise and latency) are not modelled yet.
+``observation="sensors"`` gives instead what the vehicle's sensors read (:mod:`ornithopter.sensors`:
+IMU and motion capture with their rate, latency, filter and noise; the scenario's ``[sensors]``
+table, or :data:`DEFAULT_SENSORS`), with the joint encoders and the stroke phase;
+``observation="state+sensors"`` appends those sensor channels to the state.
 """
 
 from __future__ import annotations
@@ -40,9 +43,27 @@ from numba import njit
 
 from ..layout import ETA, P_Z, V_Q, V_THETA, V_U, V_W
 from ..protocols import LAW_SIGNATURE, CompiledKernel
+from ..sensors import IMU, MotionCapture, Sensors
 from ._flight import flight_observation, trimmed_flight
 
-__all__ = ["OrnithopterEnv", "TASKS", "ACTION_SCALE"]
+__all__ = ["OrnithopterEnv", "TASKS", "ACTION_SCALE", "DEFAULT_SENSORS"]
+
+#: Observation options: the flight state, the sensors' readings, or both.
+OBSERVATIONS = ("state", "sensors", "state+sensors")
+
+#: The sensor suite of ``observation="sensors"`` when the scenario has no ``[sensors]`` table: the
+#: assumed flight-test suite of the packaged ``paper_flight_test`` scenario (an IMU at the fuselage
+#: origin, 200 Hz, 50 Hz second-order anti-alias filter; motion capture at 100 Hz) with latencies of
+#: 2 ms (IMU) and 10 ms (motion capture).
+DEFAULT_SENSORS = Sensors(
+    imu=IMU(rate=200.0, latency=0.002, filter_cutoff=50.0, filter_order=2, accel_noise_density=0.003,
+            gyro_noise_density=0.0009),
+    mocap=MotionCapture(rate=100.0, latency=0.01, position_noise=0.0005, attitude_noise=0.002))
+
+#: The sensors' filter runs over this much of the latest flight [s] (plus the latency) at each step:
+#: the transient of its start (from steady state) has decayed by then (below 1e-9 for the default 50 Hz
+#: filter, whose envelope decays at 222 /s).
+SENSOR_HISTORY = 0.1
 
 #: Tasks and their defaults: episode length [s], Dryden turbulence (wind at 6 m [m/s], 0: none),
 #: and what is commanded.
@@ -98,6 +119,12 @@ class _JointTorques:
         return CompiledKernel(_joint_torque_law, np.zeros(n))
 
 
+def _penalty(term: str, squared: float) -> float:
+    """w min(1, e² / scale²) of a reward term (:data:`REWARD_TERMS`), given e²."""
+    w, scale = REWARD_TERMS[term]
+    return w * min(1.0, squared / (scale * scale))
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -130,6 +157,9 @@ class OrnithopterEnv(gym.Env):
         Integrator tolerances.
     record : bool
         Keep each step's flight samples (four per control period) for :meth:`episode_result`.
+    observation : {"state", "sensors", "state+sensors"}
+        What a step observes: the flight state (module documentation), the sensors' readings, or the
+        state followed by the sensors' channels (docs/learning.md tables both).
     render_mode : None
         No rendering (a recorded episode is viewed with ``ornithopter evaluate``'s ``flight.html``).
 
@@ -145,13 +175,16 @@ class OrnithopterEnv(gym.Env):
 
     def __init__(self, task: str = "level_flight", *, scenario=None, control_rate: float = 50.0,
                  episode_time: float | None = None, action_mode: str = "commands", wind_6m: float | None = None,
-                 rtol: float = 1e-6, atol: float = 1e-8, record: bool = False, render_mode=None):
+                 rtol: float = 1e-6, atol: float = 1e-8, record: bool = False, observation: str = "state",
+                 render_mode=None):
         from ..errors import InputError
 
         if task not in TASKS:
             raise InputError("task", task, f"unknown task (choose from {sorted(TASKS)})")
         if action_mode not in ("commands", "torque"):
             raise InputError("action_mode", action_mode, "must be 'commands' or 'torque'")
+        if observation not in OBSERVATIONS:
+            raise InputError("observation", observation, f"must be one of {', '.join(OBSERVATIONS)}")
         if not control_rate > 0:
             raise InputError("control_rate", control_rate, "must be positive")
         if render_mode is not None:
@@ -189,8 +222,25 @@ class OrnithopterEnv(gym.Env):
         else:
             self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
             self._law = _JointTorques(n)
+        self.observation = observation
+        self.sensors = None
         self.n_obs = 13 + 2 * n
+        if observation != "state":
+            sensors = self.scenario.sensors
+            self.sensors = DEFAULT_SENSORS if sensors is None else Sensors.from_dict(sensors)
+            self._n_channels = len(self.sensors.channels)
+            self.n_obs = {"sensors": self._n_channels + 2 * n + 2,
+                          "state+sensors": 13 + 2 * n + self._n_channels}[observation]
+            # the flight's truth on a uniform grid anchored at t = 0, at least as fine as the scenario's output
+            # step and twice the fastest sensor's rate
+            finest = min(float(self.scenario.output_dt or 0.002), 0.5 / self.sensors.rate)
+            self._truth_per_step = max(1, math.ceil(self.dt / finest - 1e-9))
+            self._history_time = SENSOR_HISTORY + max(s.latency for s in (self.sensors.imu, self.sensors.mocap)
+                                                      if s is not None)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.n_obs,), dtype=np.float32)
+        stroke = np.flatnonzero(fl.stroke)
+        self._ref_index = (2 * n + fl.tail_pitch if fl.tail_pitch >= 0 else -1,
+                           2 * n + fl.tail_roll if fl.tail_roll >= 0 else -1, stroke, n + stroke, 3 * n + stroke)
         self._calm_sim = None
         self._stepper = None
         self._x = np.zeros(10 + 2 * n)
@@ -293,6 +343,11 @@ class OrnithopterEnv(gym.Env):
         self._sim = sim
         if self.record:
             self._trace_t, self._trace_y = [0.0], [y0.copy()]
+        if self.sensors is not None:
+            # drawn after the episode's draws: the same seed flies the same episode in every observation mode
+            self._sensor_rng = np.random.default_rng(int(self.np_random.integers(0, 2 ** 63 - 1)))
+            self._history = None
+            self._record_truth(np.array([0.0]), y0[None, :])
         obs, _ = self._observe()
         return obs, self._info(None)
 
@@ -321,7 +376,7 @@ class OrnithopterEnv(gym.Env):
         h_c, psi_c = self.commands(t, float(y[0]), float(y[1]))
         n = self.n
         phase = self._omega * t + self._phase_offset
-        obs = np.empty(self.n_obs)
+        obs = np.empty(13 + 2 * n)
         obs[0:8] = x[0:8]
         e_psi = _wrap(x[8] - psi_c)
         e_h = x[9] - h_c
@@ -332,12 +387,59 @@ class OrnithopterEnv(gym.Env):
         obs[11 + 2 * n] = math.cos(phase)
         obs[12 + 2 * n] = x[0] - self.flight.mean_airspeed
         self._errors = (e_h, e_psi, x[0] - self.flight.mean_airspeed)
+        if self.sensors is not None:
+            reading = self._read_sensors(t, h_c, psi_c)
+            if self.observation == "sensors":
+                obs = np.concatenate([reading, obs[10:12 + 2 * n]])
+            else:
+                obs = np.concatenate([obs, reading])
         return obs.astype(np.float32), (e_h, e_psi)
+
+    # ------------------------------------------------------------------ sensors
+    def _record_truth(self, T, Y):
+        """Append the flight's samples (with the accelerations of the right-hand side) to the sensors' history."""
+        rec = self._sim.record(T, Y, full=True)
+        new = {"t": np.asarray(T, dtype=float), "p": rec["p"], "v": rec["v"], "vdot": rec["vdot"]}
+        h = self._history
+        if h is not None:
+            keep = h["t"] >= new["t"][-1] - self._history_time - 1e-12
+            new = {k: np.concatenate([h[k][keep], new[k]]) for k in new}
+        self._history = new
+
+    def _read_sensors(self, t1, h_c, psi_c):
+        """The sensors' readings of this step: table in ``_sensor_table``, the channels at ``t1`` returned.
+
+        The readings are those of :meth:`Sensors.measure` over the recent flight (its filter, latency,
+        sampling, scale, bias and hold), at the fastest sensor's instants in the step and at its end,
+        with noise drawn for this step from the episode's sensor generator.
+        """
+        from dataclasses import replace
+        from types import SimpleNamespace
+
+        t0 = t1 - self.dt if self._steps > 0 else t1
+        r = self.sensors.rate
+        k = np.arange(math.floor(t0 * r + 1e-6) + 1, math.floor(t1 * r + 1e-6) + 1)
+        times = k / r
+        if times.size == 0 or times[-1] < t1:
+            times = np.append(times, t1)
+        sensors = replace(self.sensors, seed=int(self._sensor_rng.integers(0, 2 ** 63 - 1)))
+        table = sensors.measure(SimpleNamespace(**self._history), gravity=self.flight.setup.model.gravity,
+                                times=times)
+        self._sensor_table = table
+        out = np.array([table[c][-1] for c in sensors.channels])
+        if sensors.mocap is not None:
+            j = 6 if sensors.imu is not None else 0  # mocap x, y, z, roll, pitch, yaw
+            out[j + 2] = -out[j + 2] - h_c
+            out[j + 5] = _wrap(out[j + 5] - psi_c)
+        return out
 
     def _info(self, reason):
         e_h, e_psi, e_u = self._errors
-        return {"t": self._stepper.t, "altitude_error": float(e_h), "heading_error": float(e_psi),
+        info = {"t": self._stepper.t, "altitude_error": float(e_h), "heading_error": float(e_psi),
                 "airspeed_error": float(e_u), "reason": reason}
+        if self.sensors is not None:
+            info["sensors"] = self._sensor_table
+        return info
 
     @property
     def stroke_phase(self) -> float:
@@ -346,27 +448,28 @@ class OrnithopterEnv(gym.Env):
 
     # ------------------------------------------------------------------ step
     def _apply(self, a):
-        t = self._stepper.t
-        n = self.n
-        ref = self._ref
-        base = self.flight.reference_params
         fl = self.flight
         if self.action_mode == "torque":
             self._torque[:] = a * fl.torque_limits
             return
+        t = self._stepper.t
+        ref = self._ref
+        base = fl.reference_params
         d = a * ACTION_SCALE
-        stroke = fl.stroke
-        if fl.tail_pitch >= 0:
-            ref[2 * n + fl.tail_pitch] = base[2 * n + fl.tail_pitch] + d[0]
-        if fl.tail_roll >= 0:
-            ref[2 * n + fl.tail_roll] = base[2 * n + fl.tail_roll] + d[1]
-        ref[:n][stroke] = base[:n][stroke] + d[2]
+        # packed [amp (n), ω (n), bias (n), phase (n)]: the tail joints' biases, the stroke joints' amplitude,
+        # frequency and phase (integer indices of the packed array, made once)
+        tp, tr, amp, freq, phase = self._ref_index
+        if tp >= 0:
+            ref[tp] = base[tp] + d[0]
+        if tr >= 0:
+            ref[tr] = base[tr] + d[1]
+        ref[amp] = base[amp] + d[2]
         omega = self._omega0 + 2.0 * math.pi * d[3]
         # a new frequency keeps the stroke phase continuous at t: ω t + φ₀ is unchanged
         self._phase_offset += (self._omega - omega) * t
         self._omega = omega
-        ref[n:2 * n][stroke] = omega
-        ref[3 * n:][stroke] = self._phase_offset
+        ref[freq] = omega
+        ref[phase] = self._phase_offset
 
     def step(self, action):
         """Hold ``action`` over one control period; returns (obs, reward, terminated, truncated, info)."""
@@ -377,7 +480,16 @@ class OrnithopterEnv(gym.Env):
         self._apply(a)
         st.refresh()
         t1 = (self._steps + 1) * self.dt
-        if self.record:
+        if self.sensors is not None:
+            m = self._truth_per_step
+            status = st.advance(t1, (self._steps * m + np.arange(1, m + 1)) * (self.dt / m))
+            T, Y = st.samples
+            if T.size:
+                self._record_truth(T, Y)
+            if self.record:
+                self._trace_t.extend(T.tolist())
+                self._trace_y.extend(Y)
+        elif self.record:
             t0 = st.t
             status = st.advance(t1, t0 + (t1 - t0) * np.arange(1, 5) / 4.0)
             T, Y = st.samples
@@ -389,8 +501,8 @@ class OrnithopterEnv(gym.Env):
         obs, (e_h, e_psi) = self._observe()
         y = st.y
         e_u = self._errors[2]
-        terms = {"altitude": e_h, "heading": e_psi, "airspeed": e_u, "action": math.sqrt(float(np.mean(a * a)))}
-        reward = 1.0 - sum(w * min(1.0, (terms[k] / s) ** 2) for k, (w, s) in REWARD_TERMS.items())
+        reward = 1.0 - _penalty("altitude", e_h * e_h) - _penalty("heading", e_psi * e_psi) \
+            - _penalty("airspeed", e_u * e_u) - _penalty("action", float(a @ a) / a.size)
         wps = self._episode["waypoints"]
         if wps is not None and self._wp_index < len(wps) and y[0] >= wps[self._wp_index][0]:
             wp = wps[self._wp_index]
