@@ -1,6 +1,6 @@
 """Time the dynamics of the default vehicle: ours (both engines) side by side with Pinocchio.
 
-Run: ``python benchmarks/bench_dynamics.py [--repeat 7] [--number 20000] [--json FILE]``.
+Run: ``python benchmarks/bench_dynamics.py [--repeat 7] [--number 20000] [--json FILE] [--stat min] [--quick]``.
 Each figure is the median over ``--repeat`` runs of ``timeit`` with
 ``--number`` calls, in microseconds per call, from Python — except the row
 "forward_dynamics (kernel in a compiled loop, ABA)", which times the ABA kernel
@@ -11,6 +11,10 @@ workspace from ``Model.create_data()`` (Pinocchio's calling pattern); the last
 two rows time building a model of a vehicle whose one body has a new mass:
 ``Model(vehicle)`` from scratch against ``Model.with_vehicle`` (which repacks
 only the changed arrays), ``--number`` / 100 calls each.
+``--stat min`` takes the minimum over the repeats instead of the median (for
+a loaded machine); ``--quick`` times only ``forward_dynamics`` (Model, engine,
+compiled loop, ``out=``) and Pinocchio's ``aba``. The row
+"forward_dynamics (Model, ABA, out=)" is left out for a release without ``out=``.
 ``--json FILE`` writes one entry per row: ``{"engine", "quantity",
 "us_per_call", "pinocchio_us", "ratio"}``.
 """
@@ -22,6 +26,7 @@ import dataclasses
 import json
 import platform
 import time
+import timeit
 
 import numpy as np
 from _timing import per_call_us, random_state
@@ -29,7 +34,6 @@ from _timing import per_call_us, random_state
 from numba import njit
 
 from ornithopter.dynamics import Model
-from ornithopter.dynamics import algorithms as alg
 from ornithopter.dynamics.recursive import aba_workspace, aba_ws, forward_kinematics, workspace
 from ornithopter.vehicle import slow_hawk
 
@@ -39,6 +43,12 @@ def _aba_loop(n, parent, geom, inertia, p, v, tau, g, W, qdd, work):
     for _ in range(n):
         forward_kinematics(parent, geom, p[7:], v, W)
         aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, *work)
+
+
+def _min_per_call_us(fn, number: int, repeat: int) -> float:
+    """Minimum over ``repeat`` runs of ``timeit`` with ``number`` calls, µs per call (after a warm-up)."""
+    fn()
+    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
 
 
 def aba_kernel_us(model, p, v, tau, number: int, repeat: int) -> float:
@@ -53,7 +63,7 @@ def aba_kernel_us(model, p, v, tau, number: int, repeat: int) -> float:
         t0 = time.perf_counter()
         _aba_loop(number, *args)
         times.append((time.perf_counter() - t0) / number * 1e6)
-    return float(np.median(times))
+    return float(min(times) if per_call_us is _min_per_call_us else np.median(times))
 
 
 def rebuild_rows(veh, number: int, repeat: int) -> list[tuple[str, str, float]]:
@@ -76,8 +86,15 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--number", type=int, default=20000)
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    ap.add_argument("--stat", choices=("median", "min"), default="median",
+                    help="statistic over the repeats (min on a loaded machine)")
+    ap.add_argument("--quick", action="store_true",
+                    help="only the forward_dynamics rows and Pinocchio's aba")
     args = ap.parse_args(argv)
     N, R = args.number, args.repeat
+    if args.stat == "min":
+        global per_call_us
+        per_call_us = _min_per_call_us
 
     veh = slow_hawk()
     p, rng = random_state(veh, 0)
@@ -87,7 +104,21 @@ def main(argv=None) -> int:
     rows: list[tuple[str, str, float | None]] = []
     num = Model(veh)
     eng = num.engine
-    rows += [
+    out = np.empty(num.nv)
+    try:
+        num.forward_dynamics(p, v, tau, out=out)
+    except TypeError:  # a release without out=
+        out = None
+    if args.quick:
+        rows += [
+            ("numeric", "forward_dynamics (Model, ABA)", per_call_us(lambda: num.forward_dynamics(p, v, tau), N, R)),
+            ("numeric", "forward_dynamics (engine, ABA)", per_call_us(lambda: eng.forward_dynamics(p, v, tau), N, R)),
+            ("numeric", "forward_dynamics (kernel in a compiled loop, ABA)", aba_kernel_us(num, p, v, tau, N, R)),
+        ]
+    if out is not None:
+        rows.append(("numeric", "forward_dynamics (Model, ABA, out=)",
+                     per_call_us(lambda: num.forward_dynamics(p, v, tau, out=out), N, R)))
+    rows += [] if args.quick else [
         ("numeric", "mass_matrix (CRBA)", per_call_us(lambda: num.mass_matrix(p), N, R)),
         ("numeric", "coriolis_vector C v (RNEA)", per_call_us(lambda: num.coriolis_vector(p, v), N, R)),
         ("numeric", "nonlinear_effects C v + E", per_call_us(lambda: num.nonlinear_effects(p, v), N, R)),
@@ -98,25 +129,28 @@ def main(argv=None) -> int:
          per_call_us(lambda: eng.forward_dynamics_crba(p, v, tau), N, R)),
         ("numeric", "forward_dynamics (kernel in a compiled loop, ABA)", aba_kernel_us(num, p, v, tau, N, R)),
     ]
-    data = num.create_data()
-    zero = np.zeros(num.nv)
-    rows += [
+    if not args.quick:
+        from ornithopter.dynamics import algorithms as alg
+
+        data = num.create_data()
+        zero = np.zeros(num.nv)
+    rows += [] if args.quick else [
         ("numeric", "mass_matrix (data, CRBA)", per_call_us(lambda: alg.crba(num, data, p), N, R)),
         ("numeric", "nonlinear_effects (data, RNEA)", per_call_us(lambda: alg.rnea(num, data, p, v, zero), N, R)),
         ("numeric", "forward_dynamics (data, ABA)", per_call_us(lambda: alg.aba(num, data, p, v, tau), N, R)),
     ]
-    rows += rebuild_rows(veh, max(N // 100, 5), R)
-    P = np.tile(p, (1000, 1))
-    V = np.tile(v, (1000, 1))
-    T = np.tile(tau, (1000, 1))
-    rows.append(("numeric", "forward_dynamics_batch, per state (1000)",
-                 per_call_us(lambda: num.forward_dynamics_batch(P, V, T), max(N // 1000, 5), R) / 1000))
-
-    try:
-        sym = Model(veh, engine="symbolic")
-    except ImportError as exc:
-        sym = None
-        rows.append(("symbolic", f"not available ({exc})", None))
+    sym = None
+    if not args.quick:
+        rows += rebuild_rows(veh, max(N // 100, 5), R)
+        P = np.tile(p, (1000, 1))
+        V = np.tile(v, (1000, 1))
+        T = np.tile(tau, (1000, 1))
+        rows.append(("numeric", "forward_dynamics_batch, per state (1000)",
+                     per_call_us(lambda: num.forward_dynamics_batch(P, V, T), max(N // 1000, 5), R) / 1000))
+        try:
+            sym = Model(veh, engine="symbolic")
+        except ImportError as exc:
+            rows.append(("symbolic", f"not available ({exc})", None))
     if sym is not None:
         rows += [
             ("symbolic", "mass_matrix", per_call_us(lambda: sym.mass_matrix(p), N, R)),
@@ -134,7 +168,7 @@ def main(argv=None) -> int:
         pm = to_pinocchio(veh)
         pd = pm.createData()
         q = to_pinocchio_configuration(p)
-        ref = {
+        ref = {"aba": per_call_us(lambda: pin.aba(pm, pd, q, v, tau), N, R)} if args.quick else {
             "crba": per_call_us(lambda: pin.crba(pm, pd, q), N, R),
             "nonLinearEffects": per_call_us(lambda: pin.nonLinearEffects(pm, pd, q, v), N, R),
             "computeCoriolisMatrix": per_call_us(lambda: pin.computeCoriolisMatrix(pm, pd, q, v), N, R),

@@ -344,6 +344,20 @@ def aba(parent, geom, inertia, p, v, tau, g):
 
 
 @njit(cache=True)
+def aba_into(parent, geom, inertia, p, v, tau, g, out):
+    """v̇ solving M v̇ + C v + E = τ into ``out`` (nv,): :func:`aba` without the returned array.
+
+    The same arithmetic as :func:`aba` (bit for bit); a caller from Python
+    allocates ``out`` itself, cheaper than boxing a returned array.
+    """
+    nb = parent.shape[0]
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, geom, p[P_THETA:], v, W)
+    V6, du, IA, S33, S6 = aba_workspace(nb)
+    aba_ws(parent, geom, inertia, W, p, v, tau, g, out, V6, du, IA, S33, S6)
+
+
+@njit(cache=True)
 def aba_batch(parent, geom, inertia, P, Vs, TAU, g):
     """Forward dynamics of many states: row k of the result solves state k, (N, nv)."""
     nb = parent.shape[0]

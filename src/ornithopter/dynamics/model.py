@@ -277,7 +277,7 @@ class Model:
             return f(p, v)
         return self.engine.coriolis_vector(p, v) + self.engine.generalized_gravity(p)
 
-    def forward_dynamics(self, p, v, tau=None, f_ext=None) -> np.ndarray:
+    def forward_dynamics(self, p, v, tau=None, f_ext=None, *, out=None) -> np.ndarray:
         """Accelerations v̇ solving M v̇ = τ + f_ext − C v − E.
 
         Parameters
@@ -289,23 +289,42 @@ class Model:
             joint entries are physically actuated.
         f_ext : (nv,) array_like, optional [N, N m]
             Generalized external force (right-hand side), e.g. aerodynamics.
+        out : (nv,) ndarray of float64, optional
+            C-contiguous and writable: receives v̇ instead of a new array
+            (for repeated calls; the result is the same to the last bit).
 
         Returns
         -------
         vdot : (nv,) ndarray [m/s^2, rad/s^2]
+            ``out`` when given.
+
+        Notes
+        -----
+        With the numeric engine, C-contiguous float64 arrays of the right
+        shapes are checked once and passed to the compiled kernel's one
+        overload directly (about 0.3 µs over the kernel's own time from
+        Python); other array-likes are converted first.
         """
-        p, v = self._p(p), self._v(v)
-        if tau is None:
-            rhs = self._zeros if f_ext is None else self._v(f_ext, "f_ext")
+        if f_ext is not None:
+            rhs = self._v(f_ext, "f_ext") if tau is None else self._v(tau, "tau") + self._v(f_ext, "f_ext")
         else:
-            rhs = self._v(tau, "tau")
-            if f_ext is not None:
-                rhs = rhs + self._v(f_ext, "f_ext")
+            rhs = self._zeros if tau is None else tau
+        if self.engine_name == "numeric":
+            return self._fd(p, v, rhs, out)
+        p, v, rhs = self._p(p), self._v(v), self._v(rhs, "tau")
         if self._fd is not None:
-            return self._fd(p, v, rhs)
-        M = self.engine.mass_matrix(p)
-        b = rhs - self.engine.coriolis_vector(p, v) - self.engine.generalized_gravity(p)
-        return cho_solve(cho_factor(M), b)
+            vdot = self._fd(p, v, rhs)
+        else:
+            M = self.engine.mass_matrix(p)
+            b = rhs - self.engine.coriolis_vector(p, v) - self.engine.generalized_gravity(p)
+            vdot = cho_solve(cho_factor(M), b)
+        if out is None:
+            return vdot
+        if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.shape == (self.nv,)
+                and out.flags.writeable):
+            raise ValueError(f"out must be a writable float64 array of shape ({self.nv},)")
+        out[...] = vdot
+        return out
 
     def forward_dynamics_batch(self, P, V, TAU=None) -> np.ndarray:
         """Forward dynamics of many states at once.

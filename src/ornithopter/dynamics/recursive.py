@@ -69,12 +69,41 @@ import numpy as np
 from ..kinematics import TreeArrays, tree_arrays
 from ..layout import THETA
 from ..vehicle.description import Vehicle
-from ._algorithms import aba, aba_batch, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve, crba_ws, rnea, rnea_ws
+from ._algorithms import aba, aba_batch, aba_into, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve, crba_ws, rnea, rnea_ws
 from ._layout import (BODY_RATE, G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, PackedTree,
                       forward_kinematics, motion_transforms, pack_tree, repack_tree, workspace)
 from ._spatial import cholesky_solve, quat_rotation, quat_to_matrix, spatial_inertia
 
 __all__: list[str] = []
+
+
+_ND, _F8, _S8 = np.ndarray, np.dtype(np.float64), (8,)
+_ABA_ENTRY: list = []
+
+
+def _vector(x, n: int, name: str, rule: str) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array of shape (n,), else ValueError naming it."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) = {rule}, got {x.shape}")
+    return x
+
+
+def _aba_entry(packed):
+    """The compiled :func:`aba_into` of the packed tree's argument types, called without Numba's dispatch.
+
+    Compiled (or loaded from the cache) on the first call of the process; its
+    entry point unboxes the eight arguments by that one signature, which the
+    caller guarantees (the packed arrays, C-contiguous float64 vectors, a float).
+    """
+    if not _ABA_ENTRY:
+        from numba import typeof
+
+        vec = typeof(np.empty(1))
+        sig = (typeof(packed.parent), typeof(packed.geom), typeof(packed.inertia), vec, vec, vec, typeof(0.0), vec)
+        aba_into.compile(sig)
+        _ABA_ENTRY.append(aba_into.overloads[sig].entry_point)
+    return _ABA_ENTRY[0]
 
 
 class RecursiveEngine:
@@ -159,10 +188,44 @@ class RecursiveEngine:
         """(nv,) ndarray [N, N m]: τ = M v̇ + C v + E (RNEA)."""
         return rnea(*self._tree3, p, v, vdot, self.gravity)
 
-    def forward_dynamics(self, p, v, tau) -> np.ndarray:
-        """(nv,) ndarray [m/s^2, rad/s^2]: v̇ solving M v̇ = τ − C v − E (ABA)."""
+    def forward_dynamics(self, p, v, tau, out=None) -> np.ndarray:
+        """v̇ solving M v̇ = τ − C v − E by the articulated-body algorithm.
+
+        Parameters
+        ----------
+        p : (nq,) array_like
+        v, tau : (nv,) array_like
+        out : (nv,) ndarray of float64, optional
+            C-contiguous and writable: receives v̇ (a new array if omitted).
+
+        Returns
+        -------
+        vdot : (nv,) ndarray [m/s^2, rad/s^2]
+            ``out`` when given.
+
+        Notes
+        -----
+        Bit for bit the result of :func:`~ornithopter.dynamics._algorithms.aba`.
+        C-contiguous float64 arrays of the right shapes go straight to the
+        compiled kernel's one overload (no dispatch, nothing allocated but the
+        result); anything else is converted first.
+        """
+        nv = self.tree.nv
+        if not (p.__class__ is _ND and p.dtype is _F8 and p.strides == _S8 and p.size == nv + 1):
+            p = _vector(p, nv + 1, "p", "7 + n")
+        if not (v.__class__ is _ND and v.dtype is _F8 and v.strides == _S8 and v.size == nv):
+            v = _vector(v, nv, "v", "6 + n")
+        if not (tau.__class__ is _ND and tau.dtype is _F8 and tau.strides == _S8 and tau.size == nv):
+            tau = _vector(tau, nv, "tau", "6 + n")
+        if out is None:
+            out = np.empty(nv)
+        elif not (out.__class__ is _ND and out.dtype is _F8 and out.strides == _S8 and out.size == nv
+                  and out.flags.writeable):
+            raise ValueError(f"out must be a writable C-contiguous float64 array of shape ({nv},), "
+                             f"got {type(out).__name__} {getattr(out, 'dtype', '')} {getattr(out, 'shape', '')}")
         parent, geom, inertia = self._tree3
-        return aba(parent, geom, inertia, p, v, tau, self.gravity)
+        (_ABA_ENTRY[0] if _ABA_ENTRY else _aba_entry(self.packed))(parent, geom, inertia, p, v, tau, self.gravity, out)
+        return out
 
     def forward_dynamics_crba(self, p, v, tau) -> np.ndarray:
         """(nv,) ndarray: the same v̇ by CRBA + RNEA + Cholesky (for cross-checks and timing)."""
