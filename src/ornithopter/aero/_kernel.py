@@ -330,7 +330,19 @@ def aero_force(t, p, v, x, data, W, Q, xdot):
     _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind, rho, False, par, Q, xdot)
 
 
-@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
+def force_kernel(kernel):
+    """``kernel`` with its :data:`~ornithopter.protocols.FORCE_SIGNATURE` overload compiled (or loaded from the cache).
+
+    The kernels that a run may not use (the wind-field and parasite-drag
+    variants) are not compiled when this module is imported but when a force
+    model hands one out, so that a run compiles only its own kernel.
+    """
+    if tuple(FORCE_SIGNATURE.args) not in kernel.overloads:
+        kernel.compile(FORCE_SIGNATURE)
+    return kernel
+
+
+@njit(cache=True, error_model="numpy")  # compiled by force_kernel when handed out
 def aero_force_field(t, p, v, x, data, W, Q, xdot):
     """Force kernel of the strips in a frozen wind field: ``data`` = :func:`pack_data` then the field's
     packed parameters (:attr:`ornithopter.aero.gusts.WindField.packed`); each strip sees the constant wind

@@ -16,7 +16,7 @@ from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree, repack_tree
 from ..protocols import CompiledKernel, ForceModel
 from ._kernel import (D_AIRSPEED, D_ALPHA, D_CD, D_CL, D_DRAG, D_F_0, D_F_B, D_LIFT, D_M_0, D_M_B, D_R_0,
-                      N_DETAIL, aero_force, aero_force_field, aero_kernel, pack_data, strip_positions)
+                      N_DETAIL, aero_force, aero_force_field, aero_kernel, force_kernel, pack_data, strip_positions)
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 from .parasite import parasite_drag_force, parasite_params, with_parasite_drag
@@ -401,7 +401,7 @@ class AeroModel:
             aero_force_field, np.concatenate([self._data, field.packed]))
         if self._pd is not None:
             kernel, data = with_parasite_drag(kernel, data, self._pd)
-        return CompiledKernel(kernel, data)
+        return CompiledKernel(force_kernel(kernel), data)
 
     def evaluate(self, t: float, p, v, x=None) -> AeroResult:
         """All per-strip and per-surface loads at one instant (the inspection path).

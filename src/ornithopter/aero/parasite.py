@@ -30,8 +30,7 @@ from numba import njit
 
 from ..dynamics.recursive import quat_rotation
 from ..layout import V_P, V_U
-from ..protocols import FORCE_SIGNATURE
-from ._kernel import aero_force, aero_force_field
+from ._kernel import aero_force, aero_force_field, force_kernel
 
 __all__: list[str] = []
 
@@ -88,7 +87,7 @@ def parasite_drag_force(p, v, pd, Q):
     return F
 
 
-@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")  # compiled by force_kernel when handed out
 def aero_force_parasite(t, p, v, x, data, W, Q, xdot):
     """Force kernel: the strips (:func:`~ornithopter.aero._kernel.aero_force`) plus the parasite drag.
 
@@ -99,7 +98,7 @@ def aero_force_parasite(t, p, v, x, data, W, Q, xdot):
     parasite_drag_force(p, v, data[1 + n:1 + n + N_PARASITE], Q)
 
 
-@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")  # compiled by force_kernel when handed out
 def aero_force_field_parasite(t, p, v, x, data, W, Q, xdot):
     """:func:`aero_force_parasite` with the strips in a frozen wind field (:func:`~ornithopter.aero._kernel.aero_force_field`)."""
     n = int(data[0])
@@ -110,4 +109,4 @@ def aero_force_field_parasite(t, p, v, x, data, W, Q, xdot):
 def with_parasite_drag(kernel, data: np.ndarray, pd: np.ndarray):
     """The compiled kernel and packed data of the strips' ``kernel`` (``aero_force`` or ``aero_force_field``) plus drag."""
     fused = aero_force_parasite if kernel is aero_force else aero_force_field_parasite
-    return fused, np.ascontiguousarray(np.concatenate([[float(data.size)], data, pd]))
+    return force_kernel(fused), np.ascontiguousarray(np.concatenate([[float(data.size)], data, pd]))

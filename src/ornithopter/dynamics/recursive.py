@@ -89,18 +89,18 @@ def _vector(x, n: int, name: str, rule: str) -> np.ndarray:
     return x
 
 
-def _aba_entry(packed):
-    """The compiled :func:`aba_into` of the packed tree's argument types, called without Numba's dispatch.
+def _aba_entry(tree3):
+    """The compiled :func:`aba_into` of the engine's argument types, called without Numba's dispatch.
 
     Compiled (or loaded from the cache) on the first call of the process; its
     entry point unboxes the eight arguments by that one signature, which the
-    caller guarantees (the packed arrays, C-contiguous float64 vectors, a float).
+    caller guarantees (the engine's tree arrays, C-contiguous float64 vectors, a float).
     """
     if not _ABA_ENTRY:
         from numba import typeof
 
         vec = typeof(np.empty(1))
-        sig = (typeof(packed.parent), typeof(packed.geom), typeof(packed.inertia), vec, vec, vec, typeof(0.0), vec)
+        sig = tuple(typeof(a) for a in tree3) + (vec, vec, vec, typeof(0.0), vec)
         aba_into.compile(sig)
         _ABA_ENTRY.append(aba_into.overloads[sig].entry_point)
     return _ABA_ENTRY[0]
@@ -135,7 +135,11 @@ class RecursiveEngine:
         self.tree = tree
         self.gravity = gravity
         self.packed = packed
-        self._tree3 = tuple(packed)
+        # writable copies for the compiled kernels: the same argument types as the simulator's
+        # context (flight_context copies the packed arrays), so one specialisation of each kernel
+        # serves both and a first run compiles it once
+        self._tree3 = tuple(np.array(a) for a in packed)
+        self._zero_v = np.zeros(tree.nv)  # writable like the context's arrays; never written
         self._zeros = np.zeros(tree.nv)
         self._zeros.setflags(write=False)
 
@@ -174,15 +178,15 @@ class RecursiveEngine:
 
     def coriolis_vector(self, p, v) -> np.ndarray:
         """(nv,) ndarray [N, N m]: C(p, v) v (RNEA without gravity)."""
-        return rnea(*self._tree3, p, v, self._zeros, 0.0)
+        return rnea(*self._tree3, p, v, self._zero_v, 0.0)
 
     def generalized_gravity(self, p) -> np.ndarray:
         """(nv,) ndarray [N, N m]: gravity term E(p) of the left-hand side."""
-        return rnea(*self._tree3, p, self._zeros, self._zeros, self.gravity)
+        return rnea(*self._tree3, p, self._zero_v, self._zero_v, self.gravity)
 
     def nonlinear_effects(self, p, v) -> np.ndarray:
         """(nv,) ndarray [N, N m]: C v + E."""
-        return rnea(*self._tree3, p, v, self._zeros, self.gravity)
+        return rnea(*self._tree3, p, v, self._zero_v, self.gravity)
 
     def inverse_dynamics(self, p, v, vdot) -> np.ndarray:
         """(nv,) ndarray [N, N m]: τ = M v̇ + C v + E (RNEA)."""
@@ -224,7 +228,7 @@ class RecursiveEngine:
             raise ValueError(f"out must be a writable C-contiguous float64 array of shape ({nv},), "
                              f"got {type(out).__name__} {getattr(out, 'dtype', '')} {getattr(out, 'shape', '')}")
         parent, geom, inertia = self._tree3
-        (_ABA_ENTRY[0] if _ABA_ENTRY else _aba_entry(self.packed))(parent, geom, inertia, p, v, tau, self.gravity, out)
+        (_ABA_ENTRY[0] if _ABA_ENTRY else _aba_entry(self._tree3))(parent, geom, inertia, p, v, tau, self.gravity, out)
         return out
 
     def forward_dynamics_crba(self, p, v, tau) -> np.ndarray:
