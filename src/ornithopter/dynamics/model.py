@@ -302,8 +302,8 @@ class Model:
         -----
         With the numeric engine, C-contiguous float64 arrays of the right
         shapes are checked once and passed to the compiled kernel's one
-        overload directly (about 0.3 µs over the kernel's own time from
-        Python); other array-likes are converted first.
+        overload directly (no dispatch); other array-likes are converted
+        first.
         """
         if f_ext is not None:
             rhs = self._v(f_ext, "f_ext") if tau is None else self._v(tau, "tau") + self._v(f_ext, "f_ext")
