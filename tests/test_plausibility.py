@@ -134,6 +134,7 @@ def test_simulate_prints_one_line_per_warning_and_saves_the_figure(tmp_path, cap
     assert rc == 0
     s = json.loads((tmp_path / "summary.json").read_text())
     warnings = s["plausibility"]["warnings"]
-    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("plausibility: ")]
-    assert [line.split(" ")[1] for line in err] == warnings and "tail_cl" in warnings
+    prefix = "ornithopter simulate: warning: plausibility: "
+    err = [line[len(prefix):] for line in capsys.readouterr().err.splitlines() if line.startswith(prefix)]
+    assert [line.split(" ")[0] for line in err] == warnings and "tail_cl" in warnings
     assert (tmp_path / "plausibility.png").stat().st_size > 10_000

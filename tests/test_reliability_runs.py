@@ -267,7 +267,8 @@ def test_open_loop_turbulence_takes_the_flight_off_its_orbit_and_simulate_warns(
     s = json.loads((out / "summary.json").read_text())
     assert 4.0 < s["orbit_departure_time_s"] < 7.0
     assert s["orbit_distance_max"] > 0.2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if "warning: plausibility:" not in line]  # the plausibility checks have their own lines
     assert len(err) == 1 and err[0].startswith("ornithopter simulate: warning: the flight left its trimmed orbit at "
                                                 f"t = {s['orbit_departure_time_s']:.3f} s")
 

@@ -142,18 +142,17 @@ def run(args: argparse.Namespace) -> int:
     log = read_log(Path(args.log), vehicle=sc.vehicle, n_force_states=nf, noise=noise)
     channels = None if args.channels is None else [c.strip() for c in args.channels.split(",") if c.strip()]
     from ..sysid.log import check_log_information
+    from ..sysid.output_error import check_channels
 
-    # information and units, then length, before any work
+    # channels the scenario can model, information and units, then length, before any work
+    if args.method in ("output_error", "periodic"):
+        check_channels(sc, log, channels, periodic=args.method == "periodic")
     check_log_information(log, sc, free, method=args.method, channels=channels,
                           segment_periods=args.segment_periods)
     if args.method == "output_error":
         log.require(min_duration=args.segment_periods * sc.period, what="output error")
     elif args.method == "periodic":
         log.require(min_duration=sc.period, what="the periodic fit (one flap period)")
-    if args.method in ("output_error", "periodic"):
-        from ..sysid.output_error import check_channels
-
-        check_channels(sc, log, channels, periodic=args.method == "periodic")
     if args.method == "equation_error" and nf:
         raise InputError("aero.model", sc.aero_model, "equation error needs a force model without lag states "
                          "(quasi_steady); use --method output_error or periodic",

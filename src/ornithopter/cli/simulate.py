@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     paths = save_flight(flight, out, figures=not args.no_figures)
     s = flight.summary()
     for line in warning_lines(s["plausibility"]):
-        print(line, file=sys.stderr)
+        print(f"ornithopter simulate: warning: {line}", file=sys.stderr)
     if s["orbit_departure_time_s"] is not None:
         print(f"ornithopter simulate: warning: the flight left its trimmed orbit at t = "
               f"{s['orbit_departure_time_s']:.3f} s (distance from the orbit {s['orbit_distance_max']:.3g} at most, "

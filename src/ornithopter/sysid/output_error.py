@@ -329,9 +329,9 @@ def output_error(scenario, log, free, *, channels=None, segment_periods: float =
     """
     free = check_free(scenario, free)
     channels = _channels(log, channels)
+    sensor_model = _SensorModel(scenario, channels, log)  # sensor channels the scenario cannot model: refused first
     check_log_information(log, scenario, free, method="output_error", channels=channels,
                           segment_periods=segment_periods)
-    sensor_model = _SensorModel(scenario, channels, log)
     T = scenario.period
     seg_len = segment_periods * T
     dt = log.dt
