@@ -32,7 +32,8 @@ from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
 from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "entry_point", "no_force", "CONTEXT",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "bind_kernels", "entry_point",
+           "envelope_array", "no_force", "CONTEXT",
            "FORCE_SLOTS", "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
            "ENV_MAX_ROLL"]
@@ -46,6 +47,18 @@ ST_T, ST_H, ST_NFEV, ST_NEXT, ST_WRITTEN, ST_STATUS, ST_STEPS, ST_STARTED = rang
 #: Slots of the envelope ``env`` (5,) of :func:`integrate`: enabled (1.0) or not (0.0), min altitude [m],
 #: max speed [m/s], max |pitch| [rad], max |roll| [rad].
 ENV_ON, ENV_MIN_ALTITUDE, ENV_MAX_SPEED, ENV_MAX_PITCH, ENV_MAX_ROLL = range(5)
+
+
+def envelope_array(envelope) -> np.ndarray:
+    """The envelope ``env`` (5,) of :func:`integrate` for an :class:`~ornithopter.sim.Envelope` (off for None)."""
+    env = np.zeros(5)
+    if envelope is not None:
+        env[ENV_ON] = 1.0
+        env[ENV_MIN_ALTITUDE] = envelope.min_altitude
+        env[ENV_MAX_SPEED] = envelope.max_speed
+        env[ENV_MAX_PITCH] = envelope.max_pitch
+        env[ENV_MAX_ROLL] = envelope.max_roll
+    return env
 
 #: Status codes of :func:`integrate`.
 RUNNING, COMPLETED, NON_FINITE, FAILED, GROUND, SPEED, PITCH, ROLL = range(8)
@@ -523,17 +536,51 @@ def bind_rhs(ctx):
     ctx : tuple
         A :class:`FlightContext` as a plain tuple (``tuple(flight_context(...))``).
     """
-    named = FlightContext(*ctx)
-    key = tuple(getattr(named, name) for name in KERNEL_FIELDS)
-    data = tuple(getattr(named, name) for name, _ in FIELDS if name not in KERNEL_FIELDS)
-    bound = _BOUND.get(key)
+    return bind_kernels(FlightContext(*ctx), _BOUND, "bound_rhs", "t, y, dy", ["flight_rhs(t, y, dy, ctx)"],
+                        {"flight_rhs": flight_rhs})
+
+
+def bind_kernels(named, cache, name, params, body, namespace, **options):
+    """A compiled ``name(params..., *data)`` whose ``body`` sees ``ctx``, the context with its kernels fixed.
+
+    The context's kernel fields become compile-time constants of the generated
+    function and its data fields (arrays and numbers) its trailing arguments,
+    so a call from Python types a few arrays instead of the whole context tuple.
+    One function is compiled per combination of kernels and kept in ``cache``.
+
+    Parameters
+    ----------
+    named : FlightContext
+        The context.
+    cache : dict
+        Compiled functions by their kernels (one per kind of bound function).
+    name : str
+        Name of the generated function.
+    params : str
+        Its leading parameters, as written in a ``def``.
+    body : sequence of str
+        Its statements, one a line, after ``ctx = (...)``.
+    namespace : dict
+        The globals the body calls (compiled functions).
+    **options
+        Passed to :func:`numba.njit` (e.g. ``nogil=True``).
+
+    Returns
+    -------
+    (function, tuple)
+        The compiled function and the context's data fields to pass it.
+    """
+    key = tuple(getattr(named, field) for field in KERNEL_FIELDS)
+    data = tuple(getattr(named, field) for field, _ in FIELDS if field not in KERNEL_FIELDS)
+    bound = cache.get(key)
     if bound is None:
-        args = ", ".join(name for name, _ in FIELDS if name not in KERNEL_FIELDS)
-        members = ", ".join(f"k_{name}" if name in KERNEL_FIELDS else name for name, _ in FIELDS)
-        src = f"def bound_rhs(t, y, dy, {args}):\n    flight_rhs(t, y, dy, ({members},))\n"
-        namespace = {"flight_rhs": flight_rhs, **{f"k_{name}": getattr(named, name) for name in KERNEL_FIELDS}}
-        exec(src, namespace)  # the kernels become compile-time constants of the bound function
-        bound = _BOUND[key] = njit(namespace["bound_rhs"])
+        args = ", ".join(field for field, _ in FIELDS if field not in KERNEL_FIELDS)
+        members = ", ".join(f"k_{field}" if field in KERNEL_FIELDS else field for field, _ in FIELDS)
+        src = (f"def {name}({params}, {args}):\n    ctx = ({members},)\n"
+               + "".join(f"    {line}\n" for line in body))
+        scope = {**namespace, **{f"k_{field}": getattr(named, field) for field in KERNEL_FIELDS}}
+        exec(src, scope)  # the kernels become compile-time constants of the bound function
+        bound = cache[key] = njit(**options)(scope[name])
     return bound, data
 
 

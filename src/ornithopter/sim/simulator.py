@@ -523,13 +523,7 @@ class Simulator:
         Yout = np.empty((rows + 2, ny))
         Tout = np.empty(rows + 2)
         Tout[0], Yout[0] = t0, y0
-        env = np.zeros(5)
-        if envelope is not None:
-            env[_fused.ENV_ON] = 1.0
-            env[_fused.ENV_MIN_ALTITUDE] = envelope.min_altitude
-            env[_fused.ENV_MAX_SPEED] = envelope.max_speed
-            env[_fused.ENV_MAX_PITCH] = envelope.max_pitch
-            env[_fused.ENV_MAX_ROLL] = envelope.max_roll
+        env = _fused.envelope_array(envelope)
         wall0 = _time.perf_counter()
         outside = self._outside_at_start(envelope, t0, y0)
         if outside is not None:

@@ -18,10 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from numba import njit
-
 from . import _kernels as _fused
-from ._context import FIELDS, KERNEL_FIELDS, FlightContext
+from ._context import FlightContext
 
 __all__ = ["Stepper"]
 
@@ -42,25 +40,16 @@ def _bound_integrate(named):
     for the process; it releases the GIL, so steppers of several flights advance in
     parallel threads.
     """
-    key = tuple(getattr(named, name) for name in KERNEL_FIELDS)
-    data = tuple(getattr(named, name) for name, _ in FIELDS if name not in KERNEL_FIELDS)
-    bound = _BOUND.get(key)
-    if bound is None:
-        args = ", ".join(name for name, _ in FIELDS if name not in KERNEL_FIELDS)
-        members = ", ".join(f"k_{name}" if name in KERNEL_FIELDS else name for name, _ in FIELDS)
-        src = (f"def bound_integrate(refresh, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, "
-               f"max_steps, K, Fd, y_old, y_new, tmp, ev_prev, ev_now, {args}):\n"
-               f"    ctx = ({members},)\n"
-               f"    if refresh:\n"
-               f"        flight_rhs(st[{_fused.ST_T}], y, f, ctx)\n"
-               f"        st[{_fused.ST_NFEV}] += 1.0\n"
-               f"    integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, "
-               f"max_steps, K, Fd, y_old, y_new, tmp, ev_prev, ev_now)\n")
-        namespace = {"integrate": _fused.integrate, "flight_rhs": _fused.flight_rhs,
-                     **{f"k_{name}": getattr(named, name) for name in KERNEL_FIELDS}}
-        exec(src, namespace)  # the kernels become compile-time constants of the bound function
-        bound = _BOUND[key] = njit(nogil=True)(namespace["bound_integrate"])
-    return bound, data
+    return _fused.bind_kernels(
+        named, _BOUND, "bound_integrate",
+        "refresh, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, K, Fd, y_old, y_new, "
+        "tmp, ev_prev, ev_now",
+        ["if refresh:",
+         f"    flight_rhs(st[{_fused.ST_T}], y, f, ctx)",
+         f"    st[{_fused.ST_NFEV}] += 1.0",
+         "integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, K, Fd, "
+         "y_old, y_new, tmp, ev_prev, ev_now)"],
+        {"integrate": _fused.integrate, "flight_rhs": _fused.flight_rhs}, nogil=True)
 
 
 class Stepper:
@@ -99,14 +88,7 @@ class Stepper:
         self._integrate, self._data = _bound_integrate(self._ctx)
         self._refresh = False
         self.rtol, self.atol, self.max_step = float(rtol), float(atol), float(max_step)
-        env = np.zeros(5)
-        if envelope is not None:
-            env[_fused.ENV_ON] = 1.0
-            env[_fused.ENV_MIN_ALTITUDE] = envelope.min_altitude
-            env[_fused.ENV_MAX_SPEED] = envelope.max_speed
-            env[_fused.ENV_MAX_PITCH] = envelope.max_pitch
-            env[_fused.ENV_MAX_ROLL] = envelope.max_roll
-        self._env = env
+        self._env = _fused.envelope_array(envelope)
         ny = simulator.n_states
         self._f = np.empty(ny)
         self._scratch = (np.zeros((16, ny)), np.zeros((7, ny)), np.zeros(ny), np.zeros(ny), np.zeros(ny),
