@@ -52,6 +52,20 @@ def test_a_gust_autopilot_study_flies_what_fly_flies(tmp_path):
     assert calm.summary()["roll_max_rad"] != pytest.approx(s["roll_max_rad"], rel=1e-3)
 
 
+def test_a_summary_without_diagnostics_is_the_summary_less_their_keys():
+    """What a study row reads: the same metrics, without the plausibility and departure diagnostics."""
+    from ornithopter.metrics import DEPARTURE_METRICS
+
+    run = fly(default_scenario().replace(duration=0.5), floquet=False, workers=1)
+    lean = run.summary(diagnostics=False)
+    assert "plausibility" not in run.__dict__ and "_departure" not in run.__dict__  # neither was computed
+    full = run.summary()
+    dropped = {"plausibility", *DEPARTURE_METRICS}
+    assert set(full) - set(lean) == dropped and dropped <= set(full)
+    skip = dropped | {"wall_time_s", "simulation_wall_time_s", "real_time_factor"}
+    assert {k: v for k, v in lean.items() if k not in skip} == {k: v for k, v in full.items() if k not in skip}
+
+
 def test_the_autopilot_needs_partial_feedback_linearization_by_one_rule():
     for law in ("prescribed", "computed_torque"):
         with pytest.raises(InputError, match="the autopilot needs partial_feedback_linearization"):

@@ -92,11 +92,19 @@ class FlightRun:
         """The flight's plausibility diagnostics over the summary's window (:func:`ornithopter.plausibility.diagnose`)."""
         return diagnose(self)
 
-    def summary(self) -> dict:
+    def summary(self, *, diagnostics: bool = True) -> dict:
         """Named metrics of the flight (over the last two flap cycles) plus what was flown.
 
         The window metrics are :func:`ornithopter.metrics.flight_metrics`, the command-holding
         ones :func:`ornithopter.metrics.hold_metrics` (the autopilot's command offsets included).
+
+        Parameters
+        ----------
+        diagnostics : bool
+            Include the plausibility diagnostics (``plausibility``) and the departure from the
+            trimmed orbit (:data:`~ornithopter.metrics.DEPARTURE_METRICS`); False leaves out
+            those keys and their cost (a one-period flight and the strip loads over the window),
+            for callers that keep only the metrics, such as a study's rows.
         """
         res = self.result
         sc = self.scenario
@@ -111,7 +119,7 @@ class FlightRun:
             **flight_metrics(res, m, wind_i=sc.wind, stroke_joints=stroke),
             **hold_metrics(res, altitude=sc.altitude, airspeed_command=sc.airspeed, period=sc.period,
                            wind_i=sc.wind, commands=commands),
-            **self.orbit_departure(),
+            **(self.orbit_departure() if diagnostics else {}),
             "trim_residual": None if tr is None else float(tr.residual),
             "trim_select": sc.trim_select if tr is None or tr.selection is None else tr.selection["rule"],
             "trim_orbits_found": None if tr is None or tr.selection is None else tr.selection["orbits_found"],
@@ -125,7 +133,7 @@ class FlightRun:
             "duration_s": float(res.t[-1] - res.t[0]),
             "output_dt_s": float(res.t[1] - res.t[0]) if res.t.size > 1 else None,
             "window_s": [float(tw[0]), float(tw[-1])] if tw.size else None,
-            "plausibility": self.plausibility,
+            **({"plausibility": self.plausibility} if diagnostics else {}),
             "trim": None if tr is None else tr.to_dict(),
             "scenario": sc.to_dict(),
             "vehicle": {"name": vehicle.name, "source": sc.vehicle_source,

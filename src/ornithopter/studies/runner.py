@@ -166,7 +166,7 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         else:  # the flight fly() flies: gusts, turbulence and the autopilot of the scenario included
             run = fly(sc, floquet=floquet, workers=threads, trim_start=start)
             tr = run.trim
-            summary = run.summary()
+            summary = run.summary(diagnostics=False)  # a row keeps metrics only (metric_names)
             status, reason = run.result.status, run.result.reason
             traj = run.result.to_pandas() if study.trajectories else None
         row.update(status=status, reason=reason)
