@@ -268,6 +268,24 @@ def test_resource_estimate_refuses_outputs_that_cannot_fit(tmp_path):
         check_resources(long, tmp_path, memory_fraction=1e12)
 
 
+def test_resource_estimate_counts_the_sensor_table(tmp_path):
+    """A fast sensor over a long flight is refused by its rate, before any work, though the trajectory is small."""
+    from ornithopter.scenario import load_scenario
+
+    sc = load_scenario("paper_flight_test")
+    rate = sc.sensors["imu"]["rate"]
+    est = estimate_output(sc)
+    assert abs(est["sensor_samples"] - sc.duration * rate) <= 1 and est["sensor_columns"] > 6
+    bare = estimate_output(sc.replace(sensors=None))
+    assert bare["sensor_samples"] == 0 and est["memory_bytes"] > bare["memory_bytes"]
+    fast = sc.replace(duration=1e4, output_dt=10.0, sensors={**sc.sensors, "imu": {**sc.sensors["imu"], "rate": 1e5}})
+    assert estimate_output(fast.replace(sensors=None))["memory_bytes"] < 2e8     # the trajectory alone fits
+    with pytest.raises(InputError, match="sensor") as info:
+        check_resources(fast)
+    msg = str(info.value)
+    assert "sensors.imu.rate" in msg and "100000" in msg and "lower sensor rate" in msg
+
+
 def test_cli_flags_are_bounded(capsys):
     for argv, flag in ((["simulate", "--duration", "1e308"], "--duration"),
                        (["simulate", "--duration", "nan"], "--duration"),

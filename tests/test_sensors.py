@@ -225,6 +225,10 @@ def test_simulate_writes_the_sensor_readings(tmp_path):
     assert list(table.columns)[:4] == ["t_s", "imu_acc_x_m_s2", "imu_acc_y_m_s2", "imu_acc_z_m_s2"]
     assert "mocap_pitch_rad" in table and "imu_gyro_q_rad_s" in table
     assert np.diff(table["t_s"]).max() == pytest.approx(1 / 200.0)
+    from ornithopter.flight import estimate_output
+
+    est = estimate_output(sc)      # the pre-run estimate counts the table actually written
+    assert table.shape == (est["sensor_samples"], est["sensor_columns"])
     # the mean specific force over whole strokes carries the weight: about -g along z
     assert table["imu_acc_z_m_s2"].mean() == pytest.approx(-run.setup.model.gravity, rel=0.1)
     import json

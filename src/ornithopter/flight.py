@@ -195,6 +195,10 @@ def output_spacing(scenario: Scenario) -> float:
 BYTES_PER_VALUE_IN_MEMORY = 48
 #: Bytes on disk per output sample and column (CSV text, NPZ and netCDF together), measured 29, rounded up.
 BYTES_PER_VALUE_ON_DISK = 40
+#: Bytes per output sample of the IMU's anti-alias filter: six channels on the output grid refined
+#: :data:`ornithopter.sensors.FILTER_UPSAMPLING` (4) times, as the cubic spline's coefficients, its values and
+#: the filtered signal (about 5 copies of 8-byte floats).
+SENSOR_FILTER_BYTES_PER_SAMPLE = 4 * 6 * 8 * 5
 
 
 def _available_memory() -> int | None:
@@ -218,8 +222,12 @@ def estimate_output(scenario: Scenario) -> dict:
     -------
     dict
         ``samples`` (output grid points), ``columns`` (trajectory columns),
-        ``memory_bytes`` (held while the run is summarised and saved) and
-        ``disk_bytes`` (CSV + NPZ + netCDF).
+        ``sensor_samples`` and ``sensor_columns`` (the ``sensors.csv`` table of a
+        scenario with ``[sensors]``, at the fastest sensor's rate; 0 without),
+        ``memory_bytes`` (held while the run is summarised and saved, the
+        sensors' table and the accelerometer's anti-alias filter on the refined
+        output grid included) and ``disk_bytes`` (CSV + NPZ + netCDF, and the
+        sensors' CSV).
 
     Examples
     --------
@@ -234,9 +242,21 @@ def estimate_output(scenario: Scenario) -> dict:
     nj = scenario.vehicle.n_joints
     nv = V_THETA + nj
     columns = 1 + (P_THETA + nj) + nv + 3 * nv + 3 + 8   # t, p, v, tau/Q/v-dot, Euler angles, energies and flight
-    return {"samples": samples, "columns": columns,
-            "memory_bytes": samples * columns * BYTES_PER_VALUE_IN_MEMORY,
-            "disk_bytes": samples * columns * BYTES_PER_VALUE_ON_DISK}
+    memory = samples * columns * BYTES_PER_VALUE_IN_MEMORY
+    disk = samples * columns * BYTES_PER_VALUE_ON_DISK
+    sensor_samples = sensor_columns = 0
+    if scenario.sensors is not None:
+        from .sensors import Sensors
+
+        sensors = Sensors.from_dict(scenario.sensors)
+        sensor_samples = math.floor((grid - 1) * dt * sensors.rate + 1e-6) + 1   # k / rate on the uniform grid
+        sensor_columns = 1 + len(sensors.channels)
+        memory += sensor_samples * sensor_columns * BYTES_PER_VALUE_IN_MEMORY
+        disk += sensor_samples * sensor_columns * BYTES_PER_VALUE_ON_DISK
+        if sensors.imu is not None and sensors.imu.filter_cutoff is not None:
+            memory += samples * SENSOR_FILTER_BYTES_PER_SAMPLE
+    return {"samples": samples, "columns": columns, "sensor_samples": sensor_samples,
+            "sensor_columns": sensor_columns, "memory_bytes": memory, "disk_bytes": disk}
 
 
 def _size(n: float) -> str:
@@ -272,22 +292,40 @@ def check_resources(scenario: Scenario, folder=None, *, memory_fraction: float =
     ------
     InputError
         On ``key`` with the estimate and the fix (a coarser
-        ``integration.output_dt`` or a shorter duration).
+        ``integration.output_dt`` or a shorter duration), or on the fastest
+        sensor's ``sensors.<imu|mocap>.rate`` when the sensors' table is most
+        of the output.
     """
     from .errors import InputError
 
     est = estimate_output(scenario)
     fix = ("use a coarser [integration] output_dt or a shorter duration (the output is held in memory "
            "while the run is summarised and saved)")
+    sensor_bytes = est["sensor_samples"] * est["sensor_columns"] * BYTES_PER_VALUE_IN_MEMORY
+    if sensor_bytes > est["memory_bytes"] / 2:    # the sensors' table is most of it: name the rate that sets it
+        from .sensors import Sensors
+
+        sensors = Sensors.from_dict(scenario.sensors)
+        which = "imu" if sensors.imu is not None and sensors.imu.rate == sensors.rate else "mocap"
+        key, value = f"sensors.{which}.rate", sensors.rate
+        fix = (f"use a lower sensor rate or a shorter duration (the sensors' table, {est['sensor_samples']:.6g} "
+               f"rows x {est['sensor_columns']} columns, is held in memory while it is written)")
+    else:
+        value = scenario.duration
+
     def error(rule):
-        exc = InputError(key, scenario.duration, rule)
-        return exc.with_file(scenario.file) if key.startswith("simulation.") and scenario.file else exc
+        exc = InputError(key, value, rule)
+        named_in_file = key.startswith("simulation.") or key.startswith("sensors.")
+        return exc.with_file(scenario.file) if named_in_file and scenario.file else exc
 
     avail = _available_memory()
     if avail is not None and est["memory_bytes"] > memory_fraction * avail:
-        raise error(f"the output ({est['samples']:.6g} samples x {est['columns']} columns at output_dt "
-                         f"{output_spacing(scenario):.6g} s) would take about {_size(est['memory_bytes'])} of memory, "
-                         f"more than {memory_fraction:.0%} of the {_size(avail)} available; {fix}")
+        table = (f"{est['samples']:.6g} samples x {est['columns']} columns at output_dt "
+                 f"{output_spacing(scenario):.6g} s")
+        if est["sensor_samples"]:
+            table += f", and {est['sensor_samples']:.6g} sensor samples x {est['sensor_columns']} columns"
+        raise error(f"the output ({table}) would take about {_size(est['memory_bytes'])} of memory, "
+                    f"more than {memory_fraction:.0%} of the {_size(avail)} available; {fix}")
     if folder is not None:
         import shutil
 
