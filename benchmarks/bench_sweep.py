@@ -174,6 +174,44 @@ def _breakdown(study, k: int) -> dict:
     return out
 
 
+def _floquet_check(study, k: int) -> dict:
+    """The study's Floquet multipliers against central differences and a converged reference, on the first k cases.
+
+    For each case trimmed as the study trims it (continuation from the nominal orbit), the multipliers
+    three ways at that orbit: as the study computes them (``trim(..., floquet="blocks")``: forward
+    differences of the monodromy's blocks), by central differences of the whole matrix (step
+    ``FLOQUET_STEP``, the previous release's way), and a reference (the same central differences at
+    rtol 1e-12, atol 1e-13, step 2.5e-5). Compared: the moduli, sorted, by their largest absolute
+    difference, and the sets of multipliers inside the unit circle.
+    """
+    import ornithopter.trim as trim_module
+    from ornithopter.studies.runner import _nominal_orbit
+    from ornithopter.trim import FlightFlow, trim
+
+    nominal = _nominal_orbit(study)
+    rows = []
+    for case in range(k):
+        sc = study.case_scenario(case)
+        tr = trim(sc, floquet="blocks", workers=1, start=nominal)
+        ref_sc = sc.replace(rtol=1e-12, atol=1e-13)
+        moduli = {"blocks": np.sort(np.abs(tr.floquet_multipliers))[::-1]}
+        for name, scenario, step in (("central", sc, trim_module.FLOQUET_STEP), ("reference", ref_sc, 2.5e-5)):
+            fq, _, _ = trim_module._floquet(FlightFlow(scenario, workers=1), tr.parameters, tr.p0, tr.v0, step=step)
+            moduli[name] = np.sort(np.abs(fq.multipliers))[::-1]
+        row = {"case": case,
+               "blocks_vs_central": float(np.abs(moduli["blocks"] - moduli["central"]).max()),
+               "blocks_vs_reference": float(np.abs(moduli["blocks"] - moduli["reference"]).max()),
+               "central_vs_reference": float(np.abs(moduli["central"] - moduli["reference"]).max()),
+               "largest_modulus": float(moduli["reference"][0]),
+               "same_stability": bool(np.array_equal(moduli["blocks"] < 1.0, moduli["central"] < 1.0))}
+        rows.append(row)
+        print(f"  Floquet check, case {case}: largest |modulus difference| blocks-central {row['blocks_vs_central']:.2e}, "
+              f"blocks-reference {row['blocks_vs_reference']:.2e}, central-reference "
+              f"{row['central_vs_reference']:.2e}; same stability {row['same_stability']}", flush=True)
+    keys = ("blocks_vs_central", "blocks_vs_reference", "central_vs_reference")
+    return {"floquet_check": rows, **{f"floquet_{k}_max": max(r[k] for r in rows) for k in keys}}
+
+
 def _cold_trims(table) -> int:
     """Cases trimmed from a cold start: the column where the tree has it, else every trimmed case."""
     if "trim.cold_start" in table:
@@ -203,6 +241,9 @@ def main() -> None:
     ap.add_argument("--breakdown", type=int, default=6, metavar="K",
                     help="time the trim and the Floquet multipliers of the first K cases apart (JSON trim_s_mean, "
                          "floquet_s_mean)")
+    ap.add_argument("--floquet-check", type=int, default=0, metavar="K",
+                    help="compare the study's Floquet multipliers of the first K cases with central differences and "
+                         "a converged reference (this tree only)")
     ap.add_argument("--json", metavar="FILE", help="write cases, workers, wall_s, per_case_s, trim_s_mean, "
                                                    "floquet_s_mean, cold_trims (and more) to FILE")
     args = ap.parse_args()
@@ -230,6 +271,8 @@ def main() -> None:
         record.update(_both(args, study, sample, n, k))
     if args.breakdown:
         record.update(_breakdown(full, min(args.breakdown, full.n_cases)))
+    if args.floquet_check:
+        record.update(_floquet_check(full, min(args.floquet_check, full.n_cases)))
     record["load_after"] = _load()
     if args.json:
         _write_json(args.json, record)

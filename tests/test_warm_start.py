@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ornithopter.studies import load_study, run_case
-from ornithopter.trim import _block_monodromy, continuation_start, floquet_multipliers, trim
+from ornithopter.trim import FlightFlow, _block_monodromy, _floquet, continuation_start, floquet_multipliers, trim
 from ornithopter.layout import FloquetChart
 
 
@@ -62,18 +62,63 @@ def test_block_floquet_multipliers_equal_the_full_finite_difference_ones(case_tr
     nb = 8
     # the premise: perturbed body states leave the joints on their reference (partial feedback linearization)
     assert np.abs(cold.monodromy[nb:, :nb]).max() < 1e-8
-    # the blocks formed are the full matrix's entries (the same central differences)
     known = ~np.isnan(warm.monodromy)
     assert np.isnan(warm.monodromy[:nb, nb:]).all() and known[:, :nb].all()
-    np.testing.assert_allclose(warm.monodromy[known], cold.monodromy[known], atol=1e-6)
-    # and the multipliers agree; the joints' double multipliers (a 2 x 2 Jordan-like block per joint) are
-    # sensitive to the full matrix's 1e-10 noise in its zero entries: 1e-5
-    a = np.sort_complex(warm.floquet_multipliers)
-    b = np.sort_complex(cold.floquet_multipliers)
-    np.testing.assert_allclose(np.sort(np.abs(a)), np.sort(np.abs(b)), atol=5e-5)
+    # the joints' blocks are linear in their perturbation (no truncation error): the full matrix's entries
+    joints = known.copy()
+    joints[:, :nb] = False
+    np.testing.assert_allclose(warm.monodromy[joints], cold.monodromy[joints], atol=1e-6)
+    # the body columns by forward differences of step 1e-5: their truncation error (≈ 1e-3 in the entries of
+    # the case's strongly nonlinear flow map, against 2e-4 for the full matrix's central differences)
+    np.testing.assert_allclose(warm.monodromy[:, :nb], cold.monodromy[:, :nb], atol=3e-3)
+    # the multipliers: the forward differences' error in the moduli is at most 1.6e-4 over the first 8 cases of
+    # the study (benchmarks/results/floquet_check_i22m.json), that of the central ones 5e-5
+    a = np.sort(np.abs(warm.floquet_multipliers))
+    b = np.sort(np.abs(cold.floquet_multipliers))
+    np.testing.assert_allclose(a, b, atol=3e-4)
     assert warm.stable == cold.stable
-    np.testing.assert_allclose(np.abs(warm.floquet_multipliers[:6]), np.abs(cold.floquet_multipliers[:6]),
-                               rtol=1e-6)
+    assert not np.allclose(a, b, atol=1e-9, rtol=0.0)  # not the same computation
+
+
+def test_block_multipliers_start_from_the_trims_own_last_flight(study, case_trims):
+    """The forward differences' base is the final stage's flight of the trim: the same as flying it again."""
+    sc, warm, _ = case_trims
+    flow = FlightFlow(sc, workers=2)
+    fq, phi, flights = _floquet(flow, warm.parameters, warm.p0, warm.v0, blocks=True)
+    assert flights == 11  # 8 body states, all joint angles, all joint rates, and the base flight
+    np.testing.assert_array_equal(np.nan_to_num(phi), np.nan_to_num(warm.monodromy))
+    np.testing.assert_array_equal(fq.multipliers, warm.floquet_multipliers)
+
+
+def test_forward_blocks_of_a_linear_map_are_exact():
+    chart = FloquetChart(2, joints=True)
+    m = chart.size
+    rng = np.random.default_rng(3)
+    phi = rng.normal(size=(m, m)) * 0.3
+    phi[8:, :8] = 0.0
+    th, thd = chart.theta, chart.theta_dot
+    for a in range(chart.n):
+        for b in range(chart.n):
+            if a != b:
+                for i in (th.start + a, thd.start + a):
+                    for j in (th.start + b, thd.start + b):
+                        phi[i, j] = 0.0
+    offset = rng.normal(size=m)
+    flown = []
+
+    def batch(points):
+        flown.append(len(points))
+        return [offset + phi @ dx for dx, _ in points]
+
+    for base in (None, offset):
+        flown.clear()
+        full, known = _block_monodromy(batch, chart, 1e-5, scheme="forward", base=base, joint_step=3e-4)
+        assert flown == [10 if base is not None else 11]
+        np.testing.assert_allclose(known[:, :8], phi[:, :8], atol=1e-9)
+        np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(known)), np.sort_complex(np.linalg.eigvals(phi)),
+                                   atol=1e-8)
+    with pytest.raises(ValueError, match="scheme"):
+        _block_monodromy(batch, chart, 1e-5, scheme="backward")
 
 
 def test_block_monodromy_declines_when_the_joints_see_the_body():

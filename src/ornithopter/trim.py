@@ -89,6 +89,11 @@ STEP = 1e-6
 #: noise / step below, truncation above.
 FLOQUET_STEP = 3e-4
 
+#: Forward-difference step of the monodromy's blocks (``trim(..., floquet="blocks")``), absolute in the
+#: perturbation coordinates: chosen against the central differences of step :data:`FLOQUET_STEP`
+#: (benchmarks/README.md, bench_sweep).
+FLOQUET_FORWARD_STEP = 1e-5
+
 #: Output samples per period of the shooting flows (the mean airspeed is their average).
 N_OUT = 64
 
@@ -844,7 +849,10 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     n_per = orbit.residuals.size - 2
     fq = phi = None
     if floquet:
-        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=floquet == "blocks")
+        # the orbit's own last flight, when it is one of the flow the multipliers perturb, is the base of the
+        # blocks' forward differences
+        own = orbit.aux if shoot.flow is flow and xf0 is None and orbit.aux is not None else None
+        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=floquet == "blocks", orbit_flight=own)
         n_eval += n_floquet
     names = scenario.vehicle.joint_names
     V = scenario.airspeed
@@ -947,11 +955,14 @@ def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:
     return _floquet_chart(law, joint_names, n_lag).names
 
 
-def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None, blocks: bool = False):
+def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None, blocks: bool = False,
+             orbit_flight=None):
     """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0]).
 
     ``blocks``: by :func:`_block_monodromy` where its condition holds (joint states, no lag states, the
-    body columns leave the joints alone), else the full matrix.
+    body columns leave the joints alone), by forward differences of step :data:`FLOQUET_FORWARD_STEP`
+    from the unperturbed flight ``orbit_flight`` (a SimResult of ``flow`` from (p0, v0), e.g. the trim's
+    last flight; flown with the perturbed ones when None); else the full matrix by central differences.
     """
     p0 = np.asarray(p0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
@@ -967,17 +978,19 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP,
     # the map of perturbations δx = x − x0, so that every state is perturbed by the same absolute step
     x0 = to_vec(p0, v0, xf0)
 
+    def final(r):
+        return r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1], None if xf0 is None else r.xf[-1]) - x0
+
     def batch(points):
-        results = flow.run_many([(params, *from_vec(x0 + dx)) for dx, _ in points], n_out=4)
-        return [r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1], None if xf0 is None else r.xf[-1]) - x0
-                for r in results]
+        return [final(r) for r in flow.run_many([(params, *from_vec(x0 + dx)) for dx, _ in points], n_out=4)]
 
     def flow_map(dx, _params):
         return batch([(dx, _params)])[0]
 
     before = flow.n_evaluations
     if blocks and chart.joints and chart.n and xf0 is None:
-        out = _block_monodromy(batch, chart, step)
+        base = None if orbit_flight is None else final(orbit_flight)
+        out = _block_monodromy(batch, chart, FLOQUET_FORWARD_STEP, base=base, scheme="forward", joint_step=step)
         if out is not None:
             phi, known = out
             return floquet(known, period=flow.period), phi, flow.n_evaluations - before
@@ -990,8 +1003,9 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP,
 JOINT_DECOUPLING = 1e-6
 
 
-def _block_monodromy(batch, chart: FloquetChart, step: float):
-    """The monodromy's blocks when the joints' tracking errors evolve on their own: 2 (8 + 2) flows, not 2 (8 + 2n).
+def _block_monodromy(batch, chart: FloquetChart, step: float, *, scheme: str = "central", base=None,
+                     joint_step: float | None = None):
+    """The monodromy's blocks when the joints' tracking errors evolve on their own: 8 + 2 directions, not 8 + 2n.
 
     Under a law whose joint accelerations follow each joint's own tracking
     error (partial feedback linearization: θ̈ = θ̈_d + K_D ė + K_P e, joint by
@@ -999,10 +1013,27 @@ def _block_monodromy(batch, chart: FloquetChart, step: float):
     reference: Φ is block upper-triangular, [[Φ_bb, Φ_bj], [0, Φ_jj]], with
     Φ_jj block-diagonal in 2 × 2 blocks (θ_k, θ̇_k), so its eigenvalues are
     those of Φ_bb and of each joint's block. The 8 body columns come from
-    central differences as in the full matrix (their joint rows must be zero:
+    finite differences as in the full matrix (their joint rows must be zero:
     :data:`JOINT_DECOUPLING`, checked, else None and the caller forms the full
-    matrix); every joint's block from two more central differences that
-    perturb all joint angles, then all joint rates, at once.
+    matrix); every joint's block from two more differences that perturb all
+    joint angles, then all joint rates, at once.
+
+    Parameters
+    ----------
+    batch : callable
+        ``batch([(dx, None), ...])`` -> the perturbations δx(T) = x(T) − x0 after one period
+        ((m,) each, or an exception instance).
+    chart : FloquetChart
+    step : float
+        Perturbation of every body state (absolute, in the chart's units).
+    scheme : {"central", "forward"}
+        Central differences: 2 (8 + 2) flows. Forward differences: 8 + 2 flows from ``base``.
+    joint_step : float, optional
+        Perturbation of the joint angles and rates (default ``step``). The joints' error dynamics are
+        linear under the law this applies to, so their differences have no truncation error and a
+        larger step only lowers the integration noise in them.
+    base : (m,) ndarray, optional
+        For ``forward``: δx(T) of the unperturbed flow (flown in the same batch when None: one more flow).
 
     Returns
     -------
@@ -1024,14 +1055,24 @@ def _block_monodromy(batch, chart: FloquetChart, step: float):
         d = np.zeros(m)
         d[sl] = 1.0
         dirs.append(d)
-    points = [(sign * step * d, None) for d in dirs for sign in (1.0, -1.0)]
+    hs = [step] * nb + [step if joint_step is None else joint_step] * 2
+    if scheme == "central":
+        points = [(sign * h * d, None) for h, d in zip(hs, dirs) for sign in (1.0, -1.0)]
+    elif scheme == "forward":
+        points = [(h * d, None) for h, d in zip(hs, dirs)] + ([(np.zeros(m), None)] if base is None else [])
+    else:
+        raise ValueError(f"unknown finite-difference scheme {scheme!r} (central or forward)")
     finals = batch(points)
     for out in finals:
         if isinstance(out, Exception):
             raise out
         if not np.all(np.isfinite(out)):
             raise ValueError("a perturbed flight of the monodromy returned non-finite states")
-    cols = [(finals[2 * k] - finals[2 * k + 1]) / (2.0 * step) for k in range(len(dirs))]
+    if scheme == "central":
+        cols = [(finals[2 * k] - finals[2 * k + 1]) / (2.0 * h) for k, h in enumerate(hs)]
+    else:
+        x_base = finals[len(dirs)] if base is None else np.asarray(base, dtype=float)
+        cols = [(finals[k] - x_base) / h for k, h in enumerate(hs)]
     body = np.column_stack(cols[:nb])
     if np.abs(body[nb:]).max() > JOINT_DECOUPLING * max(1.0, np.abs(body[:nb]).max()):
         return None
