@@ -81,13 +81,24 @@ def test_block_floquet_multipliers_equal_the_full_finite_difference_ones(case_tr
 
 
 def test_block_multipliers_start_from_the_trims_own_last_flight(study, case_trims):
-    """The forward differences' base is the final stage's flight of the trim: the same as flying it again."""
+    """The forward differences' base is the final stage's flight of the trim: the same as flying it again.
+
+    To integration noise: the flight flown again starts from the state through the chart (its last bits
+    may differ, and the step-size control then takes other steps), ~1e-11 in the final state, 1e-6 in
+    the entries after division by the step 1e-5.
+    """
     sc, warm, _ = case_trims
     flow = FlightFlow(sc, workers=2)
     fq, phi, flights = _floquet(flow, warm.parameters, warm.p0, warm.v0, blocks=True)
     assert flights == 11  # 8 body states, all joint angles, all joint rates, and the base flight
-    np.testing.assert_array_equal(np.nan_to_num(phi), np.nan_to_num(warm.monodromy))
-    np.testing.assert_array_equal(fq.multipliers, warm.floquet_multipliers)
+    known = ~np.isnan(warm.monodromy)
+    np.testing.assert_array_equal(known, ~np.isnan(phi))
+    np.testing.assert_allclose(phi[known], warm.monodromy[known], atol=1e-5)
+    # the moduli to 2e-5: the pairs of nearly double multipliers at 0.1191 split by the square root of the noise
+    a, b = np.sort(np.abs(fq.multipliers)), np.sort(np.abs(warm.floquet_multipliers))
+    np.testing.assert_allclose(a, b, atol=2e-5)
+    far = np.abs(b - 0.1191) > 1e-3
+    np.testing.assert_allclose(a[far], b[far], atol=3e-6)
 
 
 def test_forward_blocks_of_a_linear_map_are_exact():
