@@ -7,6 +7,8 @@
     python benchmarks/bench_sweep.py --cases 6 --serial-only --warm-up --pieces 3   # a case's cost and its parts
     python benchmarks/bench_sweep.py --study paper_monte_carlo_small --cases 24 --serial-cases 0 --json out.json
                                                                       # the 24-case study on the cluster only
+    python benchmarks/bench_sweep.py --serial-only --cases 1 --breakdown 0 --floquet-check 8 --json out.json
+                                                                      # the multipliers' finite-difference error
 
 The same cases (trim with Floquet multipliers + 5 s flight each) run in one
 command: serially in this process (``run_study(serial=True)``, one thread,
@@ -45,8 +47,14 @@ tree: continuation from the nominal orbit, multipliers by blocks; the
 previous release: a cold trim, the full monodromy). ``--json FILE`` writes
 ``cases``, ``workers``, ``wall_s``, ``per_case_s``, ``trim_s_mean``,
 ``floquet_s_mean`` and ``cold_trims`` (cases trimmed from a cold start: every
-trimmed case in a tree without continuation), with the load average, the
-serial figures when run, and the tree's path.
+trimmed case in a tree without continuation), ``flights_per_case`` (the mean
+one-period flights of a case's trim and Floquet multipliers), with the load
+average, the serial figures when run, and the tree's path.
+``--floquet-check K`` (this tree only) compares, on the first K cases, the
+Floquet multipliers the study computes (forward differences of the
+monodromy's blocks) with central differences of the whole matrix and with a
+converged reference (rtol 1e-12): JSON ``floquet_check`` and the largest
+differences of the moduli.
 """
 
 from __future__ import annotations
@@ -219,6 +227,14 @@ def _cold_trims(table) -> int:
     return int(table["trim.n_evaluations"].notna().sum())
 
 
+def _flights(table) -> float | None:
+    """Mean one-period flights of a case's trim and Floquet multipliers (``trim.n_evaluations``), None without."""
+    if "trim.n_evaluations" not in table:
+        return None
+    ev = table["trim.n_evaluations"].to_numpy(dtype=float, na_value=np.nan)
+    return float(np.nanmean(ev)) if np.isfinite(ev).any() else None
+
+
 def _write_json(path, record: dict) -> None:
     import json
 
@@ -287,7 +303,8 @@ def _both(args, study, sample, n: int, k: int) -> dict:
         print(f"local Dask cluster:  {t_dask:8.1f} s  {n / t_dask:6.3f} flights/s; mean case on a worker "
               f"{np.mean(dask['case_wall_time_s']):.3f} s; completed {done}/{n}")
         return {"wall_s": t_dask, "per_case_s": t_dask / n, "cpu_s": c_dask, "completed": done,
-                "case_wall_s_mean": float(np.mean(dask["case_wall_time_s"])), "cold_trims": _cold_trims(dask)}
+                "case_wall_s_mean": float(np.mean(dask["case_wall_time_s"])), "cold_trims": _cold_trims(dask),
+                "flights_per_case": _flights(dask)}
     with tempfile.TemporaryDirectory() as tmp:
         serial, t_serial, c_serial = _timed(f"serial, one process ({k} cases)",
                                             lambda: run_study(sample, f"{tmp}/serial", serial=True))
@@ -318,7 +335,7 @@ def _both(args, study, sample, n: int, k: int) -> dict:
     return {"wall_s": t_dask, "per_case_s": t_dask / n, "case_wall_s_mean": float(np.mean(cost)),
             "serial_wall_s": t_ser_all, "serial_cases": k,
             "serial_per_case_s": t_serial / k, "cpu_s": c_dask, "completed": int((dask["status"] == "completed").sum()),
-            "tables_identical": bool(same), "cold_trims": _cold_trims(dask)}
+            "tables_identical": bool(same), "cold_trims": _cold_trims(dask), "flights_per_case": _flights(dask)}
 
 
 if __name__ == "__main__":

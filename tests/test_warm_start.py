@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from ornithopter.studies import load_study, run_case
-from ornithopter.trim import FlightFlow, _block_monodromy, _floquet, continuation_start, floquet_multipliers, trim
+from ornithopter.trim import (LOOSE_RTOL, N_OUT, FlightFlow, _block_monodromy, _floquet, continuation_start,
+                             floquet_multipliers, trim)
 from ornithopter.layout import FloquetChart
 
 
@@ -168,3 +169,22 @@ def test_a_study_case_records_its_continuation(study):
     assert row["status"] == "completed"
     assert row["trim.cold_start"] is False
     assert row["trim.n_evaluations"] < 40  # a cold trim and the full monodromy take about 57
+
+
+def test_continuation_flies_its_far_steps_at_the_loose_tolerance(study, nominal, monkeypatch):
+    """Far from the orbit the flights run at LOOSE_RTOL; once near, at the scenario's tolerance, which alone
+    decides convergence (the orbit itself is the cold trim's: test_warm_started_case_is_the_cold_trimmed_orbit)."""
+    calls = []
+    run_many = FlightFlow.run_many
+
+    def spy(self, flights, *, n_out=N_OUT, rtol=None):
+        calls.append(rtol)
+        return run_many(self, flights, n_out=n_out, rtol=rtol)
+
+    monkeypatch.setattr(FlightFlow, "run_many", spy)
+    sc = study.case_scenario(1)
+    tr = trim(sc, floquet=False, start=nominal, fallback=False, workers=2)
+    assert tr.continued and tr.residual < sc.trim_tolerance
+    assert calls[0] == LOOSE_RTOL and calls[-1] is None
+    first_tight = calls.index(None)
+    assert first_tight >= 2 and all(c is None for c in calls[first_tight:])

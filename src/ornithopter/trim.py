@@ -321,10 +321,11 @@ class FlightFlow:
             self._setups.move_to_end(key)
         return self._setups[key]
 
-    def run_many(self, flights, *, n_out: int = N_OUT) -> list:
+    def run_many(self, flights, *, n_out: int = N_OUT, rtol: float | None = None) -> list:
         """SimResults of one period from each ``(params, p0, v0[, xf0])``; an exception instance where one fails.
 
-        ``xf0`` (the force-model states at t = 0) defaults to their quasi-steady equilibrium.
+        ``xf0`` (the force-model states at t = 0) defaults to their quasi-steady equilibrium. ``rtol``:
+        another relative tolerance than the scenario's (its absolute tolerance scaled alike).
         """
         jobs, out = [], []
         for params, p0, v0, *rest in flights:
@@ -339,7 +340,8 @@ class FlightFlow:
                                         {"method": st.method, "envelope": st.envelope()})))
         sc = self.scenario
         results = simulate_many([job for _, job in jobs], workers=self.workers, output_dt=self.period / n_out,
-                                rtol=sc.rtol, atol=sc.atol, record=False)
+                                rtol=sc.rtol if rtol is None else float(rtol),
+                                atol=sc.atol if rtol is None else sc.atol * float(rtol) / sc.rtol, record=False)
         for (k, _), res in zip(jobs, results):
             out[k] = res if res.completed else RuntimeError(f"the one-period flight stopped: {res.reason}")
         self.n_evaluations += len(jobs)
@@ -412,7 +414,11 @@ class PeriodicShooting:
         """The unknowns' chart of a state: (p (nq,), v (nv,)[, lag states xf])."""
         return self.chart(p.size - P_THETA, 0 if xf is None else np.size(xf)).from_full(p, v, xf)
 
-    def batch(self, points):
+    def batch(self, points, *, rtol: float | None = None):
+        """``[(x(T), SimResult) or an exception instance]`` of the flights from each ``(x, params)``.
+
+        ``rtol``: another relative tolerance than the scenario's (:meth:`FlightFlow.run_many`).
+        """
         starts = []
         for x, params in points:
             try:
@@ -421,7 +427,7 @@ class PeriodicShooting:
             except InputError as exc:
                 starts.append(exc)
         good = [s for s in starts if not isinstance(s, Exception)]
-        results = iter(self.flow.run_many(good))
+        results = iter(self.flow.run_many(good, rtol=rtol))
         out = []
         for start in starts:
             res = start if isinstance(start, Exception) else next(results)
@@ -531,6 +537,12 @@ CONTINUATION_ITERATIONS = 30
 #: still corrects the Jacobian).
 CONTINUATION_REJECT = 3.0
 
+#: While the continuation's residual (max-norm) is above :data:`LOOSE_UNTIL`, its flights run at the relative
+#: tolerance :data:`LOOSE_RTOL` (when looser than the scenario's; the absolute tolerance scaled alike): their
+#: error, ~1e-6 in the final state, is a thousandth of the residual, and a flight costs ~0.6 of one at rtol 1e-9.
+LOOSE_RTOL = 1e-7
+LOOSE_UNTIL = 1e-3
+
 
 def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS):
     """Newton's method from a nearby orbit's Jacobian ``J``, updated by Broyden's rank-one rule: one flow a step.
@@ -546,7 +558,10 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     less where the residual is strongly nonlinear in the parameters (the
     paper's Monte Carlo cases, a few per cent from the nominal one, take 7–40
     steps, 17 on average). It stops when the residual's max-norm is at most
-    ``tol``, when a flight fails, or after ``max_iter`` steps.
+    ``tol``, when a flight fails, or after ``max_iter`` steps. While the
+    residual is above :data:`LOOSE_UNTIL` the flights run at the looser
+    tolerance :data:`LOOSE_RTOL`; ``tol`` is met only by a flight at the
+    scenario's own.
 
     Parameters
     ----------
@@ -569,11 +584,12 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     """
     n = np.size(x0)
     params = dict(params)
+    loose = LOOSE_RTOL if LOOSE_RTOL > shoot.flow.scenario.rtol else None
 
-    def residual(z):
+    def residual(z, rtol=None):
         point = dict(params, **dict(zip(free, z[n:])))
         try:
-            out = shoot.batch([(z[:n], point)])[0]
+            out = shoot.batch([(z[:n], point)], rtol=rtol)[0]
         except (InputError, RuntimeError, ValueError) as exc:  # pragma: no cover - batch returns exceptions
             out = exc
         if isinstance(out, Exception):
@@ -584,15 +600,22 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
 
     z = np.concatenate([np.asarray(x0, dtype=float), [float(params[k]) for k in free]])
     J = np.array(J, dtype=float)
-    r, aux = residual(z)
+    r, aux = residual(z, loose)
     evaluations, iterations = 1, 0
     norm = np.inf if r is None else float(np.abs(r).max())
-    while r is not None and norm > tol and iterations < max_iter:
+    use_loose = loose is not None  # the next flight at the loose tolerance
+    tight = not use_loose  # r is the residual of a flight at the scenario's tolerance
+    if use_loose and (r is None or norm <= LOOSE_UNTIL):  # near already, or the loose flight failed: the real one
+        r, aux = residual(z)
+        evaluations += 1
+        norm = np.inf if r is None else float(np.abs(r).max())
+        use_loose, tight = False, True
+    while r is not None and not (tight and norm <= tol) and iterations < max_iter:
         try:
             dz = -np.linalg.solve(J, r)
         except np.linalg.LinAlgError:
             break
-        r1, aux1 = residual(z + dz)
+        r1, aux1 = residual(z + dz, loose if use_loose else None)
         evaluations += 1
         iterations += 1
         if r1 is None:
@@ -600,8 +623,9 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
         J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
         norm1 = float(np.abs(r1).max())
         if norm1 <= CONTINUATION_REJECT * norm:
-            z, r, aux, norm = z + dz, r1, aux1, norm1
-    converged = norm <= tol
+            z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose
+            use_loose = use_loose and norm > LOOSE_UNTIL
+    converged = tight and norm <= tol
     return OrbitResult(x0=z[:n].copy(), params=dict(params, **dict(zip(free, z[n:]))), converged=converged,
                        residual=norm, residuals=np.empty(0) if r is None else r, n_evaluations=evaluations,
                        n_iterations=iterations,
