@@ -89,9 +89,11 @@ STEP = 1e-6
 #: noise / step below, truncation above.
 FLOQUET_STEP = 3e-4
 
-#: Forward-difference step of the monodromy's blocks (``trim(..., floquet="blocks")``), absolute in the
-#: perturbation coordinates: chosen against the central differences of step :data:`FLOQUET_STEP`
-#: (benchmarks/README.md, bench_sweep).
+#: Forward-difference step of the monodromy's body columns (``trim(..., floquet="blocks")``), absolute in
+#: the perturbation coordinates. Against a converged reference (rtol 1e-12, central step 2.5e-5) the moduli
+#: of the paper's Monte Carlo cases were off by up to 7e-4 at 3e-6 (integration noise), 1.6e-4 at 1e-5, 2.2e-4
+#: at 3e-5 and 2.2e-3 at 3e-4 (truncation: the flow map is strongly nonlinear), against 5e-5 for the full
+#: matrix's central differences of step :data:`FLOQUET_STEP` (benchmarks/README.md, Sweeps).
 FLOQUET_FORWARD_STEP = 1e-5
 
 #: Output samples per period of the shooting flows (the mean airspeed is their average).
@@ -799,12 +801,15 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         ``climb_rate`` are the requested mean values; ``trim_tolerance`` the
         required residual.
     floquet : bool or "blocks"
-        Also compute the Floquet multipliers of the trimmed orbit. ``"blocks"``: the same multipliers
-        from 2 (8 + 2) perturbed flights instead of 2 (8 + 2n) for n joints (20 instead of 32 for the
+        Also compute the Floquet multipliers of the trimmed orbit. ``"blocks"``: the multipliers
+        from 8 + 2 perturbed flights instead of 2 (8 + 2n) for n joints (10 instead of 32 for the
         Slow Hawk) where the law's joint errors evolve on their own
         (partial feedback linearization, no lag states; otherwise the full matrix): the monodromy's
-        body columns and each joint's own 2 × 2 block; ``TrimResult.monodromy`` then has its
-        joint-to-body block NaN (not formed) and the joint modes' eigenvectors lack their body parts.
+        body columns and each joint's own 2 × 2 block, by forward differences from the trim's own
+        last flight (body step :data:`FLOQUET_FORWARD_STEP`; the moduli within 1.6e-4 of a converged
+        reference on the paper's Monte Carlo cases, against 5e-5 for the full matrix's central
+        differences); ``TrimResult.monodromy`` then has its joint-to-body block NaN (not formed) and
+        the joint modes' eigenvectors lack their body parts.
     progress : bool
         Show a progress bar.
     guess : dict, optional
