@@ -44,7 +44,9 @@ that two trees can be timed side by side with ``PYTHONPATH``.
 times, after the runs, the trim and the Floquet multipliers of the first K
 cases apart, each as a study case computes them in the tree imported (this
 tree: continuation from the nominal orbit, multipliers by blocks; the
-previous release: a cold trim, the full monodromy). ``--json FILE`` writes
+previous release: a cold trim, the full monodromy), and the rest of the case
+(``rest_s_mean``: the whole case, ``run_case``, minus its trim with the
+multipliers — the 5 s flight and the setups). ``--json FILE`` writes
 ``cases``, ``workers``, ``wall_s``, ``per_case_s``, ``trim_s_mean``,
 ``floquet_s_mean`` and ``cold_trims`` (cases trimmed from a cold start: every
 trimmed case in a tree without continuation), ``flights_per_case`` (the mean
@@ -160,7 +162,7 @@ def _breakdown(study, k: int) -> dict:
         from ornithopter.studies.runner import _nominal_orbit
 
         extra, floquet = {"start": _nominal_orbit(study)}, "blocks"
-    trims, floquets, cold = [], [], 0
+    trims, floquets, rests, cold = [], [], [], 0
     for case in range(k):
         sc = study.case_scenario(case)
         try:
@@ -169,16 +171,21 @@ def _breakdown(study, k: int) -> dict:
             t1 = time.perf_counter()
             trim(sc, floquet=floquet, workers=1, **extra)
             t2 = time.perf_counter()
+            run_case(study, case)
+            t3 = time.perf_counter()
         except Exception as exc:  # a case without trim: left out of the means
             print(f"  case {case}: {type(exc).__name__}: {exc}", flush=True)
             continue
         trims.append(t1 - t0)
         floquets.append(max(0.0, (t2 - t1) - (t1 - t0)))
+        rests.append(max(0.0, (t3 - t2) - (t2 - t1)))
         cold += not getattr(tr, "continued", False)
     out = {"breakdown_cases": len(trims), "trim_s_mean": float(np.mean(trims)),
-           "floquet_s_mean": float(np.mean(floquets)), "breakdown_cold_trims": cold}
+           "floquet_s_mean": float(np.mean(floquets)), "rest_s_mean": float(np.mean(rests)),
+           "breakdown_cold_trims": cold}
     print(f"  breakdown of {len(trims)} cases: trim {out['trim_s_mean']:.3f} s, Floquet {out['floquet_s_mean']:.3f} s "
-          f"(trim with Floquet minus trim without), {cold} cold trims", flush=True)
+          f"(trim with Floquet minus trim without), the rest of the case {out['rest_s_mean']:.3f} s (the case, "
+          f"run_case, minus its trim with Floquet: the 5 s flight and the setups), {cold} cold trims", flush=True)
     return out
 
 

@@ -188,3 +188,17 @@ def test_continuation_flies_its_far_steps_at_the_loose_tolerance(study, nominal,
     assert calls[0] == LOOSE_RTOL and calls[-1] is None
     first_tight = calls.index(None)
     assert first_tight >= 2 and all(c is None for c in calls[first_tight:])
+
+
+@pytest.mark.slow
+def test_a_case_where_the_continuation_diverges_still_reaches_the_cold_trims_orbit(study, nominal):
+    """Case 18: the continuation's residual grows twentyfold on its sixth step and the usual solver takes over.
+    The orbit family folds near this case (another orbit, twist gain 0.0441, lies close by): the path must
+    reach the cold trim's orbit (twist gain 0.0500), as the continuation of the previous release did."""
+    sc = study.case_scenario(18)
+    warm = trim(sc, floquet=False, start=nominal, workers=2)
+    cold = trim(sc, floquet=False, workers=2)
+    assert warm.continued and not cold.continued
+    for name in sc.trim_free:
+        assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-6)
+    np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-6)

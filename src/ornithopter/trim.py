@@ -302,6 +302,7 @@ class FlightFlow:
         self.on_flow = on_flow
         self._setups: OrderedDict = OrderedDict()
         self._last = None
+        self._seed = None  # another flow whose last setup may start this one's first (FlightSetup.build's base)
 
     def setup(self, params: dict):
         """(FlightSetup, Simulator) for trim parameter values (a few recent ones are kept).
@@ -314,7 +315,8 @@ class FlightFlow:
 
         key = tuple(float(params[k]) for k in self.free)
         if key not in self._setups:
-            st = FlightSetup.build(self.scenario, dict(zip(self.free, key)), base=self._last)
+            base = self._last if self._last is not None else getattr(self._seed, "_last", None)
+            st = FlightSetup.build(self.scenario, dict(zip(self.free, key)), base=base)
             self._last = st
             self._setups[key] = (st, st.simulator())
             if len(self._setups) > 8:
@@ -533,11 +535,11 @@ def _solve(shoot, x0, params, free, tol, max_iter, J=None):
 
 
 #: Steps of the continuation's Newton–Broyden iteration (:func:`_continue`) before it gives up.
-CONTINUATION_ITERATIONS = 30
+CONTINUATION_ITERATIONS = 20
 
-#: A continuation step whose residual is more than this many times the current one is not taken (its residual
-#: still corrects the Jacobian).
-CONTINUATION_REJECT = 3.0
+#: A continuation step whose residual grows more than this many times ends the continuation (the start was not
+#: near enough: the usual solver goes on from the point reached).
+CONTINUATION_DIVERGED = 10.0
 
 #: While the continuation's residual (max-norm) is above :data:`LOOSE_UNTIL`, its flights run at the relative
 #: tolerance :data:`LOOSE_RTOL` (when looser than the scenario's; the absolute tolerance scaled alike): their
@@ -551,16 +553,14 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
 
     Every step is the full Newton step of the current Jacobian, which Broyden's
     ("good") update corrects by the residual change it measured; no Jacobian is
-    formed by finite differences. A step whose residual is more than
-    :data:`CONTINUATION_REJECT` times the current one is not taken, but its
-    residual corrects the Jacobian all the same, and the next step starts from
-    the same point (where the nearby Jacobian is far off, this learns it for
-    one flight instead of giving up). Broyden's method converges superlinearly
+    formed by finite differences. Broyden's method converges superlinearly
     once near the orbit; from a nearby scenario's orbit the first steps gain
     less where the residual is strongly nonlinear in the parameters (the
-    paper's Monte Carlo cases, a few per cent from the nominal one, take 7–40
-    steps, 17 on average). It stops when the residual's max-norm is at most
-    ``tol``, when a flight fails, or after ``max_iter`` steps. While the
+    paper's Monte Carlo cases, a few per cent from the nominal one, take 7–57
+    flights, 19 on average over the first 24, the fallback included). It
+    stops when the residual's max-norm is at most ``tol``, when a flight fails
+    or the residual grows more than :data:`CONTINUATION_DIVERGED` times (the
+    start was not near enough), or after ``max_iter`` steps. While the
     residual is above :data:`LOOSE_UNTIL` the flights run at the looser
     tolerance :data:`LOOSE_RTOL`; ``tol`` is met only by a flight at the
     scenario's own.
@@ -620,13 +620,12 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
         r1, aux1 = residual(z + dz, loose if use_loose else None)
         evaluations += 1
         iterations += 1
-        if r1 is None:
+        norm1 = np.inf if r1 is None else float(np.abs(r1).max())
+        if not norm1 < CONTINUATION_DIVERGED * norm:
             break
         J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
-        norm1 = float(np.abs(r1).max())
-        if norm1 <= CONTINUATION_REJECT * norm:
-            z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose
-            use_loose = use_loose and norm > LOOSE_UNTIL
+        z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose
+        use_loose = use_loose and norm > LOOSE_UNTIL
     converged = tight and norm <= tol
     return OrbitResult(x0=z[:n].copy(), params=dict(params, **dict(zip(free, z[n:]))), converged=converged,
                        residual=norm, residuals=np.empty(0) if r is None else r, n_evaluations=evaluations,
@@ -861,6 +860,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         base = PeriodicShooting(flow1, joints=False)
         joints = scenario.law != "prescribed"
         flow = FlightFlow(scenario, workers=workers, on_flow=progressed) if joints else flow1
+        if flow is not flow1:  # the law's flights share stage 1's model and strips (equal to a fresh build)
+            flow._seed = flow1
         orbit = None
         if start is not None:
             try:
