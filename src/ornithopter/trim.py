@@ -36,11 +36,12 @@ The starting guess comes from a cycle-averaged trim with the body held fixed
 (mean aerodynamic force and moment balancing gravity while the wings flap).
 
 Stability: the Floquet multipliers are the eigenvalues of the monodromy matrix
-Φ(T) = ∂x(T)/∂x(0), by central finite differences (step 1e-6 in every state) of the flow map
-in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] and the lag states
+Φ(T) = ∂x(T)/∂x(0), by central finite differences (step :data:`FLOQUET_STEP` in every state) of
+the flow map in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] and the lag states
 (Dietl & Garcia 2008), every perturbed flow in parallel (:func:`~ornithopter.orbits.monodromy`,
-:func:`~ornithopter.orbits.floquet`). A multiplier outside the unit circle
-marks an unstable orbit.
+:func:`~ornithopter.orbits.floquet`); ``trim(..., floquet="blocks")`` forms only the blocks that
+hold the multipliers under partial feedback linearization, by forward differences from the trim's
+own last flight. A multiplier outside the unit circle marks an unstable orbit.
 
 Aerodynamic lag states (Wagner, DeLaurier models: ``setup.aero.n_states > 0``)
 are states of the periodic system too. Stage 1 starts them from their
