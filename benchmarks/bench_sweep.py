@@ -7,6 +7,8 @@
     python benchmarks/bench_sweep.py --cases 6 --serial-only --warm-up --pieces 3   # a case's cost and its parts
     python benchmarks/bench_sweep.py --study paper_monte_carlo_small --cases 24 --serial-cases 0 --json out.json
                                                                       # the 24-case study on the cluster only
+    python benchmarks/bench_sweep.py --serial-only --cases 1 --breakdown 0 --floquet-check 8 --json out.json
+                                                                      # the multipliers' finite-difference error
 
 The same cases (trim with Floquet multipliers + 5 s flight each) run in one
 command: serially in this process (``run_study(serial=True)``, one thread,
@@ -42,11 +44,19 @@ that two trees can be timed side by side with ``PYTHONPATH``.
 times, after the runs, the trim and the Floquet multipliers of the first K
 cases apart, each as a study case computes them in the tree imported (this
 tree: continuation from the nominal orbit, multipliers by blocks; the
-previous release: a cold trim, the full monodromy). ``--json FILE`` writes
+previous release: a cold trim, the full monodromy), and the rest of the case
+(``rest_s_mean``: the whole case, ``run_case``, minus its trim with the
+multipliers — the 5 s flight and the setups). ``--json FILE`` writes
 ``cases``, ``workers``, ``wall_s``, ``per_case_s``, ``trim_s_mean``,
 ``floquet_s_mean`` and ``cold_trims`` (cases trimmed from a cold start: every
-trimmed case in a tree without continuation), with the load average, the
-serial figures when run, and the tree's path.
+trimmed case in a tree without continuation), ``flights_per_case`` (the mean
+one-period flights of a case's trim and Floquet multipliers), with the load
+average, the serial figures when run, and the tree's path.
+``--floquet-check K`` (this tree only) compares, on the first K cases, the
+Floquet multipliers the study computes (forward differences of the
+monodromy's blocks) with central differences of the whole matrix and with a
+converged reference (rtol 1e-12): JSON ``floquet_check`` and the largest
+differences of the moduli.
 """
 
 from __future__ import annotations
@@ -152,7 +162,7 @@ def _breakdown(study, k: int) -> dict:
         from ornithopter.studies.runner import _nominal_orbit
 
         extra, floquet = {"start": _nominal_orbit(study)}, "blocks"
-    trims, floquets, cold = [], [], 0
+    trims, floquets, rests, cold = [], [], [], 0
     for case in range(k):
         sc = study.case_scenario(case)
         try:
@@ -161,17 +171,60 @@ def _breakdown(study, k: int) -> dict:
             t1 = time.perf_counter()
             trim(sc, floquet=floquet, workers=1, **extra)
             t2 = time.perf_counter()
+            run_case(study, case)
+            t3 = time.perf_counter()
         except Exception as exc:  # a case without trim: left out of the means
             print(f"  case {case}: {type(exc).__name__}: {exc}", flush=True)
             continue
         trims.append(t1 - t0)
         floquets.append(max(0.0, (t2 - t1) - (t1 - t0)))
+        rests.append(max(0.0, (t3 - t2) - (t2 - t1)))
         cold += not getattr(tr, "continued", False)
     out = {"breakdown_cases": len(trims), "trim_s_mean": float(np.mean(trims)),
-           "floquet_s_mean": float(np.mean(floquets)), "breakdown_cold_trims": cold}
+           "floquet_s_mean": float(np.mean(floquets)), "rest_s_mean": float(np.mean(rests)),
+           "breakdown_cold_trims": cold}
     print(f"  breakdown of {len(trims)} cases: trim {out['trim_s_mean']:.3f} s, Floquet {out['floquet_s_mean']:.3f} s "
-          f"(trim with Floquet minus trim without), {cold} cold trims", flush=True)
+          f"(trim with Floquet minus trim without), the rest of the case {out['rest_s_mean']:.3f} s (the case, "
+          f"run_case, minus its trim with Floquet: the 5 s flight and the setups), {cold} cold trims", flush=True)
     return out
+
+
+def _floquet_check(study, k: int) -> dict:
+    """The study's Floquet multipliers against central differences and a converged reference, on the first k cases.
+
+    For each case trimmed as the study trims it (continuation from the nominal orbit), the multipliers
+    three ways at that orbit: as the study computes them (``trim(..., floquet="blocks")``: forward
+    differences of the monodromy's blocks), by central differences of the whole matrix (step
+    ``FLOQUET_STEP``, the previous release's way), and a reference (the same central differences at
+    rtol 1e-12, atol 1e-13, step 2.5e-5). Compared: the moduli, sorted, by their largest absolute
+    difference, and the sets of multipliers inside the unit circle.
+    """
+    import ornithopter.trim as trim_module
+    from ornithopter.studies.runner import _nominal_orbit
+    from ornithopter.trim import FlightFlow, trim
+
+    nominal = _nominal_orbit(study)
+    rows = []
+    for case in range(k):
+        sc = study.case_scenario(case)
+        tr = trim(sc, floquet="blocks", workers=1, start=nominal)
+        ref_sc = sc.replace(rtol=1e-12, atol=1e-13)
+        moduli = {"blocks": np.sort(np.abs(tr.floquet_multipliers))[::-1]}
+        for name, scenario, step in (("central", sc, trim_module.FLOQUET_STEP), ("reference", ref_sc, 2.5e-5)):
+            fq, _, _ = trim_module._floquet(FlightFlow(scenario, workers=1), tr.parameters, tr.p0, tr.v0, step=step)
+            moduli[name] = np.sort(np.abs(fq.multipliers))[::-1]
+        row = {"case": case,
+               "blocks_vs_central": float(np.abs(moduli["blocks"] - moduli["central"]).max()),
+               "blocks_vs_reference": float(np.abs(moduli["blocks"] - moduli["reference"]).max()),
+               "central_vs_reference": float(np.abs(moduli["central"] - moduli["reference"]).max()),
+               "largest_modulus": float(moduli["reference"][0]),
+               "same_stability": bool(np.array_equal(moduli["blocks"] < 1.0, moduli["central"] < 1.0))}
+        rows.append(row)
+        print(f"  Floquet check, case {case}: largest |modulus difference| blocks-central {row['blocks_vs_central']:.2e}, "
+              f"blocks-reference {row['blocks_vs_reference']:.2e}, central-reference "
+              f"{row['central_vs_reference']:.2e}; same stability {row['same_stability']}", flush=True)
+    keys = ("blocks_vs_central", "blocks_vs_reference", "central_vs_reference")
+    return {"floquet_check": rows, **{f"floquet_{k}_max": max(r[k] for r in rows) for k in keys}}
 
 
 def _cold_trims(table) -> int:
@@ -179,6 +232,14 @@ def _cold_trims(table) -> int:
     if "trim.cold_start" in table:
         return int(table["trim.cold_start"].fillna(False).astype(bool).sum())
     return int(table["trim.n_evaluations"].notna().sum())
+
+
+def _flights(table) -> float | None:
+    """Mean one-period flights of a case's trim and Floquet multipliers (``trim.n_evaluations``), None without."""
+    if "trim.n_evaluations" not in table:
+        return None
+    ev = table["trim.n_evaluations"].to_numpy(dtype=float, na_value=np.nan)
+    return float(np.nanmean(ev)) if np.isfinite(ev).any() else None
 
 
 def _write_json(path, record: dict) -> None:
@@ -203,6 +264,9 @@ def main() -> None:
     ap.add_argument("--breakdown", type=int, default=6, metavar="K",
                     help="time the trim and the Floquet multipliers of the first K cases apart (JSON trim_s_mean, "
                          "floquet_s_mean)")
+    ap.add_argument("--floquet-check", type=int, default=0, metavar="K",
+                    help="compare the study's Floquet multipliers of the first K cases with central differences and "
+                         "a converged reference (this tree only)")
     ap.add_argument("--json", metavar="FILE", help="write cases, workers, wall_s, per_case_s, trim_s_mean, "
                                                    "floquet_s_mean, cold_trims (and more) to FILE")
     args = ap.parse_args()
@@ -230,6 +294,8 @@ def main() -> None:
         record.update(_both(args, study, sample, n, k))
     if args.breakdown:
         record.update(_breakdown(full, min(args.breakdown, full.n_cases)))
+    if args.floquet_check:
+        record.update(_floquet_check(full, min(args.floquet_check, full.n_cases)))
     record["load_after"] = _load()
     if args.json:
         _write_json(args.json, record)
@@ -244,7 +310,8 @@ def _both(args, study, sample, n: int, k: int) -> dict:
         print(f"local Dask cluster:  {t_dask:8.1f} s  {n / t_dask:6.3f} flights/s; mean case on a worker "
               f"{np.mean(dask['case_wall_time_s']):.3f} s; completed {done}/{n}")
         return {"wall_s": t_dask, "per_case_s": t_dask / n, "cpu_s": c_dask, "completed": done,
-                "case_wall_s_mean": float(np.mean(dask["case_wall_time_s"])), "cold_trims": _cold_trims(dask)}
+                "case_wall_s_mean": float(np.mean(dask["case_wall_time_s"])), "cold_trims": _cold_trims(dask),
+                "flights_per_case": _flights(dask)}
     with tempfile.TemporaryDirectory() as tmp:
         serial, t_serial, c_serial = _timed(f"serial, one process ({k} cases)",
                                             lambda: run_study(sample, f"{tmp}/serial", serial=True))
@@ -275,7 +342,7 @@ def _both(args, study, sample, n: int, k: int) -> dict:
     return {"wall_s": t_dask, "per_case_s": t_dask / n, "case_wall_s_mean": float(np.mean(cost)),
             "serial_wall_s": t_ser_all, "serial_cases": k,
             "serial_per_case_s": t_serial / k, "cpu_s": c_dask, "completed": int((dask["status"] == "completed").sum()),
-            "tables_identical": bool(same), "cold_trims": _cold_trims(dask)}
+            "tables_identical": bool(same), "cold_trims": _cold_trims(dask), "flights_per_case": _flights(dask)}
 
 
 if __name__ == "__main__":

@@ -36,11 +36,12 @@ The starting guess comes from a cycle-averaged trim with the body held fixed
 (mean aerodynamic force and moment balancing gravity while the wings flap).
 
 Stability: the Floquet multipliers are the eigenvalues of the monodromy matrix
-Φ(T) = ∂x(T)/∂x(0), by central finite differences (step 1e-6 in every state) of the flow map
-in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] and the lag states
+Φ(T) = ∂x(T)/∂x(0), by central finite differences (step :data:`FLOQUET_STEP` in every state) of
+the flow map in the non-cyclic states [u, v, w, p, q, r, Φ, Θ, θ, θ̇] and the lag states
 (Dietl & Garcia 2008), every perturbed flow in parallel (:func:`~ornithopter.orbits.monodromy`,
-:func:`~ornithopter.orbits.floquet`). A multiplier outside the unit circle
-marks an unstable orbit.
+:func:`~ornithopter.orbits.floquet`); ``trim(..., floquet="blocks")`` forms only the blocks that
+hold the multipliers under partial feedback linearization, by forward differences from the trim's
+own last flight. A multiplier outside the unit circle marks an unstable orbit.
 
 Aerodynamic lag states (Wagner, DeLaurier models: ``setup.aero.n_states > 0``)
 are states of the periodic system too. Stage 1 starts them from their
@@ -88,6 +89,13 @@ STEP = 1e-6
 #: step 2.5e-5) was 1.2e-3 at 1e-6, 5e-4 at 1e-5, 6e-5 at 1e-4, 2.7e-5 at 3e-4 and 1.1e-4 at 1e-3: integration
 #: noise / step below, truncation above.
 FLOQUET_STEP = 3e-4
+
+#: Forward-difference step of the monodromy's body columns (``trim(..., floquet="blocks")``), absolute in
+#: the perturbation coordinates. Against a converged reference (rtol 1e-12, central step 2.5e-5) the moduli
+#: of the paper's Monte Carlo cases were off by up to 7e-4 at 3e-6 (integration noise), 1.6e-4 at 1e-5, 2.2e-4
+#: at 3e-5 and 2.2e-3 at 3e-4 (truncation: the flow map is strongly nonlinear), against 5e-5 for the full
+#: matrix's central differences of step :data:`FLOQUET_STEP` (benchmarks/README.md, Sweeps).
+FLOQUET_FORWARD_STEP = 1e-5
 
 #: Output samples per period of the shooting flows (the mean airspeed is their average).
 N_OUT = 64
@@ -295,6 +303,7 @@ class FlightFlow:
         self.on_flow = on_flow
         self._setups: OrderedDict = OrderedDict()
         self._last = None
+        self._seed = None  # another flow whose last setup may start this one's first (FlightSetup.build's base)
 
     def setup(self, params: dict):
         """(FlightSetup, Simulator) for trim parameter values (a few recent ones are kept).
@@ -307,7 +316,8 @@ class FlightFlow:
 
         key = tuple(float(params[k]) for k in self.free)
         if key not in self._setups:
-            st = FlightSetup.build(self.scenario, dict(zip(self.free, key)), base=self._last)
+            base = self._last if self._last is not None else getattr(self._seed, "_last", None)
+            st = FlightSetup.build(self.scenario, dict(zip(self.free, key)), base=base)
             self._last = st
             self._setups[key] = (st, st.simulator())
             if len(self._setups) > 8:
@@ -316,10 +326,11 @@ class FlightFlow:
             self._setups.move_to_end(key)
         return self._setups[key]
 
-    def run_many(self, flights, *, n_out: int = N_OUT) -> list:
+    def run_many(self, flights, *, n_out: int = N_OUT, rtol: float | None = None) -> list:
         """SimResults of one period from each ``(params, p0, v0[, xf0])``; an exception instance where one fails.
 
-        ``xf0`` (the force-model states at t = 0) defaults to their quasi-steady equilibrium.
+        ``xf0`` (the force-model states at t = 0) defaults to their quasi-steady equilibrium. ``rtol``:
+        another relative tolerance than the scenario's (its absolute tolerance scaled alike).
         """
         jobs, out = [], []
         for params, p0, v0, *rest in flights:
@@ -334,7 +345,8 @@ class FlightFlow:
                                         {"method": st.method, "envelope": st.envelope()})))
         sc = self.scenario
         results = simulate_many([job for _, job in jobs], workers=self.workers, output_dt=self.period / n_out,
-                                rtol=sc.rtol, atol=sc.atol, record=False)
+                                rtol=sc.rtol if rtol is None else float(rtol),
+                                atol=sc.atol if rtol is None else sc.atol * float(rtol) / sc.rtol, record=False)
         for (k, _), res in zip(jobs, results):
             out[k] = res if res.completed else RuntimeError(f"the one-period flight stopped: {res.reason}")
         self.n_evaluations += len(jobs)
@@ -407,7 +419,11 @@ class PeriodicShooting:
         """The unknowns' chart of a state: (p (nq,), v (nv,)[, lag states xf])."""
         return self.chart(p.size - P_THETA, 0 if xf is None else np.size(xf)).from_full(p, v, xf)
 
-    def batch(self, points):
+    def batch(self, points, *, rtol: float | None = None):
+        """``[(x(T), SimResult) or an exception instance]`` of the flights from each ``(x, params)``.
+
+        ``rtol``: another relative tolerance than the scenario's (:meth:`FlightFlow.run_many`).
+        """
         starts = []
         for x, params in points:
             try:
@@ -416,7 +432,7 @@ class PeriodicShooting:
             except InputError as exc:
                 starts.append(exc)
         good = [s for s in starts if not isinstance(s, Exception)]
-        results = iter(self.flow.run_many(good))
+        results = iter(self.flow.run_many(good, rtol=rtol))
         out = []
         for start in starts:
             res = start if isinstance(start, Exception) else next(results)
@@ -522,6 +538,16 @@ def _solve(shoot, x0, params, free, tol, max_iter, J=None):
 #: Steps of the continuation's Newton–Broyden iteration (:func:`_continue`) before it gives up.
 CONTINUATION_ITERATIONS = 20
 
+#: A continuation step whose residual grows more than this many times ends the continuation (the start was not
+#: near enough: the usual solver goes on from the point reached).
+CONTINUATION_DIVERGED = 10.0
+
+#: While the continuation's residual (max-norm) is above :data:`LOOSE_UNTIL`, its flights run at the relative
+#: tolerance :data:`LOOSE_RTOL` (when looser than the scenario's; the absolute tolerance scaled alike): their
+#: error, ~1e-6 in the final state, is a thousandth of the residual, and a flight costs ~0.6 of one at rtol 1e-9.
+LOOSE_RTOL = 1e-7
+LOOSE_UNTIL = 1e-3
+
 
 def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS):
     """Newton's method from a nearby orbit's Jacobian ``J``, updated by Broyden's rank-one rule: one flow a step.
@@ -531,10 +557,14 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     formed by finite differences. Broyden's method converges superlinearly
     once near the orbit; from a nearby scenario's orbit the first steps gain
     less where the residual is strongly nonlinear in the parameters (the
-    paper's Monte Carlo cases, a few per cent from the nominal one, take 8–33
-    steps). It stops when the residual's max-norm is at most ``tol``, when a
-    flight fails or the residual grows tenfold (the start was not near
-    enough), or after ``max_iter`` steps.
+    paper's Monte Carlo cases, a few per cent from the nominal one, take 7–57
+    flights, 19 on average over the first 24, the fallback included). It
+    stops when the residual's max-norm is at most ``tol``, when a flight fails
+    or the residual grows more than :data:`CONTINUATION_DIVERGED` times (the
+    start was not near enough), or after ``max_iter`` steps. While the
+    residual is above :data:`LOOSE_UNTIL` the flights run at the looser
+    tolerance :data:`LOOSE_RTOL`; ``tol`` is met only by a flight at the
+    scenario's own.
 
     Parameters
     ----------
@@ -557,11 +587,12 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     """
     n = np.size(x0)
     params = dict(params)
+    loose = LOOSE_RTOL if LOOSE_RTOL > shoot.flow.scenario.rtol else None
 
-    def residual(z):
+    def residual(z, rtol=None):
         point = dict(params, **dict(zip(free, z[n:])))
         try:
-            out = shoot.batch([(z[:n], point)])[0]
+            out = shoot.batch([(z[:n], point)], rtol=rtol)[0]
         except (InputError, RuntimeError, ValueError) as exc:  # pragma: no cover - batch returns exceptions
             out = exc
         if isinstance(out, Exception):
@@ -572,23 +603,31 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
 
     z = np.concatenate([np.asarray(x0, dtype=float), [float(params[k]) for k in free]])
     J = np.array(J, dtype=float)
-    r, aux = residual(z)
+    r, aux = residual(z, loose)
     evaluations, iterations = 1, 0
     norm = np.inf if r is None else float(np.abs(r).max())
-    while r is not None and norm > tol and iterations < max_iter:
+    use_loose = loose is not None  # the next flight at the loose tolerance
+    tight = not use_loose  # r is the residual of a flight at the scenario's tolerance
+    if use_loose and (r is None or norm <= LOOSE_UNTIL):  # near already, or the loose flight failed: the real one
+        r, aux = residual(z)
+        evaluations += 1
+        norm = np.inf if r is None else float(np.abs(r).max())
+        use_loose, tight = False, True
+    while r is not None and not (tight and norm <= tol) and iterations < max_iter:
         try:
             dz = -np.linalg.solve(J, r)
         except np.linalg.LinAlgError:
             break
-        r1, aux1 = residual(z + dz)
+        r1, aux1 = residual(z + dz, loose if use_loose else None)
         evaluations += 1
         iterations += 1
-        if r1 is None or not float(np.abs(r1).max()) < 10.0 * norm:
+        norm1 = np.inf if r1 is None else float(np.abs(r1).max())
+        if not norm1 < CONTINUATION_DIVERGED * norm:
             break
         J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
-        z, r, aux = z + dz, r1, aux1
-        norm = float(np.abs(r).max())
-    converged = norm <= tol
+        z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose
+        use_loose = use_loose and norm > LOOSE_UNTIL
+    converged = tight and norm <= tol
     return OrbitResult(x0=z[:n].copy(), params=dict(params, **dict(zip(free, z[n:]))), converged=converged,
                        residual=norm, residuals=np.empty(0) if r is None else r, n_evaluations=evaluations,
                        n_iterations=iterations,
@@ -762,12 +801,15 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         ``climb_rate`` are the requested mean values; ``trim_tolerance`` the
         required residual.
     floquet : bool or "blocks"
-        Also compute the Floquet multipliers of the trimmed orbit. ``"blocks"``: the same multipliers
-        from 2 (8 + 2) perturbed flights instead of 2 (8 + 2n) for n joints (20 instead of 32 for the
+        Also compute the Floquet multipliers of the trimmed orbit. ``"blocks"``: the multipliers
+        from 8 + 2 perturbed flights instead of 2 (8 + 2n) for n joints (10 instead of 32 for the
         Slow Hawk) where the law's joint errors evolve on their own
         (partial feedback linearization, no lag states; otherwise the full matrix): the monodromy's
-        body columns and each joint's own 2 × 2 block; ``TrimResult.monodromy`` then has its
-        joint-to-body block NaN (not formed) and the joint modes' eigenvectors lack their body parts.
+        body columns and each joint's own 2 × 2 block, by forward differences from the trim's own
+        last flight (body step :data:`FLOQUET_FORWARD_STEP`; the moduli within 1.6e-4 of a converged
+        reference on the paper's Monte Carlo cases, against 5e-5 for the full matrix's central
+        differences); ``TrimResult.monodromy`` then has its joint-to-body block NaN (not formed) and
+        the joint modes' eigenvectors lack their body parts.
     progress : bool
         Show a progress bar.
     guess : dict, optional
@@ -819,6 +861,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         base = PeriodicShooting(flow1, joints=False)
         joints = scenario.law != "prescribed"
         flow = FlightFlow(scenario, workers=workers, on_flow=progressed) if joints else flow1
+        if flow is not flow1:  # the law's flights share stage 1's model and strips (equal to a fresh build)
+            flow._seed = flow1
         orbit = None
         if start is not None:
             try:
@@ -844,7 +888,10 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     n_per = orbit.residuals.size - 2
     fq = phi = None
     if floquet:
-        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=floquet == "blocks")
+        # the orbit's own last flight, when it is one of the flow the multipliers perturb, is the base of the
+        # blocks' forward differences
+        own = orbit.aux if shoot.flow is flow and xf0 is None and orbit.aux is not None else None
+        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=floquet == "blocks", orbit_flight=own)
         n_eval += n_floquet
     names = scenario.vehicle.joint_names
     V = scenario.airspeed
@@ -947,11 +994,14 @@ def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:
     return _floquet_chart(law, joint_names, n_lag).names
 
 
-def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None, blocks: bool = False):
+def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None, blocks: bool = False,
+             orbit_flight=None):
     """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0]).
 
     ``blocks``: by :func:`_block_monodromy` where its condition holds (joint states, no lag states, the
-    body columns leave the joints alone), else the full matrix.
+    body columns leave the joints alone), by forward differences of step :data:`FLOQUET_FORWARD_STEP`
+    from the unperturbed flight ``orbit_flight`` (a SimResult of ``flow`` from (p0, v0), e.g. the trim's
+    last flight; flown with the perturbed ones when None); else the full matrix by central differences.
     """
     p0 = np.asarray(p0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
@@ -967,17 +1017,19 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP,
     # the map of perturbations δx = x − x0, so that every state is perturbed by the same absolute step
     x0 = to_vec(p0, v0, xf0)
 
+    def final(r):
+        return r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1], None if xf0 is None else r.xf[-1]) - x0
+
     def batch(points):
-        results = flow.run_many([(params, *from_vec(x0 + dx)) for dx, _ in points], n_out=4)
-        return [r if isinstance(r, Exception) else to_vec(r.p[-1], r.v[-1], None if xf0 is None else r.xf[-1]) - x0
-                for r in results]
+        return [final(r) for r in flow.run_many([(params, *from_vec(x0 + dx)) for dx, _ in points], n_out=4)]
 
     def flow_map(dx, _params):
         return batch([(dx, _params)])[0]
 
     before = flow.n_evaluations
     if blocks and chart.joints and chart.n and xf0 is None:
-        out = _block_monodromy(batch, chart, step)
+        base = None if orbit_flight is None else final(orbit_flight)
+        out = _block_monodromy(batch, chart, FLOQUET_FORWARD_STEP, base=base, scheme="forward", joint_step=step)
         if out is not None:
             phi, known = out
             return floquet(known, period=flow.period), phi, flow.n_evaluations - before
@@ -990,8 +1042,9 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP,
 JOINT_DECOUPLING = 1e-6
 
 
-def _block_monodromy(batch, chart: FloquetChart, step: float):
-    """The monodromy's blocks when the joints' tracking errors evolve on their own: 2 (8 + 2) flows, not 2 (8 + 2n).
+def _block_monodromy(batch, chart: FloquetChart, step: float, *, scheme: str = "central", base=None,
+                     joint_step: float | None = None):
+    """The monodromy's blocks when the joints' tracking errors evolve on their own: 8 + 2 directions, not 8 + 2n.
 
     Under a law whose joint accelerations follow each joint's own tracking
     error (partial feedback linearization: θ̈ = θ̈_d + K_D ė + K_P e, joint by
@@ -999,10 +1052,27 @@ def _block_monodromy(batch, chart: FloquetChart, step: float):
     reference: Φ is block upper-triangular, [[Φ_bb, Φ_bj], [0, Φ_jj]], with
     Φ_jj block-diagonal in 2 × 2 blocks (θ_k, θ̇_k), so its eigenvalues are
     those of Φ_bb and of each joint's block. The 8 body columns come from
-    central differences as in the full matrix (their joint rows must be zero:
+    finite differences as in the full matrix (their joint rows must be zero:
     :data:`JOINT_DECOUPLING`, checked, else None and the caller forms the full
-    matrix); every joint's block from two more central differences that
-    perturb all joint angles, then all joint rates, at once.
+    matrix); every joint's block from two more differences that perturb all
+    joint angles, then all joint rates, at once.
+
+    Parameters
+    ----------
+    batch : callable
+        ``batch([(dx, None), ...])`` -> the perturbations δx(T) = x(T) − x0 after one period
+        ((m,) each, or an exception instance).
+    chart : FloquetChart
+    step : float
+        Perturbation of every body state (absolute, in the chart's units).
+    scheme : {"central", "forward"}
+        Central differences: 2 (8 + 2) flows. Forward differences: 8 + 2 flows from ``base``.
+    joint_step : float, optional
+        Perturbation of the joint angles and rates (default ``step``). The joints' error dynamics are
+        linear under the law this applies to, so their differences have no truncation error and a
+        larger step only lowers the integration noise in them.
+    base : (m,) ndarray, optional
+        For ``forward``: δx(T) of the unperturbed flow (flown in the same batch when None: one more flow).
 
     Returns
     -------
@@ -1024,14 +1094,24 @@ def _block_monodromy(batch, chart: FloquetChart, step: float):
         d = np.zeros(m)
         d[sl] = 1.0
         dirs.append(d)
-    points = [(sign * step * d, None) for d in dirs for sign in (1.0, -1.0)]
+    hs = [step] * nb + [step if joint_step is None else joint_step] * 2
+    if scheme == "central":
+        points = [(sign * h * d, None) for h, d in zip(hs, dirs) for sign in (1.0, -1.0)]
+    elif scheme == "forward":
+        points = [(h * d, None) for h, d in zip(hs, dirs)] + ([(np.zeros(m), None)] if base is None else [])
+    else:
+        raise ValueError(f"unknown finite-difference scheme {scheme!r} (central or forward)")
     finals = batch(points)
     for out in finals:
         if isinstance(out, Exception):
             raise out
         if not np.all(np.isfinite(out)):
             raise ValueError("a perturbed flight of the monodromy returned non-finite states")
-    cols = [(finals[2 * k] - finals[2 * k + 1]) / (2.0 * step) for k in range(len(dirs))]
+    if scheme == "central":
+        cols = [(finals[2 * k] - finals[2 * k + 1]) / (2.0 * h) for k, h in enumerate(hs)]
+    else:
+        x_base = finals[len(dirs)] if base is None else np.asarray(base, dtype=float)
+        cols = [(finals[k] - x_base) / h for k, h in enumerate(hs)]
     body = np.column_stack(cols[:nb])
     if np.abs(body[nb:]).max() > JOINT_DECOUPLING * max(1.0, np.abs(body[:nb]).max()):
         return None
