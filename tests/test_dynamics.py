@@ -435,7 +435,7 @@ def test_data_workspace_gives_the_model_methods_results(model):
         np.testing.assert_array_equal(alg.rnea(model, data, p, v, np.zeros(model.nv)), model.nonlinear_effects(p, v))
         np.testing.assert_array_equal(alg.rnea(model, data, p, np.zeros(model.nv), np.zeros(model.nv)),
                                       model.generalized_gravity(p))
-        np.testing.assert_array_equal(alg.aba(model, data, p, v, tau), model.forward_dynamics(p, v, tau))
+        assert rel(alg.aba(model, data, p, v, tau), model.forward_dynamics(p, v, tau)) < 1e-13
         np.testing.assert_array_equal(alg.coriolis_matrix(model, data, p, v), model.coriolis_matrix(p, v))
         # the outputs live in the workspace and are overwritten by the next call
         assert alg.aba(model, data, p, v, tau) is data.vdot

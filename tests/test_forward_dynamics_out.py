@@ -1,4 +1,8 @@
-"""Model.forward_dynamics through the compiled kernel's entry point: the same bits as the ABA kernel."""
+"""Model.forward_dynamics through the compiled kernel's entry point.
+
+For a small tree the kernel is CRBA + RNEA + Cholesky (the bits of ``crba_rnea_solve``), for a large one
+ABA (the bits of ``aba``); the two agree to rounding, so the result stays that of the ABA kernel to 1e-13.
+"""
 
 import dataclasses
 
@@ -6,8 +10,11 @@ import numpy as np
 import pytest
 
 from ornithopter.dynamics import Model
-from ornithopter.dynamics._algorithms import aba
+from concurrent.futures import ThreadPoolExecutor
+
+from ornithopter.dynamics._algorithms import FD_CRBA_MAX_BODIES, aba, crba_rnea_solve
 from ornithopter.vehicle import slow_hawk
+from ornithopter.vehicle.random import random_vehicle
 
 
 @pytest.fixture(scope="module")
@@ -21,8 +28,53 @@ def case():
     return Model(veh), p, v, tau
 
 
-def _ref(model, p, v, tau):
+def _aba(model, p, v, tau):
     return aba(*model.packed, p, v, tau, model.gravity)
+
+
+def _ref(model, p, v, tau):
+    """The kernel the model uses for its tree size, from its own packed arrays."""
+    if model.tree.nb <= FD_CRBA_MAX_BODIES:
+        return crba_rnea_solve(*(np.array(a) for a in model.packed), p, v, tau, model.gravity)
+    return _aba(model, p, v, tau)
+
+
+def _rel(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+def test_small_tree_agrees_with_aba_to_rounding_and_large_tree_is_aba():
+    """Over many random states the Slow Hawk's result stays within 1e-13 (normwise) of ABA's; a 40-body tree is ABA."""
+    model = Model(slow_hawk())
+    assert model.tree.nb <= FD_CRBA_MAX_BODIES
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(100):
+        eta = rng.normal(size=4)
+        p = np.concatenate([rng.normal(size=3), eta / np.linalg.norm(eta), rng.uniform(-1.0, 1.0, model.n)])
+        v, tau = 3.0 * rng.normal(size=model.nv), rng.normal(size=model.nv)
+        got = model.forward_dynamics(p, v, tau)
+        assert np.array_equal(got, _ref(model, p, v, tau))
+        worst = max(worst, _rel(got, _aba(model, p, v, tau)))
+    assert 0.0 < worst < 1e-13  # two different algorithms: equal to rounding, not to the bit
+    big = Model(random_vehicle(21, FD_CRBA_MAX_BODIES + 1))
+    p = np.r_[0.1, 0.2, 0.3, 1.0, 0.0, 0.0, 0.0, rng.uniform(-1.0, 1.0, big.n)]
+    v, tau = rng.normal(size=big.nv), rng.normal(size=big.nv)
+    assert np.array_equal(big.forward_dynamics(p, v, tau), _aba(big, p, v, tau))
+    np.testing.assert_array_equal(big.forward_dynamics_batch(p[None], v[None], tau[None])[0],
+                                  big.forward_dynamics(p, v, tau))
+
+
+def test_out_may_be_an_input_and_threads_share_a_model(case):
+    model, p, v, tau = case
+    ref = _ref(model, p, v, tau)
+    t = tau.copy()
+    assert model.forward_dynamics(p, v, t, out=t) is t and np.array_equal(t, ref)
+    states = [(p, v * s, tau) for s in np.linspace(0.5, 2.0, 16)]
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda s: [model.forward_dynamics(*s) for _ in range(50)][-1], states))
+    for s, g in zip(states, got):
+        assert np.array_equal(g, _ref(model, *s))
 
 
 def test_bits_equal_the_kernel_with_and_without_out(case):
@@ -61,7 +113,13 @@ def test_bad_shapes_and_outputs_are_refused(case):
         model.forward_dynamics(p, v[:-1], tau)
     with pytest.raises(ValueError, match="tau must have shape"):
         model.forward_dynamics(p, v, tau[:-1])
-    for bad in (np.empty(model.nv, dtype=np.float32), np.empty(model.nv + 1), np.empty(2 * model.nv)[::2]):
+    with pytest.raises(ValueError, match="p must have shape"):
+        model.forward_dynamics(p[None], v, tau)  # 2-d: converted, then refused
+    assert np.array_equal(model.forward_dynamics(p, v[::-1].copy()[::-1], tau), _ref(model, p, v, tau))
+    assert np.array_equal(model.forward_dynamics(p.astype(">f8"), v, tau.astype(np.int64)),
+                          _ref(model, p, v, tau.astype(np.int64).astype(float)))
+    for bad in (np.empty(model.nv, dtype=np.float32), np.empty(model.nv + 1), np.empty(2 * model.nv)[::2],
+                np.empty((1, model.nv)), np.empty(model.nv, dtype=np.int64)):
         with pytest.raises(ValueError, match="out must be"):
             model.forward_dynamics(p, v, tau, out=bad)
     frozen = np.empty(model.nv)

@@ -14,6 +14,11 @@ preallocated outputs; the others allocate their own workspace:
 * :func:`aba_ws`, :func:`aba`, :func:`aba_batch` — forward dynamics of a
   floating base (articulated-body algorithm), :func:`crba_rnea_solve` the same
   by CRBA + RNEA + Cholesky;
+* :func:`forward_dynamics_packed`, :func:`forward_dynamics_packed_batch` —
+  forward dynamics on one packed array of the tree (:func:`pack_context`),
+  by CRBA + RNEA + Cholesky for a tree of at most :data:`FD_CRBA_MAX_BODIES`
+  bodies and by ABA above (what :meth:`ornithopter.dynamics.Model.forward_dynamics`
+  calls);
 * :func:`coriolis` — the Coriolis matrix of the paper's eq (12) (see
   :mod:`ornithopter.dynamics.recursive`).
 
@@ -28,11 +33,12 @@ import numpy as np
 from numba import njit
 
 from ..layout import P_THETA
-from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
+from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
 from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
                        force_to_parent_add, inertia_to_parent, motion_to_child, mv6, quat_rotation, root_gravity)
 
 __all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
+           "FD_CRBA_MAX_BODIES", "CTX_HEAD", "pack_context", "forward_dynamics_packed", "forward_dynamics_packed_batch",
            "coriolis"]
 
 
@@ -386,6 +392,162 @@ def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
         b[i] = tau[i] - b[i]
     cholesky_solve(M, b, nv)
     return b
+
+
+#: Largest tree (bodies) that :func:`forward_dynamics_packed` solves by CRBA + RNEA + Cholesky; ABA above it.
+#: Both are exact; for a small tree the O(nv³) Cholesky of the mass matrix costs less than ABA's
+#: 6 × 6 articulated-inertia products per body (``benchmarks/bench_dynamics.py``).
+FD_CRBA_MAX_BODIES = 12
+#: Floats ahead of the tree in a packed context (:func:`pack_context`): ``nb``, ``g``.
+CTX_HEAD = 2
+
+
+def pack_context(parent, geom, inertia, g) -> np.ndarray:
+    """The tree and gravity in one float64 array, what :func:`forward_dynamics_packed` reads.
+
+    Parameters
+    ----------
+    parent : (nb,) int array
+        Parent index per body (``PackedTree.parent``).
+    geom : (nb, NGEOM) float64 array
+    inertia : (nb, 6, 6) float64 array [kg, kg m, kg m^2]
+    g : float [m/s^2]
+        Gravitational acceleration along +z_I.
+
+    Returns
+    -------
+    ctx : (CTX_HEAD + nb (1 + NGEOM + 36),) float64 ndarray
+        ``[nb, g]``, then the parent indices as int64 bit patterns, ``geom`` and
+        ``inertia`` row-major. Writable (the kernels' argument type) but never
+        written by them.
+    """
+    parent = np.ascontiguousarray(parent, dtype=np.int64)
+    nb = parent.shape[0]
+    ctx = np.empty(CTX_HEAD + nb * (1 + NGEOM + 36))
+    ctx[0] = nb
+    ctx[1] = g
+    ctx[CTX_HEAD:CTX_HEAD + nb] = parent.view(np.float64)
+    o = CTX_HEAD + nb
+    ctx[o:o + nb * NGEOM] = np.asarray(geom, dtype=np.float64).reshape(-1)
+    ctx[o + nb * NGEOM:] = np.asarray(inertia, dtype=np.float64).reshape(-1)
+    return ctx
+
+
+@njit(cache=True)
+def _context_views(ctx):
+    """``parent, geom, inertia, g`` of a packed context, as views (nothing copied)."""
+    nb = int(ctx[0])
+    parent = ctx[CTX_HEAD:CTX_HEAD + nb].view(np.int64)
+    o = CTX_HEAD + nb
+    geom = ctx[o:o + nb * NGEOM].reshape((nb, NGEOM))
+    o += nb * NGEOM
+    inertia = ctx[o:o + nb * 36].reshape((nb, 6, 6))
+    return parent, geom, inertia, ctx[1]
+
+
+@njit(cache=True)
+def _fd_scratch_size(nb):
+    nv = BODY_RATE + nb
+    if nb <= FD_CRBA_MAX_BODIES:
+        return nb * NWORK + nv * nv + nb * 13 + 2 * nv + 12 * nb
+    return nb * NWORK + 24 * nb + 2 * nb + (nb + 1) * 36 + 54 + 36
+
+
+@njit(cache=True)
+def _fd_solve(parent, geom, inertia, g, p, v, tau, out, blk):
+    """v̇ into ``out``: CRBA + RNEA + Cholesky up to FD_CRBA_MAX_BODIES bodies, ABA above; ``blk`` is scratch."""
+    nb = parent.shape[0]
+    nv = BODY_RATE + nb
+    W = blk[:nb * NWORK].reshape((nb, NWORK))
+    o = nb * NWORK
+    forward_kinematics(parent, geom, p[P_THETA:], v, W)
+    if nb <= FD_CRBA_MAX_BODIES:
+        M = blk[o:o + nv * nv].reshape((nv, nv))
+        o += nv * nv
+        Ic = blk[o:o + nb * 13].reshape((nb, 13))
+        o += nb * 13
+        a = blk[o:o + nv]
+        o += nv
+        b = blk[o:o + nv]
+        o += nv
+        A = blk[o:o + 6 * nb].reshape((nb, 6))
+        o += 6 * nb
+        F = blk[o:o + 6 * nb].reshape((nb, 6))
+        crba_ws(parent, geom, inertia, W, M, Ic)
+        for i in range(nv):
+            a[i] = 0.0
+        rnea_ws(parent, geom, inertia, W, p, v, a, g, b, A, F)
+        for i in range(nv):
+            b[i] = tau[i] - b[i]
+        cholesky_solve(M, b, nv)
+        for i in range(nv):
+            out[i] = b[i]
+    else:
+        V6 = blk[o:o + 24 * nb].reshape((4, nb, 6))
+        o += 24 * nb
+        du = blk[o:o + 2 * nb].reshape((2, nb))
+        o += 2 * nb
+        IA = blk[o:o + (nb + 1) * 36].reshape((nb + 1, 6, 6))
+        o += (nb + 1) * 36
+        S33 = blk[o:o + 54].reshape((6, 3, 3))
+        o += 54
+        S6 = blk[o:o + 36].reshape((6, 6))
+        aba_ws(parent, geom, inertia, W, p, v, tau, g, out, V6, du, IA, S33, S6)
+
+
+@njit(cache=True)
+def forward_dynamics_packed(ctx, p, v, tau, out):
+    """v̇ solving M v̇ + C v + E = τ into ``out`` (nv,), the tree read from one packed array.
+
+    Parameters
+    ----------
+    ctx : float64 array
+        :func:`pack_context` of the tree and gravity.
+    p : (nq,) float64 array
+    v, tau : (nv,) float64 arrays
+    out : (nv,) float64 array
+        Receives v̇ [m/s^2, rad/s^2]; may be the same array as ``v`` or ``tau``.
+
+    Returns
+    -------
+    status : int
+        0; or 1, 2, 3, 4 for the first of ``p``, ``v``, ``tau``, ``out`` of the
+        wrong length or not contiguous (then nothing is written).
+
+    Notes
+    -----
+    A tree of at most :data:`FD_CRBA_MAX_BODIES` bodies is solved by CRBA,
+    RNEA and a Cholesky factorization of M on one kinematics pass (the
+    arithmetic of :func:`crba_rnea_solve`, bit for bit), a larger one by
+    :func:`aba_ws`. One scratch block is allocated per call (no shared
+    workspace: calls from several threads are independent).
+    """
+    parent, geom, inertia, g = _context_views(ctx)
+    nb = parent.shape[0]
+    nv = BODY_RATE + nb
+    if p.shape[0] != nv + 1 or p.strides[0] != 8:
+        return 1
+    if v.shape[0] != nv or v.strides[0] != 8:
+        return 2
+    if tau.shape[0] != nv or tau.strides[0] != 8:
+        return 3
+    if out.shape[0] != nv or out.strides[0] != 8:
+        return 4
+    _fd_solve(parent, geom, inertia, g, p, v, tau, out, np.empty(_fd_scratch_size(nb)))
+    return 0
+
+
+@njit(cache=True)
+def forward_dynamics_packed_batch(ctx, P, Vs, TAU):
+    """Row k solves state k (rows of P (N, nq), Vs and TAU (N, nv)) as :func:`forward_dynamics_packed`, (N, nv)."""
+    parent, geom, inertia, g = _context_views(ctx)
+    nb = parent.shape[0]
+    N = P.shape[0]
+    out = np.empty((N, BODY_RATE + nb))
+    blk = np.empty(_fd_scratch_size(nb))
+    for k in range(N):
+        _fd_solve(parent, geom, inertia, g, P[k], Vs[k], TAU[k], out[k], blk)
+    return out
 
 
 @njit(cache=True)

@@ -31,6 +31,8 @@ from .algorithms import Data
 
 __all__ = ["Model"]
 
+_ND, _F8 = np.ndarray, np.dtype(np.float64)
+
 #: Names accepted by ``Model(..., engine=...)``.
 ENGINES = ("numeric", "symbolic")
 
@@ -81,7 +83,8 @@ class Model:
     >>> M, C, E = model.mass_matrix(p), model.coriolis_matrix(p, v), model.generalized_gravity(p)
     """
 
-    __slots__ = ("vehicle", "tree", "n", "nq", "nv", "engine_name", "engine", "gravity", "_zeros", "_fd")
+    __slots__ = ("vehicle", "tree", "n", "nq", "nv", "engine_name", "engine", "gravity", "_zeros", "_fd", "_ctx",
+                 "_fdk")
 
     def __init__(self, vehicle: Vehicle, *, engine: str = "numeric", gravity: float = 9.80665):
         if not isinstance(vehicle, Vehicle):
@@ -97,7 +100,8 @@ class Model:
         zeros.setflags(write=False)
         for k, val in (("vehicle", vehicle), ("tree", tree), ("n", tree.n), ("nq", tree.nq), ("nv", tree.nv),
                        ("engine_name", engine_name), ("engine", eng), ("gravity", gravity), ("_zeros", zeros),
-                       ("_fd", getattr(eng, "forward_dynamics", None))):
+                       ("_fd", getattr(eng, "forward_dynamics", None)), ("_ctx", getattr(eng, "context", None)),
+                       ("_fdk", None)):
             object.__setattr__(self, k, val)
 
     def with_vehicle(self, vehicle: Vehicle) -> "Model":
@@ -300,17 +304,41 @@ class Model:
 
         Notes
         -----
-        With the numeric engine, C-contiguous float64 arrays of the right
-        shapes are checked once and passed to the compiled kernel's one
-        overload directly (no dispatch); other array-likes are converted
-        first.
+        With the numeric engine the compiled kernel is
+        ``ornithopter.dynamics._algorithms.forward_dynamics_packed`` on the
+        tree packed into one array: CRBA + RNEA + a Cholesky solve for a tree
+        of at most ``FD_CRBA_MAX_BODIES`` (12) bodies, the articulated-body
+        algorithm above (both exact; they agree to rounding, about 1e-15
+        relative for the Slow Hawk). A 1-d float64 ``ndarray`` goes to the
+        kernel's one overload directly (no dispatch; the kernel checks the
+        lengths and contiguity, nothing else is checked twice); other
+        array-likes are converted first. No workspace is shared between calls:
+        the kernel allocates its scratch, so threads may call one model at once.
         """
         if f_ext is not None:
             rhs = self._v(f_ext, "f_ext") if tau is None else self._v(tau, "tau") + self._v(f_ext, "f_ext")
         else:
             rhs = self._zeros if tau is None else tau
-        if self.engine_name == "numeric":
-            return self._fd(p, v, rhs, out)
+        k = self._fdk
+        if k is None:
+            if self._ctx is None:
+                return self._forward_dynamics_other(p, v, rhs, out)
+            from .recursive import fd_entry
+
+            k = fd_entry()
+            object.__setattr__(self, "_fdk", k)
+        if (p.__class__ is v.__class__ is rhs.__class__ is _ND and p.dtype is v.dtype is rhs.dtype is _F8
+                and p.ndim == v.ndim == rhs.ndim == 1):
+            if out is None:
+                res = np.empty(self.nv)
+                if not k(self._ctx, p, v, rhs, res):
+                    return res
+            elif out.__class__ is _ND and out.dtype is _F8 and out.ndim == 1 and out.flags.writeable:
+                if not k(self._ctx, p, v, rhs, out):
+                    return out
+        return self._fd(p, v, rhs, out)  # converts, or names the argument of a wrong shape
+
+    def _forward_dynamics_other(self, p, v, rhs, out):
         p, v, rhs = self._p(p), self._v(v), self._v(rhs, "tau")
         if self._fd is not None:
             vdot = self._fd(p, v, rhs)

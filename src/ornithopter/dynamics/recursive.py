@@ -69,7 +69,8 @@ import numpy as np
 from ..kinematics import TreeArrays, tree_arrays
 from ..layout import THETA
 from ..vehicle.description import Vehicle
-from ._algorithms import aba_batch, aba_into, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve, crba_ws, rnea, rnea_ws
+from ._algorithms import (aba_batch, aba_into, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve,
+                          crba_ws, forward_dynamics_packed, forward_dynamics_packed_batch, pack_context, rnea, rnea_ws)
 from ._layout import (BODY_RATE, G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, PackedTree,
                       forward_kinematics, motion_transforms, pack_tree, repack_tree, workspace)
 from ._spatial import cholesky_solve, quat_rotation, quat_to_matrix, spatial_inertia
@@ -77,8 +78,7 @@ from ._spatial import cholesky_solve, quat_rotation, quat_to_matrix, spatial_ine
 __all__: list[str] = []
 
 
-_ND, _F8, _S8 = np.ndarray, np.dtype(np.float64), (8,)
-_ABA_ENTRY: list = []
+_FD_ENTRY: list = []
 
 
 def _vector(x, n: int, name: str, rule: str) -> np.ndarray:
@@ -89,21 +89,28 @@ def _vector(x, n: int, name: str, rule: str) -> np.ndarray:
     return x
 
 
-def _aba_entry(tree3):
-    """The compiled :func:`aba_into` of the engine's argument types, called without Numba's dispatch.
+def fd_entry():
+    """The compiled :func:`~ornithopter.dynamics._algorithms.forward_dynamics_packed`, called without Numba's dispatch.
 
     Compiled (or loaded from the cache) on the first call of the process; its
-    entry point unboxes the eight arguments by that one signature, which the
-    caller guarantees (the engine's tree arrays, C-contiguous float64 vectors, a float).
+    entry point unboxes its five arguments by the one signature of 1-d
+    float64 arrays, which the caller guarantees (``ndarray`` of dtype float64,
+    ``ndim == 1``: the kernel itself checks the lengths and strides and
+    returns a nonzero status for a wrong one).
+
+    Returns
+    -------
+    callable
+        ``entry(ctx, p, v, tau, out) -> int``.
     """
-    if not _ABA_ENTRY:
+    if not _FD_ENTRY:
         from numba import typeof
 
         vec = typeof(np.empty(1))
-        sig = tuple(typeof(a) for a in tree3) + (vec, vec, vec, typeof(0.0), vec)
-        aba_into.compile(sig)
-        _ABA_ENTRY.append(aba_into.overloads[sig].entry_point)
-    return _ABA_ENTRY[0]
+        sig = (vec,) * 5
+        forward_dynamics_packed.compile(sig)
+        _FD_ENTRY.append(forward_dynamics_packed.overloads[sig].entry_point)
+    return _FD_ENTRY[0]
 
 
 class RecursiveEngine:
@@ -123,6 +130,10 @@ class RecursiveEngine:
     packed : PackedTree
         The packed arrays every compiled kernel reads (also those the
         simulator fuses).
+    context : ndarray of float64
+        The packed tree and gravity in one array
+        (:func:`~ornithopter.dynamics._algorithms.pack_context`), what the
+        forward-dynamics kernel reads.
     """
 
     name = "numeric"
@@ -142,6 +153,8 @@ class RecursiveEngine:
         self._zero_v = np.zeros(tree.nv)  # writable like the context's arrays; never written
         self._zeros = np.zeros(tree.nv)
         self._zeros.setflags(write=False)
+        #: the tree and gravity in the one array the forward-dynamics kernel reads (pack_context)
+        self.context = pack_context(*packed, gravity)
 
     def repacked(self, tree: TreeArrays) -> "RecursiveEngine":
         """An engine of ``tree`` (same topology) that shares this engine's unchanged packed arrays.
@@ -193,7 +206,7 @@ class RecursiveEngine:
         return rnea(*self._tree3, p, v, vdot, self.gravity)
 
     def forward_dynamics(self, p, v, tau, out=None) -> np.ndarray:
-        """v̇ solving M v̇ = τ − C v − E by the articulated-body algorithm.
+        """v̇ solving M v̇ = τ − C v − E (CRBA + RNEA + Cholesky for a small tree, ABA for a large one).
 
         Parameters
         ----------
@@ -209,27 +222,28 @@ class RecursiveEngine:
 
         Notes
         -----
-        Bit for bit the result of :func:`~ornithopter.dynamics._algorithms.aba`.
-        C-contiguous float64 arrays of the right shapes go straight to the
-        compiled kernel's one overload (no dispatch, nothing allocated but the
-        result); anything else is converted first.
+        Bit for bit the result of
+        :func:`~ornithopter.dynamics._algorithms.forward_dynamics_packed` on
+        :attr:`context`: :func:`~ornithopter.dynamics._algorithms.crba_rnea_solve`
+        for a tree of at most ``FD_CRBA_MAX_BODIES`` bodies, ABA above (the two
+        agree to rounding). Arguments other than C-contiguous float64 arrays
+        are converted first.
         """
         nv = self.tree.nv
-        if not (p.__class__ is _ND and p.dtype is _F8 and p.strides == _S8 and p.size == nv + 1):
-            p = _vector(p, nv + 1, "p", "7 + n")
-        if not (v.__class__ is _ND and v.dtype is _F8 and v.strides == _S8 and v.size == nv):
-            v = _vector(v, nv, "v", "6 + n")
-        if not (tau.__class__ is _ND and tau.dtype is _F8 and tau.strides == _S8 and tau.size == nv):
-            tau = _vector(tau, nv, "tau", "6 + n")
+        p = _vector(p, nv + 1, "p", "7 + n")
+        v = _vector(v, nv, "v", "6 + n")
+        tau = _vector(tau, nv, "tau", "6 + n")
         if out is None:
-            out = np.empty(nv)
-        elif not (out.__class__ is _ND and out.dtype is _F8 and out.strides == _S8 and out.size == nv
-                  and out.flags.writeable):
+            res = np.empty(nv)
+        elif (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.ndim == 1 and out.flags.writeable
+              and out.flags.c_contiguous):
+            res = out
+        else:
+            res = None
+        if res is None or (_FD_ENTRY[0] if _FD_ENTRY else fd_entry())(self.context, p, v, tau, res):
             raise ValueError(f"out must be a writable C-contiguous float64 array of shape ({nv},), "
                              f"got {type(out).__name__} {getattr(out, 'dtype', '')} {getattr(out, 'shape', '')}")
-        parent, geom, inertia = self._tree3
-        (_ABA_ENTRY[0] if _ABA_ENTRY else _aba_entry(self._tree3))(parent, geom, inertia, p, v, tau, self.gravity, out)
-        return out
+        return res
 
     def forward_dynamics_crba(self, p, v, tau) -> np.ndarray:
         """(nv,) ndarray: the same v̇ by CRBA + RNEA + Cholesky (for cross-checks and timing)."""
@@ -237,4 +251,4 @@ class RecursiveEngine:
 
     def forward_dynamics_batch(self, P, V, TAU) -> np.ndarray:
         """(N, nv) ndarray: forward dynamics of N states, rows of P (N, nq), V and TAU (N, nv)."""
-        return aba_batch(*self._tree3, P, V, TAU, self.gravity)
+        return forward_dynamics_packed_batch(self.context, P, V, TAU)
