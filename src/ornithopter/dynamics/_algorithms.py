@@ -397,13 +397,13 @@ def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
 #: Largest tree (bodies) that :func:`forward_dynamics_packed` solves by CRBA + RNEA + Cholesky; ABA above it.
 #: Both are exact; for a small tree the O(nv³) Cholesky of the mass matrix costs less than ABA's
 #: 6 × 6 articulated-inertia products per body (``benchmarks/bench_dynamics.py``).
-FD_CRBA_MAX_BODIES = 12
+FD_CRBA_MAX_BODIES = 24
 #: Floats ahead of the tree in a packed context (:func:`pack_context`): ``nb``, ``g``.
 CTX_HEAD = 2
 
 
 def pack_context(parent, geom, inertia, g) -> np.ndarray:
-    """The tree and gravity in one float64 array, what :func:`forward_dynamics_packed` reads.
+    """The tree, gravity and a scratch block in one float64 array, what :func:`forward_dynamics_packed` reads.
 
     Parameters
     ----------
@@ -416,20 +416,22 @@ def pack_context(parent, geom, inertia, g) -> np.ndarray:
 
     Returns
     -------
-    ctx : (CTX_HEAD + nb (1 + NGEOM + 36),) float64 ndarray
+    ctx : float64 ndarray
         ``[nb, g]``, then the parent indices as int64 bit patterns, ``geom`` and
-        ``inertia`` row-major. Writable (the kernels' argument type) but never
-        written by them.
+        ``inertia`` row-major (read only by the kernels), then the scratch
+        block of :func:`forward_dynamics_packed` (overwritten by each call).
     """
     parent = np.ascontiguousarray(parent, dtype=np.int64)
     nb = parent.shape[0]
-    ctx = np.empty(CTX_HEAD + nb * (1 + NGEOM + 36))
+    o = CTX_HEAD + nb * (1 + NGEOM + 36)
+    ctx = np.zeros(o + _fd_scratch_size(nb))
     ctx[0] = nb
     ctx[1] = g
     ctx[CTX_HEAD:CTX_HEAD + nb] = parent.view(np.float64)
     o = CTX_HEAD + nb
     ctx[o:o + nb * NGEOM] = np.asarray(geom, dtype=np.float64).reshape(-1)
-    ctx[o + nb * NGEOM:] = np.asarray(inertia, dtype=np.float64).reshape(-1)
+    o += nb * NGEOM
+    ctx[o:o + nb * 36] = np.asarray(inertia, dtype=np.float64).reshape(-1)
     return ctx
 
 
@@ -502,7 +504,7 @@ def forward_dynamics_packed(ctx, p, v, tau, out):
     Parameters
     ----------
     ctx : float64 array
-        :func:`pack_context` of the tree and gravity.
+        :func:`pack_context` of the tree and gravity (its scratch tail is overwritten).
     p : (nq,) float64 array
     v, tau : (nv,) float64 arrays
     out : (nv,) float64 array
@@ -519,8 +521,10 @@ def forward_dynamics_packed(ctx, p, v, tau, out):
     A tree of at most :data:`FD_CRBA_MAX_BODIES` bodies is solved by CRBA,
     RNEA and a Cholesky factorization of M on one kinematics pass (the
     arithmetic of :func:`crba_rnea_solve`, bit for bit), a larger one by
-    :func:`aba_ws`. One scratch block is allocated per call (no shared
-    workspace: calls from several threads are independent).
+    :func:`aba_ws`. The scratch block is the tail of ``ctx``: nothing is
+    allocated, and two calls must not run at once on one ``ctx`` (the
+    kernel is compiled without ``nogil``, so a call holds the GIL throughout
+    and threads calling it take turns).
     """
     parent, geom, inertia, g = _context_views(ctx)
     nb = parent.shape[0]
@@ -533,7 +537,8 @@ def forward_dynamics_packed(ctx, p, v, tau, out):
         return 3
     if out.shape[0] != nv or out.strides[0] != 8:
         return 4
-    _fd_solve(parent, geom, inertia, g, p, v, tau, out, np.empty(_fd_scratch_size(nb)))
+    o = CTX_HEAD + nb * (1 + NGEOM + 36)
+    _fd_solve(parent, geom, inertia, g, p, v, tau, out, ctx[o:])
     return 0
 
 

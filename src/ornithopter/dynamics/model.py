@@ -307,13 +307,15 @@ class Model:
         With the numeric engine the compiled kernel is
         ``ornithopter.dynamics._algorithms.forward_dynamics_packed`` on the
         tree packed into one array: CRBA + RNEA + a Cholesky solve for a tree
-        of at most ``FD_CRBA_MAX_BODIES`` (12) bodies, the articulated-body
+        of at most ``FD_CRBA_MAX_BODIES`` (24) bodies, the articulated-body
         algorithm above (both exact; they agree to rounding, about 1e-15
         relative for the Slow Hawk). A 1-d float64 ``ndarray`` goes to the
         kernel's one overload directly (no dispatch; the kernel checks the
         lengths and contiguity, nothing else is checked twice); other
-        array-likes are converted first. No workspace is shared between calls:
-        the kernel allocates its scratch, so threads may call one model at once.
+        array-likes are converted first. The kernel's scratch is preallocated
+        with the model (the tail of the packed array): the compiled call holds
+        the GIL from start to end, so threads calling one model take turns and
+        never share the scratch mid-call.
         """
         if f_ext is not None:
             rhs = self._v(f_ext, "f_ext") if tau is None else self._v(tau, "tau") + self._v(f_ext, "f_ext")

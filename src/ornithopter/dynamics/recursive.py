@@ -131,9 +131,9 @@ class RecursiveEngine:
         The packed arrays every compiled kernel reads (also those the
         simulator fuses).
     context : ndarray of float64
-        The packed tree and gravity in one array
-        (:func:`~ornithopter.dynamics._algorithms.pack_context`), what the
-        forward-dynamics kernel reads.
+        The packed tree, gravity and the forward-dynamics kernel's scratch in
+        one array (:func:`~ornithopter.dynamics._algorithms.pack_context`),
+        what that kernel reads; its scratch tail is overwritten by each call.
     """
 
     name = "numeric"
@@ -153,7 +153,7 @@ class RecursiveEngine:
         self._zero_v = np.zeros(tree.nv)  # writable like the context's arrays; never written
         self._zeros = np.zeros(tree.nv)
         self._zeros.setflags(write=False)
-        #: the tree and gravity in the one array the forward-dynamics kernel reads (pack_context)
+        #: the tree, gravity and scratch in the one array the forward-dynamics kernel reads (pack_context)
         self.context = pack_context(*packed, gravity)
 
     def repacked(self, tree: TreeArrays) -> "RecursiveEngine":
