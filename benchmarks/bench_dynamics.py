@@ -5,7 +5,10 @@ Each figure is the median over ``--repeat`` runs of ``timeit`` with
 ``--number`` calls, in microseconds per call, from Python — except the row
 "forward_dynamics (kernel in a compiled loop, ABA)", which times the ABA kernel
 called from compiled code on a preallocated workspace (what the simulator's
-right-hand side pays), and is set beside Pinocchio's ``aba`` from Python.
+right-hand side pays), and "forward_dynamics (kernel in a compiled loop,
+Model's)", the kernel behind ``Model.forward_dynamics`` (CRBA + RNEA +
+Cholesky on the packed tree for this vehicle; left out for a release without
+it), both set beside Pinocchio's ``aba`` from Python.
 The rows "(data, ...)" call ``ornithopter.dynamics.algorithms`` on a
 workspace from ``Model.create_data()`` (Pinocchio's calling pattern); the last
 two rows time building a model of a vehicle whose one body has a new mass:
@@ -38,11 +41,22 @@ from ornithopter.dynamics.recursive import aba_workspace, aba_ws, forward_kinema
 from ornithopter.vehicle import slow_hawk
 
 
-@njit(cache=True)
+@njit  # not cached: the same script times other releases, whose kernels live in other modules
 def _aba_loop(n, parent, geom, inertia, p, v, tau, g, W, qdd, work):
     for _ in range(n):
         forward_kinematics(parent, geom, p[7:], v, W)
         aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, *work)
+
+
+try:  # a release whose Model.forward_dynamics reads one packed array
+    from ornithopter.dynamics._algorithms import forward_dynamics_packed
+except ImportError:
+    forward_dynamics_packed = None
+else:
+    @njit
+    def _packed_loop(n, ctx, p, v, tau, out):
+        for _ in range(n):
+            forward_dynamics_packed(ctx, p, v, tau, out)
 
 
 def _min_per_call_us(fn, number: int, repeat: int) -> float:
@@ -62,6 +76,18 @@ def aba_kernel_us(model, p, v, tau, number: int, repeat: int) -> float:
     for _ in range(repeat):
         t0 = time.perf_counter()
         _aba_loop(number, *args)
+        times.append((time.perf_counter() - t0) / number * 1e6)
+    return float(min(times) if per_call_us is _min_per_call_us else np.median(times))
+
+
+def packed_kernel_us(model, p, v, tau, number: int, repeat: int) -> float:
+    """µs per call of the kernel behind ``Model.forward_dynamics`` (packed tree) from compiled code."""
+    ctx, out = model.engine.context, np.empty(model.nv)
+    _packed_loop(1, ctx, p, v, tau, out)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        _packed_loop(number, ctx, p, v, tau, out)
         times.append((time.perf_counter() - t0) / number * 1e6)
     return float(min(times) if per_call_us is _min_per_call_us else np.median(times))
 
@@ -115,6 +141,9 @@ def main(argv=None) -> int:
             ("numeric", "forward_dynamics (engine, ABA)", per_call_us(lambda: eng.forward_dynamics(p, v, tau), N, R)),
             ("numeric", "forward_dynamics (kernel in a compiled loop, ABA)", aba_kernel_us(num, p, v, tau, N, R)),
         ]
+    if forward_dynamics_packed is not None:
+        rows.append(("numeric", "forward_dynamics (kernel in a compiled loop, Model's)",
+                     packed_kernel_us(num, p, v, tau, N, R)))
     if out is not None:
         rows.append(("numeric", "forward_dynamics (Model, ABA, out=)",
                      per_call_us(lambda: num.forward_dynamics(p, v, tau, out=out), N, R)))
