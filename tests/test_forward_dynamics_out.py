@@ -126,3 +126,24 @@ def test_bad_shapes_and_outputs_are_refused(case):
     frozen.setflags(write=False)
     with pytest.raises(ValueError, match="out must be"):
         model.forward_dynamics(p, v, tau, out=frozen)
+
+
+def test_packed_context_holds_the_tree_and_the_kernel_names_the_first_bad_argument(case):
+    from ornithopter.dynamics._algorithms import _context_views
+    from ornithopter.dynamics.recursive import fd_entry
+
+    model, p, v, tau = case
+    ctx = model.engine.context
+    parent, geom, inertia, g = _context_views(ctx)
+    assert np.array_equal(parent, model.packed.parent) and np.array_equal(geom, model.packed.geom)
+    assert np.array_equal(inertia, model.packed.inertia) and g == model.gravity
+    entry, nv = fd_entry(), model.nv
+    out = np.full(nv, np.nan)
+    assert entry(ctx, p, v, tau, out) == 0 and np.array_equal(out, _ref(model, p, v, tau))
+    strided = np.empty(2 * nv)[::2]
+    for status, args in [(1, (p[:-1], v, tau)), (2, (p, v[:-1], tau)), (3, (p, v, strided)), (3, (p, v, tau[::-1])),
+                         (1, (np.empty(2 * nv + 2)[::2], v, tau))]:
+        out = np.full(nv, np.nan)
+        assert entry(ctx, *args, out) == status and np.isnan(out).all()  # nothing written
+    assert entry(ctx, p, v, tau, np.empty(nv + 1)) == 4
+    assert entry(ctx, p, v, tau, strided) == 4
