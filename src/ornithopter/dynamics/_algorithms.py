@@ -397,7 +397,7 @@ def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
 #: Largest tree (bodies) that :func:`forward_dynamics_packed` solves by CRBA + RNEA + Cholesky; ABA above it.
 #: Both are exact; for a small tree the O(nv³) Cholesky of the mass matrix costs less than ABA's
 #: 6 × 6 articulated-inertia products per body (``benchmarks/bench_dynamics.py``).
-FD_CRBA_MAX_BODIES = 24
+FD_CRBA_MAX_BODIES = 12
 #: Floats ahead of the tree in a packed context (:func:`pack_context`): ``nb``, ``g``.
 CTX_HEAD = 2
 

@@ -31,7 +31,7 @@ from .algorithms import Data
 
 __all__ = ["Model"]
 
-_ND, _F8 = np.ndarray, np.dtype(np.float64)
+_ND, _F8, _empty = np.ndarray, np.dtype(np.float64), np.empty
 
 #: Names accepted by ``Model(..., engine=...)``.
 ENGINES = ("numeric", "symbolic")
@@ -307,7 +307,7 @@ class Model:
         With the numeric engine the compiled kernel is
         ``ornithopter.dynamics._algorithms.forward_dynamics_packed`` on the
         tree packed into one array: CRBA + RNEA + a Cholesky solve for a tree
-        of at most ``FD_CRBA_MAX_BODIES`` (24) bodies, the articulated-body
+        of at most ``FD_CRBA_MAX_BODIES`` (12) bodies, the articulated-body
         algorithm above (both exact; they agree to rounding, about 1e-15
         relative for the Slow Hawk). A 1-d float64 ``ndarray`` goes to the
         kernel's one overload directly (no dispatch; the kernel checks the
@@ -332,7 +332,7 @@ class Model:
         if (p.__class__ is v.__class__ is rhs.__class__ is _ND and p.dtype is v.dtype is rhs.dtype is _F8
                 and p.ndim == v.ndim == rhs.ndim == 1):
             if out is None:
-                res = np.empty(self.nv)
+                res = _empty(self.nv)
                 if not k(self._ctx, p, v, rhs, res):
                     return res
             elif out.__class__ is _ND and out.dtype is _F8 and out.ndim == 1 and out.flags.writeable:
