@@ -16,7 +16,10 @@ two rows time building a model of a vehicle whose one body has a new mass:
 only the changed arrays), ``--number`` / 100 calls each.
 ``--stat min`` takes the minimum over the repeats instead of the median (for
 a loaded machine); ``--quick`` times only ``forward_dynamics`` (Model, engine,
-compiled loop, ``out=``) and Pinocchio's ``aba``. The row
+compiled loop, ``out=``) and Pinocchio's ``aba``; ``--alternate`` (with
+``--quick``) times the calls from Python and Pinocchio's ``aba`` in turns,
+``--repeat`` rounds of one ``--number``-call block each, so that a burst of
+load from other jobs falls on all of them alike. The row
 "forward_dynamics (Model, ABA, out=)" is left out for a release without ``out=``.
 ``--json FILE`` writes one entry per row: ``{"engine", "quantity",
 "us_per_call", "pinocchio_us", "ratio"}``.
@@ -57,6 +60,17 @@ else:
     def _packed_loop(n, ctx, p, v, tau, out):
         for _ in range(n):
             forward_dynamics_packed(ctx, p, v, tau, out)
+
+
+def _alternating_us(fns: dict, number: int, repeat: int, stat: str) -> dict:
+    """µs per call of each function, timed in turns: ``repeat`` rounds of one ``number``-call block each."""
+    times: dict = {k: [] for k in fns}
+    for fn in fns.values():
+        fn()
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            times[k].append(timeit.timeit(fn, number=number) / number * 1e6)
+    return {k: float(min(t) if stat == "min" else np.median(t)) for k, t in times.items()}
 
 
 def _min_per_call_us(fn, number: int, repeat: int) -> float:
@@ -116,7 +130,12 @@ def main(argv=None) -> int:
                     help="statistic over the repeats (min on a loaded machine)")
     ap.add_argument("--quick", action="store_true",
                     help="only the forward_dynamics rows and Pinocchio's aba")
+    ap.add_argument("--alternate", action="store_true",
+                    help="with --quick: time the calls from Python and Pinocchio's aba in turns, "
+                         "--repeat rounds of --number calls each")
     args = ap.parse_args(argv)
+    if args.alternate and not args.quick:
+        ap.error("--alternate needs --quick")
     N, R = args.number, args.repeat
     if args.stat == "min":
         global per_call_us
@@ -135,10 +154,34 @@ def main(argv=None) -> int:
         num.forward_dynamics(p, v, tau, out=out)
     except TypeError:  # a release without out=
         out = None
+    alt: dict[str, float] = {}
+    if args.alternate:
+        fns = {"forward_dynamics (Model, ABA)": lambda: num.forward_dynamics(p, v, tau),
+               "forward_dynamics (engine, ABA)": lambda: eng.forward_dynamics(p, v, tau)}
+        if out is not None:
+            fns["forward_dynamics (Model, ABA, out=)"] = lambda: num.forward_dynamics(p, v, tau, out=out)
+        try:
+            import pinocchio as pin
+
+            from ornithopter.dynamics.interop import to_pinocchio, to_pinocchio_configuration
+
+            pm = to_pinocchio(veh)
+            pd = pm.createData()
+            q = to_pinocchio_configuration(p)
+            fns["aba"] = lambda: pin.aba(pm, pd, q, v, tau)
+        except ImportError:
+            pass
+        alt = _alternating_us(fns, N, R, args.stat)
+
+    def timed(name, fn):
+        return alt[name] if name in alt else per_call_us(fn, N, R)
+
     if args.quick:
         rows += [
-            ("numeric", "forward_dynamics (Model, ABA)", per_call_us(lambda: num.forward_dynamics(p, v, tau), N, R)),
-            ("numeric", "forward_dynamics (engine, ABA)", per_call_us(lambda: eng.forward_dynamics(p, v, tau), N, R)),
+            ("numeric", "forward_dynamics (Model, ABA)", timed("forward_dynamics (Model, ABA)",
+                                                               lambda: num.forward_dynamics(p, v, tau))),
+            ("numeric", "forward_dynamics (engine, ABA)", timed("forward_dynamics (engine, ABA)",
+                                                                lambda: eng.forward_dynamics(p, v, tau))),
             ("numeric", "forward_dynamics (kernel in a compiled loop, ABA)", aba_kernel_us(num, p, v, tau, N, R)),
         ]
     if forward_dynamics_packed is not None:
@@ -146,7 +189,7 @@ def main(argv=None) -> int:
                      packed_kernel_us(num, p, v, tau, N, R)))
     if out is not None:
         rows.append(("numeric", "forward_dynamics (Model, ABA, out=)",
-                     per_call_us(lambda: num.forward_dynamics(p, v, tau, out=out), N, R)))
+                     timed("forward_dynamics (Model, ABA, out=)", lambda: num.forward_dynamics(p, v, tau, out=out))))
     rows += [] if args.quick else [
         ("numeric", "mass_matrix (CRBA)", per_call_us(lambda: num.mass_matrix(p), N, R)),
         ("numeric", "coriolis_vector C v (RNEA)", per_call_us(lambda: num.coriolis_vector(p, v), N, R)),
@@ -197,7 +240,7 @@ def main(argv=None) -> int:
         pm = to_pinocchio(veh)
         pd = pm.createData()
         q = to_pinocchio_configuration(p)
-        ref = {"aba": per_call_us(lambda: pin.aba(pm, pd, q, v, tau), N, R)} if args.quick else {
+        ref = {"aba": timed("aba", lambda: pin.aba(pm, pd, q, v, tau))} if args.quick else {
             "crba": per_call_us(lambda: pin.crba(pm, pd, q), N, R),
             "nonLinearEffects": per_call_us(lambda: pin.nonLinearEffects(pm, pd, q, v), N, R),
             "computeCoriolisMatrix": per_call_us(lambda: pin.computeCoriolisMatrix(pm, pd, q, v), N, R),
@@ -221,7 +264,7 @@ def main(argv=None) -> int:
 
     print(f"ornithopter dynamics benchmark — vehicle {veh.name} ({len(veh.bodies)} bodies, nv = {6 + veh.n_joints})")
     print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"median of {R} x {N} calls")
+          f"{args.stat} of {R} x {N} calls" + (", in turns" if args.alternate else ""))
     print(f"{'engine':<10} {'quantity':<50} {'us/call':>9} {'ours/pin':>9}  vs")
     entries = []
     for engine, what, t in rows:

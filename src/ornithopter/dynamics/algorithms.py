@@ -17,7 +17,8 @@ the array they filled (a view into ``data``, overwritten by the next call):
 Each algorithm runs its own kinematics pass first (``data.work`` then holds
 the kinematics of its ``p`` and ``v``; :func:`crba` uses zero velocity). The
 results equal the :class:`~ornithopter.dynamics.Model` methods' to the last
-bit. Every call overwrites the whole workspace, so one data serves any
+bit (:func:`aba`: to rounding, for a tree that ``Model.forward_dynamics``
+solves by CRBA + Cholesky). Every call overwrites the whole workspace, so one data serves any
 model with the same number of bodies (e.g. the models of
 :meth:`Model.with_vehicle <ornithopter.dynamics.Model.with_vehicle>`); it
 must not be shared between threads.
@@ -240,6 +241,12 @@ def aba(model, data: Data, p, v, tau) -> np.ndarray:
     -------
     vdot : (nv,) ndarray [m/s^2, rad/s^2]
         ``data.vdot``.
+
+    Notes
+    -----
+    ABA for every tree size; ``Model.forward_dynamics`` solves a tree of
+    at most 12 bodies by CRBA + RNEA + Cholesky instead, so the two agree to
+    rounding (≈ 1e-14 relative), not to the bit, there.
     """
     packed = _packed(model, data)
     p = _vec("p", p, data.nv + 1)
