@@ -129,14 +129,18 @@ def test_bad_shapes_and_outputs_are_refused(case):
 
 
 def test_packed_context_holds_the_tree_and_the_kernel_names_the_first_bad_argument(case):
-    from ornithopter.dynamics._algorithms import _context_views
+    from ornithopter.dynamics._algorithms import CTX_HEAD
+    from ornithopter.dynamics._layout import NGEOM
     from ornithopter.dynamics.recursive import fd_entry
 
     model, p, v, tau = case
-    ctx = model.engine.context
-    parent, geom, inertia, g = _context_views(ctx)
-    assert np.array_equal(parent, model.packed.parent) and np.array_equal(geom, model.packed.geom)
-    assert np.array_equal(inertia, model.packed.inertia) and g == model.gravity
+    ctx, nb = model.engine.context, model.tree.nb
+    assert ctx[0] == nb and ctx[1] == model.gravity
+    assert np.array_equal(ctx[CTX_HEAD:CTX_HEAD + nb].view(np.int64), model.packed.parent)
+    o = CTX_HEAD + nb
+    assert np.array_equal(ctx[o:o + nb * NGEOM].reshape(nb, NGEOM), model.packed.geom)
+    o += nb * NGEOM
+    assert np.array_equal(ctx[o:o + 36 * nb].reshape(nb, 6, 6), model.packed.inertia)
     entry, nv = fd_entry(), model.nv
     out = np.full(nv, np.nan)
     assert entry(ctx, p, v, tau, out) == 0 and np.array_equal(out, _ref(model, p, v, tau))

@@ -30,7 +30,8 @@ the joint that moves body b is ``v[BODY_RATE + b]`` (:mod:`ornithopter.dynamics.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.extending import intrinsic
 
 from ..layout import P_THETA
 from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
@@ -435,15 +436,41 @@ def pack_context(parent, geom, inertia, g) -> np.ndarray:
     return ctx
 
 
+@intrinsic
+def _f8_at(typingctx, arr, offset):
+    """Pointer to the float64 ``arr.flat[offset]`` of a C-contiguous array (no bounds check)."""
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        return builder.gep(ary.data, [context.cast(builder, args[1], sig.args[1], types.intp)])
+
+    return types.CPointer(types.float64)(arr, offset), codegen
+
+
+@intrinsic
+def _i8_at(typingctx, arr, offset):
+    """``_f8_at`` read as a pointer to int64 (the parent indices' bit patterns)."""
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        ptr = builder.gep(ary.data, [context.cast(builder, args[1], sig.args[1], types.intp)])
+        return builder.bitcast(ptr, context.get_value_type(types.int64).as_pointer())
+
+    return types.CPointer(types.int64)(arr, offset), codegen
+
+
 @njit(cache=True)
 def _context_views(ctx):
-    """``parent, geom, inertia, g`` of a packed context, as views (nothing copied)."""
+    """``parent, geom, inertia, g`` of a packed context, as views (nothing copied).
+
+    The views are made from raw pointers (``numba.carray``): no reshape and no
+    reference count to update, valid while ``ctx`` is, so only for use inside
+    compiled code during one call.
+    """
     nb = int(ctx[0])
-    parent = ctx[CTX_HEAD:CTX_HEAD + nb].view(np.int64)
+    parent = carray(_i8_at(ctx, CTX_HEAD), nb)
     o = CTX_HEAD + nb
-    geom = ctx[o:o + nb * NGEOM].reshape((nb, NGEOM))
+    geom = carray(_f8_at(ctx, o), (nb, NGEOM))
     o += nb * NGEOM
-    inertia = ctx[o:o + nb * 36].reshape((nb, 6, 6))
+    inertia = carray(_f8_at(ctx, o), (nb, 6, 6))
     return parent, geom, inertia, ctx[1]
 
 
@@ -460,21 +487,22 @@ def _fd_solve(parent, geom, inertia, g, p, v, tau, out, blk):
     """v̇ into ``out``: CRBA + RNEA + Cholesky up to FD_CRBA_MAX_BODIES bodies, ABA above; ``blk`` is scratch."""
     nb = parent.shape[0]
     nv = BODY_RATE + nb
-    W = blk[:nb * NWORK].reshape((nb, NWORK))
+    # views of the scratch block from raw pointers (numba.carray): no reshape, no reference counts
+    W = carray(_f8_at(blk, 0), (nb, NWORK))
     o = nb * NWORK
     forward_kinematics(parent, geom, p[P_THETA:], v, W)
     if nb <= FD_CRBA_MAX_BODIES:
-        M = blk[o:o + nv * nv].reshape((nv, nv))
+        M = carray(_f8_at(blk, o), (nv, nv))
         o += nv * nv
-        Ic = blk[o:o + nb * 13].reshape((nb, 13))
+        Ic = carray(_f8_at(blk, o), (nb, 13))
         o += nb * 13
-        a = blk[o:o + nv]
+        a = carray(_f8_at(blk, o), nv)
         o += nv
-        b = blk[o:o + nv]
+        b = carray(_f8_at(blk, o), nv)
         o += nv
-        A = blk[o:o + 6 * nb].reshape((nb, 6))
+        A = carray(_f8_at(blk, o), (nb, 6))
         o += 6 * nb
-        F = blk[o:o + 6 * nb].reshape((nb, 6))
+        F = carray(_f8_at(blk, o), (nb, 6))
         crba_ws(parent, geom, inertia, W, M, Ic)
         for i in range(nv):
             a[i] = 0.0
@@ -485,15 +513,15 @@ def _fd_solve(parent, geom, inertia, g, p, v, tau, out, blk):
         for i in range(nv):
             out[i] = b[i]
     else:
-        V6 = blk[o:o + 24 * nb].reshape((4, nb, 6))
+        V6 = carray(_f8_at(blk, o), (4, nb, 6))
         o += 24 * nb
-        du = blk[o:o + 2 * nb].reshape((2, nb))
+        du = carray(_f8_at(blk, o), (2, nb))
         o += 2 * nb
-        IA = blk[o:o + (nb + 1) * 36].reshape((nb + 1, 6, 6))
+        IA = carray(_f8_at(blk, o), (nb + 1, 6, 6))
         o += (nb + 1) * 36
-        S33 = blk[o:o + 54].reshape((6, 3, 3))
+        S33 = carray(_f8_at(blk, o), (6, 3, 3))
         o += 54
-        S6 = blk[o:o + 36].reshape((6, 6))
+        S6 = carray(_f8_at(blk, o), (6, 6))
         aba_ws(parent, geom, inertia, W, p, v, tau, g, out, V6, du, IA, S33, S6)
 
 
@@ -537,8 +565,8 @@ def forward_dynamics_packed(ctx, p, v, tau, out):
         return 3
     if out.shape[0] != nv or out.strides[0] != 8:
         return 4
-    o = CTX_HEAD + nb * (1 + NGEOM + 36)
-    _fd_solve(parent, geom, inertia, g, p, v, tau, out, ctx[o:])
+    _fd_solve(parent, geom, inertia, g, p, v, tau, out, carray(_f8_at(ctx, CTX_HEAD + nb * (1 + NGEOM + 36)),
+                                                               _fd_scratch_size(nb)))
     return 0
 
 
