@@ -1139,6 +1139,7 @@ def continue_orbit(
     batch: Callable[[list[tuple[np.ndarray, dict[str, float]]]], Sequence[Any]] | None = None,
     direction: int = +1,
     locate: bool = True,
+    locate_tol: float | None = None,
     unit=None,
     trivial: bool = False,
     max_turn: float = 0.5,
@@ -1184,6 +1185,12 @@ def continue_orbit(
         Start towards increasing or decreasing ``λ``.
     locate : bool, optional
         Detect and locate folds, period doublings and Neimark-Sacker points.
+    locate_tol : float, optional
+        Accuracy of a located special point, as a distance along the branch
+        in the scaled unknowns ``(z, λ) / unit``. Default ``1e-8 (1 + ||y||)``,
+        with the test functions of every trial point from central
+        differences (``2 N + 2`` flows); a given tolerance takes forward ones
+        (``N + 1`` flows), whose error it must exceed.
     unit : array_like, shape (N + 1,), optional
         Typical size of each unknown ``z`` and of ``λ`` (last), positive: the
         continuation works in ``(z, λ) / unit``, so arclength, tangents and
@@ -1236,7 +1243,8 @@ def continue_orbit(
     units = _units(unit, free_idx.size + len(free_names) + 1)
     if step is None:
         step = (hi - lo) / 50.0 / (1.0 if units is None else units[-1])
-    opts = _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi)
+    opts = _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi,
+                    locate_tol=locate_tol)
     system = _System(flow_map, x_start, free_idx, periodic_idx, params, free_names, extra, scale, batch, step_fd,
                      parameter=parameter, unit=units)
     system.trivial = bool(trivial)
@@ -1330,7 +1338,7 @@ def switch_branch(
     base_batch = batch if batch is not None else s["batch"]
     opts = _options(step if step is not None else s["step"], s["min_step"], s["max_step"],
                     max_points if max_points is not None else s["max_points"], s["direction"], s["max_turn"],
-                    progress, callback, lo, hi)
+                    progress, callback, lo, hi, locate_tol=s.get("locate_tol"))
     locate = s["locate"] if locate is None else locate
 
     def twice(x, params):
@@ -1674,9 +1682,10 @@ def _units(unit, size):
     return u
 
 
-def _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi):
+def _options(step, min_step, max_step, max_points, direction, max_turn, progress, callback, lo, hi, locate_tol=None):
     step = (hi - lo) / 50.0 if step is None else step
-    for what, value in (("step", step), ("min_step", min_step), ("max_step", max_step), ("max_turn", max_turn)):
+    for what, value in (("step", step), ("min_step", min_step), ("max_step", max_step), ("max_turn", max_turn),
+                        ("locate_tol", locate_tol)):
         if value is not None and not (isinstance(value, (int, float, np.floating, np.integer))
                                       and math.isfinite(value) and value > 0):
             raise InputError(what, value, "must be a positive finite number")
@@ -1691,7 +1700,7 @@ def _options(step, min_step, max_step, max_points, direction, max_turn, progress
             raise InputError(what, value, "must be callable")
     return dict(step=float(step), min_step=float(min_step), max_step=float(max_step),
                 max_points=_count(max_points, "max_points", 2), direction=int(direction), max_turn=float(max_turn),
-                progress=progress, callback=callback)
+                progress=progress, callback=callback, locate_tol=None if locate_tol is None else float(locate_tol))
 
 
 def _failed_start(system, parameter, setup, reason, period=1):
@@ -1797,6 +1806,7 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
     bifurcations: list[Bifurcation] = []
     h, stop_reason = opts["step"], None
     n_regular = 1
+    prev = info_prev = None   # (y, t, A) of the point before y (the predictor's curvature, the Jacobian's drift)
     cos_turn = math.cos(opts["max_turn"])
 
     def finish(reason):
@@ -1813,7 +1823,8 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
             break
         step_ok = None
         while h >= opts["min_step"]:
-            new = _corrector(system, y + h * t, t, A, tol)
+            pred, A_pred = _predict(y, t, A, prev, h)
+            new = _corrector(system, pred, t, A_pred, tol)
             if new is not None:
                 t_new = _null(new[2])
                 if t_new @ t < 0:
@@ -1844,7 +1855,8 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
                     continue
                 if kind == "neimark_sacker" and (info["pairs"] != info_new["pairs"] or info["pairs"] <= 0):
                     continue
-                found = _locate(system, y, t, A, float(np.dot(t, y_new - y)), key, a, b, tol)
+                found = _locate(system, (y, t, A), (y_new, t_new, A_new), key, a, b, tol, opts["locate_tol"],
+                                before=None if prev is None else (prev[0], info_prev[key], prev[2]))
                 if found is None:
                     continue
                 yb, evb, Ab, tb, infob = found
@@ -1869,6 +1881,7 @@ def _march(system, y, ev, A, t, parameter, lo, hi, tol, locate, opts, setup, per
         system.accept(y_new)
         # step control from the turn of the tangent: aim at _TARGET_TURN per step
         turn = math.acos(min(1.0, max(-1.0, float(t_new @ t))))
+        prev, info_prev = (y, t, A), info
         y, ev, A, t, info = y_new, ev_new, A_new, t_new, info_new
         h = min(max(h * min(2.0, max(0.5, _TARGET_TURN / max(turn, 1e-12))), opts["min_step"]), opts["max_step"])
     return finish(stop_reason)
@@ -1905,43 +1918,144 @@ def _to_edge(system, y, y_new, A, edge, tol):
     return _corrector(system, guess, e, A, tol)
 
 
-def _locate(system, y, t, A, s_end, key, f_a, f_b, tol):
-    """Illinois iteration on the arclength s in (0, s_end) for a zero of the test function ``key``."""
-    s_a, s_b = 0.0, s_end
-    best = None
-    scale = 1.0 + float(np.linalg.norm(y))
-    side = 0
-    since = 0   # trial points since |f| last halved: at the noise floor of the test function after 3
+def _predict(y, t, A, prev, h):
+    """Predictor of the step h from y and the chord Jacobian of its corrector.
+
+    Without a previous point: ``y + h t`` and ``A``. With one, ``(y_p, t_p, A_p)`` at the chord
+    length ``d = ||y - y_p||``: the second-order term ``h² κ / 2`` of the curvature
+    ``κ ≈ (t - t_p) / d`` (nearly orthogonal to ``t``, so the corrector's hyperplane still lies at
+    arclength h), and the Jacobian extrapolated along the branch, ``A + (h / d) (A - A_p)``;
+    both errors fall from O(h²) and O(h) to O(h³) and O(h²).
+    """
+    if prev is None:
+        return y + h * t, A
+    y_p, t_p, A_p = prev
+    d = float(np.linalg.norm(y - y_p))
+    if not d > 0 or A_p.shape != A.shape:
+        return y + h * t, A
+    return y + h * t + 0.5 * h * h * (t - t_p) / d, A + (h / d) * (A - A_p)
+
+
+def _locate(system, left, right, key, f_a, f_b, tol, locate_tol=None, before=None):
+    """A zero of the test function ``key`` between two consecutive points, by safeguarded interpolation.
+
+    ``left`` and ``right`` are ``(y, t, A)`` of the points, ``f_a`` and ``f_b`` the test function there
+    (of opposite signs), ``before`` optionally ``(y, f)`` of the point before ``left``. The unknown is
+    σ ∈ (0, 1) along the step. A trial point starts from the cubic Hermite interpolant of the two points
+    and their tangents (scaled by the chord length), is corrected onto the branch in the hyperplane
+    normal to the interpolant's direction there, with the chord Jacobian interpolated between theirs,
+    and its test function taken from a fresh difference Jacobian (central without ``locate_tol``).
+    Each next σ is the inverse quadratic interpolant of the three latest values (the first one may use
+    ``before``: a point already computed), or regula falsi on the bracket (Illinois) when that leaves
+    it. The iteration stops when the next σ moves from the last trial point by at most ``locate_tol``
+    (default ``1e-8 (1 + ||y||)``) along the chord: the last trial point is then that close to the zero,
+    the iteration converging superlinearly. It also stops after :data:`_LOCATE_ITER` trial points, or
+    once |test function| has not halved in 3 of them (its noise floor). Returns the trial point of least
+    |test function|, ``(y, evaluation, Jacobian, tangent, tests)``, or None.
+    """
+    from scipy.optimize import brentq
+
+    y0, t0, A0 = left
+    y1, t1, A1 = right
+    length = float(np.linalg.norm(y1 - y0))
+    if not length > 0:
+        return None
+    chord = (y1 - y0) / length
+    central = locate_tol is None
+    xtol = (1e-8 * (1.0 + float(np.linalg.norm(y0))) if central else locate_tol) / length
+    known = [(0.0, f_a), (1.0, f_b)]
+    nodes = [(0.0, A0), (1.0, A1)]
+    if before is not None:
+        d = -float(np.linalg.norm(y0 - before[0])) / length
+        if d < 0 and np.isfinite(before[1]):
+            known.insert(0, (d, float(before[1])))
+            if np.shape(before[2]) == np.shape(A0):
+                nodes.insert(0, (d, before[2]))
+    bracket = [[0.0, f_a], [1.0, f_b]]   # (σ, f) at its lower and upper end
+    last, kept = -1, 0   # the end the last trial points replaced, how many in a row (Illinois: halve the other's f)
+    trials: list = []
+    since = 0     # trial points since |f| last halved
+
+    # with the monodromy read from the Jacobian, the test functions of the Jacobian interpolated (quadratic
+    # Lagrange through the three nearest of the points so far) between the points model f at no flow
+    square = set(system.free_idx.tolist()) == set(system.periodic_idx.tolist()) and type(system) is _System
+
+    def model(sigma):
+        near = sorted(nodes, key=lambda node: abs(node[0] - sigma))[:3]
+        A = np.zeros_like(A0)
+        for i, (si, Ai) in enumerate(near):
+            weight = 1.0
+            for j, (sj, _) in enumerate(near):
+                if j != i:
+                    weight *= (sigma - sj) / (si - sj)
+            A = A + weight * Ai
+        t_model = _null(A)
+        if t_model @ ((1.0 - sigma) * t0 + sigma * t1) < 0:
+            t_model = -t_model
+        return float(_tests(system, y0, A, t_model)[key])
+
+    def estimate():
+        (a, fa), (b, fb) = bracket
+        if square:
+            try:
+                sigma = brentq(model, a, b, xtol=1e-3 * xtol)
+                if a < sigma < b:
+                    return sigma
+            except (ValueError, RuntimeError, np.linalg.LinAlgError):  # no sign change of the model: interpolate f
+                pass
+        # central trial values are more accurate than the forward-difference ones of the ends: from two trial
+        # points on, they interpolate among themselves
+        pool = known[-3:] if not central or len(known) < 4 + (before is not None) else known[-3:]
+        if central and len(trials) >= 2:
+            pool = known[len(known) - min(3, len(trials)):]
+        if len(pool) == 3 and len({g for _, g in pool}) == 3:
+            (s1, g1), (s2, g2), (s3, g3) = pool
+            sigma = (s1 * g2 * g3 / ((g1 - g2) * (g1 - g3)) + s2 * g1 * g3 / ((g2 - g1) * (g2 - g3))
+                     + s3 * g1 * g2 / ((g3 - g1) * (g3 - g2)))
+            if a < sigma < b:
+                return sigma
+        elif len(pool) == 2 and pool[0][1] != pool[1][1]:
+            (s1, g1), (s2, g2) = pool
+            sigma = s2 - g2 * (s2 - s1) / (g2 - g1)
+            if a < sigma < b:
+                return sigma
+        sigma = b - fb * (b - a) / (fb - fa)
+        return sigma if a < sigma < b else 0.5 * (a + b)
+
+    sigma = estimate()
     for _ in range(_LOCATE_ITER):
-        s = s_b - f_b * (s_b - s_a) / (f_b - f_a)
-        if not (min(s_a, s_b) < s < max(s_a, s_b)):
-            s = 0.5 * (s_a + s_b)
-        # the test functions to the accuracy of central differences
-        new = _corrector(system, y + s * t, t, A, tol, central=True)
+        s2, s3 = sigma * sigma, sigma ** 3
+        pred = ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + sigma) * length * t0 + (3 * s2 - 2 * s3) * y1
+                + (s3 - s2) * length * t1)
+        pred += (y0 + sigma * chord * length - pred) @ chord * chord   # into the hyperplane of σ
+        new = _corrector(system, pred, chord, (1.0 - sigma) * A0 + sigma * A1, tol, central=central)
         if new is None:
-            return best
+            break
         yc, evc, Ac = new
         tc = _null(Ac)
-        if tc @ t < 0:
+        if tc @ ((1.0 - sigma) * t0 + sigma * t1) < 0:
             tc = -tc
         info = _tests(system, yc, Ac, tc)
-        f = info[key]
+        f = float(info[key])
         if not np.isfinite(f):
-            return best
-        since = 0 if best is None or abs(f) <= 0.5 * abs(best[4][key]) else since + 1
-        if best is None or abs(f) < abs(best[4][key]):
-            best = (yc, evc, Ac, tc, info)
-        if f == 0 or abs(s_b - s_a) <= 1e-8 * scale or since >= 3:
             break
-        if f * f_b < 0:
-            s_a, f_a = s_b, f_b
-            s_b, f_b = s, f
-            side = 0
-        else:
-            s_b, f_b = s, f
-            if side == -1:
-                f_a *= 0.5
-            side = -1
-        if abs(s_b - s_a) <= 1e-8 * scale:
+        since = 0 if not trials or abs(f) <= 0.5 * min(abs(item[4][key]) for item in trials) else since + 1
+        trials.append((yc, evc, Ac, tc, info))
+        nodes.append((sigma, Ac))
+        if f == 0.0 or since >= 3:
             break
-    return best
+        (a, fa), (b, fb) = bracket
+        replaced = 0 if f * fa > 0 else 1          # the end on f's side of the zero
+        bracket[replaced] = [sigma, f]
+        kept = kept + 1 if replaced == last else 1
+        last = replaced
+        if kept >= 2:
+            bracket[1 - replaced][1] *= 0.5
+        known.append((sigma, f))
+        nxt = estimate()
+        if (abs(nxt - sigma) <= xtol and (not central or len(trials) >= 2)) or bracket[1][0] - bracket[0][0] <= xtol:
+            break
+        sigma = nxt
+    if not trials:
+        return None
+    return min(trials, key=lambda item: abs(item[4][key]))

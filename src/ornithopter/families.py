@@ -47,6 +47,7 @@ from .continuation import continue_orbit, find_orbits, switch_branch
 from .errors import InputError
 from .layout import V_Q, V_U, V_W
 from .metrics import ORBIT_METRICS, flight_metrics
+from .scenario import FlightSetup
 from .scenario.parameters import resolve, with_values
 from .sim import simulate_many
 from .trim import (N_OUT, STEP, FlightFlow, PeriodicShooting, TrimError, TrimResult, floquet_multipliers, joints_on_reference,
@@ -72,17 +73,39 @@ NEIGHBOURS = 0
 #: :func:`_unit`): the arclength weighs them alike.
 STATE_UNIT = (1.0, 1.0, 1.0, 0.1)
 
+#: One-period flights a shooting problem keeps (the recent ones: asked for again, they are not flown again).
+FLIGHT_CACHE = 64
+
+#: Accuracy of a located special point of a branch, along the branch in the unknowns divided by their typical
+#: sizes (:func:`_unit`: 1 m/s in airspeed over a 5 m/s range): above the forward-difference noise of the
+#: test functions, which the location then uses.
+LOCATE_TOL = 1e-3
+
 #: Point types of a branch table (the generic ones; ``start`` the orbit continued from).
 POINT_TYPES = ("start", "regular", "fold", "period_doubling", "neimark_sacker", "end")
 
 
 # ------------------------------------------------------------------------------------------- shooting problem
 
+class _SharedFlow(FlightFlow):
+    """The one-period flights of one parameter value, their setups built by the problem (derived across values)."""
+
+    def __init__(self, scenario, problem, value, **kw):
+        super().__init__(scenario, **kw)
+        self._problem, self._value = problem, value
+
+    def setup(self, params: dict):
+        return self._problem.setup(self.scenario, self._value, params)
+
+
 class _Problem:
     """The stage-1 shooting problem of a scenario as a flow map, with an optional scenario parameter in ``params``.
 
     ``params`` holds the free trim parameters and, with ``parameter``, that registry parameter's value:
-    each value gets its own scenario (``with_values``) and flows (a few recent ones are kept).
+    each value gets its own scenario (``with_values``) and flows (a few recent ones are kept). Every flight
+    setup is derived from the previous one (``FlightSetup.build(..., base=)``, equal to a fresh build), across
+    parameter values too, and the last :data:`FLIGHT_CACHE` flights are kept: a flight asked for again (the
+    start of the second run of a continuation, its Jacobian's stencil) is not flown again.
     """
 
     def __init__(self, scenario, *, parameter: str | None = None, workers=None, on_flow=None):
@@ -93,6 +116,9 @@ class _Problem:
         self.on_flow = on_flow
         self.n_evaluations = 0
         self._shoots: OrderedDict = OrderedDict()
+        self._setups: OrderedDict = OrderedDict()
+        self._base = None
+        self._flights: OrderedDict = OrderedDict()
 
     def _counted(self, n):
         self.n_evaluations += n
@@ -105,11 +131,24 @@ class _Problem:
             return self.scenario
         return with_values(self.scenario, {self.parameter: float(value)}, key="parameter")
 
+    def setup(self, scenario, value, params):
+        """(FlightSetup, Simulator) of the flights at the parameter ``value`` (``scenario``) and trim parameters."""
+        key = (value, *(float(params[k]) for k in self.free))
+        if key not in self._setups:
+            st = FlightSetup.build(scenario, {k: float(params[k]) for k in self.free}, base=self._base)
+            self._base = st
+            self._setups[key] = (st, st.simulator())
+            if len(self._setups) > 16:
+                self._setups.popitem(last=False)
+        else:
+            self._setups.move_to_end(key)
+        return self._setups[key]
+
     def shooting(self, params) -> PeriodicShooting:
         value = None if self.parameter is None else float(params[self.parameter])
         if value not in self._shoots:
-            flow = FlightFlow(joints_on_reference(self.scenario_at(value)), workers=self.workers,
-                              on_flow=self._counted)
+            flow = _SharedFlow(joints_on_reference(self.scenario_at(value)), self, value, workers=self.workers,
+                               on_flow=self._counted)
             self._shoots[value] = PeriodicShooting(flow, joints=False)
             if len(self._shoots) > 6:
                 self._shoots.popitem(last=False)
@@ -134,6 +173,11 @@ class _Problem:
         out: list = [None] * len(points)
         jobs, owners = [], []
         for k, (x, params) in enumerate(points):
+            key = (np.asarray(x, dtype=float).tobytes(), tuple(sorted((n, float(v)) for n, v in params.items())))
+            if key in self._flights:
+                self._flights.move_to_end(key)
+                out[k] = self._flights[key]
+                continue
             try:
                 shoot = self.shooting(params)
                 tp = self.trim_params(params)
@@ -146,11 +190,14 @@ class _Problem:
             jobs.append((sim, sim.initial_state(p0, v0, 0.0), (0.0, sc.period),
                          {"method": st.method, "envelope": st.envelope(), "output_dt": sc.period / N_OUT,
                           "rtol": sc.rtol, "atol": sc.atol}))
-            owners.append((k, shoot))
+            owners.append((k, shoot, key))
         if jobs:
-            for (k, shoot), res in zip(owners, simulate_many(jobs, workers=self.workers, record=False)):
+            for (k, shoot, key), res in zip(owners, simulate_many(jobs, workers=self.workers, record=False)):
                 out[k] = ((shoot.state(res.p[-1], res.v[-1]), res) if res.completed else
                           RuntimeError(f"the one-period flight stopped: {res.reason}"))
+                self._flights[key] = out[k]
+                if len(self._flights) > FLIGHT_CACHE:
+                    self._flights.popitem(last=False)
             self._counted(len(jobs))
         return out
 
@@ -726,7 +773,7 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     x0 = _state_of(start)
     tol = 0.1 * scenario.trim_tolerance
     common = dict(params=params, free_params=free, extra=problem.extra, tol=tol, step_fd=STEP, batch=problem.batch,
-                  step=step, max_points=max_points, unit=_unit(scenario, lo, hi))
+                  step=step, max_points=max_points, unit=_unit(scenario, lo, hi), locate_tol=LOCATE_TOL)
     done = [0]
 
     def tick(*_):
