@@ -562,9 +562,13 @@ class _System:
     def accept(self, y):
         """A point of the branch was accepted at y (nothing to update here)."""
 
+    def fd_steps(self, y):
+        """The finite-difference steps of the Jacobian at y, shape (N,) (N + 1 with λ)."""
+        return self.step * np.maximum(1.0, np.abs(y))
+
     def jacobian(self, y, r0, central=False):
         """Forward- (or central-) difference Jacobian of r at y; one-sided where a flow fails."""
-        h = self.step * np.maximum(1.0, np.abs(y))
+        h = self.fd_steps(y)
         plus = y + np.diag(h)
         if central:
             both = self.evaluate(list(plus) + list(y - np.diag(h)))
@@ -1718,19 +1722,21 @@ def _correct_fixed(system, y, ev, tol):
     """Newton at fixed λ from y: (y, evaluation, Jacobian [r_z r_λ]) or None."""
     e = np.zeros(y.size)
     e[-1] = 1.0
-    if _norm(ev.r) <= tol:
-        A = system.jacobian(y, ev.r)
-        return None if A is None else (y, ev, A)
     A = system.jacobian(y, ev.r)
     if A is None:
         return None
-    return _corrector(system, y, e, A, tol, ev=ev)
+    if _norm(ev.r) <= tol:
+        return y, ev, A
+    return _corrector(system, y, e, A, tol, ev=ev, fresh_at=y)
 
 
-def _corrector(system, pred, t, A, tol, ev=None, central=False):
+def _corrector(system, pred, t, A, tol, ev=None, central=False, fresh_at=None):
     """Chord/Broyden corrector on r(y) = 0, tᵀ(y - pred) = 0: (y, evaluation, fresh Jacobian at y) or None.
 
-    The Jacobian returned is a forward- (or, with ``central``, a central-) difference one at the solution.
+    The Jacobian returned is a forward- (or, with ``central``, a central-) difference one at the solution,
+    or, without ``central``, the forward-difference one taken at an iterate (``fresh_at``: ``A`` is one at
+    that point) from which the solution lies within the difference steps: its error from that offset is
+    below the one of the differences themselves.
     """
     y = pred.copy()
     if ev is None:
@@ -1738,10 +1744,13 @@ def _corrector(system, pred, t, A, tol, ev=None, central=False):
     if ev.r is None:
         return None
     A = A.copy()
-    fresh = False
+    fresh = fresh_at is not None
+    J_at = (np.array(fresh_at, float), A.copy()) if fresh else None   # a forward-difference Jacobian and its point
     for _ in range(_CORRECTOR_ITER):
         norm = _norm(ev.r)
         if norm <= tol:
+            if not central and J_at is not None and np.all(np.abs(y - J_at[0]) <= system.fd_steps(J_at[0])):
+                return y, ev, J_at[1]
             J = system.jacobian(y, ev.r, central=central)
             return None if J is None else (y, ev, J)
         F = np.concatenate([ev.r, [t @ (y - pred)]])
@@ -1761,6 +1770,7 @@ def _corrector(system, pred, t, A, tol, ev=None, central=False):
             if J is None:
                 return None
             A, fresh = J, True
+            J_at = (y_new.copy(), J.copy())
         else:
             A = A + np.outer(ev_new.r - ev.r - A @ d, d) / (d @ d)
             fresh = False
