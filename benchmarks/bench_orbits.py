@@ -41,8 +41,9 @@ def main(argv=None) -> int:
     from ornithopter.scenario import default_scenario
     from ornithopter.trim import trim
 
-    print(f"ornithopter from {os.path.dirname(ornithopter.__file__)}; {os.cpu_count()} cores, load "
-          f"{os.getloadavg()[0]:.1f}", flush=True)
+    load0 = os.getloadavg()[0]
+    print(f"ornithopter from {os.path.dirname(ornithopter.__file__)}; {os.cpu_count()} cores, load {load0:.1f}",
+          flush=True)
     sc = default_scenario()
     t = time.perf_counter()
     start = trim(sc, floquet=False)
@@ -66,9 +67,11 @@ def main(argv=None) -> int:
             failed += 1
         cold_wall.append(time.perf_counter() - t)
     out = {
-        "cores": os.cpu_count(), "load_average": os.getloadavg()[0],
+        "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "source": os.path.dirname(ornithopter.__file__),
+        "cores": os.cpu_count(), "load_average": load0, "points_each_way": args.points,
         "branch_points": len(rows), "branch_range": [rows[0]["flight.airspeed"], rows[-1]["flight.airspeed"]],
         "branch_stop_reason": branch.stop_reason,
+        "special_points": [[b["type"], b["parameter_value"]] for b in branch.bifurcations],
         "continuation_wall_s": cont_wall, "continuation_s_per_point": cont_wall / n_points,
         "continuation_flights_per_point": cont_flights / n_points,
         "cold_trim_airspeeds": speeds, "cold_trim_failed": failed,

@@ -317,6 +317,37 @@ def test_logistic_map_doubles_at_three_and_its_period_two_orbit_is_exact():
     assert len(second) == 1 and abs(second[0].parameter_value - (1 + math.sqrt(6))) < 1e-7
 
 
+def test_a_coarser_location_tolerance_takes_forward_differences_and_fewer_flows():
+    """locate_tol: the special points within it (forward-difference test functions), for fewer flows."""
+    def logistic(x, params):
+        return params["r"] * x * (1.0 - x)
+
+    tight = continue_orbit(logistic, [0.6], "r", (2.5, 3.3), params={"r": 2.5}, step=0.05)
+    coarse = continue_orbit(logistic, [0.6], "r", (2.5, 3.3), params={"r": 2.5}, step=0.05, locate_tol=1e-4)
+    assert [b.kind for b in coarse.bifurcations] == ["period_doubling"]
+    pd = coarse.bifurcations[0]
+    # the forward differences' error (step 1e-7 on a map of curvature 2r) and the tolerance bound the location
+    assert abs(pd.parameter_value - 3.0) < 1e-4 and abs(pd.multiplier + 1.0) < 1e-4
+    assert coarse.n_evaluations < tight.n_evaluations
+    with pytest.raises(InputError) as err:
+        continue_orbit(logistic, [0.6], "r", (2.5, 3.3), params={"r": 2.5}, locate_tol=0.0)
+    assert err.value.key == "locate_tol"
+
+
+def test_a_fold_is_located_to_the_default_tolerance_and_every_flow_is_counted():
+    """The fold of x + x² - λ (at λ = 0, multiplier +1), located by the interpolated Jacobians' model."""
+    calls = []
+
+    def flow(x, params):
+        calls.append(1)
+        return x + x ** 2 - params["lam"]
+
+    branch = continue_orbit(flow, [-1.0], "lam", (-0.5, 1.0), params={"lam": 1.0}, direction=-1)
+    fold, = branch.bifurcations
+    assert fold.kind == "fold" and abs(fold.parameter_value) < 1e-10 and abs(fold.multiplier - 1.0) < 1e-6
+    assert branch.n_evaluations == len(calls)
+
+
 def test_switch_branch_needs_a_period_doubling(duffing_branch):
     fold = duffing_branch.bifurcations[0]
     with pytest.raises(InputError, match="period_doubling"):

@@ -108,6 +108,26 @@ def test_the_continuation_parameter_reaches_the_flow_map():
     np.testing.assert_allclose(xa, x5, rtol=0, atol=1e-12)
 
 
+def test_flights_across_parameter_values_equal_fresh_ones_and_a_repeat_is_not_flown():
+    """Setups derived across continuation values fly the same flight as a fresh scenario's; a repeat is kept."""
+    from ornithopter.scenario.parameters import with_values
+    from ornithopter.trim import FlightFlow, PeriodicShooting, joints_on_reference
+
+    sc = default_scenario()
+    prob = _Problem(sc, parameter="stroke.frequency", workers=1)
+    x = np.array([5.0, 0.9, 0.6, 0.1])
+    p = {"wing.incidence": 0.28, "wing.twist_gain": 0.035}
+    outs = prob.batch([(x, {**p, "stroke.frequency": f}) for f in (4.7, 5.0)])   # 5.0's setup derived from 4.7's
+    assert prob.n_evaluations == 2
+    fresh = PeriodicShooting(FlightFlow(joints_on_reference(with_values(sc, {"stroke.frequency": 5.0})), workers=1),
+                             joints=False)
+    xf, _ = fresh(x, p)
+    np.testing.assert_array_equal(outs[1][0], xf)
+    again = prob.batch([(x.copy(), {**p, "stroke.frequency": 5.0}), (x + 1e-9, {**p, "stroke.frequency": 5.0})])
+    assert prob.n_evaluations == 3 and again[0][0] is outs[1][0]
+    assert np.max(np.abs(again[1][0] - xf)) > 0
+
+
 def test_default_bounds_hold_the_paper_trim():
     sc = default_scenario()
     box = default_bounds(sc)
@@ -195,3 +215,21 @@ def test_a_short_airspeed_branch_ends_on_the_cold_trims():
             assert frame[k].iloc[end] == pytest.approx(cold.parameters[k], abs=1e-6)
         assert frame["pitch"].iloc[end] == pytest.approx(cold.pitch, abs=1e-6)
     assert np.all(np.isfinite(frame["mean_joint_power_W"]))
+
+
+@pytest.mark.slow
+def test_a_located_period_doubling_has_a_full_multiplier_at_minus_one():
+    """The shooting Jacobian's (longitudinal) multiplier at -1 is one of the orbit's full Floquet multipliers."""
+    sc = default_scenario()
+    branch = continue_trim(sc, "flight.airspeed", 4.95, 5.0, max_points=8, switch=False)
+    pd = [b for b in branch.bifurcations if b["type"] == "period_doubling"]
+    assert len(pd) == 1, branch.bifurcations
+    assert pd[0]["parameter_value"] == pytest.approx(4.98855, abs=1e-4)
+    assert abs(complex(*pd[0]["multiplier"]) + 1.0) < 1e-2
+    full = np.array([complex(re, im) for re, im in pd[0]["floquet_multipliers"]])
+    assert full.size == 16 and np.min(np.abs(full + 1.0)) < 2e-2
+    # stability changes there: the multiplier's modulus passes 1 between the points either side
+    frame = branch.to_pandas()
+    k = int(np.flatnonzero(frame["point_type"].to_numpy() == "period_doubling")[0])
+    assert frame["leg"].iloc[k] == "down" and branch.stop_reason.startswith("down: max_points")
+    assert (frame["max_abs_multiplier"].iloc[k - 1] - 1.0) * (frame["max_abs_multiplier"].iloc[k + 1] - 1.0) < 0

@@ -869,9 +869,8 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
                     pass
             bifs.append(rec)
     bifs.sort(key=lambda r: (r["branch"], r["leg"] != "down", r["parameter_value"]))
-    reasons = [f"{'down' if k == 0 and len(period1) == 2 else 'up'}: {b.stop_reason}" if lab == 0 else
-               f"period-2 branch {lab}: {b.stop_reason}" for k, (b, lab) in enumerate(zip(branches, labels))
-               if b.stop_reason is not None] + switch_failed
+    reasons = [f"{leg}: {b.stop_reason}" if lab == 0 else f"period-2 branch {lab}: {b.stop_reason}"
+               for b, lab, leg in zip(branches, labels, legs) if b.stop_reason is not None] + switch_failed
     if floquet and start.floquet_multipliers is None:
         try:
             start = trim(scenario, guess={**dict(zip(STATE_NAMES, (float(v) for v in x0))),
