@@ -41,11 +41,13 @@ Continuation (:func:`continue_orbit`)
 One parameter ``λ`` is added to the unknowns, ``y = (z, λ)``, and the branch
 ``r(y) = 0`` is followed by Keller's pseudo-arclength method. The tangent
 ``t`` is the unit null vector of ``A = [r_z r_λ]`` (N × (N + 1)), oriented by
-``tᵀ t_prev > 0``. From a point ``y_k`` the predictor is ``y_k + h t_k`` and the
-corrector solves ``r(y) = 0, t_kᵀ (y - y_pred) = 0`` by a chord iteration
-that starts from the Jacobian of ``y_k`` and is updated by Broyden's rank-one
-formula; a fresh finite-difference Jacobian is taken when the residual falls
-by less than half in an iteration. The step ``h`` is scaled after each point
+``tᵀ t_prev > 0``. From a point ``y_k`` the predictor is ``y_k + h t_k + (h²/2) κ`` (the curvature
+``κ`` from the previous tangent) and the corrector solves
+``r(y) = 0, t_kᵀ (y - y_pred) = 0`` by a chord iteration that starts from the
+Jacobian of ``y_k`` extrapolated from that of ``y_{k-1}`` and is updated by
+Broyden's rank-one formula; a fresh finite-difference Jacobian is taken when
+the residual falls by less than half in an iteration, and one at every point
+(its multipliers, the next tangent). The step ``h`` is scaled after each point
 by ``0.1 rad / turn`` of the tangent (between 1/2 and 2), and a step whose
 corrector fails or whose tangent turns by more than ``max_turn`` is retried
 at half length. The branch passes folds, since ``λ`` is an unknown. With
@@ -71,11 +73,14 @@ Neimark-Sacker
     ``prod (|μ|² - 1)`` over the complex pairs changes sign, with the same
     number of complex pairs at both ends (a pair through the unit circle).
 
-Each sign change is located by the Illinois (regula falsi) iteration on the
-arclength between the two points, every trial point corrected onto the
-branch and its test functions taken from a central-difference Jacobian, until
-the bracket is below ``1e-8 (1 + ||y||)`` (at most 16 trial points, and
-no more once |test function| has not halved in 3 of them: its noise floor).
+Each sign change is located on its step: trial points between the two points
+(from their Hermite interpolant, corrected onto the branch) at zeros of the
+test function of the Jacobians interpolated between the points computed so far
+(no flow), else of the interpolated test-function values, each trial's test
+functions from a fresh (central, or forward with ``locate_tol``) difference
+Jacobian, until the next estimate moves by at most ``locate_tol`` (default
+``1e-8 (1 + ||y||)``) along the step (at most 16 trial points, and no more once
+|test function| has not halved in 3 of them: its noise floor).
 :func:`switch_branch` starts the period-2 family at a period
 doubling: the flow map is composed with itself, the branch of ``F∘F`` has two
 tangents there (a two-dimensional null space of its ``[r_z r_λ]``), and the
@@ -1950,18 +1955,21 @@ def _locate(system, left, right, key, f_a, f_b, tol, locate_tol=None, before=Non
     """A zero of the test function ``key`` between two consecutive points, by safeguarded interpolation.
 
     ``left`` and ``right`` are ``(y, t, A)`` of the points, ``f_a`` and ``f_b`` the test function there
-    (of opposite signs), ``before`` optionally ``(y, f)`` of the point before ``left``. The unknown is
-    σ ∈ (0, 1) along the step. A trial point starts from the cubic Hermite interpolant of the two points
-    and their tangents (scaled by the chord length), is corrected onto the branch in the hyperplane
-    normal to the interpolant's direction there, with the chord Jacobian interpolated between theirs,
-    and its test function taken from a fresh difference Jacobian (central without ``locate_tol``).
-    Each next σ is the inverse quadratic interpolant of the three latest values (the first one may use
-    ``before``: a point already computed), or regula falsi on the bracket (Illinois) when that leaves
-    it. The iteration stops when the next σ moves from the last trial point by at most ``locate_tol``
-    (default ``1e-8 (1 + ||y||)``) along the chord: the last trial point is then that close to the zero,
-    the iteration converging superlinearly. It also stops after :data:`_LOCATE_ITER` trial points, or
-    once |test function| has not halved in 3 of them (its noise floor). Returns the trial point of least
-    |test function|, ``(y, evaluation, Jacobian, tangent, tests)``, or None.
+    (of opposite signs), ``before`` optionally ``(y, f, A)`` of the point before ``left``. The unknown
+    is σ ∈ (0, 1) along the step's chord. A trial point starts from the cubic Hermite interpolant of the
+    two points and their tangents (scaled by the chord length), moved into the hyperplane normal to the
+    chord at σ, is corrected onto the branch in that hyperplane with the two Jacobians interpolated as
+    the chord, and its test function is taken from a fresh difference Jacobian (central without
+    ``locate_tol``). Each next σ is, where the monodromy is read from the Jacobian, a zero (Brent) of
+    the test function of the Jacobian interpolated by quadratic Lagrange through the three nearest of
+    the points so far (``before``, the ends, the trial points): no flow; else the inverse quadratic
+    interpolant of the latest test-function values (of trial points only, from two on, when they are
+    central and the ends' forward); else regula falsi on the bracket (Illinois). The iteration stops
+    when the next σ moves from the last trial point by at most ``locate_tol`` (default
+    ``1e-8 (1 + ||y||)``, then after two trial points at least) along the chord, the iteration
+    converging superlinearly; when the bracket is that small; after :data:`_LOCATE_ITER` trial points;
+    or once |test function| has not halved in 3 of them (its noise floor). Returns the trial point of
+    least |test function|, ``(y, evaluation, Jacobian, tangent, tests)``, or None.
     """
     from scipy.optimize import brentq
 
@@ -2015,9 +2023,7 @@ def _locate(system, left, right, key, f_a, f_b, tol, locate_tol=None, before=Non
                 pass
         # central trial values are more accurate than the forward-difference ones of the ends: from two trial
         # points on, they interpolate among themselves
-        pool = known[-3:] if not central or len(known) < 4 + (before is not None) else known[-3:]
-        if central and len(trials) >= 2:
-            pool = known[len(known) - min(3, len(trials)):]
+        pool = known[len(known) - min(3, len(trials)):] if central and len(trials) >= 2 else known[-3:]
         if len(pool) == 3 and len({g for _, g in pool}) == 3:
             (s1, g1), (s2, g2), (s3, g3) = pool
             sigma = (s1 * g2 * g3 / ((g1 - g2) * (g1 - g3)) + s2 * g1 * g3 / ((g2 - g1) * (g2 - g3))
