@@ -76,9 +76,12 @@ STATE_UNIT = (1.0, 1.0, 1.0, 0.1)
 #: One-period flights a shooting problem keeps (the recent ones: asked for again, they are not flown again).
 FLIGHT_CACHE = 64
 
-#: Accuracy of a located special point of a branch, along the branch in the unknowns divided by their typical
-#: sizes (:func:`_unit`: 1 m/s in airspeed over a 5 m/s range): above the forward-difference noise of the
-#: test functions, which the location then uses.
+#: Accuracy of a located special point of a branch without branch switching, along the branch in the unknowns
+#: divided by their typical sizes (:func:`_unit`: 1 m/s in airspeed over a 5 m/s range; 1e-3 m/s at most):
+#: above the forward-difference noise of the test functions, which the location then uses. With switching,
+#: the points are located to the continuation's tight default (central differences): a period-2 family starts
+#: well only from an accurate doubling (1.6e-5 m/s off, the period-2 steps of the paper branch at 5.975 m/s
+#: came out five times shorter).
 LOCATE_TOL = 1e-3
 
 #: Point types of a branch table (the generic ones; ``start`` the orbit continued from).
@@ -736,7 +739,9 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     max_points : int
         Most regular points each way.
     switch : bool
-        Follow the period-2 family from every period doubling.
+        Follow the period-2 family from every period doubling. The special points are then located to
+        the continuation's tight default (central differences); without, to :data:`LOCATE_TOL` (forward
+        differences, fewer flights).
     floquet : bool
         Full Floquet multipliers at the start and the special points.
 
@@ -773,7 +778,8 @@ def continue_trim(scenario, parameter: str, lo: float, hi: float, *, orbit=None,
     x0 = _state_of(start)
     tol = 0.1 * scenario.trim_tolerance
     common = dict(params=params, free_params=free, extra=problem.extra, tol=tol, step_fd=STEP, batch=problem.batch,
-                  step=step, max_points=max_points, unit=_unit(scenario, lo, hi), locate_tol=LOCATE_TOL)
+                  step=step, max_points=max_points, unit=_unit(scenario, lo, hi),
+                  locate_tol=None if switch else LOCATE_TOL)
     done = [0]
 
     def tick(*_):
