@@ -14,8 +14,9 @@ Timed in one warm process (the compiled kernels loaded by an untimed trim first)
   Floquet multipliers).
 
 Printed and written (``--json``): wall times, one-period flights, and the ratio
-continuation step / cold trim (the target is at most 1/3) together with the
-machine's core count and load average (other jobs slow every number alike, ratios less).
+continuation step / cold trim (the target is at most 1/3) together with the date, the
+package's source folder, the branch's special points, the machine's core count and its
+load average at the start and the end (other jobs slow every number alike, ratios less).
 Flights counted are one-period integrations; their cost, not the wall time, is the
 machine-independent figure.
 """
