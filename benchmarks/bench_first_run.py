@@ -1,12 +1,21 @@
 """Time the main job's first run (empty Numba cache) and second run, in this tree and another, alternately.
 
-Run: ``python benchmarks/bench_first_run.py [--other SRC] [--rounds 2] [--json FILE]``.
-Each round runs, for the other tree (``--other``, a ``src`` folder imported
-with ``PYTHONPATH``) and then this one, ``ornithopter simulate --output DIR``
-twice with a fresh empty ``NUMBA_CACHE_DIR`` (``--keep DIR`` keeps the outputs): the first run compiles every
-kernel it uses, the second loads them from the cache the first wrote. The
-wall times (seconds, with the load average at the start) go to ``--json FILE``
-as ``{"runs": [{"tree", "round", "run", "rc", "wall_s", "load"}, ...]}``.
+Run: ``python benchmarks/bench_first_run.py [--other SRC] [--python NAME=EXE ...] [--rounds 2] [--json FILE]``.
+Each round runs, for every tree in turn, ``ornithopter simulate --output DIR``
+twice with a fresh empty ``NUMBA_CACHE_DIR`` (``--keep DIR`` keeps the outputs):
+the first run compiles every kernel it uses, the second loads them from the
+cache the first wrote. A tree is either a ``src`` folder imported with
+``PYTHONPATH`` by this interpreter (``--other SRC``, and this tree's own
+``src``), or an interpreter with ornithopter installed in its environment
+(``--python NAME=EXE``, e.g. the ``bin/python`` of a fresh virtual
+environment; then this tree's ``src`` is not run unless ``--this`` is given).
+The wall time and the CPU time (user + system of the process) [s], with the
+load average at the start, go to ``--json FILE`` as ``{"runs": [{"tree",
+"round", "run", "rc", "wall_s", "cpu_s", "load"}, ...], "ratios": {...}}``;
+``ratios`` holds, for each tree but the first and each of runs 1 and 2, the
+medians over rounds of its wall and CPU times over the first tree's.
+On a machine shared with other jobs the CPU time moves much less than the
+wall time (which grows with the load), so both are kept.
 """
 
 from __future__ import annotations
@@ -14,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -23,36 +33,74 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parents[1] / "src"
 
 
-def one(src: Path, cache: str, out: str) -> tuple[int, float]:
-    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=cache)
+def one(python: str, src: Path | None, cache: str, out: str) -> tuple[int, float, float]:
+    """Run the main job once; (exit status, wall time [s], CPU time of the process [s])."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    if src is not None:
+        env["PYTHONPATH"] = str(src)
+    else:
+        env.pop("PYTHONPATH", None)
     t0 = time.perf_counter()
-    rc = subprocess.run([sys.executable, "-m", "ornithopter.cli", "simulate", "--output", out], env=env,
-                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
-    return rc, time.perf_counter() - t0
+    proc = subprocess.Popen([python, "-m", "ornithopter.cli", "simulate", "--output", out], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, wall, usage.ru_utime + usage.ru_stime
+
+
+def ratios(runs: list[dict], trees: list[str]) -> dict:
+    """Median over rounds of each tree's wall and CPU time over the first tree's, per run."""
+    out = {}
+    for name in trees[1:]:
+        for k in (1, 2):
+            for key in ("wall_s", "cpu_s"):
+                base = {r["round"]: r[key] for r in runs if r["tree"] == trees[0] and r["run"] == k}
+                rs = [r[key] / base[r["round"]] for r in runs
+                      if r["tree"] == name and r["run"] == k and base.get(r["round"])]
+                if rs:
+                    out[f"{name}/{trees[0]} run{k} {key}"] = round(statistics.median(rs), 3)
+    return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--other", type=Path, help="src folder of the tree to compare with (e.g. a 9c28693 worktree)")
+    ap.add_argument("--python", action="append", default=[], metavar="NAME=EXE",
+                    help="a tree installed in the environment of interpreter EXE (repeatable; run in this order)")
+    ap.add_argument("--this", action="store_true", help="also run this tree's src when --python is given")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--keep", type=Path, help="write each run's outputs under this folder (TREE_rR_runK)")
     args = ap.parse_args(argv)
-    trees = ([("other", args.other)] if args.other else []) + [("this", HERE)]
+    trees = [("other", sys.executable, args.other)] if args.other else []
+    for spec in args.python:
+        name, _, exe = spec.partition("=")
+        if not exe:
+            ap.error(f"--python {spec!r}: expected NAME=EXE")
+        trees.append((name, exe, None))
+    if not args.python or args.this:
+        trees.append(("this", sys.executable, HERE))
     runs = []
     for r in range(1, args.rounds + 1):
-        for name, src in trees:
+        for name, python, src in trees:
             with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
                 out = str(args.keep) if args.keep else tmp
                 for k in (1, 2):
                     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-                    rc, wall = one(src, cache, os.path.join(out, f"{name}_r{r}_run{k}"))
-                    runs.append({"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2), "load": load})
-                    print(f"{name:6} round {r} run {k}: rc {rc}, {wall:6.1f} s (load {load})", flush=True)
+                    rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"))
+                    runs.append({"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
+                                 "cpu_s": round(cpu, 2), "load": load})
+                    print(f"{name:6} round {r} run {k}: rc {rc}, wall {wall:6.1f} s, cpu {cpu:6.1f} s (load {load})",
+                          flush=True)
+    summary = ratios(runs, [t[0] for t in trees])
+    for key, value in summary.items():
+        print(f"{key}: {value}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"command": "NUMBA_CACHE_DIR=EMPTY ornithopter simulate --output DIR (twice)", "runs": runs},
-                      fh, indent=2)
+            json.dump({"command": "NUMBA_CACHE_DIR=EMPTY ornithopter simulate --output DIR (twice)",
+                       "trees": {name: (str(src) if src is not None else python) for name, python, src in trees},
+                       "runs": runs, "ratios": summary}, fh, indent=2)
     return 0
 
 

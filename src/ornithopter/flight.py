@@ -50,7 +50,6 @@ from .metrics import DEPARTURE_METRICS, HOLD_METRICS, METRICS, flight_metrics, h
 from .plausibility import diagnose
 from .results import jsonable
 from .scenario import FlightSetup, Scenario, default_scenario
-from .families import trim_selected
 from .trim import TrimResult, cycle_average_trim, orbit_state, start_parameters, trim
 
 __all__ = ["FlightRun", "fly", "prepare", "simulate_flight"]
@@ -419,7 +418,10 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     tr = start = None
     if use_trim:
         # [trim] select: first (the default) is the trim from the cycle-averaged guess (or by continuation from
-        # trim_start), the others choose among every orbit an orbit search finds
+        # trim_start), the others choose among every orbit an orbit search finds (imported here: the orbit
+        # search's modules, with scipy.stats, cost the default run a second of imports)
+        from .families import trim_selected
+
         tr = (trim(sc, floquet=floquet, progress=progress, workers=workers, start=trim_start)
               if sc.trim_select == "first" else
               trim_selected(sc, floquet=floquet, progress=progress, workers=workers))

@@ -21,6 +21,7 @@ sequence. No Python runs per step or per evaluation.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from numba import njit, types
@@ -30,9 +31,9 @@ from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, qu
 from ..layout import P_ETA, P_THETA, P_Z, V_THETA, V_U, V_V, V_W
 from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
-from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
+from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, RHS_SIGNATURE, FlightContext, flight_data
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs", "bind_kernels", "entry_point",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "ready", "rhs_kernel", "bind_rhs", "bind_kernels", "entry_point",
            "envelope_array", "no_force", "CONTEXT",
            "FORCE_SLOTS", "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
@@ -40,6 +41,40 @@ __all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "bind_rhs"
 
 _A1 = types.float64[::1]
 _A2 = types.float64[:, ::1]
+
+_LAZY = {}
+_LAZY_LOCK = threading.Lock()
+
+
+def _lazy(signature, **options):
+    """``njit(signature, cache=True, **options)``, compiled (or loaded from the cache) at first use, not at import.
+
+    The function keeps exactly one signature, as with an eager signature, but a
+    process that never calls it never compiles or loads it (:func:`ready`).
+    """
+    def decorate(func):
+        dispatcher = njit(cache=True, **options)(func)
+        _LAZY[dispatcher] = signature
+        return dispatcher
+
+    return decorate
+
+
+def ready(dispatcher):
+    """``dispatcher`` with its one signature compiled (or loaded from the cache), and no other to come.
+
+    Call it before a function of this module is called from Python or typed
+    into another compiled function; :func:`entry_point` and
+    :func:`bind_kernels` do.
+    """
+    if any(lazy is dispatcher for lazy in list(_LAZY)):
+        with _LAZY_LOCK:
+            signature = _LAZY.get(dispatcher)
+            if signature is not None:
+                dispatcher.compile(signature)
+                dispatcher.disable_compile()
+                del _LAZY[dispatcher]
+    return dispatcher
 
 #: Slots of the integrator state ``st`` (8,) of :func:`integrate`: time [s], step size [s], evaluations,
 #: next output sample, samples written, status code, accepted steps, started (0 before the first call).
@@ -72,9 +107,14 @@ def no_force(t, p, v, x, params, W, Q, xdot):
     return
 
 
-@njit(cache=True)
-def _rhs(t, y, dy, c):
-    """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python."""
+@_lazy(RHS_SIGNATURE)
+def rhs_kernel(t, y, dy, c):
+    """ẏ of y into ``dy`` from the context's data ``c`` (a :class:`~ornithopter.sim._context.FlightData`).
+
+    The context's field ``rhs``: the compiled functions below call it through
+    that first-class function value, so its code (with the dynamics kernels)
+    is compiled once and called, not compiled into each of them.
+    """
     # Every field is read once into a local here, in the first block, and ``c`` is not used after it: a context
     # still live in later blocks keeps a reference to each of its arrays for the whole call (one more
     # increment and decrement per array per evaluation, about 3 % of the evaluation).
@@ -167,10 +207,10 @@ def _rhs(t, y, dy, c):
     dy[nq + nv + nf + 1] = we
 
 
-@njit(types.void(types.float64, _A1, _A1, CONTEXT), cache=True)
+@_lazy(types.void(types.float64, _A1, _A1, CONTEXT))
 def flight_rhs(t, y, dy, ctx):
     """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``; ``ctx`` the tuple of a :class:`FlightContext`."""
-    _rhs(t, y, dy, FlightContext(*ctx))
+    FlightContext(*ctx).rhs(t, y, dy, flight_data(ctx))
 
 
 # ---------------------------------------------------------------------------
@@ -240,17 +280,20 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 
 
 @njit(cache=True)
-def _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp):
-    """Three extra stages and the 7th-order interpolant coefficients ``Fd`` of the last step."""
+def _dense_stage(K, y_old, h, s, tmp):
+    """The state ``tmp`` at which extra stage ``s`` (0, 1, 2) of the dense output evaluates the right-hand side."""
+    row = _NS + 1 + s
+    for i in range(y_old.size):
+        acc = 0.0
+        for j in range(row):
+            acc += K[j, i] * _A_EXTRA[s, j]
+        tmp[i] = y_old[i] + acc * h
+
+
+@njit(cache=True)
+def _dense_coefficients(K, Fd, y_old, y, f, h):
+    """The 7th-order interpolant coefficients ``Fd`` of the last step, its extra stages in ``K``."""
     ny = y.size
-    for s in range(_NSX - _NS - 1):
-        row = _NS + 1 + s
-        for i in range(ny):
-            acc = 0.0
-            for j in range(row):
-                acc += K[j, i] * _A_EXTRA[s, j]
-            tmp[i] = y_old[i] + acc * h
-        _rhs(t_old + _C_EXTRA[s] * h, tmp, K[row], c)
     for i in range(ny):
         dy = y[i] - y_old[i]
         Fd[0, i] = dy
@@ -264,9 +307,9 @@ def _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp):
             Fd[3 + r, i] = h * acc
 
 
-@njit(types.void(CONTEXT, types.float64, _A1, _A1, _A1, types.float64, types.float64, types.float64, _A1, _A2,
-                 _A1, _A1, types.int64, _A2, _A2, _A1, _A1, _A1, _A1, _A1),
-      cache=True, nogil=True)
+@_lazy(types.void(CONTEXT, types.float64, _A1, _A1, _A1, types.float64, types.float64, types.float64, _A1, _A2,
+                  _A1, _A1, types.int64, _A2, _A2, _A1, _A1, _A1, _A1, _A1),
+       nogil=True)
 def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, K, Fd, y_old,
               y_new, tmp, ev_prev, ev_now):
     """Advance the flight by up to ``max_steps`` accepted DOP853 steps (resumable).
@@ -292,7 +335,8 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         (16, ny), (7, ny), (ny,) ×3, (4,) ×2.
     """
     ny = y.size
-    c = FlightContext(*ctx)
+    c = flight_data(ctx)
+    rhs = FlightContext(*ctx).rhs
     nq = c.nq
     t = st[ST_T]
     h_abs = st[ST_H]
@@ -303,7 +347,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
     n_grid = t_grid.size
     use_env = env[ENV_ON] != 0.0
     if st[ST_STARTED] == 0.0:  # first call: derivative, initial step, first sample and events at the start
-        _rhs(t, y, f, c)
+        rhs(t, y, f, c)
         nfev += 1
         st[ST_STARTED] = 1.0
         if not _finite(f):
@@ -318,7 +362,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h0 = min(h0, interval)
             for i in range(ny):
                 y_new[i] = y[i] + h0 * f[i]
-            _rhs(t + h0, y_new, K[1], c)
+            rhs(t + h0, y_new, K[1], c)
             nfev += 1
             for i in range(ny):
                 K[2, i] = K[1, i] - f[i]
@@ -361,14 +405,14 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                     for j in range(s):
                         acc += K[j, i] * _A[s, j]
                     tmp[i] = y[i] + acc * h
-                _rhs(t + _C[s] * h, tmp, K[s], c)
+                rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
             for i in range(ny):
                 acc = 0.0
                 for j in range(_NS):
                     acc += K[j, i] * _B[j]
                 y_new[i] = y[i] + h * acc
-            _rhs(t + h, y_new, K[_NS], c)
+            rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
                 status = NON_FINITE
@@ -421,8 +465,12 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                 a = ev_prev[e]
                 bb = ev_now[e]
                 if (bb < 0.0 and a >= 0.0) or (bb == 0.0 and a > 0.0):
-                    if not dense:
-                        _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp)
+                    if not dense:  # the dense output's three extra stages (the right-hand side called
+                        # here, not in a helper: a helper calling it would hold a copy of its compiled code)
+                        for s in range(_NSX - _NS - 1):
+                            _dense_stage(K, y_old, h, s, tmp)
+                            rhs(t_old + _C_EXTRA[s] * h, tmp, K[_NS + 1 + s], c)
+                        _dense_coefficients(K, Fd, y_old, y, f, h)
                         nfev += 3
                         dense = True
                     if bb == 0.0:
@@ -454,7 +502,10 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             n_out += 1
         if k_next < n_grid and t_grid[k_next] <= t_end:
             if not dense:
-                _dense_output(c, K, Fd, y_old, y, f, t_old, h, tmp)
+                for s in range(_NSX - _NS - 1):
+                    _dense_stage(K, y_old, h, s, tmp)
+                    rhs(t_old + _C_EXTRA[s] * h, tmp, K[_NS + 1 + s], c)
+                _dense_coefficients(K, Fd, y_old, y, f, h)
                 nfev += 3
                 dense = True
             while k_next < n_grid and t_grid[k_next] <= t_end:
@@ -484,12 +535,12 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
     st[ST_STEPS] += steps
 
 
-@njit(types.void(types.float64, _A1, _A1, CONTEXT, types.int64), cache=True)
+@_lazy(types.void(types.float64, _A1, _A1, CONTEXT, types.int64))
 def repeat_rhs(t, y, dy, ctx, number):
     """Evaluate :func:`flight_rhs` ``number`` times (timing without call overhead)."""
-    c = FlightContext(*ctx)
+    c = flight_data(ctx)
     for _ in range(number):
-        _rhs(t, y, dy, c)
+        rhs_kernel(t, y, dy, c)
 
 
 _BOUND = {}
@@ -515,7 +566,7 @@ def entry_point(dispatcher):
     """
     ep = _ENTRY.get(dispatcher)
     if ep is None:
-        sigs = dispatcher.signatures
+        sigs = ready(dispatcher).signatures
         ep = dispatcher if len(sigs) != 1 else dispatcher.overloads[sigs[0]].entry_point
         _ENTRY[dispatcher] = ep
     return ep
@@ -574,6 +625,8 @@ def bind_kernels(named, cache, name, params, body, namespace, **options):
     data = tuple(getattr(named, field) for field, _ in FIELDS if field not in KERNEL_FIELDS)
     bound = cache.get(key)
     if bound is None:
+        for value in namespace.values():  # typed with their one signature, not specialised to the call
+            ready(value)
         args = ", ".join(field for field, _ in FIELDS if field not in KERNEL_FIELDS)
         members = ", ".join(f"k_{field}" if field in KERNEL_FIELDS else field for field, _ in FIELDS)
         src = (f"def {name}({params}, {args}):\n    ctx = ({members},)\n"
@@ -584,8 +637,8 @@ def bind_kernels(named, cache, name, params, body, namespace, **options):
     return bound, data
 
 
-@njit(types.void(_A1, _A2, CONTEXT, types.boolean, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1], _A1, _A1),
-      cache=True, nogil=True)
+@_lazy(types.void(_A1, _A2, CONTEXT, types.boolean, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1], _A1, _A1),
+       nogil=True)
 def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     """Outputs at each sample: the state as used, the reference, the energies and, if ``full``, v̇, τ and Q.
 
@@ -593,7 +646,8 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     (``VDOT``, ``TAU``, ``Q`` are left alone). ``KE`` = ½ vᵀ M v and ``PE`` =
     −m g z_com [J].
     """
-    c = FlightContext(*ctx)
+    c = flight_data(ctx)
+    rhs = FlightContext(*ctx).rhs
     nq = c.nq
     nv = c.nv
     n = nq - P_THETA
@@ -605,7 +659,7 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
         if full:
-            _rhs(T[k], Y[k], dy, c)
+            rhs(T[k], Y[k], dy, c)
             for i in range(nv):
                 VDOT[k, i] = dy[nq + i]
                 TAU[k, i] = c.tau[i]

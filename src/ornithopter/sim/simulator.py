@@ -361,7 +361,7 @@ class Simulator:
         return tuple(flight_context(self.layout, packed, gravity=float(self.model.gravity),
                                     quaternion_gain=self.quaternion_gain, prescribed=self.prescribed, reference=ref,
                                     law=law, forces=forces, force_slices=self._force_slices,
-                                    no_force=_fused.no_force))
+                                    no_force=_fused.no_force, rhs=_fused.ready(_fused.rhs_kernel)))
 
     def rhs(self, t: float, y) -> np.ndarray:
         """Right-hand side ẏ = f(t, y) of the integrated state.
@@ -413,9 +413,10 @@ class Simulator:
         y = np.ascontiguousarray(y, dtype=float)
         dy = np.empty(y.size)
         ctx = self._context()
-        _fused.repeat_rhs(float(t), y, dy, ctx, 1)
+        repeat = _fused.entry_point(_fused.repeat_rhs)
+        repeat(float(t), y, dy, ctx, 1)
         t0 = _time.perf_counter()
-        _fused.repeat_rhs(float(t), y, dy, ctx, int(number))
+        repeat(float(t), y, dy, ctx, int(number))
         return (_time.perf_counter() - t0) / int(number)
 
     def stepper(self, y0, t0: float = 0.0, *, rtol: float = 1e-9, atol: float = 1e-10, max_step: float | None = None,
