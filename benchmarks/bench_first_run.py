@@ -15,7 +15,11 @@ load average at the start, go to ``--json FILE`` as ``{"runs": [{"tree",
 ``ratios`` holds, for each tree but the first and each of runs 1 and 2, the
 medians over rounds of its wall and CPU times over the first tree's.
 On a machine shared with other jobs the CPU time moves much less than the
-wall time (which grows with the load), so both are kept.
+wall time (which grows with the load), so both are kept. ``--compile`` also
+records, for each run, the CPU seconds Numba spent compiling (or loading)
+each function (a ``numba:compile`` event listener in the process; exclusive
+of the functions it compiled in turn) as ``compile_s`` (total) and
+``compile`` (the ten largest, by qualified name).
 """
 
 from __future__ import annotations
@@ -32,16 +36,44 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1] / "src"
 
+#: The main job run with a Numba compile-event listener: exclusive CPU seconds per compiled function, as
+#: JSON into the file named by ``$BENCH_COMPILE_JSON`` at exit.
+_LISTENER = """
+import atexit, collections, json, os, sys, time
+from numba.core import event
+stack, spent = [], collections.defaultdict(float)
+class Listener(event.Listener):
+    def on_start(self, ev):
+        f = ev.data["dispatcher"].py_func
+        stack.append([f.__module__ + "." + f.__qualname__, time.process_time(), 0.0])
+    def on_end(self, ev):
+        name, t0, inner = stack.pop()
+        dt = time.process_time() - t0
+        spent[name] += dt - inner
+        if stack:
+            stack[-1][2] += dt
+event.register("numba:compile", Listener())
+atexit.register(lambda: json.dump(dict(spent), open(os.environ["BENCH_COMPILE_JSON"], "w")))
+from ornithopter.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
 
-def one(python: str, src: Path | None, cache: str, out: str) -> tuple[int, float, float]:
-    """Run the main job once; (exit status, wall time [s], CPU time of the process [s])."""
+
+def one(python: str, src: Path | None, cache: str, out: str, listen: str | None = None) -> tuple[int, float, float]:
+    """Run the main job once; (exit status, wall time [s], CPU time of the process [s]).
+
+    With ``listen`` (a file name) the compile listener writes its figures there.
+    """
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    if listen:
+        env["BENCH_COMPILE_JSON"] = listen
     if src is not None:
         env["PYTHONPATH"] = str(src)
     else:
         env.pop("PYTHONPATH", None)
     t0 = time.perf_counter()
-    proc = subprocess.Popen([python, "-m", "ornithopter.cli", "simulate", "--output", out], env=env,
+    head = [python, "-c", _LISTENER] if listen else [python, "-m", "ornithopter.cli"]
+    proc = subprocess.Popen([*head, "simulate", "--output", out], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
@@ -71,6 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--this", action="store_true", help="also run this tree's src when --python is given")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--json", metavar="FILE")
+    ap.add_argument("--compile", action="store_true", help="record the compile time per function (a listener)")
     ap.add_argument("--keep", type=Path, help="write each run's outputs under this folder (TREE_rR_runK)")
     args = ap.parse_args(argv)
     trees = [("other", sys.executable, args.other)] if args.other else []
@@ -88,11 +121,20 @@ def main(argv=None) -> int:
                 out = str(args.keep) if args.keep else tmp
                 for k in (1, 2):
                     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-                    rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"))
-                    runs.append({"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
-                                 "cpu_s": round(cpu, 2), "load": load})
-                    print(f"{name:6} round {r} run {k}: rc {rc}, wall {wall:6.1f} s, cpu {cpu:6.1f} s (load {load})",
-                          flush=True)
+                    listen = os.path.join(cache, "compile.json") if args.compile else None
+                    rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen)
+                    row = {"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
+                           "cpu_s": round(cpu, 2), "load": load}
+                    if listen and os.path.exists(listen):
+                        with open(listen, encoding="utf-8") as fh:
+                            spent = json.load(fh)
+                        os.remove(listen)
+                        row["compile_s"] = round(sum(spent.values()), 2)
+                        row["compile"] = {f: round(v, 2) for f, v in sorted(spent.items(), key=lambda kv: -kv[1])[:10]}
+                    runs.append(row)
+                    extra = f", compile {row['compile_s']:6.1f} s" if "compile_s" in row else ""
+                    print(f"{name:6} round {r} run {k}: rc {rc}, wall {wall:6.1f} s, cpu {cpu:6.1f} s{extra} "
+                          f"(load {load})", flush=True)
     summary = ratios(runs, [t[0] for t in trees])
     for key, value in summary.items():
         print(f"{key}: {value}")

@@ -418,13 +418,14 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
     tr = start = None
     if use_trim:
         # [trim] select: first (the default) is the trim from the cycle-averaged guess (or by continuation from
-        # trim_start), the others choose among every orbit an orbit search finds (imported here: the orbit
+        # trim_start), the others choose among every orbit an orbit search finds (imported only then: the orbit
         # search's modules, with scipy.stats, cost the default run a second of imports)
-        from .families import trim_selected
+        if sc.trim_select == "first":
+            tr = trim(sc, floquet=floquet, progress=progress, workers=workers, start=trim_start)
+        else:
+            from .families import trim_selected
 
-        tr = (trim(sc, floquet=floquet, progress=progress, workers=workers, start=trim_start)
-              if sc.trim_select == "first" else
-              trim_selected(sc, floquet=floquet, progress=progress, workers=workers))
+            tr = trim_selected(sc, floquet=floquet, progress=progress, workers=workers)
         setup = prepare(sc, tr.parameters)
     else:
         guess = cycle_average_trim(sc) if sc.trim_free else {"pitch": sc.pitch}

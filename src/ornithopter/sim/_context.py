@@ -121,7 +121,7 @@ CONTEXT = types.Tuple([typ for _, typ in FIELDS])
 KERNEL_FIELDS = tuple(name for name, typ in FIELDS if isinstance(typ, types.FunctionType))
 
 
-@numba.njit(cache=True)
+@numba.njit(inline="always")  # a few moves in its caller, where a function of its own costs a second to compile
 def flight_data(ctx):
     """The :class:`FlightData` of a context tuple (compiled code only): every field but ``rhs``."""
     return FlightData(*(ctx[:-2] + ctx[-1:]))
