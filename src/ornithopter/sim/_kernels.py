@@ -16,6 +16,15 @@ initial step and 7th-order dense output, the envelope events located on the
 dense output, and the uniform output grid; it runs a given number of steps and
 returns, so a caller can resume it (a progress bar) without changing the step
 sequence. No Python runs per step or per evaluation.
+
+The right-hand side proper is :func:`rhs_kernel`, the context's field ``rhs``:
+:func:`integrate`, :func:`record_outputs` and :func:`flight_rhs` call it
+through that first-class function value, so its compiled code (with the
+dynamics kernels it calls) exists once instead of once more in each of them.
+The functions that take the context keep one explicit signature each but
+are compiled, or loaded from Numba's disk cache, at first use
+(:func:`ready`, called by :func:`entry_point` and :func:`bind_kernels`), not
+at import: a process compiles only what it runs.
 """
 
 from __future__ import annotations
