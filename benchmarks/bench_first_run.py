@@ -19,7 +19,7 @@ wall time (which grows with the load), so both are kept. ``--compile`` also
 records, for each run, the CPU seconds Numba spent compiling (or loading)
 each function (a ``numba:compile`` event listener in the process; exclusive
 of the functions it compiled in turn) as ``compile_s`` (total) and
-``compile`` (the ten largest, by qualified name).
+``compile`` (each function of 0.05 s or more, by qualified name).
 """
 
 from __future__ import annotations
@@ -130,7 +130,8 @@ def main(argv=None) -> int:
                             spent = json.load(fh)
                         os.remove(listen)
                         row["compile_s"] = round(sum(spent.values()), 2)
-                        row["compile"] = {f: round(v, 2) for f, v in sorted(spent.items(), key=lambda kv: -kv[1])[:10]}
+                        row["compile"] = {f: round(v, 2) for f, v in sorted(spent.items(), key=lambda kv: -kv[1])
+                                          if v >= 0.05}
                     runs.append(row)
                     extra = f", compile {row['compile_s']:6.1f} s" if "compile_s" in row else ""
                     print(f"{name:6} round {r} run {k}: rc {rc}, wall {wall:6.1f} s, cpu {cpu:6.1f} s{extra} "
