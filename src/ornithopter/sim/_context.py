@@ -20,13 +20,6 @@ order: Numba's on-disk cache is keyed by argument types and by the file of each
 compiled function, so it is through this field's type that a change of the
 table (a reordering of fields of equal types included) reaches the cache and
 recompiles rather than reusing code compiled for the previous order.
-
-The field ``rhs`` holds the compiled right-hand side itself, as a
-first-class function value taking the other fields (:class:`FlightData`,
-built in compiled code by :func:`flight_data`): the integrator and the
-output recorder call it through its address, so the right-hand side, with
-the dynamics kernels it calls, is compiled once, not once more into each
-function that evaluates it.
 """
 
 from __future__ import annotations
@@ -40,8 +33,7 @@ from numba import types
 from ..dynamics.recursive import NWORK
 from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
 
-__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "DATA", "FlightContext", "FlightData", "KERNEL_FIELDS", "LAYOUT_DTYPE",
-           "RHS_SIGNATURE", "flight_context", "flight_data"]
+__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "FlightContext", "KERNEL_FIELDS", "LAYOUT_DTYPE", "flight_context"]
 
 #: Force models fused into one right-hand side.
 FORCE_SLOTS = 3
@@ -66,8 +58,8 @@ def _force_fields():
     return tuple(out)
 
 
-#: (name, Numba type) of the data fields of the context that the right-hand side reads, in the order of the
-#: tuple the compiled functions take (:data:`FIELDS` adds the right-hand side itself and the layout stamp).
+#: (name, Numba type) of the data fields of the context, in the order of the tuple the compiled functions take
+#: (:data:`FIELDS` adds the layout stamp).
 #: Sizes: nq = 7 + n, nv = 6 + n, nf force-model states, nb bodies; ``force_offset_s`` is the first
 #: state of slot s within x_f and ``force_size_s`` its number of states (an empty slot holds
 #: :func:`~ornithopter.sim._kernels.no_force` with zero states).
@@ -95,20 +87,9 @@ _DATA_FIELDS = (
 #: Numba keys its on-disk cache by the argument types and by the file defining each function, not
 #: by this table; through the stamp's type the context's type names the layout, so a reordering of
 #: fields of equal types cannot reuse compiled code of the previous order.
-LAYOUT_DTYPE = np.dtype([(name, np.uint8) for name, _ in _DATA_FIELDS] + [("rhs", np.uint8)])
-_LAYOUT = ("layout", numba.typeof(np.zeros(0, LAYOUT_DTYPE)))
+LAYOUT_DTYPE = np.dtype([(name, np.uint8) for name, _ in _DATA_FIELDS])
 
-#: The named structure the right-hand side reads: the fields of the context but ``rhs``.
-FlightData = namedtuple("FlightData", [name for name, _ in (*_DATA_FIELDS, _LAYOUT)])
-FlightData.__doc__ = "Fields of the context that the compiled right-hand side reads (:data:`FIELDS` but ``rhs``)."
-
-#: Numba type of :class:`FlightData`, and of the right-hand side ``rhs(t, y, dy, data)`` as a first-class
-#: function value: the compiled functions that evaluate it call it through its address, so its compiled
-#: code is not copied into each of them (:func:`flight_data` builds ``data`` from the context tuple).
-DATA = types.NamedTuple([typ for _, typ in (*_DATA_FIELDS, _LAYOUT)], FlightData)
-RHS_SIGNATURE = types.void(_F8, _A1, _A1, DATA)
-
-FIELDS = (*_DATA_FIELDS, ("rhs", types.FunctionType(RHS_SIGNATURE)), _LAYOUT)
+FIELDS = (*_DATA_FIELDS, ("layout", numba.typeof(np.zeros(0, LAYOUT_DTYPE))))
 
 #: The named structure of the context (a ``namedtuple`` of the names of :data:`FIELDS`).
 FlightContext = namedtuple("FlightContext", [name for name, _ in FIELDS])
@@ -121,14 +102,8 @@ CONTEXT = types.Tuple([typ for _, typ in FIELDS])
 KERNEL_FIELDS = tuple(name for name, typ in FIELDS if isinstance(typ, types.FunctionType))
 
 
-@numba.njit(inline="always")  # a few moves in its caller, where a function of its own costs a second to compile
-def flight_data(ctx):
-    """The :class:`FlightData` of a context tuple (compiled code only): every field but ``rhs``."""
-    return FlightData(*(ctx[:-2] + ctx[-1:]))
-
-
 def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, prescribed: bool, reference, law,
-                   forces, force_slices, no_force, rhs) -> FlightContext:
+                   forces, force_slices, no_force) -> FlightContext:
     """The context of one flight's compiled right-hand side, with a fresh workspace.
 
     Parameters
@@ -149,8 +124,6 @@ def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, pr
         Each force model's (first state within x_f, number of states).
     no_force : numba dispatcher
         The kernel of an empty force slot.
-    rhs : numba dispatcher
-        The compiled right-hand side ``rhs(t, y, dy, data)`` (signature :data:`RHS_SIGNATURE`).
 
     Returns
     -------
@@ -182,4 +155,4 @@ def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, pr
         W=np.zeros((nb, NWORK)), Ic=np.zeros((nb, 13)), M=np.zeros((nv, nv)), Ms=np.zeros((nv, nv)),
         Acc=np.zeros((nb, 6)), F=np.zeros((nb, 6)), h=np.zeros(nv), tau=np.zeros(nv), Q=np.zeros(nv),
         ref=np.zeros((3, n)), p=np.zeros(nq), v=np.zeros(nv), zero=np.zeros(nv), b=np.zeros(nv),
-        rhs=rhs, layout=np.zeros(0, LAYOUT_DTYPE))
+        layout=np.zeros(0, LAYOUT_DTYPE))

@@ -17,14 +17,13 @@ dense output, and the uniform output grid; it runs a given number of steps and
 returns, so a caller can resume it (a progress bar) without changing the step
 sequence. No Python runs per step or per evaluation.
 
-The right-hand side proper is :func:`rhs_kernel`, the context's field ``rhs``:
-:func:`integrate`, :func:`record_outputs` and :func:`flight_rhs` call it
-through that first-class function value, so its compiled code (with the
-dynamics kernels it calls) exists once instead of once more in each of them.
 The functions that take the context keep one explicit signature each but
 are compiled, or loaded from Numba's disk cache, at first use
 (:func:`ready`, called by :func:`entry_point` and :func:`bind_kernels`), not
-at import: a process compiles only what it runs.
+at import: a process compiles only what it runs (the main job never calls
+:func:`flight_rhs` or :func:`repeat_rhs`). No helper of :func:`integrate`
+calls the right-hand side: Numba compiles a copy of a called function into
+each caller.
 """
 
 from __future__ import annotations
@@ -40,9 +39,9 @@ from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, qu
 from ..layout import P_ETA, P_THETA, P_Z, V_THETA, V_U, V_V, V_W
 from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
-from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, RHS_SIGNATURE, FlightContext, flight_data
+from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "ready", "rhs_kernel", "bind_rhs", "bind_kernels", "entry_point",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "ready", "bind_rhs", "bind_kernels", "entry_point",
            "envelope_array", "no_force", "CONTEXT",
            "FORCE_SLOTS", "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
@@ -116,14 +115,9 @@ def no_force(t, p, v, x, params, W, Q, xdot):
     return
 
 
-@_lazy(RHS_SIGNATURE)
-def rhs_kernel(t, y, dy, c):
-    """ẏ of y into ``dy`` from the context's data ``c`` (a :class:`~ornithopter.sim._context.FlightData`).
-
-    The context's field ``rhs``: the compiled functions below call it through
-    that first-class function value, so its code (with the dynamics kernels)
-    is compiled once and called, not compiled into each of them.
-    """
+@njit(cache=True)
+def _rhs(t, y, dy, c):
+    """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python."""
     # Every field is read once into a local here, in the first block, and ``c`` is not used after it: a context
     # still live in later blocks keeps a reference to each of its arrays for the whole call (one more
     # increment and decrement per array per evaluation, about 3 % of the evaluation).
@@ -219,7 +213,7 @@ def rhs_kernel(t, y, dy, c):
 @_lazy(types.void(types.float64, _A1, _A1, CONTEXT))
 def flight_rhs(t, y, dy, ctx):
     """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``; ``ctx`` the tuple of a :class:`FlightContext`."""
-    FlightContext(*ctx).rhs(t, y, dy, flight_data(ctx))
+    _rhs(t, y, dy, FlightContext(*ctx))
 
 
 # ---------------------------------------------------------------------------
@@ -344,8 +338,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         (16, ny), (7, ny), (ny,) ×3, (4,) ×2.
     """
     ny = y.size
-    c = flight_data(ctx)
-    rhs = FlightContext(*ctx).rhs
+    c = FlightContext(*ctx)
     nq = c.nq
     t = st[ST_T]
     h_abs = st[ST_H]
@@ -356,7 +349,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
     n_grid = t_grid.size
     use_env = env[ENV_ON] != 0.0
     if st[ST_STARTED] == 0.0:  # first call: derivative, initial step, first sample and events at the start
-        rhs(t, y, f, c)
+        _rhs(t, y, f, c)
         nfev += 1
         st[ST_STARTED] = 1.0
         if not _finite(f):
@@ -371,7 +364,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h0 = min(h0, interval)
             for i in range(ny):
                 y_new[i] = y[i] + h0 * f[i]
-            rhs(t + h0, y_new, K[1], c)
+            _rhs(t + h0, y_new, K[1], c)
             nfev += 1
             for i in range(ny):
                 K[2, i] = K[1, i] - f[i]
@@ -414,14 +407,14 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                     for j in range(s):
                         acc += K[j, i] * _A[s, j]
                     tmp[i] = y[i] + acc * h
-                rhs(t + _C[s] * h, tmp, K[s], c)
+                _rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
             for i in range(ny):
                 acc = 0.0
                 for j in range(_NS):
                     acc += K[j, i] * _B[j]
                 y_new[i] = y[i] + h * acc
-            rhs(t + h, y_new, K[_NS], c)
+            _rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
                 status = NON_FINITE
@@ -478,7 +471,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                         # here, not in a helper: a helper calling it would hold a copy of its compiled code)
                         for s in range(_NSX - _NS - 1):
                             _dense_stage(K, y_old, h, s, tmp)
-                            rhs(t_old + _C_EXTRA[s] * h, tmp, K[_NS + 1 + s], c)
+                            _rhs(t_old + _C_EXTRA[s] * h, tmp, K[_NS + 1 + s], c)
                         _dense_coefficients(K, Fd, y_old, y, f, h)
                         nfev += 3
                         dense = True
@@ -513,7 +506,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             if not dense:
                 for s in range(_NSX - _NS - 1):
                     _dense_stage(K, y_old, h, s, tmp)
-                    rhs(t_old + _C_EXTRA[s] * h, tmp, K[_NS + 1 + s], c)
+                    _rhs(t_old + _C_EXTRA[s] * h, tmp, K[_NS + 1 + s], c)
                 _dense_coefficients(K, Fd, y_old, y, f, h)
                 nfev += 3
                 dense = True
@@ -547,9 +540,9 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
 @_lazy(types.void(types.float64, _A1, _A1, CONTEXT, types.int64))
 def repeat_rhs(t, y, dy, ctx, number):
     """Evaluate :func:`flight_rhs` ``number`` times (timing without call overhead)."""
-    c = flight_data(ctx)
+    c = FlightContext(*ctx)
     for _ in range(number):
-        rhs_kernel(t, y, dy, c)
+        _rhs(t, y, dy, c)
 
 
 _BOUND = {}
@@ -655,8 +648,7 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     (``VDOT``, ``TAU``, ``Q`` are left alone). ``KE`` = ½ vᵀ M v and ``PE`` =
     −m g z_com [J].
     """
-    c = flight_data(ctx)
-    rhs = FlightContext(*ctx).rhs
+    c = FlightContext(*ctx)
     nq = c.nq
     nv = c.nv
     n = nq - P_THETA
@@ -668,7 +660,7 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
         if full:
-            rhs(T[k], Y[k], dy, c)
+            _rhs(T[k], Y[k], dy, c)
             for i in range(nv):
                 VDOT[k, i] = dy[nq + i]
                 TAU[k, i] = c.tau[i]

@@ -361,7 +361,7 @@ class Simulator:
         return tuple(flight_context(self.layout, packed, gravity=float(self.model.gravity),
                                     quaternion_gain=self.quaternion_gain, prescribed=self.prescribed, reference=ref,
                                     law=law, forces=forces, force_slices=self._force_slices,
-                                    no_force=_fused.no_force, rhs=_fused.ready(_fused.rhs_kernel)))
+                                    no_force=_fused.no_force))
 
     def rhs(self, t: float, y) -> np.ndarray:
         """Right-hand side ẏ = f(t, y) of the integrated state.
