@@ -413,9 +413,10 @@ class Simulator:
         y = np.ascontiguousarray(y, dtype=float)
         dy = np.empty(y.size)
         ctx = self._context()
-        _fused.repeat_rhs(float(t), y, dy, ctx, 1)
+        repeat = _fused.entry_point(_fused.repeat_rhs)
+        repeat(float(t), y, dy, ctx, 1)
         t0 = _time.perf_counter()
-        _fused.repeat_rhs(float(t), y, dy, ctx, int(number))
+        repeat(float(t), y, dy, ctx, int(number))
         return (_time.perf_counter() - t0) / int(number)
 
     def stepper(self, y0, t0: float = 0.0, *, rtol: float = 1e-9, atol: float = 1e-10, max_step: float | None = None,
