@@ -41,3 +41,20 @@ __all__ = [
     # scenarios, trim and the main job
     "Scenario", "load_scenario", "default_scenario", "TrimResult", "TrimError", "fly", "FlightRun",
 ]
+
+#: Subpackages and modules reachable as attributes of the package (``orn.plots``, ``orn.studies``, ...),
+#: imported on first access: ``import ornithopter`` stays light, and a user who wrote
+#: ``import ornithopter as orn`` does not need a second import line to reach them.
+_SUBMODULES = frozenset({
+    "aero", "continuation", "control", "dynamics", "envs", "errors", "families", "flight", "kinematics", "layout",
+    "limits", "linear", "mass_properties", "metrics", "orbits", "outputs", "plausibility", "plots", "results",
+    "rotations", "scenario", "sensors", "sim", "studies", "sysid", "trim", "validation", "vehicle", "viewer",
+})
+
+
+def __getattr__(name: str):
+    if name in _SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
