@@ -26,7 +26,8 @@ from ..dynamics.recursive import (BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_O
                                   forward_kinematics, quat_rotation, quat_to_matrix)
 from ..layout import P_THETA, P_X, P_Y, P_Z, V_THETA, V_U
 from ..protocols import FORCE_SIGNATURE
-from .coefficients import delaurier_section, qs_section, wagner_section
+from .coefficients import (SINCOS_BOUND, delaurier_section, fast_atan2, fast_sincos, logistic_parts, qs_section,
+                           wagner_section)
 from .gusts import field_wind
 
 #: Model kinds understood by the kernel.
@@ -58,8 +59,24 @@ S_BODY, S_RATE = -2, -1
 N_STRIP = N_STRIP_F + 2
 
 #: The header of :func:`pack_data`: body and strip counts, parameters per strip, model kind, air density
-#: [kg/m^3], constant wind in K_I (3) [m/s]; ``N_HEAD`` floats.
-H_NB, H_NS, H_NPAR, H_KIND, H_RHO, H_WIND, N_HEAD = 0, 1, 2, 3, 4, 5, 8
+#: [kg/m^3], constant wind in K_I (3) [m/s], number of strip segments, and 1 where the quasi-steady strips
+#: take the vectorised loop :func:`_qs_strips` (0 otherwise); ``N_HEAD`` floats.
+H_NB, H_NS, H_NPAR, H_KIND, H_RHO, H_WIND, H_NSEG, H_FAST, N_HEAD = 0, 1, 2, 3, 4, 5, 8, 9, 10
+
+#: Columns of a strip segment (a run of consecutive strips on one body twisted by one rate) in
+#: :func:`pack_data`: first strip, one past the last, body, index in v of the twisting rate (-1: none), and
+#: the largest |twist coefficient| of the segment [s]; ``N_SEG`` columns.
+G_START, G_END, G_BODY, G_RATE, G_TWIST, N_SEG = 0, 1, 2, 3, 4, 5
+
+#: Rows of the by-column strip table of the quasi-steady loop (:func:`pack_data`, one row of ns values
+#: each): quarter-chord point (3) [m], chordwise and normal unit vectors (3 each), pitch axis e_n × e_c (3)
+#: (unchanged by the twist, a rotation about e_s), chord and width [m], twist coefficient [s]; then the
+#: section constants: lift slope a [1/rad], zero-lift angle α0 [rad], C_D0, induced-drag factor k, blend
+#: rate r [1/rad], r α_stall, C_D90, C_m0, (x_cp − ¼) C_D90, drag scale; ``N_COL`` rows.
+(C_POINT, C_EC, C_EN, C_PITCH, C_CHORD, C_WIDTH, C_TWIST, C_SLOPE, C_ALPHA0, C_CD0, C_INDUCED, C_RATE,
+ C_RATE_STALL, C_CD90, C_CM0, C_CP_MOMENT, C_DRAG_SCALE, N_COL) = (0, 3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19,
+                                                                  20, 21, 22, 23, 24, 25)
+
 
 #: Columns of the per-body scratch ``S`` of :func:`_core`: the wind in the body frame (3) [m/s], then the
 #: strip wrench at the body origin, force (3) [N] and moment (3) [N m], body frame; ``N_BODY_SUM`` columns.
@@ -89,48 +106,339 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
 
 
 @njit(cache=True, error_model="numpy")
-def aero_kernel(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, wind, rho, want, detail):
-    """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``."""
-    nb = parent.shape[0]
+def aero_kernel(data, p, v, x, wind, want, detail):
+    """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``.
+
+    ``data`` from :func:`pack_data`; ``wind`` (1, 3) or (ns, 3) in K_I [m/s]; with ``want`` the per-strip
+    outputs are written into ``detail`` (ns, N_DETAIL).
+    """
+    nb = int(data[H_NB])
+    tree_f = data[N_HEAD:N_HEAD + NGEOM * nb].reshape((nb, NGEOM))
+    parent = data[N_HEAD + NGEOM * nb:N_HEAD + NGEOM * nb + nb].astype(np.int64)
     W = np.empty((nb, NWORK))
     forward_kinematics(parent, tree_f, p[P_THETA:], v, W)
     nv = v.shape[0]
     out = np.zeros(nv + x.shape[0])
-    _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, want, detail, out[:nv], out[nv:])
+    _core(data, p, v, x, W, wind, want, detail, out[:nv], out[nv:])
     return out
 
 
 def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndarray:
-    """Pack the constant inputs of :func:`fast_kernel` into one float array."""
+    """Pack the constant inputs of the kernels into one float array.
+
+    ``[header (N_HEAD), tree_f, parent, strips (ns, N_STRIP), par (ns, P), segments (nseg, N_SEG),
+    by-column strip table (N_COL, ns)]``; the last two serve the quasi-steady loop :func:`_qs_strips`,
+    taken for the quasi-steady kind without Polhamus' vortex lift.
+    """
     nb = tree_f.shape[0]
     ns = strip_f.shape[0]
-    head = np.empty(N_HEAD)
+    strip_i = np.asarray(strip_i).reshape(ns, 2)
+    par = np.asarray(par, dtype=float).reshape(ns, -1)
+    body, rate = strip_i[:, S_BODY], strip_i[:, S_RATE]
+    segments = []
+    for s in range(ns):
+        if s == 0 or body[s] != body[s - 1] or rate[s] != rate[s - 1]:
+            segments.append([s, s + 1, body[s], rate[s], 0.0])
+        segments[-1][G_END] = s + 1
+        segments[-1][G_TWIST] = max(segments[-1][G_TWIST], abs(float(strip_f[s, S_TWIST])))
+    cols = np.zeros((N_COL, ns))
+    fast = kind == KIND_QUASI_STEADY and par.shape[1] >= 16 and not np.any(par[:, 15] > 0.0)
+    if fast:
+        sf = np.asarray(strip_f, dtype=float)
+        cols[C_POINT:C_POINT + 3] = sf[:, S_POINT:S_POINT + 3].T
+        cols[C_EC:C_EC + 3] = sf[:, S_EC:S_EC + 3].T
+        cols[C_EN:C_EN + 3] = sf[:, S_EN:S_EN + 3].T
+        cols[C_PITCH:C_PITCH + 3] = np.cross(sf[:, S_EN:S_EN + 3], sf[:, S_EC:S_EC + 3]).T
+        cols[C_CHORD] = sf[:, S_CHORD]
+        cols[C_WIDTH] = sf[:, S_WIDTH]
+        cols[C_TWIST] = np.where(rate >= 0, sf[:, S_TWIST], 0.0)
+        cols[C_SLOPE] = par[:, 0]
+        cols[C_ALPHA0] = par[:, 1]
+        cols[C_CD0] = par[:, 2]
+        cols[C_INDUCED] = par[:, 3]
+        cols[C_RATE] = par[:, 5]
+        cols[C_RATE_STALL] = par[:, 5] * par[:, 4]
+        cols[C_CD90] = par[:, 6]
+        cols[C_CM0] = par[:, 7]
+        cols[C_CP_MOMENT] = (par[:, 8] - 0.25) * par[:, 6]
+        cols[C_DRAG_SCALE] = par[:, 9]
+    head = np.zeros(N_HEAD)
     head[H_NB], head[H_NS], head[H_NPAR], head[H_KIND], head[H_RHO] = nb, ns, par.shape[1], kind, rho
     head[H_WIND:H_WIND + 3] = np.ravel(wind)[:3]
+    head[H_NSEG], head[H_FAST] = len(segments), float(fast)
     strips = np.concatenate([strip_f, strip_i.astype(float)], axis=1)
-    return np.ascontiguousarray(np.concatenate([head, tree_f.ravel(), parent.astype(float), strips.ravel(),
-                                                par.ravel()]))
+    seg = np.array(segments, dtype=float).reshape(-1, N_SEG)
+    return np.ascontiguousarray(np.concatenate([head, np.ravel(tree_f), np.asarray(parent, dtype=float),
+                                                strips.ravel(), par.ravel(), seg.ravel(), cols.ravel()]))
 
 
-@njit(cache=True, error_model="numpy")
-def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, want, detail, Q, xdot):
+@njit(cache=True, error_model="numpy", inline="always")
+def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt, slope, alpha0, cd0, induced, rate,
+              rate_stall, cd90, cm0, cp_moment, drag_scale):
+    """One quasi-steady strip, branch-free (see :func:`_qs_strips`); scalars in, scalars out.
+
+    ``body`` = (½ρ, twisting rate, wind (3), ω (3), velocity (3)) of the strip's body (body frame); the
+    others are the strip's columns of the by-column table (:data:`C_POINT` ...).
+
+    Returns ``(Fx, Fy, Fz, Mox, Moy, Moz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn)``: the force [N] and
+    its moment about the body origin [N m], the section's pitching moment [N m] (body frame), α [rad], the
+    local flow [m/s] and the section forces per span [N/m].
+    """
+    hr, vj, ax, ay, az, wx, wy, wz, vx, vy, vz = body
+    sd, cd_ = fast_sincos(kt * vj)
+    ec0 = cd_ * e0 - sd * n0
+    ec1 = cd_ * e1 - sd * n1
+    ec2 = cd_ * e2 - sd * n2
+    en0 = cd_ * n0 + sd * e0
+    en1 = cd_ * n1 + sd * e1
+    en2 = cd_ * n2 + sd * e2
+    ux = ax - (vx + wy * pz - wz * py)
+    uy = ay - (vy + wz * px - wx * pz)
+    uz = az - (vz + wx * py - wy * px)
+    uc = ux * ec0 + uy * ec1 + uz * ec2
+    w14 = ux * en0 + uy * en1 + uz * en2
+    rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
+    w34 = w14 - 0.5 * c * rot
+    w2 = w14 - 0.25 * c * rot
+    U2 = uc * uc + w14 * w14
+    ok = U2 >= 1e-24 and c > 0.0
+    U = math.sqrt(U2)
+    r2 = uc * uc + w34 * w34
+    ir = 1.0 / math.sqrt(r2 if r2 > 0.0 else 1.0)
+    sa = w34 * ir
+    ca = uc * ir if r2 > 0.0 else 1.0
+    alpha = fast_atan2(w34, uc)
+    ra = rate * alpha
+    m1, d1 = logistic_parts(ra - rate_stall)
+    m2, d2 = logistic_parts(-ra - rate_stall)
+    att = (m1 * m2) / (d1 * d2)
+    sig = 1.0 - att
+    cl_att = slope * (alpha - alpha0)
+    cl = att * cl_att + sig * (cd90 * sa * ca)
+    cd = drag_scale * (att * (cd0 + induced * cl_att * cl_att) + sig * (cd0 * ca * ca + cd90 * sa * sa))
+    cm = att * cm0 - sig * cp_moment * sa
+    h = hr * c * U if ok else 0.0
+    fc = h * (cd * uc - cl * w14)
+    fn = h * (cl * uc + cd * w14)
+    wm = width * (hr * U2 * c * c * cm if ok else 0.0)
+    Fx = width * (fc * ec0 + fn * en0)
+    Fy = width * (fc * ec1 + fn * en1)
+    Fz = width * (fc * ec2 + fn * en2)
+    Mx = wm * q0
+    My = wm * q1
+    Mz = wm * q2
+    Mox = py * Fz - pz * Fy + Mx
+    Moy = pz * Fx - px * Fz + My
+    Moz = px * Fy - py * Fx + Mz
+    return (Fx, Fy, Fz, Mox, Moy, Moz, Mx, My, Mz, alpha if ok else 0.0, uc, w14, w34, w2, fc, fn)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _qs_strips(C, G, W, v, S, rho):
+    """Quasi-steady section loads of all strips, by columns: the loop over one segment's strips vectorises.
+
+    Parameters
+    ----------
+    C : (N_COL, ns) ndarray
+        By-column strip table (:func:`pack_data`).
+    G : (nseg, N_SEG) ndarray
+        Segments: within one, the body's motion, its wind and the twisting rate are loop invariants.
+    W : (nb, NWORK) ndarray
+        Kinematics workspace.
+    v : (6 + n,) ndarray
+    S : (nb, N_BODY_SUM) ndarray
+        Per-body scratch: its wind columns are read (zero in calm air), the strips' wrench at the body
+        origin is added to its force and moment columns.
+    rho : float [kg/m^3]
+
+    Notes
+    -----
+    The section function is :func:`~ornithopter.aero.coefficients.qs_section` without Polhamus' vortex lift,
+    rewritten branch-free: α by :func:`~ornithopter.aero.coefficients.fast_atan2`; the separation blend
+    1 − σ = 1/((1 + e^(r(α − α_s)))(1 + e^(−r(α + α_s)))) by
+    :func:`~ornithopter.aero.coefficients.logistic_parts` (one division); sin α and cos α from one
+    reciprocal square root; the twist by :func:`~ornithopter.aero.coefficients.fast_sincos`; the lift and
+    drag turned to the strip axes by ½ ρ c U (no division by U); a strip of no chord or of airspeed below
+    1e-12 m/s carries no load (and α = 0). The segment's wrench is summed in six accumulators by
+    :func:`_sum`, whose addition LLVM may reassociate: the loop then vectorises as a reduction (no store in
+    the loop; :func:`_qs_detail` gives the per-strip outputs).
+    """
+    for g in range(G.shape[0]):
+        # unsigned strip indices: no negative-index wraparound, so the columns load as vectors
+        s0 = np.uint64(max(int(G[g, G_START]), 0))
+        s1 = np.uint64(max(int(G[g, G_END]), 0))
+        b = int(G[g, G_BODY])
+        jv = int(G[g, G_RATE])
+        vj = v[jv] if jv >= 0 else 0.0
+        ax = S[b, B_WIND]
+        ay = S[b, B_WIND + 1]
+        az = S[b, B_WIND + 2]
+        wx = W[b, W_OMEGA]
+        wy = W[b, W_OMEGA + 1]
+        wz = W[b, W_OMEGA + 2]
+        vx = W[b, W_VEL]
+        vy = W[b, W_VEL + 1]
+        vz = W[b, W_VEL + 2]
+        body = (0.5 * rho, vj, ax, ay, az, wx, wy, wz, vx, vy, vz)
+        sfx = 0.0
+        sfy = 0.0
+        sfz = 0.0
+        smx = 0.0
+        smy = 0.0
+        smz = 0.0
+        for s in range(s0, s1):
+            Fx, Fy, Fz, Mox, Moy, Moz, _, _, _, _, _, _, _, _, _, _ = _qs_strip(
+                body, C[C_POINT, s], C[C_POINT + 1, s], C[C_POINT + 2, s], C[C_EC, s],
+                C[C_EC + 1, s], C[C_EC + 2, s], C[C_EN, s], C[C_EN + 1, s],
+                C[C_EN + 2, s], C[C_PITCH, s], C[C_PITCH + 1, s], C[C_PITCH + 2, s],
+                C[C_CHORD, s], C[C_WIDTH, s], C[C_TWIST, s], C[C_SLOPE, s],
+                C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s], C[C_RATE, s],
+                C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
+                C[C_DRAG_SCALE, s])
+            sfx = _sum(sfx, Fx)
+            sfy = _sum(sfy, Fy)
+            sfz = _sum(sfz, Fz)
+            smx = _sum(smx, Mox)
+            smy = _sum(smy, Moy)
+            smz = _sum(smz, Moz)
+        S[b, B_FORCE] += sfx
+        S[b, B_FORCE + 1] += sfy
+        S[b, B_FORCE + 2] += sfz
+        S[b, B_MOMENT] += smx
+        S[b, B_MOMENT + 1] += smy
+        S[b, B_MOMENT + 2] += smz
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _qs_detail(C, G, W, v, S, rho, detail):
+    """The per-strip outputs of :func:`_qs_strips` into ``detail`` (ns, N_DETAIL) (strips of no chord left)."""
+    for g in range(G.shape[0]):
+        # unsigned strip indices: no negative-index wraparound, so the columns load as vectors
+        s0 = np.uint64(max(int(G[g, G_START]), 0))
+        s1 = np.uint64(max(int(G[g, G_END]), 0))
+        b = int(G[g, G_BODY])
+        jv = int(G[g, G_RATE])
+        vj = v[jv] if jv >= 0 else 0.0
+        ax = S[b, B_WIND]
+        ay = S[b, B_WIND + 1]
+        az = S[b, B_WIND + 2]
+        wx = W[b, W_OMEGA]
+        wy = W[b, W_OMEGA + 1]
+        wz = W[b, W_OMEGA + 2]
+        vx = W[b, W_VEL]
+        vy = W[b, W_VEL + 1]
+        vz = W[b, W_VEL + 2]
+        body = (0.5 * rho, vj, ax, ay, az, wx, wy, wz, vx, vy, vz)
+        for s in range(s0, s1):
+            c = C[C_CHORD, s]
+            if c <= 0.0:
+                continue
+            Fx, Fy, Fz, _, _, _, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn = _qs_strip(
+                body, C[C_POINT, s], C[C_POINT + 1, s], C[C_POINT + 2, s], C[C_EC, s],
+                C[C_EC + 1, s], C[C_EC + 2, s], C[C_EN, s], C[C_EN + 1, s],
+                C[C_EN + 2, s], C[C_PITCH, s], C[C_PITCH + 1, s], C[C_PITCH + 2, s],
+                C[C_CHORD, s], C[C_WIDTH, s], C[C_TWIST, s], C[C_SLOPE, s],
+                C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s], C[C_RATE, s],
+                C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
+                C[C_DRAG_SCALE, s])
+            _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn, c,
+                        C[C_WIDTH, s], rho, C[C_POINT, s], C[C_POINT + 1, s],
+                        C[C_POINT + 2, s])
+
+
+@njit(cache=True, error_model="numpy", fastmath={"reassoc"})
+def _sum(a, b):
+    """a + b, an addition that may be reassociated (the strips' sums in :func:`_qs_strips` vectorise)."""
+    return a + b
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn, c, width, rho, px, py,
+                pz):
+    """Write strip ``s``'s row of the detail array (:data:`DETAIL_COLUMNS`)."""
+    U2 = uc * uc + w14 * w14
+    U = math.sqrt(U2)
+    detail[s, D_F_B] = Fx
+    detail[s, D_F_B + 1] = Fy
+    detail[s, D_F_B + 2] = Fz
+    detail[s, D_M_B] = Mx
+    detail[s, D_M_B + 1] = My
+    detail[s, D_M_B + 2] = Mz
+    detail[s, D_ALPHA] = alpha
+    detail[s, D_AIRSPEED] = U
+    if U > 0.0:
+        lift = width * (-fc * w14 + fn * uc) / U
+        drag = width * (fc * uc + fn * w14) / U
+    else:
+        lift = 0.0
+        drag = 0.0
+    qS = 0.5 * rho * U2 * c * width
+    detail[s, D_CL] = lift / qS if qS > 0.0 else 0.0
+    detail[s, D_CD] = drag / qS if qS > 0.0 else 0.0
+    detail[s, D_LIFT] = lift
+    detail[s, D_DRAG] = drag
+    F0x = W[b, W_ROT] * Fx + W[b, W_ROT + 1] * Fy + W[b, W_ROT + 2] * Fz
+    F0y = W[b, W_ROT + 3] * Fx + W[b, W_ROT + 4] * Fy + W[b, W_ROT + 5] * Fz
+    F0z = W[b, W_ROT + 6] * Fx + W[b, W_ROT + 7] * Fy + W[b, W_ROT + 8] * Fz
+    M0x = W[b, W_ROT] * Mx + W[b, W_ROT + 1] * My + W[b, W_ROT + 2] * Mz
+    M0y = W[b, W_ROT + 3] * Mx + W[b, W_ROT + 4] * My + W[b, W_ROT + 5] * Mz
+    M0z = W[b, W_ROT + 6] * Mx + W[b, W_ROT + 7] * My + W[b, W_ROT + 8] * Mz
+    r0x = W[b, W_POS] + W[b, W_ROT] * px + W[b, W_ROT + 1] * py + W[b, W_ROT + 2] * pz
+    r0y = W[b, W_POS + 1] + W[b, W_ROT + 3] * px + W[b, W_ROT + 4] * py + W[b, W_ROT + 5] * pz
+    r0z = W[b, W_POS + 2] + W[b, W_ROT + 6] * px + W[b, W_ROT + 7] * py + W[b, W_ROT + 8] * pz
+    detail[s, D_F_0] = F0x
+    detail[s, D_F_0 + 1] = F0y
+    detail[s, D_F_0 + 2] = F0z
+    detail[s, D_M_0] = r0y * F0z - r0z * F0y + M0x
+    detail[s, D_M_0 + 1] = r0z * F0x - r0x * F0z + M0y
+    detail[s, D_M_0 + 2] = r0x * F0y - r0y * F0x + M0z
+    detail[s, D_R_0] = r0x
+    detail[s, D_R_0 + 1] = r0y
+    detail[s, D_R_0 + 2] = r0z
+    detail[s, D_W34] = w34
+    detail[s, D_W2] = w2
+    detail[s, D_UC] = uc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _unpack(data):
+    """Views of the constants packed by :func:`pack_data`, and the offset where they end."""
+    nb = int(data[H_NB])
+    ns = int(data[H_NS])
+    npar = int(data[H_NPAR])
+    o = N_HEAD
+    tree_f = data[o:o + NGEOM * nb].reshape((nb, NGEOM))
+    o += NGEOM * nb
+    parent_f = data[o:o + nb]
+    o += nb
+    strip_f = data[o:o + N_STRIP * ns].reshape((ns, N_STRIP))
+    o += N_STRIP * ns
+    par = data[o:o + npar * ns].reshape((ns, npar))
+    return (int(data[H_KIND]), data[H_RHO], tree_f, parent_f, strip_f, par,
+            o + npar * ns + N_SEG * int(data[H_NSEG]) + N_COL * ns)
+
+
+#: The explicit signature of :func:`_core`, the one strip loop that every kernel of this module calls
+#: (compiled once; ``(data, p, v, x, W, wind, want, detail, Q, xdot)``).
+_A1 = "float64[::1]"
+_A2 = "float64[:, ::1]"
+_CORE_SIGNATURE = f"void({_A1}, {_A1}, {_A1}, {_A1}, {_A2}, {_A2}, boolean, {_A2}, {_A1}, {_A1})"
+
+
+@njit(_CORE_SIGNATURE, cache=True, error_model="numpy")
+def _core(data, p, v, x, W, wind, want, detail, Q, xdot):
     """Generalized aerodynamic force and state rates.
 
     Parameters
     ----------
-    kind : int
-        0 quasi-steady, 1 Wagner, 2 DeLaurier.
-    tree_f, parent : packed tree (:func:`pack_tree`).
-    strip_f, strip_i : packed strips (:meth:`StripGeometry.packed`).
-    par : (ns, P) ndarray
-        Section parameter rows.
+    data : (k,) ndarray
+        Packed constants (:func:`pack_data`).
     p : (7 + n,) ndarray, v : (6 + n,) ndarray, x : (n_states,) ndarray
     W : (nb, NWORK) ndarray
         Kinematics workspace of (p, v), filled by
         :func:`~ornithopter.dynamics.recursive.forward_kinematics`.
     wind : (1, 3) or (ns, 3) ndarray [m/s]
         Wind in K_I, one for all strips or one per strip.
-    rho : float [kg/m^3]
     want : bool
         Fill ``detail`` (ns, N_DETAIL) with the per-strip outputs.
 
@@ -138,7 +446,14 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
         The generalized aerodynamic force is added to it.
     xdot : (n_states,) ndarray
         Written with the lag-state rates.
+
+    Notes
+    -----
+    The quasi-steady strips without vortex lift in a wind common to all strips take the vectorised loop
+    :func:`_qs_strips` (while every twist angle is within the range of its sine and cosine); the other
+    cases the scalar loop over the section functions of :mod:`ornithopter.aero.coefficients`.
     """
+    kind, rho, tree_f, parent, strip_f, par, end = _unpack(data)
     nb = parent.shape[0]
     ns = strip_f.shape[0]
     # per body: wind in K_b (3), wrench at the body origin (6)
@@ -157,122 +472,97 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
             for b in range(nb):
                 for j in range(3):
                     S[b, B_WIND + j] = W[b, W_ROT + j] * w0 + W[b, W_ROT + 3 + j] * w1 + W[b, W_ROT + 6 + j] * w2_
-    for s in range(ns):
-        b = int(strip_i[s, S_BODY])
-        jv = int(strip_i[s, S_RATE])
-        c = strip_f[s, S_CHORD]
-        width = strip_f[s, S_WIDTH]
-        if c <= 0.0:
-            continue
-        px = strip_f[s, S_POINT]
-        py = strip_f[s, S_POINT + 1]
-        pz = strip_f[s, S_POINT + 2]
-        ec0 = strip_f[s, S_EC]
-        ec1 = strip_f[s, S_EC + 1]
-        ec2 = strip_f[s, S_EC + 2]
-        en0 = strip_f[s, S_EN]
-        en1 = strip_f[s, S_EN + 1]
-        en2 = strip_f[s, S_EN + 2]
-        kt = strip_f[s, S_TWIST]
-        if jv >= 0 and kt != 0.0:
-            d = kt * v[jv]
-            cd_ = math.cos(d)
-            sd = math.sin(d)
-            ec0, en0 = cd_ * ec0 - sd * en0, cd_ * en0 + sd * ec0
-            ec1, en1 = cd_ * ec1 - sd * en1, cd_ * en1 + sd * ec1
-            ec2, en2 = cd_ * ec2 - sd * en2, cd_ * en2 + sd * ec2
-        if not has_wind:
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-        elif nw == 1:
-            ax = S[b, B_WIND]
-            ay = S[b, B_WIND + 1]
-            az = S[b, B_WIND + 2]
-        else:
-            g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
-            g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
-            g2 = I02 * wind[s, 0] + I12 * wind[s, 1] + I22 * wind[s, 2]
-            ax = W[b, W_ROT] * g0 + W[b, W_ROT + 3] * g1 + W[b, W_ROT + 6] * g2
-            ay = W[b, W_ROT + 1] * g0 + W[b, W_ROT + 4] * g1 + W[b, W_ROT + 7] * g2
-            az = W[b, W_ROT + 2] * g0 + W[b, W_ROT + 5] * g1 + W[b, W_ROT + 8] * g2
-        wx = W[b, W_OMEGA]
-        wy = W[b, W_OMEGA + 1]
-        wz = W[b, W_OMEGA + 2]
-        # relative air velocity at the quarter chord: u = wind - (v_b + w x rho)
-        ux = ax - (W[b, W_VEL] + wy * pz - wz * py)
-        uy = ay - (W[b, W_VEL + 1] + wz * px - wx * pz)
-        uz = az - (W[b, W_VEL + 2] + wx * py - wy * px)
-        uc = ux * ec0 + uy * ec1 + uz * ec2
-        w14 = ux * en0 + uy * en1 + uz * en2
-        # (w x e_c) . e_n: normal velocity gained per metre aft along the chord
-        rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
-        w34 = w14 - 0.5 * c * rot
-        w2 = w14 - 0.25 * c * rot
-        if kind == 0:
-            fc, fn, m, alpha = qs_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
-        elif kind == 1:
-            fc, fn, m, alpha = wagner_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
-        else:
-            fc, fn, m, alpha = delaurier_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
-        # pitch axis e_n x e_c (nose up)
-        mx = en1 * ec2 - en2 * ec1
-        my = en2 * ec0 - en0 * ec2
-        mz = en0 * ec1 - en1 * ec0
-        Fx = width * (fc * ec0 + fn * en0)
-        Fy = width * (fc * ec1 + fn * en1)
-        Fz = width * (fc * ec2 + fn * en2)
-        Mx = width * m * mx
-        My = width * m * my
-        Mz = width * m * mz
-        S[b, B_FORCE] += Fx
-        S[b, B_FORCE + 1] += Fy
-        S[b, B_FORCE + 2] += Fz
-        S[b, B_MOMENT] += py * Fz - pz * Fy + Mx
-        S[b, B_MOMENT + 1] += pz * Fx - px * Fz + My
-        S[b, B_MOMENT + 2] += px * Fy - py * Fx + Mz
+    fast = data[H_FAST] > 0.0 and nw == 1
+    o = end - N_COL * ns - N_SEG * int(data[H_NSEG])
+    G = data[o:o + N_SEG * int(data[H_NSEG])].reshape((-1, N_SEG))
+    if fast:
+        for g in range(G.shape[0]):
+            jv = int(G[g, G_RATE])
+            if jv >= 0 and not abs(v[jv]) * G[g, G_TWIST] <= SINCOS_BOUND:
+                fast = False
+    if fast:
+        C = data[end - N_COL * ns:end].reshape((N_COL, ns))
+        _qs_strips(C, G, W, v, S, rho)
         if want:
-            U2 = uc * uc + w14 * w14
-            U = math.sqrt(U2)
-            detail[s, D_F_B] = Fx
-            detail[s, D_F_B + 1] = Fy
-            detail[s, D_F_B + 2] = Fz
-            detail[s, D_M_B] = Mx
-            detail[s, D_M_B + 1] = My
-            detail[s, D_M_B + 2] = Mz
-            detail[s, D_ALPHA] = alpha
-            detail[s, D_AIRSPEED] = U
-            if U > 0.0:
-                lift = width * (-fc * w14 + fn * uc) / U
-                drag = width * (fc * uc + fn * w14) / U
+            _qs_detail(C, G, W, v, S, rho, detail)
+    else:
+        for s in range(ns):
+            b = int(strip_f[s, S_BODY])
+            jv = int(strip_f[s, S_RATE])
+            c = strip_f[s, S_CHORD]
+            width = strip_f[s, S_WIDTH]
+            if c <= 0.0:
+                continue
+            px = strip_f[s, S_POINT]
+            py = strip_f[s, S_POINT + 1]
+            pz = strip_f[s, S_POINT + 2]
+            ec0 = strip_f[s, S_EC]
+            ec1 = strip_f[s, S_EC + 1]
+            ec2 = strip_f[s, S_EC + 2]
+            en0 = strip_f[s, S_EN]
+            en1 = strip_f[s, S_EN + 1]
+            en2 = strip_f[s, S_EN + 2]
+            kt = strip_f[s, S_TWIST]
+            if jv >= 0 and kt != 0.0:
+                d = kt * v[jv]
+                cd_ = math.cos(d)
+                sd = math.sin(d)
+                ec0, en0 = cd_ * ec0 - sd * en0, cd_ * en0 + sd * ec0
+                ec1, en1 = cd_ * ec1 - sd * en1, cd_ * en1 + sd * ec1
+                ec2, en2 = cd_ * ec2 - sd * en2, cd_ * en2 + sd * ec2
+            if not has_wind:
+                ax = 0.0
+                ay = 0.0
+                az = 0.0
+            elif nw == 1:
+                ax = S[b, B_WIND]
+                ay = S[b, B_WIND + 1]
+                az = S[b, B_WIND + 2]
             else:
-                lift = 0.0
-                drag = 0.0
-            qS = 0.5 * rho * U2 * c * width
-            detail[s, D_CL] = lift / qS if qS > 0.0 else 0.0
-            detail[s, D_CD] = drag / qS if qS > 0.0 else 0.0
-            detail[s, D_LIFT] = lift
-            detail[s, D_DRAG] = drag
-            F0 = np.empty(3)
-            M0 = np.empty(3)
-            r0 = np.empty(3)
-            for i in range(3):
-                F0[i] = W[b, W_ROT + 3 * i] * Fx + W[b, W_ROT + 1 + 3 * i] * Fy + W[b, W_ROT + 2 + 3 * i] * Fz
-                M0[i] = W[b, W_ROT + 3 * i] * Mx + W[b, W_ROT + 1 + 3 * i] * My + W[b, W_ROT + 2 + 3 * i] * Mz
-                r0[i] = (W[b, W_POS + i] + W[b, W_ROT + 3 * i] * px + W[b, W_ROT + 1 + 3 * i] * py
-                         + W[b, W_ROT + 2 + 3 * i] * pz)
-            detail[s, D_F_0] = F0[0]
-            detail[s, D_F_0 + 1] = F0[1]
-            detail[s, D_F_0 + 2] = F0[2]
-            detail[s, D_M_0] = r0[1] * F0[2] - r0[2] * F0[1] + M0[0]
-            detail[s, D_M_0 + 1] = r0[2] * F0[0] - r0[0] * F0[2] + M0[1]
-            detail[s, D_M_0 + 2] = r0[0] * F0[1] - r0[1] * F0[0] + M0[2]
-            detail[s, D_R_0] = r0[0]
-            detail[s, D_R_0 + 1] = r0[1]
-            detail[s, D_R_0 + 2] = r0[2]
-            detail[s, D_W34] = w34
-            detail[s, D_W2] = w2
-            detail[s, D_UC] = uc
+                g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
+                g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
+                g2 = I02 * wind[s, 0] + I12 * wind[s, 1] + I22 * wind[s, 2]
+                ax = W[b, W_ROT] * g0 + W[b, W_ROT + 3] * g1 + W[b, W_ROT + 6] * g2
+                ay = W[b, W_ROT + 1] * g0 + W[b, W_ROT + 4] * g1 + W[b, W_ROT + 7] * g2
+                az = W[b, W_ROT + 2] * g0 + W[b, W_ROT + 5] * g1 + W[b, W_ROT + 8] * g2
+            wx = W[b, W_OMEGA]
+            wy = W[b, W_OMEGA + 1]
+            wz = W[b, W_OMEGA + 2]
+            # relative air velocity at the quarter chord: u = wind - (v_b + w x rho)
+            ux = ax - (W[b, W_VEL] + wy * pz - wz * py)
+            uy = ay - (W[b, W_VEL + 1] + wz * px - wx * pz)
+            uz = az - (W[b, W_VEL + 2] + wx * py - wy * px)
+            uc = ux * ec0 + uy * ec1 + uz * ec2
+            w14 = ux * en0 + uy * en1 + uz * en2
+            # (w x e_c) . e_n: normal velocity gained per metre aft along the chord
+            rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
+            w34 = w14 - 0.5 * c * rot
+            w2 = w14 - 0.25 * c * rot
+            if kind == 0:
+                fc, fn, m, alpha = qs_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+            elif kind == 1:
+                fc, fn, m, alpha = wagner_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+            else:
+                fc, fn, m, alpha = delaurier_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+            # pitch axis e_n x e_c (nose up)
+            mx = en1 * ec2 - en2 * ec1
+            my = en2 * ec0 - en0 * ec2
+            mz = en0 * ec1 - en1 * ec0
+            Fx = width * (fc * ec0 + fn * en0)
+            Fy = width * (fc * ec1 + fn * en1)
+            Fz = width * (fc * ec2 + fn * en2)
+            Mx = width * m * mx
+            My = width * m * my
+            Mz = width * m * mz
+            S[b, B_FORCE] += Fx
+            S[b, B_FORCE + 1] += Fy
+            S[b, B_FORCE + 2] += Fz
+            S[b, B_MOMENT] += py * Fz - pz * Fy + Mx
+            S[b, B_MOMENT + 1] += pz * Fx - px * Fz + My
+            S[b, B_MOMENT + 2] += px * Fy - py * Fx + Mz
+            if want:
+                _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn, c, width, rho,
+                            px, py, pz)
     for b in range(nb - 1, 0, -1):
         a = int(parent[b])
         kx = tree_f[b, G_AXIS]
@@ -300,34 +590,15 @@ def _core(kind, tree_f, parent, strip_f, strip_i, par, p, v, x, W, wind, rho, wa
         Q[V_U + i] += S[0, B_FORCE + i]
 
 
-#: :func:`_core` inlined into :func:`aero_force` (saves the call of a 14-argument function).
-_core_inline = njit(error_model="numpy", inline="always")(_core.py_func)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _unpack(data):
-    """Views of the constants packed by :func:`pack_data`, and the offset where they end."""
-    nb = int(data[H_NB])
-    ns = int(data[H_NS])
-    npar = int(data[H_NPAR])
-    o = N_HEAD
-    tree_f = data[o:o + NGEOM * nb].reshape((nb, NGEOM))
-    o += NGEOM * nb
-    parent_f = data[o:o + nb]
-    o += nb
-    strip_f = data[o:o + N_STRIP * ns].reshape((ns, N_STRIP))
-    o += N_STRIP * ns
-    par = data[o:o + npar * ns].reshape((ns, npar))
-    return int(data[H_KIND]), data[H_RHO], tree_f, parent_f, strip_f, par, o + npar * ns
-
-
 @njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
 def aero_force(t, p, v, x, data, W, Q, xdot):
     """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
     ``data`` (:func:`pack_data`), constant wind."""
-    kind, rho, tree_f, parent_f, strip_f, par, _ = _unpack(data)
-    wind = data[H_WIND:H_WIND + 3].reshape((1, 3))
-    _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind, rho, False, par, Q, xdot)
+    wind = np.empty((1, 3))
+    wind[0, 0] = data[H_WIND]
+    wind[0, 1] = data[H_WIND + 1]
+    wind[0, 2] = data[H_WIND + 2]
+    _core(data, p, v, x, W, wind, False, W, Q, xdot)
 
 
 def force_kernel(kernel):
@@ -371,5 +642,4 @@ def aero_force_field(t, p, v, x, data, W, Q, xdot):
             wind[s, i] = w[i]
     if ns < 2:
         wind[1] = wind[0]
-    _core_inline(kind, tree_f, parent_f, strip_f, strip_f, par, p, v, x, W, wind[:ns] if ns >= 2 else wind,
-                 rho, False, par, Q, xdot)
+    _core(data[:o], p, v, x, W, wind[:ns] if ns >= 2 else wind, False, W, Q, xdot)

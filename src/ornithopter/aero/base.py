@@ -373,8 +373,7 @@ class AeroModel:
         """
         if x is None:
             x = self._x_empty
-        out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
-                          p, v, x, self._wind_array(t, p), self._rho, False, _DUMMY_DETAIL)
+        out = aero_kernel(self._data, p, v, x, self._wind_array(t, p), False, _DUMMY_DETAIL)
         nv = self._nv
         if self._pd is not None:
             parasite_drag_force(p, v, self._pd, out[:nv])
@@ -411,8 +410,7 @@ class AeroModel:
         p, v, x = self._check(p, v, x)
         detail = np.zeros((self._strips.n, N_DETAIL))
         wind = self._wind_array(t, p)
-        out = aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
-                          p, v, x, wind, self._rho, True, detail)
+        out = aero_kernel(self._data, p, v, x, wind, True, detail)
         pf = pm = None
         if self._pd is not None:
             before = out[:self._nv].copy()
@@ -429,8 +427,7 @@ class AeroModel:
         """
         p, v, _ = self._check(p, v, None)
         detail = np.zeros((self._strips.n, N_DETAIL))
-        aero_kernel(self._kind, self._tree_f, self._parent, self._strip_f, self._strip_i, self._par,
-                    p, v, np.zeros(self.n_states), self._wind_array(t, p), self._rho, True, detail)
+        aero_kernel(self._data, p, v, np.zeros(self.n_states), self._wind_array(t, p), True, detail)
         return self._steady_state(detail)
 
     def _result(self, t, Q, xdot, detail, parasite_force=None, parasite_moment=None) -> AeroResult:

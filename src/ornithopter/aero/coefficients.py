@@ -266,6 +266,157 @@ def delaurier_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     return -X, fn, m, alpha_lag
 
 
+# ------------------------------------------------- polynomial transcendentals
+# Branch-free forms of atan2, exp and sin/cos for the quasi-steady strip loop
+# (:func:`ornithopter.aero._kernel._qs_strips`): only multiplications, additions,
+# one division, comparisons and selects, which LLVM vectorises across strips
+# (the C library's functions are calls it cannot). Their accuracy over their
+# whole domains is tested against NumPy (tests/test_aero_approximations.py).
+
+#: tan(π/8) = √2 − 1, the bound of the reduced argument of :func:`fast_atan2`.
+_TAN_PI_8 = 0.41421356237309503
+#: atan(t)/t = Σ_j _ATAN[j] t^(2j) for |t| ≤ tan(π/8): the Chebyshev interpolant of degree 10 in t²
+#: (interpolation error 7e-17 relative).
+_ATAN = (1.0, -0.3333333333332844, 0.1999999999885511, -0.14285714180976467, 0.11111106180455946,
+         -0.09090773074808414, 0.07689953496306857, -0.06640233930429408, 0.056883492268090106,
+         -0.04348052215716462, 0.021135373157693246)
+_PI = math.pi
+_PI_2 = 0.5 * math.pi
+_PI_4 = 0.25 * math.pi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fast_atan2(y, x):
+    """atan2(y, x) [rad] in [−π, π] without a library call (relative error ≤ 1e-15, any finite y, x).
+
+    With m = min(|x|, |y|) and M = max(|x|, |y|): t = m/M, or (m − M)/(m + M) and
+    π/4 added when m/M > tan(π/8), so |t| ≤ tan(π/8); atan t by a polynomial of
+    degree 10 in t²; then the octant by π/2 − a (|y| > |x|), π − a (x < 0, −0
+    included) and the sign of y. atan2(0, 0) = 0.
+    """
+    ax = abs(x)
+    ay = abs(y)
+    mx = ax if ax > ay else ay
+    mn = ay if ax > ay else ax
+    big = mn > _TAN_PI_8 * mx
+    num = mn - mx if big else mn
+    den = mn + mx if big else mx
+    den = den if den > 0.0 else 1.0
+    t = num / den
+    z = t * t
+    p = _ATAN[10]
+    p = p * z + _ATAN[9]
+    p = p * z + _ATAN[8]
+    p = p * z + _ATAN[7]
+    p = p * z + _ATAN[6]
+    p = p * z + _ATAN[5]
+    p = p * z + _ATAN[4]
+    p = p * z + _ATAN[3]
+    p = p * z + _ATAN[2]
+    p = p * z + _ATAN[1]
+    a = t + t * z * p
+    a = a + _PI_4 if big else a
+    a = _PI_2 - a if ay > ax else a
+    a = _PI - a if math.copysign(1.0, x) < 0.0 else a
+    return math.copysign(a, y)
+
+
+#: Bound of the argument of :func:`exp_abs` and of the logistic steps: beyond it a step is 0 or 1 to
+#: within e^(−40) ≈ 4.2e-18.
+EXP_BOUND = 40.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def exp_abs(x):
+    """e^|x| for |x| ≤ :data:`EXP_BOUND` (|x| clamped to it) without a library call (relative error ≤ 1e-13).
+
+    With y = |x|/256 ≤ 0.16, q = e^y − 1 by its Taylor series to y^11 (truncation
+    4e-19 relative); then eight squarings of 1 + q carried as q ← q (2 + q)
+    (no rounding of 1 + q until the end): e^|x| = 1 + q.
+    """
+    a = abs(x)
+    a = a if a < EXP_BOUND else EXP_BOUND
+    y = a * 0.00390625
+    q = 2.505210838544172e-08
+    q = q * y + 2.755731922398589e-07
+    q = q * y + 2.755731922398589e-06
+    q = q * y + 2.48015873015873e-05
+    q = q * y + 0.0001984126984126984
+    q = q * y + 0.001388888888888889
+    q = q * y + 0.008333333333333333
+    q = q * y + 0.041666666666666664
+    q = q * y + 0.16666666666666666
+    q = q * y + 0.5
+    q = (q * y + 1.0) * y
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    q = q * (2.0 + q)
+    return 1.0 + q
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def logistic_parts(x):
+    """Numerator and denominator (n, d) of the logistic 1/(1 + e^x), n/d, both in [1, 1 + e^40].
+
+    With E = :func:`exp_abs` (x): (1, 1 + E) for x ≥ 0, (E, 1 + E) for x < 0; for
+    |x| > :data:`EXP_BOUND` the value is that at the bound (an absolute error
+    below 4.3e-18). The parts of several steps multiply into one division.
+    """
+    E = exp_abs(x)
+    return (1.0 if x >= 0.0 else E), 1.0 + E
+
+
+#: π/2 in three parts of 33 bits (fdlibm's pio2_1, pio2_2, pio2_3), n·part exact for |n| < 2^20, and the tail
+#: pio2_3t.
+_PIO2_1 = 1.57079632673412561417e+00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_3 = 2.02226624871116645580e-21
+_PIO2_3T = 8.47842766036889956997e-32
+#: 2/π.
+_TWO_OVER_PI = 0.6366197723675814
+#: Largest |x| of :func:`fast_sincos`: 2^20 π/2.
+SINCOS_BOUND = 1647099.3291652855
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fast_sincos(x):
+    """(sin x, cos x) without a library call for |x| ≤ :data:`SINCOS_BOUND` (relative error ≤ 1e-13).
+
+    x = n π/2 + r with n = round(2x/π) and r = x − n π/2 by π/2 in four parts
+    (|r| ≤ π/4); sin r and cos r by their Taylor series to
+    r^17 and r^16 (truncation below 1e-18); then the quadrant n mod 4.
+    """
+    n = np.floor(x * _TWO_OVER_PI + 0.5)
+    r = (((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3) - n * _PIO2_3T
+    z = r * r
+    s = 2.8114572543455206e-15
+    s = s * z - 7.647163731819816e-13
+    s = s * z + 1.6059043836821613e-10
+    s = s * z - 2.505210838544172e-08
+    s = s * z + 2.755731922398589e-06
+    s = s * z - 0.0001984126984126984
+    s = s * z + 0.008333333333333333
+    s = s * z - 0.16666666666666666
+    s = r + r * z * s
+    c = 4.779477332387385e-14
+    c = c * z - 1.1470745597729725e-11
+    c = c * z + 2.08767569878681e-09
+    c = c * z - 2.755731922398589e-07
+    c = c * z + 2.48015873015873e-05
+    c = c * z - 0.001388888888888889
+    c = c * z + 0.041666666666666664
+    c = 1.0 - 0.5 * z + z * z * c
+    q = n - 4.0 * np.floor(0.25 * n)
+    sn = s if q == 0.0 else (c if q == 1.0 else (-s if q == 2.0 else -c))
+    cs = c if q == 0.0 else (-s if q == 1.0 else (-c if q == 2.0 else s))
+    return sn, cs
+
+
 # --------------------------------------------------------------- references
 def theodorsen(k):
     """Theodorsen's function C(k) = H1⁽²⁾(k) / (H1⁽²⁾(k) + i H0⁽²⁾(k)) (complex).
