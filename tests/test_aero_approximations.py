@@ -162,16 +162,16 @@ def test_vectorised_loop_agrees_with_the_scalar_loop(params, wind):
     scalar[H_FAST] = 0.0  # the same constants through the scalar loop and the C library's functions
     w = np.ascontiguousarray(np.reshape(wind, (1, 3)), dtype=float)
     x = np.zeros(0)
+    d = np.zeros((1, N_DETAIL))
     rng = np.random.default_rng(7)
     for p, v in _states(model, 60, rng):
-        d1, d0 = np.zeros((model.strips.n, N_DETAIL)), np.zeros((model.strips.n, N_DETAIL))
-        fast = aero_kernel(data, p, v, x, w, True, d1)
-        ref = aero_kernel(scalar, p, v, x, w, True, d0)
+        fast = aero_kernel(data, p, v, x, w, False, d)
+        ref = aero_kernel(scalar, p, v, x, w, False, d)
         np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-13 * np.max(np.abs(ref)))
-        for col in range(N_DETAIL):
-            np.testing.assert_allclose(d1[:, col], d0[:, col], rtol=0, atol=1e-12 * max(np.max(np.abs(d0[:, col])), 1.0))
-        # the force path without the detail is the same sum
-        np.testing.assert_array_equal(aero_kernel(data, p, v, x, w, False, d1[:1]), fast)
+        # the inspection path (per-strip outputs) takes the scalar loop: its force is the reference's
+        np.testing.assert_array_equal(model.evaluate(0.0, p, v).Q, ref)
+        np.testing.assert_allclose(model.generalized_force(0.0, p, v)[0], ref, rtol=0,
+                                   atol=1e-13 * np.max(np.abs(ref)))
 
 
 def test_vortex_lift_and_huge_twist_angles_take_the_scalar_loop():

@@ -203,7 +203,11 @@ def test_paper_setting_rows_unchanged(vehicle):
 
 
 #: The paper case's summary before the options above existed (commit 4aecd8d, 5 s after trim, DOP853 at
-#: rtol 1e-9): the paper setting must still give it to integration tolerance.
+#: rtol 1e-9): the paper setting must still give it to integration tolerance. That tolerance is
+#: PAPER_RTOL: the same code's summary moves by up to 5.6e-4 relative between rtol 1e-9 and 1e-10, and by
+#: 1e-4 for a 1e-14 relative change of the initial state (the adaptive steps differ), so a change of the
+#: strips' arithmetic at the level of rounding (the vectorised quasi-steady loop, 1e-15 relative in the
+#: forces) moves it by up to 3.6e-4; the trim parameters stay to 1e-7.
 PAPER_SUMMARY = {
     "altitude_amplitude_m": 0.022242012081619578,
     "heave_velocity_amplitude_m_s": 0.8068130014901969,
@@ -214,6 +218,7 @@ PAPER_SUMMARY = {
     "mean_altitude_m": 49.98394296186195,
 }
 PAPER_TRIM = {"wing.incidence": 0.2835143434039281, "wing.twist_gain": 0.03531028662338902}
+PAPER_RTOL = 1e-3
 
 
 @pytest.mark.slow
@@ -223,7 +228,7 @@ def test_paper_case_reproduces_its_summary():
     run = fly(floquet=False)
     s = run.summary()
     for k, ref in PAPER_SUMMARY.items():
-        assert s[k] == pytest.approx(ref, rel=1e-6), k
+        assert s[k] == pytest.approx(ref, rel=PAPER_RTOL), k
     for k, ref in PAPER_TRIM.items():
         assert run.trim.parameters[k] == pytest.approx(ref, rel=1e-7, abs=1e-9), k
 

@@ -180,9 +180,8 @@ def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt
     ``body`` = (½ρ, twisting rate, wind (3), ω (3), velocity (3)) of the strip's body (body frame); the
     others are the strip's columns of the by-column table (:data:`C_POINT` ...).
 
-    Returns ``(Fx, Fy, Fz, Mox, Moy, Moz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn)``: the force [N] and
-    its moment about the body origin [N m], the section's pitching moment [N m] (body frame), α [rad], the
-    local flow [m/s] and the section forces per span [N/m].
+    Returns ``(Fx, Fy, Fz, Mx, My, Mz)``: the strip's force [N] and its moment about the body origin [N m]
+    (section pitching moment included), body frame.
     """
     hr, vj, ax, ay, az, wx, wy, wz, vx, vy, vz = body
     sd, cd_ = fast_sincos(kt * vj)
@@ -230,7 +229,7 @@ def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt
     Mox = py * Fz - pz * Fy + Mx
     Moy = pz * Fx - px * Fz + My
     Moz = px * Fy - py * Fx + Mz
-    return (Fx, Fy, Fz, Mox, Moy, Moz, Mx, My, Mz, alpha if ok else 0.0, uc, w14, w34, w2, fc, fn)
+    return Fx, Fy, Fz, Mox, Moy, Moz
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -259,9 +258,8 @@ def _qs_strips(C, G, W, v, S, rho):
     :func:`~ornithopter.aero.coefficients.logistic_parts` (one division); sin α and cos α from one
     reciprocal square root; the twist by :func:`~ornithopter.aero.coefficients.fast_sincos`; the lift and
     drag turned to the strip axes by ½ ρ c U (no division by U); a strip of no chord or of airspeed below
-    1e-12 m/s carries no load (and α = 0). The segment's wrench is summed in six accumulators by
-    :func:`_sum`, whose addition LLVM may reassociate: the loop then vectorises as a reduction (no store in
-    the loop; :func:`_qs_detail` gives the per-strip outputs).
+    1e-12 m/s carries no load. The segment's wrench is summed in six accumulators by :func:`_sum`, whose
+    addition LLVM may reassociate: the loop then vectorises as a reduction (no store in the loop).
     """
     for g in range(G.shape[0]):
         # unsigned strip indices: no negative-index wraparound, so the columns load as vectors
@@ -287,7 +285,7 @@ def _qs_strips(C, G, W, v, S, rho):
         smy = 0.0
         smz = 0.0
         for s in range(s0, s1):
-            Fx, Fy, Fz, Mox, Moy, Moz, _, _, _, _, _, _, _, _, _, _ = _qs_strip(
+            Fx, Fy, Fz, Mox, Moy, Moz = _qs_strip(
                 body, C[C_POINT, s], C[C_POINT + 1, s], C[C_POINT + 2, s], C[C_EC, s],
                 C[C_EC + 1, s], C[C_EC + 2, s], C[C_EN, s], C[C_EN + 1, s],
                 C[C_EN + 2, s], C[C_PITCH, s], C[C_PITCH + 1, s], C[C_PITCH + 2, s],
@@ -307,43 +305,6 @@ def _qs_strips(C, G, W, v, S, rho):
         S[b, B_MOMENT] += smx
         S[b, B_MOMENT + 1] += smy
         S[b, B_MOMENT + 2] += smz
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _qs_detail(C, G, W, v, S, rho, detail):
-    """The per-strip outputs of :func:`_qs_strips` into ``detail`` (ns, N_DETAIL) (strips of no chord left)."""
-    for g in range(G.shape[0]):
-        # unsigned strip indices: no negative-index wraparound, so the columns load as vectors
-        s0 = np.uint64(max(int(G[g, G_START]), 0))
-        s1 = np.uint64(max(int(G[g, G_END]), 0))
-        b = int(G[g, G_BODY])
-        jv = int(G[g, G_RATE])
-        vj = v[jv] if jv >= 0 else 0.0
-        ax = S[b, B_WIND]
-        ay = S[b, B_WIND + 1]
-        az = S[b, B_WIND + 2]
-        wx = W[b, W_OMEGA]
-        wy = W[b, W_OMEGA + 1]
-        wz = W[b, W_OMEGA + 2]
-        vx = W[b, W_VEL]
-        vy = W[b, W_VEL + 1]
-        vz = W[b, W_VEL + 2]
-        body = (0.5 * rho, vj, ax, ay, az, wx, wy, wz, vx, vy, vz)
-        for s in range(s0, s1):
-            c = C[C_CHORD, s]
-            if c <= 0.0:
-                continue
-            Fx, Fy, Fz, _, _, _, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn = _qs_strip(
-                body, C[C_POINT, s], C[C_POINT + 1, s], C[C_POINT + 2, s], C[C_EC, s],
-                C[C_EC + 1, s], C[C_EC + 2, s], C[C_EN, s], C[C_EN + 1, s],
-                C[C_EN + 2, s], C[C_PITCH, s], C[C_PITCH + 1, s], C[C_PITCH + 2, s],
-                C[C_CHORD, s], C[C_WIDTH, s], C[C_TWIST, s], C[C_SLOPE, s],
-                C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s], C[C_RATE, s],
-                C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
-                C[C_DRAG_SCALE, s])
-            _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn, c,
-                        C[C_WIDTH, s], rho, C[C_POINT, s], C[C_POINT + 1, s],
-                        C[C_POINT + 2, s])
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc"})
@@ -450,8 +411,10 @@ def _core(data, p, v, x, W, wind, want, detail, Q, xdot):
     Notes
     -----
     The quasi-steady strips without vortex lift in a wind common to all strips take the vectorised loop
-    :func:`_qs_strips` (while every twist angle is within the range of its sine and cosine); the other
-    cases the scalar loop over the section functions of :mod:`ornithopter.aero.coefficients`.
+    :func:`_qs_strips` (while every twist angle is within the range of its sine and cosine) when no
+    per-strip output is wanted; the other cases (and the inspection path, ``want``) the scalar loop over
+    the section functions of :mod:`ornithopter.aero.coefficients`. The two agree to rounding (1e-15
+    relative, tests/test_aero_approximations.py).
     """
     kind, rho, tree_f, parent, strip_f, par, end = _unpack(data)
     nb = parent.shape[0]
@@ -472,7 +435,7 @@ def _core(data, p, v, x, W, wind, want, detail, Q, xdot):
             for b in range(nb):
                 for j in range(3):
                     S[b, B_WIND + j] = W[b, W_ROT + j] * w0 + W[b, W_ROT + 3 + j] * w1 + W[b, W_ROT + 6 + j] * w2_
-    fast = data[H_FAST] > 0.0 and nw == 1
+    fast = data[H_FAST] > 0.0 and nw == 1 and not want
     o = end - N_COL * ns - N_SEG * int(data[H_NSEG])
     G = data[o:o + N_SEG * int(data[H_NSEG])].reshape((-1, N_SEG))
     if fast:
@@ -483,8 +446,6 @@ def _core(data, p, v, x, W, wind, want, detail, Q, xdot):
     if fast:
         C = data[end - N_COL * ns:end].reshape((N_COL, ns))
         _qs_strips(C, G, W, v, S, rho)
-        if want:
-            _qs_detail(C, G, W, v, S, rho, detail)
     else:
         for s in range(ns):
             b = int(strip_f[s, S_BODY])

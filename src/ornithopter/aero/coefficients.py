@@ -28,7 +28,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir as llvm_ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 __all__: list[str] = []
 
@@ -326,37 +328,53 @@ def fast_atan2(y, x):
 EXP_BOUND = 40.0
 
 
+@intrinsic
+def _pow2(typingctx, k):
+    """2^k [-] for an integral float64 k in [−1022, 1023], built from its exponent bits (no library call)."""
+    if k != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        i64 = llvm_ir.IntType(64)
+        e = builder.add(builder.fptosi(args[0], i64), llvm_ir.Constant(i64, 1023))
+        return builder.bitcast(builder.shl(e, llvm_ir.Constant(i64, 52)), llvm_ir.DoubleType())
+
+    return types.float64(types.float64), codegen
+
+
+#: ln 2 in two parts (fdlibm's ln2_hi, ln2_lo): k·ln2_hi is exact for |k| < 2^20.
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_LOG2_E = 1.4426950408889634
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def exp_abs(x):
     """e^|x| for |x| ≤ :data:`EXP_BOUND` (|x| clamped to it) without a library call (relative error ≤ 1e-13).
 
-    With y = |x|/256 ≤ 0.16, q = e^y − 1 by its Taylor series to y^11 (truncation
-    4e-19 relative); then eight squarings of 1 + q carried as q ← q (2 + q)
-    (no rounding of 1 + q until the end): e^|x| = 1 + q.
+    |x| = k ln 2 + r with k = round(|x|/ln 2) and r by ln 2 in two parts (|r| ≤ ln2/2); e^r by its
+    Taylor series to r^13 (truncation 4e-18 relative) in Estrin's scheme (a short dependency chain);
+    2^k from its exponent bits.
     """
     a = abs(x)
     a = a if a < EXP_BOUND else EXP_BOUND
-    y = a * 0.00390625
-    q = 2.505210838544172e-08
-    q = q * y + 2.755731922398589e-07
-    q = q * y + 2.755731922398589e-06
-    q = q * y + 2.48015873015873e-05
-    q = q * y + 0.0001984126984126984
-    q = q * y + 0.001388888888888889
-    q = q * y + 0.008333333333333333
-    q = q * y + 0.041666666666666664
-    q = q * y + 0.16666666666666666
-    q = q * y + 0.5
-    q = (q * y + 1.0) * y
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    q = q * (2.0 + q)
-    return 1.0 + q
+    k = np.floor(a * _LOG2_E + 0.5)
+    r = (a - k * _LN2_HI) - k * _LN2_LO
+    r2 = r * r
+    r4 = r2 * r2
+    r8 = r4 * r4
+    p01 = 1.0 + r
+    p23 = 0.5 + 0.16666666666666666 * r
+    p45 = 0.041666666666666664 + 0.008333333333333333 * r
+    p67 = 0.001388888888888889 + 0.0001984126984126984 * r
+    p89 = 2.48015873015873e-05 + 2.7557319223985893e-06 * r
+    pab = 2.755731922398589e-07 + 2.505210838544172e-08 * r
+    pcd = 2.08767569878681e-09 + 1.6059043836821613e-10 * r
+    q0 = p01 + p23 * r2
+    q1 = p45 + p67 * r2
+    q2 = p89 + pab * r2
+    e = (q0 + q1 * r4) + (q2 + pcd * r4) * r8
+    return e * _pow2(k)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
