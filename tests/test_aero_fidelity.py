@@ -207,7 +207,7 @@ def test_paper_setting_rows_unchanged(vehicle):
 #: PAPER_RTOL: the same code's summary moves by up to 5.6e-4 relative between rtol 1e-9 and 1e-10, and by
 #: 1e-4 for a 1e-14 relative change of the initial state (the adaptive steps differ), so a change of the
 #: strips' arithmetic at the level of rounding (the vectorised quasi-steady loop, 1e-15 relative in the
-#: forces) moves it by up to 3.6e-4; the trim parameters stay to 1e-7.
+#: forces) moves it by up to 2.5e-4; the trim parameters stay to 1e-7.
 PAPER_SUMMARY = {
     "altitude_amplitude_m": 0.022242012081619578,
     "heave_velocity_amplitude_m_s": 0.8068130014901969,
