@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write the rows (and, with --other, every round's) to this file")
     ap.add_argument("--paper", action="store_true",
-                    help="add a row for the paper scenario's model (its trimmed twist and incidence) at its trimmed state")
+                    help="add a row for the paper scenario's model (trimmed twist and incidence) at its trimmed state")
     ap.add_argument("--paper-state", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--compile", action="store_true",
                     help="instead: the compilation of the paper scenario's aerodynamics and right-hand side, in a "
