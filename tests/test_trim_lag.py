@@ -105,13 +105,17 @@ def test_monodromy_includes_the_lag_states():
 
 
 def test_quasi_steady_trim_is_unchanged():
-    """The quasi-steady path takes no lag stage: the values of the previous implementation, to rounding."""
+    """The quasi-steady path takes no lag stage: the values of the previous implementation, to rounding.
+
+    "To rounding" of the strips' arithmetic: the vectorised quasi-steady loop (its forces within 1e-15 of
+    the scalar loop's) moves the trimmed state by up to 1.4e-12 relative; the trim's tolerance is 1e-8.
+    """
     sc = default_scenario().replace(strips=6)
     tr = trim(sc, floquet=False, workers=2)
     assert tr.xf0 is None and tr.to_dict()["lag_states"] is None
-    assert tr.parameters["wing.incidence"] == pytest.approx(0.2820107538343888, rel=1e-12)
-    assert tr.parameters["wing.twist_gain"] == pytest.approx(0.03450372437873803, rel=1e-12)
+    assert tr.parameters["wing.incidence"] == pytest.approx(0.2820107538343888, rel=1e-10)
+    assert tr.parameters["wing.twist_gain"] == pytest.approx(0.03450372437873803, rel=1e-10)
     np.testing.assert_allclose(tr.v0[[0, 2, 4]], [5.0103325446452835, 0.9869514427685293, 0.5505719854283601],
-                               rtol=1e-12)
-    assert tr.pitch == pytest.approx(0.10542078231353677, rel=1e-12)
+                               rtol=1e-10)
+    assert tr.pitch == pytest.approx(0.10542078231353677, rel=1e-10)
     assert tr.n_evaluations == 119 - 2 * (8 + 8)  # the previous count with the Floquet multipliers, less those
