@@ -9,6 +9,11 @@ strip wrenches are summed per body at the body origin and carried up the tree
 body b being ``z_b · m_b``. That is ``Q = Σ J_pointᵀ F + J_ωᵀ M`` without
 forming a Jacobian.
 
+Every kernel here (:func:`aero_kernel`, :func:`aero_force`, :func:`aero_force_field`,
+and the parasite-drag ones) calls the one strip loop :func:`_core`, compiled once for
+one explicit signature. The quasi-steady model's force path runs the vectorised
+loop :func:`_qs_strips` (docs/aerodynamics.md, "Cost").
+
 The section functions of :mod:`ornithopter.aero.coefficients` are inlined here and
 :mod:`ornithopter.aero.parasite` calls :func:`aero_force`: Numba's disk cache does not
 follow a change in another file, so a change of those needs the ``__pycache__``
