@@ -69,7 +69,7 @@ def _collocated(M, h, a, tau):
         ab[i] = -s
         for j in range(V_THETA):
             Mbb[i, j] = M[i, j]
-    cholesky_solve(Mbb, ab, V_THETA)
+    cholesky_solve(Mbb, ab, Mbb.shape[0])   # not a literal 6: one specialisation
     for i in range(V_THETA):
         tau[i] = 0.0
     for i in range(n):

@@ -289,7 +289,7 @@ def aba_ws(parent, geom, inertia, W, p, v, tau, g, qdd, V6, du, IA, S33, S6):
         pa[i] = tau[i] - pA[0, i]
         for j in range(6):
             Ia[i, j] = IA[0, i, j]
-    cholesky_solve(Ia, pa, 6)
+    cholesky_solve(Ia, pa, Ia.shape[0])   # not a literal 6: one specialisation
     root_gravity(p, g, ag)
     for i in range(6):
         Acc[0, i] = pa[i]

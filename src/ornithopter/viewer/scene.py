@@ -106,13 +106,13 @@ def scene_data(ds, vehicle: Vehicle, *, title: str | None = None, forces: bool =
     tree = tree_arrays(vehicle)
     F = t.size
     poses = np.empty((tree.nb, F, 7))
-    R0 = np.empty((F, 3, 3))
+    R_all = np.empty((F, tree.nb, 3, 3))
+    r_all = np.empty((F, tree.nb, 3))
     for k in range(F):
-        p = np.concatenate([r[k], q[k], th[k]])
-        R_ib, r_ib = body_poses(tree, p)
-        R0[k] = R_ib[0]
-        poses[:, k, :3] = ned_to_scene(r_ib)
-        poses[:, k, 3:] = scene_quaternion(R_ib)
+        R_all[k], r_all[k] = body_poses(tree, np.concatenate([r[k], q[k], th[k]]))
+    R0 = R_all[:, 0]
+    poses[:, :, :3] = ned_to_scene(r_all).transpose(1, 0, 2)
+    poses[:, :, 3:] = scene_quaternion(R_all).transpose(1, 0, 2)    # one call for every frame and body
     shapes = vehicle_shapes(vehicle)
     # span: extent of everything drawn across the vehicle's y axis at zero angles
     pts = [np.zeros(3)]
