@@ -5,9 +5,12 @@
 Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed flight):
 
 * ``single``: ``env.step`` calls per second under the LQR expert (the policy's time excluded,
-  and included), and the real-time factor (steps/s × control period);
+  and included), and the real-time factor (steps/s × control period); also per second of the
+  thread's own CPU time (``steps_per_cpu_s``: the rate per core, which other jobs on a shared
+  machine disturb less than the wall-clock rate);
 * ``one_run``: :meth:`ornithopter.sim.Simulator.run` over the same flight time with the env's
-  tolerances (the integration alone, no control steps) — the ratio says what stepping costs;
+  tolerances (the integration alone, no control steps) — the ratio says what stepping costs
+  (also in CPU time);
 * ``vector``: :class:`ornithopter.envs.OrnithopterVectorEnv` steps per second (all flights
   together, the LQR expert's actions, the policy's time excluded) with 1 thread and with one
   thread per core, and their ratio.
@@ -65,34 +68,37 @@ def main(argv=None) -> int:
     for _ in range(20):
         env.step(zero)   # compile and warm up
 
-    def single(policy, include_policy):
+    def single(policy, include_policy, clock=time.perf_counter):
         def run():
             obs, _ = env.reset(seed=1)
             spent = 0.0
-            t_all = time.perf_counter()
+            t_all = clock()
             for _ in range(args.steps):
                 a = policy(obs) if policy is not None else zero
-                t0 = time.perf_counter()
+                t0 = clock()
                 obs, r, term, trunc, _ = env.step(a)
-                spent += time.perf_counter() - t0
+                spent += clock() - t0
                 if term or trunc:
                     obs, _ = env.reset()
-            return args.steps / ((time.perf_counter() - t_all) if include_policy else spent)
+            return args.steps / ((clock() - t_all) if include_policy else spent)
         return run
 
-    env_only = _best(single(lqr, False), args.repeats)
+    single_spread = _spread(single(lqr, False), args.repeats)
+    env_only = single_spread["best"]
     with_lqr = _best(single(lqr, True), args.repeats)
+    env_cpu = _spread(single(lqr, False, time.thread_time), args.repeats)
 
     sim = base._sim
     y0 = base.flight.trim.initial_state(sim)
     span = args.steps * base.dt
 
-    def one_run():
-        t0 = time.perf_counter()
+    def one_run(clock=time.perf_counter):
+        t0 = clock()
         sim.run(y0, (0.0, span), output_dt=base.dt, rtol=base.rtol, atol=base.atol, record=False, envelope=None)
-        return args.steps / (time.perf_counter() - t0)
+        return args.steps / (clock() - t0)
 
     run_rate = _best(one_run, args.repeats)
+    run_cpu = _best(lambda: one_run(time.thread_time), args.repeats)
 
     # does the compiled call release the GIL? A pure-Python counter thread's speed while this thread
     # integrates, over its speed alone: about the Python share of a step (~0.1) if the GIL were held
@@ -179,9 +185,12 @@ def main(argv=None) -> int:
         "rtol": base.rtol, "atol": base.atol,
         "steps": args.steps, "repeats": args.repeats,
         "single": {"steps_per_s": env_only, "steps_per_s_with_lqr_policy": with_lqr,
-                   "real_time_factor": env_only * base.dt, "real_time_factor_with_lqr_policy": with_lqr * base.dt},
+                   "real_time_factor": env_only * base.dt, "real_time_factor_with_lqr_policy": with_lqr * base.dt,
+                   "repeats": single_spread, "steps_per_cpu_s": env_cpu},
         "gil_check": {"python_thread_speed_while_integrating": gil, "median": float(np.median(gil))},
-        "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": env_only / run_rate},
+        "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": env_only / run_rate,
+                    "steps_per_cpu_s_equivalent": run_cpu,
+                    "stepping_over_one_run_cpu": env_cpu["best"] / run_cpu},
         "vector": {"num_envs": args.num_envs,
                    "steps_per_s": {str(k): v for k, v in vec_rates.items()},
                    "speedup_all_cores_over_one": vec_rates[max(vec_rates)] / vec_rates[1], "cores": cores,
@@ -203,7 +212,8 @@ def main(argv=None) -> int:
         s, v = doc["single"], doc["vector"]
         print(f"LevelFlight-v0 at {doc['control_rate_hz']:g} Hz under the LQR expert: {s['steps_per_s']:.0f} env steps/s "
               f"({s['real_time_factor']:.1f}x real time), {s['steps_per_s_with_lqr_policy']:.0f} steps/s with the "
-              "policy's time")
+              f"policy's time; {s['steps_per_cpu_s']['best']:.0f} steps per CPU second (median "
+              f"{s['steps_per_cpu_s']['median']:.0f})")
         print(f"one uninterrupted run of the same flight: {run_rate:.0f} steps/s equivalent "
               f"(stepping/one run = {doc['one_run']['stepping_over_one_run']:.2f})")
         print(f"vector env, {v['num_envs']} flights: " + ", ".join(f"{k} thread(s) {r:.0f} steps/s"

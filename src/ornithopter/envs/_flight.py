@@ -8,13 +8,12 @@ copies a vector environment makes, ``gymnasium.make`` called again) shares them.
 from __future__ import annotations
 
 import json
-import math
 import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..layout import P_ETA, P_THETA, P_Z, V_THETA
+from ..layout import V_THETA
 
 __all__: list[str] = []
 
@@ -116,17 +115,3 @@ def expert_design(flight: TrimmedFlight):
         ap, _, _ = design_autopilot(flight.setup, flight.trim, inputs=("tail_pitch", "tail_roll", "stroke_amplitude"))
         _DESIGNS[key] = ap
         return ap
-
-
-def flight_observation(y, nq: int, n: int, out) -> None:
-    """Fill ``out[:10 + 2 n]`` with ``[u, v, w, p, q, r, Φ, Θ, Ψ, h, θ (n), θ̇ (n)]`` of the integrated state y."""
-    w, a, b, c = y[P_ETA], y[P_ETA + 1], y[P_ETA + 2], y[P_ETA + 3]
-    nrm = math.sqrt(w * w + a * a + b * b + c * c)
-    w, a, b, c = w / nrm, a / nrm, b / nrm, c / nrm
-    out[0:6] = y[nq:nq + 6]
-    out[6] = math.atan2(2 * (b * c + w * a), 1 - 2 * (a * a + b * b))
-    out[7] = -math.asin(min(1.0, max(-1.0, 2 * (a * c - w * b))))
-    out[8] = math.atan2(2 * (a * b + w * c), 1 - 2 * (b * b + c * c))
-    out[9] = -y[P_Z]
-    out[10:10 + n] = y[P_THETA:P_THETA + n]
-    out[10 + n:10 + 2 * n] = y[nq + V_THETA:nq + V_THETA + n]

@@ -44,7 +44,8 @@ from numba import njit
 from ..layout import ETA, P_Z, V_Q, V_THETA, V_U, V_W
 from ..protocols import LAW_SIGNATURE, CompiledKernel
 from ..sensors import IMU, MotionCapture, Sensors
-from ._flight import flight_observation, trimmed_flight
+from . import _step
+from ._flight import trimmed_flight
 
 __all__ = ["OrnithopterEnv", "TASKS", "ACTION_SCALE", "DEFAULT_SENSORS"]
 
@@ -88,6 +89,9 @@ MAX_HEADING_ERROR = math.radians(60.0)
 #: Reward weights and error scales: r = 1 − Σ w min(1, (e / scale)²) (+ the waypoint bonus).
 REWARD_TERMS = {"altitude": (0.4, 1.0), "heading": (0.3, math.radians(17.0)), "airspeed": (0.2, 1.0),
                 "action": (0.1, 1.0)}
+#: Termination reasons of the checks after the integration (envs._step codes).
+_REASONS = {_step.NON_FINITE: "non_finite", _step.ALTITUDE: "altitude_error", _step.HEADING: "heading_error"}
+
 #: Bonus for passing a waypoint, times exp(−(miss / 2 m)²).
 WAYPOINT_BONUS = 5.0
 #: Look-ahead distance along the waypoint path [m]: the heading command points at the path this far ahead.
@@ -119,21 +123,8 @@ class _JointTorques:
         return CompiledKernel(_joint_torque_law, np.zeros(n))
 
 
-def _penalty(term: str, squared: float) -> float:
-    """w min(1, e² / scale²) of a reward term (:data:`REWARD_TERMS`), given e²."""
-    w, scale = REWARD_TERMS[term]
-    return w * min(1.0, squared / (scale * scale))
-
-
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _ramp(t: float, start: float, rate: float, total: float) -> float:
-    """0 before ``start``, then rising at ``rate`` up to ``total`` (signed)."""
-    if t <= start or total == 0.0:
-        return 0.0
-    return math.copysign(min(abs(total), rate * (t - start)), total)
 
 
 class OrnithopterEnv(gym.Env):
@@ -238,12 +229,24 @@ class OrnithopterEnv(gym.Env):
             self._history_time = SENSOR_HISTORY + max(s.latency for s in (self.sensors.imu, self.sensors.mocap)
                                                       if s is not None)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.n_obs,), dtype=np.float32)
-        stroke = np.flatnonzero(fl.stroke)
-        self._ref_index = (2 * n + fl.tail_pitch if fl.tail_pitch >= 0 else -1,
-                           2 * n + fl.tail_roll if fl.tail_roll >= 0 else -1, stroke, n + stroke, 3 * n + stroke)
+        # what the compiled step numerics read (envs._step): packed indices of the tail biases, the stroke
+        # joints, the action's scale, the penalties, the episode's numbers, and the step's buffers
+        self._tail = np.array([2 * n + fl.tail_pitch if fl.tail_pitch >= 0 else -1,
+                               2 * n + fl.tail_roll if fl.tail_roll >= 0 else -1], dtype=np.int64)
+        self._stroke = np.flatnonzero(fl.stroke).astype(np.int64)
+        self._scale = np.array(ACTION_SCALE if action_mode == "commands" else fl.torque_limits, dtype=float)
+        self._weights = np.array([REWARD_TERMS[k] for k in ("altitude", "heading", "airspeed", "action")], float)
+        self._num = np.zeros(_step.N_SIZE)
+        self._num[_step.N_OMEGA0] = self._omega0
+        self._num[_step.N_MEAN_U] = fl.mean_airspeed
+        self._path = np.zeros((3, 1))
+        self._a = np.zeros(self.action_space.shape[0])
+        self._ashape = self.action_space.shape
+        self._out = np.zeros(4)
+        self._cmd = np.zeros(2)
+        self._state_obs = np.zeros(13 + 2 * n, dtype=np.float32)
         self._calm_sim = None
         self._stepper = None
-        self._x = np.zeros(10 + 2 * n)
         self._episode = None
 
     # ------------------------------------------------------------------ episode set-up
@@ -328,14 +331,24 @@ class OrnithopterEnv(gym.Env):
         else:
             self._stepper.reset(y0, 0.0)
         st = self._stepper
-        self._ref = st.parameters("reference")
-        self._ref[:] = fl.reference_params
+        ref = st.parameters("reference")
+        ref[:] = fl.reference_params
+        # what an action writes: the joint reference's packed parameters, or the torque law's
+        self._target = ref
         if self.action_mode == "torque":
-            self._torque = st.parameters("law")
-            self._torque[:] = 0.0
-        self._omega = self._omega0
-        self._phase_offset = self._phase0
-        self._h0 = -float(y0[P_Z])
+            self._target = st.parameters("law")
+            self._target[:] = 0.0
+        num = self._num
+        num[_step.N_OMEGA] = self._omega0
+        num[_step.N_PHASE] = self._phase0
+        num[_step.N_H0] = -float(y0[P_Z])
+        num[_step.N_ALT] = ep["altitude_command"]
+        num[_step.N_HEADING] = ep["heading_command"]
+        wps = ep["waypoints"]
+        num[_step.N_PATH] = 0.0 if wps is None else 1.0
+        if wps is not None:
+            # the path through the start and the waypoints (north, east, altitude)
+            self._path = np.ascontiguousarray(np.concatenate([np.zeros((3, 1)), wps.T], axis=1))
         self._steps = 0
         self._wp_index = 0
         ep["waypoint_misses"] = []
@@ -348,52 +361,38 @@ class OrnithopterEnv(gym.Env):
             self._sensor_rng = np.random.default_rng(int(self.np_random.integers(0, 2 ** 63 - 1)))
             self._history = None
             self._record_truth(np.array([0.0]), y0[None, :])
-        obs, _ = self._observe()
-        return obs, self._info(None)
+        return self._observe(), self._info(None)
 
     # ------------------------------------------------------------------ commands and observations
     def commands(self, t: float, north: float, east: float) -> tuple:
-        """(altitude command h_c [m], heading command Ψ_c [rad]) of the episode at time t and position."""
-        ep = self._episode
-        h_c = self._h0 + _ramp(t, 1.0, 0.25, ep["altitude_command"])
-        psi_c = _ramp(t, 1.0, math.radians(5.0), ep["heading_command"])
-        wps = ep["waypoints"]
-        if wps is not None:
-            # the path through the start and the waypoints, followed with a look-ahead: continuous commands
-            north_k = np.concatenate([[0.0], wps[:, 0]])
-            east_k = np.concatenate([[0.0], wps[:, 1]])
-            alt_k = np.concatenate([[0.0], wps[:, 2]])
-            ahead = float(np.interp(north + WAYPOINT_LOOKAHEAD, north_k, east_k))
-            psi_c = math.atan2(ahead - east, WAYPOINT_LOOKAHEAD)
-            h_c = self._h0 + float(np.interp(north, north_k, alt_k))
-        return h_c, psi_c
+        """(altitude command h_c [m], heading command Ψ_c [rad]) of the episode at time t and position.
+
+        The waypoint path (Waypoints-v0) is followed with a look-ahead of :data:`WAYPOINT_LOOKAHEAD`
+        along the path through the start and the waypoints: continuous commands.
+        """
+        cmd = np.empty(2)
+        _step.commands(float(t), float(north), float(east), self._num, self._path, WAYPOINT_LOOKAHEAD, cmd)
+        return float(cmd[0]), float(cmd[1])
 
     def _observe(self):
+        """The observation after a reset (the steps' own come from :func:`_step.finish_step`)."""
+        st = self._stepper
+        obs = self._state_obs
+        _step.observe(st.y, self.nq, self.n, st.t, self._num, self._path, WAYPOINT_LOOKAHEAD, obs, self._out)
+        return self._with_sensors(obs, st.t)
+
+    def _with_sensors(self, obs, t):
+        """The step's observation (a new array) from the state observation ``obs``, the sensors' channels added."""
+        if self.sensors is None:
+            return obs.copy()
+        cmd = self._cmd
         y = self._stepper.y
-        x = self._x
-        flight_observation(y, self.nq, self.n, x)
-        t = self._stepper.t
-        h_c, psi_c = self.commands(t, float(y[0]), float(y[1]))
+        _step.commands(t, float(y[0]), float(y[1]), self._num, self._path, WAYPOINT_LOOKAHEAD, cmd)
+        reading = self._read_sensors(t, cmd[0], cmd[1]).astype(np.float32)
         n = self.n
-        phase = self._omega * t + self._phase_offset
-        obs = np.empty(13 + 2 * n)
-        obs[0:8] = x[0:8]
-        e_psi = _wrap(x[8] - psi_c)
-        e_h = x[9] - h_c
-        obs[8] = e_psi
-        obs[9] = e_h
-        obs[10:10 + 2 * n] = x[10:10 + 2 * n]
-        obs[10 + 2 * n] = math.sin(phase)
-        obs[11 + 2 * n] = math.cos(phase)
-        obs[12 + 2 * n] = x[0] - self.flight.mean_airspeed
-        self._errors = (e_h, e_psi, x[0] - self.flight.mean_airspeed)
-        if self.sensors is not None:
-            reading = self._read_sensors(t, h_c, psi_c)
-            if self.observation == "sensors":
-                obs = np.concatenate([reading, obs[10:12 + 2 * n]])
-            else:
-                obs = np.concatenate([obs, reading])
-        return obs.astype(np.float32), (e_h, e_psi)
+        if self.observation == "sensors":
+            return np.concatenate([reading, obs[10:12 + 2 * n]])
+        return np.concatenate([obs, reading])
 
     # ------------------------------------------------------------------ sensors
     def _record_truth(self, T, Y):
@@ -433,10 +432,11 @@ class OrnithopterEnv(gym.Env):
             out[j + 5] = _wrap(out[j + 5] - psi_c)
         return out
 
-    def _info(self, reason):
-        e_h, e_psi, e_u = self._errors
-        info = {"t": self._stepper.t, "altitude_error": float(e_h), "heading_error": float(e_psi),
-                "airspeed_error": float(e_u), "reason": reason}
+    def _info(self, reason, t=None):
+        out = self._out
+        info = {"t": self._stepper.t if t is None else t, "altitude_error": float(out[_step.O_ALT]),
+                "heading_error": float(out[_step.O_HEADING]), "airspeed_error": float(out[_step.O_AIRSPEED]),
+                "reason": reason}
         if self.sensors is not None:
             info["sensors"] = self._sensor_table
         return info
@@ -444,45 +444,26 @@ class OrnithopterEnv(gym.Env):
     @property
     def stroke_phase(self) -> float:
         """float [rad]: the stroke phase φ now (wrapped to [0, 2π))."""
-        return (self._omega * self._stepper.t + self._phase_offset) % (2.0 * math.pi)
+        num = self._num
+        return (num[_step.N_OMEGA] * self._stepper.t + num[_step.N_PHASE]) % (2.0 * math.pi)
 
     # ------------------------------------------------------------------ step
-    def _apply(self, a):
-        fl = self.flight
-        if self.action_mode == "torque":
-            self._torque[:] = a * fl.torque_limits
-            return
-        t = self._stepper.t
-        ref = self._ref
-        base = fl.reference_params
-        d = a * ACTION_SCALE
-        # packed [amp (n), ω (n), bias (n), phase (n)]: the tail joints' biases, the stroke joints' amplitude,
-        # frequency and phase (integer indices of the packed array, made once)
-        tp, tr, amp, freq, phase = self._ref_index
-        if tp >= 0:
-            ref[tp] = base[tp] + d[0]
-        if tr >= 0:
-            ref[tr] = base[tr] + d[1]
-        ref[amp] = base[amp] + d[2]
-        omega = self._omega0 + 2.0 * math.pi * d[3]
-        # a new frequency keeps the stroke phase continuous at t: ω t + φ₀ is unchanged
-        self._phase_offset += (self._omega - omega) * t
-        self._omega = omega
-        ref[freq] = omega
-        ref[phase] = self._phase_offset
-
     def step(self, action):
         """Hold ``action`` over one control period; returns (obs, reward, terminated, truncated, info)."""
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
-        a = np.clip(np.asarray(action, dtype=float).reshape(self.action_space.shape), -1.0, 1.0)
+        if type(action) is not np.ndarray or action.shape != self._ashape:
+            action = np.asarray(action, dtype=float).reshape(self._ashape)
         st = self._stepper
-        self._apply(a)
+        a = self._a
+        _step.apply_action(action, a, self.action_mode == "torque", self._scale, self.flight.reference_params,
+                           self._target, self._tail, self._stroke, self.n, self._num, st.t)
         st.refresh()
-        t1 = (self._steps + 1) * self.dt
+        self._steps += 1
+        t1 = self._steps * self.dt
         if self.sensors is not None:
             m = self._truth_per_step
-            status = st.advance(t1, (self._steps * m + np.arange(1, m + 1)) * (self.dt / m))
+            code = st.advance_code(t1, ((self._steps - 1) * m + np.arange(1, m + 1)) * (self.dt / m))
             T, Y = st.samples
             if T.size:
                 self._record_truth(T, Y)
@@ -491,41 +472,45 @@ class OrnithopterEnv(gym.Env):
                 self._trace_y.extend(Y)
         elif self.record:
             t0 = st.t
-            status = st.advance(t1, t0 + (t1 - t0) * np.arange(1, 5) / 4.0)
+            code = st.advance_code(t1, t0 + (t1 - t0) * np.arange(1, 5) / 4.0)
             T, Y = st.samples
             self._trace_t.extend(T.tolist())
             self._trace_y.extend(Y)
         else:
-            status = st.advance(t1)
-        self._steps += 1
-        obs, (e_h, e_psi) = self._observe()
+            code = st.advance_code(t1)
         y = st.y
-        e_u = self._errors[2]
-        reward = 1.0 - _penalty("altitude", e_h * e_h) - _penalty("heading", e_psi * e_psi) \
-            - _penalty("airspeed", e_u * e_u) - _penalty("action", float(a @ a) / a.size)
-        wps = self._episode["waypoints"]
-        if wps is not None and self._wp_index < len(wps) and y[0] >= wps[self._wp_index][0]:
-            wp = wps[self._wp_index]
-            miss = math.hypot(y[1] - wp[1], (-y[P_Z] - self._h0) - wp[2])
-            self._episode["waypoint_misses"].append(miss)
-            reward += WAYPOINT_BONUS * math.exp(-(miss / 2.0) ** 2)
-            self._wp_index += 1
+        t = st.t
+        obs = self._state_obs
+        sensors = self.sensors is not None
+        stop = _step.finish_step(code, y, self.nq, self.n, t, self._num, self._path, WAYPOINT_LOOKAHEAD, a,
+                                 self._weights, MAX_ALTITUDE_ERROR, MAX_HEADING_ERROR, obs, self._out, sensors)
+        obs = self._with_sensors(obs, t)
+        reward = float(self._out[_step.O_REWARD])
+        if self.task == "waypoints":
+            reward += self._waypoint_bonus(y)
+        if sensors and stop != _step.STOPPED and not np.isfinite(obs).all():
+            stop = _step.NON_FINITE
         reason = None
-        terminated = False
-        if status != "running":
-            reason, terminated = status, True
-        elif not np.isfinite(obs).all():
-            reason, terminated = "non_finite", True
-        elif abs(e_h) > MAX_ALTITUDE_ERROR:
-            reason, terminated = "altitude_error", True
-        elif abs(e_psi) > MAX_HEADING_ERROR:
-            reason, terminated = "heading_error", True
-        if terminated:
-            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        if stop:
+            reason = st.status if stop == _step.STOPPED else _REASONS[stop]
+            if sensors:
+                _step.zero_non_finite(obs)
+        terminated = stop != 0
         truncated = not terminated and self._steps >= self.max_steps
         if truncated:
             reason = "time_limit"
-        return obs, float(reward), terminated, truncated, self._info(reason)
+        return obs, reward, terminated, truncated, self._info(reason, t)
+
+    def _waypoint_bonus(self, y) -> float:
+        """The bonus of passing the next waypoint at this step (0 when none is passed)."""
+        wps = self._episode["waypoints"]
+        if wps is None or self._wp_index >= len(wps) or y[0] < wps[self._wp_index][0]:
+            return 0.0
+        wp = wps[self._wp_index]
+        miss = math.hypot(y[1] - wp[1], (-y[P_Z] - self._num[_step.N_H0]) - wp[2])
+        self._episode["waypoint_misses"].append(miss)
+        self._wp_index += 1
+        return WAYPOINT_BONUS * math.exp(-(miss / 2.0) ** 2)
 
     # ------------------------------------------------------------------ outputs
     @property

@@ -1,17 +1,21 @@
 """A batched vector environment: many flights stepped together, on all cores, in one process.
 
 :class:`OrnithopterVectorEnv` is a :class:`gymnasium.vector.VectorEnv` of ``num_envs``
-:class:`~ornithopter.envs.OrnithopterEnv` flights sharing one trim. A step hands the flights
-to a pool of threads, a slice each; their compiled integrations release the GIL, so the
-flights advance in parallel (the Python around them — actions, observations, rewards —
-still takes turns). Autoreset follows Gymnasium's default ``NEXT_STEP`` mode: the step after
-an episode ends resets that flight (its action ignored, reward 0).
+:class:`~ornithopter.envs.OrnithopterEnv` flights sharing one trim. The flights are split
+into ``workers`` slices; at each step the calling thread steps the first slice and one
+long-lived thread each of the others. A flight's step is three compiled calls (the action
+onto the joint reference, the integration, the observation, reward and checks) that release
+the GIL, with a few microseconds of Python between them, so the threads overlap almost all
+of the step. The batched infos are assembled from the flights' numbers directly.
+Autoreset follows Gymnasium's default ``NEXT_STEP`` mode: the step after an episode ends
+resets that flight (its action ignored, reward 0).
 """
 
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+import threading
+import weakref
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -52,21 +56,49 @@ class OrnithopterVectorEnv(VectorEnv):
         self.render_mode = None
         w = (os.cpu_count() or 1) if workers is None else int(workers)
         self.workers = max(1, min(w, self.num_envs))
-        self._pool = ThreadPoolExecutor(self.workers) if self.workers > 1 else None
         self._slices = [range(k, self.num_envs, self.workers) for k in range(self.workers)]
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._obs = np.zeros((self.num_envs,) + e0.observation_space.shape, dtype=np.float32)
+        self._rewards = np.zeros(self.num_envs)
+        self._terminated = np.zeros(self.num_envs, dtype=bool)
+        self._truncated = np.zeros(self.num_envs, dtype=bool)
+        self._infos = [None] * self.num_envs
+        self._threads = [_Worker(self._slices[k]) for k in range(1, self.workers)]
+        # the workers end with the environment, closed or not
+        self._finalizer = weakref.finalize(self, _stop_workers, self._threads)
 
     def _map(self, fn):
-        if self._pool is None:
-            return [fn(i) for i in range(self.num_envs)]
-        out = [None] * self.num_envs
+        """``fn(i)`` for every flight, the slices in parallel: the first in this thread, the others in the workers."""
+        for w in self._threads:
+            w.start_job(fn)
+        error = None
+        try:
+            for i in self._slices[0]:
+                fn(i)
+        except BaseException as exc:   # wait for the workers before raising
+            error = exc
+        for w in self._threads:
+            exc = w.wait()
+            error = error or exc
+        if error is not None:
+            raise error
 
-        def run(indices):
-            for i in indices:
-                out[i] = fn(i)
-
-        list(self._pool.map(run, self._slices))
+    def _batched_infos(self):
+        """The flights' infos in Gymnasium's vector form (``key`` arrays and ``_key`` masks)."""
+        infos = self._infos
+        if any(info.keys() != _INFO_KEYS for info in infos):   # sensor tables or other extras: Gymnasium's merge
+            out = {}
+            for i, info in enumerate(infos):
+                out = self._add_info(out, info, i)
+            return out
+        everyone = np.ones(self.num_envs, dtype=bool)
+        out = {}
+        for key in _FLOAT_KEYS:
+            out[key] = np.array([info[key] for info in infos], dtype=float)
+            out["_" + key] = everyone.copy()
+        reasons = np.full(self.num_envs, None, dtype=object)
+        reasons[:] = [info["reason"] for info in infos]
+        out["reason"], out["_reason"] = reasons, everyone.copy()
         return out
 
     def reset(self, *, seed=None, options=None):
@@ -77,37 +109,87 @@ class OrnithopterVectorEnv(VectorEnv):
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
-        results = self._map(lambda i: self.envs[i].reset(seed=seeds[i], options=options))
-        infos = {}
-        for i, (obs, info) in enumerate(results):
-            self._obs[i] = obs
-            infos = self._add_info(infos, info, i)
+
+        def one(i):
+            self._obs[i], self._infos[i] = self.envs[i].reset(seed=seeds[i], options=options)
+
+        self._map(one)
         self._needs_reset[:] = False
-        return self._obs.copy(), infos
+        return self._obs.copy(), self._batched_infos()
 
     def step(self, actions):
         actions = np.asarray(actions)
+        obs, rewards, infos = self._obs, self._rewards, self._infos
+        terminated, truncated, needs_reset = self._terminated, self._truncated, self._needs_reset
 
         def one(i):
             env = self.envs[i]
-            if self._needs_reset[i]:
-                obs, info = env.reset()
-                return obs, 0.0, False, False, info
-            return env.step(actions[i])
+            if needs_reset[i]:
+                obs[i], infos[i] = env.reset()
+                rewards[i], terminated[i], truncated[i] = 0.0, False, False
+            else:
+                obs[i], rewards[i], terminated[i], truncated[i], infos[i] = env.step(actions[i])
 
-        results = self._map(one)
-        rewards = np.zeros(self.num_envs)
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        infos = {}
-        for i, (obs, r, term, trunc, info) in enumerate(results):
-            self._obs[i] = obs
-            rewards[i], terminated[i], truncated[i] = r, term, trunc
-            infos = self._add_info(infos, info, i)
-        self._needs_reset = terminated | truncated
-        return self._obs.copy(), rewards, terminated, truncated, infos
+        self._map(one)
+        np.logical_or(terminated, truncated, out=needs_reset)
+        return obs.copy(), rewards.copy(), terminated.copy(), truncated.copy(), self._batched_infos()
 
     def close_extras(self, **kwargs):
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
+        self._finalizer()
+        self._threads = []
+
+
+def _stop_workers(workers):
+    for w in workers:
+        w.stop()
+
+
+#: The float entries of a flight's step info.
+_FLOAT_KEYS = ("t", "altitude_error", "heading_error", "airspeed_error")
+#: The keys of a flight's info in the state observation modes.
+_INFO_KEYS = {*_FLOAT_KEYS, "reason"}
+#: A worker's job that ends its thread.
+_STOP = object()
+
+
+class _Worker:
+    """A long-lived thread that runs a job over its slice of flights when told to."""
+
+    def __init__(self, indices):
+        self.indices = indices
+        self._go = threading.Event()
+        self._done = threading.Event()
+        self._job = None
+        self._error = None
+        self._thread = threading.Thread(target=self._loop, daemon=True, name="ornithopter-vector-env")
+        self._thread.start()
+
+    def _loop(self):
+        while True:
+            self._go.wait()
+            self._go.clear()
+            job, self._job = self._job, None
+            if job is _STOP:
+                self._done.set()
+                return
+            try:
+                for i in self.indices:
+                    job(i)
+            except BaseException as exc:
+                self._error = exc
+            del job
+            self._done.set()
+
+    def start_job(self, job):
+        self._job, self._error = job, None
+        self._done.clear()
+        self._go.set()
+
+    def wait(self):
+        self._done.wait()
+        return self._error
+
+    def stop(self):
+        if self._thread.is_alive():
+            self.start_job(_STOP)
+            self._thread.join()

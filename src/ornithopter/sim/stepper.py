@@ -31,25 +31,40 @@ _BOUND = {}
 
 
 def _bound_integrate(named):
-    """The compiled integrator with the context's kernels fixed (compile-time constants), and its data fields.
+    """The compiled piece of a flight with the context's kernels fixed (compile-time constants), and its data fields.
 
     Calling :func:`~ornithopter.sim._kernels.integrate` from Python with the context tuple
     costs about a millisecond (typing the tuple and unboxing its function values); the bound
     function takes only the data fields, so a short piece costs a few microseconds over
-    its integration. One bound function is compiled per combination of kernels and kept
-    for the process; it releases the GIL, so steppers of several flights advance in
-    parallel threads.
+    its integration. Around the integration it does what a piece needs in the same call:
+    clears the piece's counters and output instants, re-evaluates the derivative after a
+    parameter change (``refresh``), and, when an envelope event stopped the flight, moves
+    the state to the event instant; it returns the status code. One bound function is
+    compiled per combination of kernels and kept for the process; it releases the GIL, so
+    steppers of several flights advance in parallel threads.
     """
     return _fused.bind_kernels(
-        named, _BOUND, "bound_integrate",
-        "refresh, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, K, Fd, y_old, y_new, "
-        "tmp, ev_prev, ev_now",
-        ["if refresh:",
+        named, _BOUND, "bound_piece",
+        "refresh, t_bound, t_grid, Yout, Tout, rtol, atol, max_step, y, f, st, env, max_steps, K, Fd, y_old, "
+        "y_new, tmp, ev_prev, ev_now",
+        [f"st[{_fused.ST_STATUS}] = {_fused.RUNNING}",
+         f"st[{_fused.ST_NEXT}] = 0.0",
+         f"st[{_fused.ST_WRITTEN}] = 0.0",
+         "for i in range(Tout.size):",
+         "    Tout[i] = -inf",
+         "if refresh:",
          f"    flight_rhs(st[{_fused.ST_T}], y, f, ctx)",
          f"    st[{_fused.ST_NFEV}] += 1.0",
          "integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, env, max_steps, K, Fd, "
-         "y_old, y_new, tmp, ev_prev, ev_now)"],
-        {"integrate": _fused.integrate, "flight_rhs": _fused.flight_rhs}, nogil=True)
+         "y_old, y_new, tmp, ev_prev, ev_now)",
+         f"code = int(st[{_fused.ST_STATUS}])",
+         f"k = int(st[{_fused.ST_WRITTEN}])",
+         f"if code >= {_fused.GROUND} and k > 0:",
+         "    for i in range(y.size):",
+         "        y[i] = Yout[k - 1, i]",
+         f"    st[{_fused.ST_T}] = Tout[k - 1]",
+         "return code"],
+        {"integrate": _fused.integrate, "flight_rhs": _fused.flight_rhs, "inf": np.inf}, nogil=True)
 
 
 class Stepper:
@@ -100,13 +115,17 @@ class Stepper:
 
     def reset(self, y0, t0: float = 0.0) -> None:
         """Start again from ``y0`` at ``t0`` (the integrator chooses its first step afresh)."""
-        self._y = np.array(y0, dtype=float)
-        if self._y.shape != (self.simulator.n_states,):
-            raise ValueError(f"y0 must have {self.simulator.n_states} entries, got shape {self._y.shape}")
+        y = np.array(y0, dtype=float)
+        if y.shape != (self.simulator.n_states,):
+            raise ValueError(f"y0 must have {self.simulator.n_states} entries, got shape {y.shape}")
         st = np.zeros(8)
         st[_fused.ST_T] = float(t0)
         st[_fused.ST_STATUS] = _fused.RUNNING
-        self._st = st
+        self._y, self._st = y, st
+        self._refresh = False
+        self._n_samples = 0
+        # the compiled call's trailing arguments, fixed until the next reset
+        self._fixed = (y, self._f, st, self._env, 1 << 62, *self._scratch, *self._data)
 
     @property
     def t(self) -> float:
@@ -176,11 +195,21 @@ class Stepper:
             Increasing instants in (t, t_end] at which to sample the dense output
             (:attr:`samples` holds them afterwards).
         """
+        code = self.advance_code(t_end, samples)
+        return "running" if code <= _fused.COMPLETED else STATUS_NAMES[code]
+
+    def advance_code(self, t_end: float, samples=None) -> int:
+        """:meth:`advance`, returning the status as its code: 0 or 1 while running, else an index of :data:`STATUS_NAMES`.
+
+        The same integration; the code spares the caller of many short pieces (a control loop)
+        the status's name.
+        """
         st = self._st
-        if self.status != "running":
-            return self.status
+        code = int(st[_fused.ST_STATUS])
+        if code > _fused.COMPLETED:
+            return code
         t_end = float(t_end)
-        if t_end <= st[_fused.ST_T]:
+        if not t_end > st[_fused.ST_T]:
             raise ValueError(f"t_end = {t_end} must be later than the current instant {st[_fused.ST_T]}")
         if samples is None:
             # a grid of one instant never reached: no samples, no dense output (an empty grid would make the
@@ -188,27 +217,17 @@ class Stepper:
             grid = self._grid
         else:
             grid = np.ascontiguousarray(samples, dtype=float)
-        if grid.size + 2 > self._Tout.size:
-            self._Tout = np.empty(grid.size + 2)
-            self._Yout = np.empty((grid.size + 2, self._y.size))
-        st[_fused.ST_STATUS] = _fused.RUNNING
-        st[_fused.ST_NEXT] = 0.0
-        st[_fused.ST_WRITTEN] = 0.0
-        self._Tout[:] = -np.inf
+            if grid.size + 2 > self._Tout.size:
+                self._Tout = np.empty(grid.size + 2)
+                self._Yout = np.empty((grid.size + 2, self._y.size))
         refresh, self._refresh = self._refresh, False
-        self._integrate(refresh, t_end, self._y, self._f, st, self.rtol, self.atol, self.max_step, grid, self._Yout,
-                        self._Tout, self._env, 1 << 62, *self._scratch, *self._data)
-        code = int(st[_fused.ST_STATUS])
-        k = int(st[_fused.ST_WRITTEN])
-        if code >= _fused.GROUND and k > 0:
-            # stopped at an envelope event: the state at the event instant (the last sample)
-            self._y[:] = self._Yout[k - 1]
-            st[_fused.ST_T] = self._Tout[k - 1]
-        self._n_samples = k if samples is not None or code >= _fused.GROUND else 0
-        return self.status
+        code = self._integrate(refresh, t_end, grid, self._Yout, self._Tout, self.rtol, self.atol, self.max_step,
+                               *self._fixed)
+        self._n_samples = int(st[_fused.ST_WRITTEN]) if samples is not None or code >= _fused.GROUND else 0
+        return code
 
     @property
     def samples(self) -> tuple:
         """(T (m,), Y (m, n_states)): the samples of the last :meth:`advance` (copies), the stop instant included."""
-        k = getattr(self, "_n_samples", 0)
+        k = self._n_samples
         return self._Tout[:k].copy(), self._Yout[:k].copy()
