@@ -218,6 +218,101 @@ def test_vector_env_steps_the_flights_of_the_single_env():
     vec.close()
 
 
+def test_vector_env_threads_step_each_flight_bit_for_bit_as_its_own_env():
+    # two threads (the calling one and a worker), three flights: each flight as a single env of its seed
+    vec = OrnithopterVectorEnv(3, "altitude_hold", episode_time=0.3, workers=2)
+    singles = [OrnithopterEnv("altitude_hold", episode_time=0.3) for _ in range(3)]
+    obs, infos = vec.reset(seed=[7, 8, 9])
+    for i, e in enumerate(singles):
+        o, info = e.reset(seed=7 + i)
+        assert np.array_equal(obs[i], o) and infos["altitude_error"][i] == info["altitude_error"]
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        a = rng.uniform(-0.4, 0.4, (3, 4)).astype(np.float32)
+        obs, rew, term, trunc, infos = vec.step(a)
+        for i, e in enumerate(singles):
+            o, r, te, tr, info = e.step(a[i])
+            assert np.array_equal(obs[i], o) and rew[i] == r and (term[i], trunc[i]) == (te, tr)
+            for key in ("t", "altitude_error", "heading_error", "airspeed_error", "reason"):
+                assert infos[key][i] == info[key] and infos["_" + key][i]
+    assert infos["t"].dtype == float and infos["reason"].dtype == object
+    workers = list(vec._threads)
+    vec.close()
+    assert workers and not any(w._thread.is_alive() for w in workers)
+
+
+def test_step_observation_reward_and_info_follow_the_flight_state():
+    from ornithopter.envs.core import ACTION_SCALE, REWARD_TERMS
+    from ornithopter.layout import P_ETA, P_Z, V_THETA
+    from ornithopter.rotations import euler_from_quat
+
+    env = OrnithopterEnv("heading_hold")
+    env.reset(seed=5)
+    n, nq = env.n, env.nq
+    for _ in range(59):                                       # past t = 1 s: the heading command ramps
+        env.step(np.zeros(4, np.float32))
+    a = np.array([0.3, -1.7, 0.2, -0.4], np.float32)       # the second entry is clipped to -1
+    obs, r, term, trunc, info = env.step(a)
+    assert not (term or trunc)
+    y, t = np.array(env._stepper.y), env._stepper.t
+    psi, theta, phi = euler_from_quat(y[P_ETA:P_ETA + 4])
+    h_c, psi_c = env.commands(t, y[0], y[1])
+    assert psi_c != 0.0
+    e_psi = (psi - psi_c + math.pi) % (2 * math.pi) - math.pi
+    e_h = -y[P_Z] - h_c
+    e_u = y[nq] - env.flight.mean_airspeed
+    expect = np.r_[y[nq:nq + 6], phi, theta, e_psi, e_h, y[P_THETA:P_THETA + n], y[nq + V_THETA:nq + V_THETA + n],
+                   math.sin(env.stroke_phase), math.cos(env.stroke_phase), e_u]
+    assert obs.dtype == np.float32 and obs.shape == (13 + 2 * n,)
+    assert np.allclose(obs, expect.astype(np.float32), rtol=1e-6, atol=1e-6)
+    assert info["t"] == pytest.approx(60 * env.dt, abs=1e-12)
+    assert (info["altitude_error"], info["heading_error"]) == pytest.approx((e_h, e_psi), abs=1e-12)
+    clipped = np.clip(a.astype(float), -1, 1)
+    pen = [w * min(1.0, e * e / (sc * sc)) for (w, sc), e in
+           zip((REWARD_TERMS[k] for k in ("altitude", "heading", "airspeed")), (e_h, e_psi, e_u))]
+    w, sc = REWARD_TERMS["action"]
+    assert r == pytest.approx(1.0 - sum(pen) - w * min(1.0, float(clipped @ clipped) / 4 / sc ** 2), abs=1e-12)
+    # the action is on the joint reference: tail biases and the stroke's amplitude, as offsets from the trim
+    ref, base = env._stepper.parameters("reference"), env.flight.reference_params
+    tp, tr = env.flight.tail_pitch, env.flight.tail_roll
+    assert ref[2 * n + tp] - base[2 * n + tp] == pytest.approx(clipped[0] * ACTION_SCALE[0], abs=1e-15)
+    assert ref[2 * n + tr] - base[2 * n + tr] == pytest.approx(-ACTION_SCALE[1], abs=1e-15)
+    k = int(np.flatnonzero(env.flight.stroke)[0])
+    assert ref[k] - base[k] == pytest.approx(clipped[2] * ACTION_SCALE[2], abs=1e-15)
+
+
+def test_stepper_stops_at_an_envelope_event_and_stays_stopped():
+    from ornithopter.rotations import euler_from_quat
+    from ornithopter.layout import P_ETA
+    from ornithopter.sim import Envelope
+    from ornithopter.sim.stepper import STATUS_NAMES
+
+    env = OrnithopterEnv("level_flight")
+    sim = env.flight.setup.simulator()
+    y0 = env.flight.trim.initial_state(sim)
+    # a pitch limit halfway between the start's |Θ| and the largest of the first stroke period
+    period = 1.0 / env.scenario.frequency
+    pitch = np.abs(sim.run(y0, (0.0, period), output_dt=period / 64, rtol=1e-8, atol=1e-10,
+                           record=False).euler[:, 1])
+    assert pitch.max() > pitch[0] + 1e-3
+    limit = 0.5 * (pitch[0] + pitch.max())
+    st = sim.stepper(y0, 0.0, rtol=1e-8, atol=1e-10, envelope=Envelope(max_pitch=limit))
+    t_end = 0.0
+    for k in range(1, 60):
+        t_end = 0.02 * k
+        code = st.advance_code(t_end)
+        if code > 1:
+            break
+    assert STATUS_NAMES[code] == "left_envelope_pitch" == st.status
+    # the state is the one at the event: |Θ| on the limit, before the piece's end
+    assert st.t < t_end
+    assert abs(euler_from_quat(np.array(st.y[P_ETA:P_ETA + 4]))[1]) == pytest.approx(limit, abs=1e-6)
+    y_stop, t_stop = np.array(st.y), st.t
+    assert st.advance(t_end + 1.0) == "left_envelope_pitch" and st.t == t_stop and np.array_equal(st.y, y_stop)
+    T, Y = st.samples
+    assert T[-1] == t_stop and np.array_equal(Y[-1], y_stop)
+
+
 def test_make_policy_rejects_unknown_names():
     env = gym.make("Ornithopter/LevelFlight-v0")
     with pytest.raises(InputError):
