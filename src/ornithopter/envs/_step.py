@@ -74,6 +74,9 @@ def commands(t, north, east, num, path, lookahead, out):
 def apply_action(action, a, torque_mode, scale, base, ref, tail, stroke, n, num, t):
     """Clip ``action`` into ``a`` (float64) and apply it: joint torques, or offsets of the packed joint reference.
 
+    Returns whether the packed parameters changed (if not, the right-hand side is the previous step's
+    and its derivative at ``t`` need not be evaluated again).
+
     Parameters
     ----------
     action : (k,) array
@@ -96,26 +99,41 @@ def apply_action(action, a, torque_mode, scale, base, ref, tail, stroke, n, num,
     num : (N_SIZE,) ndarray, in/out
         The environment's numbers (a new frequency keeps the stroke phase ω t + φ₀ continuous at t).
     t : float [s]
+
+    Returns
+    -------
+    bool
     """
     for i in range(a.size):
         x = float(action[i])
         a[i] = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+    changed = False
     if torque_mode:
         for i in range(a.size):
-            ref[i] = a[i] * scale[i]
-        return
+            changed |= _put(ref, i, a[i] * scale[i])
+        return changed
     for j in range(2):
         if tail[j] >= 0:
-            ref[tail[j]] = base[tail[j]] + a[j] * scale[j]
+            changed |= _put(ref, tail[j], base[tail[j]] + a[j] * scale[j])
     d_amp = a[2] * scale[2]
     omega = num[N_OMEGA0] + _TWO_PI * (a[3] * scale[3])
     num[N_PHASE] += (num[N_OMEGA] - omega) * t
     num[N_OMEGA] = omega
     for k in range(stroke.size):
         j = stroke[k]
-        ref[j] = base[j] + d_amp
-        ref[n + j] = omega
-        ref[3 * n + j] = num[N_PHASE]
+        changed |= _put(ref, j, base[j] + d_amp)
+        changed |= _put(ref, n + j, omega)
+        changed |= _put(ref, 3 * n + j, num[N_PHASE])
+    return changed
+
+
+@njit(cache=True, nogil=True)
+def _put(x, i, value):
+    """``x[i] = value``; whether that changed ``x[i]``."""
+    if x[i] == value:
+        return False
+    x[i] = value
+    return True
 
 
 @njit(cache=True, nogil=True)

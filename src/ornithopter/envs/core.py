@@ -456,9 +456,9 @@ class OrnithopterEnv(gym.Env):
             action = np.asarray(action, dtype=float).reshape(self._ashape)
         st = self._stepper
         a = self._a
-        _step.apply_action(action, a, self.action_mode == "torque", self._scale, self.flight.reference_params,
-                           self._target, self._tail, self._stroke, self.n, self._num, st.t)
-        st.refresh()
+        if _step.apply_action(action, a, self.action_mode == "torque", self._scale, self.flight.reference_params,
+                              self._target, self._tail, self._stroke, self.n, self._num, st.t):
+            st.refresh()
         self._steps += 1
         t1 = self._steps * self.dt
         if self.sensors is not None:
