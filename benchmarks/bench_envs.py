@@ -19,7 +19,9 @@ Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed f
   over its speed alone (about the Python share of a step, ~0.1, if the compiled call held the GIL);
 * ``vector.stepper_only``: the same flights' compiled integrations alone (``Stepper.advance``
   in a pool of threads, no environment Python): the ceiling of the threads' speedup on this
-  machine at this moment.
+  machine at this moment. The vector and bare figures of 1 thread and of one thread per core
+  are taken in turns, repeat after repeat, so that they see the same moments of a shared
+  machine's load; ``speedup_per_repeat`` holds each repeat's own ratio.
 
 Each figure is the best of ``--repeats`` (the machine may be shared: the best is the least
 disturbed); the vector figures also give the median and the minimum of the repeats, and the
@@ -132,30 +134,32 @@ def main(argv=None) -> int:
     gil = [counter_rate(True) / counter_rate(False) for _ in range(args.repeats)]
 
     cores = os.cpu_count() or 1
-    vec_rates, vec_spread, stepper_spread = {}, {}, {}
     from concurrent.futures import ThreadPoolExecutor
 
+    # the 1-thread and all-core figures are taken in turns, repeat by repeat, so that both see the same
+    # moments of a shared machine's load; each repeat's ratios are recorded too
+    runners, closers = {}, []
     for workers in sorted({1, cores}):
         vec = OrnithopterVectorEnv(args.num_envs, "level_flight", episode_time=1e6, workers=workers)
         experts = [make_policy("lqr", e) for e in vec.envs]
-        obs, _ = vec.reset(seed=0)
+        state = {"obs": vec.reset(seed=0)[0]}
         per = max(1, args.steps // args.num_envs)
 
-        def vrun():
-            nonlocal obs
+        def vrun(vec=vec, experts=experts, state=state, per=per):
             spent = 0.0
+            obs = state["obs"]
             for _ in range(per):
                 a = np.stack([p(o) for p, o in zip(experts, obs)])
                 t0 = time.perf_counter()
                 obs, *_ = vec.step(a)
                 spent += time.perf_counter() - t0
+            state["obs"] = obs
             return per * args.num_envs / spent
 
-        vec_spread[workers] = _spread(vrun, args.repeats)
-        vec_rates[workers] = vec_spread[workers]["best"]
-
         # the compiled integrations alone, the flights split between the threads as the vector env splits them
-        steppers = [e._stepper for e in vec.envs]
+        # (steppers of their own, from the flights' states: the vector env's flights keep their time)
+        steppers = [e._sim.stepper(np.array(e._stepper.y), e._stepper.t, rtol=e.rtol, atol=e.atol,
+                                   envelope=e.flight.setup.envelope()) for e in vec.envs]
         slices = [steppers[k::workers] for k in range(workers)]
         pool = ThreadPoolExecutor(workers) if workers > 1 else None
 
@@ -165,7 +169,7 @@ def main(argv=None) -> int:
                 for k in range(1, steps + 1):
                     st.advance(t + k * base.dt)
 
-        def srun():
+        def srun(pool=pool, steppers=steppers, slices=slices, per=per):
             t0 = time.perf_counter()
             if pool is None:
                 advance(steppers, per)
@@ -173,10 +177,28 @@ def main(argv=None) -> int:
                 list(pool.map(lambda g: advance(g, per), slices))
             return per * args.num_envs / (time.perf_counter() - t0)
 
-        stepper_spread[workers] = _spread(srun, args.repeats)
+        runners[workers] = (vrun, srun)
+        closers.append((vec, pool))
+    vec_all = {w: [] for w in runners}
+    st_all = {w: [] for w in runners}
+    for _ in range(args.repeats):
+        for w, (vrun, srun) in runners.items():
+            vec_all[w].append(vrun())
+            st_all[w].append(srun())
+    for vec, pool in closers:
         if pool is not None:
             pool.shutdown()
         vec.close()
+
+    def spread(rates):
+        return {"best": max(rates), "median": float(np.median(rates)), "min": min(rates), "all": rates}
+
+    vec_spread = {w: spread(r) for w, r in vec_all.items()}
+    stepper_spread = {w: spread(r) for w, r in st_all.items()}
+    vec_rates = {w: v["best"] for w, v in vec_spread.items()}
+    hi = max(runners)
+    paired_vec = [a / b for a, b in zip(vec_all[hi], vec_all[1])]
+    paired_st = [a / b for a, b in zip(st_all[hi], st_all[1])]
 
     doc = {
         "benchmark": "envs",
@@ -196,11 +218,14 @@ def main(argv=None) -> int:
                    "speedup_all_cores_over_one": vec_rates[max(vec_rates)] / vec_rates[1], "cores": cores,
                    "repeats": {str(k): v for k, v in vec_spread.items()},
                    "speedup_median": vec_spread[max(vec_spread)]["median"] / vec_spread[1]["median"],
+                   "speedup_per_repeat": paired_vec, "speedup_per_repeat_median": float(np.median(paired_vec)),
                    "stepper_only": {"steps_per_s": {str(k): v for k, v in stepper_spread.items()},
                                     "speedup_best": stepper_spread[max(stepper_spread)]["best"]
                                     / stepper_spread[1]["best"],
                                     "speedup_median": stepper_spread[max(stepper_spread)]["median"]
-                                    / stepper_spread[1]["median"]}},
+                                    / stepper_spread[1]["median"],
+                                    "speedup_per_repeat": paired_st,
+                                    "speedup_per_repeat_median": float(np.median(paired_st))}},
         "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
                     "cores": cores, "load_average_at_start": load,
                     "load_average_at_end": os.getloadavg() if hasattr(os, "getloadavg") else None,
@@ -218,12 +243,13 @@ def main(argv=None) -> int:
               f"(stepping/one run = {doc['one_run']['stepping_over_one_run']:.2f})")
         print(f"vector env, {v['num_envs']} flights: " + ", ".join(f"{k} thread(s) {r:.0f} steps/s"
                                                               for k, r in v["steps_per_s"].items())
-              + f"; speedup {v['speedup_all_cores_over_one']:.2f}x (best), {v['speedup_median']:.2f}x (median) "
-              f"on {cores} cores")
+              + f"; speedup {v['speedup_all_cores_over_one']:.2f}x (best), {v['speedup_median']:.2f}x (median), "
+              f"{v['speedup_per_repeat_median']:.2f}x (median of the repeats' own ratios) on {cores} cores")
         so = v["stepper_only"]
         print("compiled integrations alone: " + ", ".join(f"{k} thread(s) {r['best']:.0f} steps/s"
                                                        for k, r in so["steps_per_s"].items())
-              + f"; speedup {so['speedup_best']:.2f}x (best), {so['speedup_median']:.2f}x (median)")
+              + f"; speedup {so['speedup_best']:.2f}x (best), {so['speedup_median']:.2f}x (median), "
+              f"{so['speedup_per_repeat_median']:.2f}x (median of the repeats' own ratios)")
         print(f"a Python thread's speed while another integrates, over its speed alone: "
               f"{doc['gil_check']['median']:.2f} (median; ~0.1 if the GIL were held)")
         print(f"load average at start: {load}, at end: {doc['machine']['load_average_at_end']}")
