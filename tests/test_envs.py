@@ -323,9 +323,17 @@ def test_make_policy_rejects_unknown_names():
 
 def test_pid_baseline_flies_level_flight():
     env = gym.make("Ornithopter/LevelFlight-v0", episode_time=4.0)
-    rec = run_episode(env, make_policy("pid", env), 1)
+    pid = make_policy("pid", env)
+    rec = run_episode(env, pid, 1)
     assert rec["reason"] == "time_limit"
     assert rec["altitude_error_max_m"] < 2.0 and rec["heading_error_max_deg"] < 10.0
+    # the tuning knobs scale the gains' groups, the integral terms with them
+    from ornithopter.envs.policies import PIDPolicy
+
+    tuned = PIDPolicy(env, inner=2.0, altitude=3.0, heading=0.5, integral_time=0.5, scheduled=True)
+    assert np.array_equal(tuned.K[:, :-2], 2.0 * pid.K[:, :-2])
+    assert np.allclose(tuned.K[:, -2:], pid.K[:, -2:] * [0.5, 3.0], rtol=1e-15, atol=0)
+    assert np.allclose(tuned.Ki[:, -2:], tuned.K[:, -2:] / 0.5, rtol=1e-15) and not tuned.Ki[:, :-2].any()
 
 
 def _cli(*args):

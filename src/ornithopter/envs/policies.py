@@ -112,14 +112,24 @@ class LQRPolicy(_Expert):
 class PIDPolicy(_Expert):
     """Fixed-gain PID on the rigid-body and tail errors (module documentation).
 
+    The defaults are the ``"pid"`` baseline; the keywords are the knobs its tuning search
+    turned (docs/learning.md, "Baselines").
+
     Parameters
     ----------
     env : OrnithopterEnv
     integral_time : float [s]
         The integral terms' gain is the proportional gain over this time.
+    inner, altitude, heading : float
+        Scales of the cycle-averaged LQR gains: on the rigid-body and tail errors, on the
+        altitude error and on the heading error (their integral terms scale with them).
+    scheduled : bool
+        Take the errors from the orbit at the observed stroke phase (True) or from the orbit's
+        cycle mean (False); the gains are fixed either way.
     """
 
-    def __init__(self, env, *, integral_time: float = 2.0):
+    def __init__(self, env, *, integral_time: float = 2.0, inner: float = 1.0, altitude: float = 1.0,
+                 heading: float = 1.0, scheduled: bool = False):
         super().__init__(env)
         Kbar = self.gains.mean(axis=0)
         n = self.n
@@ -128,8 +138,12 @@ class PIDPolicy(_Expert):
         keep[8:8 + n][stroke] = False                     # no feedback of the flapping joints
         keep[8 + n:8 + 2 * n][stroke] = False
         self.K = Kbar * keep
+        self.K[:, :-2] *= float(inner)                    # the states end [..., Ψ, h]
+        self.K[:, -2] *= float(heading)
+        self.K[:, -1] *= float(altitude)
         self.Ki = np.zeros_like(self.K)
-        self.Ki[:, -2:] = Kbar[:, -2:] / float(integral_time)
+        self.Ki[:, -2:] = self.K[:, -2:] / float(integral_time)
+        self.scheduled = bool(scheduled)
         self.dt = self.env.dt
         self.reset()
 
@@ -138,7 +152,7 @@ class PIDPolicy(_Expert):
         self.integral = np.zeros(self.nx)
 
     def __call__(self, obs):
-        dx, _ = self.state_error(obs, scheduled=False)
+        dx, _ = self.state_error(obs, scheduled=self.scheduled)
         self.integral[-2:] += dx[-2:] * self.dt
         return self.action(-(self.K @ dx) - self.Ki @ self.integral)
 
