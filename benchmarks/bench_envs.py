@@ -15,6 +15,9 @@ Measures on ``Ornithopter/LevelFlight-v0`` (50 Hz control, the paper's trimmed f
   together, the LQR expert's actions, the policy's time excluded) with 1 thread and with one
   thread per core, and their ratio.
 
+* ``single.python_us_per_step``: the environment's own Python per step (the steps of
+  ``gym.make``'s wrapped env with the compiled integration replaced by a no-op that moves the
+  clock; thread CPU time, µs);
 * ``gil_check``: the speed of a pure-Python counting thread while the main thread integrates,
   over its speed alone (about the Python share of a step, ~0.1, if the compiled call held the GIL);
 * ``vector.stepper_only``: the same flights' compiled integrations alone (``Stepper.advance``
@@ -89,6 +92,30 @@ def main(argv=None) -> int:
     env_only = single_spread["best"]
     with_lqr = _best(single(lqr, True), args.repeats)
     env_cpu = _spread(single(lqr, False, time.thread_time), args.repeats)
+
+    # the environment's own Python per step: the same steps with the compiled integration replaced by a
+    # no-op that only moves the clock (thread CPU time, so other jobs on the machine hardly disturb it)
+    def python_per_step():
+        st = base._stepper
+        real = st._integrate
+
+        def noop(refresh, t_end, grid, Yout, Tout, rtol, atol, max_step, y, f, s, *rest):
+            s[0] = t_end
+            return 0
+
+        env.reset(seed=1)
+        a = lqr(env.reset(seed=1)[0])
+        st._integrate = noop
+        try:
+            t0 = time.thread_time()
+            for _ in range(args.steps):
+                env.step(a)
+            return (time.thread_time() - t0) / args.steps * 1e6
+        finally:
+            st._integrate = real
+            env.reset(seed=1)
+
+    py_us = sorted(python_per_step() for _ in range(args.repeats))
 
     sim = base._sim
     y0 = base.flight.trim.initial_state(sim)
@@ -208,7 +235,8 @@ def main(argv=None) -> int:
         "steps": args.steps, "repeats": args.repeats,
         "single": {"steps_per_s": env_only, "steps_per_s_with_lqr_policy": with_lqr,
                    "real_time_factor": env_only * base.dt, "real_time_factor_with_lqr_policy": with_lqr * base.dt,
-                   "repeats": single_spread, "steps_per_cpu_s": env_cpu},
+                   "repeats": single_spread, "steps_per_cpu_s": env_cpu,
+                   "python_us_per_step": {"min": py_us[0], "median": float(np.median(py_us)), "all": py_us}},
         "gil_check": {"python_thread_speed_while_integrating": gil, "median": float(np.median(gil))},
         "one_run": {"steps_per_s_equivalent": run_rate, "stepping_over_one_run": env_only / run_rate,
                     "steps_per_cpu_s_equivalent": run_cpu,
@@ -239,6 +267,8 @@ def main(argv=None) -> int:
               f"({s['real_time_factor']:.1f}x real time), {s['steps_per_s_with_lqr_policy']:.0f} steps/s with the "
               f"policy's time; {s['steps_per_cpu_s']['best']:.0f} steps per CPU second (median "
               f"{s['steps_per_cpu_s']['median']:.0f})")
+        print(f"the environment's own Python: {s['python_us_per_step']['min']:.1f} us per step (min; median "
+              f"{s['python_us_per_step']['median']:.1f})")
         print(f"one uninterrupted run of the same flight: {run_rate:.0f} steps/s equivalent "
               f"(stepping/one run = {doc['one_run']['stepping_over_one_run']:.2f})")
         print(f"vector env, {v['num_envs']} flights: " + ", ".join(f"{k} thread(s) {r:.0f} steps/s"
