@@ -99,8 +99,8 @@ def main(argv=None) -> int:
         st = base._stepper
         real = st._integrate
 
-        def noop(refresh, t_end, grid, Yout, Tout, rtol, atol, max_step, y, f, s, *rest):
-            s[0] = t_end
+        def noop(refresh, t_end, *rest):
+            st._st[0] = t_end
             return 0
 
         env.reset(seed=1)
