@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from ornithopter.studies import load_study, run_case
-from ornithopter.trim import (LOOSE_RTOL, N_OUT, FlightFlow, _block_monodromy, _floquet, continuation_start,
-                             floquet_multipliers, trim)
+from ornithopter.trim import (LOOSE_RTOL, N_OUT, FlightFlow, TrimError, _block_monodromy, _floquet,
+                             continuation_start, floquet_multipliers, trim)
 from ornithopter.layout import FloquetChart
 
 
@@ -191,14 +191,18 @@ def test_continuation_flies_its_far_steps_at_the_loose_tolerance(study, nominal,
 
 
 @pytest.mark.slow
-def test_a_case_where_the_continuation_diverges_still_reaches_the_cold_trims_orbit(study, nominal):
-    """Case 18: the continuation's residual grows twentyfold on its sixth step and the usual solver takes over.
-    The orbit family folds near this case (another orbit, twist gain 0.0441, lies close by): the path must
-    reach the cold trim's orbit (twist gain 0.0500), as the continuation of the previous release did."""
+def test_a_case_where_the_continuation_diverges_falls_back_to_the_cold_trim(study, nominal):
+    """Case 18: the continuation's residual grows more than tenfold on a step. The orbit family folds near this
+    case (other orbits, twist gains 0.0441 and 0.0528, lie close by) and where the diverging path got to may lie
+    near any of them: the case is trimmed from a cold start instead, to the cold trim's orbit (twist gain 0.0500),
+    and the row records the cold start."""
     sc = study.case_scenario(18)
     warm = trim(sc, floquet=False, start=nominal, workers=2)
     cold = trim(sc, floquet=False, workers=2)
-    assert warm.continued and not cold.continued
+    assert not warm.continued and not cold.continued
+    with pytest.raises(TrimError, match="continuation from the nearby orbit stopped"):
+        trim(sc, floquet=False, start=nominal, fallback=False, workers=2)
     for name in sc.trim_free:
-        assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-6)
-    np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-6)
+        assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-9)
+    assert warm.parameters["wing.twist_gain"] == pytest.approx(0.0500, abs=1e-3)
+    np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-8)

@@ -539,7 +539,8 @@ def _solve(shoot, x0, params, free, tol, max_iter, J=None):
 CONTINUATION_ITERATIONS = 20
 
 #: A continuation step whose residual grows more than this many times ends the continuation (the start was not
-#: near enough: the usual solver goes on from the point reached).
+#: near enough): the case is trimmed from a cold start instead (``TrimResult.continued`` False), not from the
+#: point reached, which may lie near another orbit where the family folds.
 CONTINUATION_DIVERGED = 10.0
 
 #: While the continuation's residual (max-norm) is above :data:`LOOSE_UNTIL`, its flights run at the relative
@@ -743,7 +744,12 @@ def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
         # continuation without lag states: stage 1 from the orbit's own state, parameters and Jacobian
         x1 = [start.v0[V_U], start.v0[V_W], start.v0[V_Q], start.pitch]
         orbit1 = _continue(base, x1, params0, free, J_start, 0.1 * tol)
-        if not orbit1.converged:  # not near enough: the usual stage 1 from where it got
+        if not orbit1.converged and orbit1.n_iterations < CONTINUATION_ITERATIONS:
+            # diverged or a flight failed: the start was not near enough, and where the path got to may lie near
+            # another orbit of a family that folds close by; the caller trims from a cold start instead
+            raise TrimError(f"the continuation from the nearby orbit stopped after {orbit1.n_iterations} steps "
+                            f"(max|residual| = {orbit1.residual:.3e}): {orbit1.message}")
+        if not orbit1.converged:  # still converging after its steps: the usual stage 1 from where it got
             orbit1 = _solve(base, orbit1.x0, orbit1.params, free, 0.1 * tol, scenario.trim_max_iterations)
     if orbit1 is None:
         _, v_ref = orbit_state(st0, airspeed=scenario.airspeed, pitch=guess["pitch"])
