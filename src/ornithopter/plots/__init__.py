@@ -73,9 +73,18 @@ def save_figure(fig, path, *, formats=("png", "svg"), dpi: int = 150) -> list[Pa
         FigureCanvasAgg(fig)
     base = Path(path).with_suffix("")
     written = []
-    for fmt in formats:
-        out = base.with_suffix(f".{fmt}")
-        with atomic_path(out) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=dpi)
-        written.append(out)
+    engine = fig.get_layout_engine()
+    try:
+        for i, fmt in enumerate(formats):
+            out = base.with_suffix(f".{fmt}")
+            with atomic_path(out) as tmp:
+                fig.savefig(tmp, format=fmt, dpi=dpi)
+            written.append(out)
+            if i == 0 and engine is not None:
+                # the layout the first format computed serves the others (it is in figure coordinates): the
+                # constrained layout is not solved again for every file
+                fig.set_layout_engine("none")
+    finally:
+        if engine is not None and fig.get_layout_engine() is not engine:
+            fig.set_layout_engine(engine)
     return written
