@@ -21,6 +21,13 @@ def vehicle_from_args(args: argparse.Namespace) -> Vehicle:
     return slow_hawk() if args.vehicle is None else load_vehicle(Path(args.vehicle))
 
 
+def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--scenario FILE`` (a scenario TOML file or a packaged scenario's name; default: the paper's case)."""
+    parser.add_argument("--scenario", metavar="FILE", default=None,
+                        help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight, "
+                             "the paper's case; docs/scenarios.md)")
+
+
 def add_output_argument(parser: argparse.ArgumentParser, default: str) -> None:
     """Add ``--output DIR``."""
     parser.add_argument("--output", metavar="DIR", default=default,

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import bounded
+from ._common import add_scenario_argument, bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -33,8 +33,7 @@ def register(sub) -> None:
                     "the period-2 family followed from a period doubling. Writes branch.parquet and branch.csv "
                     "(one row per point), bifurcations.json and bifurcation.png/.svg. Exit status: 0 complete, "
                     "1 a branch stopped early (the reason is printed), 2 bad input.")
-    p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight)")
+    add_scenario_argument(p)
     p.add_argument("--parameter", metavar="NAME", required=True,
                    help="registry name of the continuation parameter (docs/scenarios.md, e.g. flight.airspeed)")
     p.add_argument("--range", metavar="LO:HI", type=_range, required=True, dest="span",

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from .._files import atomic_write_text
-from ._common import bounded
+from ._common import add_scenario_argument, bounded
 from ..errors import InputError
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
@@ -27,8 +27,7 @@ def register(sub) -> None:
                     "identified_scenario.toml and figures. --method metrics fits the re-trimmed orbit's summary metrics to "
                     "reference metrics (--reference, e.g. the Slow Hawk flight test) instead of a log. "
                     "Exit status: 0 converged, 1 not converged, 2 bad input.")
-    p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML file or packaged name (default: paper_level_flight)")
+    add_scenario_argument(p)
     p.add_argument("--log", metavar="LOG.csv", default=None,
                    help="flight log (CSV, trajectory.csv columns); required except for --method metrics")
     p.add_argument("--reference", metavar="FILE", default=None,

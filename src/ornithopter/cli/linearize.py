@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 
 from .._files import atomic_path, atomic_write_text
-from ._common import bounded
+from ._common import add_scenario_argument, bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -22,8 +22,7 @@ def register(sub) -> None:
                     "verify its closed-loop Floquet multipliers on the nonlinear simulator. Writes "
                     "linearization.json, ltp.npz, lti.npz and multipliers.png/.svg. Exit status: 0 done, 1 no trim "
                     "found, 2 bad input.")
-    p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML file or packaged scenario name (default: paper_level_flight)")
+    add_scenario_argument(p)
     p.add_argument("--output", metavar="DIR", default="out/linearize", help="output folder (default: out/linearize)")
     p.add_argument("--phases", type=bounded(16, 8192, integer=True), default=512, metavar="N",
                    help="phases per period of the tabulated model and Runge-Kutta steps (default 512)")

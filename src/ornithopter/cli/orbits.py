@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._common import bounded
+from ._common import add_scenario_argument, bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -19,8 +19,7 @@ def register(sub) -> None:
                     "the scenario's law, its Floquet multipliers, mean joint power and orbit metrics. Writes "
                     "orbits.json (sorted by power) and orbits.png/.svg (pitch and heave phase portraits, "
                     "multipliers). Exit status: 0 done (orbits found), 1 no orbit found, 2 bad input.")
-    p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight)")
+    add_scenario_argument(p)
     p.add_argument("--starts", metavar="N", type=bounded(1, 4096, integer=True), default=None,
                    help="starting points of the search (default: the scenario's [trim] starts, 32)")
     p.add_argument("--seed", metavar="N", type=bounded(0, 2**31, integer=True), default=0,

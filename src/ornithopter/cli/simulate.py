@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import limited
+from ._common import add_scenario_argument, limited
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -22,9 +22,7 @@ def register(sub) -> None:
                     "arguments: the paper's case (built-in Slow Hawk, quasi-steady aerodynamics, 4.7 Hz, "
                     "5 m/s, tail -0.3491 rad). Exit status: 0 completed, 1 no trim found, 2 bad input, "
                     "3 the run stopped early (ground contact, envelope, non-finite state).")
-    p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight, "
-                        "the paper's case; docs/scenarios.md)")
+    add_scenario_argument(p)
     p.add_argument("--vehicle", metavar="FILE", default=None,
                    help="vehicle TOML replacing the scenario's vehicle")
     p.add_argument("--duration", metavar="S", type=limited("duration"), default=None,

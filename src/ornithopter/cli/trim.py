@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_write_text
+from ._common import add_scenario_argument
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -20,9 +21,7 @@ def register(sub) -> None:
         description="Find the periodic orbit of a scenario by shooting over one flap period (the free trim "
                     "parameters, the initial u, w, q and pitch) and compute its Floquet multipliers. Prints a "
                     "report and writes trim.json. Exit status: 0 trimmed, 1 no trim found, 2 bad input.")
-    p.add_argument("--scenario", metavar="FILE", default=None,
-                   help="scenario TOML file, or the name of a packaged scenario (default: paper_level_flight, "
-                        "the paper's case; docs/scenarios.md)")
+    add_scenario_argument(p)
     p.add_argument("--vehicle", metavar="FILE", default=None, help="vehicle TOML replacing the scenario's vehicle")
     p.add_argument("--output", metavar="DIR", default="out/trim", help="output folder (default: out/trim)")
     p.add_argument("--no-floquet", action="store_true", help="skip the Floquet multipliers")
