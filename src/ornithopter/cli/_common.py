@@ -28,6 +28,16 @@ def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
                              "the paper's case; docs/scenarios.md)")
 
 
+def scenario_from_args(args: argparse.Namespace, **overrides):
+    """The scenario named by ``--scenario`` (a file or a packaged name), or the paper's case; ``overrides`` as
+    :func:`ornithopter.scenario.load_scenario` takes them."""
+    from ..scenario import default_scenario, load_scenario
+
+    if args.scenario is None:
+        return default_scenario(**overrides)
+    return load_scenario(Path(args.scenario), **overrides)
+
+
 def add_output_argument(parser: argparse.ArgumentParser, default: str) -> None:
     """Add ``--output DIR``."""
     parser.add_argument("--output", metavar="DIR", default=default,

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from ._common import add_scenario_argument, bounded
+from ._common import add_scenario_argument, scenario_from_args, bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -59,10 +58,9 @@ def run(args: argparse.Namespace) -> int:
     from ..families import STATE_NAMES, check_continuation, continue_trim
     from ..metrics import ORBIT_METRICS
     from ..results import prepare_output, result_set, to_json
-    from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError
 
-    sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
+    sc = scenario_from_args(args)
     lo, hi = args.span
     try:
         check_continuation(sc, args.parameter, lo, hi)

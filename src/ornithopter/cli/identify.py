@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from .._files import atomic_write_text
-from ._common import add_scenario_argument, bounded
+from ._common import add_scenario_argument, scenario_from_args, bounded
 from ..errors import InputError
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
@@ -109,14 +109,13 @@ def identified_toml(scenario, ident) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..results import prepare_output
-    from ..scenario import default_scenario, load_scenario
     from ..sysid import read_log
     from ..sysid.bounds import parse_bounds
     from ..sysid.common import check_free
     from ..sysid.equation_error import equation_error
     from ..sysid.output_error import output_error, periodic_fit
 
-    sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
+    sc = scenario_from_args(args)
     free = check_free(sc, [n for n in args.free.split(",") if n.strip()], source="--free")
     bounds = parse_bounds(args.bounds)
     if args.method == "metrics":

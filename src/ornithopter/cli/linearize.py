@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 
 from .._files import atomic_path, atomic_write_text
-from ._common import add_scenario_argument, bounded
+from ._common import add_scenario_argument, scenario_from_args, bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -40,12 +40,11 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..results import prepare_output, result_set, to_json
     from ..linear import closed_loop_monodromy, design_autopilot, linearize
-    from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError, trim
 
     if args.phases < 16:
         raise InputError("--phases", args.phases, "must be an integer >= 16")
-    sc = default_scenario() if args.scenario is None else load_scenario(args.scenario)
+    sc = scenario_from_args(args)
     if sc.law != "partial_feedback_linearization":
         raise InputError("control.law", sc.law, "linearize needs partial_feedback_linearization", file=sc.file)
     if sc.aero_model in ("wagner", "delaurier"):

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from ._common import add_scenario_argument, bounded
+from ._common import add_scenario_argument, scenario_from_args, bounded
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -36,9 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from .._files import atomic_write_text
     from ..families import find_trims
     from ..results import prepare_output, result_set, to_json
-    from ..scenario import default_scenario, load_scenario
 
-    sc = default_scenario() if args.scenario is None else load_scenario(Path(args.scenario))
+    sc = scenario_from_args(args)
     folder = prepare_output(args.output)
     search = find_trims(sc, starts=args.starts, seed=args.seed, progress=not args.quiet)
     if not search.orbits:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import add_scenario_argument, limited
+from ._common import add_scenario_argument, scenario_from_args, limited
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -42,13 +42,12 @@ def run(args: argparse.Namespace) -> int:
     from ..outputs import save_flight
     from ..plausibility import warning_lines
     from ..results import prepare_output
-    from ..scenario import default_scenario, load_scenario
     from ..trim import TrimError
     from ..vehicle import load_vehicle
 
     vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
     over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
-    sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
+    sc = scenario_from_args(args, **over)
     if args.duration is not None:
         sc = sc.replace(duration=float(args.duration))
     out = prepare_output(args.output)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_write_text
-from ._common import add_scenario_argument
+from ._common import add_scenario_argument, scenario_from_args
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -54,14 +54,13 @@ def report(result) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..results import prepare_output, result_set, to_json
-    from ..scenario import default_scenario, load_scenario
     from ..families import trim_selected
     from ..trim import TrimError, trim
     from ..vehicle import load_vehicle
 
     vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
     over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
-    sc = default_scenario(**over) if args.scenario is None else load_scenario(Path(args.scenario), **over)
+    sc = scenario_from_args(args, **over)
     folder = prepare_output(args.output)
     try:
         # [trim] select other than first: the orbit that rule chooses among every orbit a search finds
