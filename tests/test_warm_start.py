@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -206,3 +207,57 @@ def test_a_case_where_the_continuation_diverges_falls_back_to_the_cold_trim(stud
         assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-9)
     assert warm.parameters["wing.twist_gain"] == pytest.approx(0.0500, abs=1e-3)
     np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-8)
+
+
+def test_case_scenario_at_runs_from_the_nominal_scenario_to_the_case(study):
+    case = study.case_scenario(8)
+    assert repr(study.case_scenario_at(8, 1.0).vehicle) == repr(case.vehicle)
+    assert study.case_scenario_at(8, 1.0).to_dict() == case.to_dict()
+    assert repr(study.case_scenario_at(8, 0.0).vehicle) == repr(study.scenario.vehicle)
+    mass = study.scenario.vehicle.body("fuselage").mass
+    quarter = study.case_scenario_at(8, 0.25).vehicle.body("fuselage").mass
+    assert quarter == pytest.approx(mass * (1.0 + 0.25 * (study.values[8, 0] - 1.0)), rel=1e-14)
+
+
+@pytest.fixture(scope="module")
+def homotopy_case(study, nominal):
+    """Case 8, where the continuation straight from the nominal orbit diverges: by the homotopy and cold."""
+    sc = study.case_scenario(8)
+    path = functools.partial(study.case_scenario_at, 8)
+    warm = trim(sc, floquet=False, start=nominal, fallback=False, path=path, workers=2)
+    cold = trim(sc, floquet=False, workers=2)
+    return sc, warm, cold
+
+
+def test_a_diverging_continuation_is_finished_by_the_homotopy_on_the_cold_trims_orbit(study, nominal,
+                                                                                      homotopy_case):
+    sc, warm, cold = homotopy_case
+    with pytest.raises(TrimError, match="continuation from the nearby orbit stopped"):
+        trim(sc, floquet=False, start=nominal, fallback=False, workers=2)  # without the homotopy
+    assert warm.continued and warm.homotopy_steps >= 2 and not cold.continued and cold.homotopy_steps == 0
+    assert warm.residual < sc.trim_tolerance
+    for name in sc.trim_free:  # the same orbit to the trim's tolerance (residual 1e-8, condition number ~1e4)
+        assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-6)
+    np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-6)
+    np.testing.assert_allclose(warm.p0, cold.p0, atol=1e-6)
+    assert warm.n_evaluations < cold.n_evaluations
+
+
+def test_the_homotopy_keeps_case_18_on_the_nominal_orbits_branch(study, nominal):
+    """Case 18: the cold trim reaches the orbit of twist gain 0.0500 (test above), the homotopy from the nominal
+    orbit the one of 0.0441 of the branch it follows (the orbit family folds near this case)."""
+    sc = study.case_scenario(18)
+    tr = trim(sc, floquet=False, start=nominal, fallback=False, path=functools.partial(study.case_scenario_at, 18),
+              workers=2)
+    assert tr.continued and tr.homotopy_steps >= 2 and tr.residual < sc.trim_tolerance
+    assert tr.parameters["wing.twist_gain"] == pytest.approx(0.0441, abs=2e-4)
+
+
+def test_a_study_case_records_its_homotopy(study):
+    small = dataclasses.replace(study, values=study.values[:9], seeds=study.seeds[:9], analysis="trim")
+    row, _ = run_case(small, 8)
+    assert row["status"] == "completed"
+    assert row["trim.cold_start"] is False and row["trim.homotopy_steps"] >= 2
+    assert row["trim.wing.twist_gain"] == pytest.approx(0.02931, abs=1e-5)  # the cold trim's orbit
+    row, _ = run_case(small, 1)
+    assert row["trim.cold_start"] is False and row["trim.homotopy_steps"] == 0

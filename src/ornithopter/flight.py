@@ -417,7 +417,7 @@ def simulate_flight(setup: FlightSetup, trim_result: TrimResult | None = None, *
 
 def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_trim: bool | None = None,
         floquet: bool | str = True, progress: bool = False, workers: int | None = None,
-        trim_start: TrimResult | None = None) -> FlightRun:
+        trim_start: TrimResult | None = None, trim_path=None) -> FlightRun:
     """Prepare, trim (if the scenario asks) and simulate a scenario; the paper's case by default.
 
     Parameters
@@ -437,6 +437,9 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
         Threads for the trim's parallel flights (default: the machine's cores).
     trim_start : TrimResult, optional
         Trim by continuation from this orbit of a nearby scenario (``trim(..., start=trim_start)``).
+    trim_path : callable, optional
+        ``trim_path(λ)`` -> the scenario a fraction λ of the way from ``trim_start``'s scenario to
+        this one: the continuation's homotopy where it diverges (``trim(..., path=trim_path)``).
 
     Returns
     -------
@@ -459,7 +462,7 @@ def fly(scenario: Scenario | None = None, *, duration: float | None = None, do_t
         # trim_start), the others choose among every orbit an orbit search finds (imported only then: the orbit
         # search's modules, with scipy.stats, cost the default run a second of imports)
         if sc.trim_select == "first":
-            tr = trim(sc, floquet=floquet, progress=progress, workers=workers, start=trim_start)
+            tr = trim(sc, floquet=floquet, progress=progress, workers=workers, start=trim_start, path=trim_path)
         else:
             from .families import trim_selected
 

@@ -148,6 +148,9 @@ class TrimResult:
         (``trim(..., start=this)``) uses it as its chord Jacobian.
     continued : bool
         The orbit was found by continuation from a given one (``start``), not from a cold start.
+    homotopy_steps : int
+        Steps of the continuation in the scenario's own perturbation (``trim(..., path=...)``) that found
+        it; 0 when the continuation went straight from ``start`` (or none was made).
     selection : dict or None
         How the orbit was chosen: ``rule`` (``[trim] select``), ``orbits_found`` (orbits the search
         found, None when no search was made) and ``index`` (the chosen one's rank by power).
@@ -172,6 +175,7 @@ class TrimResult:
     jacobian: np.ndarray | None = None
     continued: bool = False
     selection: dict | None = None
+    homotopy_steps: int = 0
 
     def initial_state(self, sim) -> np.ndarray:
         """Integrated state of ``sim`` at t = 0 on the trimmed orbit, lag states included.
@@ -394,6 +398,7 @@ class PeriodicShooting:
         sc = flow.scenario
         self.wind = np.array(sc.wind, dtype=float)
         self.target = np.array([sc.airspeed, sc.climb_rate])
+        self.homotopy_steps = 0  # steps of the homotopy (_homotopy) that solved this problem; 0: none
 
     def chart(self, n_joints: int, n_lag: int = 0) -> OrbitChart:
         """The unknowns' chart (:class:`~ornithopter.layout.OrbitChart`) for ``n_joints`` joints and ``n_lag`` lag
@@ -550,7 +555,7 @@ LOOSE_RTOL = 1e-7
 LOOSE_UNTIL = 1e-3
 
 
-def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS):
+def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS, *, final: bool = True):
     """Newton's method from a nearby orbit's Jacobian ``J``, updated by Broyden's rank-one rule: one flow a step.
 
     Every step is the full Newton step of the current Jacobian, which Broyden's
@@ -579,6 +584,10 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
         Jacobian of the residuals (periodicity, then the two means) in the
         unknowns (state, then the free parameters).
     tol : float
+    max_iter : int
+    final : bool
+        False for an intermediate point of a homotopy (:func:`_homotopy`): every flight at the loose
+        tolerance, which then decides convergence too (``tol`` well above the loose flights' error).
 
     Returns
     -------
@@ -589,6 +598,7 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     n = np.size(x0)
     params = dict(params)
     loose = LOOSE_RTOL if LOOSE_RTOL > shoot.flow.scenario.rtol else None
+    until = LOOSE_UNTIL if final else -1.0  # the loose flights' residual decides only an intermediate point
 
     def residual(z, rtol=None):
         point = dict(params, **dict(zip(free, z[n:])))
@@ -608,8 +618,8 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
     evaluations, iterations = 1, 0
     norm = np.inf if r is None else float(np.abs(r).max())
     use_loose = loose is not None  # the next flight at the loose tolerance
-    tight = not use_loose  # r is the residual of a flight at the scenario's tolerance
-    if use_loose and (r is None or norm <= LOOSE_UNTIL):  # near already, or the loose flight failed: the real one
+    tight = not use_loose or not final  # r is the residual of a flight at the tolerance that decides convergence
+    if final and use_loose and (r is None or norm <= until):  # near already, or the loose flight failed: the real one
         r, aux = residual(z)
         evaluations += 1
         norm = np.inf if r is None else float(np.abs(r).max())
@@ -626,8 +636,8 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
         if not norm1 < CONTINUATION_DIVERGED * norm:
             break
         J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
-        z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose
-        use_loose = use_loose and norm > LOOSE_UNTIL
+        z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose or not final
+        use_loose = use_loose and norm > until
     converged = tight and norm <= tol
     return OrbitResult(x0=z[:n].copy(), params=dict(params, **dict(zip(free, z[n:]))), converged=converged,
                        residual=norm, residuals=np.empty(0) if r is None else r, n_evaluations=evaluations,
@@ -635,6 +645,120 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS)
                        message=f"{'converged' if converged else 'not converged'}: max|residual| = {norm:.3e} "
                                f"(tol {tol:.1e}) after {iterations} Newton-Broyden steps from a nearby Jacobian",
                        jacobian=J, aux=aux, xT=None if r is None else z[:n] + r[:n])
+
+
+#: First step of the homotopy in the scenario's own perturbation (:func:`_homotopy`), a fraction of the way from
+#: the start's scenario to the scenario trimmed.
+HOMOTOPY_STEP = 0.25
+
+#: A homotopy step smaller than this ends the homotopy (the scenario is then trimmed from a cold start).
+HOMOTOPY_MIN_STEP = 1.0 / 16.0
+
+#: Residual (max-norm, flights at :data:`LOOSE_RTOL`) to which the homotopy's intermediate orbits are converged:
+#: they only start the next step (on the five diverging cases of the first 24 of ``paper_monte_carlo``, 1e-3 took
+#: 44-75 flights a case where 1e-5 took 75-87, the step 0.5 for both, and 1e-4 with 6 steps a point lost two).
+HOMOTOPY_TOL = 1e-3
+
+#: Newton–Broyden steps of one intermediate point of the homotopy before its step is halved.
+HOMOTOPY_ITERATIONS = 10
+
+
+def _homotopy(path, base, x1, params0, free, J, tol, *, min_step: float = HOMOTOPY_MIN_STEP):
+    """Stage 1 by continuation in the fraction λ of the way from the start's scenario (λ = 0) to the trimmed one.
+
+    ``path(λ)`` is the scenario at λ (``path(1)`` the scenario ``base`` flies);
+    the start's orbit ``(x1, params0)`` with its Jacobian ``J`` is the orbit at
+    λ = 0. Each step continues (:func:`_continue`, the Jacobian carried from the
+    previous point and updated by Broyden's rule) from a predictor: the last
+    point itself after the first step, then the secant through the last two
+    points, extrapolated in λ. Intermediate points are converged to
+    :data:`HOMOTOPY_TOL` with flights at :data:`LOOSE_RTOL`, the last (λ = 1) to
+    ``tol`` at the scenario's own tolerance. A step that diverges, fails a
+    flight or does not converge is halved; one that converged in at most 4
+    Newton steps is doubled for the next (at most to the end). Because every
+    point lies near the previous one, the path stays on the branch of orbits
+    through the start (where the family folds, a cold start may reach another
+    orbit).
+
+    Parameters
+    ----------
+    path : callable
+        ``path(λ)`` -> Scenario for λ in (0, 1]; an InputError marks a failed step.
+    base : PeriodicShooting
+        Stage 1 of the scenario trimmed (joints on their reference).
+    x1 : (4,) array_like
+        u, w, q, Θ of the start's orbit.
+    params0 : dict
+        The start's trim parameters.
+    free : list of str
+    J : (6, 6) ndarray
+        The start's stage-1 Jacobian.
+    tol : float
+        Residual of the last point.
+    min_step : float
+        The smallest step tried.
+
+    Returns
+    -------
+    OrbitResult
+        The converged stage-1 orbit of the scenario (``n_evaluations``: every flight of the homotopy; the
+        intermediate ones are also added to ``base.flow.n_evaluations``, the trim's count).
+
+    Raises
+    ------
+    TrimError
+        When a step below ``min_step`` fails.
+    """
+    n = np.size(x1)
+    z = np.concatenate([np.asarray(x1, dtype=float), [float(params0[k]) for k in free]])
+    J = np.array(J, dtype=float)
+    lam, lam_prev, z_prev = 0.0, None, None
+    h = HOMOTOPY_STEP
+    flights = steps = 0
+    while True:
+        lam1 = min(1.0, lam + h)
+        final = lam1 >= 1.0
+        z_pred = z if z_prev is None else z + (lam1 - lam) / (lam - lam_prev) * (z - z_prev)
+        point = dict(params0, **dict(zip(free, z_pred[n:])))
+        orbit = None
+        if final:
+            shoot = base
+        else:
+            try:
+                flow = FlightFlow(joints_on_reference(path(lam1)), workers=base.flow.workers)
+            except InputError:
+                flow = None
+            if flow is not None:
+                flow._seed = base.flow
+                shoot = PeriodicShooting(flow, joints=False)
+        if final or flow is not None:
+            orbit = _continue(shoot, z_pred[:n], point, free, J, tol if final else HOMOTOPY_TOL,
+                              CONTINUATION_ITERATIONS if final else HOMOTOPY_ITERATIONS, final=final)
+            flights += orbit.n_evaluations
+            steps += 1
+            if not final:
+                base.flow.n_evaluations += flow.n_evaluations
+            if final and not orbit.converged and orbit.n_iterations >= CONTINUATION_ITERATIONS:
+                # still converging after its steps: the usual stage 1 from where it got
+                orbit = _solve(base, orbit.x0, orbit.params, free, tol, base.flow.scenario.trim_max_iterations)
+                flights += orbit.n_evaluations
+                if orbit.residual <= tol:
+                    base.homotopy_steps = steps
+                    return dataclasses.replace(orbit, n_evaluations=flights)
+        if orbit is not None and orbit.converged:
+            if final:
+                base.homotopy_steps = steps
+                return dataclasses.replace(orbit, n_evaluations=flights,
+                                           message=f"{orbit.message}; homotopy of {steps} steps")
+            lam_prev, z_prev = lam, z
+            lam, z, J = lam1, np.concatenate([orbit.x0, [float(orbit.params[k]) for k in free]]), orbit.jacobian
+            if orbit.n_iterations <= 4:
+                h = 2.0 * h
+            continue
+        h = 0.5 * (lam1 - lam)
+        if h < min_step:
+            raise TrimError(f"the homotopy from the nearby orbit's scenario stopped at λ = {lam:.4g} of the way "
+                            f"(a step of {2.0 * h:.3g} failed: {'a scenario broke a rule' if orbit is None else orbit.message})")
 
 
 #: Central-difference step of :func:`continuation_start`'s Jacobian, relative to max(1, |z|): the flights'
@@ -714,7 +838,7 @@ def _stage1_jacobian(start, n2: int):
     return None
 
 
-def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
+def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None, path=None):
     """(orbit, shooting problem, stage-1 Jacobian) of the final stage, through stage 1.
 
     Stage 1 starts from ``guess`` (pitch and parameters; those of ``start`` when it is given),
@@ -744,6 +868,11 @@ def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
         # continuation without lag states: stage 1 from the orbit's own state, parameters and Jacobian
         x1 = [start.v0[V_U], start.v0[V_W], start.v0[V_Q], start.pitch]
         orbit1 = _continue(base, x1, params0, free, J_start, 0.1 * tol)
+        if not orbit1.converged and orbit1.n_iterations < CONTINUATION_ITERATIONS and path is not None:
+            # diverged or a flight failed: the start was not near enough; the way from the start's scenario in
+            # steps (on the start's branch of orbits), else the caller trims from a cold start
+            homotopy = _homotopy(path, base, x1, params0, free, J_start, 0.1 * tol)
+            orbit1 = dataclasses.replace(homotopy, n_iterations=orbit1.n_iterations + homotopy.n_iterations)
         if not orbit1.converged and orbit1.n_iterations < CONTINUATION_ITERATIONS:
             # diverged or a flight failed: the start was not near enough, and where the path got to may lie near
             # another orbit of a family that folds close by; the caller trims from a cold start instead
@@ -797,7 +926,8 @@ def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None):
 
 
 def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict | None = None,
-         workers: int | None = None, start: "TrimResult | None" = None, fallback: bool = True) -> TrimResult:
+         workers: int | None = None, start: "TrimResult | None" = None, fallback: bool = True,
+         path=None) -> TrimResult:
     """Trim a scenario's periodic level flight by shooting over one flap period (see the module documentation).
 
     Parameters
@@ -835,6 +965,13 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         When the continuation from ``start`` fails, trim from a cold start (the cycle-averaged
         guess); with False, raise :class:`TrimError` instead (a caller that must stay on one
         branch of orbits, e.g. by bisecting its way).
+    path : callable, optional
+        ``path(λ)`` -> Scenario for λ in [0, 1]: the way from ``start``'s scenario (λ = 0) to
+        ``scenario`` (λ = 1), e.g. :meth:`ornithopter.studies.Study.case_scenario_at` of a study case.
+        When the continuation from ``start`` diverges (a start without lag states), the stage-1 orbit is
+        followed along it in steps (:data:`HOMOTOPY_STEP`, halved on failure down to
+        :data:`HOMOTOPY_MIN_STEP`, each step from the secant predictor of the last two) before
+        ``fallback``; ``TrimResult.homotopy_steps`` counts the steps.
 
     Returns
     -------
@@ -860,6 +997,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
     tol = scenario.trim_tolerance
     free = list(scenario.trim_free)
     continued = False
+    if path is not None and not callable(path):
+        raise InputError("path", path, "must be a callable giving the scenario at a fraction of the way")
     try:
         # stage 1: joints imposed exactly
         sc1 = joints_on_reference(scenario)
@@ -874,7 +1013,7 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
             try:
                 if sorted(start.parameters) != sorted(free):
                     raise TrimError("the orbit to continue from has other free parameters")
-                orbit, shoot, J1 = _stages(scenario, flow1, base, flow, joints, None, tol, start=start)
+                orbit, shoot, J1 = _stages(scenario, flow1, base, flow, joints, None, tol, start=start, path=path)
                 continued = True
             except (TrimError, InputError, RuntimeError, np.linalg.LinAlgError) as exc:
                 if not fallback:
@@ -910,7 +1049,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       floquet_states=_floquet_names(scenario.law, names, 0 if xf0 is None else xf0.size),
                       n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess or {}),
                       floquet=fq, xf0=None if xf0 is None else np.array(xf0), jacobian=orbit.jacobian,
-                      continued=continued, selection={"rule": "first", "orbits_found": None, "index": None})
+                      continued=continued, selection={"rule": "first", "orbits_found": None, "index": None},
+                      homotopy_steps=base.homotopy_steps if continued else 0)
 
 
 def select_orbit(candidates, rule: str, *, nearest=None, scale=None) -> int:

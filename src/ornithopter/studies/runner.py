@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import logging
@@ -68,7 +69,8 @@ def table_columns(study: Study) -> list[str]:
     ``case``, ``seed``, the varied parameters, ``status``, ``reason``, the trim
     (``trim.<free parameter>``, ``trim.pitch``, ``trim.u``, ``trim.w``, ``trim.q``,
     ``trim.stable``, ``trim.n_evaluations``, ``trim.cold_start``: trimmed from a cold start, not by
-    continuation from the nominal orbit), the kept summary metrics under their
+    continuation from the nominal orbit, ``trim.homotopy_steps``: steps of the continuation's homotopy
+    from the nominal values, 0 when it went straight), the kept summary metrics under their
     ``summary.json`` names (a per-joint metric as ``name.joint``, the Floquet
     moduli as ``floquet_moduli[k]``, by decreasing modulus), ``floquet_modulus_max`` and
     ``case_wall_time_s``.
@@ -79,7 +81,7 @@ def table_columns(study: Study) -> list[str]:
     cols = ["case", "seed", *study.parameter_names, "status", "reason"]
     if sc.trim_enabled:
         cols += [f"trim.{n}" for n in sc.trim_free] + ["trim.pitch", "trim.u", "trim.w", "trim.q", "trim.stable",
-                                                      "trim.n_evaluations", "trim.cold_start"]
+                                                      "trim.n_evaluations", "trim.cold_start", "trim.homotopy_steps"]
     for m in study.outputs or metric_names(sc, study.analysis):
         if m == "floquet_moduli":
             if study.floquet and sc.trim_enabled:
@@ -156,15 +158,17 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         # Floquet multipliers by blocks where the law allows (the same multipliers, fewer flights)
         floquet = "blocks" if study.floquet else False
         start = _nominal_orbit(study, threads=threads) if sc.trim_enabled else None
+        # where the continuation from the nominal orbit diverges, the way from the nominal values in steps
+        path = functools.partial(study.case_scenario_at, case)
         if study.analysis == "trim" and sc.trim_enabled:
             t0 = time.perf_counter()
-            tr = trim(sc, floquet=floquet, workers=threads, start=start)
+            tr = trim(sc, floquet=floquet, workers=threads, start=start, path=path)
             fm = tr.floquet_multipliers
             summary = {"trim_residual": float(tr.residual), "wall_time_s": time.perf_counter() - t0,
                        "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm]}
             status, reason = "completed", "trimmed"
         else:  # the flight fly() flies: gusts, turbulence and the autopilot of the scenario included
-            run = fly(sc, floquet=floquet, workers=threads, trim_start=start)
+            run = fly(sc, floquet=floquet, workers=threads, trim_start=start, trim_path=path)
             tr = run.trim
             summary = run.summary(diagnostics=False)  # a row keeps metrics only (metric_names)
             status, reason = run.result.status, run.result.reason
@@ -174,7 +178,7 @@ def run_case(study: Study, case: int, *, threads: int = 1):
             row.update({f"trim.{k}": float(v) for k, v in tr.parameters.items()})
             row.update({"trim.pitch": float(tr.pitch), "trim.u": float(tr.v0[V_U]), "trim.w": float(tr.v0[V_W]),
                         "trim.q": float(tr.v0[V_Q]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations,
-                        "trim.cold_start": not tr.continued})
+                        "trim.cold_start": not tr.continued, "trim.homotopy_steps": tr.homotopy_steps})
         _metrics(study, row, summary)
     except TrimError as exc:
         row.update(status="no_trim", reason=str(exc))
@@ -335,7 +339,7 @@ def _table(study: Study, rows: dict[int, dict]) -> pd.DataFrame:
             df[c] = df[c].astype("boolean")
         elif c in ("case", "seed"):
             df[c] = df[c].astype("uint64" if c == "seed" else "int64")
-        elif c == "trim.n_evaluations":
+        elif c in ("trim.n_evaluations", "trim.homotopy_steps"):
             df[c] = df[c].astype("Int64")
         else:
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)

@@ -135,6 +135,41 @@ class Study:
 
         return apply_values(self.scenario, self.parameters, self.values[case])
 
+    def case_scenario_at(self, case: int, fraction: float):
+        """The scenario a fraction of the way from the nominal one to case ``case``'s.
+
+        Every varied parameter at ``nominal + fraction * (value - nominal)`` (its nominal
+        value: the base scenario's for ``set``, 1 for ``scale``): the way a trim's homotopy
+        follows from the nominal orbit to the case's (``trim(..., path=...)``).
+
+        Parameters
+        ----------
+        case : int
+            0-based index of the case.
+        fraction : float
+            0: the nominal values, 1: the case's (:meth:`case_scenario`).
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        InputError
+            When the values break a rule.
+
+        >>> study = load_study("paper_monte_carlo_small")
+        >>> mass = study.scenario.vehicle.body("fuselage").mass
+        >>> half = study.case_scenario_at(1, 0.5).vehicle.body("fuselage").mass
+        >>> bool(abs(half / mass - (1.0 + study.values[1, 0]) / 2.0) < 1e-12)
+        True
+        """
+        from .paths import apply_values
+
+        nominal = np.array([p.nominal for p in self.parameters], dtype=float)
+        values = nominal + float(fraction) * (np.asarray(self.values[case], dtype=float) - nominal)
+        return apply_values(self.scenario, self.parameters, values)
+
     def fingerprint(self) -> str:
         """SHA-256 of what decides the results: base scenario, run settings and every case's values."""
         body = {"scenario": self.scenario.to_dict(), "vehicle": repr(self.scenario.vehicle),
