@@ -123,6 +123,18 @@ def test_local_cluster_gives_the_serial_table(serial_table, study_file, client, 
 
 
 @pytest.mark.cluster
+def test_the_local_cluster_run_study_starts_gives_the_serial_table(serial_table, study_file):
+    """run_study's own cluster: on Linux its workers are forked from this process (LOCAL_START_METHOD)."""
+    from ornithopter.studies.runner import LOCAL_START_METHOD, _local_cluster_config
+
+    config = _local_cluster_config()
+    if sys.platform.startswith("linux"):
+        assert config["distributed.worker.multiprocessing-method"] == LOCAL_START_METHOD == "fork"
+    assert config["distributed.nanny.pre-spawn-environ"]["NUMBA_NUM_THREADS"] == 1
+    _same(run_study(study_file, workers=2), serial_table)
+
+
+@pytest.mark.cluster
 def test_killing_a_worker_loses_no_finished_case(serial_table, study_file, client, tmp_path):
     out = tmp_path / "out"
     result = {}

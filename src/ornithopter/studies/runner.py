@@ -8,8 +8,10 @@ import hashlib
 import json
 import logging
 import math
+import multiprocessing
 import os
 import re
+import sys
 import time
 import warnings
 import weakref
@@ -57,6 +59,12 @@ LOCAL_CLUSTER_CONFIG = {
 #: Name of the result set (``manifest.json``, :mod:`ornithopter.results`) holding ``results.parquet`` and
 #: ``results.csv``.
 RESULT_SET = "sweep"
+
+#: Start method of the local cluster's worker processes where the platform has it and it is safe (Linux): a
+#: forked worker starts with the package already imported (a spawned one imports it again, ≈ 2 s of CPU each)
+#: and ends without the interpreter's teardown (a spawned worker that imported the package takes 1.5–2 s to
+#: close); elsewhere Dask's default (spawn). Measured in ``benchmarks/README.md``, Sweeps.
+LOCAL_START_METHOD = "fork"
 #: Temporaries of atomic writes (``.<stem>.<random>.tmp<suffix>``) a killed run may leave in ``cases/``.
 _TEMPORARY = re.compile(r"^\..+\.tmp(\.[A-Za-z0-9]+)?$")
 
@@ -640,13 +648,17 @@ def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) 
 
 
 def _local_cluster_config() -> dict:
-    """:data:`LOCAL_CLUSTER_CONFIG`, the worker environment merged over the one Dask already sets."""
+    """:data:`LOCAL_CLUSTER_CONFIG`, the worker environment merged over the one Dask already sets, and the workers'
+    start method (:data:`LOCAL_START_METHOD` on Linux)."""
     import dask
     import distributed  # noqa: F401  (loads the defaults of the distributed.* settings)
 
     env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
     env.update(LOCAL_CLUSTER_CONFIG["distributed.nanny.pre-spawn-environ"])
-    return {**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": env}
+    config = {**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": env}
+    if sys.platform.startswith("linux") and LOCAL_START_METHOD in multiprocessing.get_all_start_methods():
+        config["distributed.worker.multiprocessing-method"] = LOCAL_START_METHOD
+    return config
 
 
 def _lost(study, case, exc) -> dict:
