@@ -49,7 +49,8 @@ previous release: a cold trim, the full monodromy), and the rest of the case
 multipliers — the 5 s flight and the setups). ``--json FILE`` writes
 ``cases``, ``workers``, ``wall_s``, ``per_case_s``, ``trim_s_mean``,
 ``floquet_s_mean`` and ``cold_trims`` (cases trimmed from a cold start: every
-trimmed case in a tree without continuation), ``flights_per_case`` (the mean
+trimmed case in a tree without continuation), ``homotopy_cases`` (cases the
+continuation's homotopy trimmed; null in a tree without it), ``flights_per_case`` (the mean
 one-period flights of a case's trim and Floquet multipliers), with the load
 average, the serial figures when run, and the tree's path.
 ``--floquet-check K`` (this tree only) compares, on the first K cases, the
@@ -63,6 +64,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
+import inspect
 import logging
 import os
 import platform
@@ -163,8 +166,11 @@ def _breakdown(study, k: int) -> dict:
 
         extra, floquet = {"start": _nominal_orbit(study)}, "blocks"
     trims, floquets, rests, cold = [], [], [], 0
+    homotopy = warm and "path" in inspect.signature(trim).parameters
     for case in range(k):
         sc = study.case_scenario(case)
+        if homotopy:
+            extra["path"] = functools.partial(study.case_scenario_at, case)
         try:
             t0 = time.perf_counter()
             tr = trim(sc, floquet=False, workers=1, **extra)
@@ -232,6 +238,14 @@ def _cold_trims(table) -> int:
     if "trim.cold_start" in table:
         return int(table["trim.cold_start"].fillna(False).astype(bool).sum())
     return int(table["trim.n_evaluations"].notna().sum())
+
+
+def _homotopies(table) -> int | None:
+    """Cases trimmed by the continuation's homotopy from the nominal values (``trim.homotopy_steps`` > 0), None
+    in a tree without it."""
+    if "trim.homotopy_steps" not in table:
+        return None
+    return int((table["trim.homotopy_steps"].fillna(0).astype(int) > 0).sum())
 
 
 def _flights(table) -> float | None:
@@ -311,7 +325,7 @@ def _both(args, study, sample, n: int, k: int) -> dict:
               f"{np.mean(dask['case_wall_time_s']):.3f} s; completed {done}/{n}")
         return {"wall_s": t_dask, "per_case_s": t_dask / n, "cpu_s": c_dask, "completed": done,
                 "case_wall_s_mean": float(np.mean(dask["case_wall_time_s"])), "cold_trims": _cold_trims(dask),
-                "flights_per_case": _flights(dask)}
+                "homotopy_cases": _homotopies(dask), "flights_per_case": _flights(dask)}
     with tempfile.TemporaryDirectory() as tmp:
         serial, t_serial, c_serial = _timed(f"serial, one process ({k} cases)",
                                             lambda: run_study(sample, f"{tmp}/serial", serial=True))
@@ -342,7 +356,8 @@ def _both(args, study, sample, n: int, k: int) -> dict:
     return {"wall_s": t_dask, "per_case_s": t_dask / n, "case_wall_s_mean": float(np.mean(cost)),
             "serial_wall_s": t_ser_all, "serial_cases": k,
             "serial_per_case_s": t_serial / k, "cpu_s": c_dask, "completed": int((dask["status"] == "completed").sum()),
-            "tables_identical": bool(same), "cold_trims": _cold_trims(dask), "flights_per_case": _flights(dask)}
+            "tables_identical": bool(same), "cold_trims": _cold_trims(dask), "homotopy_cases": _homotopies(dask),
+            "flights_per_case": _flights(dask)}
 
 
 if __name__ == "__main__":

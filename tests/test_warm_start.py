@@ -192,38 +192,37 @@ def test_continuation_flies_its_far_steps_at_the_loose_tolerance(study, nominal,
 
 
 @pytest.mark.slow
-def test_a_case_where_the_continuation_diverges_falls_back_to_the_cold_trim(study, nominal):
-    """Case 18: the continuation's residual grows more than tenfold on a step. The orbit family folds near this
-    case (other orbits, twist gains 0.0441 and 0.0528, lie close by) and where the diverging path got to may lie
-    near any of them: the case is trimmed from a cold start instead, to the cold trim's orbit (twist gain 0.0500),
-    and the row records the cold start."""
-    sc = study.case_scenario(18)
-    warm = trim(sc, floquet=False, start=nominal, workers=2)
+def test_a_case_where_the_continuation_and_the_homotopy_fail_falls_back_to_the_cold_trim(study, nominal):
+    """Case 23: the continuation's residual grows more than tenfold on a step, and the homotopy from the nominal
+    values stops a quarter of the way (the branch through the nominal orbit turns back there): the case is
+    trimmed from a cold start, and the row records the cold start."""
+    sc = study.case_scenario(23)
+    path = functools.partial(study.case_scenario_at, 23)
+    warm = trim(sc, floquet=False, start=nominal, path=path, workers=2)
     cold = trim(sc, floquet=False, workers=2)
-    assert not warm.continued and not cold.continued
-    with pytest.raises(TrimError, match="continuation from the nearby orbit stopped"):
-        trim(sc, floquet=False, start=nominal, fallback=False, workers=2)
+    assert not warm.continued and not cold.continued and warm.homotopy_steps == 0
+    with pytest.raises(TrimError, match="homotopy from the nearby orbit's scenario stopped"):
+        trim(sc, floquet=False, start=nominal, path=path, fallback=False, workers=2)
     for name in sc.trim_free:
         assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-9)
-    assert warm.parameters["wing.twist_gain"] == pytest.approx(0.0500, abs=1e-3)
     np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-8)
 
 
 def test_case_scenario_at_runs_from_the_nominal_scenario_to_the_case(study):
-    case = study.case_scenario(8)
-    assert repr(study.case_scenario_at(8, 1.0).vehicle) == repr(case.vehicle)
-    assert study.case_scenario_at(8, 1.0).to_dict() == case.to_dict()
-    assert repr(study.case_scenario_at(8, 0.0).vehicle) == repr(study.scenario.vehicle)
+    case = study.case_scenario(14)
+    assert repr(study.case_scenario_at(14, 1.0).vehicle) == repr(case.vehicle)
+    assert study.case_scenario_at(14, 1.0).to_dict() == case.to_dict()
+    assert repr(study.case_scenario_at(14, 0.0).vehicle) == repr(study.scenario.vehicle)
     mass = study.scenario.vehicle.body("fuselage").mass
-    quarter = study.case_scenario_at(8, 0.25).vehicle.body("fuselage").mass
-    assert quarter == pytest.approx(mass * (1.0 + 0.25 * (study.values[8, 0] - 1.0)), rel=1e-14)
+    quarter = study.case_scenario_at(14, 0.25).vehicle.body("fuselage").mass
+    assert quarter == pytest.approx(mass * (1.0 + 0.25 * (study.values[14, 0] - 1.0)), rel=1e-14)
 
 
 @pytest.fixture(scope="module")
 def homotopy_case(study, nominal):
-    """Case 8, where the continuation straight from the nominal orbit diverges: by the homotopy and cold."""
-    sc = study.case_scenario(8)
-    path = functools.partial(study.case_scenario_at, 8)
+    """Case 14, where the continuation straight from the nominal orbit diverges: by the homotopy and cold."""
+    sc = study.case_scenario(14)
+    path = functools.partial(study.case_scenario_at, 14)
     warm = trim(sc, floquet=False, start=nominal, fallback=False, path=path, workers=2)
     cold = trim(sc, floquet=False, workers=2)
     return sc, warm, cold
@@ -243,21 +242,25 @@ def test_a_diverging_continuation_is_finished_by_the_homotopy_on_the_cold_trims_
     assert warm.n_evaluations < cold.n_evaluations
 
 
-def test_the_homotopy_keeps_case_18_on_the_nominal_orbits_branch(study, nominal):
-    """Case 18: the cold trim reaches the orbit of twist gain 0.0500 (test above), the homotopy from the nominal
-    orbit the one of 0.0441 of the branch it follows (the orbit family folds near this case)."""
+def test_case_18_stays_on_the_nominal_orbits_branch(study, nominal):
+    """Case 18: the orbit family folds near this case (orbits of twist gains 0.0441, 0.0500 and 0.0528 lie close
+    by). The cold trim reaches 0.0500; the continuation from the nominal orbit (its rejected steps keep it from
+    diverging) and the homotopy from the nominal values (the way it took before the rejections) both reach 0.0441,
+    on the branch through the nominal orbit."""
     sc = study.case_scenario(18)
     tr = trim(sc, floquet=False, start=nominal, fallback=False, path=functools.partial(study.case_scenario_at, 18),
               workers=2)
-    assert tr.continued and tr.homotopy_steps >= 2 and tr.residual < sc.trim_tolerance
+    assert tr.continued and tr.residual < sc.trim_tolerance
     assert tr.parameters["wing.twist_gain"] == pytest.approx(0.0441, abs=2e-4)
+    cold = trim(sc, floquet=False, workers=2)
+    assert cold.parameters["wing.twist_gain"] == pytest.approx(0.0500, abs=2e-4)
 
 
 def test_a_study_case_records_its_homotopy(study):
-    small = dataclasses.replace(study, values=study.values[:9], seeds=study.seeds[:9], analysis="trim")
-    row, _ = run_case(small, 8)
+    small = dataclasses.replace(study, values=study.values[:15], seeds=study.seeds[:15], analysis="trim")
+    row, _ = run_case(small, 14)
     assert row["status"] == "completed"
     assert row["trim.cold_start"] is False and row["trim.homotopy_steps"] >= 2
-    assert row["trim.wing.twist_gain"] == pytest.approx(0.02931, abs=1e-5)  # the cold trim's orbit
+    assert row["trim.wing.twist_gain"] == pytest.approx(0.030333, abs=1e-5)  # the cold trim's orbit
     row, _ = run_case(small, 1)
     assert row["trim.cold_start"] is False and row["trim.homotopy_steps"] == 0

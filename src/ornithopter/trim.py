@@ -544,9 +544,16 @@ def _solve(shoot, x0, params, free, tol, max_iter, J=None):
 CONTINUATION_ITERATIONS = 20
 
 #: A continuation step whose residual grows more than this many times ends the continuation (the start was not
-#: near enough): the case is trimmed from a cold start instead (``TrimResult.continued`` False), not from the
-#: point reached, which may lie near another orbit where the family folds.
+#: near enough): the case is trimmed by the homotopy from the start's scenario (``trim(..., path=...)``), else
+#: from a cold start (``TrimResult.continued`` False), not from the point reached, which may lie near another
+#: orbit where the family folds.
 CONTINUATION_DIVERGED = 10.0
+
+#: Steps of one continuation whose residual does not fall (but grows less than :data:`CONTINUATION_DIVERGED`
+#: times) that are rejected: the point stays, the step's residual corrects the Broyden Jacobian, and the next
+#: step is solved from it. Over cases 0-71 of ``paper_monte_carlo`` 3 rejections took 20.9 trim flights a case
+#: against 24.1 with none (the homotopy included; the same orbit in every case, 3 cold fallbacks both ways).
+CONTINUATION_REJECTIONS = 3
 
 #: While the continuation's residual (max-norm) is above :data:`LOOSE_UNTIL`, its flights run at the relative
 #: tolerance :data:`LOOSE_RTOL` (when looser than the scenario's; the absolute tolerance scaled alike): their
@@ -560,11 +567,13 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
 
     Every step is the full Newton step of the current Jacobian, which Broyden's
     ("good") update corrects by the residual change it measured; no Jacobian is
-    formed by finite differences. Broyden's method converges superlinearly
+    formed by finite differences. A step whose residual does not fall is
+    rejected (at most :data:`CONTINUATION_REJECTIONS` times): the point stays
+    and the corrected Jacobian gives the next step. Broyden's method converges superlinearly
     once near the orbit; from a nearby scenario's orbit the first steps gain
     less where the residual is strongly nonlinear in the parameters (the
-    paper's Monte Carlo cases, a few per cent from the nominal one, take 7–57
-    flights, 19 on average over the first 24, the fallback included). It
+    paper's Monte Carlo cases, a few per cent from the nominal one, take 8–33
+    flights where it converges). It
     stops when the residual's max-norm is at most ``tol``, when a flight fails
     or the residual grows more than :data:`CONTINUATION_DIVERGED` times (the
     start was not near enough), or after ``max_iter`` steps. While the
@@ -616,6 +625,7 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
     J = np.array(J, dtype=float)
     r, aux = residual(z, loose)
     evaluations, iterations = 1, 0
+    rejected = 0
     norm = np.inf if r is None else float(np.abs(r).max())
     use_loose = loose is not None  # the next flight at the loose tolerance
     tight = not use_loose or not final  # r is the residual of a flight at the tolerance that decides convergence
@@ -633,6 +643,11 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
         evaluations += 1
         iterations += 1
         norm1 = np.inf if r1 is None else float(np.abs(r1).max())
+        if r1 is not None and norm <= norm1 < CONTINUATION_DIVERGED * norm and rejected < CONTINUATION_REJECTIONS:
+            # no gain: the step is rejected, its residual still corrects the Jacobian for the next from the same point
+            J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
+            rejected += 1
+            continue
         if not norm1 < CONTINUATION_DIVERGED * norm:
             break
         J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
