@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import logging
 import math
+import multiprocessing
 import os
 import re
+import sys
 import time
 import warnings
 import weakref
@@ -56,6 +59,12 @@ LOCAL_CLUSTER_CONFIG = {
 #: Name of the result set (``manifest.json``, :mod:`ornithopter.results`) holding ``results.parquet`` and
 #: ``results.csv``.
 RESULT_SET = "sweep"
+
+#: Start method of the local cluster's worker processes where the platform has it and it is safe (Linux): a
+#: forked worker starts with the package already imported (a spawned one imports it again, ≈ 2 s of CPU each)
+#: and ends without the interpreter's teardown (a spawned worker that imported the package takes 1.5–2 s to
+#: close); elsewhere Dask's default (spawn). Measured in ``benchmarks/README.md``, Sweeps.
+LOCAL_START_METHOD = "fork"
 #: Temporaries of atomic writes (``.<stem>.<random>.tmp<suffix>``) a killed run may leave in ``cases/``.
 _TEMPORARY = re.compile(r"^\..+\.tmp(\.[A-Za-z0-9]+)?$")
 
@@ -68,7 +77,8 @@ def table_columns(study: Study) -> list[str]:
     ``case``, ``seed``, the varied parameters, ``status``, ``reason``, the trim
     (``trim.<free parameter>``, ``trim.pitch``, ``trim.u``, ``trim.w``, ``trim.q``,
     ``trim.stable``, ``trim.n_evaluations``, ``trim.cold_start``: trimmed from a cold start, not by
-    continuation from the nominal orbit), the kept summary metrics under their
+    continuation from the nominal orbit, ``trim.homotopy_steps``: steps of the continuation's homotopy
+    from the nominal values, 0 when it went straight), the kept summary metrics under their
     ``summary.json`` names (a per-joint metric as ``name.joint``, the Floquet
     moduli as ``floquet_moduli[k]``, by decreasing modulus), ``floquet_modulus_max`` and
     ``case_wall_time_s``.
@@ -79,7 +89,7 @@ def table_columns(study: Study) -> list[str]:
     cols = ["case", "seed", *study.parameter_names, "status", "reason"]
     if sc.trim_enabled:
         cols += [f"trim.{n}" for n in sc.trim_free] + ["trim.pitch", "trim.u", "trim.w", "trim.q", "trim.stable",
-                                                      "trim.n_evaluations", "trim.cold_start"]
+                                                      "trim.n_evaluations", "trim.cold_start", "trim.homotopy_steps"]
     for m in study.outputs or metric_names(sc, study.analysis):
         if m == "floquet_moduli":
             if study.floquet and sc.trim_enabled:
@@ -156,15 +166,17 @@ def run_case(study: Study, case: int, *, threads: int = 1):
         # Floquet multipliers by blocks where the law allows (the same multipliers, fewer flights)
         floquet = "blocks" if study.floquet else False
         start = _nominal_orbit(study, threads=threads) if sc.trim_enabled else None
+        # where the continuation from the nominal orbit diverges, the way from the nominal values in steps
+        path = functools.partial(study.case_scenario_at, case)
         if study.analysis == "trim" and sc.trim_enabled:
             t0 = time.perf_counter()
-            tr = trim(sc, floquet=floquet, workers=threads, start=start)
+            tr = trim(sc, floquet=floquet, workers=threads, start=start, path=path)
             fm = tr.floquet_multipliers
             summary = {"trim_residual": float(tr.residual), "wall_time_s": time.perf_counter() - t0,
                        "floquet_moduli": None if fm is None else [float(abs(z)) for z in fm]}
             status, reason = "completed", "trimmed"
         else:  # the flight fly() flies: gusts, turbulence and the autopilot of the scenario included
-            run = fly(sc, floquet=floquet, workers=threads, trim_start=start)
+            run = fly(sc, floquet=floquet, workers=threads, trim_start=start, trim_path=path)
             tr = run.trim
             summary = run.summary(diagnostics=False)  # a row keeps metrics only (metric_names)
             status, reason = run.result.status, run.result.reason
@@ -174,7 +186,7 @@ def run_case(study: Study, case: int, *, threads: int = 1):
             row.update({f"trim.{k}": float(v) for k, v in tr.parameters.items()})
             row.update({"trim.pitch": float(tr.pitch), "trim.u": float(tr.v0[V_U]), "trim.w": float(tr.v0[V_W]),
                         "trim.q": float(tr.v0[V_Q]), "trim.stable": tr.stable, "trim.n_evaluations": tr.n_evaluations,
-                        "trim.cold_start": not tr.continued})
+                        "trim.cold_start": not tr.continued, "trim.homotopy_steps": tr.homotopy_steps})
         _metrics(study, row, summary)
     except TrimError as exc:
         row.update(status="no_trim", reason=str(exc))
@@ -335,7 +347,7 @@ def _table(study: Study, rows: dict[int, dict]) -> pd.DataFrame:
             df[c] = df[c].astype("boolean")
         elif c in ("case", "seed"):
             df[c] = df[c].astype("uint64" if c == "seed" else "int64")
-        elif c == "trim.n_evaluations":
+        elif c in ("trim.n_evaluations", "trim.homotopy_steps"):
             df[c] = df[c].astype("Int64")
         else:
             df[c] = pd.to_numeric(df[c], errors="coerce").astype(float)
@@ -636,13 +648,17 @@ def _run_dask(study, todo, finished, *, client, scheduler, workers, chunk_size) 
 
 
 def _local_cluster_config() -> dict:
-    """:data:`LOCAL_CLUSTER_CONFIG`, the worker environment merged over the one Dask already sets."""
+    """:data:`LOCAL_CLUSTER_CONFIG`, the worker environment merged over the one Dask already sets, and the workers'
+    start method (:data:`LOCAL_START_METHOD` on Linux)."""
     import dask
     import distributed  # noqa: F401  (loads the defaults of the distributed.* settings)
 
     env = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
     env.update(LOCAL_CLUSTER_CONFIG["distributed.nanny.pre-spawn-environ"])
-    return {**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": env}
+    config = {**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": env}
+    if sys.platform.startswith("linux") and LOCAL_START_METHOD in multiprocessing.get_all_start_methods():
+        config["distributed.worker.multiprocessing-method"] = LOCAL_START_METHOD
+    return config
 
 
 def _lost(study, case, exc) -> dict:
