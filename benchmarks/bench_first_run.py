@@ -20,11 +20,16 @@ records, for each run, the CPU seconds Numba spent compiling (or loading)
 each function (a ``numba:compile`` event listener in the process; exclusive
 of the functions it compiled in turn) as ``compile_s`` (total) and
 ``compile`` (each function of 0.05 s or more, by qualified name).
+``--warm-rounds N`` adds N rounds of the second run alone (the trees
+alternating, each on the cache its last round compiled), recorded as run 2 of
+rounds ``rounds + 1 ...``: the second run's ratio is then a median over more
+rounds without compiling again.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -104,6 +109,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--compile", action="store_true", help="record the compile time per function (a listener)")
+    ap.add_argument("--warm-rounds", type=int, default=0, metavar="N",
+                    help="then N more rounds of the second run only, each tree on its last round's cache")
     ap.add_argument("--keep", type=Path, help="write each run's outputs under this folder (TREE_rR_runK)")
     args = ap.parse_args(argv)
     trees = [("other", sys.executable, args.other)] if args.other else []
@@ -115,27 +122,39 @@ def main(argv=None) -> int:
     if not args.python or args.this:
         trees.append(("this", sys.executable, HERE))
     runs = []
-    for r in range(1, args.rounds + 1):
-        for name, python, src in trees:
-            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
-                out = str(args.keep) if args.keep else tmp
-                for k in (1, 2):
-                    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-                    listen = os.path.join(cache, "compile.json") if args.compile else None
-                    rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen)
-                    row = {"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
-                           "cpu_s": round(cpu, 2), "load": load}
-                    if listen and os.path.exists(listen):
-                        with open(listen, encoding="utf-8") as fh:
-                            spent = json.load(fh)
-                        os.remove(listen)
-                        row["compile_s"] = round(sum(spent.values()), 2)
-                        row["compile"] = {f: round(v, 2) for f, v in sorted(spent.items(), key=lambda kv: -kv[1])
-                                          if v >= 0.05}
-                    runs.append(row)
-                    extra = f", compile {row['compile_s']:6.1f} s" if "compile_s" in row else ""
-                    print(f"{name:6} round {r} run {k}: rc {rc}, wall {wall:6.1f} s, cpu {cpu:6.1f} s{extra} "
-                          f"(load {load})", flush=True)
+
+    def record(name, python, src, cache, out, r, k):
+        load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+        listen = os.path.join(cache, "compile.json") if args.compile else None
+        rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen)
+        row = {"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
+               "cpu_s": round(cpu, 2), "load": load}
+        if listen and os.path.exists(listen):
+            with open(listen, encoding="utf-8") as fh:
+                spent = json.load(fh)
+            os.remove(listen)
+            row["compile_s"] = round(sum(spent.values()), 2)
+            row["compile"] = {f: round(v, 2) for f, v in sorted(spent.items(), key=lambda kv: -kv[1])
+                              if v >= 0.05}
+        runs.append(row)
+        extra = f", compile {row['compile_s']:6.1f} s" if "compile_s" in row else ""
+        print(f"{name:6} round {r} run {k}: rc {rc}, wall {wall:6.1f} s, cpu {cpu:6.1f} s{extra} "
+              f"(load {load})", flush=True)
+
+    with contextlib.ExitStack() as keep:
+        last = {}   # each tree's cache of its last round (for --warm-rounds)
+        for r in range(1, args.rounds + 1):
+            for name, python, src in trees:
+                cache = keep.enter_context(tempfile.TemporaryDirectory())
+                last[name] = cache
+                with tempfile.TemporaryDirectory() as tmp:
+                    out = str(args.keep) if args.keep else tmp
+                    for k in (1, 2):
+                        record(name, python, src, cache, out, r, k)
+        for r in range(args.rounds + 1, args.rounds + args.warm_rounds + 1):
+            for name, python, src in trees:
+                with tempfile.TemporaryDirectory() as tmp:
+                    record(name, python, src, last[name], str(args.keep) if args.keep else tmp, r, 2)
     summary = ratios(runs, [t[0] for t in trees])
     for key, value in summary.items():
         print(f"{key}: {value}")

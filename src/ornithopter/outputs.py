@@ -13,12 +13,14 @@ never write figures or pages themselves.
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 from ._files import atomic_write_text
 from .results import prepare_output, result_set, to_json
 
-__all__ = ["save_flight"]
+__all__ = ["save_flight", "preload_writers"]
 
 #: The figures of a flight, by file stem.
 FIGURES = ("flight_path", "longitudinal", "lateral", "joints")
@@ -50,10 +52,63 @@ def save_flight(run, folder, *, figures: bool = True) -> dict[str, Path]:
         ``folder`` is a file, passes through one, or cannot be created or written.
     """
     folder = prepare_output(folder, option="folder")
+    _join_preload()   # no import half done in another thread when the figures' process is forked
     with result_set(folder, "simulate", inputs={"scenario": run.scenario.source,
                                                 "vehicle": run.scenario.vehicle_source}) as stage:
         staged = _write(run, stage, figures)
     return {k: folder / Path(p).relative_to(stage) for k, p in staged.items()}
+
+
+#: The modules :func:`save_flight` writes with: the dataset and its netCDF engine, then the figures and the 3-D view.
+_DATA_MODULES = ("xarray", "netCDF4", "ornithopter.sim.dataset")
+_FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.backends.backend_svg",
+                   "ornithopter.plots.flight", "ornithopter.plots.plausibility", "ornithopter.viewer")
+
+#: The thread of the last :func:`preload_writers`, joined before a process is forked.
+_preload = None
+
+
+def preload_writers(*, figures: bool = True):
+    """Import the modules :func:`save_flight` writes with, in a background thread.
+
+    Started before a flight, the imports (≈ 1 s of CPU: xarray, netCDF4,
+    Matplotlib's Agg and SVG backends) run on a second core while the flight's
+    compiled integrator runs without the GIL. Nothing is written and nothing
+    changes but what ``sys.modules`` holds; an import that fails here is left
+    to fail (or not) where it is used. :func:`save_flight` waits for the thread
+    before it writes.
+
+    Parameters
+    ----------
+    figures : bool
+        Also the figures' and the 3-D view's modules.
+
+    Returns
+    -------
+    threading.Thread
+        The started (daemon) thread.
+    """
+    import importlib
+    import threading
+
+    names = _DATA_MODULES + (_FIGURE_MODULES if figures else ())
+
+    def load():
+        for name in names:
+            try:
+                importlib.import_module(name)
+            except Exception:   # noqa: BLE001 - the writer imports it again and reports
+                pass
+
+    global _preload
+    _preload = threading.Thread(target=load, name="ornithopter-preload", daemon=True)
+    _preload.start()
+    return _preload
+
+
+def _join_preload() -> None:
+    if _preload is not None:
+        _preload.join()
 
 
 def _sensor_table(run) -> dict:
@@ -76,33 +131,179 @@ def _write_sensors(run, path: Path) -> Path:
     return path
 
 
+def _figure_jobs(run, folder: Path) -> list[tuple[str, Path, object]]:
+    """The figures of a flight: (stem, PNG path, function building the figure), in the order they are listed."""
+    from .plots.flight import plot_flight_path, plot_joints, plot_lateral, plot_longitudinal
+    from .plots.plausibility import plot_plausibility
+
+    builders = {
+        "flight_path": lambda: plot_flight_path(run.result, run.setup.vehicle),
+        "longitudinal": lambda: plot_longitudinal(run.result),
+        "lateral": lambda: plot_lateral(run.result),
+        "joints": lambda: plot_joints(run.result),
+        "plausibility": lambda: plot_plausibility(run.plausibility),
+    }
+    return [(name, folder / f"{name}.png", build) for name, build in builders.items()]
+
+
 def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
     from .sim.dataset import write_netcdf
 
     paths = dict(run.result.save(folder))
-    dataset = run.to_xarray()
-    paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
-    if run.scenario.sensors is not None:
-        paths["sensors"] = _write_sensors(run, folder / "sensors.csv")
-    spath = folder / "summary.json"
-    atomic_write_text(spath, to_json(run.summary(), indent=2) + "\n")
-    paths["summary"] = spath
-    if figures:
-        from .plots import save_figure
-        from .plots.flight import plot_flight_path, plot_joints, plot_lateral, plot_longitudinal
-        from .plots.plausibility import plot_plausibility
-        from .viewer import save_html
+    jobs = _figure_jobs(run, folder) if figures else []
+    # the figures (most of the run's output time) are drawn by a second process while this one writes the data
+    # files and the 3-D view, then both take the figures that are left
+    with _FigureWriter(jobs) as writer:
+        dataset = run.to_xarray()
+        paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
+        if run.scenario.sensors is not None:
+            paths["sensors"] = _write_sensors(run, folder / "sensors.csv")
+        spath = folder / "summary.json"
+        atomic_write_text(spath, to_json(run.summary(), indent=2) + "\n")
+        paths["summary"] = spath
+        if figures:
+            from .viewer import save_html
 
-        figs = {
-            "flight_path": plot_flight_path(run.result, run.setup.vehicle),
-            "longitudinal": plot_longitudinal(run.result),
-            "lateral": plot_lateral(run.result),
-            "joints": plot_joints(run.result),
-            "plausibility": plot_plausibility(run.plausibility),
-        }
-        for name, fig in figs.items():
-            p = folder / f"{name}.png"
-            save_figure(fig, p)
-            paths[name] = p
-        paths["view"] = save_html(folder / "flight.html", dataset, run.setup.vehicle)
+            view = save_html(folder / "flight.html", dataset, run.setup.vehicle)
+        writer.finish()
+    paths.update({name: png for name, png, _ in jobs})
+    if figures:
+        paths["view"] = view
     return paths
+
+
+def _can_fork() -> bool:
+    """Whether a second process may be forked here: Linux, two cores or more, the main thread of a non-daemon process."""
+    import multiprocessing
+    import threading
+
+    if not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods():
+        return False
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return (cores > 1 and threading.current_thread() is threading.main_thread()
+            and not multiprocessing.current_process().daemon)
+
+
+class _FigureWriter:
+    """Draw and save figures (PNG + SVG, :func:`ornithopter.plots.save_figure`) in this process and a forked one.
+
+    Entering the block forks a process that draws the figures one after the other
+    while the block's own work runs in this one; :meth:`finish` then draws, here,
+    the figures that no process has taken yet and waits for the other. Each figure
+    is taken by exactly one process (a shared counter), so each file is written
+    once, atomically (a temporary name, then renamed). An error in either process
+    is raised by :meth:`finish` (the one of the first figure in ``jobs`` order
+    when both failed; the other process's traceback is added as a note). Leaving
+    the block with an exception ends the other process. Where no process can be
+    forked (one core, not Linux, a thread other than the main one, a daemonic
+    process) the figures are all drawn here by :meth:`finish`.
+
+    Parameters
+    ----------
+    jobs : list of (str, Path, callable)
+        Each figure's name, PNG path (the SVG beside it) and a function returning the figure.
+    """
+
+    def __init__(self, jobs):
+        self.jobs = list(jobs)
+        self._proc = None
+        self._next = None
+        self._reader = None
+
+    def __enter__(self):
+        if len(self.jobs) > 1 and _can_fork():
+            import multiprocessing
+
+            ctx = multiprocessing.get_context("fork")
+            self._next = ctx.Value("i", 0)
+            self._reader, writer = ctx.Pipe(duplex=False)
+            sys.stdout.flush()   # the forked process must not write this one's buffered output again
+            sys.stderr.flush()
+            self._proc = ctx.Process(target=self._child, args=(writer,), name="ornithopter-figures", daemon=True)
+            self._proc.start()
+            writer.close()
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if self._proc is not None and kind is not None:
+            self._stop()
+        return False
+
+    def _take(self) -> int:
+        if self._next is None:
+            k = getattr(self, "_k", 0)
+            self._k = k + 1
+            return k
+        with self._next.get_lock():
+            k = self._next.value
+            self._next.value = k + 1
+        return k
+
+    def _work(self) -> tuple[int, BaseException] | None:
+        """Draw figures until none is left; (index, error) of the first that failed, or None."""
+        from .plots import save_figure
+
+        while (k := self._take()) < len(self.jobs):
+            name, png, build = self.jobs[k]
+            try:
+                save_figure(build(), png)
+            except BaseException as exc:
+                if self._next is not None:
+                    with self._next.get_lock():
+                        self._next.value = len(self.jobs)   # the other process takes no more
+                return k, exc
+        return None
+
+    def _child(self, conn) -> None:
+        import pickle
+        import traceback
+
+        failed = self._work()
+        if failed is not None:
+            k, exc = failed
+            text = "".join(traceback.format_exception(exc))
+            try:
+                exc.add_note(f"(raised while writing {self.jobs[k][0]} in a second process)")
+                data = pickle.dumps((k, exc))
+                pickle.loads(data)
+            except Exception:
+                data = pickle.dumps((k, RuntimeError(f"writing {self.jobs[k][0]} failed in a second process:\n{text}")))
+            conn.send_bytes(data)
+        else:
+            conn.send_bytes(b"")
+        conn.close()
+
+    def _stop(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc.is_alive():
+            proc.terminate()
+        proc.join()
+        self._reader.close()
+
+    def finish(self) -> None:
+        """Draw the figures not taken yet, wait for the other process, and raise the first error of either.
+
+        Raises
+        ------
+        Exception
+            The error of the first figure (in ``jobs`` order) that failed, in whichever process drew it.
+        """
+        import pickle
+
+        failed = [f for f in (self._work(),) if f is not None]
+        if self._proc is not None:
+            try:
+                data = self._reader.recv_bytes()
+            except EOFError:   # it died without a word (killed)
+                code = self._proc.exitcode
+                data = pickle.dumps((len(self.jobs), RuntimeError(
+                    f"the process drawing the figures ended unexpectedly (exit status {code})")))
+            finally:
+                self._stop()
+            if data:
+                failed.append(pickle.loads(data))
+        if failed:
+            raise min(failed, key=lambda f: f[0])[1]

@@ -91,24 +91,30 @@ def surface_load_history(result, forces) -> tuple[tuple[str, ...], np.ndarray, n
     """
     N = result.t.size
     names: tuple[str, ...] | None = None
-    F = M = P = None
+    slices = ()
+    f0 = m0 = x0 = None
     for k in range(N):
         xk = result.xf[k] if result.xf.shape[1] else None
         out = forces.evaluate(float(result.t[k]), result.p[k], result.v[k], xk)
-        strips = out.strips
         if names is None:
-            names = tuple(strips.surface_names)
-            S = len(names)
-            F, M, P = np.zeros((N, S, 3)), np.zeros((N, S, 3)), np.zeros((N, S, 3))
-        mag = np.linalg.norm(out.force_0, axis=1)
-        for s, sl in enumerate(strips.slices):
-            F[k, s] = out.force_0[sl].sum(axis=0)
-            M[k, s] = out.moment_0[sl].sum(axis=0)
-            w = mag[sl]
-            pts = out.position_0[sl]
-            P[k, s] = (w @ pts) / w.sum() if w.sum() > 0 else pts.mean(axis=0)
+            strips = out.strips
+            names, slices = tuple(strips.surface_names), tuple(strips.slices)
+            f0, m0, x0 = (np.empty((N,) + np.shape(a)) for a in (out.force_0, out.moment_0, out.position_0))
+        f0[k], m0[k], x0[k] = out.force_0, out.moment_0, out.position_0
     if names is None:
         return (), np.zeros((N, 0, 3)), np.zeros((N, 0, 3)), np.zeros((N, 0, 3))
+    S = len(names)
+    F, M, P = np.zeros((N, S, 3)), np.zeros((N, S, 3)), np.zeros((N, S, 3))
+    mag = np.linalg.norm(f0, axis=2)
+    for s, sl in enumerate(slices):
+        F[:, s] = f0[:, sl].sum(axis=1)
+        M[:, s] = m0[:, sl].sum(axis=1)
+        w = mag[:, sl]
+        pts = x0[:, sl]
+        wsum = w.sum(axis=1)
+        loaded = wsum > 0
+        P[:, s] = pts.mean(axis=1)
+        P[loaded, s] = (w[loaded, None, :] @ pts[loaded])[:, 0] / wsum[loaded, None]   # force-weighted mean
     return names, F, M, P
 
 

@@ -1,0 +1,120 @@
+"""A flight's files: the figures drawn by two processes, the writers imported ahead, the batched per-frame work."""
+
+from __future__ import annotations
+
+import errno
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ornithopter import outputs
+from ornithopter.kinematics import body_poses, tree_arrays
+from ornithopter.rotations import quat_from_euler
+from ornithopter.vehicle import slow_hawk
+
+
+def _fig(label):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(2.0, 1.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot([0, 1, 2], [0, 1, 0])
+    ax.set_title(label)
+    return fig
+
+
+def _jobs(folder, fail=()):
+    """Five small figures; those in ``fail`` raise a disk-full error naming their file (after a partial write)."""
+    def build(name):
+        def make():
+            if name in fail:
+                (folder / f"{name}.png").write_bytes(b"partial")
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(folder / f"{name}.png"))
+            return _fig(name)
+        return make
+    names = ["a", "b", "c", "d", "e"]
+    return [(n, folder / f"{n}.png", build(n)) for n in names]
+
+
+def test_the_figures_are_written_once_each_whether_drawn_by_two_processes_or_one(tmp_path, monkeypatch):
+    par, ser = tmp_path / "par", tmp_path / "ser"
+    par.mkdir(), ser.mkdir()
+    can = outputs._can_fork()
+    assert can == (sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) > 1)
+    with outputs._FigureWriter(_jobs(par)) as w:
+        assert (w._proc is not None) == can
+        w.finish()
+    monkeypatch.setattr(outputs, "_can_fork", lambda: False)
+    with outputs._FigureWriter(_jobs(ser)) as w:
+        assert w._proc is None
+        w.finish()
+    for folder in (par, ser):
+        assert sorted(p.name for p in folder.iterdir()) == sorted(f"{n}.{x}" for n in "abcde" for x in ("png", "svg"))
+    for n in "abcde":   # the same pictures: PNG bytes equal (the SVG carries a date)
+        assert (par / f"{n}.png").read_bytes() == (ser / f"{n}.png").read_bytes()
+
+
+@pytest.mark.parametrize("fail", [("a",), ("d",), ("b", "e")])
+def test_an_error_in_either_process_is_raised_as_the_first_figure_s_error(tmp_path, fail):
+    with pytest.raises(OSError) as info:
+        with outputs._FigureWriter(_jobs(tmp_path, fail)) as w:
+            w.finish()
+    first = min(fail)
+    assert info.value.errno == errno.ENOSPC and info.value.filename == str(tmp_path / f"{first}.png")
+    # no process is left behind and no temporary file either
+    assert w._proc is None
+    assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+
+
+def test_an_error_in_the_block_ends_the_figures_process(tmp_path):
+    with pytest.raises(RuntimeError, match="netCDF"):
+        with outputs._FigureWriter(_jobs(tmp_path)) as w:
+            proc = w._proc
+            raise RuntimeError("netCDF failed")
+    if proc is not None:
+        assert not proc.is_alive() and w._proc is None
+
+
+def test_preload_writers_imports_what_save_flight_writes_with():
+    th = outputs.preload_writers(figures=True)
+    th.join(timeout=120)
+    assert not th.is_alive()
+    for name in outputs._DATA_MODULES + outputs._FIGURE_MODULES:
+        assert name in sys.modules
+
+
+def test_the_page_s_poses_of_all_frames_are_body_poses_frame_by_frame():
+    from ornithopter.viewer.scene import _frame_poses
+
+    veh = slow_hawk()
+    tree = tree_arrays(veh)
+    rng = np.random.default_rng(3)
+    F = 40
+    r = rng.normal(size=(F, 3))
+    q = np.array([quat_from_euler(*e) for e in rng.uniform(-1.0, 1.0, size=(F, 3))])
+    th = rng.uniform(-0.8, 0.8, size=(F, tree.n))
+    R_all, r_all = _frame_poses(tree, r, q, th)
+    for k in range(F):
+        R_k, r_k = body_poses(tree, np.concatenate([r[k], q[k], th[k]]))
+        np.testing.assert_allclose(R_all[k], R_k, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(r_all[k], r_k, rtol=0, atol=1e-15)
+
+
+def test_surface_loads_are_the_strip_sums_sample_by_sample(paper_setup, paper_run):
+    from ornithopter.sim.dataset import surface_load_history
+
+    res = paper_run
+    forces = paper_setup.aero
+    names, F, M, P = surface_load_history(res, forces)
+    assert F.shape == M.shape == P.shape == (res.t.size, len(names), 3)
+    for k in (0, res.t.size // 3, res.t.size - 1):
+        xk = res.xf[k] if res.xf.shape[1] else None
+        out = forces.evaluate(float(res.t[k]), res.p[k], res.v[k], xk)
+        for s, sl in enumerate(out.strips.slices):
+            np.testing.assert_allclose(F[k, s], out.force_0[sl].sum(axis=0), rtol=1e-14, atol=1e-15)
+            np.testing.assert_allclose(M[k, s], out.moment_0[sl].sum(axis=0), rtol=1e-14, atol=1e-15)
+            w = np.linalg.norm(out.force_0[sl], axis=1)
+            np.testing.assert_allclose(P[k, s], (w @ out.position_0[sl]) / w.sum(), rtol=1e-14, atol=1e-15)
