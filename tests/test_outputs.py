@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import errno
+import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -83,7 +84,8 @@ def test_preload_writers_imports_what_save_flight_writes_with():
     th.join(timeout=120)
     assert not th.is_alive()
     for name in outputs._DATA_MODULES + outputs._FIGURE_MODULES:
-        assert name in sys.modules
+        if importlib.util.find_spec(name.split(".")[0]) is not None:   # dask is optional
+            assert name in sys.modules
 
 
 def test_the_page_s_poses_of_all_frames_are_body_poses_frame_by_frame():

@@ -59,8 +59,9 @@ def save_flight(run, folder, *, figures: bool = True) -> dict[str, Path]:
     return {k: folder / Path(p).relative_to(stage) for k, p in staged.items()}
 
 
-#: The modules :func:`save_flight` writes with: the dataset and its netCDF engine, then the figures and the 3-D view.
-_DATA_MODULES = ("xarray", "netCDF4", "ornithopter.sim.dataset")
+#: The modules :func:`save_flight` writes with: the dataset and its netCDF engine (xarray's writer imports
+#: ``dask.distributed`` where dask is installed, to look for a scheduler), then the figures and the 3-D view.
+_DATA_MODULES = ("xarray", "netCDF4", "dask.distributed", "ornithopter.sim.dataset")
 _FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.backends.backend_svg",
                    "ornithopter.plots.flight", "ornithopter.plots.plausibility", "ornithopter.viewer")
 
@@ -71,12 +72,13 @@ _preload = None
 def preload_writers(*, figures: bool = True):
     """Import the modules :func:`save_flight` writes with, in a background thread.
 
-    Started before a flight, the imports (≈ 1 s of CPU: xarray, netCDF4,
-    Matplotlib's Agg and SVG backends) run on a second core while the flight's
-    compiled integrator runs without the GIL. Nothing is written and nothing
-    changes but what ``sys.modules`` holds; an import that fails here is left
-    to fail (or not) where it is used. :func:`save_flight` waits for the thread
-    before it writes.
+    Started before a flight, the imports (≈ 1.5 s of CPU: xarray and the
+    array backends its first dataset loads, netCDF4, Matplotlib's Agg and SVG
+    backends) run on a second core while the flight's compiled integrator runs
+    without the GIL. Nothing is written and nothing changes but what
+    ``sys.modules`` holds (a one-sample dataset is built and dropped); an import
+    that fails here is left to fail (or not) where it is used. :func:`save_flight`
+    waits for the thread before it writes.
 
     Parameters
     ----------
@@ -99,6 +101,13 @@ def preload_writers(*, figures: bool = True):
                 importlib.import_module(name)
             except Exception:   # noqa: BLE001 - the writer imports it again and reports
                 pass
+        try:   # xarray's first dataset loads its array backends (dask.array where dask is installed)
+            import numpy as np
+            import xarray as xr
+
+            xr.Dataset({"x": ("t", np.zeros(1))})
+        except Exception:   # noqa: BLE001
+            pass
 
     global _preload
     _preload = threading.Thread(target=load, name="ornithopter-preload", daemon=True)
