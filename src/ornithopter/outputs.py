@@ -158,11 +158,13 @@ def _figure_jobs(run, folder: Path) -> list[tuple[str, Path, object]]:
 def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
     from .sim.dataset import write_netcdf
 
-    paths = dict(run.result.save(folder))
     jobs = _figure_jobs(run, folder) if figures else []
+    if figures:
+        run.plausibility   # computed once, here, before the figures' process is forked (it draws them)
     # the figures (most of the run's output time) are drawn by a second process while this one writes the data
     # files and the 3-D view, then both take the figures that are left
     with _FigureWriter(jobs) as writer:
+        paths = dict(run.result.save(folder))
         dataset = run.to_xarray()
         paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
         if run.scenario.sensors is not None:
