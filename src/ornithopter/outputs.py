@@ -72,18 +72,25 @@ _preload = None
 def preload_writers(*, figures: bool = True):
     """Import the modules :func:`save_flight` writes with, in a background thread.
 
-    Started before a flight, the imports (≈ 1.5 s of CPU: xarray and the
-    array backends its first dataset loads, netCDF4, Matplotlib's Agg and SVG
-    backends) run on a second core while the flight's compiled integrator runs
-    without the GIL. Nothing is written and nothing changes but what
+    Started before a flight, the imports run while the flight's compiled
+    integrator runs without the GIL. Where :func:`save_flight` will draw the
+    figures in a second process (Linux, two cores or more, the main thread),
+    the thread imports the modules both processes draw with (Matplotlib's
+    figure, Agg and SVG backends, ≈ 0.4 s of CPU), so that the forked process
+    starts with them; the data files' modules (xarray and what its first
+    dataset and its netCDF writer load: dask.array and dask.distributed where
+    dask is installed, ≈ 1 s) are then imported after the fork, beside the
+    figures, where they cost half as much wall time as here, in a thread that
+    holds the GIL. Otherwise (everything written one after the other) it
+    imports those too. Nothing is written and nothing changes but what
     ``sys.modules`` holds (a one-sample dataset is built and dropped); an import
-    that fails here is left to fail (or not) where it is used. :func:`save_flight`
-    waits for the thread before it writes.
+    that fails here is left to fail (or not) where it is used.
+    :func:`save_flight` waits for the thread before it writes.
 
     Parameters
     ----------
     figures : bool
-        Also the figures' and the 3-D view's modules.
+        The flight's figures and 3-D view will be written.
 
     Returns
     -------
@@ -93,7 +100,8 @@ def preload_writers(*, figures: bool = True):
     import importlib
     import threading
 
-    names = _DATA_MODULES + (_FIGURE_MODULES if figures else ())
+    forks = figures and _can_fork()
+    names = (() if forks else _DATA_MODULES) + (_FIGURE_MODULES if figures else ())
 
     def load():
         for name in names:
@@ -101,6 +109,8 @@ def preload_writers(*, figures: bool = True):
                 importlib.import_module(name)
             except Exception:   # noqa: BLE001 - the writer imports it again and reports
                 pass
+        if forks:
+            return
         try:   # xarray's first dataset loads its array backends (dask.array where dask is installed)
             import numpy as np
             import xarray as xr
