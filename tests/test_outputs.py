@@ -1,9 +1,8 @@
-"""A flight's files: the figures drawn by two processes, the writers imported ahead, the batched per-frame work."""
+"""A flight's files: the figures drawn by two processes, the batched per-frame work of the page and the loads."""
 
 from __future__ import annotations
 
 import errno
-import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -79,28 +78,12 @@ def test_an_error_in_the_block_ends_the_figures_process(tmp_path):
         assert not proc.is_alive() and w._proc is None
 
 
-@pytest.mark.parametrize("forks", [True, False])
-def test_preload_writers_imports_what_save_flight_writes_with(monkeypatch, forks):
-    monkeypatch.setattr(outputs, "_can_fork", lambda: forks)
-    loaded = []
-    monkeypatch.setattr(importlib, "import_module", lambda name: loaded.append(name))
-    th = outputs.preload_writers(figures=True)
-    th.join(timeout=120)
-    assert not th.is_alive()
-    # where the figures are drawn by a second process, only what both processes draw with
-    want = outputs._FIGURE_MODULES if forks else outputs._DATA_MODULES + outputs._FIGURE_MODULES
-    assert loaded[:len(want)] == list(want)                # (then what xarray's first dataset imports)
-    assert not forks or len(loaded) == len(want)
-    loaded.clear()
-    outputs.preload_writers(figures=False).join(timeout=120)
-    assert loaded[:len(outputs._DATA_MODULES)] == list(outputs._DATA_MODULES)
-    assert not set(loaded) & set(outputs._FIGURE_MODULES)
-
-
-def test_the_preloaded_modules_exist():
-    for name in outputs._DATA_MODULES + outputs._FIGURE_MODULES:
-        if importlib.util.find_spec(name.split(".")[0]) is not None:   # dask is optional
-            assert importlib.util.find_spec(name) is not None, name
+def test_the_figures_modules_are_imported_before_the_fork(tmp_path):
+    with outputs._FigureWriter(_jobs(tmp_path)) as w:
+        assert (w._proc is not None) == outputs._can_fork()
+        if w._proc is not None:   # imported once, in this process, before it forked
+            assert all(name in sys.modules for name in outputs._FIGURE_MODULES)
+        w.finish()
 
 
 def test_the_page_s_poses_of_all_frames_are_body_poses_frame_by_frame():

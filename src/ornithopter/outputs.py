@@ -20,7 +20,7 @@ from pathlib import Path
 from ._files import atomic_write_text
 from .results import prepare_output, result_set, to_json
 
-__all__ = ["save_flight", "preload_writers"]
+__all__ = ["save_flight"]
 
 #: The figures of a flight, by file stem.
 FIGURES = ("flight_path", "longitudinal", "lateral", "joints")
@@ -52,82 +52,15 @@ def save_flight(run, folder, *, figures: bool = True) -> dict[str, Path]:
         ``folder`` is a file, passes through one, or cannot be created or written.
     """
     folder = prepare_output(folder, option="folder")
-    _join_preload()   # no import half done in another thread when the figures' process is forked
     with result_set(folder, "simulate", inputs={"scenario": run.scenario.source,
                                                 "vehicle": run.scenario.vehicle_source}) as stage:
         staged = _write(run, stage, figures)
     return {k: folder / Path(p).relative_to(stage) for k, p in staged.items()}
 
 
-#: The modules :func:`save_flight` writes with: the dataset and its netCDF engine (xarray's writer imports
-#: ``dask.distributed`` where dask is installed, to look for a scheduler), then the figures and the 3-D view.
-_DATA_MODULES = ("xarray", "netCDF4", "dask.distributed", "ornithopter.sim.dataset")
+#: The modules both processes draw the figures with: imported before the figures' process is forked.
 _FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.backends.backend_svg",
-                   "ornithopter.plots.flight", "ornithopter.plots.plausibility", "ornithopter.viewer")
-
-#: The thread of the last :func:`preload_writers`, joined before a process is forked.
-_preload = None
-
-
-def preload_writers(*, figures: bool = True):
-    """Import the modules :func:`save_flight` writes with, in a background thread.
-
-    Started before a flight, the imports run while the flight's compiled
-    integrator runs without the GIL. Where :func:`save_flight` will draw the
-    figures in a second process (Linux, two cores or more, the main thread),
-    the thread imports the modules both processes draw with (Matplotlib's
-    figure, Agg and SVG backends, ≈ 0.4 s of CPU), so that the forked process
-    starts with them; the data files' modules (xarray and what its first
-    dataset and its netCDF writer load: dask.array and dask.distributed where
-    dask is installed, ≈ 1 s) are then imported after the fork, beside the
-    figures, where they cost half as much wall time as here, in a thread that
-    holds the GIL. Otherwise (everything written one after the other) it
-    imports those too. Nothing is written and nothing changes but what
-    ``sys.modules`` holds (a one-sample dataset is built and dropped); an import
-    that fails here is left to fail (or not) where it is used.
-    :func:`save_flight` waits for the thread before it writes.
-
-    Parameters
-    ----------
-    figures : bool
-        The flight's figures and 3-D view will be written.
-
-    Returns
-    -------
-    threading.Thread
-        The started (daemon) thread.
-    """
-    import importlib
-    import threading
-
-    forks = figures and _can_fork()
-    names = (() if forks else _DATA_MODULES) + (_FIGURE_MODULES if figures else ())
-
-    def load():
-        for name in names:
-            try:
-                importlib.import_module(name)
-            except Exception:   # noqa: BLE001 - the writer imports it again and reports
-                pass
-        if forks:
-            return
-        try:   # xarray's first dataset loads its array backends (dask.array where dask is installed)
-            import numpy as np
-            import xarray as xr
-
-            xr.Dataset({"x": ("t", np.zeros(1))})
-        except Exception:   # noqa: BLE001
-            pass
-
-    global _preload
-    _preload = threading.Thread(target=load, name="ornithopter-preload", daemon=True)
-    _preload.start()
-    return _preload
-
-
-def _join_preload() -> None:
-    if _preload is not None:
-        _preload.join()
+                   "ornithopter.plots", "ornithopter.plots.flight", "ornithopter.plots.plausibility")
 
 
 def _sensor_table(run) -> dict:
@@ -236,7 +169,11 @@ class _FigureWriter:
 
     def __enter__(self):
         if len(self.jobs) > 1 and _can_fork():
+            import importlib
             import multiprocessing
+
+            for name in _FIGURE_MODULES:   # once, here, rather than in both processes
+                importlib.import_module(name)
 
             ctx = multiprocessing.get_context("fork")
             self._next = ctx.Value("i", 0)

@@ -39,7 +39,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..flight import check_resources, fly
     from ..metrics import ORBIT_DEPARTURE_THRESHOLD
-    from ..outputs import preload_writers, save_flight
+    from ..outputs import save_flight
     from ..plausibility import warning_lines
     from ..results import prepare_output
     from ..trim import TrimError
@@ -52,7 +52,6 @@ def run(args: argparse.Namespace) -> int:
         sc = sc.replace(duration=float(args.duration))
     out = prepare_output(args.output)
     check_resources(sc, out, key="simulation.duration" if args.duration is None else "--duration")
-    preload_writers(figures=not args.no_figures)   # on the second core, while the flight runs compiled code
     try:
         flight = fly(sc, do_trim=False if args.no_trim else None, floquet=not args.no_floquet,
                      progress=not args.quiet)
