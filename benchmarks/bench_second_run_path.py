@@ -10,10 +10,9 @@ that is not recorded), in a process that times its phases with
 is one):
 
 ``main_before_fly`` (imports, arguments, scenario), ``fly_main_thread_cpu`` and
-``fly_process_cpu`` (the trim and the flight: the main thread, and all threads:
-the trim's parallel flights, and the writers' imports of
-``ornithopter.outputs.preload_writers`` while the flight runs),
-``preload_cpu`` (that thread's CPU), ``parent_pre_fork_after_fly``,
+``fly_process_cpu`` (the trim and the flight: the main thread, and all threads,
+with the trim's parallel flights), ``preload_cpu`` (a thread named
+``ornithopter-preload``, where a tree runs one), ``parent_pre_fork_after_fly``,
 ``parent_post_fork`` and ``child_cpu`` (the files after the flight: this
 process and the process drawing the figures), ``after_fly_main_thread``,
 ``total_cpu`` [s].
@@ -23,10 +22,10 @@ the machine was more than what the run needs; ``idle_2core_estimate_s`` is the
 wall time on two idle cores that these CPU figures imply (GIL-bound work in one
 process runs one thread at a time; compiled flights and the two processes run
 side by side): the main thread's CPU before the flight; then the flight phase:
-at least the main thread's and the preloading thread's CPU (both Python, one
+at least the main thread's and any preloading thread's CPU (both Python, one
 at a time), at least the main thread's CPU plus half of the trim's flights on
 worker threads (``fly_workers_cpu``, measured as ``fly_process_cpu -
-fly_main_thread_cpu`` in a tree without the preloading thread), and at least
+fly_main_thread_cpu`` in the runs without a preloading thread), and at least
 half of all of it; then, with a figures process,
 the longer of the two processes after the fork, else the main thread's CPU
 after the flight. The JSON holds every round and the medians.
@@ -45,7 +44,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1] / "src"
 
-#: The main job with phase timers around ``fly``, ``preload_writers``'s thread and the figures' fork.
+#: The main job with phase timers around ``fly``, a preloading thread (where one runs) and the figures' fork.
 _PROBE = r"""
 import functools, json, resource, sys, threading, time
 P, TT = time.process_time, time.thread_time

@@ -150,7 +150,9 @@ class _FigureWriter:
     is taken by exactly one process (a shared counter), so each file is written
     once, atomically (a temporary name, then renamed). An error in either process
     is raised by :meth:`finish` (the one of the first figure in ``jobs`` order
-    when both failed; the other process's traceback is added as a note). Leaving
+    when both failed; an error of the other process carries a note naming the
+    figure, or becomes a RuntimeError with its traceback when it cannot be
+    pickled). Leaving
     the block with an exception ends the other process. Where no process can be
     forked (one core, not Linux, a thread other than the main one, a daemonic
     process) the figures are all drawn here by :meth:`finish`.
