@@ -565,3 +565,43 @@ def test_with_vehicle_refuses_another_topology():
         base.with_vehicle(random_vehicle(5, 2))
     with pytest.raises(TypeError, match="must be a Vehicle"):
         base.with_vehicle(base.tree)
+
+
+@pytest.mark.parametrize("seed, nb", [(0, 5), (1, 5), (7, 5), (3, 9), (11, 12)])
+def test_tree_solve_agrees_with_a_dense_solve(seed, nb):
+    """The sparse LTDL solve of the mass matrix (leaves first, then the root's 6 x 6 block) solves M x = b."""
+    from ornithopter.dynamics.recursive import cholesky_solve, crba, tree_solve
+
+    model = Model(random_vehicle(seed, nb)) if nb != 5 or seed else Model(slow_hawk())
+    pk = model.packed
+    rng = np.random.default_rng(seed)
+    nv = 5 + pk.parent.size
+    for _ in range(5):
+        M = crba(pk.parent, pk.geom, pk.inertia, rng.uniform(-1.5, 1.5, pk.parent.size - 1))
+        b = rng.normal(size=nv)
+        x = b.copy()
+        H = M.copy()
+        H[np.triu_indices(nv, 1)] = np.nan  # only the lower triangle may be read
+        tree_solve(pk.parent, H, x, nv)
+        xd = b.copy()
+        cholesky_solve(M.copy(), xd, nv)
+        np.testing.assert_allclose(M @ x, b, rtol=0, atol=1e-12 * np.abs(b).max() * np.linalg.cond(M) ** 0.5)
+        np.testing.assert_allclose(x, xd, rtol=1e-11, atol=1e-12 * np.abs(xd).max())
+        np.testing.assert_allclose(x, np.linalg.solve(M, b), rtol=1e-11, atol=1e-12 * np.abs(xd).max())
+
+
+def test_cholesky_solve6_is_cholesky_solve_bit_for_bit():
+    """The unrolled 6 x 6 solve on scalars gives the array solve's result exactly, reading the lower triangle."""
+    from ornithopter.dynamics.recursive import cholesky_solve, cholesky_solve6
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        A = rng.normal(size=(8, 8))
+        M = A @ A.T + np.eye(8)
+        b = rng.normal(size=6)
+        ref = b.copy()
+        cholesky_solve(M[:6, :6].copy(), ref, 6)
+        L = M.copy()
+        L[np.triu_indices(8, 1)] = np.nan
+        x = cholesky_solve6(L, *b)
+        np.testing.assert_array_equal(np.array(x), ref)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..dynamics.recursive import cholesky_solve
+from ..dynamics.recursive import cholesky_solve6
 from ..layout import P_THETA, V_THETA
 from ..protocols import LAW_SIGNATURE, REFERENCE_SIGNATURE
 
@@ -38,64 +38,66 @@ def _commanded(v, p, ref, params, k, n):
     return ref[2, k] + params[n + k] * (ref[1, k] - v[V_THETA + k]) + params[k] * (ref[0, k] - p[P_THETA + k])
 
 
+@njit(cache=True)
+def _accel(v, p, ref, params, k, n, feedback):
+    """The joint acceleration a_k a law imposes: :func:`_commanded` with ``feedback``, else θ̈_d."""
+    if feedback:
+        return _commanded(v, p, ref, params, k, n)
+    return ref[2, k]
+
+
 @njit(LAW_SIGNATURE, cache=True)
 def computed_torque(t, p, v, ref, params, M, h, tau):
     """The paper's eq (13), computed-torque reading: τ_j = M_jj a + h_j, base rows zero."""
     nv = h.size
     n = nv - V_THETA
-    a = np.empty(n)
-    for k in range(n):
-        a[k] = _commanded(v, p, ref, params, k, n)
     for i in range(V_THETA):
         tau[i] = 0.0
     for i in range(n):
-        s = h[V_THETA + i]
-        for k in range(n):
-            s += M[V_THETA + i, V_THETA + k] * a[k]
-        tau[V_THETA + i] = s
+        tau[V_THETA + i] = h[V_THETA + i]
+    for k in range(n):  # column by column: each a_k once, each row summed in the order h, k = 0, 1, ...
+        ak = _commanded(v, p, ref, params, k, n)
+        for i in range(n):
+            tau[V_THETA + i] += M[V_THETA + i, V_THETA + k] * ak
 
 
-@njit(cache=True)
-def _collocated(M, h, a, tau):
-    """τ with base rows zero that makes the joints accelerate by ``a`` exactly (Spong's collocated PFL)."""
+@njit(cache=True, inline="always")
+def _collocated(p, v, ref, params, feedback, M, h, tau):
+    """τ with base rows zero that makes the joints accelerate by a (:func:`_accel`) exactly (Spong's collocated PFL).
+
+    The base block's solve is on scalars (``cholesky_solve6``) and the sums run column by column, each a_k
+    computed where its column is used: nothing is allocated, and τ is the same, bit for bit, as summing row
+    by row and solving with ``cholesky_solve`` on arrays.
+    """
     nv = h.size
     n = nv - V_THETA
-    Mbb = np.empty((V_THETA, V_THETA))
-    ab = np.empty(V_THETA)
-    for i in range(V_THETA):
-        s = h[i]
-        for k in range(n):
-            s += M[i, V_THETA + k] * a[k]
-        ab[i] = -s
-        for j in range(V_THETA):
-            Mbb[i, j] = M[i, j]
-    cholesky_solve(Mbb, ab, Mbb.shape[0])   # not a literal 6: one specialisation
+    for i in range(V_THETA):  # the base rows of τ hold h_b + M_bj a until the solve
+        tau[i] = h[i]
+    for k in range(n):
+        ak = _accel(v, p, ref, params, k, n, feedback)
+        for i in range(V_THETA):
+            tau[i] += M[i, V_THETA + k] * ak
+    ab = cholesky_solve6(M, -tau[0], -tau[1], -tau[2], -tau[3], -tau[4], -tau[5])
     for i in range(V_THETA):
         tau[i] = 0.0
     for i in range(n):
         s = h[V_THETA + i]
         for k in range(V_THETA):
             s += M[V_THETA + i, k] * ab[k]
-        for k in range(n):
-            s += M[V_THETA + i, V_THETA + k] * a[k]
         tau[V_THETA + i] = s
+    for k in range(n):
+        ak = _accel(v, p, ref, params, k, n, feedback)
+        for i in range(n):
+            tau[V_THETA + i] += M[V_THETA + i, V_THETA + k] * ak
 
 
 @njit(LAW_SIGNATURE, cache=True)
 def partial_feedback_linearization(t, p, v, ref, params, M, h, tau):
     """Collocated partial feedback linearization with a ← θ̈_d + K_D ė + K_P e."""
-    n = h.size - V_THETA
-    a = np.empty(n)
-    for k in range(n):
-        a[k] = _commanded(v, p, ref, params, k, n)
-    _collocated(M, h, a, tau)
+    _collocated(p, v, ref, params, True, M, h, tau)
 
 
 @njit(LAW_SIGNATURE, cache=True)
 def prescribed_motion(t, p, v, ref, params, M, h, tau):
     """Inverse dynamics of the prescribed joint acceleration θ̈_d (joints on the reference)."""
-    n = h.size - V_THETA
-    a = np.empty(n)
-    for k in range(n):
-        a[k] = ref[2, k]
-    _collocated(M, h, a, tau)
+    _collocated(p, v, ref, params, False, M, h, tau)

@@ -35,12 +35,64 @@ from numba.extending import intrinsic
 
 from ..layout import P_THETA
 from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
-from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
+from ._spatial import (cholesky_solve, cholesky_solve6, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
                        force_to_parent_add, inertia_to_parent, motion_to_child, mv6, quat_rotation, root_gravity)
 
 __all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
            "FD_CRBA_MAX_BODIES", "CTX_HEAD", "pack_context", "forward_dynamics_packed", "forward_dynamics_packed_batch",
-           "coriolis"]
+           "coriolis", "tree_solve"]
+
+
+@njit(cache=True)
+def _rel(W, b):
+    """R_ab of body ``b`` (row-major, 9 scalars) from the filled ``W``, read without an array view."""
+    return (W[b, W_REL], W[b, W_REL + 1], W[b, W_REL + 2], W[b, W_REL + 3], W[b, W_REL + 4], W[b, W_REL + 5],
+            W[b, W_REL + 6], W[b, W_REL + 7], W[b, W_REL + 8])
+
+
+@njit(cache=True)
+def _times_transpose(Ic, b, R):
+    """(Ī Rᵀ) of composite ``b`` (``Ic[b, 4:13]`` row-major) and R (9 scalars), row-major 9 scalars."""
+    i0, i1, i2 = Ic[b, 4], Ic[b, 5], Ic[b, 6]
+    i3, i4, i5 = Ic[b, 7], Ic[b, 8], Ic[b, 9]
+    i6, i7, i8 = Ic[b, 10], Ic[b, 11], Ic[b, 12]
+    return (i0 * R[0] + i1 * R[1] + i2 * R[2], i0 * R[3] + i1 * R[4] + i2 * R[5], i0 * R[6] + i1 * R[7] + i2 * R[8],
+            i3 * R[0] + i4 * R[1] + i5 * R[2], i3 * R[3] + i4 * R[4] + i5 * R[5], i3 * R[6] + i4 * R[7] + i5 * R[8],
+            i6 * R[0] + i7 * R[1] + i8 * R[2], i6 * R[3] + i7 * R[4] + i8 * R[5], i6 * R[6] + i7 * R[7] + i8 * R[8])
+
+
+@njit(cache=True)
+def _motion_to_child_at(W, geom, b, A, a, out):
+    """A[out] = X_b A[a] (:func:`~ornithopter.dynamics._spatial.motion_to_child` on rows, no array views)."""
+    o0, o1, o2 = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
+    R = _rel(W, b)
+    a0, a1, a2, a3, a4, a5 = A[a, 0], A[a, 1], A[a, 2], A[a, 3], A[a, 4], A[a, 5]
+    l0 = a0 + a4 * o2 - a5 * o1
+    l1 = a1 + a5 * o0 - a3 * o2
+    l2 = a2 + a3 * o1 - a4 * o0
+    A[out, 0] = R[0] * l0 + R[3] * l1 + R[6] * l2
+    A[out, 1] = R[1] * l0 + R[4] * l1 + R[7] * l2
+    A[out, 2] = R[2] * l0 + R[5] * l1 + R[8] * l2
+    A[out, 3] = R[0] * a3 + R[3] * a4 + R[6] * a5
+    A[out, 4] = R[1] * a3 + R[4] * a4 + R[7] * a5
+    A[out, 5] = R[2] * a3 + R[5] * a4 + R[8] * a5
+
+
+@njit(cache=True)
+def _force_to_parent_add_at(W, geom, b, F, f, out):
+    """F[out] += X_bᵀ F[f] (:func:`~ornithopter.dynamics._spatial.force_to_parent_add` on rows, no array views)."""
+    o0, o1, o2 = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
+    R = _rel(W, b)
+    f0, f1, f2, f3, f4, f5 = F[f, 0], F[f, 1], F[f, 2], F[f, 3], F[f, 4], F[f, 5]
+    gx = R[0] * f0 + R[1] * f1 + R[2] * f2
+    gy = R[3] * f0 + R[4] * f1 + R[5] * f2
+    gz = R[6] * f0 + R[7] * f1 + R[8] * f2
+    F[out, 0] += gx
+    F[out, 1] += gy
+    F[out, 2] += gz
+    F[out, 3] += R[0] * f3 + R[1] * f4 + R[2] * f5 + o1 * gz - o2 * gy
+    F[out, 4] += R[3] * f3 + R[4] * f4 + R[5] * f5 + o2 * gx - o0 * gz
+    F[out, 5] += R[6] * f3 + R[7] * f4 + R[8] * f5 + o0 * gy - o1 * gx
 
 
 @njit(cache=True)
@@ -53,19 +105,17 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
     """
     nb = parent.shape[0]
     for b in range(nb):
-        I6 = inertia[b]
-        Ic[b, 0] = I6[0, 0]
-        Ic[b, 1] = I6[5, 1]
-        Ic[b, 2] = I6[3, 2]
-        Ic[b, 3] = I6[4, 0]
+        Ic[b, 0] = inertia[b, 0, 0]
+        Ic[b, 1] = inertia[b, 5, 1]
+        Ic[b, 2] = inertia[b, 3, 2]
+        Ic[b, 3] = inertia[b, 4, 0]
         for i in range(3):
             for j in range(3):
-                Ic[b, 4 + 3 * i + j] = I6[3 + i, 3 + j]
+                Ic[b, 4 + 3 * i + j] = inertia[b, 3 + i, 3 + j]
     nv = BODY_RATE + nb
-    for i in range(nv):
-        for j in range(nv):
-            M[i, j] = 0.0
-    T = np.empty(9)
+    Mf = M.reshape(nv * nv)  # one flat loop (a single memset), not one per row
+    for i in range(nv * nv):
+        Mf[i] = 0.0
     for b in range(nb - 1, -1, -1):
         m = Ic[b, 0]
         hx = Ic[b, 1]
@@ -84,14 +134,14 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
             M[col, col] = zx * nx + zy * ny + zz * nz
             j = b
             while j > 0:
-                R = W[j, W_REL:W_REL + 9]
+                r0, r1, r2, r3, r4, r5, r6, r7, r8 = _rel(W, j)
                 ox, oy, oz = geom[j, G_ORIGIN], geom[j, G_ORIGIN + 1], geom[j, G_ORIGIN + 2]
-                gx = R[0] * fx + R[1] * fy + R[2] * fz
-                gy = R[3] * fx + R[4] * fy + R[5] * fz
-                gz = R[6] * fx + R[7] * fy + R[8] * fz
-                mx = R[0] * nx + R[1] * ny + R[2] * nz + oy * gz - oz * gy
-                my = R[3] * nx + R[4] * ny + R[5] * nz + oz * gx - ox * gz
-                mz = R[6] * nx + R[7] * ny + R[8] * nz + ox * gy - oy * gx
+                gx = r0 * fx + r1 * fy + r2 * fz
+                gy = r3 * fx + r4 * fy + r5 * fz
+                gz = r6 * fx + r7 * fy + r8 * fz
+                mx = r0 * nx + r1 * ny + r2 * nz + oy * gz - oz * gy
+                my = r3 * nx + r4 * ny + r5 * nz + oz * gx - ox * gz
+                mz = r6 * nx + r7 * ny + r8 * nz + ox * gy - oy * gx
                 fx, fy, fz, nx, ny, nz = gx, gy, gz, mx, my, mz
                 j = parent[j]
                 if j > 0:
@@ -111,15 +161,12 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
             M[col, 4] = ny
             M[col, 5] = nz
             # composite of b into its parent: h' = R h, Ī' = R Ī Rᵀ, then the shift by the joint origin o
-            R = W[b, W_REL:W_REL + 9]
+            R = _rel(W, b)
             ox, oy, oz = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
             px = R[0] * hx + R[1] * hy + R[2] * hz
             py = R[3] * hx + R[4] * hy + R[5] * hz
             pz = R[6] * hx + R[7] * hy + R[8] * hz
-            for i in range(3):
-                for k in range(3):
-                    T[3 * i + k] = (Ic[b, 4 + 3 * i] * R[3 * k] + Ic[b, 5 + 3 * i] * R[3 * k + 1]
-                                    + Ic[b, 6 + 3 * i] * R[3 * k + 2])  # (Ī Rᵀ)[i, k]
+            T = _times_transpose(Ic, b, R)  # (Ī Rᵀ)[i, k] at 3 i + k
             a = parent[b]
             oo = ox * ox + oy * oy + oz * oz
             oh = ox * px + oy * py + oz * pz
@@ -179,7 +226,7 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
             qd = v[BODY_RATE + b]
             qdd = a[BODY_RATE + b]
             zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
-            motion_to_child(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], A[pb], A[b])  # X a_p
+            _motion_to_child_at(W, geom, b, A, pb, b)  # X a_p
             # + S qdd + V_b × (S qd)
             vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
             wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
@@ -192,11 +239,10 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
             A[b, 3] += zx * qdd + wy * sz - wz * sy
             A[b, 4] += zy * qdd + wz * sx - wx * sz
             A[b, 5] += zz * qdd + wx * sy - wy * sx
-        I6 = inertia[b]
-        m = I6[0, 0]
-        hx = I6[5, 1]
-        hy = I6[3, 2]
-        hz = I6[4, 0]
+        m = inertia[b, 0, 0]
+        hx = inertia[b, 5, 1]
+        hy = inertia[b, 3, 2]
+        hz = inertia[b, 4, 0]
         vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
         wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
         ax, ay, az, bx, by, bz = A[b, 0], A[b, 1], A[b, 2], A[b, 3], A[b, 4], A[b, 5]
@@ -204,15 +250,15 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
         f0 = m * ax + by * hz - bz * hy
         f1 = m * ay + bz * hx - bx * hz
         f2 = m * az + bx * hy - by * hx
-        n0 = hy * az - hz * ay + I6[3, 3] * bx + I6[3, 4] * by + I6[3, 5] * bz
-        n1 = hz * ax - hx * az + I6[4, 3] * bx + I6[4, 4] * by + I6[4, 5] * bz
-        n2 = hx * ay - hy * ax + I6[5, 3] * bx + I6[5, 4] * by + I6[5, 5] * bz
+        n0 = hy * az - hz * ay + inertia[b, 3, 3] * bx + inertia[b, 3, 4] * by + inertia[b, 3, 5] * bz
+        n1 = hz * ax - hx * az + inertia[b, 4, 3] * bx + inertia[b, 4, 4] * by + inertia[b, 4, 5] * bz
+        n2 = hx * ay - hy * ax + inertia[b, 5, 3] * bx + inertia[b, 5, 4] * by + inertia[b, 5, 5] * bz
         k0 = m * vx + wy * hz - wz * hy
         k1 = m * vy + wz * hx - wx * hz
         k2 = m * vz + wx * hy - wy * hx
-        j0 = hy * vz - hz * vy + I6[3, 3] * wx + I6[3, 4] * wy + I6[3, 5] * wz
-        j1 = hz * vx - hx * vz + I6[4, 3] * wx + I6[4, 4] * wy + I6[4, 5] * wz
-        j2 = hx * vy - hy * vx + I6[5, 3] * wx + I6[5, 4] * wy + I6[5, 5] * wz
+        j0 = hy * vz - hz * vy + inertia[b, 3, 3] * wx + inertia[b, 3, 4] * wy + inertia[b, 3, 5] * wz
+        j1 = hz * vx - hx * vz + inertia[b, 4, 3] * wx + inertia[b, 4, 4] * wy + inertia[b, 4, 5] * wz
+        j2 = hx * vy - hy * vx + inertia[b, 5, 3] * wx + inertia[b, 5, 4] * wy + inertia[b, 5, 5] * wz
         # + V ×* (I V) = [ω × k; v × k + ω × j]
         F[b, 0] = f0 + wy * k2 - wz * k1
         F[b, 1] = f1 + wz * k0 - wx * k2
@@ -222,7 +268,7 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
         F[b, 5] = n2 + vx * k1 - vy * k0 + wx * j1 - wy * j0
     for b in range(nb - 1, 0, -1):
         tau[BODY_RATE + b] = F[b, 3] * geom[b, G_AXIS] + F[b, 4] * geom[b, G_AXIS + 1] + F[b, 5] * geom[b, G_AXIS + 2]
-        force_to_parent_add(W[b, W_REL:W_REL + 9], geom[b, G_ORIGIN:G_ORIGIN + 3], F[b], F[parent[b]])
+        _force_to_parent_add_at(W, geom, b, F, b, parent[b])
     for i in range(6):
         tau[i] = F[0, i]
 
@@ -393,6 +439,70 @@ def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
         b[i] = tau[i] - b[i]
     cholesky_solve(M, b, nv)
     return b
+
+
+@njit(cache=True)
+def _dof_parent(parent, i):
+    """The parent of velocity coordinate ``i`` in the tree of coordinates: i − 1 in the root's six, else the
+    coordinate of the parent body's joint (the root's last, 5, for a child of the root); −1 for coordinate 0."""
+    if i < BODY_RATE + 1:
+        return i - 1
+    a = parent[i - BODY_RATE]
+    return BODY_RATE if a == 0 else BODY_RATE + a
+
+
+@njit(cache=True)
+def tree_solve(parent, H, b, nv):
+    """Solve H x = b for a mass matrix H (nv, nv) of the tree ``parent`` in place: b becomes x, H is overwritten.
+
+    Featherstone's LTDL factorization H = Lᵀ D L exploiting the branch-induced sparsity (RBDA § 6.5): the
+    joint coordinates are eliminated leaves first, each against its ancestors only (the joints above it and
+    the root's six, the latter as one unrolled rank-one update), which leaves the root's articulated 6 × 6
+    block, solved by :func:`cholesky_solve6`. Reads the lower triangle of H only. Each pivot's reciprocal
+    is taken once (multiplications instead of divisions), so x agrees with :func:`cholesky_solve` to
+    rounding, not bit for bit.
+    """
+    r = BODY_RATE + 1
+    for k in range(nv - 1, r - 1, -1):  # joints, leaves first: H_kk is final when k is reached
+        inv = 1.0 / H[k, k]
+        i = _dof_parent(parent, k)
+        while i >= r:  # the joints above k
+            a = H[k, i] * inv
+            j = i
+            while j >= r:
+                H[i, j] -= a * H[k, j]
+                j = _dof_parent(parent, j)
+            for j in range(r):
+                H[i, j] -= a * H[k, j]
+            H[k, i] = a
+            i = _dof_parent(parent, i)
+        for i in range(r):  # the root's block
+            a = H[k, i] * inv
+            for j in range(i + 1):
+                H[i, j] -= a * H[k, j]
+        for i in range(r):
+            H[k, i] *= inv
+        H[k, k] = inv
+    for k in range(nv - 1, r - 1, -1):  # b ← L⁻ᵀ b over the joints
+        bk = b[k]
+        j = _dof_parent(parent, k)
+        while j >= r:
+            b[j] -= H[k, j] * bk
+            j = _dof_parent(parent, j)
+        for j in range(r):
+            b[j] -= H[k, j] * bk
+    x = cholesky_solve6(H, b[0], b[1], b[2], b[3], b[4], b[5])  # the root's articulated block
+    for i in range(r):
+        b[i] = x[i]
+    for k in range(r, nv):  # x_k = D⁻¹ b_k − Σ L_kj x_j over the ancestors, root first
+        s = b[k] * H[k, k]
+        j = _dof_parent(parent, k)
+        while j >= r:
+            s -= H[k, j] * b[j]
+            j = _dof_parent(parent, j)
+        for j in range(r):
+            s -= H[k, j] * b[j]
+        b[k] = s
 
 
 #: Largest tree (bodies) that :func:`forward_dynamics_packed` solves by CRBA + RNEA + Cholesky; ABA above it.

@@ -62,7 +62,7 @@ def _force_fields():
 #: (:data:`FIELDS` adds the layout stamp).
 #: Sizes: nq = 7 + n, nv = 6 + n, nf force-model states, nb bodies; ``force_offset_s`` is the first
 #: state of slot s within x_f and ``force_size_s`` its number of states (an empty slot holds
-#: :func:`~ornithopter.sim._kernels.no_force` with zero states).
+#: :func:`~ornithopter.sim._kernels.no_force` with zero states at offset -1, and is not called).
 _DATA_FIELDS = (
     ("nq", _I8), ("nv", _I8), ("nf", _I8), ("nb", _I8),
     ("prescribed", _B1),                    # joints held on the reference
@@ -144,7 +144,7 @@ def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, pr
                           f"force_offset_{s}": int(o), f"force_size_{s}": int(k)})
         else:
             slots.update({f"force_kernel_{s}": no_force, f"force_params_{s}": np.zeros(1),
-                          f"force_offset_{s}": 0, f"force_size_{s}": 0})
+                          f"force_offset_{s}": -1, f"force_size_{s}": 0})
     return FlightContext(
         nq=nq, nv=nv, nf=layout.n_force, nb=nb, prescribed=bool(prescribed), gravity=float(gravity),
         quaternion_gain=float(quaternion_gain),

@@ -33,9 +33,11 @@ import threading
 
 import numpy as np
 from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ..dynamics.kinematic_equation import position_derivative_into
-from ..dynamics.recursive import cholesky_solve, crba_ws, forward_kinematics, quat_rotation, rnea_ws
+from ..dynamics.recursive import crba_ws, forward_kinematics, quat_rotation, rnea_ws, tree_solve
 from ..layout import P_ETA, P_THETA, P_Z, V_THETA, V_U, V_V, V_W
 from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
@@ -107,6 +109,31 @@ def envelope_array(envelope) -> np.ndarray:
 RUNNING, COMPLETED, NON_FINITE, FAILED, GROUND, SPEED, PITCH, ROLL = range(8)
 STATUS_NAMES = ("running", "completed", "non_finite", "failed", "ground_contact", "left_envelope_speed",
                 "left_envelope_pitch", "left_envelope_roll")
+
+
+@intrinsic
+def _borrowed(typingctx, ctx):
+    """The context tuple with each array a borrowed view: the same data, shape and strides, no reference count.
+
+    Reading an array from the context, slicing it or passing it to a kernel
+    increments and decrements its reference count, an atomic instruction (a
+    full memory barrier on x86) each: about a hundred per evaluation of the
+    right-hand side, a sixth of its time. The views carry no meminfo (as from
+    ``numba.carray``), so those updates test a null pointer and return. Valid
+    while ``ctx`` is, so only for use inside the compiled function that
+    received ``ctx``, during that call.
+    """
+    def codegen(context, builder, sig, args):
+        out = args[0]
+        for i, typ in enumerate(sig.args[0].types):
+            if isinstance(typ, types.Array):
+                ary = context.make_array(typ)(context, builder, value=builder.extract_value(out, i))
+                ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+                ary.parent = cgutils.get_null_value(ary.parent.type)
+                out = builder.insert_value(out, ary._getvalue(), i)
+        return out
+
+    return ctx(ctx), codegen
 
 
 @njit(FORCE_SIGNATURE, cache=True)
@@ -182,23 +209,26 @@ def _rhs(t, y, dy, c):
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
-    o = x0 + force_offset_0
-    e = o + force_size_0
-    force_kernel_0(t, pn, vn, y[o:e], force_params_0, W, Q, dy[o:e])
-    o = x0 + force_offset_1
-    e = o + force_size_1
-    force_kernel_1(t, pn, vn, y[o:e], force_params_1, W, Q, dy[o:e])
-    o = x0 + force_offset_2
-    e = o + force_size_2
-    force_kernel_2(t, pn, vn, y[o:e], force_params_2, W, Q, dy[o:e])
+    if force_offset_0 >= 0:  # an empty slot (offset -1) is not called
+        o = x0 + force_offset_0
+        e = o + force_size_0
+        force_kernel_0(t, pn, vn, y[o:e], force_params_0, W, Q, dy[o:e])
+    if force_offset_1 >= 0:
+        o = x0 + force_offset_1
+        e = o + force_size_1
+        force_kernel_1(t, pn, vn, y[o:e], force_params_1, W, Q, dy[o:e])
+    if force_offset_2 >= 0:
+        o = x0 + force_offset_2
+        e = o + force_size_2
+        force_kernel_2(t, pn, vn, y[o:e], force_params_2, W, Q, dy[o:e])
     for i in range(nv):
         h[i] -= Q[i]
     law_kernel(t, pn, vn, ref, law_params, M, h, tau)
     for i in range(nv):
         b[i] = tau[i] - h[i]
-        for j in range(nv):
+        for j in range(i + 1):  # the lower triangle, what the solve reads
             Ms[i, j] = M[i, j]
-    cholesky_solve(Ms, b, nv)
+    tree_solve(parent, Ms, b, nv)
     wj = 0.0
     we = 0.0
     for i in range(nv):
@@ -213,7 +243,7 @@ def _rhs(t, y, dy, c):
 @_lazy(types.void(types.float64, _A1, _A1, CONTEXT))
 def flight_rhs(t, y, dy, ctx):
     """ẏ of y = [p, v, x_f, W_joint, W_ext] into ``dy``; ``ctx`` the tuple of a :class:`FlightContext`."""
-    _rhs(t, y, dy, FlightContext(*ctx))
+    _rhs(t, y, dy, FlightContext(*_borrowed(ctx)))
 
 
 # ---------------------------------------------------------------------------
@@ -338,7 +368,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
         (16, ny), (7, ny), (ny,) ×3, (4,) ×2.
     """
     ny = y.size
-    c = FlightContext(*ctx)
+    c = FlightContext(*_borrowed(ctx))
     nq = c.nq
     t = st[ST_T]
     h_abs = st[ST_H]
@@ -540,7 +570,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
 @_lazy(types.void(types.float64, _A1, _A1, CONTEXT, types.int64))
 def repeat_rhs(t, y, dy, ctx, number):
     """Evaluate :func:`flight_rhs` ``number`` times (timing without call overhead)."""
-    c = FlightContext(*ctx)
+    c = FlightContext(*_borrowed(ctx))
     for _ in range(number):
         _rhs(t, y, dy, c)
 
