@@ -46,7 +46,7 @@ def _accel(v, p, ref, params, k, n, feedback):
     return ref[2, k]
 
 
-@njit(LAW_SIGNATURE, cache=True)
+@njit(LAW_SIGNATURE, cache=True, _nrt=False)
 def computed_torque(t, p, v, ref, params, M, h, tau):
     """The paper's eq (13), computed-torque reading: τ_j = M_jj a + h_j, base rows zero."""
     nv = h.size
@@ -61,7 +61,7 @@ def computed_torque(t, p, v, ref, params, M, h, tau):
             tau[V_THETA + i] += M[V_THETA + i, V_THETA + k] * ak
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _collocated(p, v, ref, params, feedback, M, h, tau):
     """τ with base rows zero that makes the joints accelerate by a (:func:`_accel`) exactly (Spong's collocated PFL).
 
@@ -91,13 +91,13 @@ def _collocated(p, v, ref, params, feedback, M, h, tau):
             tau[V_THETA + i] += M[V_THETA + i, V_THETA + k] * ak
 
 
-@njit(LAW_SIGNATURE, cache=True)
+@njit(LAW_SIGNATURE, cache=True, _nrt=False)
 def partial_feedback_linearization(t, p, v, ref, params, M, h, tau):
     """Collocated partial feedback linearization with a ← θ̈_d + K_D ė + K_P e."""
-    _collocated(p, v, ref, params, True, M, h, tau)
+    _collocated(p, v, ref, params, h.size > 0, M, h, tau)  # True, but not a literal: one specialisation
 
 
-@njit(LAW_SIGNATURE, cache=True)
+@njit(LAW_SIGNATURE, cache=True, _nrt=False)
 def prescribed_motion(t, p, v, ref, params, M, h, tau):
     """Inverse dynamics of the prescribed joint acceleration θ̈_d (joints on the reference)."""
-    _collocated(p, v, ref, params, False, M, h, tau)
+    _collocated(p, v, ref, params, h.size < 0, M, h, tau)  # False, but not a literal: one specialisation

@@ -142,7 +142,7 @@ def no_force(t, p, v, x, params, W, Q, xdot):
     return
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _rhs(t, y, dy, c):
     """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python."""
     # Every field is read once into a local here, in the first block, and ``c`` is not used after it: a context
@@ -313,14 +313,22 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 
 
 @njit(cache=True)
+def _combine(K, coef, n, out):
+    """out = Σ_j<n coef[j] K[j] (row by row: each element summed in the order j = 0, 1, ...; contiguous rows)."""
+    for i in range(out.size):
+        out[i] = 0.0
+    for j in range(n):
+        c = coef[j]
+        for i in range(out.size):
+            out[i] += K[j, i] * c
+
+
+@njit(cache=True)
 def _dense_stage(K, y_old, h, s, tmp):
     """The state ``tmp`` at which extra stage ``s`` (0, 1, 2) of the dense output evaluates the right-hand side."""
-    row = _NS + 1 + s
+    _combine(K, _A_EXTRA[s], _NS + 1 + s, tmp)
     for i in range(y_old.size):
-        acc = 0.0
-        for j in range(row):
-            acc += K[j, i] * _A_EXTRA[s, j]
-        tmp[i] = y_old[i] + acc * h
+        tmp[i] = y_old[i] + tmp[i] * h
 
 
 @njit(cache=True)
@@ -333,11 +341,9 @@ def _dense_coefficients(K, Fd, y_old, y, f, h):
         Fd[1, i] = h * K[0, i] - dy
         Fd[2, i] = 2.0 * dy - h * (f[i] + K[0, i])
     for r in range(_D.shape[0]):
+        _combine(K, _D[r], _NSX, Fd[3 + r])
         for i in range(ny):
-            acc = 0.0
-            for j in range(_NSX):
-                acc += _D[r, j] * K[j, i]
-            Fd[3 + r, i] = h * acc
+            Fd[3 + r, i] = h * Fd[3 + r, i]
 
 
 @_lazy(types.void(CONTEXT, types.float64, _A1, _A1, _A1, types.float64, types.float64, types.float64, _A1, _A2,
@@ -431,19 +437,15 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h_abs = abs(h)
             for i in range(ny):
                 K[0, i] = f[i]
-            for s in range(1, _NS):
+            for s in range(1, _NS):  # the stage combinations row by row (contiguous, vectorised)
+                _combine(K, _A[s], s, tmp)
                 for i in range(ny):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += K[j, i] * _A[s, j]
-                    tmp[i] = y[i] + acc * h
+                    tmp[i] = y[i] + tmp[i] * h
                 _rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
+            _combine(K, _B, _NS, y_new)
             for i in range(ny):
-                acc = 0.0
-                for j in range(_NS):
-                    acc += K[j, i] * _B[j]
-                y_new[i] = y[i] + h * acc
+                y_new[i] = y[i] + h * y_new[i]
             _rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
@@ -451,15 +453,12 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                 break
             e5 = 0.0
             e3 = 0.0
+            _combine(K, _E5, _NS + 1, Fd[0])  # Fd is free until the step's dense output
+            _combine(K, _E3, _NS + 1, Fd[1])
             for i in range(ny):
                 sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                a5 = 0.0
-                a3 = 0.0
-                for j in range(_NS + 1):
-                    a5 += K[j, i] * _E5[j]
-                    a3 += K[j, i] * _E3[j]
-                e5 += (a5 / sc) ** 2
-                e3 += (a3 / sc) ** 2
+                e5 += (Fd[0, i] / sc) ** 2
+                e3 += (Fd[1, i] / sc) ** 2
             if e5 == 0.0 and e3 == 0.0:
                 err = 0.0
             else:
