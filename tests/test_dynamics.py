@@ -590,18 +590,21 @@ def test_tree_solve_agrees_with_a_dense_solve(seed, nb):
         np.testing.assert_allclose(x, np.linalg.solve(M, b), rtol=1e-11, atol=1e-12 * np.abs(xd).max())
 
 
-def test_cholesky_solve6_is_cholesky_solve_bit_for_bit():
-    """The unrolled 6 x 6 solve on scalars gives the array solve's result exactly, reading the lower triangle."""
-    from ornithopter.dynamics.recursive import cholesky_solve, cholesky_solve6
+def test_ldlt_solve6_solves_the_base_block():
+    """The unrolled 6 x 6 L D Lᵀ solve on scalars agrees with the array Cholesky solve, reading the lower triangle."""
+    from ornithopter.dynamics.recursive import cholesky_solve, ldlt_solve6
 
     rng = np.random.default_rng(4)
-    for _ in range(50):
-        A = rng.normal(size=(8, 8))
-        M = A @ A.T + np.eye(8)
-        b = rng.normal(size=6)
-        ref = b.copy()
-        cholesky_solve(M[:6, :6].copy(), ref, 6)
-        L = M.copy()
-        L[np.triu_indices(8, 1)] = np.nan
-        x = cholesky_solve6(L, *b)
-        np.testing.assert_array_equal(np.array(x), ref)
+    for scale in (1.0, 1e-3, 1e3):
+        for _ in range(20):
+            A = rng.normal(size=(8, 8))
+            D = np.diag(np.r_[np.ones(3), np.full(5, scale)])  # a mass's rows beside an inertia's
+            M = D @ (A @ A.T + np.eye(8)) @ D
+            b = rng.normal(size=6)
+            ref = b.copy()
+            cholesky_solve(M[:6, :6].copy(), ref, 6)
+            L = M.copy()
+            L[np.triu_indices(8, 1)] = np.nan
+            x = np.array(ldlt_solve6(L, *b))
+            np.testing.assert_allclose(M[:6, :6] @ x, b, rtol=0, atol=1e-13 * np.abs(M).max() * np.abs(x).max())
+            np.testing.assert_allclose(x, ref, rtol=1e-10 * np.linalg.cond(M[:6, :6]) ** 0.5, atol=0)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..dynamics.recursive import cholesky_solve6
+from ..dynamics.recursive import ldlt_solve6
 from ..layout import P_THETA, V_THETA
 from ..protocols import LAW_SIGNATURE, REFERENCE_SIGNATURE
 
@@ -65,9 +65,9 @@ def computed_torque(t, p, v, ref, params, M, h, tau):
 def _collocated(p, v, ref, params, feedback, M, h, tau):
     """τ with base rows zero that makes the joints accelerate by a (:func:`_accel`) exactly (Spong's collocated PFL).
 
-    The base block's solve is on scalars (``cholesky_solve6``) and the sums run column by column, each a_k
-    computed where its column is used: nothing is allocated, and τ is the same, bit for bit, as summing row
-    by row and solving with ``cholesky_solve`` on arrays.
+    The base block's solve is an L D Lᵀ on scalars (``ldlt_solve6``) and the sums run column by column, each
+    a_k computed where its column is used: nothing is allocated. τ agrees with a Cholesky solve of the base
+    block on arrays to rounding.
     """
     nv = h.size
     n = nv - V_THETA
@@ -77,7 +77,7 @@ def _collocated(p, v, ref, params, feedback, M, h, tau):
         ak = _accel(v, p, ref, params, k, n, feedback)
         for i in range(V_THETA):
             tau[i] += M[i, V_THETA + k] * ak
-    ab = cholesky_solve6(M, -tau[0], -tau[1], -tau[2], -tau[3], -tau[4], -tau[5])
+    ab = ldlt_solve6(M, -tau[0], -tau[1], -tau[2], -tau[3], -tau[4], -tau[5])
     for i in range(V_THETA):
         tau[i] = 0.0
     for i in range(n):

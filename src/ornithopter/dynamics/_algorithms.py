@@ -35,8 +35,9 @@ from numba.extending import intrinsic
 
 from ..layout import P_THETA
 from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
-from ._spatial import (cholesky_solve, cholesky_solve6, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
-                       force_to_parent_add, inertia_to_parent, motion_to_child, mv6, quat_rotation, root_gravity)
+from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
+                       force_to_parent_add, inertia_to_parent, ldlt_solve6, motion_to_child, mv6, quat_rotation,
+                       root_gravity)
 
 __all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
            "FD_CRBA_MAX_BODIES", "CTX_HEAD", "pack_context", "forward_dynamics_packed", "forward_dynamics_packed_batch",
@@ -458,7 +459,7 @@ def tree_solve(parent, H, b, nv):
     Featherstone's LTDL factorization H = Lᵀ D L exploiting the branch-induced sparsity (RBDA § 6.5): the
     joint coordinates are eliminated leaves first, each against its ancestors only (the joints above it and
     the root's six, the latter as one unrolled rank-one update), which leaves the root's articulated 6 × 6
-    block, solved by :func:`cholesky_solve6`. Reads the lower triangle of H only. Each pivot's reciprocal
+    block, solved by :func:`~ornithopter.dynamics._spatial.ldlt_solve6`. Reads the lower triangle of H only. Each pivot's reciprocal
     is taken once (multiplications instead of divisions), so x agrees with :func:`cholesky_solve` to
     rounding, not bit for bit.
     """
@@ -491,7 +492,7 @@ def tree_solve(parent, H, b, nv):
             j = _dof_parent(parent, j)
         for j in range(r):
             b[j] -= H[k, j] * bk
-    x = cholesky_solve6(H, b[0], b[1], b[2], b[3], b[4], b[5])  # the root's articulated block
+    x = ldlt_solve6(H, b[0], b[1], b[2], b[3], b[4], b[5])  # the root's articulated block
     for i in range(r):
         b[i] = x[i]
     for k in range(r, nv):  # x_k = D⁻¹ b_k − Σ L_kj x_j over the ancestors, root first

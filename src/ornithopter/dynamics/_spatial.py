@@ -24,7 +24,7 @@ from ..layout import P_ETA
 
 __all__ = ["spatial_inertia", "quat_rotation", "quat_to_matrix", "mv6", "cross_motion", "cross_force",
            "cross_motion_matrix", "cross_force_bar_matrix", "root_gravity", "motion_to_child",
-           "force_to_parent_add", "rotate_block", "inertia_to_parent", "cholesky_solve", "cholesky_solve6"]
+           "force_to_parent_add", "rotate_block", "inertia_to_parent", "cholesky_solve", "ldlt_solve6"]
 
 
 def spatial_inertia(mass: float, com, inertia) -> np.ndarray:
@@ -228,45 +228,67 @@ def cholesky_solve(A, b, n):
 
 
 @njit(cache=True)
-def cholesky_solve6(M, b0, b1, b2, b3, b4, b5):
-    """x (6-tuple) solving M[:6, :6] x = b for SPD M[:6, :6], on scalars; M is read, not written.
+def ldlt_solve6(M, b0, b1, b2, b3, b4, b5):
+    """x (6-tuple) solving M[:6, :6] x = b for SPD M[:6, :6] by M = L D Lᵀ, on scalars; M is read, not written.
 
-    The arithmetic of :func:`cholesky_solve` with n = 6, bit for bit, unrolled: the factor lives in
-    registers, nothing is allocated. Only the lower triangle of M[:6, :6] is read.
+    Unrolled: the factor lives in registers, nothing is allocated. No square root, one division per pivot
+    (its reciprocal multiplies), unit-diagonal substitutions: a shorter chain of dependent operations than
+    :func:`cholesky_solve`, whose result it gives to rounding. Only the lower triangle of M[:6, :6] is read.
     """
-    l00 = math.sqrt(M[0, 0])
-    l10 = M[1, 0] / l00
-    l20 = M[2, 0] / l00
-    l30 = M[3, 0] / l00
-    l40 = M[4, 0] / l00
-    l50 = M[5, 0] / l00
-    l11 = math.sqrt(M[1, 1] - l10 * l10)
-    l21 = (M[2, 1] - l20 * l10) / l11
-    l31 = (M[3, 1] - l30 * l10) / l11
-    l41 = (M[4, 1] - l40 * l10) / l11
-    l51 = (M[5, 1] - l50 * l10) / l11
-    l22 = math.sqrt(M[2, 2] - l20 * l20 - l21 * l21)
-    l32 = (M[3, 2] - l30 * l20 - l31 * l21) / l22
-    l42 = (M[4, 2] - l40 * l20 - l41 * l21) / l22
-    l52 = (M[5, 2] - l50 * l20 - l51 * l21) / l22
-    l33 = math.sqrt(M[3, 3] - l30 * l30 - l31 * l31 - l32 * l32)
-    l43 = (M[4, 3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
-    l53 = (M[5, 3] - l50 * l30 - l51 * l31 - l52 * l32) / l33
-    l44 = math.sqrt(M[4, 4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43)
-    l54 = (M[5, 4] - l50 * l40 - l51 * l41 - l52 * l42 - l53 * l43) / l44
-    l55 = math.sqrt(M[5, 5] - l50 * l50 - l51 * l51 - l52 * l52 - l53 * l53 - l54 * l54)
-    y0 = b0 / l00
-    y1 = (b1 - l10 * y0) / l11
-    y2 = (b2 - l20 * y0 - l21 * y1) / l22
-    y3 = (b3 - l30 * y0 - l31 * y1 - l32 * y2) / l33
-    y4 = (b4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) / l44
-    y5 = (b5 - l50 * y0 - l51 * y1 - l52 * y2 - l53 * y3 - l54 * y4) / l55
-    x5 = y5 / l55
-    x4 = (y4 - l54 * x5) / l44
-    x3 = (y3 - l43 * x4 - l53 * x5) / l33
-    x2 = (y2 - l32 * x3 - l42 * x4 - l52 * x5) / l22
-    x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5) / l11
-    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5) / l00
+    u00 = M[0, 0]
+    u10 = M[1, 0]
+    u20 = M[2, 0]
+    u30 = M[3, 0]
+    u40 = M[4, 0]
+    u50 = M[5, 0]
+    r0 = 1.0 / u00
+    l10 = u10 * r0
+    l20 = u20 * r0
+    l30 = u30 * r0
+    l40 = u40 * r0
+    l50 = u50 * r0
+    u11 = M[1, 1] - l10 * u10
+    u21 = M[2, 1] - l20 * u10
+    u31 = M[3, 1] - l30 * u10
+    u41 = M[4, 1] - l40 * u10
+    u51 = M[5, 1] - l50 * u10
+    r1 = 1.0 / u11
+    l21 = u21 * r1
+    l31 = u31 * r1
+    l41 = u41 * r1
+    l51 = u51 * r1
+    u22 = M[2, 2] - l20 * u20 - l21 * u21
+    u32 = M[3, 2] - l30 * u20 - l31 * u21
+    u42 = M[4, 2] - l40 * u20 - l41 * u21
+    u52 = M[5, 2] - l50 * u20 - l51 * u21
+    r2 = 1.0 / u22
+    l32 = u32 * r2
+    l42 = u42 * r2
+    l52 = u52 * r2
+    u33 = M[3, 3] - l30 * u30 - l31 * u31 - l32 * u32
+    u43 = M[4, 3] - l40 * u30 - l41 * u31 - l42 * u32
+    u53 = M[5, 3] - l50 * u30 - l51 * u31 - l52 * u32
+    r3 = 1.0 / u33
+    l43 = u43 * r3
+    l53 = u53 * r3
+    u44 = M[4, 4] - l40 * u40 - l41 * u41 - l42 * u42 - l43 * u43
+    u54 = M[5, 4] - l50 * u40 - l51 * u41 - l52 * u42 - l53 * u43
+    r4 = 1.0 / u44
+    l54 = u54 * r4
+    u55 = M[5, 5] - l50 * u50 - l51 * u51 - l52 * u52 - l53 * u53 - l54 * u54
+    r5 = 1.0 / u55
+    y0 = b0
+    y1 = b1 - l10 * y0
+    y2 = b2 - l20 * y0 - l21 * y1
+    y3 = b3 - l30 * y0 - l31 * y1 - l32 * y2
+    y4 = b4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3
+    y5 = b5 - l50 * y0 - l51 * y1 - l52 * y2 - l53 * y3 - l54 * y4
+    x5 = y5 * r5
+    x4 = y4 * r4 - l54 * x5
+    x3 = y3 * r3 - l43 * x4 - l53 * x5
+    x2 = y2 * r2 - l32 * x3 - l42 * x4 - l52 * x5
+    x1 = y1 * r1 - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
+    x0 = y0 * r0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
     return x0, x1, x2, x3, x4, x5
 
 

@@ -24,7 +24,7 @@ compiled kernels that other packages call:
 * spatial helpers — :mod:`ornithopter.dynamics._spatial`: motion and force
   transforms as rotations and cross products with the joint origins (not as
   6 × 6 matrices), cross products, :func:`spatial_inertia`,
-  :func:`cholesky_solve`, :func:`cholesky_solve6`;
+  :func:`cholesky_solve`, :func:`ldlt_solve6`;
 * algorithms — :mod:`ornithopter.dynamics._algorithms`: CRBA, RNEA, ABA and
   the Coriolis matrix, each as a ``*_ws`` kernel reading a filled ``W``
   (what the simulator's fused right-hand side calls) and as an allocating
@@ -73,7 +73,7 @@ from ._algorithms import (aba_batch, aba_into, aba_workspace, aba_ws, coriolis, 
                           crba_ws, forward_dynamics_packed, forward_dynamics_packed_batch, pack_context, rnea, rnea_ws, tree_solve)
 from ._layout import (BODY_RATE, G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, PackedTree,
                       forward_kinematics, motion_transforms, pack_tree, repack_tree, workspace)
-from ._spatial import cholesky_solve, cholesky_solve6, quat_rotation, quat_to_matrix, spatial_inertia
+from ._spatial import cholesky_solve, ldlt_solve6, quat_rotation, quat_to_matrix, spatial_inertia
 
 __all__: list[str] = []
 
