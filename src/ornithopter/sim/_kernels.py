@@ -144,10 +144,14 @@ def no_force(t, p, v, x, params, W, Q, xdot):
 
 @njit(cache=True, _nrt=False)
 def _rhs(t, y, dy, c):
-    """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python."""
-    # Every field is read once into a local here, in the first block, and ``c`` is not used after it: a context
-    # still live in later blocks keeps a reference to each of its arrays for the whole call (one more
-    # increment and decrement per array per evaluation, about 3 % of the evaluation).
+    """:func:`flight_rhs` on the named context ``c`` (a :class:`FlightContext`), built once per call from Python.
+
+    Compiled without reference counting (Numba's ``_nrt=False``, inherited by the functions it calls):
+    neither it nor its callees allocate, and every array it touches belongs to the caller for the whole
+    call. The kernels it calls through the context are compiled on their own; their callers pass the
+    context through :func:`_borrowed`, so those kernels' reference counts are no-ops too.
+    """
+    # Every field is read once into a local here, in the first block, and ``c`` is not used after it.
     nq = c.nq
     nv = c.nv
     nf = c.nf
@@ -313,22 +317,14 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 
 
 @njit(cache=True)
-def _combine(K, coef, n, out):
-    """out = Σ_j<n coef[j] K[j] (row by row: each element summed in the order j = 0, 1, ...; contiguous rows)."""
-    for i in range(out.size):
-        out[i] = 0.0
-    for j in range(n):
-        c = coef[j]
-        for i in range(out.size):
-            out[i] += K[j, i] * c
-
-
-@njit(cache=True)
 def _dense_stage(K, y_old, h, s, tmp):
     """The state ``tmp`` at which extra stage ``s`` (0, 1, 2) of the dense output evaluates the right-hand side."""
-    _combine(K, _A_EXTRA[s], _NS + 1 + s, tmp)
+    row = _NS + 1 + s
     for i in range(y_old.size):
-        tmp[i] = y_old[i] + tmp[i] * h
+        acc = 0.0
+        for j in range(row):
+            acc += K[j, i] * _A_EXTRA[s, j]
+        tmp[i] = y_old[i] + acc * h
 
 
 @njit(cache=True)
@@ -341,9 +337,11 @@ def _dense_coefficients(K, Fd, y_old, y, f, h):
         Fd[1, i] = h * K[0, i] - dy
         Fd[2, i] = 2.0 * dy - h * (f[i] + K[0, i])
     for r in range(_D.shape[0]):
-        _combine(K, _D[r], _NSX, Fd[3 + r])
         for i in range(ny):
-            Fd[3 + r, i] = h * Fd[3 + r, i]
+            acc = 0.0
+            for j in range(_NSX):
+                acc += _D[r, j] * K[j, i]
+            Fd[3 + r, i] = h * acc
 
 
 @_lazy(types.void(CONTEXT, types.float64, _A1, _A1, _A1, types.float64, types.float64, types.float64, _A1, _A2,
@@ -437,15 +435,19 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h_abs = abs(h)
             for i in range(ny):
                 K[0, i] = f[i]
-            for s in range(1, _NS):  # the stage combinations row by row (contiguous, vectorised)
-                _combine(K, _A[s], s, tmp)
+            for s in range(1, _NS):
                 for i in range(ny):
-                    tmp[i] = y[i] + tmp[i] * h
+                    acc = 0.0
+                    for j in range(s):
+                        acc += K[j, i] * _A[s, j]
+                    tmp[i] = y[i] + acc * h
                 _rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
-            _combine(K, _B, _NS, y_new)
             for i in range(ny):
-                y_new[i] = y[i] + h * y_new[i]
+                acc = 0.0
+                for j in range(_NS):
+                    acc += K[j, i] * _B[j]
+                y_new[i] = y[i] + h * acc
             _rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
@@ -453,12 +455,15 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
                 break
             e5 = 0.0
             e3 = 0.0
-            _combine(K, _E5, _NS + 1, Fd[0])  # Fd is free until the step's dense output
-            _combine(K, _E3, _NS + 1, Fd[1])
             for i in range(ny):
                 sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                e5 += (Fd[0, i] / sc) ** 2
-                e3 += (Fd[1, i] / sc) ** 2
+                a5 = 0.0
+                a3 = 0.0
+                for j in range(_NS + 1):
+                    a5 += K[j, i] * _E5[j]
+                    a3 += K[j, i] * _E3[j]
+                e5 += (a5 / sc) ** 2
+                e3 += (a3 / sc) ** 2
             if e5 == 0.0 and e3 == 0.0:
                 err = 0.0
             else:
