@@ -44,14 +44,14 @@ __all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba
            "coriolis", "tree_solve"]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _rel(W, b):
     """R_ab of body ``b`` (row-major, 9 scalars) from the filled ``W``, read without an array view."""
     return (W[b, W_REL], W[b, W_REL + 1], W[b, W_REL + 2], W[b, W_REL + 3], W[b, W_REL + 4], W[b, W_REL + 5],
             W[b, W_REL + 6], W[b, W_REL + 7], W[b, W_REL + 8])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _times_transpose(Ic, b, R):
     """(Ī Rᵀ) of composite ``b`` (``Ic[b, 4:13]`` row-major) and R (9 scalars), row-major 9 scalars."""
     i0, i1, i2 = Ic[b, 4], Ic[b, 5], Ic[b, 6]
@@ -62,7 +62,7 @@ def _times_transpose(Ic, b, R):
             i6 * R[0] + i7 * R[1] + i8 * R[2], i6 * R[3] + i7 * R[4] + i8 * R[5], i6 * R[6] + i7 * R[7] + i8 * R[8])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _motion_to_child_at(W, geom, b, A, a, out):
     """A[out] = X_b A[a] (:func:`~ornithopter.dynamics._spatial.motion_to_child` on rows, no array views)."""
     o0, o1, o2 = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
@@ -79,7 +79,7 @@ def _motion_to_child_at(W, geom, b, A, a, out):
     A[out, 5] = R[2] * a3 + R[5] * a4 + R[8] * a5
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _force_to_parent_add_at(W, geom, b, F, f, out):
     """F[out] += X_bᵀ F[f] (:func:`~ornithopter.dynamics._spatial.force_to_parent_add` on rows, no array views)."""
     o0, o1, o2 = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
@@ -96,7 +96,7 @@ def _force_to_parent_add_at(W, geom, b, F, f, out):
     F[out, 5] += R[6] * f3 + R[7] * f4 + R[8] * f5 + o0 * gy - o1 * gx
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def crba_ws(parent, geom, inertia, W, M, Ic):
     """Mass matrix into ``M`` (nv, nv) by the composite-rigid-body algorithm, from the filled ``W``.
 
@@ -205,7 +205,7 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
                     M[3 + i, 3 + j] = Ic[0, 4 + 3 * i + j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
     """τ = M a + C v + E into ``tau`` (nv,) by recursive Newton–Euler, from the filled ``W``.
 
@@ -442,7 +442,7 @@ def crba_rnea_solve(parent, geom, inertia, p, v, tau, g):
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _dof_parent(parent, i):
     """The parent of velocity coordinate ``i`` in the tree of coordinates: i − 1 in the root's six, else the
     coordinate of the parent body's joint (the root's last, 5, for a child of the root); −1 for coordinate 0."""
@@ -452,7 +452,7 @@ def _dof_parent(parent, i):
     return BODY_RATE if a == 0 else BODY_RATE + a
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tree_solve(parent, H, b, nv):
     """Solve H x = b for a mass matrix H (nv, nv) of the tree ``parent`` in place: b becomes x, H is overwritten.
 

@@ -214,7 +214,7 @@ def workspace(nb: int) -> np.ndarray:
     return np.zeros((nb, NWORK))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def forward_kinematics(parent, geom, theta, v, W):
     """Fill the kinematics workspace in one pass down the tree.
 

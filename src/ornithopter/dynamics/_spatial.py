@@ -227,7 +227,7 @@ def cholesky_solve(A, b, n):
         b[i] = s / A[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def ldlt_solve6(M, b0, b1, b2, b3, b4, b5):
     """x (6-tuple) solving M[:6, :6] x = b for SPD M[:6, :6] by M = L D Lᵀ, on scalars; M is read, not written.
 

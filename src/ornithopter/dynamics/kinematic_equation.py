@@ -86,7 +86,7 @@ def position_derivative_stabilized(p, v, gain):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def position_derivative_into(p, v, gain, out):
     """:func:`position_derivative_stabilized` written into ``out`` (nq,)."""
     nq = p.size
