@@ -370,3 +370,20 @@ def test_poses_and_velocities_match_pinocchio(name, vehicle):
             np.testing.assert_allclose(data.oMi[jid].translation, r[b], atol=1e-12)
             np.testing.assert_allclose(data.v[jid].linear, v_b[b], atol=1e-12)
             np.testing.assert_allclose(data.v[jid].angular, w_b[b], atol=1e-12)
+
+
+def test_body_poses_of_many_states_are_those_of_each_state():
+    """A (F, 7 + n) stack of states gives, frame by frame, the poses of each state alone, bit for bit."""
+    vehicle = random_vehicle(np.random.default_rng(7))
+    n = tree_arrays(vehicle).n
+    rng = np.random.default_rng(3)
+    P = rng.normal(size=(4, 3, 7 + n))
+    R, r = body_poses(vehicle, P)
+    nb = R.shape[-3]
+    assert R.shape == (4, 3, nb, 3, 3) and r.shape == (4, 3, nb, 3)
+    for i in range(4):
+        for k in range(3):
+            Rk, rk = body_poses(vehicle, P[i, k])
+            assert np.array_equal(R[i, k], Rk) and np.array_equal(r[i, k], rk)
+    with pytest.raises(ValueError, match="theta must have shape"):
+        body_poses(vehicle, P[..., :-1])

@@ -130,29 +130,30 @@ def relative_poses(model, theta) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     model : Vehicle, TreeArrays or Model
-    theta : (n,) array_like [rad]
-        Joint angles.
+    theta : (n,) or (..., n) array_like [rad]
+        Joint angles; leading axes (e.g. the frames of a flight) are kept.
 
     Returns
     -------
-    R_0b : (nb, 3, 3) ndarray
+    R_0b : (..., nb, 3, 3) ndarray
         Body-to-root rotations.
-    r_0b : (nb, 3) ndarray [m]
+    r_0b : (..., nb, 3) ndarray [m]
         Body frame origins in K_0.
     """
     t = _tree(model)
     theta = np.asarray(theta, dtype=float)
-    if theta.shape != (t.n,):
-        raise ValueError(f"theta must have shape ({t.n},), got {theta.shape}")
-    R = np.empty((t.nb, 3, 3))
-    r = np.empty((t.nb, 3))
-    R[0] = np.eye(3)
-    r[0] = 0.0
+    if theta.shape[-1:] != (t.n,):
+        raise ValueError(f"theta must have shape ({t.n},) or (..., {t.n}), got {theta.shape}")
+    lead = theta.shape[:-1]
+    R = np.empty(lead + (t.nb, 3, 3))
+    r = np.empty(lead + (t.nb, 3))
+    R[..., 0, :, :] = np.eye(3)
+    r[..., 0, :] = 0.0
     R_joint = axis_angle_matrix(t.axis[1:], theta)
     for b in range(1, t.nb):
         a = t.parent[b]
-        R[b] = R[a] @ t.R0[b] @ R_joint[b - 1]
-        r[b] = r[a] + R[a] @ t.origin[b]
+        R[..., b, :, :] = R[..., a, :, :] @ t.R0[b] @ R_joint[..., b - 1, :, :]
+        r[..., b, :] = r[..., a, :] + R[..., a, :, :] @ t.origin[b]
     return R, r
 
 
@@ -162,20 +163,21 @@ def body_poses(model, p) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     model : Vehicle, TreeArrays or Model
-    p : (7 + n,) array_like
-        Position state [r, η, θ].
+    p : (7 + n,) or (..., 7 + n) array_like
+        Position state [r, η, θ]; leading axes (e.g. the frames of a flight) are kept.
 
     Returns
     -------
-    R_ib : (nb, 3, 3) ndarray
+    R_ib : (..., nb, 3, 3) ndarray
         Body-to-inertial rotations.
-    r_ib : (nb, 3) ndarray [m]
+    r_ib : (..., nb, 3) ndarray [m]
         Body frame origins in K_I.
     """
-    r, eta, theta = split_state(p)
+    p = np.asarray(p, dtype=float)
+    r, eta, theta = p[..., POSITION], p[..., ETA], p[..., THETA]
     R_rel, r_rel = relative_poses(model, theta)
     R_i0 = quat_to_matrix(eta)
-    return R_i0 @ R_rel, r + r_rel @ R_i0.T
+    return R_i0[..., None, :, :] @ R_rel, r[..., None, :] + r_rel @ np.swapaxes(R_i0, -1, -2)
 
 
 def com_positions(model, p) -> np.ndarray:

@@ -12,7 +12,6 @@ import math
 import numpy as np
 
 from ..kinematics import body_poses, tree_arrays
-from ..rotations import axis_angle_matrix, quat_to_matrix
 from ..vehicle.description import Vehicle
 from ..errors import InputError
 from .frames import ned_to_scene, scene_quaternion
@@ -65,40 +64,6 @@ def _round(a, digits: int) -> list:
     return np.where(np.isfinite(a), np.round(a, digits), 0.0).ravel().tolist()
 
 
-def _frame_poses(tree, r, q, th) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`~ornithopter.kinematics.body_poses` of every frame at once, the same arithmetic per frame.
-
-    Parameters
-    ----------
-    tree : TreeArrays
-    r : (F, 3) ndarray [m]
-        Fuselage origin in K_I.
-    q : (F, 4) ndarray
-        Attitude quaternions (scalar first).
-    th : (F, n) ndarray [rad]
-        Joint angles.
-
-    Returns
-    -------
-    R_ib : (F, nb, 3, 3) ndarray
-        Body-to-inertial rotations.
-    r_ib : (F, nb, 3) ndarray [m]
-        Body frame origins in K_I.
-    """
-    F = r.shape[0]
-    R = np.empty((F, tree.nb, 3, 3))
-    p = np.empty((F, tree.nb, 3))
-    R[:, 0] = np.eye(3)
-    p[:, 0] = 0.0
-    R_joint = axis_angle_matrix(tree.axis[1:], th)            # (F, n, 3, 3)
-    for b in range(1, tree.nb):
-        a = tree.parent[b]
-        R[:, b] = R[:, a] @ tree.R0[b] @ R_joint[:, b - 1]
-        p[:, b] = p[:, a] + R[:, a] @ tree.origin[b]
-    R_i0 = quat_to_matrix(q)                                  # (F, 3, 3)
-    return R_i0[:, None] @ R, r[:, None, :] + p @ R_i0.transpose(0, 2, 1)
-
-
 def scene_data(ds, vehicle: Vehicle, *, title: str | None = None, forces: bool = True,
                max_frames: int = DEFAULT_MAX_FRAMES) -> dict:
     """Everything the page draws, as JSON-ready values.
@@ -141,7 +106,7 @@ def scene_data(ds, vehicle: Vehicle, *, title: str | None = None, forces: bool =
     tree = tree_arrays(vehicle)
     F = t.size
     poses = np.empty((tree.nb, F, 7))
-    R_all, r_all = _frame_poses(tree, r, q, th)
+    R_all, r_all = body_poses(tree, np.concatenate([r, q, th], axis=1))
     R0 = R_all[:, 0]
     poses[:, :, :3] = ned_to_scene(r_all).transpose(1, 0, 2)
     poses[:, :, 3:] = scene_quaternion(R_all).transpose(1, 0, 2)    # one call for every frame and body
