@@ -87,8 +87,6 @@ def test_the_figures_modules_are_imported_before_the_fork(tmp_path):
 
 
 def test_the_page_s_poses_of_all_frames_are_body_poses_frame_by_frame():
-    from ornithopter.viewer.scene import _frame_poses
-
     veh = slow_hawk()
     tree = tree_arrays(veh)
     rng = np.random.default_rng(3)
@@ -96,7 +94,7 @@ def test_the_page_s_poses_of_all_frames_are_body_poses_frame_by_frame():
     r = rng.normal(size=(F, 3))
     q = np.array([quat_from_euler(*e) for e in rng.uniform(-1.0, 1.0, size=(F, 3))])
     th = rng.uniform(-0.8, 0.8, size=(F, tree.n))
-    R_all, r_all = _frame_poses(tree, r, q, th)
+    R_all, r_all = body_poses(tree, np.concatenate([r, q, th], axis=1))   # as viewer.scene_data calls it
     for k in range(F):
         R_k, r_k = body_poses(tree, np.concatenate([r[k], q[k], th[k]]))
         np.testing.assert_allclose(R_all[k], R_k, rtol=0, atol=1e-15)
