@@ -166,7 +166,8 @@ class _FigureWriter:
     def __init__(self, jobs):
         self.jobs = list(jobs)
         self._proc = None
-        self._next = None
+        self._next = None   # the figure counter shared with the other process, when one was forked
+        self._k = 0         # the counter when none was
         self._reader = None
 
     def __enter__(self):
@@ -194,7 +195,7 @@ class _FigureWriter:
 
     def _take(self) -> int:
         if self._next is None:
-            k = getattr(self, "_k", 0)
+            k = self._k
             self._k = k + 1
             return k
         with self._next.get_lock():
