@@ -61,34 +61,44 @@ def computed_torque(t, p, v, ref, params, M, h, tau):
             tau[V_THETA + i] += M[V_THETA + i, V_THETA + k] * ak
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _collocated(p, v, ref, params, feedback, M, h, tau):
     """τ with base rows zero that makes the joints accelerate by a (:func:`_accel`) exactly (Spong's collocated PFL).
 
-    The base block's solve is an L D Lᵀ on scalars (``ldlt_solve6``) and the sums run column by column, each
-    a_k computed where its column is used: nothing is allocated. τ agrees with a Cholesky solve of the base
-    block on arrays to rounding.
+    The base block's solve is an L D Lᵀ on scalars (``ldlt_solve6``); the joint accelerations a are put in
+    the joint rows of ``tau`` while the base rows are summed, and recomputed where the joint rows are: nothing
+    is allocated, and every sum runs along a row of M (contiguous, no gathers). Each element is summed in the
+    order h, base, joints k = 0, 1, ...; τ agrees with a Cholesky solve of the base block on arrays to rounding.
     """
     nv = h.size
     n = nv - V_THETA
-    for i in range(V_THETA):  # the base rows of τ hold h_b + M_bj a until the solve
-        tau[i] = h[i]
-    for k in range(n):
-        ak = _accel(v, p, ref, params, k, n, feedback)
-        for i in range(V_THETA):
-            tau[i] += M[i, V_THETA + k] * ak
-    ab = ldlt_solve6(M, -tau[0], -tau[1], -tau[2], -tau[3], -tau[4], -tau[5])
+    for k in range(n):  # a, held in the joint rows of τ until they are summed
+        tau[V_THETA + k] = _accel(v, p, ref, params, k, n, feedback)
+    t0 = h[0]
+    t1 = h[1]
+    t2 = h[2]
+    t3 = h[3]
+    t4 = h[4]
+    t5 = h[5]
+    for k in range(n):  # h_b + M_bj a
+        ak = tau[V_THETA + k]
+        t0 += M[0, V_THETA + k] * ak
+        t1 += M[1, V_THETA + k] * ak
+        t2 += M[2, V_THETA + k] * ak
+        t3 += M[3, V_THETA + k] * ak
+        t4 += M[4, V_THETA + k] * ak
+        t5 += M[5, V_THETA + k] * ak
+    ab = ldlt_solve6(M, -t0, -t1, -t2, -t3, -t4, -t5)
+    for i in range(n - 1, -1, -1):  # last row first: a_k of the rows above i still in τ, those below recomputed
+        r = V_THETA + i
+        s = (h[r] + M[r, 0] * ab[0] + M[r, 1] * ab[1] + M[r, 2] * ab[2] + M[r, 3] * ab[3] + M[r, 4] * ab[4]
+             + M[r, 5] * ab[5])
+        for k in range(n):
+            ak = tau[V_THETA + k] if k <= i else _accel(v, p, ref, params, k, n, feedback)
+            s += M[r, V_THETA + k] * ak
+        tau[r] = s
     for i in range(V_THETA):
         tau[i] = 0.0
-    for i in range(n):
-        s = h[V_THETA + i]
-        for k in range(V_THETA):
-            s += M[V_THETA + i, k] * ab[k]
-        tau[V_THETA + i] = s
-    for k in range(n):
-        ak = _accel(v, p, ref, params, k, n, feedback)
-        for i in range(n):
-            tau[V_THETA + i] += M[V_THETA + i, V_THETA + k] * ak
 
 
 @njit(LAW_SIGNATURE, cache=True, _nrt=False)
