@@ -477,12 +477,47 @@ def tree_solve(parent, H, b, nv):
                 H[i, j] -= a * H[k, j]
             H[k, i] = a
             i = _dof_parent(parent, i)
-        for i in range(r):  # the root's block
-            a = H[k, i] * inv
-            for j in range(i + 1):
-                H[i, j] -= a * H[k, j]
-        for i in range(r):
-            H[k, i] *= inv
+        # the root's block, row k's six entries held in registers: the same products as
+        # ``a_i = H[k, i] inv; H[i, j] -= a_i H[k, j]`` without reloading row k after each store
+        l0 = H[k, 0]
+        l1 = H[k, 1]
+        l2 = H[k, 2]
+        l3 = H[k, 3]
+        l4 = H[k, 4]
+        l5 = H[k, 5]
+        a0 = l0 * inv
+        a1 = l1 * inv
+        a2 = l2 * inv
+        a3 = l3 * inv
+        a4 = l4 * inv
+        a5 = l5 * inv
+        H[0, 0] -= a0 * l0
+        H[1, 0] -= a1 * l0
+        H[1, 1] -= a1 * l1
+        H[2, 0] -= a2 * l0
+        H[2, 1] -= a2 * l1
+        H[2, 2] -= a2 * l2
+        H[3, 0] -= a3 * l0
+        H[3, 1] -= a3 * l1
+        H[3, 2] -= a3 * l2
+        H[3, 3] -= a3 * l3
+        H[4, 0] -= a4 * l0
+        H[4, 1] -= a4 * l1
+        H[4, 2] -= a4 * l2
+        H[4, 3] -= a4 * l3
+        H[4, 4] -= a4 * l4
+        H[5, 0] -= a5 * l0
+        H[5, 1] -= a5 * l1
+        H[5, 2] -= a5 * l2
+        H[5, 3] -= a5 * l3
+        H[5, 4] -= a5 * l4
+        H[5, 5] -= a5 * l5
+        H[k, 0] = a0
+        H[k, 1] = a1
+        H[k, 2] = a2
+        H[k, 3] = a3
+        H[k, 4] = a4
+        H[k, 5] = a5
         H[k, k] = inv
     for k in range(nv - 1, r - 1, -1):  # b ← L⁻ᵀ b over the joints
         bk = b[k]
