@@ -37,7 +37,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..dynamics.kinematic_equation import position_derivative_into
-from ..dynamics.recursive import crba_ws, forward_kinematics, quat_rotation, rnea_ws, tree_solve
+from ..dynamics.recursive import crba_rnea_ws, crba_ws, forward_kinematics, quat_rotation, tree_solve
 from ..layout import P_ETA, P_THETA, P_Z, V_THETA, V_U, V_V, V_W
 from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
@@ -208,8 +208,7 @@ def _rhs(t, y, dy, c):
             vn[V_THETA + k] = ref[1, k]
             dy[P_THETA + k] = ref[1, k]
     forward_kinematics(parent, geom, pn[P_THETA:], vn, W)
-    crba_ws(parent, geom, inertia, W, M, Ic)
-    rnea_ws(parent, geom, inertia, W, pn, vn, zero, gravity, h, Acc, F)
+    crba_rnea_ws(parent, geom, inertia, W, pn, vn, zero, gravity, M, Ic, h, Acc, F)  # M, and h = C v + E
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
