@@ -36,12 +36,12 @@ from numba.extending import intrinsic
 from ..layout import P_THETA
 from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
 from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
-                       force_to_parent_add, inertia_to_parent, ldlt_solve6, motion_to_child, mv6, quat_rotation,
-                       root_gravity)
+                       force_to_parent_add, inertia_to_parent, ldlt_solve6, motion_to_child, mv6,
+                       quat_rotation, root_gravity)
 
-__all__ = ["crba_ws", "rnea_ws", "crba_rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
+__all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
            "FD_CRBA_MAX_BODIES", "CTX_HEAD", "pack_context", "forward_dynamics_packed", "forward_dynamics_packed_batch",
-           "coriolis", "tree_solve"]
+           "coriolis", "tree_solve", "tree_factor", "tree_substitute"]
 
 
 @njit(cache=True, _nrt=False)
@@ -96,109 +96,6 @@ def _force_to_parent_add_at(W, geom, b, F, f, out):
     F[out, 5] += R[6] * f3 + R[7] * f4 + R[8] * f5 + o0 * gy - o1 * gx
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def _crba_start(inertia, Ic, b):
-    """Body b's own inertia as the start of its composite ``Ic[b]`` = [m, h (3), Ī (9)] of :func:`crba_ws`."""
-    Ic[b, 0] = inertia[b, 0, 0]
-    Ic[b, 1] = inertia[b, 5, 1]
-    Ic[b, 2] = inertia[b, 3, 2]
-    Ic[b, 3] = inertia[b, 4, 0]
-    for i in range(3):
-        for j in range(3):
-            Ic[b, 4 + 3 * i + j] = inertia[b, 3 + i, 3 + j]
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _crba_body(parent, geom, W, M, Ic, b):
-    """Step b (leaves first) of :func:`crba_ws`: body b's column of M from its composite ``Ic[b]``, which it
-    then adds into its parent's."""
-    m = Ic[b, 0]
-    hx = Ic[b, 1]
-    hy = Ic[b, 2]
-    hz = Ic[b, 3]
-    if b > 0:
-        col = BODY_RATE + b
-        zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
-        # F = Ic S = [z × h; Ī z]
-        fx = zy * hz - zz * hy
-        fy = zz * hx - zx * hz
-        fz = zx * hy - zy * hx
-        nx = Ic[b, 4] * zx + Ic[b, 5] * zy + Ic[b, 6] * zz
-        ny = Ic[b, 7] * zx + Ic[b, 8] * zy + Ic[b, 9] * zz
-        nz = Ic[b, 10] * zx + Ic[b, 11] * zy + Ic[b, 12] * zz
-        M[col, col] = zx * nx + zy * ny + zz * nz
-        j = b
-        while j > 0:
-            r0, r1, r2, r3, r4, r5, r6, r7, r8 = _rel(W, j)
-            ox, oy, oz = geom[j, G_ORIGIN], geom[j, G_ORIGIN + 1], geom[j, G_ORIGIN + 2]
-            gx = r0 * fx + r1 * fy + r2 * fz
-            gy = r3 * fx + r4 * fy + r5 * fz
-            gz = r6 * fx + r7 * fy + r8 * fz
-            mx = r0 * nx + r1 * ny + r2 * nz + oy * gz - oz * gy
-            my = r3 * nx + r4 * ny + r5 * nz + oz * gx - ox * gz
-            mz = r6 * nx + r7 * ny + r8 * nz + ox * gy - oy * gx
-            fx, fy, fz, nx, ny, nz = gx, gy, gz, mx, my, mz
-            j = parent[j]
-            if j > 0:
-                val = nx * geom[j, G_AXIS] + ny * geom[j, G_AXIS + 1] + nz * geom[j, G_AXIS + 2]
-                M[BODY_RATE + j, col] = val
-                M[col, BODY_RATE + j] = val
-        M[0, col] = fx
-        M[1, col] = fy
-        M[2, col] = fz
-        M[3, col] = nx
-        M[4, col] = ny
-        M[5, col] = nz
-        M[col, 0] = fx
-        M[col, 1] = fy
-        M[col, 2] = fz
-        M[col, 3] = nx
-        M[col, 4] = ny
-        M[col, 5] = nz
-        # composite of b into its parent: h' = R h, Ī' = R Ī Rᵀ, then the shift by the joint origin o
-        R = _rel(W, b)
-        ox, oy, oz = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
-        px = R[0] * hx + R[1] * hy + R[2] * hz
-        py = R[3] * hx + R[4] * hy + R[5] * hz
-        pz = R[6] * hx + R[7] * hy + R[8] * hz
-        T = _times_transpose(Ic, b, R)  # (Ī Rᵀ)[i, k] at 3 i + k
-        a = parent[b]
-        oo = ox * ox + oy * oy + oz * oz
-        oh = ox * px + oy * py + oz * pz
-        o = (ox, oy, oz)
-        hp = (px, py, pz)
-        for i in range(3):
-            for k in range(3):
-                s = R[3 * i] * T[k] + R[3 * i + 1] * T[3 + k] + R[3 * i + 2] * T[6 + k]
-                s -= m * o[i] * o[k] + hp[i] * o[k] + o[i] * hp[k]
-                if i == k:
-                    s += m * oo + 2.0 * oh
-                Ic[a, 4 + 3 * i + k] += s
-        Ic[a, 0] += m
-        Ic[a, 1] += px + m * ox
-        Ic[a, 2] += py + m * oy
-        Ic[a, 3] += pz + m * oz
-    else:
-        for i in range(3):
-            M[i, i] = m
-        # [[m 1, -S(h)], [S(h), Ī]]
-        M[0, 4] = hz
-        M[0, 5] = -hy
-        M[1, 3] = -hz
-        M[1, 5] = hx
-        M[2, 3] = hy
-        M[2, 4] = -hx
-        M[4, 0] = hz
-        M[5, 0] = -hy
-        M[3, 1] = -hz
-        M[5, 1] = hx
-        M[3, 2] = hy
-        M[4, 2] = -hx
-        for i in range(3):
-            for j in range(3):
-                M[3 + i, 3 + j] = Ic[0, 4 + 3 * i + j]
-
-
 @njit(cache=True, _nrt=False)
 def crba_ws(parent, geom, inertia, W, M, Ic):
     """Mass matrix into ``M`` (nv, nv) by the composite-rigid-body algorithm, from the filled ``W``.
@@ -209,82 +106,103 @@ def crba_ws(parent, geom, inertia, W, M, Ic):
     """
     nb = parent.shape[0]
     for b in range(nb):
-        _crba_start(inertia, Ic, b)
+        Ic[b, 0] = inertia[b, 0, 0]
+        Ic[b, 1] = inertia[b, 5, 1]
+        Ic[b, 2] = inertia[b, 3, 2]
+        Ic[b, 3] = inertia[b, 4, 0]
+        for i in range(3):
+            for j in range(3):
+                Ic[b, 4 + 3 * i + j] = inertia[b, 3 + i, 3 + j]
     nv = BODY_RATE + nb
     Mf = M.reshape(nv * nv)  # one flat loop (a single memset), not one per row
     for i in range(nv * nv):
         Mf[i] = 0.0
     for b in range(nb - 1, -1, -1):
-        _crba_body(parent, geom, W, M, Ic, b)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _rnea_root(p, a, g, A):
-    """A[0] = a_0 − [Rᵀ g_I; 0], the root's acceleration minus gravity (Rᵀ g_I = g × the last row of R)."""
-    r = quat_rotation(p)
-    A[0, 0] = a[0] - g * r[6]
-    A[0, 1] = a[1] - g * r[7]
-    A[0, 2] = a[2] - g * r[8]
-    A[0, 3] = a[3]
-    A[0, 4] = a[4]
-    A[0, 5] = a[5]
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _rnea_down(parent, geom, inertia, W, v, a, A, F, b):
-    """Step b (root first) of :func:`rnea_ws`: body b's acceleration ``A[b]`` (b > 0) and force ``F[b]``."""
-    if b > 0:
-        pb = parent[b]
-        qd = v[BODY_RATE + b]
-        qdd = a[BODY_RATE + b]
-        zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
-        _motion_to_child_at(W, geom, b, A, pb, b)  # X a_p
-        # + S qdd + V_b × (S qd)
-        vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
-        wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
-        sx = zx * qd
-        sy = zy * qd
-        sz = zz * qd
-        A[b, 0] += vy * sz - vz * sy
-        A[b, 1] += vz * sx - vx * sz
-        A[b, 2] += vx * sy - vy * sx
-        A[b, 3] += zx * qdd + wy * sz - wz * sy
-        A[b, 4] += zy * qdd + wz * sx - wx * sz
-        A[b, 5] += zz * qdd + wx * sy - wy * sx
-    m = inertia[b, 0, 0]
-    hx = inertia[b, 5, 1]
-    hy = inertia[b, 3, 2]
-    hz = inertia[b, 4, 0]
-    vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
-    wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
-    ax, ay, az, bx, by, bz = A[b, 0], A[b, 1], A[b, 2], A[b, 3], A[b, 4], A[b, 5]
-    # I a = [m a_lin + a_ang × h; h × a_lin + Ī a_ang]; momentum I V likewise
-    f0 = m * ax + by * hz - bz * hy
-    f1 = m * ay + bz * hx - bx * hz
-    f2 = m * az + bx * hy - by * hx
-    n0 = hy * az - hz * ay + inertia[b, 3, 3] * bx + inertia[b, 3, 4] * by + inertia[b, 3, 5] * bz
-    n1 = hz * ax - hx * az + inertia[b, 4, 3] * bx + inertia[b, 4, 4] * by + inertia[b, 4, 5] * bz
-    n2 = hx * ay - hy * ax + inertia[b, 5, 3] * bx + inertia[b, 5, 4] * by + inertia[b, 5, 5] * bz
-    k0 = m * vx + wy * hz - wz * hy
-    k1 = m * vy + wz * hx - wx * hz
-    k2 = m * vz + wx * hy - wy * hx
-    j0 = hy * vz - hz * vy + inertia[b, 3, 3] * wx + inertia[b, 3, 4] * wy + inertia[b, 3, 5] * wz
-    j1 = hz * vx - hx * vz + inertia[b, 4, 3] * wx + inertia[b, 4, 4] * wy + inertia[b, 4, 5] * wz
-    j2 = hx * vy - hy * vx + inertia[b, 5, 3] * wx + inertia[b, 5, 4] * wy + inertia[b, 5, 5] * wz
-    # + V ×* (I V) = [ω × k; v × k + ω × j]
-    F[b, 0] = f0 + wy * k2 - wz * k1
-    F[b, 1] = f1 + wz * k0 - wx * k2
-    F[b, 2] = f2 + wx * k1 - wy * k0
-    F[b, 3] = n0 + vy * k2 - vz * k1 + wy * j2 - wz * j1
-    F[b, 4] = n1 + vz * k0 - vx * k2 + wz * j0 - wx * j2
-    F[b, 5] = n2 + vx * k1 - vy * k0 + wx * j1 - wy * j0
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _rnea_up(parent, geom, W, F, tau, b):
-    """Step b > 0 (leaves first) of :func:`rnea_ws`: joint b's entry of τ, and ``F[b]`` added into the parent's."""
-    tau[BODY_RATE + b] = F[b, 3] * geom[b, G_AXIS] + F[b, 4] * geom[b, G_AXIS + 1] + F[b, 5] * geom[b, G_AXIS + 2]
-    _force_to_parent_add_at(W, geom, b, F, b, parent[b])
+        m = Ic[b, 0]
+        hx = Ic[b, 1]
+        hy = Ic[b, 2]
+        hz = Ic[b, 3]
+        if b > 0:
+            col = BODY_RATE + b
+            zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+            # F = Ic S = [z × h; Ī z]
+            fx = zy * hz - zz * hy
+            fy = zz * hx - zx * hz
+            fz = zx * hy - zy * hx
+            nx = Ic[b, 4] * zx + Ic[b, 5] * zy + Ic[b, 6] * zz
+            ny = Ic[b, 7] * zx + Ic[b, 8] * zy + Ic[b, 9] * zz
+            nz = Ic[b, 10] * zx + Ic[b, 11] * zy + Ic[b, 12] * zz
+            M[col, col] = zx * nx + zy * ny + zz * nz
+            j = b
+            while j > 0:
+                r0, r1, r2, r3, r4, r5, r6, r7, r8 = _rel(W, j)
+                ox, oy, oz = geom[j, G_ORIGIN], geom[j, G_ORIGIN + 1], geom[j, G_ORIGIN + 2]
+                gx = r0 * fx + r1 * fy + r2 * fz
+                gy = r3 * fx + r4 * fy + r5 * fz
+                gz = r6 * fx + r7 * fy + r8 * fz
+                mx = r0 * nx + r1 * ny + r2 * nz + oy * gz - oz * gy
+                my = r3 * nx + r4 * ny + r5 * nz + oz * gx - ox * gz
+                mz = r6 * nx + r7 * ny + r8 * nz + ox * gy - oy * gx
+                fx, fy, fz, nx, ny, nz = gx, gy, gz, mx, my, mz
+                j = parent[j]
+                if j > 0:
+                    val = nx * geom[j, G_AXIS] + ny * geom[j, G_AXIS + 1] + nz * geom[j, G_AXIS + 2]
+                    M[BODY_RATE + j, col] = val
+                    M[col, BODY_RATE + j] = val
+            M[0, col] = fx
+            M[1, col] = fy
+            M[2, col] = fz
+            M[3, col] = nx
+            M[4, col] = ny
+            M[5, col] = nz
+            M[col, 0] = fx
+            M[col, 1] = fy
+            M[col, 2] = fz
+            M[col, 3] = nx
+            M[col, 4] = ny
+            M[col, 5] = nz
+            # composite of b into its parent: h' = R h, Ī' = R Ī Rᵀ, then the shift by the joint origin o
+            R = _rel(W, b)
+            ox, oy, oz = geom[b, G_ORIGIN], geom[b, G_ORIGIN + 1], geom[b, G_ORIGIN + 2]
+            px = R[0] * hx + R[1] * hy + R[2] * hz
+            py = R[3] * hx + R[4] * hy + R[5] * hz
+            pz = R[6] * hx + R[7] * hy + R[8] * hz
+            T = _times_transpose(Ic, b, R)  # (Ī Rᵀ)[i, k] at 3 i + k
+            a = parent[b]
+            oo = ox * ox + oy * oy + oz * oz
+            oh = ox * px + oy * py + oz * pz
+            o = (ox, oy, oz)
+            hp = (px, py, pz)
+            for i in range(3):
+                for k in range(3):
+                    s = R[3 * i] * T[k] + R[3 * i + 1] * T[3 + k] + R[3 * i + 2] * T[6 + k]
+                    s -= m * o[i] * o[k] + hp[i] * o[k] + o[i] * hp[k]
+                    if i == k:
+                        s += m * oo + 2.0 * oh
+                    Ic[a, 4 + 3 * i + k] += s
+            Ic[a, 0] += m
+            Ic[a, 1] += px + m * ox
+            Ic[a, 2] += py + m * oy
+            Ic[a, 3] += pz + m * oz
+        else:
+            for i in range(3):
+                M[i, i] = m
+            # [[m 1, -S(h)], [S(h), Ī]]
+            M[0, 4] = hz
+            M[0, 5] = -hy
+            M[1, 3] = -hz
+            M[1, 5] = hx
+            M[2, 3] = hy
+            M[2, 4] = -hx
+            M[4, 0] = hz
+            M[5, 0] = -hy
+            M[3, 1] = -hz
+            M[5, 1] = hx
+            M[3, 2] = hy
+            M[4, 2] = -hx
+            for i in range(3):
+                for j in range(3):
+                    M[3 + i, 3 + j] = Ic[0, 4 + 3 * i + j]
 
 
 @njit(cache=True, _nrt=False)
@@ -295,57 +213,66 @@ def rnea_ws(parent, geom, inertia, W, p, v, a, g, tau, A, F):
     Transforms act as rotations and cross products with the joint origins.
     """
     nb = parent.shape[0]
-    _rnea_root(p, a, g, A)
+    r = quat_rotation(p)
+    # root acceleration minus gravity: a_0 - [Rᵀ g_I; 0] (Rᵀ g_I = g × the last row of R)
+    A[0, 0] = a[0] - g * r[6]
+    A[0, 1] = a[1] - g * r[7]
+    A[0, 2] = a[2] - g * r[8]
+    A[0, 3] = a[3]
+    A[0, 4] = a[4]
+    A[0, 5] = a[5]
     for b in range(nb):
-        _rnea_down(parent, geom, inertia, W, v, a, A, F, b)
-    for b in range(nb - 1, 0, -1):
-        _rnea_up(parent, geom, W, F, tau, b)
-    for i in range(6):
-        tau[i] = F[0, i]
-
-
-@njit(cache=True, _nrt=False)
-def crba_rnea_ws(parent, geom, inertia, W, p, v, a, g, M, Ic, tau, A, F):
-    """:func:`crba_ws` and :func:`rnea_ws` in one pass down the tree and one up, from the filled ``W``.
-
-    Down: body b's RNEA acceleration and force and the start of its composite inertia; up: its
-    column of the mass matrix ``M`` with its composite folded into the parent's, and its RNEA force
-    passed to the parent. Each result is computed by the same operations in the same order as by the
-    two functions one after the other, so it is the same bit for bit, in two passes over the tree
-    instead of four (the independent chains of the two algorithms interleaved).
-
-    Parameters
-    ----------
-    parent, geom, inertia : packed tree
-    W : (nb, NWORK) ndarray
-        Filled by :func:`~ornithopter.dynamics._layout.forward_kinematics` for ``p``, ``v``.
-    p : (nq,) ndarray
-        Positions (the quaternion is read).
-    v, a : (nv,) ndarray
-        Velocities and accelerations.
-    g : float [m/s²]
-    M : (nv, nv) ndarray, out
-        Mass matrix.
-    Ic : (nb, 13) ndarray, scratch
-    tau : (nv,) ndarray, out
-        ``M a + C v + E``.
-    A, F : (nb, 6) ndarray, scratch
-    """
-    nb = parent.shape[0]
-    _rnea_root(p, a, g, A)
-    for b in range(nb):
-        _rnea_down(parent, geom, inertia, W, v, a, A, F, b)
-        _crba_start(inertia, Ic, b)
-    nv = BODY_RATE + nb
-    Mf = M.reshape(nv * nv)
-    for i in range(nv * nv):
-        Mf[i] = 0.0
-    for b in range(nb - 1, -1, -1):
         if b > 0:
-            _rnea_up(parent, geom, W, F, tau, b)
-        _crba_body(parent, geom, W, M, Ic, b)
+            pb = parent[b]
+            qd = v[BODY_RATE + b]
+            qdd = a[BODY_RATE + b]
+            zx, zy, zz = geom[b, G_AXIS], geom[b, G_AXIS + 1], geom[b, G_AXIS + 2]
+            _motion_to_child_at(W, geom, b, A, pb, b)  # X a_p
+            # + S qdd + V_b × (S qd)
+            vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
+            wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
+            sx = zx * qd
+            sy = zy * qd
+            sz = zz * qd
+            A[b, 0] += vy * sz - vz * sy
+            A[b, 1] += vz * sx - vx * sz
+            A[b, 2] += vx * sy - vy * sx
+            A[b, 3] += zx * qdd + wy * sz - wz * sy
+            A[b, 4] += zy * qdd + wz * sx - wx * sz
+            A[b, 5] += zz * qdd + wx * sy - wy * sx
+        m = inertia[b, 0, 0]
+        hx = inertia[b, 5, 1]
+        hy = inertia[b, 3, 2]
+        hz = inertia[b, 4, 0]
+        vx, vy, vz = W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2]
+        wx, wy, wz = W[b, W_OMEGA], W[b, W_OMEGA + 1], W[b, W_OMEGA + 2]
+        ax, ay, az, bx, by, bz = A[b, 0], A[b, 1], A[b, 2], A[b, 3], A[b, 4], A[b, 5]
+        # I a = [m a_lin + a_ang × h; h × a_lin + Ī a_ang]; momentum I V likewise
+        f0 = m * ax + by * hz - bz * hy
+        f1 = m * ay + bz * hx - bx * hz
+        f2 = m * az + bx * hy - by * hx
+        n0 = hy * az - hz * ay + inertia[b, 3, 3] * bx + inertia[b, 3, 4] * by + inertia[b, 3, 5] * bz
+        n1 = hz * ax - hx * az + inertia[b, 4, 3] * bx + inertia[b, 4, 4] * by + inertia[b, 4, 5] * bz
+        n2 = hx * ay - hy * ax + inertia[b, 5, 3] * bx + inertia[b, 5, 4] * by + inertia[b, 5, 5] * bz
+        k0 = m * vx + wy * hz - wz * hy
+        k1 = m * vy + wz * hx - wx * hz
+        k2 = m * vz + wx * hy - wy * hx
+        j0 = hy * vz - hz * vy + inertia[b, 3, 3] * wx + inertia[b, 3, 4] * wy + inertia[b, 3, 5] * wz
+        j1 = hz * vx - hx * vz + inertia[b, 4, 3] * wx + inertia[b, 4, 4] * wy + inertia[b, 4, 5] * wz
+        j2 = hx * vy - hy * vx + inertia[b, 5, 3] * wx + inertia[b, 5, 4] * wy + inertia[b, 5, 5] * wz
+        # + V ×* (I V) = [ω × k; v × k + ω × j]
+        F[b, 0] = f0 + wy * k2 - wz * k1
+        F[b, 1] = f1 + wz * k0 - wx * k2
+        F[b, 2] = f2 + wx * k1 - wy * k0
+        F[b, 3] = n0 + vy * k2 - vz * k1 + wy * j2 - wz * j1
+        F[b, 4] = n1 + vz * k0 - vx * k2 + wz * j0 - wx * j2
+        F[b, 5] = n2 + vx * k1 - vy * k0 + wx * j1 - wy * j0
+    for b in range(nb - 1, 0, -1):
+        tau[BODY_RATE + b] = F[b, 3] * geom[b, G_AXIS] + F[b, 4] * geom[b, G_AXIS + 1] + F[b, 5] * geom[b, G_AXIS + 2]
+        _force_to_parent_add_at(W, geom, b, F, b, parent[b])
     for i in range(6):
         tau[i] = F[0, i]
+
 
 
 @njit(cache=True)
@@ -532,10 +459,19 @@ def tree_solve(parent, H, b, nv):
     Featherstone's LTDL factorization H = Lᵀ D L exploiting the branch-induced sparsity (RBDA § 6.5): the
     joint coordinates are eliminated leaves first, each against its ancestors only (the joints above it and
     the root's six, the latter as one unrolled rank-one update), which leaves the root's articulated 6 × 6
-    block, solved by :func:`~ornithopter.dynamics._spatial.ldlt_solve6`. Reads the lower triangle of H only. Each pivot's reciprocal
-    is taken once (multiplications instead of divisions), so x agrees with :func:`cholesky_solve` to
-    rounding, not bit for bit.
+    block, solved by an unrolled L D Lᵀ (the operations of :func:`~ornithopter.dynamics._spatial.ldlt_solve6`).
+    Reads the lower triangle of H only. Each pivot's reciprocal is taken once (multiplications instead of
+    divisions), so x agrees with :func:`cholesky_solve` to rounding, not bit for bit. :func:`tree_factor`
+    then :func:`tree_substitute`: a caller may factor before b is known.
     """
+    tree_factor(parent, H, nv)
+    tree_substitute(parent, H, b, nv)
+
+
+@njit(cache=True, _nrt=False)
+def tree_factor(parent, H, nv):
+    """The factorization of :func:`tree_solve` in place (it does not need b): H becomes its L, D⁻¹ (the joints)
+    and the root's articulated block's L D Lᵀ (the operations of :func:`~ornithopter.dynamics._spatial.ldlt_solve6`)."""
     r = BODY_RATE + 1
     for k in range(nv - 1, r - 1, -1):  # joints, leaves first: H_kk is final when k is reached
         inv = 1.0 / H[k, k]
@@ -592,6 +528,77 @@ def tree_solve(parent, H, b, nv):
         H[k, 4] = a4
         H[k, 5] = a5
         H[k, k] = inv
+    # the root's articulated block: L D Lᵀ in place by the operations of ldlt_solve6, its lower triangle
+    # becoming L below the diagonal and the reciprocal pivots on it
+    u00 = H[0, 0]
+    u10 = H[1, 0]
+    u20 = H[2, 0]
+    u30 = H[3, 0]
+    u40 = H[4, 0]
+    u50 = H[5, 0]
+    r0 = 1.0 / u00
+    l10 = u10 * r0
+    l20 = u20 * r0
+    l30 = u30 * r0
+    l40 = u40 * r0
+    l50 = u50 * r0
+    u11 = H[1, 1] - l10 * u10
+    u21 = H[2, 1] - l20 * u10
+    u31 = H[3, 1] - l30 * u10
+    u41 = H[4, 1] - l40 * u10
+    u51 = H[5, 1] - l50 * u10
+    r1 = 1.0 / u11
+    l21 = u21 * r1
+    l31 = u31 * r1
+    l41 = u41 * r1
+    l51 = u51 * r1
+    u22 = H[2, 2] - l20 * u20 - l21 * u21
+    u32 = H[3, 2] - l30 * u20 - l31 * u21
+    u42 = H[4, 2] - l40 * u20 - l41 * u21
+    u52 = H[5, 2] - l50 * u20 - l51 * u21
+    r2 = 1.0 / u22
+    l32 = u32 * r2
+    l42 = u42 * r2
+    l52 = u52 * r2
+    u33 = H[3, 3] - l30 * u30 - l31 * u31 - l32 * u32
+    u43 = H[4, 3] - l40 * u30 - l41 * u31 - l42 * u32
+    u53 = H[5, 3] - l50 * u30 - l51 * u31 - l52 * u32
+    r3 = 1.0 / u33
+    l43 = u43 * r3
+    l53 = u53 * r3
+    u44 = H[4, 4] - l40 * u40 - l41 * u41 - l42 * u42 - l43 * u43
+    u54 = H[5, 4] - l50 * u40 - l51 * u41 - l52 * u42 - l53 * u43
+    r4 = 1.0 / u44
+    l54 = u54 * r4
+    u55 = H[5, 5] - l50 * u50 - l51 * u51 - l52 * u52 - l53 * u53 - l54 * u54
+    r5 = 1.0 / u55
+    H[0, 0] = r0
+    H[1, 0] = l10
+    H[2, 0] = l20
+    H[3, 0] = l30
+    H[4, 0] = l40
+    H[5, 0] = l50
+    H[1, 1] = r1
+    H[2, 1] = l21
+    H[3, 1] = l31
+    H[4, 1] = l41
+    H[5, 1] = l51
+    H[2, 2] = r2
+    H[3, 2] = l32
+    H[4, 2] = l42
+    H[5, 2] = l52
+    H[3, 3] = r3
+    H[4, 3] = l43
+    H[5, 3] = l53
+    H[4, 4] = r4
+    H[5, 4] = l54
+    H[5, 5] = r5
+
+
+@njit(cache=True, _nrt=False)
+def tree_substitute(parent, H, b, nv):
+    """The substitutions of :func:`tree_solve` on the factor of :func:`tree_factor`: b becomes x."""
+    r = BODY_RATE + 1
     for k in range(nv - 1, r - 1, -1):  # b ← L⁻ᵀ b over the joints
         bk = b[k]
         j = _dof_parent(parent, k)
@@ -600,9 +607,41 @@ def tree_solve(parent, H, b, nv):
             j = _dof_parent(parent, j)
         for j in range(r):
             b[j] -= H[k, j] * bk
-    x = ldlt_solve6(H, b[0], b[1], b[2], b[3], b[4], b[5])  # the root's articulated block
-    for i in range(r):
-        b[i] = x[i]
+    # the root's articulated block on its factor, by the substitutions of ldlt_solve6
+    b0, b1, b2, b3, b4, b5 = b[0], b[1], b[2], b[3], b[4], b[5]
+    l10 = H[1, 0]
+    l20 = H[2, 0]
+    l30 = H[3, 0]
+    l40 = H[4, 0]
+    l50 = H[5, 0]
+    l21 = H[2, 1]
+    l31 = H[3, 1]
+    l41 = H[4, 1]
+    l51 = H[5, 1]
+    l32 = H[3, 2]
+    l42 = H[4, 2]
+    l52 = H[5, 2]
+    l43 = H[4, 3]
+    l53 = H[5, 3]
+    l54 = H[5, 4]
+    y0 = b0
+    y1 = b1 - l10 * y0
+    y2 = b2 - l20 * y0 - l21 * y1
+    y3 = b3 - l30 * y0 - l31 * y1 - l32 * y2
+    y4 = b4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3
+    y5 = b5 - l50 * y0 - l51 * y1 - l52 * y2 - l53 * y3 - l54 * y4
+    x5 = y5 * H[5, 5]
+    x4 = y4 * H[4, 4] - l54 * x5
+    x3 = y3 * H[3, 3] - l43 * x4 - l53 * x5
+    x2 = y2 * H[2, 2] - l32 * x3 - l42 * x4 - l52 * x5
+    x1 = y1 * H[1, 1] - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
+    x0 = y0 * H[0, 0] - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
+    b[0] = x0
+    b[1] = x1
+    b[2] = x2
+    b[3] = x3
+    b[4] = x4
+    b[5] = x5
     for k in range(r, nv):  # x_k = D⁻¹ b_k − Σ L_kj x_j over the ancestors, root first
         s = b[k] * H[k, k]
         j = _dof_parent(parent, k)

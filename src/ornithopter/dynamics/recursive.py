@@ -69,8 +69,9 @@ import numpy as np
 from ..kinematics import TreeArrays, tree_arrays
 from ..layout import THETA
 from ..vehicle.description import Vehicle
-from ._algorithms import (aba_batch, aba_into, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve, crba_rnea_ws,
-                          crba_ws, forward_dynamics_packed, forward_dynamics_packed_batch, pack_context, rnea, rnea_ws, tree_solve)
+from ._algorithms import (aba_batch, aba_into, aba_workspace, aba_ws, coriolis, crba, crba_rnea_solve,
+                          crba_ws, forward_dynamics_packed, forward_dynamics_packed_batch, pack_context, rnea, rnea_ws, tree_factor,
+                          tree_solve, tree_substitute)
 from ._layout import (BODY_RATE, G_AXIS, G_ORIGIN, G_R0, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL, PackedTree,
                       forward_kinematics, motion_transforms, pack_tree, repack_tree, workspace)
 from ._spatial import cholesky_solve, ldlt_solve6, quat_rotation, quat_to_matrix, spatial_inertia

@@ -37,7 +37,8 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..dynamics.kinematic_equation import position_derivative_into
-from ..dynamics.recursive import crba_rnea_ws, crba_ws, forward_kinematics, quat_rotation, tree_solve
+from ..dynamics.recursive import (crba_ws, forward_kinematics, quat_rotation, rnea_ws, tree_factor,
+                                  tree_substitute)
 from ..layout import P_ETA, P_THETA, P_Z, V_THETA, V_U, V_V, V_W
 from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
@@ -208,7 +209,13 @@ def _rhs(t, y, dy, c):
             vn[V_THETA + k] = ref[1, k]
             dy[P_THETA + k] = ref[1, k]
     forward_kinematics(parent, geom, pn[P_THETA:], vn, W)
-    crba_rnea_ws(parent, geom, inertia, W, pn, vn, zero, gravity, M, Ic, h, Acc, F)  # M, and h = C v + E
+    crba_ws(parent, geom, inertia, W, M, Ic)
+    rnea_ws(parent, geom, inertia, W, pn, vn, zero, gravity, h, Acc, F)
+    for i in range(nv):
+        for j in range(i + 1):  # the lower triangle, what the solve reads
+            Ms[i, j] = M[i, j]
+    # factored now, not after the law: its chain of divisions overlaps the force kernels' work
+    tree_factor(parent, Ms, nv)
     for i in range(nv):
         Q[i] = 0.0
     x0 = nq + nv
@@ -229,9 +236,7 @@ def _rhs(t, y, dy, c):
     law_kernel(t, pn, vn, ref, law_params, M, h, tau)
     for i in range(nv):
         b[i] = tau[i] - h[i]
-        for j in range(i + 1):  # the lower triangle, what the solve reads
-            Ms[i, j] = M[i, j]
-    tree_solve(parent, Ms, b, nv)
+    tree_substitute(parent, Ms, b, nv)
     wj = 0.0
     we = 0.0
     for i in range(nv):
