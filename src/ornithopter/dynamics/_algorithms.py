@@ -36,12 +36,12 @@ from numba.extending import intrinsic
 from ..layout import P_THETA
 from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
 from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
-                       force_to_parent_add, inertia_to_parent, ldlt_solve6, motion_to_child, mv6, quat_rotation,
-                       root_gravity)
+                       force_to_parent_add, inertia_to_parent, ldlt_solve6, motion_to_child, mv6,
+                       quat_rotation, root_gravity)
 
 __all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
            "FD_CRBA_MAX_BODIES", "CTX_HEAD", "pack_context", "forward_dynamics_packed", "forward_dynamics_packed_batch",
-           "coriolis", "tree_solve"]
+           "coriolis", "tree_solve", "tree_factor", "tree_substitute"]
 
 
 @njit(cache=True, _nrt=False)
@@ -459,10 +459,19 @@ def tree_solve(parent, H, b, nv):
     Featherstone's LTDL factorization H = Lᵀ D L exploiting the branch-induced sparsity (RBDA § 6.5): the
     joint coordinates are eliminated leaves first, each against its ancestors only (the joints above it and
     the root's six, the latter as one unrolled rank-one update), which leaves the root's articulated 6 × 6
-    block, solved by :func:`~ornithopter.dynamics._spatial.ldlt_solve6`. Reads the lower triangle of H only. Each pivot's reciprocal
-    is taken once (multiplications instead of divisions), so x agrees with :func:`cholesky_solve` to
-    rounding, not bit for bit.
+    block, solved by an unrolled L D Lᵀ (the operations of :func:`~ornithopter.dynamics._spatial.ldlt_solve6`).
+    Reads the lower triangle of H only. Each pivot's reciprocal is taken once (multiplications instead of
+    divisions), so x agrees with :func:`cholesky_solve` to rounding, not bit for bit. :func:`tree_factor`
+    then :func:`tree_substitute`: a caller may factor before b is known.
     """
+    tree_factor(parent, H, nv)
+    tree_substitute(parent, H, b, nv)
+
+
+@njit(cache=True, _nrt=False)
+def tree_factor(parent, H, nv):
+    """The factorization of :func:`tree_solve` in place (it does not need b): H becomes its L, D⁻¹ (the joints)
+    and the root's articulated block's L D Lᵀ (the operations of :func:`~ornithopter.dynamics._spatial.ldlt_solve6`)."""
     r = BODY_RATE + 1
     for k in range(nv - 1, r - 1, -1):  # joints, leaves first: H_kk is final when k is reached
         inv = 1.0 / H[k, k]
@@ -477,13 +486,119 @@ def tree_solve(parent, H, b, nv):
                 H[i, j] -= a * H[k, j]
             H[k, i] = a
             i = _dof_parent(parent, i)
-        for i in range(r):  # the root's block
-            a = H[k, i] * inv
-            for j in range(i + 1):
-                H[i, j] -= a * H[k, j]
-        for i in range(r):
-            H[k, i] *= inv
+        # the root's block, row k's six entries held in registers: the same products as
+        # ``a_i = H[k, i] inv; H[i, j] -= a_i H[k, j]`` without reloading row k after each store
+        l0 = H[k, 0]
+        l1 = H[k, 1]
+        l2 = H[k, 2]
+        l3 = H[k, 3]
+        l4 = H[k, 4]
+        l5 = H[k, 5]
+        a0 = l0 * inv
+        a1 = l1 * inv
+        a2 = l2 * inv
+        a3 = l3 * inv
+        a4 = l4 * inv
+        a5 = l5 * inv
+        H[0, 0] -= a0 * l0
+        H[1, 0] -= a1 * l0
+        H[1, 1] -= a1 * l1
+        H[2, 0] -= a2 * l0
+        H[2, 1] -= a2 * l1
+        H[2, 2] -= a2 * l2
+        H[3, 0] -= a3 * l0
+        H[3, 1] -= a3 * l1
+        H[3, 2] -= a3 * l2
+        H[3, 3] -= a3 * l3
+        H[4, 0] -= a4 * l0
+        H[4, 1] -= a4 * l1
+        H[4, 2] -= a4 * l2
+        H[4, 3] -= a4 * l3
+        H[4, 4] -= a4 * l4
+        H[5, 0] -= a5 * l0
+        H[5, 1] -= a5 * l1
+        H[5, 2] -= a5 * l2
+        H[5, 3] -= a5 * l3
+        H[5, 4] -= a5 * l4
+        H[5, 5] -= a5 * l5
+        H[k, 0] = a0
+        H[k, 1] = a1
+        H[k, 2] = a2
+        H[k, 3] = a3
+        H[k, 4] = a4
+        H[k, 5] = a5
         H[k, k] = inv
+    # the root's articulated block: L D Lᵀ in place by the operations of ldlt_solve6, its lower triangle
+    # becoming L below the diagonal and the reciprocal pivots on it
+    u00 = H[0, 0]
+    u10 = H[1, 0]
+    u20 = H[2, 0]
+    u30 = H[3, 0]
+    u40 = H[4, 0]
+    u50 = H[5, 0]
+    r0 = 1.0 / u00
+    l10 = u10 * r0
+    l20 = u20 * r0
+    l30 = u30 * r0
+    l40 = u40 * r0
+    l50 = u50 * r0
+    u11 = H[1, 1] - l10 * u10
+    u21 = H[2, 1] - l20 * u10
+    u31 = H[3, 1] - l30 * u10
+    u41 = H[4, 1] - l40 * u10
+    u51 = H[5, 1] - l50 * u10
+    r1 = 1.0 / u11
+    l21 = u21 * r1
+    l31 = u31 * r1
+    l41 = u41 * r1
+    l51 = u51 * r1
+    u22 = H[2, 2] - l20 * u20 - l21 * u21
+    u32 = H[3, 2] - l30 * u20 - l31 * u21
+    u42 = H[4, 2] - l40 * u20 - l41 * u21
+    u52 = H[5, 2] - l50 * u20 - l51 * u21
+    r2 = 1.0 / u22
+    l32 = u32 * r2
+    l42 = u42 * r2
+    l52 = u52 * r2
+    u33 = H[3, 3] - l30 * u30 - l31 * u31 - l32 * u32
+    u43 = H[4, 3] - l40 * u30 - l41 * u31 - l42 * u32
+    u53 = H[5, 3] - l50 * u30 - l51 * u31 - l52 * u32
+    r3 = 1.0 / u33
+    l43 = u43 * r3
+    l53 = u53 * r3
+    u44 = H[4, 4] - l40 * u40 - l41 * u41 - l42 * u42 - l43 * u43
+    u54 = H[5, 4] - l50 * u40 - l51 * u41 - l52 * u42 - l53 * u43
+    r4 = 1.0 / u44
+    l54 = u54 * r4
+    u55 = H[5, 5] - l50 * u50 - l51 * u51 - l52 * u52 - l53 * u53 - l54 * u54
+    r5 = 1.0 / u55
+    H[0, 0] = r0
+    H[1, 0] = l10
+    H[2, 0] = l20
+    H[3, 0] = l30
+    H[4, 0] = l40
+    H[5, 0] = l50
+    H[1, 1] = r1
+    H[2, 1] = l21
+    H[3, 1] = l31
+    H[4, 1] = l41
+    H[5, 1] = l51
+    H[2, 2] = r2
+    H[3, 2] = l32
+    H[4, 2] = l42
+    H[5, 2] = l52
+    H[3, 3] = r3
+    H[4, 3] = l43
+    H[5, 3] = l53
+    H[4, 4] = r4
+    H[5, 4] = l54
+    H[5, 5] = r5
+
+
+@njit(cache=True, _nrt=False)
+def tree_substitute(parent, H, b, nv):
+    """The substitutions of :func:`tree_solve` on the factor of :func:`tree_factor`: b becomes x."""
+    r = BODY_RATE + 1
     for k in range(nv - 1, r - 1, -1):  # b ← L⁻ᵀ b over the joints
         bk = b[k]
         j = _dof_parent(parent, k)
@@ -492,9 +607,41 @@ def tree_solve(parent, H, b, nv):
             j = _dof_parent(parent, j)
         for j in range(r):
             b[j] -= H[k, j] * bk
-    x = ldlt_solve6(H, b[0], b[1], b[2], b[3], b[4], b[5])  # the root's articulated block
-    for i in range(r):
-        b[i] = x[i]
+    # the root's articulated block on its factor, by the substitutions of ldlt_solve6
+    b0, b1, b2, b3, b4, b5 = b[0], b[1], b[2], b[3], b[4], b[5]
+    l10 = H[1, 0]
+    l20 = H[2, 0]
+    l30 = H[3, 0]
+    l40 = H[4, 0]
+    l50 = H[5, 0]
+    l21 = H[2, 1]
+    l31 = H[3, 1]
+    l41 = H[4, 1]
+    l51 = H[5, 1]
+    l32 = H[3, 2]
+    l42 = H[4, 2]
+    l52 = H[5, 2]
+    l43 = H[4, 3]
+    l53 = H[5, 3]
+    l54 = H[5, 4]
+    y0 = b0
+    y1 = b1 - l10 * y0
+    y2 = b2 - l20 * y0 - l21 * y1
+    y3 = b3 - l30 * y0 - l31 * y1 - l32 * y2
+    y4 = b4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3
+    y5 = b5 - l50 * y0 - l51 * y1 - l52 * y2 - l53 * y3 - l54 * y4
+    x5 = y5 * H[5, 5]
+    x4 = y4 * H[4, 4] - l54 * x5
+    x3 = y3 * H[3, 3] - l43 * x4 - l53 * x5
+    x2 = y2 * H[2, 2] - l32 * x3 - l42 * x4 - l52 * x5
+    x1 = y1 * H[1, 1] - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
+    x0 = y0 * H[0, 0] - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
+    b[0] = x0
+    b[1] = x1
+    b[2] = x2
+    b[3] = x3
+    b[4] = x4
+    b[5] = x5
     for k in range(r, nv):  # x_k = D⁻¹ b_k − Σ L_kj x_j over the ancestors, root first
         s = b[k] * H[k, k]
         j = _dof_parent(parent, k)
