@@ -21,8 +21,9 @@ def study():
 
 @pytest.fixture(scope="module")
 def nominal(study):
+    """The nominal orbit as a study's cases start from it: its multipliers by blocks, a central Jacobian."""
     sc = study.scenario
-    return continuation_start(sc, trim(sc, floquet=False, workers=2), workers=2)
+    return continuation_start(sc, trim(sc, floquet="blocks", workers=2), workers=2)
 
 
 @pytest.fixture(scope="module")
@@ -80,6 +81,43 @@ def test_block_floquet_multipliers_equal_the_full_finite_difference_ones(case_tr
     np.testing.assert_allclose(a, b, atol=3e-4)
     assert warm.stable == cold.stable
     assert not np.allclose(a, b, atol=1e-9, rtol=0.0)  # not the same computation
+
+
+def test_a_case_takes_the_nominal_orbits_joint_blocks_over(study, nominal, case_trims):
+    """The joints' 2 x 2 blocks depend only on the law, its gains and the period (each joint's tracking error
+    follows e'' = -K_D e' - K_P e): the case's own differences of them equal the nominal orbit's to noise, and
+    the warm case, which took the nominal's over, flew 2 flights fewer for its multipliers."""
+    sc, warm, cold = case_trims
+    nb = 8
+    assert nominal.joint_blocks_key is not None and warm.joint_blocks_key == nominal.joint_blocks_key
+    np.testing.assert_array_equal(warm.monodromy[nb:, nb:], nominal.monodromy[nb:, nb:])
+    flow = FlightFlow(sc, workers=2)
+    _, own, flights = _floquet(flow, warm.parameters, warm.p0, warm.v0, blocks=True)
+    assert flights == 11
+    np.testing.assert_allclose(own[nb:, nb:], nominal.monodromy[nb:, nb:], atol=1e-8)
+    np.testing.assert_allclose(own[:, :nb], warm.monodromy[:, :nb], atol=1e-5)
+    # and the linear system's own flow over one period, expm([[0, 1], [-K_P, -K_D]] T), for every joint
+    from scipy.linalg import expm
+
+    kp, kd = sc.gains
+    n = len(sc.vehicle.joint_names)
+    block = expm(np.array([[0.0, 1.0], [-kp, -kd]]) * sc.period)
+    for k in range(n):
+        idx = [nb + k, nb + n + k]
+        np.testing.assert_allclose(nominal.monodromy[np.ix_(idx, idx)], block, atol=1e-8)
+    _, _, flights = _floquet(flow, warm.parameters, warm.p0, warm.v0, blocks=True,
+                             joint_block=nominal.monodromy[nb:, nb:])
+    assert flights == 9  # 8 body states and the base flight
+
+
+def test_joint_blocks_are_not_taken_from_another_law_or_gains(study, nominal):
+    sc = study.case_scenario(1)
+    other = sc.replace(kp=2.0 * sc.gains[0])
+    tr = trim(other, floquet="blocks", start=nominal, fallback=False, workers=2)
+    nb = 8
+    assert tr.joint_blocks_key != nominal.joint_blocks_key and tr.joint_blocks_key is not None
+    assert np.abs(tr.monodromy[nb:, nb:] - nominal.monodromy[nb:, nb:]).max() > 1e-2
+    assert trim(sc, floquet=True, start=nominal, fallback=False, workers=2).joint_blocks_key is None  # full matrix
 
 
 def test_block_multipliers_start_from_the_trims_own_last_flight(study, case_trims):

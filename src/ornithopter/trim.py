@@ -154,6 +154,11 @@ class TrimResult:
     selection : dict or None
         How the orbit was chosen: ``rule`` (``[trim] select``), ``orbits_found`` (orbits the search
         found, None when no search was made) and ``index`` (the chosen one's rank by power).
+    joint_blocks_key : tuple or None
+        ``(law, gains, period, joint names)`` when the monodromy's joint blocks were formed by
+        ``trim(..., floquet="blocks")`` (the joints' tracking errors evolving on their own: the blocks
+        depend on nothing else); a continuation from this orbit with the same key takes them over
+        (:func:`trim`'s ``start``). None otherwise.
     """
 
     parameters: dict
@@ -176,6 +181,7 @@ class TrimResult:
     continued: bool = False
     selection: dict | None = None
     homotopy_steps: int = 0
+    joint_blocks_key: tuple | None = None
 
     def initial_state(self, sim) -> np.ndarray:
         """Integrated state of ``sim`` at t = 0 on the trimmed orbit, lag states included.
@@ -1051,8 +1057,13 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         # the orbit's own last flight, when it is one of the flow the multipliers perturb, is the base of the
         # blocks' forward differences
         own = orbit.aux if shoot.flow is flow and xf0 is None and orbit.aux is not None else None
-        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=floquet == "blocks", orbit_flight=own)
+        blocks = floquet == "blocks"
+        key = _joint_blocks_key(scenario) if blocks and xf0 is None else None
+        fq, phi, n_floquet = _floquet(flow, params, p0, v0, xf0=xf0, blocks=blocks, orbit_flight=own,
+                                      joint_block=_joint_block_of(start, key) if continued else None)
         n_eval += n_floquet
+        if key is not None and not (phi.shape[0] > len(FLOQUET_STATES) and np.isnan(phi).any()):
+            key = None  # the full matrix, not its blocks
     names = scenario.vehicle.joint_names
     V = scenario.airspeed
     return TrimResult(parameters=params, p0=p0, v0=v0, residual=float(np.abs(orbit.residuals[:n_per]).max()),
@@ -1065,7 +1076,8 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
                       n_evaluations=n_eval, wall_time=_time.perf_counter() - wall0, guess=dict(guess or {}),
                       floquet=fq, xf0=None if xf0 is None else np.array(xf0), jacobian=orbit.jacobian,
                       continued=continued, selection={"rule": "first", "orbits_found": None, "index": None},
-                      homotopy_steps=base.homotopy_steps if continued else 0)
+                      homotopy_steps=base.homotopy_steps if continued else 0,
+                      joint_blocks_key=key if floquet else None)
 
 
 def select_orbit(candidates, rule: str, *, nearest=None, scale=None) -> int:
@@ -1130,6 +1142,31 @@ def select_orbit(candidates, rule: str, *, nearest=None, scale=None) -> int:
     raise ValueError(f"unknown selection rule {rule!r} (choose from first, stable, min_power, nearest)")
 
 
+def _joint_blocks_key(scenario) -> tuple | None:
+    """What the joints' blocks of a scenario's monodromy depend on when its law lets them evolve on their own.
+
+    Under partial feedback linearization every joint's tracking error follows
+    ë = −K_D ė − K_P e whatever the body does (the premise that
+    :func:`_block_monodromy` checks on the body columns), so its 2 × 2 block of
+    the monodromy matrix is that linear system's flow over one period: the law,
+    its gains and the period decide it. None for other laws (the joints are
+    not states, or their errors see the body).
+    """
+    if scenario.law != "partial_feedback_linearization":
+        return None
+    return (scenario.law, tuple(float(g) for g in (scenario.gains or ())), float(scenario.period),
+            tuple(scenario.vehicle.joint_names))
+
+
+def _joint_block_of(start, key):
+    """(2n, 2n) joint rows and columns of ``start``'s monodromy when its blocks were formed under ``key``, else None."""
+    if key is None or start is None or getattr(start, "joint_blocks_key", None) != key or start.monodromy is None:
+        return None
+    nb = len(FLOQUET_STATES)
+    block = np.asarray(start.monodromy, dtype=float)[nb:, nb:]
+    return block.copy() if block.size and np.all(np.isfinite(block)) else None
+
+
 def _floquet_chart(law: str, joint_names, n_lag: int = 0) -> FloquetChart:
     """The monodromy matrix's chart: joint states unless the law is prescribed, then the lag states."""
     return FloquetChart(joint_names, joints=law != "prescribed", n_lag=n_lag)
@@ -1156,13 +1193,15 @@ def _floquet_names(law: str, joint_names, n_lag: int = 0) -> tuple:
 
 
 def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP, xf0=None, blocks: bool = False,
-             orbit_flight=None):
+             orbit_flight=None, joint_block=None):
     """(FloquetResult, monodromy matrix, flows used) of the orbit through (p0, v0[, lag states xf0]).
 
     ``blocks``: by :func:`_block_monodromy` where its condition holds (joint states, no lag states, the
     body columns leave the joints alone), by forward differences of step :data:`FLOQUET_FORWARD_STEP`
     from the unperturbed flight ``orbit_flight`` (a SimResult of ``flow`` from (p0, v0), e.g. the trim's
     last flight; flown with the perturbed ones when None); else the full matrix by central differences.
+    ``joint_block`` ((2n, 2n), with ``blocks``): the joints' blocks of another orbit under the same law,
+    gains and period (:func:`_joint_block_of`), taken over instead of flying the 2 joint directions.
     """
     p0 = np.asarray(p0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
@@ -1190,7 +1229,8 @@ def _floquet(flow: FlightFlow, params: dict, p0, v0, step: float = FLOQUET_STEP,
     before = flow.n_evaluations
     if blocks and chart.joints and chart.n and xf0 is None:
         base = None if orbit_flight is None else final(orbit_flight)
-        out = _block_monodromy(batch, chart, FLOQUET_FORWARD_STEP, base=base, scheme="forward", joint_step=step)
+        out = _block_monodromy(batch, chart, FLOQUET_FORWARD_STEP, base=base, scheme="forward", joint_step=step,
+                               joint_block=joint_block)
         if out is not None:
             phi, known = out
             return floquet(known, period=flow.period), phi, flow.n_evaluations - before
@@ -1204,7 +1244,7 @@ JOINT_DECOUPLING = 1e-6
 
 
 def _block_monodromy(batch, chart: FloquetChart, step: float, *, scheme: str = "central", base=None,
-                     joint_step: float | None = None):
+                     joint_step: float | None = None, joint_block=None):
     """The monodromy's blocks when the joints' tracking errors evolve on their own: 8 + 2 directions, not 8 + 2n.
 
     Under a law whose joint accelerations follow each joint's own tracking
@@ -1234,6 +1274,10 @@ def _block_monodromy(batch, chart: FloquetChart, step: float, *, scheme: str = "
         larger step only lowers the integration noise in them.
     base : (m,) ndarray, optional
         For ``forward``: δx(T) of the unperturbed flow (flown in the same batch when None: one more flow).
+    joint_block : (2n, 2n) ndarray, optional
+        The joints' rows and columns of the matrix, known already (the joints' error dynamics under
+        the law, e.g. from another orbit with the same law, gains and period): the 2 joint directions
+        are not flown, and only the body columns are formed (8 flows, forward from ``base``).
 
     Returns
     -------
@@ -1251,11 +1295,15 @@ def _block_monodromy(batch, chart: FloquetChart, step: float, *, scheme: str = "
         d = np.zeros(m)
         d[i] = 1.0
         dirs.append(d)
-    for sl in (th, thd):
+    if joint_block is not None:
+        joint_block = np.asarray(joint_block, dtype=float)
+        if joint_block.shape != (m - nb, m - nb) or not np.all(np.isfinite(joint_block)):
+            raise ValueError(f"the joints' block must be a finite ({m - nb}, {m - nb}) matrix")
+    for sl in (th, thd) if joint_block is None else ():
         d = np.zeros(m)
         d[sl] = 1.0
         dirs.append(d)
-    hs = [step] * nb + [step if joint_step is None else joint_step] * 2
+    hs = [step] * nb + [step if joint_step is None else joint_step] * (len(dirs) - nb)
     if scheme == "central":
         points = [(sign * h * d, None) for h, d in zip(hs, dirs) for sign in (1.0, -1.0)]
     elif scheme == "forward":
@@ -1276,13 +1324,16 @@ def _block_monodromy(batch, chart: FloquetChart, step: float, *, scheme: str = "
     body = np.column_stack(cols[:nb])
     if np.abs(body[nb:]).max() > JOINT_DECOUPLING * max(1.0, np.abs(body[:nb]).max()):
         return None
-    angle, rate = cols[nb], cols[nb + 1]
     known = np.zeros((m, m))
     known[:, :nb] = body
-    for k in range(chart.n):
-        a, r = th.start + k, thd.start + k
-        known[a, a], known[r, a] = angle[a], angle[r]
-        known[a, r], known[r, r] = rate[a], rate[r]
+    if joint_block is not None:
+        known[nb:, nb:] = joint_block
+    else:
+        angle, rate = cols[nb], cols[nb + 1]
+        for k in range(chart.n):
+            a, r = th.start + k, thd.start + k
+            known[a, a], known[r, a] = angle[a], angle[r]
+            known[a, r], known[r, r] = rate[a], rate[r]
     phi = known.copy()
     phi[:nb, nb:] = np.nan
     return phi, known

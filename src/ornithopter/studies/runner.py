@@ -115,17 +115,21 @@ def _nominal_orbit(study: Study, *, threads: int = 1):
     an accurate Jacobian, :func:`~ornithopter.trim.continuation_start`) instead
     of from a cold guess. It is computed once per process and study scenario,
     and only from the nominal scenario, never from another case: a case's row
-    does not depend on which cases ran before it in the same process.
+    does not depend on which cases ran before it in the same process. For a
+    study with Floquet multipliers its own are formed by blocks too: under a
+    law whose joints' errors evolve on their own the cases take its joints'
+    blocks over (``TrimResult.joint_blocks_key``; 2 flights a case fewer).
     """
     key = _NOMINAL_KEYS.get(study)
     if key is None:
         sc = study.scenario
         text = json.dumps({"scenario": {k: v for k, v in sc.to_dict().items() if k != "source"},
-                           "vehicle": repr(sc.vehicle)}, sort_keys=True, default=str)
+                           "vehicle": repr(sc.vehicle), "floquet": bool(study.floquet)},
+                          sort_keys=True, default=str)
         key = _NOMINAL_KEYS[study] = hashlib.sha256(text.encode()).hexdigest()
     if key not in _NOMINAL:
         try:
-            nominal = trim(study.scenario, floquet=False, workers=threads)
+            nominal = trim(study.scenario, floquet="blocks" if study.floquet else False, workers=threads)
             nominal = continuation_start(study.scenario, nominal, workers=threads)
         except (TrimError, InputError):
             nominal = None
