@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ornithopter.studies import load_study, run_case
-from ornithopter.trim import (LOOSE_RTOL, N_OUT, FlightFlow, TrimError, _block_monodromy, _floquet,
+from ornithopter.trim import (FAR_RTOL, LOOSE_RTOL, N_OUT, FlightFlow, TrimError, _block_monodromy, _floquet,
                              continuation_start, floquet_multipliers, trim)
 from ornithopter.layout import FloquetChart
 
@@ -227,6 +227,9 @@ def test_continuation_flies_its_far_steps_at_the_loose_tolerance(study, nominal,
     assert calls[0] == LOOSE_RTOL and calls[-1] is None
     first_tight = calls.index(None)
     assert first_tight >= 2 and all(c is None for c in calls[first_tight:])
+    # the case starts 0.15 from its orbit: its steps while the residual is above FAR_UNTIL at FAR_RTOL, the
+    # others before the tight ones at LOOSE_RTOL
+    assert calls[1] == FAR_RTOL and LOOSE_RTOL in calls[2:first_tight]
 
 
 @pytest.mark.slow

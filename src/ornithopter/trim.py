@@ -1045,7 +1045,9 @@ def trim(scenario, *, floquet: bool = True, progress: bool = False, guess: dict 
         last flight (body step :data:`FLOQUET_FORWARD_STEP`; the moduli within 1.6e-4 of a converged
         reference on the paper's Monte Carlo cases, against 5e-5 for the full matrix's central
         differences); ``TrimResult.monodromy`` then has its joint-to-body block NaN (not formed) and
-        the joint modes' eigenvectors lack their body parts.
+        the joint modes' eigenvectors lack their body parts. A continuation from a ``start`` whose
+        blocks were formed so under the same law, gains and period (``TrimResult.joint_blocks_key``)
+        takes its joints' blocks over: 8 perturbed flights.
     progress : bool
         Show a progress bar.
     guess : dict, optional
