@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ornithopter.studies import load_study, run_case
-from ornithopter.trim import (FAR_RTOL, LOOSE_RTOL, N_OUT, FlightFlow, TrimError, _block_monodromy, _floquet,
+from ornithopter.trim import (LOOSE_RTOL, N_OUT, FlightFlow, TrimError, _block_monodromy, _floquet,
                              continuation_start, floquet_multipliers, trim)
 from ornithopter.layout import FloquetChart
 
@@ -227,19 +227,15 @@ def test_continuation_flies_its_far_steps_at_the_loose_tolerance(study, nominal,
     assert calls[0] == LOOSE_RTOL and calls[-1] is None
     first_tight = calls.index(None)
     assert first_tight >= 2 and all(c is None for c in calls[first_tight:])
-    # the case starts 0.15 from its orbit: its steps while the residual is above FAR_UNTIL at FAR_RTOL, the
-    # others before the tight ones at LOOSE_RTOL
-    assert calls[1] == FAR_RTOL and LOOSE_RTOL in calls[2:first_tight]
 
 
 @pytest.mark.slow
 def test_a_case_where_the_continuation_and_the_homotopy_fail_falls_back_to_the_cold_trim(study, nominal):
-    """Case 24: the continuation's residual grows more than tenfold on a step (at 6e-3), and the homotopy from the
-    nominal values stops a quarter of the way (the branch through the nominal orbit turns back there): the case
-    is trimmed from a cold start, and the row records the cold start. (Case 23 did so with Broyden's unweighted
-    update; it now converges straight.)"""
-    sc = study.case_scenario(24)
-    path = functools.partial(study.case_scenario_at, 24)
+    """Case 23: the continuation's residual grows more than tenfold on a step, and the homotopy from the nominal
+    values stops a quarter of the way (the branch through the nominal orbit turns back there): the case is
+    trimmed from a cold start, and the row records the cold start."""
+    sc = study.case_scenario(23)
+    path = functools.partial(study.case_scenario_at, 23)
     warm = trim(sc, floquet=False, start=nominal, path=path, workers=2)
     cold = trim(sc, floquet=False, workers=2)
     assert not warm.continued and not cold.continued and warm.homotopy_steps == 0
@@ -248,34 +244,6 @@ def test_a_case_where_the_continuation_and_the_homotopy_fail_falls_back_to_the_c
     for name in sc.trim_free:
         assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-9)
     np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-8)
-
-
-def test_a_continuation_stopping_next_to_the_orbit_is_finished_there(study, nominal, monkeypatch):
-    """Case 89: the continuation stops after 8 steps at a residual of 3e-5 (a step's residual grew tenfold); the
-    usual stage 1 from that point finishes it (9 flights) on the cold trim's orbit, with no homotopy."""
-    import ornithopter.trim as trim_module
-
-    homotopies = []
-
-    def refused(*args, **kwargs):
-        homotopies.append(args)
-        raise TrimError("no homotopy in this test")
-
-    monkeypatch.setattr(trim_module, "_homotopy", refused)
-    sc = study.case_scenario(89)
-    warm = trim(sc, floquet=False, start=nominal, fallback=False, path=functools.partial(study.case_scenario_at, 89),
-                workers=2)
-    assert warm.continued and warm.homotopy_steps == 0 and not homotopies
-    assert warm.residual < sc.trim_tolerance and warm.n_evaluations < 25
-    monkeypatch.setattr(trim_module, "CONTINUATION_NEAR", 0.0)  # without: the homotopy (here refused)
-    with pytest.raises(TrimError):
-        trim(sc, floquet=False, start=nominal, fallback=False, path=functools.partial(study.case_scenario_at, 89),
-             workers=2)
-    assert homotopies
-    cold = trim(sc, floquet=False, workers=2)
-    for name in sc.trim_free:
-        assert warm.parameters[name] == pytest.approx(cold.parameters[name], abs=1e-8)
-    np.testing.assert_allclose(warm.v0, cold.v0, atol=1e-7)
 
 
 def test_case_scenario_at_runs_from_the_nominal_scenario_to_the_case(study):
@@ -335,62 +303,3 @@ def test_a_study_case_records_its_homotopy(study):
     row, _ = run_case(small, 1)
     assert row["trim.cold_start"] is False and row["trim.homotopy_steps"] == 0
 
-
-class _ToyShooting:
-    """A smooth nonlinear shooting problem for :func:`_continue`: states (x0, x1), free parameters (a, b) with
-    ``b`` in the units ``b_unit`` (the map sees ``b / b_unit``)."""
-
-    def __init__(self, b_unit=1.0):
-        import types
-
-        self.b_unit = b_unit
-        self.flow = types.SimpleNamespace(scenario=types.SimpleNamespace(rtol=1e-9))
-        self.points = []
-
-    def batch(self, points, *, rtol=None):
-        out = []
-        for x, params in points:
-            a, b = params["a"], params["b"] / self.b_unit
-            self.points.append((float(x[0]), float(x[1]), a, b))
-            xT = np.array([0.5 * x[0] + 0.3 * np.sin(x[1]) + a + 0.4 * a * a,
-                           0.2 * x[0] * x[1] + 0.6 * x[1] + 0.3 * b + 0.2 * b * b])
-            out.append((xT, None))
-        return out
-
-    def extra(self, x, xT, params, res):
-        a, b = params["a"], params["b"] / self.b_unit
-        return np.array([x[0] + 0.5 * b * b - 1.0, a - 0.2 * x[1] + 0.1 * np.cos(x[0])])
-
-
-def test_the_continuations_broyden_update_does_not_depend_on_the_unknowns_units(monkeypatch):
-    """The same problem with one unknown in units 1000 times smaller (its Jacobian column 1000 times smaller):
-    the weighted update (broyden_weights) takes the same steps to the same orbit; Broyden's unweighted update
-    takes other steps."""
-    import ornithopter.trim as trim_module
-
-    def solve(unit):
-        shoot = _ToyShooting(unit)
-        z0 = np.array([0.9, 0.1, 0.0, 0.5 * unit])
-        # a Jacobian made at another point (as a nearby orbit's is): finite differences at z0 + 0.3
-        zJ = z0 + np.array([0.3, -0.3, 0.3, 0.3 * unit])
-
-        def r(z):
-            xT, _ = shoot.batch([(z[:2], {"a": z[2], "b": z[3]})])[0]
-            return np.concatenate([xT - z[:2], shoot.extra(z[:2], xT, {"a": z[2], "b": z[3]}, None)])
-
-        h = 1e-7 * np.array([1.0, 1.0, 1.0, unit])
-        J = np.column_stack([(r(zJ + h[j] * np.eye(4)[j]) - r(zJ)) / h[j] for j in range(4)])
-        shoot.points.clear()
-        out = trim_module._continue(shoot, z0[:2], {"a": z0[2], "b": z0[3]}, ["a", "b"], J, 1e-12)
-        return out, np.array(shoot.points)
-
-    one, path_one = solve(1.0)
-    milli, path_milli = solve(1e-3)
-    assert one.converged and milli.converged
-    assert one.n_evaluations == milli.n_evaluations
-    np.testing.assert_allclose(path_one, path_milli, rtol=1e-6, atol=1e-9)
-    assert milli.params["b"] == pytest.approx(1e-3 * one.params["b"], rel=1e-9)
-    monkeypatch.setattr(trim_module, "broyden_weights", lambda J: np.ones(np.shape(J)[1]))
-    plain_one, p1 = solve(1.0)
-    plain_milli, p2 = solve(1e-3)
-    assert p1.shape != p2.shape or not np.allclose(p1, p2, rtol=1e-6, atol=1e-9)

@@ -561,87 +561,18 @@ CONTINUATION_DIVERGED = 10.0
 #: against 24.1 with none (the homotopy included; the same orbit in every case, 3 cold fallbacks both ways).
 CONTINUATION_REJECTIONS = 3
 
-#: A continuation that stops (a step's residual grew more than :data:`CONTINUATION_DIVERGED` times) at a point whose
-#: residual is at most this is finished by the usual stage 1 from that point (a fresh forward-difference Jacobian,
-#: then Broyden's method: ~8 flights) instead of the homotopy and the cold trim (~30-90). Over cases 0-119 of
-#: ``paper_monte_carlo`` one case (89) stopped so, at 3.2e-5, after 8 steps.
-CONTINUATION_NEAR = 1e-4
-
 #: While the continuation's residual (max-norm) is above :data:`LOOSE_UNTIL`, its flights run at the relative
 #: tolerance :data:`LOOSE_RTOL` (when looser than the scenario's; the absolute tolerance scaled alike): their
 #: error, ~1e-6 in the final state, is a thousandth of the residual, and a flight costs ~0.6 of one at rtol 1e-9.
 LOOSE_RTOL = 1e-7
 LOOSE_UNTIL = 1e-3
 
-#: While the continuation's residual is above :data:`FAR_UNTIL`, its flights run at the still looser relative
-#: tolerance :data:`FAR_RTOL` (their error, ~1e-5 in the final state, a thousandth of the residual; a flight
-#: costs ~0.85 of one at :data:`LOOSE_RTOL`). Over cases 0-119 of ``paper_monte_carlo``: 25.5 flights a case
-#: (trim and multipliers) against 25.9 at :data:`LOOSE_RTOL` throughout, every case on the same orbit.
-FAR_RTOL = 1e-6
-FAR_UNTIL = 1e-2
-
-
-def broyden_weights(J) -> np.ndarray:
-    """(n,) weights of the unknowns in the Broyden update (:func:`broyden_update`): 1 / (scale of each unknown)².
-
-    The scale of unknown j is 1 / max_i |J_ij| of the Jacobian the continuation
-    starts from, the change of that unknown that moves some residual by one unit:
-    the update spreads its correction over the unknowns in those units, so that
-    the iteration does not depend on the units the unknowns are in (m/s, rad,
-    the dimensionless twist gain, whose column is ~50 times the others' in the
-    paper's scenario). Over cases 0-119 of ``paper_monte_carlo`` the weighted
-    update took 25.9 flights a case (trim and multipliers) against 29.3
-    unweighted, 3 cold fallbacks against 5, every case on the same orbit;
-    weights 1 / scale took 29.0 flights a case (cases 0-47), column 2-norms
-    squared 26.6.
-
-    Parameters
-    ----------
-    J : (m, n) ndarray
-        Jacobian of the residuals in the unknowns.
-
-    Returns
-    -------
-    (n,) ndarray
-        ``max_i |J_ij|²`` (1 for a zero column).
-    """
-    w = np.abs(np.asarray(J, dtype=float)).max(axis=0) ** 2
-    return np.where(w > 0.0, w, 1.0)
-
-
-def broyden_update(J, dz, dr, weights) -> np.ndarray:
-    """(m, n) correction of ``J`` by Broyden's ("good") rule with the unknowns weighted by ``weights``.
-
-    The least change of ``J`` in the weighted Frobenius norm (columns scaled by
-    1 / √w_j) for which the corrected Jacobian maps the step ``dz`` onto the
-    residual change ``dr`` it measured: (dr − J dz)(W dz)ᵀ / (dzᵀ W dz).
-
-    Parameters
-    ----------
-    J : (m, n) ndarray
-    dz : (n,) ndarray
-        The step taken in the unknowns.
-    dr : (m,) ndarray
-        The residual's change over it.
-    weights : (n,) ndarray
-        Positive weights of the unknowns (:func:`broyden_weights`).
-
-    Returns
-    -------
-    (m, n) ndarray
-        The correction to add to ``J``.
-    """
-    wdz = np.asarray(weights, dtype=float) * dz
-    return np.outer(dr - J @ dz, wdz) / float(dz @ wdz)
-
-
 def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS, *, final: bool = True):
     """Newton's method from a nearby orbit's Jacobian ``J``, updated by Broyden's rank-one rule: one flow a step.
 
     Every step is the full Newton step of the current Jacobian, which Broyden's
-    ("good") update corrects by the residual change it measured, the unknowns
-    weighted by the starting Jacobian's column scales (:func:`broyden_weights`);
-    no Jacobian is formed by finite differences. A step whose residual does not fall is
+    ("good") update corrects by the residual change it measured; no Jacobian is
+    formed by finite differences. A step whose residual does not fall is
     rejected (at most :data:`CONTINUATION_REJECTIONS` times): the point stays
     and the corrected Jacobian gives the next step. Broyden's method converges superlinearly
     once near the orbit; from a nearby scenario's orbit the first steps gain
@@ -652,8 +583,7 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
     or the residual grows more than :data:`CONTINUATION_DIVERGED` times (the
     start was not near enough), or after ``max_iter`` steps. While the
     residual is above :data:`LOOSE_UNTIL` the flights run at the looser
-    tolerance :data:`LOOSE_RTOL` (above :data:`FAR_UNTIL`, the steps after
-    the first at :data:`FAR_RTOL`); ``tol`` is met only by a flight at the
+    tolerance :data:`LOOSE_RTOL`; ``tol`` is met only by a flight at the
     scenario's own.
 
     Parameters
@@ -682,7 +612,6 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
     n = np.size(x0)
     params = dict(params)
     loose = LOOSE_RTOL if LOOSE_RTOL > shoot.flow.scenario.rtol else None
-    far_rtol = FAR_RTOL if loose is not None and FAR_RTOL > loose else loose
     until = LOOSE_UNTIL if final else -1.0  # the loose flights' residual decides only an intermediate point
 
     def residual(z, rtol=None):
@@ -699,7 +628,6 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
 
     z = np.concatenate([np.asarray(x0, dtype=float), [float(params[k]) for k in free]])
     J = np.array(J, dtype=float)
-    W = broyden_weights(J)
     r, aux = residual(z, loose)
     evaluations, iterations = 1, 0
     rejected = 0
@@ -716,19 +644,18 @@ def _continue(shoot, x0, params, free, J, tol, max_iter=CONTINUATION_ITERATIONS,
             dz = -np.linalg.solve(J, r)
         except np.linalg.LinAlgError:
             break
-        far = far_rtol if norm > FAR_UNTIL else loose
-        r1, aux1 = residual(z + dz, far if use_loose else None)
+        r1, aux1 = residual(z + dz, loose if use_loose else None)
         evaluations += 1
         iterations += 1
         norm1 = np.inf if r1 is None else float(np.abs(r1).max())
         if r1 is not None and norm <= norm1 < CONTINUATION_DIVERGED * norm and rejected < CONTINUATION_REJECTIONS:
             # no gain: the step is rejected, its residual still corrects the Jacobian for the next from the same point
-            J += broyden_update(J, dz, r1 - r, W)
+            J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
             rejected += 1
             continue
         if not norm1 < CONTINUATION_DIVERGED * norm:
             break
-        J += broyden_update(J, dz, r1 - r, W)
+        J += np.outer(r1 - r - J @ dz, dz) / float(dz @ dz)
         z, r, aux, norm, tight = z + dz, r1, aux1, norm1, not use_loose or not final
         use_loose = use_loose and norm > until
     converged = tight and norm <= tol
@@ -961,13 +888,6 @@ def _stages(scenario, flow1, base, flow, joints, guess, tol, start=None, path=No
         # continuation without lag states: stage 1 from the orbit's own state, parameters and Jacobian
         x1 = [start.v0[V_U], start.v0[V_W], start.v0[V_Q], start.pitch]
         orbit1 = _continue(base, x1, params0, free, J_start, 0.1 * tol)
-        if not orbit1.converged and orbit1.n_iterations < CONTINUATION_ITERATIONS \
-                and orbit1.residual <= CONTINUATION_NEAR:
-            # stopped next to the orbit (a step from a stale secant Jacobian went wrong): the usual stage 1 from
-            # the point reached, a fresh Jacobian and Broyden's method, instead of the homotopy or a cold start
-            near = _solve(base, orbit1.x0, orbit1.params, free, 0.1 * tol, scenario.trim_max_iterations)
-            if near.residual <= 0.1 * tol:
-                orbit1 = dataclasses.replace(near, converged=True)
         if not orbit1.converged and orbit1.n_iterations < CONTINUATION_ITERATIONS and path is not None:
             # diverged or a flight failed: the start was not near enough; the way from the start's scenario in
             # steps (on the start's branch of orbits), else the caller trims from a cold start
