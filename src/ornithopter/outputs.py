@@ -99,7 +99,7 @@ def _figure_jobs(run, folder: Path) -> list[tuple[str, Path, object]]:
 
 
 def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
-    from .sim.dataset import write_netcdf
+    from .sim.dataset import trajectory_data, write_netcdf
 
     jobs = _figure_jobs(run, folder) if figures else []
     if figures:
@@ -108,7 +108,9 @@ def _write(run, folder: Path, figures: bool) -> dict[str, Path]:
     # files and the 3-D view, then both take the figures that are left
     with _FigureWriter(jobs) as writer:
         paths = dict(run.result.save(folder))
-        dataset = run.to_xarray()
+        # the variables of run.to_xarray(), written by netCDF4 itself: no xarray (nor dask) import on this path
+        dataset = trajectory_data(run.result, vehicle=run.setup.vehicle, forces=run.setup.aero, scenario=run.scenario,
+                                  wind_i=run.scenario.wind)
         paths["netcdf"] = write_netcdf(dataset, folder / "trajectory.nc")
         if run.scenario.sensors is not None:
             paths["sensors"] = _write_sensors(run, folder / "sensors.csv")

@@ -49,7 +49,7 @@ from ..layout import THETA_DOT, V_B, W_B
 from ..results import to_json
 from ..rotations import quat_to_matrix
 
-__all__ = ["result_to_dataset", "write_netcdf", "read_netcdf"]
+__all__ = ["TrajectoryData", "trajectory_data", "result_to_dataset", "write_netcdf", "read_netcdf"]
 
 #: Units of the ``time`` coordinate: CF time, seconds from a nominal reference instant standing for t = 0.
 TIME_UNITS = "seconds since 1970-01-01 00:00:00"
@@ -124,8 +124,112 @@ def _version() -> str:
     return __version__
 
 
+class TrajectoryVariable:
+    """One variable of a :class:`TrajectoryData`: its dimensions, values and attributes.
+
+    Parameters
+    ----------
+    dims : tuple of str
+        Dimension names, one per axis of ``values``.
+    values : ndarray
+        The values (float [units of ``attrs["units"]``], integer or string labels).
+    attrs : dict
+        ``units``, ``long_name`` and the other attributes, in the order they are written.
+    """
+
+    __slots__ = ("dims", "values", "attrs")
+
+    def __init__(self, dims, values, attrs):
+        self.dims = tuple(dims)
+        self.values = values
+        self.attrs = attrs
+
+
+class TrajectoryData:
+    """The variables of a trajectory dataset without :mod:`xarray`: what :func:`write_netcdf` and the 3-D view read.
+
+    The same variables, dimensions and attributes as the :class:`xarray.Dataset`
+    of :func:`result_to_dataset` (the module docstring gives the layout), held as
+    plain arrays: ``data["position"].values`` is the (N, 3) array [m],
+    ``data.attrs`` the global attributes, ``data.sizes["time"]`` the number of
+    samples, ``"surface_force" in data`` whether the loads are there.
+    :meth:`to_xarray` gives the labelled dataset.
+
+    Parameters
+    ----------
+    data_vars : dict of str to TrajectoryVariable
+        The data variables, in order.
+    coords : dict of str to TrajectoryVariable
+        The coordinates (one per dimension), in order.
+    attrs : dict
+        Global attributes, in order.
+    """
+
+    def __init__(self, data_vars: dict, coords: dict, attrs: dict):
+        self.data_vars = dict(data_vars)
+        self.coords = dict(coords)
+        self.attrs = dict(attrs)
+
+    @property
+    def variables(self) -> dict:
+        """Every variable by name: the data variables, then the coordinates."""
+        return {**self.data_vars, **self.coords}
+
+    @property
+    def sizes(self) -> dict[str, int]:
+        """Length of each dimension, by name, in the order the variables first use them."""
+        out: dict[str, int] = {}
+        for var in self.variables.values():
+            for dim, n in zip(var.dims, np.shape(var.values)):
+                out.setdefault(dim, int(n))
+        return out
+
+    def __contains__(self, name) -> bool:
+        return name in self.data_vars or name in self.coords
+
+    def __getitem__(self, name: str) -> TrajectoryVariable:
+        if name in self.data_vars:
+            return self.data_vars[name]
+        if name in self.coords:
+            return self.coords[name]
+        raise KeyError(name)
+
+    def __iter__(self):
+        return iter(self.data_vars)
+
+    def to_xarray(self):
+        """The labelled :class:`xarray.Dataset` of these variables (what :func:`result_to_dataset` returns)."""
+        import xarray as xr
+
+        def tup(var):
+            return (var.dims, var.values, dict(var.attrs))
+
+        return xr.Dataset(data_vars={k: tup(v) for k, v in self.data_vars.items()},
+                          coords={k: tup(v) for k, v in self.coords.items()}, attrs=dict(self.attrs))
+
+
 def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_i=None, title: str | None = None):
     """Build the :class:`xarray.Dataset` of a simulation result (see the module docstring for the layout).
+
+    The same as ``trajectory_data(...).to_xarray()`` (:func:`trajectory_data`).
+
+    Parameters
+    ----------
+    result : SimResult
+    vehicle, forces, scenario, wind_i, title
+        As :func:`trajectory_data`.
+
+    Returns
+    -------
+    xarray.Dataset
+    """
+    return trajectory_data(result, vehicle=vehicle, forces=forces, scenario=scenario, wind_i=wind_i,
+                           title=title).to_xarray()
+
+
+def trajectory_data(result, *, vehicle=None, forces=None, scenario=None, wind_i=None,
+                    title: str | None = None) -> TrajectoryData:
+    """The variables of a simulation result's trajectory dataset, without :mod:`xarray` (:class:`TrajectoryData`).
 
     Parameters
     ----------
@@ -148,10 +252,9 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
 
     Returns
     -------
-    xarray.Dataset
+    TrajectoryData
+        :meth:`TrajectoryData.to_xarray` gives the :class:`xarray.Dataset`.
     """
-    import xarray as xr
-
     t = np.asarray(result.t, dtype=float)
     N = t.size
     joints = list(result.joint_names)
@@ -174,7 +277,10 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
     def var(dims, data, units, long_name, **extra):
         attrs = {"units": units, "long_name": long_name}
         attrs.update(extra)
-        return (dims, np.asarray(data, dtype=float), attrs)
+        return TrajectoryVariable(dims, np.asarray(data, dtype=float), attrs)
+
+    def coord(dim, values, attrs):
+        return TrajectoryVariable((dim,), values, attrs)
 
     data_vars = {
         "position": var(("time", "axis"), r_i, "m", "position of the fuselage origin in the inertial frame K_I (NED)"),
@@ -223,17 +329,17 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
     }
     coords = {
         # CF time: the nominal reference instant of TIME_UNITS is the zero of the simulation clock
-        "time": ("time", t, {"units": TIME_UNITS, "standard_name": "time", "axis": "T", "calendar": "standard",
-                             "long_name": "simulation time (seconds from the zero of the simulation clock)"}),
-        "axis": ("axis", np.array(["x", "y", "z"]), {"long_name": "vector component (frame named by the variable)"}),
-        "quaternion_component": ("quaternion_component", np.array(["eta0", "eta1", "eta2", "eta3"]),
-                                 {"long_name": "quaternion component, eta0 the scalar part"}),
-        "joint": ("joint", np.array(joints, dtype=str), {"long_name": "joint-angle name, in state order"}),
-        "force_state": ("force_state", np.arange(result.xf.shape[1]), {"long_name": "force-model state index"}),
+        "time": coord("time", t, {"units": TIME_UNITS, "standard_name": "time", "axis": "T", "calendar": "standard",
+                                  "long_name": "simulation time (seconds from the zero of the simulation clock)"}),
+        "axis": coord("axis", np.array(["x", "y", "z"]), {"long_name": "vector component (frame named by the variable)"}),
+        "quaternion_component": coord("quaternion_component", np.array(["eta0", "eta1", "eta2", "eta3"]),
+                                      {"long_name": "quaternion component, eta0 the scalar part"}),
+        "joint": coord("joint", np.array(joints, dtype=str), {"long_name": "joint-angle name, in state order"}),
+        "force_state": coord("force_state", np.arange(result.xf.shape[1]), {"long_name": "force-model state index"}),
     }
     if forces is not None and hasattr(forces, "evaluate"):
         names, F, M, P = surface_load_history(result, forces)
-        coords["surface"] = ("surface", np.array(names, dtype=str), {"long_name": "lifting-surface name"})
+        coords["surface"] = coord("surface", np.array(names, dtype=str), {"long_name": "lifting-surface name"})
         data_vars["surface_force"] = var(("time", "surface", "axis"), F, "N",
                                          "aerodynamic force of each lifting surface, in K_0")
         data_vars["surface_moment"] = var(("time", "surface", "axis"), M, "N m",
@@ -266,7 +372,7 @@ def result_to_dataset(result, *, vehicle=None, forces=None, scenario=None, wind_
         attrs["scenario_json"] = to_json(sc_dict, sort_keys=True, default=str)
     if forces is not None:
         attrs["force_model"] = type(forces).__name__
-    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+    return TrajectoryData(data_vars, coords, attrs)
 
 
 def _to_cf(dataset, history: str):
@@ -288,11 +394,14 @@ def write_netcdf(dataset, path) -> Path:
     The string labels of the dimensions become label variables
     ``<dimension>_label``, coordinates get no ``_FillValue``, and a line
     (UTC time, package version) is appended to the ``history`` attribute; see
-    the module docstring and :func:`read_netcdf`.
+    the module docstring and :func:`read_netcdf`. A :class:`TrajectoryData` is
+    written with :mod:`netCDF4` directly (no :mod:`xarray` import), into the
+    same file as its :meth:`~TrajectoryData.to_xarray` dataset would give:
+    the same variables, dimensions, attributes, compression and chunks.
 
     Parameters
     ----------
-    dataset : xarray.Dataset
+    dataset : xarray.Dataset or TrajectoryData
         In the layout of :func:`result_to_dataset`.
     path : str or PathLike
     """
@@ -300,13 +409,75 @@ def write_netcdf(dataset, path) -> Path:
 
     path = Path(path)
     now = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    ds = _to_cf(dataset, f"{now} ornithopter {_version()}: trajectory written (ornithopter.sim.dataset.write_netcdf)")
-    encoding = {name: {"zlib": True, "complevel": 4} for name, da in ds.data_vars.items() if da.dtype.kind == "f"}
-    for name in ds.coords:
-        encoding[name] = {"_FillValue": None}
+    history = f"{now} ornithopter {_version()}: trajectory written (ornithopter.sim.dataset.write_netcdf)"
     with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
+        if isinstance(dataset, TrajectoryData):
+            _write_netcdf4(dataset, tmp, history)
+        else:
+            ds = _to_cf(dataset, history)
+            encoding = {name: {"zlib": True, "complevel": 4} for name, da in ds.data_vars.items() if da.dtype.kind == "f"}
+            for name in ds.coords:
+                encoding[name] = {"_FillValue": None}
+            ds.to_netcdf(tmp, format="NETCDF4", engine="netcdf4", encoding=encoding)
     return path
+
+
+def _write_netcdf4(data: TrajectoryData, path, history: str) -> None:
+    """Write ``data`` at ``path`` with :mod:`netCDF4`, as :func:`write_netcdf` writes its xarray dataset.
+
+    The steps of xarray's netCDF4 writer in its order: global attributes, then
+    the dimensions in the order the variables first use them (a dimension of
+    length 0 is unlimited), then each variable (data variables, coordinates,
+    label variables) created and filled in turn; floating-point data variables
+    zlib level 4 with shuffle and a NaN ``_FillValue``, coordinates and labels
+    uncompressed without one; each variable's ``coordinates`` attribute names
+    the label variables whose dimensions it has.
+    """
+    import netCDF4
+
+    data_vars = {k: (v.dims, np.asarray(v.values), v.attrs) for k, v in data.data_vars.items()}
+    coords = {k: (v.dims, np.asarray(v.values), v.attrs) for k, v in data.coords.items()}
+    labels = {}
+    for dim in _LABELLED_DIMS:   # as _to_cf: the string coordinates of these dimensions become label variables
+        if dim in coords and coords[dim][0] == (dim,):
+            dims, values, attrs = coords.pop(dim)
+            labels[f"{dim}_label"] = ((dim,), np.asarray(values, dtype=str), dict(attrs))
+    coords.update(labels)
+    attrs = dict(data.attrs)
+    previous = attrs.get("history")
+    attrs["history"] = f"{previous}\n{history}" if previous else history
+    variables = {**data_vars, **coords}
+    var_coordinates: dict[str, list[str]] = {name: [] for name in variables}
+    used = set()
+    for label, (ldims, _, _) in labels.items():
+        for name, (dims, _, _) in variables.items():
+            if name not in labels and name not in dims and set(ldims) <= set(dims):
+                var_coordinates[name].append(label)
+                used.add(label)
+    unused = sorted(set(labels) - used)
+    if unused:
+        attrs["coordinates"] = " ".join(unused)
+    sizes: dict[str, int] = {}
+    for dims, values, _ in variables.values():
+        for dim, n in zip(dims, values.shape):
+            sizes.setdefault(dim, int(n))
+    with netCDF4.Dataset(path, mode="w", clobber=True, format="NETCDF4") as nc:
+        for key, value in attrs.items():
+            nc.setncattr(key, value)
+        for dim, n in sizes.items():
+            nc.createDimension(dim, n)
+        for name, (dims, values, vattrs) in variables.items():
+            floating = name in data_vars and values.dtype.kind == "f"
+            datatype = str if values.dtype.kind in "US" else values.dtype
+            var = nc.createVariable(name, datatype, dims, zlib=floating, complevel=4, shuffle=True, fletcher32=False,
+                                    contiguous=False, chunksizes=None, endian="native", least_significant_digit=None,
+                                    fill_value=np.nan if floating else None)
+            vattrs = dict(vattrs)
+            if var_coordinates[name]:
+                vattrs["coordinates"] = " ".join(sorted(var_coordinates[name]))
+            var.setncatts(vattrs)
+            var.set_auto_maskandscale(False)
+            var[...] = values.astype(object) if datatype is str else values
 
 
 def read_netcdf(path):

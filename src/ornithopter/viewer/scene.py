@@ -70,8 +70,9 @@ def scene_data(ds, vehicle: Vehicle, *, title: str | None = None, forces: bool =
 
     Parameters
     ----------
-    ds : xarray.Dataset
-        A trajectory dataset (``SimResult.to_xarray`` layout).
+    ds : xarray.Dataset or TrajectoryData
+        A trajectory dataset (``SimResult.to_xarray`` layout, or its
+        :class:`~ornithopter.sim.dataset.TrajectoryData`).
     vehicle : Vehicle
         The vehicle flown (its joints must be the dataset's).
     title : str, optional

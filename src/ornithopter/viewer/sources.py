@@ -43,24 +43,32 @@ def flight_dataset(source, vehicle=None, *, forces=None, wind_i=None):
 
     Parameters
     ----------
-    source : FlightRun, SimResult, xarray.Dataset, or path
+    source : FlightRun, SimResult, xarray.Dataset, TrajectoryData, or path
         A flight run (its vehicle, aerodynamics and wind are used), a
         simulation result (give ``vehicle``; ``forces`` adds the force
-        arrows), a trajectory dataset, or a run folder / ``trajectory.nc``.
+        arrows), a trajectory dataset (an :class:`xarray.Dataset` or a
+        :class:`~ornithopter.sim.dataset.TrajectoryData`), or a run folder /
+        ``trajectory.nc``.
     vehicle : Vehicle, optional
         Needed for a SimResult; for a dataset it replaces the stored one.
     forces : aerodynamic model, optional
         For a SimResult: the force model, for the per-surface arrows.
     wind_i : (3,) array_like [m/s], optional
         For a SimResult without force model: the wind, for the airspeed.
-    """
-    import xarray as xr
 
-    from ..sim.dataset import result_to_dataset
+    Returns
+    -------
+    dataset : xarray.Dataset or TrajectoryData
+        The dataset given or read; for a flight run or a simulation result, its
+        :func:`~ornithopter.sim.dataset.trajectory_data` (the same variables;
+        the page and the render read either).
+    vehicle : Vehicle
+    """
+    from ..sim.dataset import TrajectoryData, trajectory_data
 
     if isinstance(source, (str, Path)):
         source = open_run(source)
-    if isinstance(source, xr.Dataset):
+    if isinstance(source, TrajectoryData) or _is_xarray_dataset(source):
         file = source.attrs.get("_file", "<dataset>")
         if vehicle is None:
             vehicle = vehicle_from_dataset(source, file=file)
@@ -72,11 +80,19 @@ def flight_dataset(source, vehicle=None, *, forces=None, wind_i=None):
     if hasattr(source, "result") and hasattr(source, "setup"):  # a FlightRun
         run = source
         vehicle = run.setup.vehicle if vehicle is None else vehicle
-        ds = result_to_dataset(run.result, vehicle=vehicle, forces=run.setup.aero if forces is None else forces,
-                               scenario=run.scenario, wind_i=run.scenario.wind)
+        ds = trajectory_data(run.result, vehicle=vehicle, forces=run.setup.aero if forces is None else forces,
+                             scenario=run.scenario, wind_i=run.scenario.wind)
         return ds, vehicle
     if hasattr(source, "p") and hasattr(source, "t"):  # a SimResult
         if vehicle is None:
             raise TypeError("a SimResult needs its vehicle: flight_html(result, vehicle)")
-        return result_to_dataset(source, vehicle=vehicle, forces=forces, wind_i=wind_i), vehicle
+        return trajectory_data(source, vehicle=vehicle, forces=forces, wind_i=wind_i), vehicle
     raise TypeError(f"cannot draw a {type(source).__name__}: give a FlightRun, SimResult, Dataset or run folder")
+
+
+def _is_xarray_dataset(obj) -> bool:
+    """Whether ``obj`` is an :class:`xarray.Dataset` (without importing xarray when it was never imported)."""
+    import sys
+
+    xr = sys.modules.get("xarray")
+    return xr is not None and isinstance(obj, xr.Dataset)

@@ -47,8 +47,9 @@ def render_frames(ds, vehicle, *, fps: float = 25.0, speed: float = 0.25, durati
 
     Parameters
     ----------
-    ds : xarray.Dataset
-        A trajectory dataset (``SimResult.to_xarray`` layout).
+    ds : xarray.Dataset or TrajectoryData
+        A trajectory dataset (``SimResult.to_xarray`` layout, or its
+        :class:`~ornithopter.sim.dataset.TrajectoryData`).
     vehicle : Vehicle
     fps : float [1/s]
         Frames per second of the video.
