@@ -23,13 +23,6 @@ and :mod:`ornithopter.errors`.
 """
 
 from ._version import __version__
-from .dynamics import Model
-from .errors import InputError
-from .flight import FlightRun, fly
-from .scenario import Scenario, default_scenario, load_scenario
-from .sim import Envelope, SimResult, Simulator, simulate, simulate_many
-from .trim import TrimError, TrimResult
-from .vehicle import Vehicle, load_vehicle, loads_vehicle, save_vehicle, slow_hawk
 
 __all__ = [
     "__version__",
@@ -42,6 +35,19 @@ __all__ = [
     "Scenario", "load_scenario", "default_scenario", "TrimResult", "TrimError", "fly", "FlightRun",
 ]
 
+#: Where each name of :data:`__all__` lives: imported on first access (PEP 562), so that ``import ornithopter``
+#: (and the command line, before it knows its command) loads none of the library's heavy modules.
+_NAMES = {
+    "Model": "dynamics",
+    "InputError": "errors",
+    "FlightRun": "flight", "fly": "flight",
+    "Scenario": "scenario", "default_scenario": "scenario", "load_scenario": "scenario",
+    "Envelope": "sim", "SimResult": "sim", "Simulator": "sim", "simulate": "sim", "simulate_many": "sim",
+    "TrimError": "trim", "TrimResult": "trim",
+    "Vehicle": "vehicle", "load_vehicle": "vehicle", "loads_vehicle": "vehicle", "save_vehicle": "vehicle",
+    "slow_hawk": "vehicle",
+}
+
 #: Subpackages and modules reachable as attributes of the package (``orn.plots``, ``orn.studies``, ...),
 #: imported on first access: ``import ornithopter`` stays light, and a user who wrote
 #: ``import ornithopter as orn`` does not need a second import line to reach them.
@@ -53,8 +59,17 @@ _SUBMODULES = frozenset({
 
 
 def __getattr__(name: str):
-    if name in _SUBMODULES:
-        import importlib
+    import importlib
 
+    module = _NAMES.get(name)
+    if module is not None:
+        value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+        globals()[name] = value   # later lookups find it directly
+        return value
+    if name in _SUBMODULES:
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__) | _SUBMODULES)
