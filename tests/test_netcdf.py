@@ -184,3 +184,63 @@ def test_animate_rejects_a_vehicle_with_other_joints(flight, tmp_path, capsys):
     assert main(["animate", str(tmp_path), "--vehicle", str(other)]) == 2
     assert "joints differ" in capsys.readouterr().err
     assert not (tmp_path / "flight.html").exists()
+
+
+def _nc_contents(path):
+    """Everything a netCDF-4 file holds, in its order: format, dimensions (length, unlimited), global attributes
+    (``history`` without its time stamp), and per variable its type, dimensions, attributes, filters, chunks,
+    byte order and values."""
+    import netCDF4
+
+    with netCDF4.Dataset(path) as nc:
+        out = [nc.data_model, [(n, len(d), d.isunlimited()) for n, d in nc.dimensions.items()]]
+        out.append([(k, str(nc.getncattr(k)).split(" ", 1)[1] if k == "history" else nc.getncattr(k))
+                    for k in nc.ncattrs()])
+        for name, var in nc.variables.items():
+            var.set_auto_maskandscale(False)
+            values = var[...]
+            out.append((name, str(var.dtype), var.dimensions,
+                        [(k, repr(var.getncattr(k))) for k in var.ncattrs()], var.filters(), var.chunking(),
+                        var.endian(), list(values) if var.dtype is str else (values.dtype.str, values.tobytes())))
+    return out
+
+
+@pytest.mark.parametrize("what", ["everything", "bare", "vehicle"])
+def test_trajectory_data_is_written_as_xarray_writes_its_dataset(flight, tmp_path, what):
+    """The netCDF4 writer of TrajectoryData and xarray's writer of the same dataset give the same file."""
+    from ornithopter.sim.dataset import TrajectoryData, result_to_dataset, trajectory_data, write_netcdf
+
+    res, vehicle, aero = flight
+    kw = {"everything": dict(vehicle=vehicle, forces=aero, scenario={"name": "gusty", "airspeed": 5.0}),
+          "bare": {}, "vehicle": dict(vehicle=vehicle, title="a title")}[what]
+    data = trajectory_data(res, **kw)
+    assert isinstance(data, TrajectoryData)
+    ds = data.to_xarray()
+    xr.testing.assert_identical(ds, result_to_dataset(res, **kw))
+    a = write_netcdf(ds, tmp_path / "xarray.nc")
+    b = write_netcdf(data, tmp_path / "direct.nc")
+    assert _nc_contents(a) == _nc_contents(b)
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        xr.testing.assert_identical(da, db)
+    xr.testing.assert_identical(orn.sim.dataset.read_netcdf(a), orn.sim.dataset.read_netcdf(b))
+    xr.testing.assert_identical(orn.sim.dataset.read_netcdf(b).drop_attrs(deep=False),
+                                ds.drop_attrs(deep=False))
+    with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
+        if da.attrs["history"] == db.attrs["history"]:   # written within the same second: byte for byte
+            assert a.read_bytes() == b.read_bytes()
+
+
+def test_trajectory_data_reads_as_its_dataset(flight):
+    from ornithopter.sim.dataset import trajectory_data
+
+    res, vehicle, aero = flight
+    data = trajectory_data(res, vehicle=vehicle, forces=aero)
+    ds = data.to_xarray()
+    assert data.sizes == dict(ds.sizes) and list(data) == list(ds.data_vars)
+    assert data.attrs == ds.attrs and set(data.variables) == set(ds.variables)
+    for name in ds.variables:
+        assert name in data and data[name].dims == ds[name].dims and data[name].attrs == ds[name].attrs
+        np.testing.assert_array_equal(data[name].values, ds[name].values)
+    assert "surface_force" in data and "no_such_variable" not in data
+    with pytest.raises(KeyError):
+        data["no_such_variable"]

@@ -116,3 +116,36 @@ def test_surface_loads_are_the_strip_sums_sample_by_sample(paper_setup, paper_ru
             np.testing.assert_allclose(M[k, s], out.moment_0[sl].sum(axis=0), rtol=1e-14, atol=1e-15)
             w = np.linalg.norm(out.force_0[sl], axis=1)
             np.testing.assert_allclose(P[k, s], (w @ out.position_0[sl]) / w.sum(), rtol=1e-14, atol=1e-15)
+
+
+@pytest.fixture(scope="module")
+def short_flight():
+    """0.3 s of the paper's case from the cycle-averaged guess (no trim)."""
+    from ornithopter.flight import fly
+
+    return fly(duration=0.3, do_trim=False, floquet=False, workers=1)
+
+
+def test_a_flight_s_files_need_neither_xarray_nor_dask_and_hold_what_xarray_writes(short_flight, tmp_path, monkeypatch):
+    import xarray as xr
+
+    from ornithopter import viewer
+    from ornithopter.sim.dataset import read_netcdf, write_netcdf
+
+    run = short_flight
+    with monkeypatch.context() as m:   # an import of either fails here
+        for name in ("xarray", "dask", "dask.array", "dask.distributed"):
+            m.setitem(sys.modules, name, None)
+        paths = outputs.save_flight(run, tmp_path / "run")
+    # the netCDF file: what the xarray dataset of the flight gives, written by xarray
+    ref = write_netcdf(run.to_xarray(), tmp_path / "xarray.nc")
+    xr.testing.assert_identical(read_netcdf(paths["netcdf"]).drop_attrs(deep=False),
+                                read_netcdf(ref).drop_attrs(deep=False))
+    got, want = read_netcdf(paths["netcdf"]).attrs, read_netcdf(ref).attrs
+    for key in ("history", "wall_time_s"):
+        assert key in got
+        got.pop(key), want.pop(key)
+    assert got == want
+    # the 3-D view: the page drawn from the xarray dataset, byte for byte
+    page = viewer.save_html(tmp_path / "page.html", run.to_xarray(), run.setup.vehicle)
+    assert paths["view"].read_bytes() == page.read_bytes()
