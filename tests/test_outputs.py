@@ -149,3 +149,49 @@ def test_a_flight_s_files_need_neither_xarray_nor_dask_and_hold_what_xarray_writ
     # the 3-D view: the page drawn from the xarray dataset, byte for byte
     page = viewer.save_html(tmp_path / "page.html", run.to_xarray(), run.setup.vehicle)
     assert paths["view"].read_bytes() == page.read_bytes()
+
+
+def test_save_figure_draws_each_axis_s_ticks_once_per_state_and_the_files_are_unchanged(short_flight, tmp_path):
+    """The figures of a flight saved by save_figure (ticks computed once per axis state) are those Matplotlib
+    draws by itself: the PNG byte for byte, the SVG apart from its date and random ids."""
+    import re
+
+    import matplotlib.axis
+
+    from ornithopter.plots import save_figure
+    from ornithopter.plots.flight import plot_flight_path, plot_joints, plot_longitudinal
+    from ornithopter.plots.plausibility import plot_plausibility
+
+    run = short_flight
+    builders = {"path": lambda: plot_flight_path(run.result, run.setup.vehicle),
+                "longitudinal": lambda: plot_longitudinal(run.result), "joints": lambda: plot_joints(run.result),
+                "plausibility": lambda: plot_plausibility(run.plausibility)}
+
+    def strip(svg: bytes) -> bytes:
+        return re.sub(rb'<dc:date>.*?</dc:date>|id="[^"]*"|url\(#[^)]*\)|xlink:href="#[^"]*"', b"", svg)
+
+    computed = []
+    original = matplotlib.axis.Axis._update_ticks
+
+    def counting(self):
+        computed.append(self)
+        return original(self)
+
+    for name, build in builders.items():
+        fig = build()
+        n_axes = 2 * len(fig.get_axes())
+        computed.clear()
+        matplotlib.axis.Axis._update_ticks = counting
+        try:
+            png, svg = save_figure(fig, tmp_path / f"{name}.png")
+        finally:
+            matplotlib.axis.Axis._update_ticks = original
+        assert not [a for ax in fig.get_axes() for a in (ax.xaxis, ax.yaxis) if "_update_ticks" in vars(a)]
+        if name != "path":   # stacked axes: two layout passes and two drawings, not a dozen queries an axis
+            assert len(computed) <= 4 * n_axes, (name, len(computed), n_axes)
+        ref = build()   # Matplotlib by itself: PNG, then the SVG on the PNG's layout, as save_figure does
+        ref.savefig(tmp_path / f"{name}_ref.png", dpi=150)
+        ref.set_layout_engine("none")
+        ref.savefig(tmp_path / f"{name}_ref.svg")
+        assert png.read_bytes() == (tmp_path / f"{name}_ref.png").read_bytes(), name
+        assert strip(svg.read_bytes()) == strip((tmp_path / f"{name}_ref.svg").read_bytes()), name

@@ -74,6 +74,7 @@ def save_figure(fig, path, *, formats=("png", "svg"), dpi: int = 150) -> list[Pa
     base = Path(path).with_suffix("")
     written = []
     engine = fig.get_layout_engine()
+    memo = _TicksOnce(fig)
     try:
         for i, fmt in enumerate(formats):
             out = base.with_suffix(f".{fmt}")
@@ -85,6 +86,62 @@ def save_figure(fig, path, *, formats=("png", "svg"), dpi: int = 150) -> list[Pa
                 # constrained layout is not solved again for every file
                 fig.set_layout_engine("none")
     finally:
+        memo.close()
         if engine is not None and fig.get_layout_engine() is not engine:
             fig.set_layout_engine(engine)
     return written
+
+
+class _TicksOnce:
+    """While a figure is saved, each axis computes its ticks once per state instead of at every query.
+
+    Matplotlib computes an axis's tick positions and labels again whenever the
+    layout or the drawing asks for them (the constrained layout's two passes
+    query every axis, its spines and its aligned siblings: a dozen times per
+    axis and file). Between two queries with the same view interval, the same
+    axes box in pixels, the same figure resolution, scale, locators and
+    formatters, and the same offset text of the (possibly shared) formatter,
+    the answer cannot differ: those queries get the ticks of the previous one,
+    and the files are byte for byte those computed without this. Applied to
+    plain 2-D axes only; :meth:`close` restores the axes' own method.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    """
+
+    def __init__(self, fig):
+        self._axes = []
+        for ax in fig.get_axes():
+            if getattr(ax, "name", None) != "rectilinear":
+                continue
+            for axis in (ax.xaxis, ax.yaxis):
+                if "_update_ticks" in vars(axis):   # already wrapped (a nested save)
+                    continue
+                axis._update_ticks = self._wrap(axis)
+                self._axes.append(axis)
+
+    @staticmethod
+    def _wrap(axis):
+        compute = axis._update_ticks
+        last: dict = {}
+
+        def state():
+            return (tuple(axis.get_view_interval()), tuple(axis.axes.bbox.bounds), axis.get_figure(root=True).dpi,
+                    axis.get_scale(), id(axis.major.locator), id(axis.major.formatter), id(axis.minor.locator),
+                    id(axis.minor.formatter))
+
+        def update_ticks():
+            key = state()
+            if last.get("key") == key and axis.major.formatter.get_offset() == last["offset"]:
+                return list(last["ticks"])
+            ticks = compute()
+            last.update(key=key, ticks=list(ticks), offset=axis.major.formatter.get_offset())
+            return ticks
+
+        return update_ticks
+
+    def close(self) -> None:
+        for axis in self._axes:
+            vars(axis).pop("_update_ticks", None)
+        self._axes = []
