@@ -53,5 +53,5 @@ def test_an_unknown_name_is_an_attribute_error():
 
 def test_the_command_line_parses_its_arguments_before_importing_the_simulation():
     loaded = _modules_after("from ornithopter.cli import build_parser\nbuild_parser().parse_args(['simulate'])")
-    assert not [m for m in ("ornithopter.sim", "ornithopter.flight", "ornithopter.trim", "numba", "matplotlib",
-                            "xarray") if m in loaded]
+    assert not [m for m in ("ornithopter.sim", "ornithopter.flight", "ornithopter.trim", "ornithopter.vehicle", "numba",
+                            "scipy", "pydantic", "matplotlib", "xarray") if m in loaded]

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..vehicle import Vehicle, load_vehicle, slow_hawk
+if TYPE_CHECKING:   # the vehicle package (and SciPy, pydantic) is imported by the commands that need it
+    from ..vehicle import Vehicle
 
 
 def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
@@ -18,6 +20,8 @@ def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
 
 def vehicle_from_args(args: argparse.Namespace) -> Vehicle:
     """The vehicle named by ``--vehicle``, or the default preset."""
+    from ..vehicle import load_vehicle, slow_hawk
+
     return slow_hawk() if args.vehicle is None else load_vehicle(Path(args.vehicle))
 
 

@@ -23,9 +23,6 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from ..layout import ETA
-from ..limits import LIMITS
-from ..validation import read_text
 from ._common import add_vehicle_argument, vehicle_from_args
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
@@ -52,6 +49,8 @@ def register(sub) -> None:
 
 
 def _read_json(path: str) -> dict:
+    from ..validation import read_text
+
     text = read_text(path, "JSON file")
     try:
         doc = json.loads(text)
@@ -68,6 +67,8 @@ def _read_json(path: str) -> dict:
 
 def _vector(doc: dict, key: str, segments: list[tuple[int, str]], path: str, what: str) -> np.ndarray:
     """The list ``doc[key]``: ``segments`` gives (count, limit name, label) of consecutive entries."""
+    from ..limits import LIMITS
+
     length = sum(count for count, _, _ in segments)
     if key not in doc:
         raise InputError.rule_only(key, f"missing key {key!r} ({what}, {length} numbers)", file=path)
@@ -92,6 +93,8 @@ def _vector(doc: dict, key: str, segments: list[tuple[int, str]], path: str, wha
 
 def read_state(path: str, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Read a state file for a vehicle with ``n`` joints; returns (p, v) with η normalised."""
+    from ..layout import ETA
+
     doc = _read_json(path)
     p = _vector(doc, "p", [(3, "position", "inertial position r"), (4, "quaternion", "quaternion η"),
                            (n, "angle", "joint angle")], path,

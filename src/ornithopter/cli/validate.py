@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..vehicle import Vehicle, load_vehicle
+if TYPE_CHECKING:
+    from ..vehicle import Vehicle
 
 #: This module's face is its command (``ornithopter --help``); it exports no Python API.
 __all__: list[str] = []
@@ -50,6 +52,8 @@ def summary(vehicle: Vehicle) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..vehicle import load_vehicle
+
     vehicle = load_vehicle(Path(args.file))
     print(f"{args.file}: OK")
     print(summary(vehicle))
