@@ -49,7 +49,7 @@ from ..layout import THETA_DOT, V_B, W_B
 from ..results import to_json
 from ..rotations import quat_to_matrix
 
-__all__ = ["TrajectoryData", "trajectory_data", "result_to_dataset", "write_netcdf", "read_netcdf"]
+__all__ = ["TrajectoryData", "TrajectoryVariable", "trajectory_data", "result_to_dataset", "write_netcdf", "read_netcdf"]
 
 #: Units of the ``time`` coordinate: CF time, seconds from a nominal reference instant standing for t = 0.
 TIME_UNITS = "seconds since 1970-01-01 00:00:00"
