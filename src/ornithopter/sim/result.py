@@ -246,10 +246,14 @@ class SimResult:
                                  title=title)
 
     def to_netcdf(self, path, **metadata) -> Path:
-        """Write :meth:`to_xarray` (same keyword arguments) as a netCDF-4 file at ``path``; returns the path."""
-        from .dataset import write_netcdf
+        """Write :meth:`to_xarray` (same keyword arguments) as a netCDF-4 file at ``path``; returns the path.
 
-        return write_netcdf(self.to_xarray(**metadata), path)
+        Written from :func:`~ornithopter.sim.dataset.trajectory_data` with netCDF4 directly: the file
+        :func:`~ornithopter.sim.dataset.write_netcdf` writes from the xarray dataset, without importing xarray.
+        """
+        from .dataset import trajectory_data, write_netcdf
+
+        return write_netcdf(trajectory_data(self, **metadata), path)
 
     def save(self, folder, *, stem: str = "trajectory") -> dict[str, Path]:
         """Write ``<stem>.csv`` and ``<stem>.npz`` into ``folder`` (atomically).
