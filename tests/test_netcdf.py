@@ -244,3 +244,17 @@ def test_trajectory_data_reads_as_its_dataset(flight):
     assert "surface_force" in data and "no_such_variable" not in data
     with pytest.raises(KeyError):
         data["no_such_variable"]
+
+
+def test_airspeed_in_a_constant_wind_and_in_a_gust_is_the_wind_of_each_sample(flight):
+    """The constant wind taken once and a gust sampled at each instant give the airspeed of wind_at sample by sample."""
+    from ornithopter.aero import Environment, QuasiSteady
+    from ornithopter.sim.dataset import trajectory_data
+
+    res, vehicle, _ = flight
+    gust = lambda t, r: np.array([0.0, 0.0, 0.5 * np.sin(20.0 * t)])   # noqa: E731
+    for env in (Environment(wind_i=WIND), Environment(wind_i=WIND, gust=gust)):
+        data = trajectory_data(res, forces=QuasiSteady(vehicle, environment=env))
+        wind = np.array([env.wind_at(float(t), res.p[k:k + 1, :3])[0] for k, t in enumerate(res.t)])
+        v_air = res.v[:, :3] - np.einsum("nji,nj->ni", quat_to_matrix(res.p[:, 3:7]), wind)
+        np.testing.assert_array_equal(data["airspeed"].values, np.linalg.norm(v_air, axis=1))

@@ -264,7 +264,12 @@ def trajectory_data(result, *, vehicle=None, forces=None, scenario=None, wind_i=
     # airspeed: velocity of the fuselage origin relative to the air, in K_0
     if forces is not None and getattr(forces, "environment", None) is not None:
         env = forces.environment
-        wind = np.array([env.wind_at(float(t[k]), r_i[k:k + 1])[0] for k in range(N)]) if N else np.zeros((0, 3))
+        if not N:
+            wind = np.zeros((0, 3))
+        elif getattr(env, "has_gust", True):   # a gust or wind field: sample by sample, at each time and point
+            wind = np.array([env.wind_at(float(t[k]), r_i[k:k + 1])[0] for k in range(N)])
+        else:   # the constant wind: what wind_at gives at every sample
+            wind = np.broadcast_to(env.wind_at(float(t[0]), r_i[:1])[0], (N, 3))
     else:
         w = np.zeros(3) if wind_i is None else np.asarray(wind_i, dtype=float)
         if w.shape != (3,) or not np.all(np.isfinite(w)):
