@@ -116,3 +116,82 @@ def test_surface_loads_are_the_strip_sums_sample_by_sample(paper_setup, paper_ru
             np.testing.assert_allclose(M[k, s], out.moment_0[sl].sum(axis=0), rtol=1e-14, atol=1e-15)
             w = np.linalg.norm(out.force_0[sl], axis=1)
             np.testing.assert_allclose(P[k, s], (w @ out.position_0[sl]) / w.sum(), rtol=1e-14, atol=1e-15)
+
+
+@pytest.fixture(scope="module")
+def short_flight():
+    """0.3 s of the paper's case from the cycle-averaged guess (no trim)."""
+    from ornithopter.flight import fly
+
+    return fly(duration=0.3, do_trim=False, floquet=False, workers=1)
+
+
+def test_a_flight_s_files_need_neither_xarray_nor_dask_and_hold_what_xarray_writes(short_flight, tmp_path, monkeypatch):
+    import xarray as xr
+
+    from ornithopter import viewer
+    from ornithopter.sim.dataset import read_netcdf, write_netcdf
+
+    run = short_flight
+    with monkeypatch.context() as m:   # an import of either fails here
+        for name in ("xarray", "dask", "dask.array", "dask.distributed"):
+            m.setitem(sys.modules, name, None)
+        paths = outputs.save_flight(run, tmp_path / "run")
+    # the netCDF file: what the xarray dataset of the flight gives, written by xarray
+    ref = write_netcdf(run.to_xarray(), tmp_path / "xarray.nc")
+    xr.testing.assert_identical(read_netcdf(paths["netcdf"]).drop_attrs(deep=False),
+                                read_netcdf(ref).drop_attrs(deep=False))
+    got, want = read_netcdf(paths["netcdf"]).attrs, read_netcdf(ref).attrs
+    for key in ("history", "wall_time_s"):
+        assert key in got
+        got.pop(key), want.pop(key)
+    assert got == want
+    # the 3-D view: the page drawn from the xarray dataset, byte for byte
+    page = viewer.save_html(tmp_path / "page.html", run.to_xarray(), run.setup.vehicle)
+    assert paths["view"].read_bytes() == page.read_bytes()
+
+
+def test_save_figure_draws_each_axis_s_ticks_once_per_state_and_the_files_are_unchanged(short_flight, tmp_path):
+    """The figures of a flight saved by save_figure (ticks computed once per axis state) are those Matplotlib
+    draws by itself: the PNG byte for byte, the SVG apart from its date and random ids."""
+    import re
+
+    import matplotlib.axis
+
+    from ornithopter.plots import save_figure
+    from ornithopter.plots.flight import plot_flight_path, plot_joints, plot_longitudinal
+    from ornithopter.plots.plausibility import plot_plausibility
+
+    run = short_flight
+    builders = {"path": lambda: plot_flight_path(run.result, run.setup.vehicle),
+                "longitudinal": lambda: plot_longitudinal(run.result), "joints": lambda: plot_joints(run.result),
+                "plausibility": lambda: plot_plausibility(run.plausibility)}
+
+    def strip(svg: bytes) -> bytes:
+        return re.sub(rb'<dc:date>.*?</dc:date>|id="[^"]*"|url\(#[^)]*\)|xlink:href="#[^"]*"', b"", svg)
+
+    computed = []
+    original = matplotlib.axis.Axis._update_ticks
+
+    def counting(self):
+        computed.append(self)
+        return original(self)
+
+    for name, build in builders.items():
+        fig = build()
+        n_axes = 2 * len(fig.get_axes())
+        computed.clear()
+        matplotlib.axis.Axis._update_ticks = counting
+        try:
+            png, svg = save_figure(fig, tmp_path / f"{name}.png")
+        finally:
+            matplotlib.axis.Axis._update_ticks = original
+        assert not [a for ax in fig.get_axes() for a in (ax.xaxis, ax.yaxis) if "_update_ticks" in vars(a)]
+        if name != "path":   # stacked axes: two layout passes and two drawings, not a dozen queries an axis
+            assert len(computed) <= 4 * n_axes, (name, len(computed), n_axes)
+        ref = build()   # Matplotlib by itself: PNG, then the SVG on the PNG's layout, as save_figure does
+        ref.savefig(tmp_path / f"{name}_ref.png", dpi=150)
+        ref.set_layout_engine("none")
+        ref.savefig(tmp_path / f"{name}_ref.svg")
+        assert png.read_bytes() == (tmp_path / f"{name}_ref.png").read_bytes(), name
+        assert strip(svg.read_bytes()) == strip((tmp_path / f"{name}_ref.svg").read_bytes()), name
