@@ -103,7 +103,9 @@ class _TicksOnce:
     formatters, and the same offset text of the (possibly shared) formatter,
     the answer cannot differ: those queries get the ticks of the previous one,
     and the files are byte for byte those computed without this. Applied to
-    plain 2-D axes only; :meth:`close` restores the axes' own method.
+    plain 2-D axes only, and only where Matplotlib computes ticks through
+    ``Axis._update_ticks`` (every release since 3.0; otherwise nothing is
+    changed); :meth:`close` restores the axes' own method.
 
     Parameters
     ----------
@@ -118,16 +120,18 @@ class _TicksOnce:
             for axis in (ax.xaxis, ax.yaxis):
                 if "_update_ticks" in vars(axis):   # already wrapped (a nested save)
                     continue
-                axis._update_ticks = self._wrap(axis)
+                if not callable(getattr(axis, "_update_ticks", None)):  # a Matplotlib without it: no memo
+                    continue
+                axis._update_ticks = self._wrap(fig, axis)
                 self._axes.append(axis)
 
     @staticmethod
-    def _wrap(axis):
+    def _wrap(fig, axis):
         compute = axis._update_ticks
         last: dict = {}
 
         def state():
-            return (tuple(axis.get_view_interval()), tuple(axis.axes.bbox.bounds), axis.get_figure(root=True).dpi,
+            return (tuple(axis.get_view_interval()), tuple(axis.axes.bbox.bounds), fig.dpi,
                     axis.get_scale(), id(axis.major.locator), id(axis.major.formatter), id(axis.minor.locator),
                     id(axis.minor.formatter))
 
