@@ -110,24 +110,6 @@ def strip_positions(tree_f, parent, strip_f, strip_i, p):
     return out
 
 
-@njit(cache=True, error_model="numpy")
-def aero_kernel(data, p, v, x, wind, want, detail):
-    """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``.
-
-    ``data`` from :func:`pack_data`; ``wind`` (1, 3) or (ns, 3) in K_I [m/s]; with ``want`` the per-strip
-    outputs are written into ``detail`` (ns, N_DETAIL).
-    """
-    nb = int(data[H_NB])
-    tree_f = data[N_HEAD:N_HEAD + NGEOM * nb].reshape((nb, NGEOM))
-    parent = data[N_HEAD + NGEOM * nb:N_HEAD + NGEOM * nb + nb].astype(np.int64)
-    W = np.empty((nb, NWORK))
-    forward_kinematics(parent, tree_f, p[P_THETA:], v, W)
-    nv = v.shape[0]
-    out = np.zeros(nv + x.shape[0])
-    _core(data, p, v, x, W, wind, want, detail, out[:nv], out[nv:])
-    return out
-
-
 def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndarray:
     """Pack the constant inputs of the kernels into one float array.
 
@@ -384,228 +366,329 @@ def _unpack(data):
             o + npar * ns + N_SEG * int(data[H_NSEG]) + N_COL * ns)
 
 
-#: The explicit signature of :func:`_core`, the one strip loop that every kernel of this module calls
-#: (compiled once; ``(data, p, v, x, W, wind, want, detail, Q, xdot)``).
+#: The strip loop's arguments ``(data, p, v, x, W, wind, want, detail, Q, xdot)``: every caller passes these
+#: types (one compilation of each kind's loop).
 _A1 = "float64[::1]"
 _A2 = "float64[:, ::1]"
-_CORE_SIGNATURE = f"void({_A1}, {_A1}, {_A1}, {_A1}, {_A2}, {_A2}, boolean, {_A2}, {_A1}, {_A1})"
+CORE_SIGNATURE = f"void({_A1}, {_A1}, {_A1}, {_A1}, {_A2}, {_A2}, boolean, {_A2}, {_A1}, {_A1})"
+
+#: The strip loop and kernels that take the section model from the packed data (any of the three kinds).
+KIND_ANY = -1
+#: Name suffixes of the compiled functions of each kind.
+_SUFFIX = {KIND_QUASI_STEADY: "quasi_steady", KIND_WAGNER: "wagner", KIND_DELAURIER: "delaurier", KIND_ANY: "any"}
 
 
-@njit(_CORE_SIGNATURE, cache=True, error_model="numpy")
-def _core(data, p, v, x, W, wind, want, detail, Q, xdot):
-    """Generalized aerodynamic force and state rates.
+def _compiled(func, kind, name):
+    """``func`` (a closure over ``kind``) compiled lazily and cached, named ``name`` + the kind's suffix.
 
-    Parameters
-    ----------
-    data : (k,) ndarray
-        Packed constants (:func:`pack_data`).
-    p : (7 + n,) ndarray, v : (6 + n,) ndarray, x : (n_states,) ndarray
-    W : (nb, NWORK) ndarray
-        Kinematics workspace of (p, v), filled by
-        :func:`~ornithopter.dynamics.recursive.forward_kinematics`.
-    wind : (1, 3) or (ns, 3) ndarray [m/s]
-        Wind in K_I, one for all strips or one per strip.
-    want : bool
-        Fill ``detail`` (ns, N_DETAIL) with the per-strip outputs.
-
-    Q : (6 + n,) ndarray
-        The generalized aerodynamic force is added to it.
-    xdot : (n_states,) ndarray
-        Written with the lag-state rates.
-
-    Notes
-    -----
-    The quasi-steady strips without vortex lift in a wind common to all strips take the vectorised loop
-    :func:`_qs_strips` (while every twist angle is within the range of its sine and cosine) when no
-    per-strip output is wanted; the other cases (and the inspection path, ``want``) the scalar loop over
-    the section functions of :mod:`ornithopter.aero.coefficients`. The two agree to rounding (1e-15
-    relative, tests/test_aero_approximations.py).
+    Numba keys the disk cache of a closure by its cell contents (the integer kind), and its cache files by
+    the qualified name set here, so each kind is compiled and cached on its own.
     """
-    kind, rho, tree_f, parent, strip_f, par, end = _unpack(data)
-    nb = parent.shape[0]
-    ns = strip_f.shape[0]
-    # per body: wind in K_b (3), wrench at the body origin (6)
-    S = np.zeros((nb, N_BODY_SUM))
-    xdot[:] = 0.0
-    # body -> inertial rotation of the fuselage
-    I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
-    nw = wind.shape[0]
-    has_wind = nw != 1
-    if nw == 1:
-        w0 = I00 * wind[0, 0] + I10 * wind[0, 1] + I20 * wind[0, 2]
-        w1 = I01 * wind[0, 0] + I11 * wind[0, 1] + I21 * wind[0, 2]
-        w2_ = I02 * wind[0, 0] + I12 * wind[0, 1] + I22 * wind[0, 2]
-        if w0 != 0.0 or w1 != 0.0 or w2_ != 0.0:
-            has_wind = True
-            for b in range(nb):
-                for j in range(3):
-                    S[b, B_WIND + j] = W[b, W_ROT + j] * w0 + W[b, W_ROT + 3 + j] * w1 + W[b, W_ROT + 6 + j] * w2_
-    fast = data[H_FAST] > 0.0 and nw == 1 and not want
-    o = end - N_COL * ns - N_SEG * int(data[H_NSEG])
-    G = data[o:o + N_SEG * int(data[H_NSEG])].reshape((-1, N_SEG))
-    if fast:
-        for g in range(G.shape[0]):
-            jv = int(G[g, G_RATE])
-            if jv >= 0 and not abs(v[jv]) * G[g, G_TWIST] <= SINCOS_BOUND:
-                fast = False
-    if fast:
-        C = data[end - N_COL * ns:end].reshape((N_COL, ns))
-        _qs_strips(C, G, W, v, S, rho)
+    func.__name__ = func.__qualname__ = f"{name}_{_SUFFIX[kind]}"
+    return njit(cache=True, error_model="numpy")(func)
+
+
+def _strip_loop(kind):
+    """The strip loop :func:`_core` of one section model ``kind`` (:data:`KIND_ANY`: the packed data's).
+
+    ``kind`` is a constant of the compiled function: Numba removes the branches of the other section
+    models before it types or inlines them, so a loop compiles only its own model (and the vectorised
+    quasi-steady loop only for the quasi-steady kind and :data:`KIND_ANY`).
+    """
+
+    def core(data, p, v, x, W, wind, want, detail, Q, xdot):
+        """Generalized aerodynamic force and state rates.
+
+        Parameters
+        ----------
+        data : (k,) ndarray
+            Packed constants (:func:`pack_data`).
+        p : (7 + n,) ndarray, v : (6 + n,) ndarray, x : (n_states,) ndarray
+        W : (nb, NWORK) ndarray
+            Kinematics workspace of (p, v), filled by
+            :func:`~ornithopter.dynamics.recursive.forward_kinematics`.
+        wind : (1, 3) or (ns, 3) ndarray [m/s]
+            Wind in K_I, one for all strips or one per strip.
+        want : bool
+            Fill ``detail`` (ns, N_DETAIL) with the per-strip outputs.
+
+        Q : (6 + n,) ndarray
+            The generalized aerodynamic force is added to it.
+        xdot : (n_states,) ndarray
+            Written with the lag-state rates.
+
+        Notes
+        -----
+        The quasi-steady strips without vortex lift in a wind common to all strips take the vectorised loop
+        :func:`_qs_strips` (while every twist angle is within the range of its sine and cosine) when no
+        per-strip output is wanted; the other cases (and the inspection path, ``want``) the scalar loop over
+        the section functions of :mod:`ornithopter.aero.coefficients`. The two agree to rounding (1e-15
+        relative, tests/test_aero_approximations.py).
+        """
+        packed_kind, rho, tree_f, parent, strip_f, par, end = _unpack(data)
+        nb = parent.shape[0]
+        ns = strip_f.shape[0]
+        # per body: wind in K_b (3), wrench at the body origin (6)
+        S = np.zeros((nb, N_BODY_SUM))
+        xdot[:] = 0.0
+        # body -> inertial rotation of the fuselage
+        I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
+        nw = wind.shape[0]
+        has_wind = nw != 1
+        if nw == 1:
+            w0 = I00 * wind[0, 0] + I10 * wind[0, 1] + I20 * wind[0, 2]
+            w1 = I01 * wind[0, 0] + I11 * wind[0, 1] + I21 * wind[0, 2]
+            w2_ = I02 * wind[0, 0] + I12 * wind[0, 1] + I22 * wind[0, 2]
+            if w0 != 0.0 or w1 != 0.0 or w2_ != 0.0:
+                has_wind = True
+                for b in range(nb):
+                    for j in range(3):
+                        S[b, B_WIND + j] = W[b, W_ROT + j] * w0 + W[b, W_ROT + 3 + j] * w1 + W[b, W_ROT + 6 + j] * w2_
+        fast = False
+        if kind != KIND_WAGNER:  # a constant condition: the vectorised loop is compiled for these kinds only
+            if kind != KIND_DELAURIER:
+                fast = data[H_FAST] > 0.0 and nw == 1 and not want
+                o = end - N_COL * ns - N_SEG * int(data[H_NSEG])
+                G = data[o:o + N_SEG * int(data[H_NSEG])].reshape((-1, N_SEG))
+                if fast:
+                    for g in range(G.shape[0]):
+                        jv = int(G[g, G_RATE])
+                        if jv >= 0 and not abs(v[jv]) * G[g, G_TWIST] <= SINCOS_BOUND:
+                            fast = False
+                if fast:
+                    C = data[end - N_COL * ns:end].reshape((N_COL, ns))
+                    _qs_strips(C, G, W, v, S, rho)
+        if not fast:
+            for s in range(ns):
+                b = int(strip_f[s, S_BODY])
+                jv = int(strip_f[s, S_RATE])
+                c = strip_f[s, S_CHORD]
+                width = strip_f[s, S_WIDTH]
+                if c <= 0.0:
+                    continue
+                px = strip_f[s, S_POINT]
+                py = strip_f[s, S_POINT + 1]
+                pz = strip_f[s, S_POINT + 2]
+                ec0 = strip_f[s, S_EC]
+                ec1 = strip_f[s, S_EC + 1]
+                ec2 = strip_f[s, S_EC + 2]
+                en0 = strip_f[s, S_EN]
+                en1 = strip_f[s, S_EN + 1]
+                en2 = strip_f[s, S_EN + 2]
+                kt = strip_f[s, S_TWIST]
+                if jv >= 0 and kt != 0.0:
+                    d = kt * v[jv]
+                    cd_ = math.cos(d)
+                    sd = math.sin(d)
+                    ec0, en0 = cd_ * ec0 - sd * en0, cd_ * en0 + sd * ec0
+                    ec1, en1 = cd_ * ec1 - sd * en1, cd_ * en1 + sd * ec1
+                    ec2, en2 = cd_ * ec2 - sd * en2, cd_ * en2 + sd * ec2
+                if not has_wind:
+                    ax = 0.0
+                    ay = 0.0
+                    az = 0.0
+                elif nw == 1:
+                    ax = S[b, B_WIND]
+                    ay = S[b, B_WIND + 1]
+                    az = S[b, B_WIND + 2]
+                else:
+                    g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
+                    g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
+                    g2 = I02 * wind[s, 0] + I12 * wind[s, 1] + I22 * wind[s, 2]
+                    ax = W[b, W_ROT] * g0 + W[b, W_ROT + 3] * g1 + W[b, W_ROT + 6] * g2
+                    ay = W[b, W_ROT + 1] * g0 + W[b, W_ROT + 4] * g1 + W[b, W_ROT + 7] * g2
+                    az = W[b, W_ROT + 2] * g0 + W[b, W_ROT + 5] * g1 + W[b, W_ROT + 8] * g2
+                wx = W[b, W_OMEGA]
+                wy = W[b, W_OMEGA + 1]
+                wz = W[b, W_OMEGA + 2]
+                # relative air velocity at the quarter chord: u = wind - (v_b + w x rho)
+                ux = ax - (W[b, W_VEL] + wy * pz - wz * py)
+                uy = ay - (W[b, W_VEL + 1] + wz * px - wx * pz)
+                uz = az - (W[b, W_VEL + 2] + wx * py - wy * px)
+                uc = ux * ec0 + uy * ec1 + uz * ec2
+                w14 = ux * en0 + uy * en1 + uz * en2
+                # (w x e_c) . e_n: normal velocity gained per metre aft along the chord
+                rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
+                w34 = w14 - 0.5 * c * rot
+                w2 = w14 - 0.25 * c * rot
+                # constant conditions: only the section model of this loop's kind is compiled
+                if kind == KIND_QUASI_STEADY:
+                    fc, fn, m, alpha = qs_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+                elif kind == KIND_WAGNER:
+                    fc, fn, m, alpha = wagner_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+                elif kind == KIND_DELAURIER:
+                    fc, fn, m, alpha = delaurier_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+                elif packed_kind == KIND_QUASI_STEADY:
+                    fc, fn, m, alpha = qs_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+                elif packed_kind == KIND_WAGNER:
+                    fc, fn, m, alpha = wagner_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+                else:
+                    fc, fn, m, alpha = delaurier_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
+                # pitch axis e_n x e_c (nose up)
+                mx = en1 * ec2 - en2 * ec1
+                my = en2 * ec0 - en0 * ec2
+                mz = en0 * ec1 - en1 * ec0
+                Fx = width * (fc * ec0 + fn * en0)
+                Fy = width * (fc * ec1 + fn * en1)
+                Fz = width * (fc * ec2 + fn * en2)
+                Mx = width * m * mx
+                My = width * m * my
+                Mz = width * m * mz
+                S[b, B_FORCE] += Fx
+                S[b, B_FORCE + 1] += Fy
+                S[b, B_FORCE + 2] += Fz
+                S[b, B_MOMENT] += py * Fz - pz * Fy + Mx
+                S[b, B_MOMENT + 1] += pz * Fx - px * Fz + My
+                S[b, B_MOMENT + 2] += px * Fy - py * Fx + Mz
+                if want:
+                    _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn, c, width, rho,
+                                px, py, pz)
+        for b in range(nb - 1, 0, -1):
+            a = int(parent[b])
+            kx = tree_f[b, G_AXIS]
+            ky = tree_f[b, G_AXIS + 1]
+            kz = tree_f[b, G_AXIS + 2]
+            Q[BODY_RATE + b] += kx * S[b, B_MOMENT] + ky * S[b, B_MOMENT + 1] + kz * S[b, B_MOMENT + 2]
+            ox = tree_f[b, G_ORIGIN]
+            oy = tree_f[b, G_ORIGIN + 1]
+            oz = tree_f[b, G_ORIGIN + 2]
+            fx, fy, fz = S[b, B_FORCE], S[b, B_FORCE + 1], S[b, B_FORCE + 2]
+            nx, ny, nz = S[b, B_MOMENT], S[b, B_MOMENT + 1], S[b, B_MOMENT + 2]
+            f0 = W[b, W_REL] * fx + W[b, W_REL + 1] * fy + W[b, W_REL + 2] * fz
+            f1 = W[b, W_REL + 3] * fx + W[b, W_REL + 4] * fy + W[b, W_REL + 5] * fz
+            f2 = W[b, W_REL + 6] * fx + W[b, W_REL + 7] * fy + W[b, W_REL + 8] * fz
+            m0 = W[b, W_REL] * nx + W[b, W_REL + 1] * ny + W[b, W_REL + 2] * nz
+            m1 = W[b, W_REL + 3] * nx + W[b, W_REL + 4] * ny + W[b, W_REL + 5] * nz
+            m2 = W[b, W_REL + 6] * nx + W[b, W_REL + 7] * ny + W[b, W_REL + 8] * nz
+            S[a, B_FORCE] += f0
+            S[a, B_FORCE + 1] += f1
+            S[a, B_FORCE + 2] += f2
+            S[a, B_MOMENT] += m0 + oy * f2 - oz * f1
+            S[a, B_MOMENT + 1] += m1 + oz * f0 - ox * f2
+            S[a, B_MOMENT + 2] += m2 + ox * f1 - oy * f0
+        for i in range(V_THETA):  # the root wrench [force; moment] pairs with v's twist [v_b; ω_b]
+            Q[V_U + i] += S[0, B_FORCE + i]
+
+    return _compiled(core, kind, "_core")
+
+
+#: The strip loop of each kind (:func:`_strip_loop`), compiled at first use.
+_CORE_QUASI_STEADY = _strip_loop(KIND_QUASI_STEADY)
+_CORE_WAGNER = _strip_loop(KIND_WAGNER)
+_CORE_DELAURIER = _strip_loop(KIND_DELAURIER)
+_CORE_ANY = _strip_loop(KIND_ANY)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _run_core(kind, data, p, v, x, W, wind, want, detail, Q, xdot):
+    """The strip loop of ``kind`` (a constant of the caller, so that only that loop is typed and compiled).
+
+    ``want`` reaches the loop as a plain boolean (a literal ``False`` would type a second loop).
+    """
+    want = bool(want)
+    if kind == KIND_QUASI_STEADY:
+        _CORE_QUASI_STEADY(data, p, v, x, W, wind, want, detail, Q, xdot)
+    elif kind == KIND_WAGNER:
+        _CORE_WAGNER(data, p, v, x, W, wind, want, detail, Q, xdot)
+    elif kind == KIND_DELAURIER:
+        _CORE_DELAURIER(data, p, v, x, W, wind, want, detail, Q, xdot)
     else:
+        _CORE_ANY(data, p, v, x, W, wind, want, detail, Q, xdot)
+
+
+def _kernels(kind):
+    """The kernels of one section model ``kind`` (:data:`KIND_ANY`: the packed data's), compiled at first use.
+
+    Returns ``(force, field, inspect)``: the force kernels (:data:`~ornithopter.protocols.FORCE_SIGNATURE`)
+    in a constant wind (:func:`aero_force`) and in a frozen wind field (:func:`aero_force_field`), and the
+    kernel called from Python (:func:`aero_kernel`). Each calls the strip loop of its own kind only.
+    """
+
+    def force(t, p, v, x, data, W, Q, xdot):
+        """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
+        ``data`` (:func:`pack_data`), constant wind."""
+        wind = np.empty((1, 3))
+        wind[0, 0] = data[H_WIND]
+        wind[0, 1] = data[H_WIND + 1]
+        wind[0, 2] = data[H_WIND + 2]
+        _run_core(kind, data, p, v, x, W, wind, False, W, Q, xdot)
+
+    def field(t, p, v, x, data, W, Q, xdot):
+        """Force kernel of the strips in a frozen wind field: ``data`` = :func:`pack_data` then the field's
+        packed parameters (:attr:`ornithopter.aero.gusts.WindField.packed`); each strip sees the constant
+        wind plus the field at its own inertial quarter-chord point."""
+        packed_kind, rho, tree_f, parent_f, strip_f, par, o = _unpack(data)
+        ns = strip_f.shape[0]
+        fp = data[o:]
+        I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
+        wind = np.empty((max(ns, 2), 3))
+        q = np.empty(3)
+        r = np.empty(3)
+        w = np.empty(3)
         for s in range(ns):
             b = int(strip_f[s, S_BODY])
-            jv = int(strip_f[s, S_RATE])
-            c = strip_f[s, S_CHORD]
-            width = strip_f[s, S_WIDTH]
-            if c <= 0.0:
-                continue
-            px = strip_f[s, S_POINT]
-            py = strip_f[s, S_POINT + 1]
-            pz = strip_f[s, S_POINT + 2]
-            ec0 = strip_f[s, S_EC]
-            ec1 = strip_f[s, S_EC + 1]
-            ec2 = strip_f[s, S_EC + 2]
-            en0 = strip_f[s, S_EN]
-            en1 = strip_f[s, S_EN + 1]
-            en2 = strip_f[s, S_EN + 2]
-            kt = strip_f[s, S_TWIST]
-            if jv >= 0 and kt != 0.0:
-                d = kt * v[jv]
-                cd_ = math.cos(d)
-                sd = math.sin(d)
-                ec0, en0 = cd_ * ec0 - sd * en0, cd_ * en0 + sd * ec0
-                ec1, en1 = cd_ * ec1 - sd * en1, cd_ * en1 + sd * ec1
-                ec2, en2 = cd_ * ec2 - sd * en2, cd_ * en2 + sd * ec2
-            if not has_wind:
-                ax = 0.0
-                ay = 0.0
-                az = 0.0
-            elif nw == 1:
-                ax = S[b, B_WIND]
-                ay = S[b, B_WIND + 1]
-                az = S[b, B_WIND + 2]
-            else:
-                g0 = I00 * wind[s, 0] + I10 * wind[s, 1] + I20 * wind[s, 2]
-                g1 = I01 * wind[s, 0] + I11 * wind[s, 1] + I21 * wind[s, 2]
-                g2 = I02 * wind[s, 0] + I12 * wind[s, 1] + I22 * wind[s, 2]
-                ax = W[b, W_ROT] * g0 + W[b, W_ROT + 3] * g1 + W[b, W_ROT + 6] * g2
-                ay = W[b, W_ROT + 1] * g0 + W[b, W_ROT + 4] * g1 + W[b, W_ROT + 7] * g2
-                az = W[b, W_ROT + 2] * g0 + W[b, W_ROT + 5] * g1 + W[b, W_ROT + 8] * g2
-            wx = W[b, W_OMEGA]
-            wy = W[b, W_OMEGA + 1]
-            wz = W[b, W_OMEGA + 2]
-            # relative air velocity at the quarter chord: u = wind - (v_b + w x rho)
-            ux = ax - (W[b, W_VEL] + wy * pz - wz * py)
-            uy = ay - (W[b, W_VEL + 1] + wz * px - wx * pz)
-            uz = az - (W[b, W_VEL + 2] + wx * py - wy * px)
-            uc = ux * ec0 + uy * ec1 + uz * ec2
-            w14 = ux * en0 + uy * en1 + uz * en2
-            # (w x e_c) . e_n: normal velocity gained per metre aft along the chord
-            rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
-            w34 = w14 - 0.5 * c * rot
-            w2 = w14 - 0.25 * c * rot
-            if kind == 0:
-                fc, fn, m, alpha = qs_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
-            elif kind == 1:
-                fc, fn, m, alpha = wagner_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
-            else:
-                fc, fn, m, alpha = delaurier_section(rho, uc, w14, w34, w2, c, par[s], x, 2 * s, xdot)
-            # pitch axis e_n x e_c (nose up)
-            mx = en1 * ec2 - en2 * ec1
-            my = en2 * ec0 - en0 * ec2
-            mz = en0 * ec1 - en1 * ec0
-            Fx = width * (fc * ec0 + fn * en0)
-            Fy = width * (fc * ec1 + fn * en1)
-            Fz = width * (fc * ec2 + fn * en2)
-            Mx = width * m * mx
-            My = width * m * my
-            Mz = width * m * mz
-            S[b, B_FORCE] += Fx
-            S[b, B_FORCE + 1] += Fy
-            S[b, B_FORCE + 2] += Fz
-            S[b, B_MOMENT] += py * Fz - pz * Fy + Mx
-            S[b, B_MOMENT + 1] += pz * Fx - px * Fz + My
-            S[b, B_MOMENT + 2] += px * Fy - py * Fx + Mz
-            if want:
-                _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2, fc, fn, c, width, rho,
-                            px, py, pz)
-    for b in range(nb - 1, 0, -1):
-        a = int(parent[b])
-        kx = tree_f[b, G_AXIS]
-        ky = tree_f[b, G_AXIS + 1]
-        kz = tree_f[b, G_AXIS + 2]
-        Q[BODY_RATE + b] += kx * S[b, B_MOMENT] + ky * S[b, B_MOMENT + 1] + kz * S[b, B_MOMENT + 2]
-        ox = tree_f[b, G_ORIGIN]
-        oy = tree_f[b, G_ORIGIN + 1]
-        oz = tree_f[b, G_ORIGIN + 2]
-        fx, fy, fz = S[b, B_FORCE], S[b, B_FORCE + 1], S[b, B_FORCE + 2]
-        nx, ny, nz = S[b, B_MOMENT], S[b, B_MOMENT + 1], S[b, B_MOMENT + 2]
-        f0 = W[b, W_REL] * fx + W[b, W_REL + 1] * fy + W[b, W_REL + 2] * fz
-        f1 = W[b, W_REL + 3] * fx + W[b, W_REL + 4] * fy + W[b, W_REL + 5] * fz
-        f2 = W[b, W_REL + 6] * fx + W[b, W_REL + 7] * fy + W[b, W_REL + 8] * fz
-        m0 = W[b, W_REL] * nx + W[b, W_REL + 1] * ny + W[b, W_REL + 2] * nz
-        m1 = W[b, W_REL + 3] * nx + W[b, W_REL + 4] * ny + W[b, W_REL + 5] * nz
-        m2 = W[b, W_REL + 6] * nx + W[b, W_REL + 7] * ny + W[b, W_REL + 8] * nz
-        S[a, B_FORCE] += f0
-        S[a, B_FORCE + 1] += f1
-        S[a, B_FORCE + 2] += f2
-        S[a, B_MOMENT] += m0 + oy * f2 - oz * f1
-        S[a, B_MOMENT + 1] += m1 + oz * f0 - ox * f2
-        S[a, B_MOMENT + 2] += m2 + ox * f1 - oy * f0
-    for i in range(V_THETA):  # the root wrench [force; moment] pairs with v's twist [v_b; ω_b]
-        Q[V_U + i] += S[0, B_FORCE + i]
+            for i in range(3):
+                q[i] = W[b, W_POS + i] + W[b, W_ROT + 3 * i] * strip_f[s, S_POINT] \
+                    + W[b, W_ROT + 1 + 3 * i] * strip_f[s, S_POINT + 1] \
+                    + W[b, W_ROT + 2 + 3 * i] * strip_f[s, S_POINT + 2]
+            r[0] = p[P_X] + I00 * q[0] + I01 * q[1] + I02 * q[2]
+            r[1] = p[P_Y] + I10 * q[0] + I11 * q[1] + I12 * q[2]
+            r[2] = p[P_Z] + I20 * q[0] + I21 * q[1] + I22 * q[2]
+            w[0] = data[H_WIND]
+            w[1] = data[H_WIND + 1]
+            w[2] = data[H_WIND + 2]
+            field_wind(fp, r, w)
+            for i in range(3):
+                wind[s, i] = w[i]
+        if ns < 2:
+            wind[1] = wind[0]
+        _run_core(kind, data[:o], p, v, x, W, wind[:ns] if ns >= 2 else wind, False, W, Q, xdot)
+
+    def inspect(data, p, v, x, wind, want, detail):
+        """Generalized aerodynamic force and state rates, returned as one array ``[Q, xdot]``.
+
+        ``data`` from :func:`pack_data`; ``wind`` (1, 3) or (ns, 3) in K_I [m/s]; with ``want`` the
+        per-strip outputs are written into ``detail`` (ns, N_DETAIL). All arrays C-contiguous float64.
+        """
+        nb = int(data[H_NB])
+        tree_f = data[N_HEAD:N_HEAD + NGEOM * nb].reshape((nb, NGEOM))
+        parent = data[N_HEAD + NGEOM * nb:N_HEAD + NGEOM * nb + nb].astype(np.int64)
+        W = np.empty((nb, NWORK))
+        forward_kinematics(parent, tree_f, p[P_THETA:], v, W)
+        nv = v.shape[0]
+        out = np.zeros(nv + x.shape[0])
+        _run_core(kind, data, p, v, x, W, wind, want, detail, out[:nv], out[nv:])
+        return out
+
+    return (_compiled(force, kind, "aero_force"), _compiled(field, kind, "aero_force_field"),
+            _compiled(inspect, kind, "aero_kernel"))
 
 
-@njit(FORCE_SIGNATURE, cache=True, error_model="numpy")
-def aero_force(t, p, v, x, data, W, Q, xdot):
-    """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
-    ``data`` (:func:`pack_data`), constant wind."""
-    wind = np.empty((1, 3))
-    wind[0, 0] = data[H_WIND]
-    wind[0, 1] = data[H_WIND + 1]
-    wind[0, 2] = data[H_WIND + 2]
-    _core(data, p, v, x, W, wind, False, W, Q, xdot)
+#: The kernels of each kind, ``{kind: (force, field, inspect)}`` (:func:`_kernels`); :func:`kernels`
+#: hands them out.
+_KERNELS = {kind: _kernels(kind) for kind in (KIND_QUASI_STEADY, KIND_WAGNER, KIND_DELAURIER, KIND_ANY)}
+#: The kernels that take the section model from the packed data (:data:`KIND_ANY`): force kernel in a
+#: constant wind, in a frozen wind field, and the kernel called from Python.
+aero_force, aero_force_field, aero_kernel = _KERNELS[KIND_ANY]
+
+
+def kernels(kind):
+    """``(force, field, inspect)``: the kernels of section model ``kind`` (:data:`KIND_QUASI_STEADY` ...).
+
+    As :func:`aero_force`, :func:`aero_force_field` and :func:`aero_kernel`, but compiling the strip loop
+    of that one model (a run compiles the models it uses, not the others).
+    """
+    return _KERNELS[kind if kind in _KERNELS else KIND_ANY]
 
 
 def force_kernel(kernel):
     """``kernel`` with its :data:`~ornithopter.protocols.FORCE_SIGNATURE` overload compiled (or loaded from the cache).
 
     The kernels that a run may not use (the wind-field and parasite-drag
-    variants) are not compiled when this module is imported but when a force
-    model hands one out, so that a run compiles only its own kernel.
+    variants, the other section models) are not compiled when this module is
+    imported but when a force model hands one out, so that a run compiles only
+    its own kernel.
     """
     if tuple(FORCE_SIGNATURE.args) not in kernel.overloads:
         kernel.compile(FORCE_SIGNATURE)
     return kernel
-
-
-@njit(cache=True, error_model="numpy")  # compiled by force_kernel when handed out
-def aero_force_field(t, p, v, x, data, W, Q, xdot):
-    """Force kernel of the strips in a frozen wind field: ``data`` = :func:`pack_data` then the field's
-    packed parameters (:attr:`ornithopter.aero.gusts.WindField.packed`); each strip sees the constant wind
-    plus the field at its own inertial quarter-chord point."""
-    kind, rho, tree_f, parent_f, strip_f, par, o = _unpack(data)
-    ns = strip_f.shape[0]
-    fp = data[o:]
-    I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
-    wind = np.empty((max(ns, 2), 3))
-    q = np.empty(3)
-    r = np.empty(3)
-    w = np.empty(3)
-    for s in range(ns):
-        b = int(strip_f[s, S_BODY])
-        for i in range(3):
-            q[i] = W[b, W_POS + i] + W[b, W_ROT + 3 * i] * strip_f[s, S_POINT] \
-                + W[b, W_ROT + 1 + 3 * i] * strip_f[s, S_POINT + 1] + W[b, W_ROT + 2 + 3 * i] * strip_f[s, S_POINT + 2]
-        r[0] = p[P_X] + I00 * q[0] + I01 * q[1] + I02 * q[2]
-        r[1] = p[P_Y] + I10 * q[0] + I11 * q[1] + I12 * q[2]
-        r[2] = p[P_Z] + I20 * q[0] + I21 * q[1] + I22 * q[2]
-        w[0] = data[H_WIND]
-        w[1] = data[H_WIND + 1]
-        w[2] = data[H_WIND + 2]
-        field_wind(fp, r, w)
-        for i in range(3):
-            wind[s, i] = w[i]
-    if ns < 2:
-        wind[1] = wind[0]
-    _core(data[:o], p, v, x, W, wind[:ns] if ns >= 2 else wind, False, W, Q, xdot)

@@ -16,7 +16,7 @@ from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree, repack_tree
 from ..protocols import CompiledKernel, ForceModel
 from ._kernel import (D_AIRSPEED, D_ALPHA, D_CD, D_CL, D_DRAG, D_F_0, D_F_B, D_LIFT, D_M_0, D_M_B, D_R_0,
-                      N_DETAIL, aero_force, aero_force_field, aero_kernel, force_kernel, pack_data, strip_positions)
+                      N_DETAIL, aero_force, aero_force_field, force_kernel, kernels, pack_data, strip_positions)
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 from .parasite import parasite_drag_force, parasite_params, with_parasite_drag
@@ -373,7 +373,7 @@ class AeroModel:
         """
         if x is None:
             x = self._x_empty
-        out = aero_kernel(self._data, p, v, x, self._wind_array(t, p), False, _DUMMY_DETAIL)
+        out = kernels(self._kind)[2](self._data, p, v, x, self._wind_array(t, p), False, _DUMMY_DETAIL)
         nv = self._nv
         if self._pd is not None:
             parasite_drag_force(p, v, self._pd, out[:nv])
@@ -385,22 +385,24 @@ class AeroModel:
         Returns
         -------
         ornithopter.protocols.CompiledKernel or None
-            :func:`ornithopter.aero._kernel.aero_force` and the packed tree,
-            strips, section parameters, density and constant wind; None when
-            the environment has a gust function (evaluated from Python). With a
-            frozen wind field (``Environment.field``) the kernel is
-            :func:`ornithopter.aero._kernel.aero_force_field` with the field's
-            parameters appended. With a vehicle ``parasite_drag``, the kernel of
+            The force kernel of this model's section model
+            (:func:`ornithopter.aero._kernel.kernels`, compiling that model's
+            strip loop only) and the packed tree, strips, section parameters,
+            density and constant wind; None when the environment has a gust
+            function (evaluated from Python). With a frozen wind field
+            (``Environment.field``) the kernel is the wind-field one with the
+            field's parameters appended. With a vehicle ``parasite_drag``, the kernel of
             :func:`ornithopter.aero.parasite.with_parasite_drag` adds the fuselage drag.
         """
         if self._gust is not None:
             return None
         field = self._environment.field
-        kernel, data = (aero_force, self._data) if field is None else (
-            aero_force_field, np.concatenate([self._data, field.packed]))
-        if self._pd is not None:
-            kernel, data = with_parasite_drag(kernel, data, self._pd)
-        return CompiledKernel(force_kernel(kernel), data)
+        data = self._data if field is None else np.concatenate([self._data, field.packed])
+        if self._pd is not None:  # the parasite-drag kernels call the strips' kernels of any kind
+            kernel, data = with_parasite_drag(aero_force if field is None else aero_force_field, data, self._pd)
+            return CompiledKernel(kernel, data)
+        force, in_field, _ = kernels(self._kind)
+        return CompiledKernel(force_kernel(force if field is None else in_field), data)
 
     def evaluate(self, t: float, p, v, x=None) -> AeroResult:
         """All per-strip and per-surface loads at one instant (the inspection path).
@@ -410,7 +412,7 @@ class AeroModel:
         p, v, x = self._check(p, v, x)
         detail = np.zeros((self._strips.n, N_DETAIL))
         wind = self._wind_array(t, p)
-        out = aero_kernel(self._data, p, v, x, wind, True, detail)
+        out = kernels(self._kind)[2](self._data, p, v, x, wind, True, detail)
         pf = pm = None
         if self._pd is not None:
             before = out[:self._nv].copy()
@@ -427,7 +429,7 @@ class AeroModel:
         """
         p, v, _ = self._check(p, v, None)
         detail = np.zeros((self._strips.n, N_DETAIL))
-        aero_kernel(self._data, p, v, np.zeros(self.n_states), self._wind_array(t, p), True, detail)
+        kernels(self._kind)[2](self._data, p, v, np.zeros(self.n_states), self._wind_array(t, p), True, detail)
         return self._steady_state(detail)
 
     def _result(self, t, Q, xdot, detail, parasite_force=None, parasite_moment=None) -> AeroResult:

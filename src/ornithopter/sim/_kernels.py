@@ -43,7 +43,7 @@ from ..protocols import FORCE_SIGNATURE
 from . import _dop853 as _dop
 from ._context import CONTEXT, FIELDS, FORCE_SLOTS, KERNEL_FIELDS, FlightContext
 
-__all__ = ["flight_rhs", "integrate", "record_outputs", "repeat_rhs", "ready", "bind_rhs", "bind_kernels", "entry_point",
+__all__ = ["flight_rhs", "integrate", "record_outputs", "record", "RHS_FUNCTION", "NAMED_CONTEXT", "repeat_rhs", "ready", "bind_rhs", "bind_kernels", "entry_point",
            "envelope_array", "no_force", "CONTEXT",
            "FORCE_SLOTS", "STATUS_NAMES",
            "ST_T", "ST_NEXT", "ST_NFEV", "ST_WRITTEN", "ST_STATUS", "ENV_ON", "ENV_MIN_ALTITUDE", "ENV_MAX_SPEED", "ENV_MAX_PITCH",
@@ -673,16 +673,26 @@ def bind_kernels(named, cache, name, params, body, namespace, **options):
     return bound, data
 
 
-@_lazy(types.void(_A1, _A2, CONTEXT, types.boolean, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1], _A1, _A1),
+#: Numba type of the named context that :func:`_rhs` takes (a :class:`FlightContext` of the context's fields).
+NAMED_CONTEXT = types.NamedTuple(CONTEXT.types, FlightContext)
+#: First-class function type of the compiled right-hand side on the named context, ``(t, y, dy, c)``: how
+#: :func:`record_outputs` calls it, by the address of the one compiled copy (:func:`record`).
+RHS_FUNCTION = types.FunctionType(types.void(types.float64, _A1, _A1, NAMED_CONTEXT))
+
+
+@_lazy(types.void(_A1, _A2, CONTEXT, RHS_FUNCTION, types.boolean, _A2, _A2, _A2, _A2, _A2, types.float64[:, :, ::1],
+                  _A1, _A1),
        nogil=True)
-def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
+def record_outputs(T, Y, ctx, rhs, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     """Outputs at each sample: the state as used, the reference, the energies and, if ``full``, v̇, τ and Q.
 
-    With ``full`` False only the kinematics and the mass matrix are evaluated
-    (``VDOT``, ``TAU``, ``Q`` are left alone). ``KE`` = ½ vᵀ M v and ``PE`` =
-    −m g z_com [J].
+    ``rhs`` is the compiled right-hand side on the named context (:data:`RHS_FUNCTION`), called through its
+    address, so that its code is not compiled a second time into this function (:func:`record` passes it).
+    It is evaluated at every sample; with ``full`` False ``VDOT``, ``TAU``, ``Q`` are left alone (the
+    state, reference and mass matrix it leaves in the workspace are those of the kinematics and CRBA
+    alone). ``KE`` = ½ vᵀ M v and ``PE`` = −m g z_com [J].
     """
-    c = FlightContext(*ctx)
+    c = FlightContext(*_borrowed(ctx))
     nq = c.nq
     nv = c.nv
     n = nq - P_THETA
@@ -691,30 +701,16 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     vn = c.v
     ref = c.ref
     M = c.M
+    tau = c.tau
+    Qc = c.Q
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
+        rhs(T[k], Y[k], dy, c)
         if full:
-            _rhs(T[k], Y[k], dy, c)
             for i in range(nv):
                 VDOT[k, i] = dy[nq + i]
-                TAU[k, i] = c.tau[i]
-                Q[k, i] = c.Q[i]
-        else:
-            for i in range(nq):
-                pn[i] = Y[k, i]
-            for i in range(nv):
-                vn[i] = Y[k, nq + i]
-            nrm = math.sqrt(pn[P_ETA] * pn[P_ETA] + pn[P_ETA + 1] * pn[P_ETA + 1] + pn[P_ETA + 2] * pn[P_ETA + 2]
-                            + pn[P_ETA + 3] * pn[P_ETA + 3])
-            for i in range(P_ETA, P_ETA + 4):
-                pn[i] /= nrm
-            c.ref_kernel(T[k], c.ref_params, ref)
-            if c.prescribed:
-                for j in range(n):
-                    pn[P_THETA + j] = ref[0, j]
-                    vn[V_THETA + j] = ref[1, j]
-            forward_kinematics(c.parent, c.geom, pn[P_THETA:], vn, c.W)
-            crba_ws(c.parent, c.geom, c.inertia, c.W, M, c.Ic)
+                TAU[k, i] = tau[i]
+                Q[k, i] = Qc[i]
         for i in range(nv):
             V[k, i] = vn[i]
         for i in range(nq):
@@ -733,3 +729,12 @@ def record_outputs(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
         rot = quat_rotation(pn)
         z_com = pn[P_Z] + (rot[6] * M[5, 1] + rot[7] * M[3, 2] + rot[8] * M[4, 0]) / m
         PE[k] = -m * g * z_com
+
+
+def record(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
+    """:func:`record_outputs` from Python, with the compiled right-hand side passed by address.
+
+    Arguments as :func:`record_outputs` less ``rhs``: exactly its declared types (C-contiguous float64
+    arrays, the context tuple of :func:`~ornithopter.sim._context.flight_context`).
+    """
+    entry_point(record_outputs)(T, Y, ctx, _rhs, full, VDOT, TAU, Q, P, V, REF, KE, PE)

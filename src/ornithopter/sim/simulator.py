@@ -331,9 +331,8 @@ class Simulator:
         out["kinetic_energy"] = np.empty(N)
         out["potential_energy"] = np.empty(N)
         if self._kernels is not None:
-            record = _fused.entry_point(_fused.record_outputs)
-            record(t, Y, self._context(), bool(full), out["vdot"], out["tau"], out["Q"], out["p"], out["v"], out["ref"],
-                   out["kinetic_energy"], out["potential_energy"])
+            _fused.record(t, Y, self._context(), bool(full), out["vdot"], out["tau"], out["Q"], out["p"], out["v"],
+                          out["ref"], out["kinetic_energy"], out["potential_energy"])
             return out
         model = self.model
         for k in range(N):
