@@ -161,10 +161,9 @@ def qs_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     U = math.sqrt(U2)
     alpha = math.atan2(w34, uc)
     r = math.sqrt(uc * uc + w34 * w34)
-    if r > 0.0:
-        cl, cd, cm = _qs_coefficients_sc(alpha, w34 / r, uc / r, par)
-    else:
-        cl, cd, cm = _qs_coefficients_sc(alpha, 0.0, 1.0, par)
+    sa = w34 / r if r > 0.0 else 0.0
+    ca = uc / r if r > 0.0 else 1.0
+    cl, cd, cm = _qs_coefficients_sc(alpha, sa, ca, par)  # one inlined copy
     qc = 0.5 * rho * U2 * c
     fc, fn = _lift_drag_to_strip(qc * cl, qc * cd, uc, w14, U)
     return fc, fn, qc * c * cm, alpha
@@ -197,10 +196,9 @@ def wagner_section(rho, uc, w14, w34, w2, c, par, x, i0, xdot):
     we = (1.0 - A1 - A2) * w34 + x1 + x2
     alpha = math.atan2(we, uc)
     r = math.sqrt(uc * uc + we * we)
-    if r > 0.0:
-        cl, cd, cm = _qs_coefficients_sc(alpha, we / r, uc / r, par)
-    else:
-        cl, cd, cm = _qs_coefficients_sc(alpha, 0.0, 1.0, par)
+    sa = we / r if r > 0.0 else 0.0
+    ca = uc / r if r > 0.0 else 1.0
+    cl, cd, cm = _qs_coefficients_sc(alpha, sa, ca, par)  # one inlined copy
     qc = 0.5 * rho * U2 * c
     fc, fn = _lift_drag_to_strip(qc * cl, qc * cd, uc, w14, U)
     return fc, fn, qc * c * cm, alpha
