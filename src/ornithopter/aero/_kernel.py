@@ -681,6 +681,30 @@ def kernels(kind):
     return _KERNELS[kind if kind in _KERNELS else KIND_ANY]
 
 
+_CORES = {KIND_QUASI_STEADY: _CORE_QUASI_STEADY, KIND_WAGNER: _CORE_WAGNER, KIND_DELAURIER: _CORE_DELAURIER,
+          KIND_ANY: _CORE_ANY}
+
+
+def strip_loads(kind, data, p, v, x, wind, want, detail):
+    """:func:`aero_kernel` of section model ``kind`` from Python, without a compiled function of its own.
+
+    The kinematics (:func:`~ornithopter.dynamics.recursive.forward_kinematics`) and the strip loop of
+    ``kind`` are called from Python, each the one compiled copy that the flight's right-hand side and the
+    force kernel use, so the inspection path compiles nothing more (a compiled wrapper calling both
+    would be a compilation of both again). Same arguments and result as :func:`aero_kernel`; the
+    arrays C-contiguous float64.
+    """
+    nb = int(data[H_NB])
+    tree_f = data[N_HEAD:N_HEAD + NGEOM * nb].reshape((nb, NGEOM))
+    parent = data[N_HEAD + NGEOM * nb:N_HEAD + NGEOM * nb + nb].astype(np.int64)
+    W = np.empty((nb, NWORK))
+    forward_kinematics(parent, tree_f, p[P_THETA:], v, W)
+    nv = v.shape[0]
+    out = np.zeros(nv + x.shape[0])
+    _CORES[kind if kind in _CORES else KIND_ANY](data, p, v, x, W, wind, bool(want), detail, out[:nv], out[nv:])
+    return out
+
+
 def force_kernel(kernel):
     """``kernel`` with its :data:`~ornithopter.protocols.FORCE_SIGNATURE` overload compiled (or loaded from the cache).
 

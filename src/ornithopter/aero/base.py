@@ -16,7 +16,8 @@ from ..limits import LIMITS, violation
 from ..dynamics.recursive import pack_tree, repack_tree
 from ..protocols import CompiledKernel, ForceModel
 from ._kernel import (D_AIRSPEED, D_ALPHA, D_CD, D_CL, D_DRAG, D_F_0, D_F_B, D_LIFT, D_M_0, D_M_B, D_R_0,
-                      N_DETAIL, aero_force, aero_force_field, force_kernel, kernels, pack_data, strip_positions)
+                      N_DETAIL, aero_force, aero_force_field, force_kernel, kernels, pack_data, strip_loads,
+                      strip_positions)
 from .environment import Environment
 from .geometry import DEFAULT_STRIPS, StripGeometry, strip_geometry
 from .parasite import parasite_drag_force, parasite_params, with_parasite_drag
@@ -373,7 +374,7 @@ class AeroModel:
         """
         if x is None:
             x = self._x_empty
-        out = kernels(self._kind)[2](self._data, p, v, x, self._wind_array(t, p), False, _DUMMY_DETAIL)
+        out = strip_loads(self._kind, self._data, p, v, x, self._wind_array(t, p), False, _DUMMY_DETAIL)
         nv = self._nv
         if self._pd is not None:
             parasite_drag_force(p, v, self._pd, out[:nv])
@@ -412,7 +413,7 @@ class AeroModel:
         p, v, x = self._check(p, v, x)
         detail = np.zeros((self._strips.n, N_DETAIL))
         wind = self._wind_array(t, p)
-        out = kernels(self._kind)[2](self._data, p, v, x, wind, True, detail)
+        out = strip_loads(self._kind, self._data, p, v, x, wind, True, detail)
         pf = pm = None
         if self._pd is not None:
             before = out[:self._nv].copy()
@@ -429,7 +430,7 @@ class AeroModel:
         """
         p, v, _ = self._check(p, v, None)
         detail = np.zeros((self._strips.n, N_DETAIL))
-        kernels(self._kind)[2](self._data, p, v, np.zeros(self.n_states), self._wind_array(t, p), True, detail)
+        strip_loads(self._kind, self._data, p, v, np.zeros(self.n_states), self._wind_array(t, p), True, detail)
         return self._steady_state(detail)
 
     def _result(self, t, Q, xdot, detail, parasite_force=None, parasite_moment=None) -> AeroResult:
