@@ -547,7 +547,7 @@ def test_recorded_outputs_equal_the_python_evaluation(paper_setup, paper_trim):
         light = sim.record(res.t, Y, full=False)
         assert np.isnan(light["tau"]).all()
         for key in ("p", "v", "ref", "kinetic_energy", "potential_energy"):
-            np.testing.assert_allclose(light[key], rec[key], rtol=1e-13, atol=1e-13)
+            np.testing.assert_array_equal(light[key], rec[key])  # the same right-hand side evaluation
 
 
 # ---------------------------------------------------------------- the DOP853 coefficient table
