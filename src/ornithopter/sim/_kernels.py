@@ -737,4 +737,11 @@ def record(T, Y, ctx, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     Arguments as :func:`record_outputs` less ``rhs``: exactly its declared types (C-contiguous float64
     arrays, the context tuple of :func:`~ornithopter.sim._context.flight_context`).
     """
+    if _RHS_ARGS not in _rhs.overloads:
+        # compiled (or loaded from the cache) by its argument types alone, the key under which it is cached
+        # as the integrator's callee: the function type's signature, return type included, is another key
+        _rhs.compile(_RHS_ARGS)
     entry_point(record_outputs)(T, Y, ctx, _rhs, full, VDOT, TAU, Q, P, V, REF, KE, PE)
+
+
+_RHS_ARGS = tuple(RHS_FUNCTION.signature.args)
