@@ -686,11 +686,11 @@ RHS_FUNCTION = types.FunctionType(types.void(types.float64, _A1, _A1, NAMED_CONT
 def record_outputs(T, Y, ctx, rhs, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     """Outputs at each sample: the state as used, the reference, the energies and, if ``full``, v̇, τ and Q.
 
-    ``rhs`` is the compiled right-hand side on the named context (:data:`RHS_FUNCTION`), called through its
-    address, so that its code is not compiled a second time into this function (:func:`record` passes it).
-    It is evaluated at every sample; with ``full`` False ``VDOT``, ``TAU``, ``Q`` are left alone (the
-    state, reference and mass matrix it leaves in the workspace are those of the kinematics and CRBA
-    alone). ``KE`` = ½ vᵀ M v and ``PE`` = −m g z_com [J].
+    With ``full`` the right-hand side ``rhs`` (the compiled one on the named context,
+    :data:`RHS_FUNCTION`) is evaluated at each sample, called through its address so that its code is not
+    compiled a second time into this function (:func:`record` passes it). With ``full`` False only the
+    kinematics and the mass matrix are evaluated (``VDOT``, ``TAU``, ``Q`` are left alone). ``KE`` =
+    ½ vᵀ M v and ``PE`` = −m g z_com [J].
     """
     c = FlightContext(*_borrowed(ctx))
     nq = c.nq
@@ -705,12 +705,28 @@ def record_outputs(T, Y, ctx, rhs, full, VDOT, TAU, Q, P, V, REF, KE, PE):
     Qc = c.Q
     dy = np.empty(Y.shape[1])
     for k in range(T.size):
-        rhs(T[k], Y[k], dy, c)
         if full:
+            rhs(T[k], Y[k], dy, c)
             for i in range(nv):
                 VDOT[k, i] = dy[nq + i]
                 TAU[k, i] = tau[i]
                 Q[k, i] = Qc[i]
+        else:
+            for i in range(nq):
+                pn[i] = Y[k, i]
+            for i in range(nv):
+                vn[i] = Y[k, nq + i]
+            nrm = math.sqrt(pn[P_ETA] * pn[P_ETA] + pn[P_ETA + 1] * pn[P_ETA + 1] + pn[P_ETA + 2] * pn[P_ETA + 2]
+                            + pn[P_ETA + 3] * pn[P_ETA + 3])
+            for i in range(P_ETA, P_ETA + 4):
+                pn[i] /= nrm
+            c.ref_kernel(T[k], c.ref_params, ref)
+            if c.prescribed:
+                for j in range(n):
+                    pn[P_THETA + j] = ref[0, j]
+                    vn[V_THETA + j] = ref[1, j]
+            forward_kinematics(c.parent, c.geom, pn[P_THETA:], vn, c.W)
+            crba_ws(c.parent, c.geom, c.inertia, c.W, M, c.Ic)
         for i in range(nv):
             V[k, i] = vn[i]
         for i in range(nq):
