@@ -9,10 +9,15 @@ strip wrenches are summed per body at the body origin and carried up the tree
 body b being ``z_b · m_b``. That is ``Q = Σ J_pointᵀ F + J_ωᵀ M`` without
 forming a Jacobian.
 
-Every kernel here (:func:`aero_kernel`, :func:`aero_force`, :func:`aero_force_field`,
-and the parasite-drag ones) calls the one strip loop :func:`_core`, compiled once for
-one explicit signature. The quasi-steady model's force path runs the vectorised
-loop :func:`_qs_strips` (docs/aerodynamics.md, "Cost").
+The strip loop :func:`_core` is compiled once per section model (:func:`_strip_loop`:
+the model kind is a constant of the compiled loop, so the other models' branches are
+removed before Numba types them), and so are the kernels that call it
+(:func:`kernels`: the force kernels in a constant wind and in a wind field, and
+:func:`aero_kernel`); :func:`aero_force`, :func:`aero_force_field` and
+:func:`aero_kernel` themselves take the model from the packed data (the
+parasite-drag kernels call them). A model's Python paths (:func:`strip_loads`)
+call the kinematics and its strip loop directly. The quasi-steady model's force
+path runs the vectorised loop :func:`_qs_strips` (docs/aerodynamics.md, "Cost").
 
 The section functions of :mod:`ornithopter.aero.coefficients` are inlined here and
 :mod:`ornithopter.aero.parasite` calls :func:`aero_force`: Numba's disk cache does not
