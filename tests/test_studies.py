@@ -144,9 +144,9 @@ def test_killing_a_worker_loses_no_finished_case(serial_table, study_file, clien
     thread.start()
     cases = out / "cases"
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (cases.is_dir() and len(list(cases.glob("*.json"))) >= 2):
+    while time.monotonic() < deadline and not (cases.is_dir() and len(list(cases.glob("case_*.json"))) >= 2):
         time.sleep(0.05)
-    before = {p.name: p.read_bytes() for p in cases.glob("*.json")}
+    before = {p.name: p.read_bytes() for p in cases.glob("case_*.json")}
     assert 2 <= len(before) < N_CASES, "the study must still be running when the worker is killed"
     os.kill(next(iter(pids.values())), signal.SIGKILL)
     thread.join(timeout=300)
@@ -155,7 +155,7 @@ def test_killing_a_worker_loses_no_finished_case(serial_table, study_file, clien
     assert set(client.run(os.getpid).values()) != set(pids.values())  # a worker did die (and was restarted)
     for name, content in before.items():
         assert (cases / name).read_bytes() == content  # finished cases untouched
-    assert len(list(cases.glob("*.json"))) == N_CASES
+    assert len(list(cases.glob("case_*.json"))) == N_CASES
     _same(table, serial_table)
 
 
@@ -169,7 +169,7 @@ def test_killed_client_then_rerun_completes_without_recomputing(serial_table, st
     cases = out / "cases"
     try:
         deadline = time.monotonic() + 180
-        while time.monotonic() < deadline and not (cases.is_dir() and len(list(cases.glob("*.json"))) >= 2):
+        while time.monotonic() < deadline and not (cases.is_dir() and len(list(cases.glob("case_*.json"))) >= 2):
             time.sleep(0.05)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the client and its local cluster, as a reboot would
