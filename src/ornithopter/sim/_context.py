@@ -33,7 +33,8 @@ from numba import types
 from ..dynamics.recursive import NWORK
 from ..protocols import FORCE_SIGNATURE, LAW_SIGNATURE, REFERENCE_SIGNATURE
 
-__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "FlightContext", "KERNEL_FIELDS", "LAYOUT_DTYPE", "flight_context"]
+__all__ = ["FIELDS", "FORCE_SLOTS", "CONTEXT", "FlightContext", "KERNEL_FIELDS", "LAYOUT_DTYPE", "flight_context",
+           "remember_kernel_addresses"]
 
 #: Force models fused into one right-hand side.
 FORCE_SLOTS = 3
@@ -156,3 +157,59 @@ def flight_context(layout, packed, *, gravity: float, quaternion_gain: float, pr
         Acc=np.zeros((nb, 6)), F=np.zeros((nb, 6)), h=np.zeros(nv), tau=np.zeros(nv), Q=np.zeros(nv),
         ref=np.zeros((3, n)), p=np.zeros(nq), v=np.zeros(nv), zero=np.zeros(nv), b=np.zeros(nv),
         layout=np.zeros(0, LAYOUT_DTYPE))
+
+
+def remember_kernel_addresses() -> bool:
+    """Look up each kernel's compiled address once per (dispatcher, signature), not on every call.
+
+    When a compiled function takes a kernel (an ``@njit`` dispatcher) as a first-class
+    function value, Numba unboxes it on every call from Python by asking the dispatcher
+    for its compile result and the code's two addresses
+    (``numba.experimental.function_type._get_wrapper_address`` and ``_get_jit_address``,
+    about 0.1 ms for the pair). The context holds five kernels, so each call of the
+    integrator or of the output recorder paid about half a millisecond for lookups
+    whose answers never change: a dispatcher's compiled overloads are only ever added.
+    This replaces the two lookups, for dispatchers, by ones that remember their answer
+    per (dispatcher, signature) for the process; anything else (cfuncs, objects with
+    ``__wrapper_address__``) goes to Numba's own lookup as before. The addresses are
+    the ones Numba would return, so the compiled code runs exactly as before.
+
+    Returns
+    -------
+    bool
+        True when the lookups remember their answers (installed now or before); False
+        when this Numba has no such lookups (nothing is changed).
+    """
+    try:
+        from numba.core.dispatcher import Dispatcher
+        from numba.experimental import function_type as ft
+    except ImportError:  # pragma: no cover - another Numba layout
+        return False
+    if getattr(ft._get_wrapper_address, "remembers", False):
+        return True
+    if not (callable(getattr(ft, "_get_wrapper_address", None)) and callable(getattr(ft, "_get_jit_address", None))):
+        return False  # pragma: no cover
+    ft._get_wrapper_address = _remembering(ft._get_wrapper_address, Dispatcher)
+    ft._get_jit_address = _remembering(ft._get_jit_address, Dispatcher)
+    return True
+
+
+def _remembering(lookup, dispatcher_type):
+    """``lookup(func, sig)`` remembered per (func, sig) for Numba dispatchers with a precise signature."""
+    known = {}
+
+    def remembered(func, sig):
+        if not isinstance(func, dispatcher_type):
+            return lookup(func, sig)
+        key = (func, sig)
+        addr = known.get(key)
+        if addr is None:
+            addr = lookup(func, sig)
+            if addr > 0:  # -1: no implementation for an imprecise signature, asked again next time
+                known[key] = addr
+        return addr
+
+    remembered.remembers = True
+    remembered.__wrapped__ = lookup
+    remembered.__doc__ = lookup.__doc__
+    return remembered

@@ -46,8 +46,11 @@ from ..dynamics.kinematic_equation import position_derivative_stabilized
 from ..layout import ETA, P_ETA, P_Z, THETA, THETA_DOT, V_Q, V_THETA, V_U, V_V, V_W, StateLayout
 from ..protocols import compiled_kernel_of, law_state_count
 from . import _kernels as _fused
-from ._context import FORCE_SLOTS, flight_context
+from ._context import FORCE_SLOTS, flight_context, remember_kernel_addresses
 from .result import SimResult
+
+# the kernels' compiled addresses, looked up once per kernel rather than on each call of the integrator
+remember_kernel_addresses()
 
 __all__ = ["Envelope", "Simulator", "simulate", "simulate_many", "level_flight_state"]
 
