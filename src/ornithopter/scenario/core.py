@@ -243,9 +243,20 @@ class Scenario:
 
     @property
     def aero_parameters(self):
-        """The aerodynamic model's parameter object (None without aerodynamics)."""
+        """The aerodynamic model's parameter object (None without aerodynamics).
+
+        Built and checked once per scenario and kept (the object is frozen) while the scenario's
+        aerodynamic model, airspeed and ``aero_params`` stay as they are.
+        """
+        inputs = (self.aero_model, self.airspeed, self.aero_params)
+        memo = self.__dict__.get("_aero_parameters_memo")
+        if memo is not None and memo[0] == inputs:  # the same inputs (also after an edit of aero_params in place)
+            return memo[1]
         params_type = _params_type(self.aero_model)
-        return None if params_type is None else params_type(**_with_inflow_speed(self.aero_params, self.airspeed))
+        params = None if params_type is None else params_type(**_with_inflow_speed(self.aero_params, self.airspeed))
+        object.__setattr__(self, "_aero_parameters_memo", ((self.aero_model, self.airspeed, dict(self.aero_params)),
+                                                           params))
+        return params
 
     def to_dict(self) -> dict:
         """A JSON-friendly summary of the scenario (for summary files)."""

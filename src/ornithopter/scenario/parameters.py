@@ -402,7 +402,8 @@ def resolve(scenario, name: str, *, key: str = "name") -> Parameter:
     except KeyError:
         raise InputError(key, name, _unknown_rule()) from None
     suffix = _suffix(entry, name)
-    params_type = type(scenario.aero_parameters) if scenario.aero_parameters is not None else None
+    aero_parameters = scenario.aero_parameters
+    params_type = type(aero_parameters) if aero_parameters is not None else None
     rule = entry.check(vehicle, suffix, params_type)
     if rule is not None:
         raise err(rule)
@@ -417,7 +418,7 @@ def resolve(scenario, name: str, *, key: str = "name") -> Parameter:
     elif entry.prefix == "joint.":
         value = float(scenario.hold.get(suffix, 0.0))
     elif entry.prefix == "aero.":
-        value = getattr(scenario.aero_parameters, suffix)
+        value = getattr(aero_parameters, suffix)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise err(f"is {value!r} in this scenario; only numeric parameters can be varied, fitted or "
                       "trimmed (give a number in [aero.params])")
