@@ -196,17 +196,28 @@ def remember_kernel_addresses() -> bool:
 
 def _remembering(lookup, dispatcher_type):
     """``lookup(func, sig)`` remembered per (func, sig) for Numba dispatchers with a precise signature."""
-    known = {}
+    known = {}  # (func, sig) -> address
+    # (id(func), id(sig)) -> (func, sig, address): compiled unboxing passes the same signature object on every
+    # call (Numba keeps what it unpickles), so most lookups skip hashing the signature's types; the entry
+    # holds both objects, so a match by identity is never an id reused by another object
+    by_id = {}
 
     def remembered(func, sig):
+        hit = by_id.get((id(func), id(sig)))
+        if hit is not None and hit[0] is func and hit[1] is sig:
+            return hit[2]
         if not isinstance(func, dispatcher_type):
             return lookup(func, sig)
         key = (func, sig)
         addr = known.get(key)
         if addr is None:
             addr = lookup(func, sig)
-            if addr > 0:  # -1: no implementation for an imprecise signature, asked again next time
-                known[key] = addr
+            if addr <= 0:  # -1: no implementation for an imprecise signature, asked again next time
+                return addr
+            known[key] = addr
+        if len(by_id) >= 4096:  # signatures built afresh on each call (not Numba's unboxing): kept bounded
+            by_id.clear()
+        by_id[(id(func), id(sig))] = (func, sig, addr)
         return addr
 
     remembered.remembers = True
