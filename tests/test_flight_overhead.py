@@ -64,7 +64,7 @@ def test_derived_setup_flies_bit_for_bit_as_a_fresh_build(scenario, what):
     base = scenario.setup(BASE)
     changed = _scenario_with(scenario, gains)
     derived = FlightSetup.build(changed, values, base=base)
-    fresh = FlightSetup.build(changed, values)
+    fresh = FlightSetup.build(changed, values, reuse=False)
     _same_flight(_one_period(derived), _one_period(fresh))
 
 
@@ -124,3 +124,18 @@ def test_aero_parameters_built_once_and_follow_an_edit(scenario):
     faster = scenario.replace(aero_params={"wing_lift_scale": 0.9, "inflow_factor": 0.5})
     assert faster.aero_parameters.inflow_airspeed == faster.airspeed
     assert faster.replace(airspeed=faster.airspeed + 1.0).aero_parameters.inflow_airspeed == faster.airspeed + 1.0
+
+
+def test_a_build_without_base_derives_from_the_last_one_and_equals_a_fresh_build(scenario):
+    first = scenario.setup(BASE)
+    values = {"wing.incidence": 0.23, "wing.twist_gain": 0.04, "bodies.fuselage.mass": 0.36,
+              "aero.wing_drag_scale": 1.05}
+    derived = FlightSetup.build(scenario, values)  # the default base: ``first``
+    assert derived.reference is first.reference and derived.controller is first.controller
+    assert derived.model.packed.geom is first.model.packed.geom
+    fresh = FlightSetup.build(scenario, values, reuse=False)
+    assert fresh.reference is not derived.reference and fresh.model.packed.geom is not derived.model.packed.geom
+    _same_flight(_one_period(derived), _one_period(fresh))
+    # another aerodynamic model and strip count: built afresh, as without a base
+    other = scenario.replace(aero_model="wagner", strips=8)
+    _same_flight(_one_period(FlightSetup.build(other, BASE)), _one_period(FlightSetup.build(other, BASE, reuse=False)))

@@ -94,7 +94,7 @@ def _assert_same(derived, fresh, *, flight=False):
 ])
 def test_derived_setup_equals_fresh_build(scenario, base, values):
     derived = FlightSetup.build(scenario, values, base=base)
-    fresh = scenario.setup(values)
+    fresh = FlightSetup.build(scenario, values, reuse=False)
     _assert_same(derived, fresh, flight=True)
 
 
@@ -119,7 +119,7 @@ def test_trim_parameter_change_reuses_the_tree_strips_and_law(scenario, base):
 ])
 def test_changed_chord_or_position_is_not_stale(scenario, base, values):
     derived = FlightSetup.build(scenario, values, base=base)
-    fresh = scenario.setup(values)
+    fresh = FlightSetup.build(scenario, values, reuse=False)
     assert not np.array_equal(derived.aero.strips.point, base.aero.strips.point) or \
         not np.array_equal(derived.aero.strips.chord, base.aero.strips.chord)
     np.testing.assert_array_equal(derived.aero.strips.point, fresh.aero.strips.point)
@@ -134,7 +134,7 @@ def test_unsteady_model_and_another_density(scenario):
     thinner = sc.replace(density=1.1)  # another scenario: the base's environment differs
     values = {"wing.incidence": 0.22, "wing.twist_gain": 0.01, "flight.airspeed": 5.5}
     derived = FlightSetup.build(thinner, values, base=base)
-    fresh = thinner.setup(values)
+    fresh = FlightSetup.build(thinner, values, reuse=False)
     assert derived.aero.environment.density == 1.1
     _assert_same(derived, fresh)
 
@@ -150,7 +150,7 @@ def _three_body_tail(vehicle):
 def test_another_topology_is_built_afresh(scenario, base):
     sc = scenario.replace(vehicle=_three_body_tail(scenario.vehicle), hold={"theta13": -0.3491})
     derived = FlightSetup.build(sc, TRIM, base=base)
-    fresh = sc.setup(TRIM)
+    fresh = FlightSetup.build(sc, TRIM, reuse=False)
     assert derived.model.n == 3 and derived.aero.nv == fresh.aero.nv == 9
     _assert_same(derived, fresh)
     with pytest.raises(InputError, match="same tree topology"):
@@ -193,4 +193,4 @@ def test_trim_flow_setups_equal_fresh_builds(scenario):
     st, sim = flow.setup(values)
     assert st.model.packed.geom is first.model.packed.geom
     assert flow.setup(values)[0] is st
-    _assert_same(st, scenario.setup(values), flight=True)
+    _assert_same(st, FlightSetup.build(scenario, values, reuse=False), flight=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -9,6 +10,9 @@ from ..vehicle import Vehicle
 from .parameters import with_values
 
 __all__ = ["FlightSetup"]
+
+#: The setup most recently built in each thread: the default base of the next build in that thread.
+_RECENT = threading.local()
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,7 +44,8 @@ class FlightSetup:
     method: str
 
     @classmethod
-    def build(cls, scenario, parameters: dict, *, base: "FlightSetup | None" = None) -> "FlightSetup":
+    def build(cls, scenario, parameters: dict, *, base: "FlightSetup | None" = None,
+              reuse: bool = True) -> "FlightSetup":
         """Build the flight of ``scenario`` with the named ``parameters`` (name -> value) applied.
 
         The values are applied by :func:`ornithopter.scenario.parameters.with_values` (any name of the
@@ -60,12 +65,28 @@ class FlightSetup:
             twist-gain changes update the strips in place of cutting them again), and the
             reference and control law are shared when their inputs are equal. Anything else
             (another topology, aerodynamic model or strip count) is built afresh. The result
-            equals the setup built without ``base``, to the last bit.
+            equals the setup built without ``base``, to the last bit. Default: the setup built
+            last in this thread (of any scenario), so that the setups of a trim, of its final
+            flight and of the next case of a study are derived from one another.
+        reuse : bool
+            False: build every part afresh (no ``base``, not even the default one).
 
         Returns
         -------
         FlightSetup
         """
+        if not reuse:
+            base = None
+        elif base is None:
+            base = getattr(_RECENT, "setup", None)
+        setup = cls._build(scenario, parameters, base)
+        if reuse:
+            _RECENT.setup = setup
+        return setup
+
+    @classmethod
+    def _build(cls, scenario, parameters: dict, base: "FlightSetup | None") -> "FlightSetup":
+        """:meth:`build` with ``base`` decided (None: every part afresh)."""
         from ..control import flapping_reference, make_controller
         from ..dynamics import Model
 
