@@ -172,7 +172,9 @@ def remember_kernel_addresses() -> bool:
     This replaces the two lookups, for dispatchers, by ones that remember their answer
     per (dispatcher, signature) for the process; anything else (cfuncs, objects with
     ``__wrapper_address__``) goes to Numba's own lookup as before. The addresses are
-    the ones Numba would return, so the compiled code runs exactly as before.
+    the ones Numba would return, so the compiled code runs exactly as before. The one
+    exception is a dispatcher compiled again in place (``recompile()``, which the kernels
+    of this package never are): its first-class function values keep the first code.
 
     Returns
     -------
