@@ -36,8 +36,8 @@ from numba.extending import intrinsic
 from ..layout import P_THETA
 from ._layout import BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_REL, W_VEL, forward_kinematics, motion_transforms
 from ._spatial import (cholesky_solve, cross_force, cross_force_bar_matrix, cross_motion, cross_motion_matrix,
-                       force_to_parent_add, inertia_to_parent, ldlt_solve6, motion_to_child, mv6,
-                       quat_rotation, root_gravity)
+                       force_to_parent_add, inertia_to_parent, ldlt_factor6, ldlt_substitute6, motion_to_child,
+                       mv6, quat_rotation, root_gravity)
 
 __all__ = ["crba_ws", "rnea_ws", "aba_ws", "aba_workspace", "crba", "rnea", "aba", "aba_batch", "crba_rnea_solve",
            "FD_CRBA_MAX_BODIES", "CTX_HEAD", "pack_context", "forward_dynamics_packed", "forward_dynamics_packed_batch",
@@ -528,71 +528,14 @@ def tree_factor(parent, H, nv):
         H[k, 4] = a4
         H[k, 5] = a5
         H[k, k] = inv
-    # the root's articulated block: L D Lᵀ in place by the operations of ldlt_solve6, its lower triangle
-    # becoming L below the diagonal and the reciprocal pivots on it
-    u00 = H[0, 0]
-    u10 = H[1, 0]
-    u20 = H[2, 0]
-    u30 = H[3, 0]
-    u40 = H[4, 0]
-    u50 = H[5, 0]
-    r0 = 1.0 / u00
-    l10 = u10 * r0
-    l20 = u20 * r0
-    l30 = u30 * r0
-    l40 = u40 * r0
-    l50 = u50 * r0
-    u11 = H[1, 1] - l10 * u10
-    u21 = H[2, 1] - l20 * u10
-    u31 = H[3, 1] - l30 * u10
-    u41 = H[4, 1] - l40 * u10
-    u51 = H[5, 1] - l50 * u10
-    r1 = 1.0 / u11
-    l21 = u21 * r1
-    l31 = u31 * r1
-    l41 = u41 * r1
-    l51 = u51 * r1
-    u22 = H[2, 2] - l20 * u20 - l21 * u21
-    u32 = H[3, 2] - l30 * u20 - l31 * u21
-    u42 = H[4, 2] - l40 * u20 - l41 * u21
-    u52 = H[5, 2] - l50 * u20 - l51 * u21
-    r2 = 1.0 / u22
-    l32 = u32 * r2
-    l42 = u42 * r2
-    l52 = u52 * r2
-    u33 = H[3, 3] - l30 * u30 - l31 * u31 - l32 * u32
-    u43 = H[4, 3] - l40 * u30 - l41 * u31 - l42 * u32
-    u53 = H[5, 3] - l50 * u30 - l51 * u31 - l52 * u32
-    r3 = 1.0 / u33
-    l43 = u43 * r3
-    l53 = u53 * r3
-    u44 = H[4, 4] - l40 * u40 - l41 * u41 - l42 * u42 - l43 * u43
-    u54 = H[5, 4] - l50 * u40 - l51 * u41 - l52 * u42 - l53 * u43
-    r4 = 1.0 / u44
-    l54 = u54 * r4
-    u55 = H[5, 5] - l50 * u50 - l51 * u51 - l52 * u52 - l53 * u53 - l54 * u54
-    r5 = 1.0 / u55
-    H[0, 0] = r0
-    H[1, 0] = l10
-    H[2, 0] = l20
-    H[3, 0] = l30
-    H[4, 0] = l40
-    H[5, 0] = l50
-    H[1, 1] = r1
-    H[2, 1] = l21
-    H[3, 1] = l31
-    H[4, 1] = l41
-    H[5, 1] = l51
-    H[2, 2] = r2
-    H[3, 2] = l32
-    H[4, 2] = l42
-    H[5, 2] = l52
-    H[3, 3] = r3
-    H[4, 3] = l43
-    H[5, 3] = l53
-    H[4, 4] = r4
-    H[5, 4] = l54
-    H[5, 5] = r5
+    # the root's articulated block: L D Lᵀ in place, its lower triangle becoming L below the diagonal and
+    # the reciprocal pivots on it (the tuple of ldlt_factor6, column by column)
+    f = ldlt_factor6(H)
+    n = 0
+    for j in range(6):
+        for i in range(j, 6):
+            H[i, j] = f[n]
+            n += 1
 
 
 @njit(cache=True, _nrt=False)
@@ -607,41 +550,10 @@ def tree_substitute(parent, H, b, nv):
             j = _dof_parent(parent, j)
         for j in range(r):
             b[j] -= H[k, j] * bk
-    # the root's articulated block on its factor, by the substitutions of ldlt_solve6
-    b0, b1, b2, b3, b4, b5 = b[0], b[1], b[2], b[3], b[4], b[5]
-    l10 = H[1, 0]
-    l20 = H[2, 0]
-    l30 = H[3, 0]
-    l40 = H[4, 0]
-    l50 = H[5, 0]
-    l21 = H[2, 1]
-    l31 = H[3, 1]
-    l41 = H[4, 1]
-    l51 = H[5, 1]
-    l32 = H[3, 2]
-    l42 = H[4, 2]
-    l52 = H[5, 2]
-    l43 = H[4, 3]
-    l53 = H[5, 3]
-    l54 = H[5, 4]
-    y0 = b0
-    y1 = b1 - l10 * y0
-    y2 = b2 - l20 * y0 - l21 * y1
-    y3 = b3 - l30 * y0 - l31 * y1 - l32 * y2
-    y4 = b4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3
-    y5 = b5 - l50 * y0 - l51 * y1 - l52 * y2 - l53 * y3 - l54 * y4
-    x5 = y5 * H[5, 5]
-    x4 = y4 * H[4, 4] - l54 * x5
-    x3 = y3 * H[3, 3] - l43 * x4 - l53 * x5
-    x2 = y2 * H[2, 2] - l32 * x3 - l42 * x4 - l52 * x5
-    x1 = y1 * H[1, 1] - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
-    x0 = y0 * H[0, 0] - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
-    b[0] = x0
-    b[1] = x1
-    b[2] = x2
-    b[3] = x3
-    b[4] = x4
-    b[5] = x5
+    # the root's articulated block on its factor (column by column, as tree_factor stored it)
+    f = (H[0, 0], H[1, 0], H[2, 0], H[3, 0], H[4, 0], H[5, 0], H[1, 1], H[2, 1], H[3, 1], H[4, 1], H[5, 1],
+         H[2, 2], H[3, 2], H[4, 2], H[5, 2], H[3, 3], H[4, 3], H[5, 3], H[4, 4], H[5, 4], H[5, 5])
+    b[0], b[1], b[2], b[3], b[4], b[5] = ldlt_substitute6(f, b[0], b[1], b[2], b[3], b[4], b[5])
     for k in range(r, nv):  # x_k = D⁻¹ b_k − Σ L_kj x_j over the ancestors, root first
         s = b[k] * H[k, k]
         j = _dof_parent(parent, k)

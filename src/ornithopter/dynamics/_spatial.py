@@ -24,7 +24,8 @@ from ..layout import P_ETA
 
 __all__ = ["spatial_inertia", "quat_rotation", "quat_to_matrix", "mv6", "cross_motion", "cross_force",
            "cross_motion_matrix", "cross_force_bar_matrix", "root_gravity", "motion_to_child",
-           "force_to_parent_add", "rotate_block", "inertia_to_parent", "cholesky_solve", "ldlt_solve6"]
+           "force_to_parent_add", "rotate_block", "inertia_to_parent", "cholesky_solve", "ldlt_solve6",
+           "ldlt_factor6", "ldlt_substitute6"]
 
 
 def spatial_inertia(mass: float, com, inertia) -> np.ndarray:
@@ -228,12 +229,15 @@ def cholesky_solve(A, b, n):
 
 
 @njit(cache=True, _nrt=False)
-def ldlt_solve6(M, b0, b1, b2, b3, b4, b5):
-    """x (6-tuple) solving M[:6, :6] x = b for SPD M[:6, :6] by M = L D Lᵀ, on scalars; M is read, not written.
+def ldlt_factor6(M):
+    """M[:6, :6] = L D Lᵀ for SPD M[:6, :6], on scalars; M is read (its lower triangle only), not written.
 
-    Unrolled: the factor lives in registers, nothing is allocated. No square root, one division per pivot
-    (its reciprocal multiplies), unit-diagonal substitutions: a shorter chain of dependent operations than
-    :func:`cholesky_solve`, whose result it gives to rounding. Only the lower triangle of M[:6, :6] is read.
+    Returns
+    -------
+    tuple of 21 float
+        The factor's lower triangle column by column, the reciprocal pivot in place of each unit diagonal:
+        ``(1/d0, l10, l20, l30, l40, l50, 1/d1, l21, l31, l41, l51, 1/d2, l32, l42, l52, 1/d3, l43, l53,
+        1/d4, l54, 1/d5)``, what :func:`ldlt_substitute6` takes.
     """
     u00 = M[0, 0]
     u10 = M[1, 0]
@@ -277,6 +281,13 @@ def ldlt_solve6(M, b0, b1, b2, b3, b4, b5):
     l54 = u54 * r4
     u55 = M[5, 5] - l50 * u50 - l51 * u51 - l52 * u52 - l53 * u53 - l54 * u54
     r5 = 1.0 / u55
+    return (r0, l10, l20, l30, l40, l50, r1, l21, l31, l41, l51, r2, l32, l42, l52, r3, l43, l53, r4, l54, r5)
+
+
+@njit(cache=True, _nrt=False)
+def ldlt_substitute6(f, b0, b1, b2, b3, b4, b5):
+    """x (6-tuple) solving L D Lᵀ x = b on the factor ``f`` of :func:`ldlt_factor6` (unit-diagonal substitutions)."""
+    (r0, l10, l20, l30, l40, l50, r1, l21, l31, l41, l51, r2, l32, l42, l52, r3, l43, l53, r4, l54, r5) = f
     y0 = b0
     y1 = b1 - l10 * y0
     y2 = b2 - l20 * y0 - l21 * y1
@@ -290,6 +301,18 @@ def ldlt_solve6(M, b0, b1, b2, b3, b4, b5):
     x1 = y1 * r1 - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
     x0 = y0 * r0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
     return x0, x1, x2, x3, x4, x5
+
+
+@njit(cache=True, _nrt=False)
+def ldlt_solve6(M, b0, b1, b2, b3, b4, b5):
+    """x (6-tuple) solving M[:6, :6] x = b for SPD M[:6, :6] by M = L D Lᵀ, on scalars; M is read, not written.
+
+    Unrolled: the factor lives in registers, nothing is allocated. No square root, one division per pivot
+    (its reciprocal multiplies), unit-diagonal substitutions: a shorter chain of dependent operations than
+    :func:`cholesky_solve`, whose result it gives to rounding. Only the lower triangle of M[:6, :6] is read.
+    :func:`ldlt_factor6` then :func:`ldlt_substitute6`.
+    """
+    return ldlt_substitute6(ldlt_factor6(M), b0, b1, b2, b3, b4, b5)
 
 
 @njit(cache=True)
