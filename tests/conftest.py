@@ -44,3 +44,25 @@ def paper_run(paper_scenario, paper_trim, paper_setup):
     y0 = sim.initial_state(paper_trim.p0, paper_trim.v0)
     return sim.run(y0, (0.0, PAPER_RUN_DURATION), rtol=sc.rtol, atol=sc.atol, method=paper_setup.method,
                    output_dt=PAPER_RUN_OUTPUT_DT, envelope=paper_setup.envelope())
+
+
+def _one_period_flight(setup, record=True):
+    """One flap period of ``setup`` from wings-level flight at the scenario's airspeed and altitude (20
+    samples, no envelope): the SimResult."""
+    import numpy as np
+
+    sim = setup.simulator()
+    p0 = np.zeros(setup.model.nq)
+    p0[3] = 1.0
+    p0[2] = -setup.scenario.altitude
+    v0 = np.zeros(setup.model.nv)
+    v0[0] = setup.scenario.airspeed
+    y0 = sim.initial_state(p0, v0, 0.0)
+    T = setup.scenario.period
+    return sim.run(y0, (0.0, T), output_dt=T / 20, method=setup.method, record=record, envelope=None)
+
+
+@pytest.fixture(scope="session")
+def one_period_flight():
+    """The function ``(setup, record=True) -> SimResult`` flying one flap period of a FlightSetup."""
+    return _one_period_flight

@@ -31,18 +31,6 @@ def scenario():
     return load_scenario("paper_level_flight")
 
 
-def _one_period(setup, record=True):
-    sim = setup.simulator()
-    p0 = np.zeros(setup.model.nq)
-    p0[3] = 1.0
-    p0[2] = -setup.scenario.altitude
-    v0 = np.zeros(setup.model.nv)
-    v0[0] = setup.scenario.airspeed
-    y0 = sim.initial_state(p0, v0, 0.0)
-    T = setup.scenario.period
-    return sim.run(y0, (0.0, T), output_dt=T / 20, method=setup.method, record=record, envelope=None)
-
-
 def _scenario_with(scenario, gains):
     return scenario if gains is None else scenario.replace(kp=gains[0], kd=gains[1])
 
@@ -59,21 +47,21 @@ def _same_flight(a, b):
 
 
 @pytest.mark.parametrize("what", sorted(CHANGES))
-def test_derived_setup_flies_bit_for_bit_as_a_fresh_build(scenario, what):
+def test_derived_setup_flies_bit_for_bit_as_a_fresh_build(scenario, what, one_period_flight):
     values, gains = CHANGES[what]
     base = scenario.setup(BASE)
     changed = _scenario_with(scenario, gains)
     derived = FlightSetup.build(changed, values, base=base)
     fresh = FlightSetup.build(changed, values, reuse=False)
-    _same_flight(_one_period(derived), _one_period(fresh))
+    _same_flight(one_period_flight(derived), one_period_flight(fresh))
 
 
 @pytest.mark.parametrize("what", sorted(CHANGES))
-def test_a_changed_parameter_changes_the_flight(scenario, what):
+def test_a_changed_parameter_changes_the_flight(scenario, what, one_period_flight):
     values, gains = CHANGES[what]
     base = scenario.setup(BASE)
     derived = FlightSetup.build(_scenario_with(scenario, gains), values, base=base)
-    a, b = _one_period(base), _one_period(derived)
+    a, b = one_period_flight(base), one_period_flight(derived)
     assert a.completed and b.completed
     assert not np.array_equal(a.v[-1], b.v[-1])
     if what == "gains":
@@ -82,10 +70,10 @@ def test_a_changed_parameter_changes_the_flight(scenario, what):
         assert not np.array_equal(derived.model.packed.inertia, base.model.packed.inertia)
 
 
-def test_kernel_addresses_are_looked_up_once(scenario, monkeypatch):
+def test_kernel_addresses_are_looked_up_once(scenario, monkeypatch, one_period_flight):
     assert remember_kernel_addresses()
     setup = scenario.setup(BASE)
-    first = _one_period(setup)  # compiles or loads, and remembers the addresses
+    first = one_period_flight(setup)  # compiles or loads, and remembers the addresses
     calls = []
     original = Dispatcher.get_compile_result
 
@@ -94,13 +82,13 @@ def test_kernel_addresses_are_looked_up_once(scenario, monkeypatch):
         return original(self, sig)
 
     monkeypatch.setattr(Dispatcher, "get_compile_result", counted)
-    again = _one_period(scenario.setup(BASE))
+    again = one_period_flight(scenario.setup(BASE))
     assert calls == []
     _same_flight(first, again)
     # Numba's own lookups, asked on every call, give the same flight
     monkeypatch.setattr(function_type, "_get_wrapper_address", function_type._get_wrapper_address.__wrapped__)
     monkeypatch.setattr(function_type, "_get_jit_address", function_type._get_jit_address.__wrapped__)
-    plain = _one_period(scenario.setup(BASE))
+    plain = one_period_flight(scenario.setup(BASE))
     assert calls  # the lookups really went to Numba this time
     _same_flight(first, plain)
 
@@ -126,7 +114,7 @@ def test_aero_parameters_built_once_and_follow_an_edit(scenario):
     assert faster.replace(airspeed=faster.airspeed + 1.0).aero_parameters.inflow_airspeed == faster.airspeed + 1.0
 
 
-def test_a_build_without_base_derives_from_the_last_one_and_equals_a_fresh_build(scenario):
+def test_a_build_without_base_derives_from_the_last_one_and_equals_a_fresh_build(scenario, one_period_flight):
     first = scenario.setup(BASE)
     values = {"wing.incidence": 0.23, "wing.twist_gain": 0.04, "bodies.fuselage.mass": 0.36,
               "aero.wing_drag_scale": 1.05}
@@ -135,7 +123,8 @@ def test_a_build_without_base_derives_from_the_last_one_and_equals_a_fresh_build
     assert derived.model.packed.geom is first.model.packed.geom
     fresh = FlightSetup.build(scenario, values, reuse=False)
     assert fresh.reference is not derived.reference and fresh.model.packed.geom is not derived.model.packed.geom
-    _same_flight(_one_period(derived), _one_period(fresh))
+    _same_flight(one_period_flight(derived), one_period_flight(fresh))
     # another aerodynamic model and strip count: built afresh, as without a base
     other = scenario.replace(aero_model="wagner", strips=8)
-    _same_flight(_one_period(FlightSetup.build(other, BASE)), _one_period(FlightSetup.build(other, BASE, reuse=False)))
+    _same_flight(one_period_flight(FlightSetup.build(other, BASE)),
+                 one_period_flight(FlightSetup.build(other, BASE, reuse=False)))

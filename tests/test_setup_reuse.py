@@ -53,19 +53,7 @@ def _close(a, b, rel=1e-14):
     assert np.abs(a - b).max() <= rel * scale, np.abs(a - b).max() / scale
 
 
-def _one_period(setup):
-    sim = setup.simulator()
-    p0 = np.zeros(setup.model.nq)
-    p0[3] = 1.0
-    p0[2] = -setup.scenario.altitude
-    v0 = np.zeros(setup.model.nv)
-    v0[0] = setup.scenario.airspeed
-    y0 = sim.initial_state(p0, v0, 0.0)
-    T = setup.scenario.period
-    return sim.run(y0, (0.0, T), output_dt=T / 20, method=setup.method, record=False, envelope=None)
-
-
-def _assert_same(derived, fresh, *, flight=False):
+def _assert_same(derived, fresh, *, flight=None):
     assert derived.method == fresh.method
     assert type(derived.aero) is type(fresh.aero)
     np.testing.assert_array_equal(derived.aero.strips.e_c, fresh.aero.strips.e_c)
@@ -80,7 +68,7 @@ def _assert_same(derived, fresh, *, flight=False):
         for a, b in zip(derived.reference(t), fresh.reference(t)):
             _close(a, b)
     if flight:
-        ra, rb = _one_period(derived), _one_period(fresh)
+        ra, rb = flight(derived, record=False), flight(fresh, record=False)
         assert ra.completed and rb.completed
         _close(ra.p, rb.p)
         _close(ra.v, rb.v)
@@ -92,10 +80,10 @@ def _assert_same(derived, fresh, *, flight=False):
     {"wing.incidence": 0.18, "wing.twist_gain": 0.04, "aero.wing_lift_scale": 0.97},
     {"wing.incidence": 0.21, "wing.twist_gain": 0.03, "bodies.fuselage.mass": 0.36, "bodies.right_wing.mass": 0.045},
 ])
-def test_derived_setup_equals_fresh_build(scenario, base, values):
+def test_derived_setup_equals_fresh_build(scenario, base, values, one_period_flight):
     derived = FlightSetup.build(scenario, values, base=base)
     fresh = FlightSetup.build(scenario, values, reuse=False)
-    _assert_same(derived, fresh, flight=True)
+    _assert_same(derived, fresh, flight=one_period_flight)
 
 
 def test_trim_parameter_change_reuses_the_tree_strips_and_law(scenario, base):
@@ -186,11 +174,11 @@ def test_aero_model_with_vehicle_and_params(base):
         model.with_vehicle(base.vehicle, params=object())
 
 
-def test_trim_flow_setups_equal_fresh_builds(scenario):
+def test_trim_flow_setups_equal_fresh_builds(scenario, one_period_flight):
     flow = FlightFlow(scenario)
     first, _ = flow.setup(TRIM)
     values = {"wing.incidence": 0.19, "wing.twist_gain": 0.035}
     st, sim = flow.setup(values)
     assert st.model.packed.geom is first.model.packed.geom
     assert flow.setup(values)[0] is st
-    _assert_same(st, FlightSetup.build(scenario, values, reuse=False), flight=True)
+    _assert_same(st, FlightSetup.build(scenario, values, reuse=False), flight=one_period_flight)
