@@ -102,6 +102,36 @@ def test_remembered_address_is_numbas(scenario):
         assert lookup(_kernels._rhs, sig) == lookup(_kernels._rhs, sig)
 
 
+def test_other_codes_kernels_keep_numbas_lookups(monkeypatch):
+    """Only this package's dispatchers are remembered: another module's kernel is asked for its compile
+    result on every lookup (so its recompilation in place is seen), the package's right-hand side once."""
+    from numba import njit, types
+    from numba.core.typing import signature
+
+    remember_kernel_addresses()
+
+    @njit("float64(float64)")
+    def twice(x):
+        return 2.0 * x
+
+    own = signature(types.float64, types.float64)
+    rhs = _kernels.RHS_FUNCTION.signature
+    function_type._get_jit_address(_kernels._rhs, rhs)  # remembered from here on
+    calls = []
+    original = Dispatcher.get_compile_result
+
+    def counted(self, sig):
+        calls.append(self)
+        return original(self, sig)
+
+    monkeypatch.setattr(Dispatcher, "get_compile_result", counted)
+    for _ in range(3):
+        assert function_type._get_jit_address(twice, own) > 0
+        assert function_type._get_jit_address(_kernels._rhs, rhs) > 0
+    assert calls and all(d is twice for d in calls)
+    assert len(calls) >= 3
+
+
 def test_aero_parameters_built_once_and_follow_an_edit(scenario):
     sc = scenario.replace(aero_params={"wing_lift_scale": 0.9})
     first = sc.aero_parameters

@@ -169,9 +169,10 @@ def remember_kernel_addresses() -> bool:
     about 0.1 ms for the pair). The context holds five kernels, so each call of the
     integrator or of the output recorder paid about half a millisecond for lookups
     whose answers never change: a dispatcher's compiled overloads are only ever added.
-    This replaces the two lookups, for dispatchers, by ones that remember their answer
-    per (dispatcher, signature) for the process; anything else (cfuncs, objects with
-    ``__wrapper_address__``) goes to Numba's own lookup as before. The addresses are
+    This replaces the two lookups, for this package's dispatchers, by ones that remember
+    their answer per (dispatcher, signature) for the process; anything else (other code's
+    dispatchers, cfuncs, objects with ``__wrapper_address__``) goes to Numba's own lookup
+    as before. The addresses are
     the ones Numba would return, so the compiled code runs exactly as before. The one
     exception is a dispatcher compiled again in place (``recompile()``, which the kernels
     of this package never are): its first-class function values keep the first code.
@@ -196,6 +197,13 @@ def remember_kernel_addresses() -> bool:
     return True
 
 
+def _of_this_package(dispatcher) -> bool:
+    """Whether a dispatcher's Python function belongs to this package (other code's kernels keep Numba's
+    lookups, recompiled in place or not)."""
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", None) or ""
+    return module == "ornithopter" or module.startswith("ornithopter.")
+
+
 def _remembering(lookup, dispatcher_type):
     """``lookup(func, sig)`` remembered per (func, sig) for Numba dispatchers with a precise signature."""
     known = {}  # (func, sig) -> address
@@ -208,7 +216,7 @@ def _remembering(lookup, dispatcher_type):
         hit = by_id.get((id(func), id(sig)))
         if hit is not None and hit[0] is func and hit[1] is sig:
             return hit[2]
-        if not isinstance(func, dispatcher_type):
+        if not isinstance(func, dispatcher_type) or not _of_this_package(func):
             return lookup(func, sig)
         key = (func, sig)
         addr = known.get(key)
