@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 from collections.abc import Mapping
@@ -329,6 +330,39 @@ class Scenario:
             args.pop("vehicle_source")
         args.update(changes)
         return Scenario(**args)
+
+    def with_pitched_wings(self, vehicle, vehicle_source: str) -> "Scenario":
+        """A copy flying ``vehicle``, a variant of this scenario's with only its lifting surfaces' numbers changed.
+
+        Equal to ``replace(vehicle=vehicle, vehicle_source=vehicle_source)`` (every resolved
+        value the same) without resolving and checking the scenario again: nothing a scenario
+        resolves or checks reads the surfaces' incidences and twist gains (the trim parameters
+        ``wing.incidence`` and ``wing.twist_gain`` change only those). A vehicle that differs in
+        anything else (bodies, stroke, parasite drag, name, the surfaces' names and bodies) is
+        resolved in full by :meth:`replace`.
+
+        Parameters
+        ----------
+        vehicle : Vehicle
+        vehicle_source : str
+            How the vehicle is named in outputs.
+
+        Returns
+        -------
+        Scenario
+        """
+        old = self.vehicle
+        same = (isinstance(vehicle, Vehicle) and vehicle.bodies is old.bodies and vehicle.stroke is old.stroke
+                and vehicle.parasite_drag is old.parasite_drag and vehicle.name == old.name
+                and vehicle.description == old.description and len(vehicle.surfaces) == len(old.surfaces)
+                and all((s.name, s.body) == (o.name, o.body) for s, o in zip(vehicle.surfaces, old.surfaces)))
+        if not same:
+            return self.replace(vehicle=vehicle, vehicle_source=vehicle_source)
+        out = copy.copy(self)
+        object.__setattr__(out, "_given", {**self._given, "vehicle": vehicle, "vehicle_source": vehicle_source})
+        object.__setattr__(out, "vehicle", vehicle)
+        object.__setattr__(out, "vehicle_source", vehicle_source)
+        return out
 
     def setup(self, parameters: Mapping[str, float] | None = None):
         """Build the model, aerodynamics, reference and controller, with trim parameters applied.

@@ -514,16 +514,16 @@ def with_values(scenario, values: Mapping[str, float], *, mode: str | Mapping[st
     if vehicle is not scenario.vehicle:
         args["vehicle"] = vehicle
         args["vehicle_source"] = source or f"{scenario.vehicle_source} (varied)"
+        if vehicle_doc is None and len(args) == 2:
+            # only the stroke surfaces' incidences and twist gains changed (the trim parameters of a trim's
+            # flights): nothing of the scenario to resolve again
+            return scenario.with_pitched_wings(vehicle, args["vehicle_source"])
     return scenario.replace(**args) if args else scenario
 
 
 def _stroke_surfaces_changed(vehicle, d_incidence: float, twist_gain: float | None):
     """The vehicle with its stroke surfaces pitched by ``d_incidence`` [rad] and/or given a twist gain [s]."""
     targets = {s.name for s in stroke_surfaces(vehicle)}
-    surfaces = []
-    for s in vehicle.surfaces:
-        if s.name in targets:
-            stations = tuple(dataclasses.replace(st, incidence=st.incidence + d_incidence) for st in s.stations)
-            s = dataclasses.replace(s, stations=stations, twist_gain=s.twist_gain if twist_gain is None else twist_gain)
-        surfaces.append(s)
-    return dataclasses.replace(vehicle, surfaces=tuple(surfaces))
+    surfaces = [s.pitched(d_incidence, s.twist_gain if twist_gain is None else twist_gain) if s.name in targets
+                else s for s in vehicle.surfaces]
+    return vehicle.with_surfaces(surfaces)

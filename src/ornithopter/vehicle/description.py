@@ -26,6 +26,8 @@ spreads of joint angles (docs/inputs.md).
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -339,6 +341,42 @@ class LiftingSurface:
                                                                    "angle"))
         object.__setattr__(self, "twist_gain", _finite_number(f"{k}.twist_gain", self.twist_gain, "twist_gain"))
 
+    def pitched(self, d_incidence: float, twist_gain: float | None = None) -> "LiftingSurface":
+        """The surface with every station's incidence changed by ``d_incidence`` and optionally a new twist gain.
+
+        Equal to ``dataclasses.replace`` of the stations' ``incidence`` and the surface's
+        ``twist_gain`` (the same values, the same checks of the changed values), without checking
+        the parts that stay as they are again (names, positions, chords, directions).
+
+        Parameters
+        ----------
+        d_incidence : float [rad]
+            Added to each station's incidence.
+        twist_gain : float [s], optional
+            The new twist gain (default: this surface's).
+
+        Returns
+        -------
+        LiftingSurface
+
+        Raises
+        ------
+        InputError
+            A changed incidence or twist gain outside its range (the key of the station or surface).
+        """
+        k = self._key or f"surfaces.{self.name}"
+        stations = []
+        for st in self.stations:
+            new = copy.copy(st)
+            object.__setattr__(new, "incidence", _finite_number(f"{st._key}.incidence", st.incidence + d_incidence,
+                                                               "angle"))
+            stations.append(new)
+        out = copy.copy(self)
+        object.__setattr__(out, "stations", tuple(stations))
+        if twist_gain is not None:
+            object.__setattr__(out, "twist_gain", _finite_number(f"{k}.twist_gain", twist_gain, "twist_gain"))
+        return out
+
 
 @dataclass(frozen=True)
 class Stroke:
@@ -520,6 +558,36 @@ class Vehicle:
         problem = _mass_matrix_problem(bodies)
         if problem is not None:
             raise InputError("bodies", list(self.body_names), problem)
+
+    def with_surfaces(self, surfaces) -> "Vehicle":
+        """The vehicle with other lifting surfaces: equal to ``dataclasses.replace(vehicle, surfaces=...)``.
+
+        Surfaces of the same names on the same bodies, in the same order (e.g. from
+        :meth:`LiftingSurface.pitched`), replace the old ones without the whole-vehicle check again
+        (the bodies, joints and stroke are shared, and nothing it checks can differ); any other
+        change is checked in full.
+
+        Parameters
+        ----------
+        surfaces : sequence of LiftingSurface
+
+        Returns
+        -------
+        Vehicle
+
+        Raises
+        ------
+        InputError
+            As the constructor, for surfaces that change names or bodies.
+        """
+        surfaces = tuple(surfaces)
+        if len(surfaces) != len(self.surfaces) or not all(
+                isinstance(s, LiftingSurface) and (s.name, s.body) == (o.name, o.body)
+                for s, o in zip(surfaces, self.surfaces)):
+            return dataclasses.replace(self, surfaces=surfaces)
+        out = copy.copy(self)
+        object.__setattr__(out, "surfaces", surfaces)
+        return out
 
     # ------------------------------------------------------------------ views
     @property
