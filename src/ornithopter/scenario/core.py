@@ -339,7 +339,8 @@ class Scenario:
         resolves or checks reads the surfaces' incidences and twist gains (the trim parameters
         ``wing.incidence`` and ``wing.twist_gain`` change only those). A vehicle that differs in
         anything else (bodies, stroke, parasite drag, name, the surfaces' names and bodies) is
-        resolved in full by :meth:`replace`.
+        resolved in full by :meth:`replace`. The copy shares this scenario's resolved mappings (``hold``,
+        ``aero_params``, ``envelope``, ...), which are not to be edited in place.
 
         Parameters
         ----------
