@@ -30,7 +30,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from ..dynamics.recursive import (BODY_RATE, G_AXIS, G_ORIGIN, NGEOM, NWORK, W_OMEGA, W_POS, W_REL, W_ROT, W_VEL,
                                   forward_kinematics, quat_rotation, quat_to_matrix)
@@ -86,6 +89,13 @@ G_START, G_END, G_BODY, G_RATE, G_TWIST, N_SEG = 0, 1, 2, 3, 4, 5
 (C_POINT, C_EC, C_EN, C_PITCH, C_CHORD, C_WIDTH, C_TWIST, C_SLOPE, C_ALPHA0, C_CD0, C_INDUCED, C_RATE,
  C_RATE_STALL, C_CD90, C_CM0, C_CP_MOMENT, C_DRAG_SCALE, N_COL) = (0, 3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19,
                                                                   20, 21, 22, 23, 24, 25)
+
+
+#: Rows of the scratch of the passes of :func:`_qs_strips` (one row of ns values each): the chordwise and
+#: the quarter- and three-quarter-chord normal air velocities [m/s], the twisted chordwise and normal unit
+#: vectors (3 each), the chordwise and normal force per unit span [N/m] and the section pitching moment
+#: [N m]; ``N_PASS`` rows.
+T_UC, T_W14, T_W34, T_EC, T_EN, T_FC, T_FN, T_WM, T_ALPHA, N_PASS = 0, 1, 2, 3, 6, 9, 10, 11, 12, 13
 
 
 #: Columns of the per-body scratch ``S`` of :func:`_core`: the wind in the body frame (3) [m/s], then the
@@ -165,17 +175,16 @@ def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndar
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt, slope, alpha0, cd0, induced, rate,
-              rate_stall, cd90, cm0, cp_moment, drag_scale):
-    """One quasi-steady strip, branch-free (see :func:`_qs_strips`); scalars in, scalars out.
+def _qs_flow(body, px, py, pz, e0, e1, e2, n0, n1, n2, c, kt):
+    """Pass one of a quasi-steady strip (:func:`_qs_strips`): the twisted strip axes and the local flow.
 
-    ``body`` = (½ρ, twisting rate, wind (3), ω (3), velocity (3)) of the strip's body (body frame); the
-    others are the strip's columns of the by-column table (:data:`C_POINT` ...).
+    ``body`` = (twisting rate, wind (3), ω (3), velocity (3)) of the strip's body (body frame); the others
+    are the strip's columns of the by-column table (:data:`C_POINT` ...).
 
-    Returns ``(Fx, Fy, Fz, Mx, My, Mz)``: the strip's force [N] and its moment about the body origin [N m]
-    (section pitching moment included), body frame.
+    Returns ``(uc, w14, w34, ec0, ec1, ec2, en0, en1, en2)``: the chordwise and the quarter- and
+    three-quarter-chord normal air velocities [m/s] and the twisted chordwise and normal unit vectors.
     """
-    hr, vj, ax, ay, az, wx, wy, wz, vx, vy, vz = body
+    vj, ax, ay, az, wx, wy, wz, vx, vy, vz = body
     sd, cd_ = fast_sincos(kt * vj)
     ec0 = cd_ * e0 - sd * n0
     ec1 = cd_ * e1 - sd * n1
@@ -190,7 +199,20 @@ def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt
     w14 = ux * en0 + uy * en1 + uz * en2
     rot = (wy * ec2 - wz * ec1) * en0 + (wz * ec0 - wx * ec2) * en1 + (wx * ec1 - wy * ec0) * en2
     w34 = w14 - 0.5 * c * rot
-    w2 = w14 - 0.25 * c * rot
+    return uc, w14, w34, sd, cd_
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _qs_loads(hr, uc, w14, w34, alpha, c, width, slope, alpha0, cd0, induced, rate, rate_stall, cd90, cm0, cp_moment,
+              drag_scale):
+    """Pass two of a quasi-steady strip (:func:`_qs_strips`): the section loads, branch-free.
+
+    ``hr`` = ½ρ [kg/m^3]; (uc, w14, w34) from :func:`_qs_flow` [m/s]; the others the strip's columns of the
+    by-column table (:data:`C_CHORD` ...).
+
+    Returns ``(fc, fn, wm)``: the chordwise and normal force per unit span [N/m] and the strip's section
+    pitching moment [N m] (its width included).
+    """
     U2 = uc * uc + w14 * w14
     ok = U2 >= 1e-24 and c > 0.0
     U = math.sqrt(U2)
@@ -198,7 +220,6 @@ def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt
     ir = 1.0 / math.sqrt(r2 if r2 > 0.0 else 1.0)
     sa = w34 * ir
     ca = uc * ir if r2 > 0.0 else 1.0
-    alpha = fast_atan2(w34, uc)
     ra = rate * alpha
     m1, d1 = logistic_parts(ra - rate_stall)
     m2, d2 = logistic_parts(-ra - rate_stall)
@@ -212,21 +233,12 @@ def _qs_strip(body, px, py, pz, e0, e1, e2, n0, n1, n2, q0, q1, q2, c, width, kt
     fc = h * (cd * uc - cl * w14)
     fn = h * (cl * uc + cd * w14)
     wm = width * (hr * U2 * c * c * cm if ok else 0.0)
-    Fx = width * (fc * ec0 + fn * en0)
-    Fy = width * (fc * ec1 + fn * en1)
-    Fz = width * (fc * ec2 + fn * en2)
-    Mx = wm * q0
-    My = wm * q1
-    Mz = wm * q2
-    Mox = py * Fz - pz * Fy + Mx
-    Moy = pz * Fx - px * Fz + My
-    Moz = px * Fy - py * Fx + Mz
-    return Fx, Fy, Fz, Mox, Moy, Moz
+    return fc, fn, wm
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _qs_strips(C, G, W, v, S, rho):
-    """Quasi-steady section loads of all strips, by columns: the loop over one segment's strips vectorises.
+def _qs_strips(C, G, W, v, S, T, rho):
+    """Quasi-steady section loads of all strips, by columns, in three vectorised passes.
 
     Parameters
     ----------
@@ -240,6 +252,8 @@ def _qs_strips(C, G, W, v, S, rho):
     S : (nb, N_BODY_SUM) ndarray
         Per-body scratch: its wind columns are read (zero in calm air), the strips' wrench at the body
         origin is added to its force and moment columns.
+    T : (N_PASS, ns) ndarray
+        Scratch of the passes (:data:`T_UC` ...), overwritten.
     rho : float [kg/m^3]
 
     Notes
@@ -250,26 +264,50 @@ def _qs_strips(C, G, W, v, S, rho):
     :func:`~ornithopter.aero.coefficients.logistic_parts` (one division); sin α and cos α from one
     reciprocal square root; the twist by :func:`~ornithopter.aero.coefficients.fast_sincos`; the lift and
     drag turned to the strip axes by ½ ρ c U (no division by U); a strip of no chord or of airspeed below
-    1e-12 m/s carries no load. The segment's wrench is summed in six accumulators by :func:`_sum`, whose
-    addition LLVM may reassociate: the loop then vectorises as a reduction (no store in the loop).
+    1e-12 m/s carries no load.
+
+    One strip's work is one long chain of dependent operations (twist, flow, α, blend, loads), so that a
+    single loop over the strips has barely one vector iteration in flight. It runs as three loops
+    instead, each storing its results by column in ``T``: per segment the twisted axes and the flow
+    (:func:`_qs_flow`); over all strips the section loads (:func:`_qs_loads`, no body quantity); per
+    segment the wrench at the body origin, summed in six accumulators by :func:`_sum`, whose addition
+    LLVM may reassociate, so that the loop vectorises as a reduction. The operations are those of the
+    single loop, in the same order.
     """
+    ns = C.shape[1]
+    hr = 0.5 * rho
     for g in range(G.shape[0]):
-        # unsigned strip indices: no negative-index wraparound, so the columns load as vectors
+        # unsigned strip indices: no negative-index wraparound, so the columns load and store as vectors
         s0 = np.uint64(max(int(G[g, G_START]), 0))
         s1 = np.uint64(max(int(G[g, G_END]), 0))
         b = int(G[g, G_BODY])
         jv = int(G[g, G_RATE])
         vj = v[jv] if jv >= 0 else 0.0
-        ax = S[b, B_WIND]
-        ay = S[b, B_WIND + 1]
-        az = S[b, B_WIND + 2]
-        wx = W[b, W_OMEGA]
-        wy = W[b, W_OMEGA + 1]
-        wz = W[b, W_OMEGA + 2]
-        vx = W[b, W_VEL]
-        vy = W[b, W_VEL + 1]
-        vz = W[b, W_VEL + 2]
-        body = (0.5 * rho, vj, ax, ay, az, wx, wy, wz, vx, vy, vz)
+        body = (vj, S[b, B_WIND], S[b, B_WIND + 1], S[b, B_WIND + 2], W[b, W_OMEGA], W[b, W_OMEGA + 1],
+                W[b, W_OMEGA + 2], W[b, W_VEL], W[b, W_VEL + 1], W[b, W_VEL + 2])
+        for s in range(s0, s1):
+            uc, w14, w34, sd, cd_ = _qs_flow(
+                body, C[C_POINT, s], C[C_POINT + 1, s], C[C_POINT + 2, s], C[C_EC, s], C[C_EC + 1, s],
+                C[C_EC + 2, s], C[C_EN, s], C[C_EN + 1, s], C[C_EN + 2, s], C[C_CHORD, s], C[C_TWIST, s])
+            T[T_UC, s] = uc
+            T[T_W14, s] = w14
+            T[T_W34, s] = w34
+            T[T_EC, s] = sd
+            T[T_EC + 1, s] = cd_
+    for s in range(np.uint64(ns)):
+        T[T_ALPHA, s] = fast_atan2(T[T_W34, s], T[T_UC, s])
+    for s in range(np.uint64(ns)):
+        fc, fn, wm = _qs_loads(hr, T[T_UC, s], T[T_W14, s], T[T_W34, s], T[T_ALPHA, s], C[C_CHORD, s], C[C_WIDTH, s],
+                               C[C_SLOPE, s], C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s], C[C_RATE, s],
+                               C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
+                               C[C_DRAG_SCALE, s])
+        T[T_FC, s] = fc
+        T[T_FN, s] = fn
+        T[T_WM, s] = wm
+    for g in range(G.shape[0]):
+        s0 = np.uint64(max(int(G[g, G_START]), 0))
+        s1 = np.uint64(max(int(G[g, G_END]), 0))
+        b = int(G[g, G_BODY])
         sfx = 0.0
         sfy = 0.0
         sfz = 0.0
@@ -277,20 +315,39 @@ def _qs_strips(C, G, W, v, S, rho):
         smy = 0.0
         smz = 0.0
         for s in range(s0, s1):
-            Fx, Fy, Fz, Mox, Moy, Moz = _qs_strip(
-                body, C[C_POINT, s], C[C_POINT + 1, s], C[C_POINT + 2, s], C[C_EC, s],
-                C[C_EC + 1, s], C[C_EC + 2, s], C[C_EN, s], C[C_EN + 1, s],
-                C[C_EN + 2, s], C[C_PITCH, s], C[C_PITCH + 1, s], C[C_PITCH + 2, s],
-                C[C_CHORD, s], C[C_WIDTH, s], C[C_TWIST, s], C[C_SLOPE, s],
-                C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s], C[C_RATE, s],
-                C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
-                C[C_DRAG_SCALE, s])
+            px = C[C_POINT, s]
+            py = C[C_POINT + 1, s]
+            pz = C[C_POINT + 2, s]
+            width = C[C_WIDTH, s]
+            fc = T[T_FC, s]
+            fn = T[T_FN, s]
+            wm = T[T_WM, s]
+            sd = T[T_EC, s]
+            cd_ = T[T_EC + 1, s]
+            e0 = C[C_EC, s]
+            e1 = C[C_EC + 1, s]
+            e2 = C[C_EC + 2, s]
+            n0 = C[C_EN, s]
+            n1 = C[C_EN + 1, s]
+            n2 = C[C_EN + 2, s]
+            ec0 = cd_ * e0 - sd * n0
+            ec1 = cd_ * e1 - sd * n1
+            ec2 = cd_ * e2 - sd * n2
+            en0 = cd_ * n0 + sd * e0
+            en1 = cd_ * n1 + sd * e1
+            en2 = cd_ * n2 + sd * e2
+            Fx = width * (fc * ec0 + fn * en0)
+            Fy = width * (fc * ec1 + fn * en1)
+            Fz = width * (fc * ec2 + fn * en2)
+            Mx = wm * C[C_PITCH, s]
+            My = wm * C[C_PITCH + 1, s]
+            Mz = wm * C[C_PITCH + 2, s]
             sfx = _sum(sfx, Fx)
             sfy = _sum(sfy, Fy)
             sfz = _sum(sfz, Fz)
-            smx = _sum(smx, Mox)
-            smy = _sum(smy, Moy)
-            smz = _sum(smz, Moz)
+            smx = _sum(smx, py * Fz - pz * Fy + Mx)
+            smy = _sum(smy, pz * Fx - px * Fz + My)
+            smz = _sum(smz, px * Fy - py * Fx + Mz)
         S[b, B_FORCE] += sfx
         S[b, B_FORCE + 1] += sfy
         S[b, B_FORCE + 2] += sfz
@@ -353,6 +410,33 @@ def _detail_row(detail, s, W, b, Fx, Fy, Fz, Mx, My, Mz, alpha, uc, w14, w34, w2
     detail[s, D_UC] = uc
 
 
+@intrinsic
+def _matrix(typingctx, flat, start, rows, cols):
+    """``flat[start:start + rows * cols].reshape((rows, cols))`` without the reshape's library call, unchecked.
+
+    A view (C-contiguous, sharing ``flat``'s memory and owner); the caller keeps ``start + rows * cols``
+    within ``flat``. NumPy's reshape in compiled code calls a C helper (≈ 20 ns), five of them on every
+    call of the strip loop.
+    """
+    if not (isinstance(flat, types.Array) and flat.ndim == 1 and flat.layout == "C"
+            and all(isinstance(a, types.Integer) for a in (start, rows, cols))):
+        return None
+    retty = flat.copy(ndim=2, layout="C")
+
+    def codegen(context, builder, signature, args):
+        aryty, *ints = signature.args
+        start_, rows_, cols_ = (context.cast(builder, a, t, types.intp) for a, t in zip(args[1:], ints))
+        src = make_array(aryty)(context, builder, args[0])
+        out = make_array(retty)(context, builder)
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(aryty.dtype)))
+        populate_array(out, data=builder.gep(src.data, [start_]), shape=[rows_, cols_],
+                       strides=[builder.mul(cols_, itemsize), itemsize], itemsize=itemsize, meminfo=src.meminfo,
+                       parent=src.parent)
+        return impl_ret_borrowed(context, builder, retty, out._getvalue())
+
+    return retty(flat, start, rows, cols), codegen
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _unpack(data):
     """Views of the constants packed by :func:`pack_data`, and the offset where they end."""
@@ -360,13 +444,13 @@ def _unpack(data):
     ns = int(data[H_NS])
     npar = int(data[H_NPAR])
     o = N_HEAD
-    tree_f = data[o:o + NGEOM * nb].reshape((nb, NGEOM))
+    tree_f = _matrix(data, o, nb, NGEOM)
     o += NGEOM * nb
     parent_f = data[o:o + nb]
     o += nb
-    strip_f = data[o:o + N_STRIP * ns].reshape((ns, N_STRIP))
+    strip_f = _matrix(data, o, ns, N_STRIP)
     o += N_STRIP * ns
-    par = data[o:o + npar * ns].reshape((ns, npar))
+    par = _matrix(data, o, ns, npar)
     return (int(data[H_KIND]), data[H_RHO], tree_f, parent_f, strip_f, par,
             o + npar * ns + N_SEG * int(data[H_NSEG]) + N_COL * ns)
 
@@ -412,8 +496,9 @@ def _strip_loop(kind):
         W : (nb, NWORK) ndarray
             Kinematics workspace of (p, v), filled by
             :func:`~ornithopter.dynamics.recursive.forward_kinematics`.
-        wind : (1, 3) or (ns, 3) ndarray [m/s]
-            Wind in K_I, one for all strips or one per strip.
+        wind : (0, 3), (1, 3) or (ns, 3) ndarray [m/s]
+            Wind in K_I: none given (the packed constant wind of ``data``), one for all strips, or one per
+            strip (ns ≥ 2).
         want : bool
             Fill ``detail`` (ns, N_DETAIL) with the per-strip outputs.
 
@@ -433,17 +518,27 @@ def _strip_loop(kind):
         packed_kind, rho, tree_f, parent, strip_f, par, end = _unpack(data)
         nb = parent.shape[0]
         ns = strip_f.shape[0]
-        # per body: wind in K_b (3), wrench at the body origin (6)
-        S = np.zeros((nb, N_BODY_SUM))
+        # one allocation: per body (rows 0 ... nb - 1) the wind in K_b (3) and the wrench at the body origin (6),
+        # then the rows of the vectorised loop's passes (N_PASS)
+        scratch = np.empty((nb + N_PASS, max(ns, N_BODY_SUM)))
+        S = scratch[:nb]
+        for b in range(nb):
+            for j in range(N_BODY_SUM):
+                S[b, j] = 0.0
         xdot[:] = 0.0
         # body -> inertial rotation of the fuselage
         I00, I01, I02, I10, I11, I12, I20, I21, I22 = quat_rotation(p)
         nw = wind.shape[0]
-        has_wind = nw != 1
-        if nw == 1:
-            w0 = I00 * wind[0, 0] + I10 * wind[0, 1] + I20 * wind[0, 2]
-            w1 = I01 * wind[0, 0] + I11 * wind[0, 1] + I21 * wind[0, 2]
-            w2_ = I02 * wind[0, 0] + I12 * wind[0, 1] + I22 * wind[0, 2]
+        common = nw <= 1  # one wind for all strips: the given one, or (no row) the packed one
+        has_wind = not common
+        if common:
+            if nw == 1:
+                wi0, wi1, wi2 = wind[0, 0], wind[0, 1], wind[0, 2]
+            else:
+                wi0, wi1, wi2 = data[H_WIND], data[H_WIND + 1], data[H_WIND + 2]
+            w0 = I00 * wi0 + I10 * wi1 + I20 * wi2
+            w1 = I01 * wi0 + I11 * wi1 + I21 * wi2
+            w2_ = I02 * wi0 + I12 * wi1 + I22 * wi2
             if w0 != 0.0 or w1 != 0.0 or w2_ != 0.0:
                 has_wind = True
                 for b in range(nb):
@@ -452,17 +547,17 @@ def _strip_loop(kind):
         fast = False
         if kind != KIND_WAGNER:  # a constant condition: the vectorised loop is compiled for these kinds only
             if kind != KIND_DELAURIER:
-                fast = data[H_FAST] > 0.0 and nw == 1 and not want
+                fast = data[H_FAST] > 0.0 and common and not want
                 o = end - N_COL * ns - N_SEG * int(data[H_NSEG])
-                G = data[o:o + N_SEG * int(data[H_NSEG])].reshape((-1, N_SEG))
+                G = _matrix(data, o, int(data[H_NSEG]), N_SEG)
                 if fast:
                     for g in range(G.shape[0]):
                         jv = int(G[g, G_RATE])
                         if jv >= 0 and not abs(v[jv]) * G[g, G_TWIST] <= SINCOS_BOUND:
                             fast = False
                 if fast:
-                    C = data[end - N_COL * ns:end].reshape((N_COL, ns))
-                    _qs_strips(C, G, W, v, S, rho)
+                    C = _matrix(data, end - N_COL * ns, N_COL, ns)
+                    _qs_strips(C, G, W, v, S, scratch[nb:], rho)
         if not fast:
             for s in range(ns):
                 b = int(strip_f[s, S_BODY])
@@ -492,7 +587,7 @@ def _strip_loop(kind):
                     ax = 0.0
                     ay = 0.0
                     az = 0.0
-                elif nw == 1:
+                elif common:
                     ax = S[b, B_WIND]
                     ay = S[b, B_WIND + 1]
                     az = S[b, B_WIND + 2]
@@ -612,11 +707,7 @@ def _kernels(kind):
     def force(t, p, v, x, data, W, Q, xdot):
         """Force kernel (:data:`~ornithopter.protocols.FORCE_SIGNATURE`) of the strips; constants packed in
         ``data`` (:func:`pack_data`), constant wind."""
-        wind = np.empty((1, 3))
-        wind[0, 0] = data[H_WIND]
-        wind[0, 1] = data[H_WIND + 1]
-        wind[0, 2] = data[H_WIND + 2]
-        _run_core(kind, data, p, v, x, W, wind, False, W, Q, xdot)
+        _run_core(kind, data, p, v, x, W, W[:0], False, W, Q, xdot)  # no wind row: the packed wind
 
     def field(t, p, v, x, data, W, Q, xdot):
         """Force kernel of the strips in a frozen wind field: ``data`` = :func:`pack_data` then the field's
