@@ -189,3 +189,53 @@ def test_vortex_lift_and_huge_twist_angles_take_the_scalar_loop():
     d = np.zeros((1, N_DETAIL))
     np.testing.assert_array_equal(aero_kernel(model._data, p, v, np.zeros(0), w, False, d),
                                   aero_kernel(scalar, p, v, np.zeros(0), w, False, d))
+
+
+@pytest.mark.parametrize("n_strips, wind", [(7, (0.0, 0.0, 0.0)), (13, (1.5, -0.5, 0.8)), (20, (-2.0, 0.3, 1.1))])
+def test_force_kernel_reads_the_packed_wind_and_equals_the_vectorised_inspection_call(n_strips, wind):
+    """The force kernel passes no wind row (the loop reads the packed constant wind): bit for bit the result of
+    the same loop given that wind as a (1, 3) row, for segment lengths with and without a remainder of 4."""
+    from ornithopter.aero import Environment
+    from ornithopter.aero._kernel import kernels
+    from ornithopter.dynamics.recursive import NWORK, forward_kinematics
+    from ornithopter.layout import P_THETA
+
+    veh = _twisted(slow_hawk(), 0.04)
+    model = QuasiSteady(veh, environment=Environment(wind_i=wind), n_strips=n_strips)
+    data = model._data
+    assert data[H_FAST] == 1.0
+    force, _, inspect = kernels(model._kind)
+    w = np.ascontiguousarray(np.reshape(wind, (1, 3)), dtype=float)
+    x = np.zeros(0)
+    d = np.zeros((1, N_DETAIL))
+    nb = int(model._parent.shape[0])
+    parent = np.ascontiguousarray(model._parent, dtype=np.int64)
+    for p, v in _states(model, 20, np.random.default_rng(11)):
+        ref = inspect(data, p, v, x, w, False, d)
+        W = np.empty((nb, NWORK))
+        forward_kinematics(parent, np.ascontiguousarray(model._tree_f), p[P_THETA:], v, W)
+        Q = np.zeros(v.size)
+        force(0.0, p, v, x, data, W, Q, np.zeros(0))
+        np.testing.assert_array_equal(Q, ref[:v.size])
+        # and a wind row of zeros is calm air, not the packed wind
+        calm = inspect(data, p, v, x, np.zeros((1, 3)), False, d)
+        if any(wind):
+            assert not np.array_equal(calm, ref)
+
+
+def test_matrix_view_is_the_reshape():
+    from ornithopter.aero._kernel import _matrix
+
+    @njit
+    def views(a, o, r, c):
+        m = _matrix(a, o, r, c)
+        m[0, 0] += 0.0  # a writable view of the same memory
+        return m, a[o:o + r * c].reshape((r, c))
+
+    a = np.arange(40.0)
+    for o, r, c in [(0, 1, 1), (3, 4, 5), (10, 6, 5), (0, 0, 3)]:
+        m, ref = views(a, o, r, c)
+        assert m.shape == ref.shape and m.flags.c_contiguous
+        np.testing.assert_array_equal(m, ref)
+        if r:
+            assert m.strides == ref.strides and np.shares_memory(m, a)

@@ -92,10 +92,10 @@ G_START, G_END, G_BODY, G_RATE, G_TWIST, N_SEG = 0, 1, 2, 3, 4, 5
 
 
 #: Rows of the scratch of the passes of :func:`_qs_strips` (one row of ns values each): the chordwise and
-#: the quarter- and three-quarter-chord normal air velocities [m/s], the twisted chordwise and normal unit
-#: vectors (3 each), the chordwise and normal force per unit span [N/m] and the section pitching moment
-#: [N m]; ``N_PASS`` rows.
-T_UC, T_W14, T_W34, T_EC, T_EN, T_FC, T_FN, T_WM, T_ALPHA, N_PASS = 0, 1, 2, 3, 6, 9, 10, 11, 12, 13
+#: the quarter- and three-quarter-chord normal air velocities [m/s], the sine and cosine of the twist angle,
+#: the angle of attack [rad], the chordwise and normal force per unit span [N/m] and the section pitching
+#: moment [N m]; ``N_PASS`` rows.
+T_UC, T_W14, T_W34, T_SIN, T_COS, T_ALPHA, T_FC, T_FN, T_WM, N_PASS = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
 
 
 #: Columns of the per-body scratch ``S`` of :func:`_core`: the wind in the body frame (3) [m/s], then the
@@ -176,13 +176,13 @@ def pack_data(kind, tree_f, parent, strip_f, strip_i, par, rho, wind) -> np.ndar
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _qs_flow(body, px, py, pz, e0, e1, e2, n0, n1, n2, c, kt):
-    """Pass one of a quasi-steady strip (:func:`_qs_strips`): the twisted strip axes and the local flow.
+    """Pass one of a quasi-steady strip (:func:`_qs_strips`): the local flow of the twisted strip.
 
     ``body`` = (twisting rate, wind (3), ω (3), velocity (3)) of the strip's body (body frame); the others
     are the strip's columns of the by-column table (:data:`C_POINT` ...).
 
-    Returns ``(uc, w14, w34, ec0, ec1, ec2, en0, en1, en2)``: the chordwise and the quarter- and
-    three-quarter-chord normal air velocities [m/s] and the twisted chordwise and normal unit vectors.
+    Returns ``(uc, w14, w34, sd, cd)``: the chordwise and the quarter- and three-quarter-chord normal air
+    velocities [m/s] and the sine and cosine of the twist angle (the last pass turns the strip axes again).
     """
     vj, ax, ay, az, wx, wy, wz, vx, vy, vz = body
     sd, cd_ = fast_sincos(kt * vj)
@@ -205,10 +205,10 @@ def _qs_flow(body, px, py, pz, e0, e1, e2, n0, n1, n2, c, kt):
 @njit(cache=True, error_model="numpy", inline="always")
 def _qs_loads(hr, uc, w14, w34, alpha, c, width, slope, alpha0, cd0, induced, rate, rate_stall, cd90, cm0, cp_moment,
               drag_scale):
-    """Pass two of a quasi-steady strip (:func:`_qs_strips`): the section loads, branch-free.
+    """Pass three of a quasi-steady strip (:func:`_qs_strips`): the section loads, branch-free.
 
-    ``hr`` = ½ρ [kg/m^3]; (uc, w14, w34) from :func:`_qs_flow` [m/s]; the others the strip's columns of the
-    by-column table (:data:`C_CHORD` ...).
+    ``hr`` = ½ρ [kg/m^3]; (uc, w14, w34) from :func:`_qs_flow` [m/s], ``alpha`` = atan2(w34, uc) [rad] from
+    pass two; the others the strip's columns of the by-column table (:data:`C_CHORD` ...).
 
     Returns ``(fc, fn, wm)``: the chordwise and normal force per unit span [N/m] and the strip's section
     pitching moment [N m] (its width included).
@@ -266,13 +266,16 @@ def _qs_strips(C, G, W, v, S, T, rho):
     drag turned to the strip axes by ½ ρ c U (no division by U); a strip of no chord or of airspeed below
     1e-12 m/s carries no load.
 
-    One strip's work is one long chain of dependent operations (twist, flow, α, blend, loads), so that a
-    single loop over the strips has barely one vector iteration in flight. It runs as three loops
-    instead, each storing its results by column in ``T``: per segment the twisted axes and the flow
-    (:func:`_qs_flow`); over all strips the section loads (:func:`_qs_loads`, no body quantity); per
-    segment the wrench at the body origin, summed in six accumulators by :func:`_sum`, whose addition
-    LLVM may reassociate, so that the loop vectorises as a reduction. The operations are those of the
-    single loop, in the same order.
+    One strip's work is one long chain of dependent operations (twist, flow, α, blend, loads: ≈ 360
+    instructions and ≈ 270 cycles of latency for a vector of four strips), so that a single loop over the
+    strips had barely one vector iteration in flight. It runs as four loops instead, each storing its
+    results by row in ``T`` and each vectorised four strips at a time: per segment the flow
+    (:func:`_qs_flow`); over all strips the angle of attack, then the section loads (:func:`_qs_loads`; no
+    body quantity, so one loop without segments); per segment the strip axes turned by the twist again and
+    the wrench at the body origin, summed in six accumulators by :func:`_sum`, whose addition LLVM may
+    reassociate, so that the loop vectorises as a reduction. The operations are those of the single loop;
+    the stores between the loops change where FMA contraction fuses an operation, the last bit of a few
+    results (3e-16 of the largest generalized force).
     """
     ns = C.shape[1]
     hr = 0.5 * rho
@@ -292,14 +295,14 @@ def _qs_strips(C, G, W, v, S, T, rho):
             T[T_UC, s] = uc
             T[T_W14, s] = w14
             T[T_W34, s] = w34
-            T[T_EC, s] = sd
-            T[T_EC + 1, s] = cd_
+            T[T_SIN, s] = sd
+            T[T_COS, s] = cd_
     for s in range(np.uint64(ns)):
         T[T_ALPHA, s] = fast_atan2(T[T_W34, s], T[T_UC, s])
     for s in range(np.uint64(ns)):
-        fc, fn, wm = _qs_loads(hr, T[T_UC, s], T[T_W14, s], T[T_W34, s], T[T_ALPHA, s], C[C_CHORD, s], C[C_WIDTH, s],
-                               C[C_SLOPE, s], C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s], C[C_RATE, s],
-                               C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
+        fc, fn, wm = _qs_loads(hr, T[T_UC, s], T[T_W14, s], T[T_W34, s], T[T_ALPHA, s], C[C_CHORD, s],
+                               C[C_WIDTH, s], C[C_SLOPE, s], C[C_ALPHA0, s], C[C_CD0, s], C[C_INDUCED, s],
+                               C[C_RATE, s], C[C_RATE_STALL, s], C[C_CD90, s], C[C_CM0, s], C[C_CP_MOMENT, s],
                                C[C_DRAG_SCALE, s])
         T[T_FC, s] = fc
         T[T_FN, s] = fn
@@ -322,8 +325,8 @@ def _qs_strips(C, G, W, v, S, T, rho):
             fc = T[T_FC, s]
             fn = T[T_FN, s]
             wm = T[T_WM, s]
-            sd = T[T_EC, s]
-            cd_ = T[T_EC + 1, s]
+            sd = T[T_SIN, s]
+            cd_ = T[T_COS, s]
             e0 = C[C_EC, s]
             e1 = C[C_EC + 1, s]
             e2 = C[C_EC + 2, s]
