@@ -239,3 +239,25 @@ def test_matrix_view_is_the_reshape():
         np.testing.assert_array_equal(m, ref)
         if r:
             assert m.strides == ref.strides and np.shares_memory(m, a)
+
+
+def test_vectorised_loop_with_a_scratch_table_beyond_the_stack_buffer():
+    """Many strips: the loop's scratch table is allocated instead of kept on the stack; the same loads as the
+    scalar loop to rounding, as with few strips."""
+    from ornithopter.aero._kernel import N_PASS, STACK_SCRATCH
+
+    veh = _twisted(slow_hawk(), 0.04)
+    model = QuasiSteady(veh, n_strips=70)
+    ns = model.strips.n
+    assert (model.tree.nb + N_PASS) * ns > STACK_SCRATCH
+    data = model._data
+    assert data[H_FAST] == 1.0
+    scalar = data.copy()
+    scalar[H_FAST] = 0.0
+    w = np.zeros((1, 3))
+    x = np.zeros(0)
+    d = np.zeros((1, N_DETAIL))
+    for p, v in _states(model, 10, np.random.default_rng(12)):
+        ref = aero_kernel(scalar, p, v, x, w, False, d)
+        np.testing.assert_allclose(aero_kernel(data, p, v, x, w, False, d), ref, rtol=0,
+                                   atol=1e-13 * np.max(np.abs(ref)))

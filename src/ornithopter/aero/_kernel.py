@@ -30,7 +30,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir as llvm_ir
 from numba import njit, types
+from numba.core import cgutils
 from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
@@ -440,6 +442,35 @@ def _matrix(typingctx, flat, start, rows, cols):
     return retty(flat, start, rows, cols), codegen
 
 
+#: Largest scratch table of the strip loop (float64 values, 16 KiB) kept on its stack; a larger one is allocated.
+STACK_SCRATCH = 2048
+
+
+@intrinsic
+def _stack_matrix(typingctx, rows, cols):
+    """A (rows, cols) C-contiguous float64 array in a fixed buffer of :data:`STACK_SCRATCH` values on the
+    stack of the calling function, uninitialised and without an owner (nothing to count or free).
+
+    Valid until that function returns, and only where it is not kept beyond; the caller keeps
+    ``rows * cols`` within :data:`STACK_SCRATCH` (unchecked). Saves the heap allocation (and its release) of
+    the strip loop's scratch on every call.
+    """
+    if not all(isinstance(a, types.Integer) for a in (rows, cols)):
+        return None
+    retty = types.Array(types.float64, 2, "C")
+
+    def codegen(context, builder, signature, args):
+        rows_, cols_ = (context.cast(builder, a, t, types.intp) for a, t in zip(args, signature.args))
+        buf = cgutils.alloca_once(builder, llvm_ir.DoubleType(), size=context.get_constant(types.intp, STACK_SCRATCH))
+        out = make_array(retty)(context, builder)
+        itemsize = context.get_constant(types.intp, 8)
+        populate_array(out, data=buf, shape=[rows_, cols_], strides=[builder.mul(cols_, itemsize), itemsize],
+                       itemsize=itemsize, meminfo=None)
+        return out._getvalue()
+
+    return retty(rows, cols), codegen
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _unpack(data):
     """Views of the constants packed by :func:`pack_data`, and the offset where they end."""
@@ -521,9 +552,14 @@ def _strip_loop(kind):
         packed_kind, rho, tree_f, parent, strip_f, par, end = _unpack(data)
         nb = parent.shape[0]
         ns = strip_f.shape[0]
-        # one allocation: per body (rows 0 ... nb - 1) the wind in K_b (3) and the wrench at the body origin (6),
-        # then the rows of the vectorised loop's passes (N_PASS)
-        scratch = np.empty((nb + N_PASS, max(ns, N_BODY_SUM)))
+        # per body (rows 0 ... nb - 1) the wind in K_b (3) and the wrench at the body origin (6), then the rows
+        # of the vectorised loop's passes (N_PASS): on the stack where it fits, else one allocation
+        nrow = nb + N_PASS
+        ncol = max(ns, N_BODY_SUM)
+        if nrow * ncol <= STACK_SCRATCH:
+            scratch = _stack_matrix(nrow, ncol)
+        else:
+            scratch = np.empty((nrow, ncol))
         S = scratch[:nb]
         for b in range(nb):
             for j in range(N_BODY_SUM):
