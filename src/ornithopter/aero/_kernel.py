@@ -240,7 +240,7 @@ def _qs_loads(hr, uc, w14, w34, alpha, c, width, slope, alpha0, cd0, induced, ra
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _qs_strips(C, G, W, v, S, T, rho):
-    """Quasi-steady section loads of all strips, by columns, in three vectorised passes.
+    """Quasi-steady section loads of all strips, by columns, in four vectorised passes.
 
     Parameters
     ----------
