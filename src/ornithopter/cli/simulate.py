@@ -37,7 +37,15 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..flight import check_resources, fly
+    from ..sim.precompile import start
+
+    # on a cold Numba cache a second process compiles the integrator meanwhile (ornithopter.sim.precompile)
+    with start() as warm:
+        return _run(args, warm)
+
+
+def _run(args: argparse.Namespace, warm) -> int:
+    from ..flight import check_resources, fly, prepare
     from ..metrics import ORBIT_DEPARTURE_THRESHOLD
     from ..outputs import save_flight
     from ..plausibility import warning_lines
@@ -47,11 +55,17 @@ def run(args: argparse.Namespace) -> int:
 
     vehicle = None if args.vehicle is None else load_vehicle(Path(args.vehicle))
     over = {"vehicle": vehicle, "vehicle_source": args.vehicle}
-    sc = scenario_from_args(args, **over)
+    sc = scenario_from_args(args, **over)   # imports the control laws: their kernels compile here
     if args.duration is not None:
         sc = sc.replace(duration=float(args.duration))
     out = prepare_output(args.output)
     check_resources(sc, out, key="simulation.duration" if args.duration is None else "--duration")
+    if warm.started:
+        warm.release()   # the child compiles the integrator while this process compiles the force kernels
+        if prepare(sc).simulator().compiled:
+            warm.join()
+        else:            # the flight runs through SciPy: the compiled integrator is not needed
+            warm.stop()
     try:
         flight = fly(sc, do_trim=False if args.no_trim else None, floquet=not args.no_floquet,
                      progress=not args.quiet)
