@@ -20,6 +20,12 @@ records, for each run, the CPU seconds Numba spent compiling (or loading)
 each function (a ``numba:compile`` event listener in the process; exclusive
 of the functions it compiled in turn) as ``compile_s`` (total) and
 ``compile`` (each function of 0.05 s or more, by qualified name).
+The CPU time is the process's and its reaped children's: on a first run it
+includes the child that compiles the integrator in parallel
+(:mod:`ornithopter.sim.precompile`); the compile listener sees the main
+process only. ``--serial`` adds this tree run with
+``ORNITHOPTER_PARALLEL_COMPILE=0`` (tree ``serial``): the same compile in
+one process.
 ``--warm-rounds N`` adds N rounds of the second run alone (the trees
 alternating, each on the cache its last round compiled), recorded as run 2 of
 rounds ``rounds + 1 ...``: the second run's ratio is then a median over more
@@ -64,12 +70,14 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def one(python: str, src: Path | None, cache: str, out: str, listen: str | None = None) -> tuple[int, float, float]:
-    """Run the main job once; (exit status, wall time [s], CPU time of the process [s]).
+def one(python: str, src: Path | None, cache: str, out: str, listen: str | None = None,
+        extra: dict | None = None) -> tuple[int, float, float]:
+    """Run the main job once; (exit status, wall time [s], CPU time of the process and its children [s]).
 
-    With ``listen`` (a file name) the compile listener writes its figures there.
+    With ``listen`` (a file name) the compile listener writes its figures there; ``extra``: more
+    environment variables.
     """
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, **(extra or {}))
     if listen:
         env["BENCH_COMPILE_JSON"] = listen
     if src is not None:
@@ -111,9 +119,12 @@ def main(argv=None) -> int:
     ap.add_argument("--compile", action="store_true", help="record the compile time per function (a listener)")
     ap.add_argument("--warm-rounds", type=int, default=0, metavar="N",
                     help="then N more rounds of the second run only, each tree on its last round's cache")
+    ap.add_argument("--serial", action="store_true",
+                    help="also run this tree with ORNITHOPTER_PARALLEL_COMPILE=0 (tree 'serial')")
     ap.add_argument("--keep", type=Path, help="write each run's outputs under this folder (TREE_rR_runK)")
     args = ap.parse_args(argv)
     trees = [("other", sys.executable, args.other)] if args.other else []
+    extra = {"serial": {"ORNITHOPTER_PARALLEL_COMPILE": "0"}}
     for spec in args.python:
         name, _, exe = spec.partition("=")
         if not exe:
@@ -121,12 +132,14 @@ def main(argv=None) -> int:
         trees.append((name, exe, None))
     if not args.python or args.this:
         trees.append(("this", sys.executable, HERE))
+    if args.serial:
+        trees.append(("serial", sys.executable, HERE))
     runs = []
 
     def record(name, python, src, cache, out, r, k):
         load = " ".join(f"{x:.2f}" for x in os.getloadavg())
         listen = os.path.join(cache, "compile.json") if args.compile else None
-        rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen)
+        rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen, extra.get(name))
         row = {"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
                "cpu_s": round(cpu, 2), "load": load}
         if listen and os.path.exists(listen):
