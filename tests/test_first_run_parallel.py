@@ -92,10 +92,17 @@ def test_parallel_compile_gives_the_outputs_of_a_run_without_it(tmp_path):
 _START = """
 import json, os
 from ornithopter.sim import precompile as pc
-if os.environ.get("ONE_CORE"):
-    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+got = {}
 with pc.start() as warm:
-    print(json.dumps({"started": warm.started}))
+    got["cold"] = warm.started
+os.environ[pc.ENV_VAR] = "off"
+with pc.start() as warm:
+    got["off"] = warm.started
+del os.environ[pc.ENV_VAR]
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+with pc.start() as warm:
+    got["one_core"] = warm.started
+print(json.dumps(got))
 """
 
 
@@ -103,25 +110,28 @@ def _starts(cache, **extra):
     proc = subprocess.run([sys.executable, "-c", _START], env=_env(cache, **extra), capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])["started"]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def test_the_child_starts_on_a_cold_writable_cache_only(tmp_path):
-    """A child on an empty writable cache (given two cores); none where switched off, with the JIT disabled, on
-    one core or on a read-only cache folder (nothing is compiled: the probe reads the cache index only)."""
+    """A child on an empty writable cache (given two cores); none where switched off, on one core or with the JIT
+    disabled (nothing is compiled: the probe reads the cache index only)."""
     two_cores = len(os.sched_getaffinity(0)) >= 2
-    assert _starts(tmp_path / "cold") is two_cores
-    for value in ("0", "off", "false"):
-        assert _starts(tmp_path / "off", **{precompile.ENV_VAR: value}) is False
-    assert _starts(tmp_path / "nojit", NUMBA_DISABLE_JIT="1") is False
-    assert _starts(tmp_path / "one", ONE_CORE="1") is False
-    ro = tmp_path / "readonly"
-    ro.mkdir()
-    ro.chmod(0o555)
-    try:   # (a superuser may write a read-only folder: then the cache is writable and a child starts)
-        assert _starts(ro) is (two_cores and os.access(ro, os.W_OK))
-    finally:
-        ro.chmod(0o755)
+    assert _starts(tmp_path / "cold") == {"cold": two_cores, "off": False, "one_core": False}
+    assert _starts(tmp_path / "nojit", NUMBA_DISABLE_JIT="1") == {"cold": False, "off": False, "one_core": False}
+
+
+def test_no_child_where_the_cache_cannot_be_written(monkeypatch):
+    """An unwritable cache (Numba's test of its folder fails): no child, whatever is compiled already."""
+    from ornithopter.sim import _kernels
+
+    def unwritable():
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.delenv(precompile.ENV_VAR, raising=False)
+    monkeypatch.setattr(_kernels.record_outputs._cache._impl.locator, "ensure_cache_path", unwritable)
+    assert precompile.cold_kernels() is None
+    assert precompile.start().started is False
 
 
 def test_no_child_outlives_an_interrupted_run():

@@ -103,15 +103,16 @@ def enabled() -> bool:
 def _cold(dispatcher) -> bool | None:
     """True if ``dispatcher`` has no overload in memory nor in its (writable) disk cache; None if unknown."""
     try:
-        if dispatcher.overloads:
-            return False
         cache = dispatcher._cache
         index = cache._cache_file
+        locator = cache._impl.locator
     except AttributeError:   # no dispatcher (JIT disabled) or no disk cache (cache=False): nothing to share
         return None
     try:
-        cache._impl.locator.ensure_cache_path()   # creates the folder, writes and removes a temporary file
-        return not index._load_index()           # {} when absent, stale (source changed) or of another Numba
+        locator.ensure_cache_path()   # creates the folder, writes and removes a temporary file
+        if dispatcher.overloads:
+            return False
+        return not index._load_index()   # {} when absent, stale (source changed) or of another Numba
     except Exception:   # unwritable or unreadable cache: leave the run as it is
         return None
 
