@@ -20,7 +20,7 @@ from pathlib import Path
 from ._files import atomic_write_text
 from .results import prepare_output, result_set, to_json
 
-__all__ = ["save_flight"]
+__all__ = ["preload", "save_flight"]
 
 #: The figures of a flight, by file stem.
 FIGURES = ("flight_path", "longitudinal", "lateral", "joints")
@@ -61,6 +61,19 @@ def save_flight(run, folder, *, figures: bool = True) -> dict[str, Path]:
 #: The modules both processes draw the figures with: imported before the figures' process is forked.
 _FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.backends.backend_svg",
                    "ornithopter.plots", "ornithopter.plots.flight", "ornithopter.plots.plausibility")
+
+
+def preload(*, figures: bool = True) -> None:
+    """Import the modules :func:`save_flight` writes with (netCDF, the 3-D view and, with ``figures``, Matplotlib's).
+
+    :func:`save_flight` imports them itself; a caller that waits anyway (for the parallel compile of a first
+    run, :mod:`ornithopter.sim.precompile`) imports them meanwhile. The files written are the same.
+    """
+    import importlib
+
+    names = ("netCDF4", "ornithopter.sim.dataset", "ornithopter.viewer", "multiprocessing")
+    for name in (*names, *(_FIGURE_MODULES if figures else ())):
+        importlib.import_module(name)
 
 
 def _sensor_table(run) -> dict:

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, warm) -> int:
     from ..flight import check_resources, fly, prepare
     from ..metrics import ORBIT_DEPARTURE_THRESHOLD
-    from ..outputs import save_flight
+    from ..outputs import preload, save_flight
     from ..plausibility import warning_lines
     from ..results import prepare_output
     from ..trim import TrimError
@@ -63,6 +63,7 @@ def _run(args: argparse.Namespace, warm) -> int:
     if warm.started:
         warm.release()   # the child compiles the integrator while this process compiles the force kernels
         if prepare(sc).simulator().compiled:
+            preload(figures=not args.no_figures)   # imports the outputs need, while the child may still compile
             warm.join()
         else:            # the flight runs through SciPy: the compiled integrator is not needed
             warm.stop()
