@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", type=Path, help="write each run's outputs under this folder (TREE_rR_runK)")
     args = ap.parse_args(argv)
     trees = [("other", sys.executable, args.other)] if args.other else []
-    extra = {"serial": {"ORNITHOPTER_PARALLEL_COMPILE": "0"}}
+    tree_env = {"serial": {"ORNITHOPTER_PARALLEL_COMPILE": "0"}}
     for spec in args.python:
         name, _, exe = spec.partition("=")
         if not exe:
@@ -139,7 +139,7 @@ def main(argv=None) -> int:
     def record(name, python, src, cache, out, r, k):
         load = " ".join(f"{x:.2f}" for x in os.getloadavg())
         listen = os.path.join(cache, "compile.json") if args.compile else None
-        rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen, extra.get(name))
+        rc, wall, cpu = one(python, src, cache, os.path.join(out, f"{name}_r{r}_run{k}"), listen, tree_env.get(name))
         row = {"tree": name, "round": r, "run": k, "rc": rc, "wall_s": round(wall, 2),
                "cpu_s": round(cpu, 2), "load": load}
         if listen and os.path.exists(listen):
