@@ -229,9 +229,8 @@ def start() -> ParallelCompile:
         cold = cold_kernels()
         if not cold:
             return ParallelCompile()
-        import ornithopter
-
-        root = os.path.dirname(os.path.dirname(os.path.abspath(ornithopter.__file__)))
+        # the folder holding this package (ornithopter/sim/precompile.py): the child imports the same sources
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         try:
             process = subprocess.Popen([sys.executable, "-c", CHILD_CODE.format(root=root)],
                                        stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
