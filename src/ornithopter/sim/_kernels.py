@@ -324,11 +324,15 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 def _dense_stage(K, y_old, h, s, tmp):
     """The state ``tmp`` at which extra stage ``s`` (0, 1, 2) of the dense output evaluates the right-hand side."""
     row = _NS + 1 + s
-    for i in range(y_old.size):
-        acc = 0.0
-        for j in range(row):
-            acc += K[j, i] * _A_EXTRA[s, j]
-        tmp[i] = y_old[i] + acc * h
+    ny = y_old.size
+    for i in range(ny):  # the sums by columns (vectorised across the state), each in the order of j
+        tmp[i] = 0.0
+    for j in range(row):
+        a = _A_EXTRA[s, j]
+        for i in range(ny):
+            tmp[i] += K[j, i] * a
+    for i in range(ny):
+        tmp[i] = y_old[i] + tmp[i] * h
 
 
 @njit(cache=True)
@@ -342,10 +346,13 @@ def _dense_coefficients(K, Fd, y_old, y, f, h):
         Fd[2, i] = 2.0 * dy - h * (f[i] + K[0, i])
     for r in range(_D.shape[0]):
         for i in range(ny):
-            acc = 0.0
-            for j in range(_NSX):
-                acc += _D[r, j] * K[j, i]
-            Fd[3 + r, i] = h * acc
+            Fd[3 + r, i] = 0.0
+        for j in range(_NSX):
+            d = _D[r, j]
+            for i in range(ny):
+                Fd[3 + r, i] += d * K[j, i]
+        for i in range(ny):
+            Fd[3 + r, i] = h * Fd[3 + r, i]
 
 
 @_lazy(types.void(CONTEXT, types.float64, _A1, _A1, _A1, types.float64, types.float64, types.float64, _A1, _A2,
@@ -439,35 +446,50 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h_abs = abs(h)
             for i in range(ny):
                 K[0, i] = f[i]
+            # The stage sums run by columns, vectorised across the state: each element's sum takes the
+            # same terms in the same order (j = 0, 1, ...) as a sum along its row would.
             for s in range(1, _NS):
                 for i in range(ny):
-                    acc = 0.0
-                    for j in range(s):
-                        acc += K[j, i] * _A[s, j]
-                    tmp[i] = y[i] + acc * h
+                    tmp[i] = 0.0
+                for j in range(s):
+                    a = _A[s, j]
+                    for i in range(ny):
+                        tmp[i] += K[j, i] * a
+                for i in range(ny):
+                    tmp[i] = y[i] + tmp[i] * h
                 _rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
             for i in range(ny):
-                acc = 0.0
-                for j in range(_NS):
-                    acc += K[j, i] * _B[j]
-                y_new[i] = y[i] + h * acc
+                y_new[i] = 0.0
+            for j in range(_NS):
+                b = _B[j]
+                for i in range(ny):
+                    y_new[i] += K[j, i] * b
+            for i in range(ny):
+                y_new[i] = y[i] + h * y_new[i]
             _rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
                 status = NON_FINITE
                 break
+            # the two error estimates by columns into the dense output's rows of K (free until its stages)
+            a5 = K[_NS + 1]
+            a3 = K[_NS + 2]
+            for i in range(ny):
+                a5[i] = 0.0
+                a3[i] = 0.0
+            for j in range(_NS + 1):
+                c5 = _E5[j]
+                c3 = _E3[j]
+                for i in range(ny):
+                    a5[i] += K[j, i] * c5
+                    a3[i] += K[j, i] * c3
             e5 = 0.0
             e3 = 0.0
             for i in range(ny):
                 sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                a5 = 0.0
-                a3 = 0.0
-                for j in range(_NS + 1):
-                    a5 += K[j, i] * _E5[j]
-                    a3 += K[j, i] * _E3[j]
-                e5 += (a5 / sc) ** 2
-                e3 += (a3 / sc) ** 2
+                e5 += (a5[i] / sc) ** 2
+                e3 += (a3[i] / sc) ** 2
             if e5 == 0.0 and e3 == 0.0:
                 err = 0.0
             else:
