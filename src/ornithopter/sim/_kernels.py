@@ -321,18 +321,27 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 
 
 @njit(cache=True)
+def _stage_point(K, y, h, a, m, out):
+    """``out = y + h Σ_{j < m} a[j] K[j]``: a stage's state, or the step's result with the weights.
+
+    The sum runs by columns, vectorised across the state; each element's sum takes the same terms in the
+    same order (j = 0, 1, ...) as a sum along its row would.
+    """
+    ny = y.size
+    for i in range(ny):
+        out[i] = 0.0
+    for j in range(m):
+        aj = a[j]
+        for i in range(ny):
+            out[i] += K[j, i] * aj
+    for i in range(ny):
+        out[i] = y[i] + out[i] * h
+
+
+@njit(cache=True)
 def _dense_stage(K, y_old, h, s, tmp):
     """The state ``tmp`` at which extra stage ``s`` (0, 1, 2) of the dense output evaluates the right-hand side."""
-    row = _NS + 1 + s
-    ny = y_old.size
-    for i in range(ny):  # the sums by columns (vectorised across the state), each in the order of j
-        tmp[i] = 0.0
-    for j in range(row):
-        a = _A_EXTRA[s, j]
-        for i in range(ny):
-            tmp[i] += K[j, i] * a
-    for i in range(ny):
-        tmp[i] = y_old[i] + tmp[i] * h
+    _stage_point(K, y_old, h, _A_EXTRA[s], _NS + 1 + s, tmp)
 
 
 @njit(cache=True)
@@ -446,27 +455,11 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             h_abs = abs(h)
             for i in range(ny):
                 K[0, i] = f[i]
-            # The stage sums run by columns, vectorised across the state: each element's sum takes the
-            # same terms in the same order (j = 0, 1, ...) as a sum along its row would.
             for s in range(1, _NS):
-                for i in range(ny):
-                    tmp[i] = 0.0
-                for j in range(s):
-                    a = _A[s, j]
-                    for i in range(ny):
-                        tmp[i] += K[j, i] * a
-                for i in range(ny):
-                    tmp[i] = y[i] + tmp[i] * h
+                _stage_point(K, y, h, _A[s], s, tmp)
                 _rhs(t + _C[s] * h, tmp, K[s], c)
                 nfev += 1
-            for i in range(ny):
-                y_new[i] = 0.0
-            for j in range(_NS):
-                b = _B[j]
-                for i in range(ny):
-                    y_new[i] += K[j, i] * b
-            for i in range(ny):
-                y_new[i] = y[i] + h * y_new[i]
+            _stage_point(K, y, h, _B, _NS, y_new)
             _rhs(t + h, y_new, K[_NS], c)
             nfev += 1
             if not _finite(K[_NS]) or not _finite(y_new):
