@@ -70,10 +70,8 @@ def test_a_changed_parameter_changes_the_flight(scenario, what, one_period_fligh
         assert not np.array_equal(derived.model.packed.inertia, base.model.packed.inertia)
 
 
-def test_kernel_addresses_are_looked_up_once(scenario, monkeypatch, one_period_flight):
-    assert remember_kernel_addresses()
-    setup = scenario.setup(BASE)
-    first = one_period_flight(setup)  # compiles or loads, and remembers the addresses
+def _count_compile_results(monkeypatch) -> list:
+    """From here on, each dispatcher Numba is asked for a compile result is appended to the returned list."""
     calls = []
     original = Dispatcher.get_compile_result
 
@@ -82,6 +80,14 @@ def test_kernel_addresses_are_looked_up_once(scenario, monkeypatch, one_period_f
         return original(self, sig)
 
     monkeypatch.setattr(Dispatcher, "get_compile_result", counted)
+    return calls
+
+
+def test_kernel_addresses_are_looked_up_once(scenario, monkeypatch, one_period_flight):
+    assert remember_kernel_addresses()
+    setup = scenario.setup(BASE)
+    first = one_period_flight(setup)  # compiles or loads, and remembers the addresses
+    calls = _count_compile_results(monkeypatch)
     again = one_period_flight(scenario.setup(BASE))
     assert calls == []
     _same_flight(first, again)
@@ -117,14 +123,7 @@ def test_other_codes_kernels_keep_numbas_lookups(monkeypatch):
     own = signature(types.float64, types.float64)
     rhs = _kernels.RHS_FUNCTION.signature
     function_type._get_jit_address(_kernels._rhs, rhs)  # remembered from here on
-    calls = []
-    original = Dispatcher.get_compile_result
-
-    def counted(self, sig):
-        calls.append(self)
-        return original(self, sig)
-
-    monkeypatch.setattr(Dispatcher, "get_compile_result", counted)
+    calls = _count_compile_results(monkeypatch)
     for _ in range(3):
         assert function_type._get_jit_address(twice, own) > 0
         assert function_type._get_jit_address(_kernels._rhs, rhs) > 0
