@@ -186,6 +186,13 @@ def test_animate_rejects_a_vehicle_with_other_joints(flight, tmp_path, capsys):
     assert not (tmp_path / "flight.html").exists()
 
 
+def _unstamped(ds):
+    """``ds`` with the time stamp cut from each line of its ``history`` (two writes may fall in different seconds)."""
+    out = ds.copy()
+    out.attrs["history"] = "\n".join(line.split(" ", 1)[1] for line in ds.attrs["history"].splitlines())
+    return out
+
+
 def _nc_contents(path):
     """Everything a netCDF-4 file holds, in its order: format, dimensions (length, unlimited), global attributes
     (``history`` without its time stamp), and per variable its type, dimensions, attributes, filters, chunks,
@@ -221,8 +228,9 @@ def test_trajectory_data_is_written_as_xarray_writes_its_dataset(flight, tmp_pat
     b = write_netcdf(data, tmp_path / "direct.nc")
     assert _nc_contents(a) == _nc_contents(b)
     with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
-        xr.testing.assert_identical(da, db)
-    xr.testing.assert_identical(orn.sim.dataset.read_netcdf(a), orn.sim.dataset.read_netcdf(b))
+        xr.testing.assert_identical(_unstamped(da), _unstamped(db))
+    xr.testing.assert_identical(_unstamped(orn.sim.dataset.read_netcdf(a)),
+                                _unstamped(orn.sim.dataset.read_netcdf(b)))
     xr.testing.assert_identical(orn.sim.dataset.read_netcdf(b).drop_attrs(deep=False),
                                 ds.drop_attrs(deep=False))
     with xr.open_dataset(a) as da, xr.open_dataset(b) as db:
