@@ -48,7 +48,7 @@ previous release: a cold trim, the full monodromy), and the rest of the case
 (``rest_s_mean``: the whole case, ``run_case``, minus its trim with the
 multipliers — the 5 s flight and the setups). ``--json FILE`` writes
 ``cases``, ``workers``, ``wall_s``, ``per_case_s``, ``trim_s_mean``,
-``floquet_s_mean`` and ``cold_trims`` (cases trimmed from a cold start: every
+``floquet_s_mean`` (null with ``--breakdown 0``) and ``cold_trims`` (cases trimmed from a cold start: every
 trimmed case in a tree without continuation), ``homotopy_cases`` (cases the
 continuation's homotopy trimmed; null in a tree without it), ``flights_per_case`` (the mean
 one-period flights of a case's trim and Floquet multipliers), with the load
@@ -308,6 +308,8 @@ def main() -> None:
         record.update(_both(args, study, sample, n, k))
     if args.breakdown:
         record.update(_breakdown(full, min(args.breakdown, full.n_cases)))
+    else:  # the keys of the JSON contract are always there: null when not measured
+        record.update(trim_s_mean=None, floquet_s_mean=None)
     if args.floquet_check:
         record.update(_floquet_check(full, min(args.floquet_check, full.n_cases)))
     record["load_after"] = _load()
