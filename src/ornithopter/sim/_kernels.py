@@ -321,20 +321,25 @@ def _dense_eval(Fd, y_old, t_old, h, t, out):
 
 
 @njit(cache=True)
-def _stage_point(K, y, h, a, m, out):
-    """``out = y + h Σ_{j < m} a[j] K[j]``: a stage's state, or the step's result with the weights.
+def _column_sum(K, a, m, out):
+    """``out = Σ_{j < m} a[j] K[j]``: the stages' combination with the coefficients ``a``.
 
     The sum runs by columns, vectorised across the state; each element's sum takes the same terms in the
     same order (j = 0, 1, ...) as a sum along its row would.
     """
-    ny = y.size
-    for i in range(ny):
+    for i in range(out.size):
         out[i] = 0.0
     for j in range(m):
         aj = a[j]
-        for i in range(ny):
+        for i in range(out.size):
             out[i] += K[j, i] * aj
-    for i in range(ny):
+
+
+@njit(cache=True)
+def _stage_point(K, y, h, a, m, out):
+    """``out = y + h Σ_{j < m} a[j] K[j]``: a stage's state, or the step's result with the weights."""
+    _column_sum(K, a, m, out)
+    for i in range(y.size):
         out[i] = y[i] + out[i] * h
 
 
@@ -354,14 +359,10 @@ def _dense_coefficients(K, Fd, y_old, y, f, h):
         Fd[1, i] = h * K[0, i] - dy
         Fd[2, i] = 2.0 * dy - h * (f[i] + K[0, i])
     for r in range(_D.shape[0]):
+        row = Fd[3 + r]
+        _column_sum(K, _D[r], _NSX, row)
         for i in range(ny):
-            Fd[3 + r, i] = 0.0
-        for j in range(_NSX):
-            d = _D[r, j]
-            for i in range(ny):
-                Fd[3 + r, i] += d * K[j, i]
-        for i in range(ny):
-            Fd[3 + r, i] = h * Fd[3 + r, i]
+            row[i] = h * row[i]
 
 
 @_lazy(types.void(CONTEXT, types.float64, _A1, _A1, _A1, types.float64, types.float64, types.float64, _A1, _A2,
@@ -471,7 +472,7 @@ def integrate(ctx, t_bound, y, f, st, rtol, atol, max_step, t_grid, Yout, Tout, 
             for i in range(ny):
                 a5[i] = 0.0
                 a3[i] = 0.0
-            for j in range(_NS + 1):
+            for j in range(_NS + 1):  # both estimates in one pass over the stages (each as _column_sum forms it)
                 c5 = _E5[j]
                 c3 = _E3[j]
                 for i in range(ny):
