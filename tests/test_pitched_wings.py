@@ -91,6 +91,19 @@ def test_other_changes_are_checked_in_full(scenario):
     assert both == _checked(scenario, TRIM["wing.incidence"], TRIM["wing.twist_gain"], "v").replace(airspeed=5.5)
 
 
+def test_same_surface_layout(scenario):
+    """Names and bodies in order decide; stations and twist gains may differ."""
+    v = scenario.vehicle
+    pitched = tuple(s.pitched(0.01, 0.05) for s in v.surfaces)
+    assert v.same_surface_layout(pitched) and v.same_surface_layout(list(v.surfaces))
+    assert not v.same_surface_layout(v.surfaces[:-1])                       # one fewer
+    assert not v.same_surface_layout(v.surfaces[::-1])                      # another order
+    assert not v.same_surface_layout((dataclasses.replace(v.surfaces[0], name="x"), *v.surfaces[1:]))
+    other_body = next(b for b in v.body_names if b != v.surfaces[0].body)
+    assert not v.same_surface_layout((dataclasses.replace(v.surfaces[0], body=other_body), *v.surfaces[1:]))
+    assert not v.same_surface_layout((None, *v.surfaces[1:]))
+
+
 def test_flight_and_trim_bit_for_bit(scenario, one_period_flight):
     fast = FlightSetup.build(scenario, TRIM, reuse=False)
     slow_sc = _checked(scenario, TRIM["wing.incidence"], TRIM["wing.twist_gain"], scenario.vehicle_source)

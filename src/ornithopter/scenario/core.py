@@ -355,8 +355,7 @@ class Scenario:
         old = self.vehicle
         same = (isinstance(vehicle, Vehicle) and vehicle.bodies is old.bodies and vehicle.stroke is old.stroke
                 and vehicle.parasite_drag is old.parasite_drag and vehicle.name == old.name
-                and vehicle.description == old.description and len(vehicle.surfaces) == len(old.surfaces)
-                and all((s.name, s.body) == (o.name, o.body) for s, o in zip(vehicle.surfaces, old.surfaces)))
+                and vehicle.description == old.description and old.same_surface_layout(vehicle.surfaces))
         if not same:
             return self.replace(vehicle=vehicle, vehicle_source=vehicle_source)
         out = copy.copy(self)

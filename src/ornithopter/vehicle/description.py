@@ -559,6 +559,23 @@ class Vehicle:
         if problem is not None:
             raise InputError("bodies", list(self.body_names), problem)
 
+    def same_surface_layout(self, surfaces) -> bool:
+        """Whether ``surfaces`` are lifting surfaces of the same names on the same bodies, in the same order, as
+        this vehicle's (their stations, chords, incidences and twist gains may differ).
+
+        Parameters
+        ----------
+        surfaces : sequence of LiftingSurface
+
+        Returns
+        -------
+        bool
+        """
+        surfaces = tuple(surfaces)
+        return len(surfaces) == len(self.surfaces) and all(
+            isinstance(s, LiftingSurface) and (s.name, s.body) == (o.name, o.body)
+            for s, o in zip(surfaces, self.surfaces))
+
     def with_surfaces(self, surfaces) -> "Vehicle":
         """The vehicle with other lifting surfaces: equal to ``dataclasses.replace(vehicle, surfaces=...)``.
 
@@ -581,9 +598,7 @@ class Vehicle:
             As the constructor, for surfaces that change names or bodies.
         """
         surfaces = tuple(surfaces)
-        if len(surfaces) != len(self.surfaces) or not all(
-                isinstance(s, LiftingSurface) and (s.name, s.body) == (o.name, o.body)
-                for s, o in zip(surfaces, self.surfaces)):
+        if not self.same_surface_layout(surfaces):
             return dataclasses.replace(self, surfaces=surfaces)
         out = copy.copy(self)
         object.__setattr__(out, "surfaces", surfaces)
